@@ -1,0 +1,102 @@
+#pragma once
+// How option structs describe their fields, once, for every reader, writer and check.
+//
+// An options struct (STYLE.md 2) has in-class defaults, `bool IsValid(std::string* why)`
+// and a static member template listing its fields:
+//
+//   template <class Self, class Visitor>
+//   static void Fields(Self& self, Visitor& v) {
+//     v.Field("blur", self.blur, "final blur radius (m)", Bounds::Positive());
+//     v.Section("sinkhorn", self.sinkhorn, "Sinkhorn divergence");  // nested options
+//   }
+//
+// The YAML reader and writer (runner/config.h) and FieldsValid below are visitors, so the
+// schema, its documentation and its ranges live in one place: the struct.
+#include <cmath>
+#include <limits>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+namespace grain {
+
+// The valid values of a numeric field.
+struct Bounds {
+  double min = -std::numeric_limits<double>::infinity();
+  double max = std::numeric_limits<double>::infinity();
+  bool min_open = false;        // min itself is not valid
+  bool max_open = false;        // max itself is not valid
+  std::vector<double> choices;  // when not empty, the only valid values
+
+  bool Contains(double value) const;
+  // A phrase that completes "must be ...": "> 0", "in (0, 1)", "one of 1, 2".
+  std::string Describe() const;
+
+  static Bounds Any() { return {}; }
+  static Bounds Positive() { return Make(0, kInf, true, false); }
+  static Bounds AtLeast(double low) { return Make(low, kInf, false, false); }
+  static Bounds Closed(double low, double high) { return Make(low, high, false, false); }
+  static Bounds Open(double low, double high) { return Make(low, high, true, true); }
+  static Bounds OneOf(std::vector<double> values) {
+    Bounds bounds;
+    bounds.choices = std::move(values);
+    return bounds;
+  }
+
+ private:
+  static constexpr double kInf = std::numeric_limits<double>::infinity();
+  static Bounds Make(double low, double high, bool low_open, bool high_open) {
+    Bounds bounds;
+    bounds.min = low, bounds.max = high, bounds.min_open = low_open, bounds.max_open = high_open;
+    return bounds;
+  }
+};
+
+// Formats a number the way it reads back exactly (shortest round-trip form).
+std::string FormatNumber(double value);
+
+namespace fields_internal {
+
+// Visitor that checks bounds and nested IsValid, keeping the first failure.
+class BoundsChecker {
+ public:
+  template <class T>
+  void Field(const char* key, const T& value, const char* /*doc*/,
+             const Bounds& bounds = Bounds::Any()) {
+    if constexpr (std::is_arithmetic_v<T> && !std::is_same_v<T, bool>) {
+      if (!ok_ || bounds.Contains(static_cast<double>(value))) return;
+      ok_ = false;
+      why_ = std::string(key) + " must be " + bounds.Describe() + " (got " +
+             FormatNumber(static_cast<double>(value)) + ")";
+    }
+  }
+  template <class S>
+  void Section(const char* key, const S& section, const char* /*doc*/) {
+    if (!ok_) return;
+    std::string inner;
+    if (!section.IsValid(&inner)) {
+      ok_ = false;
+      why_ = std::string(key) + "." + inner;
+    }
+  }
+  bool ok() const { return ok_; }
+  const std::string& why() const { return why_; }
+
+ private:
+  bool ok_ = true;
+  std::string why_;
+};
+
+}  // namespace fields_internal
+
+// True when every field of `options` is inside its bounds and every nested section is
+// valid; otherwise *why (if given) says which key, its bounds and its value.
+template <class Options>
+bool FieldsValid(const Options& options, std::string* why) {
+  fields_internal::BoundsChecker checker;
+  Options::Fields(options, checker);
+  if (!checker.ok() && why != nullptr) *why = checker.why();
+  return checker.ok();
+}
+
+}  // namespace grain

@@ -1,0 +1,227 @@
+#include "formats/npy.h"
+
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <bit>
+
+#include "common/error.h"
+
+namespace grain {
+namespace {
+
+constexpr char kMagic[] = "\x93NUMPY";
+constexpr size_t kMagicSize = 6;
+
+[[noreturn]] void Fail(const std::string& path, const std::string& problem) {
+  throw UserError(path + ": " + problem);
+}
+
+// Returns the text after `'key':` in the header dictionary, trimmed of leading blanks.
+std::string ValueOf(const std::string& header, const std::string& key, const std::string& path) {
+  const std::string quoted = "'" + key + "'";
+  size_t at = header.find(quoted);
+  if (at == std::string::npos) Fail(path, "npy header has no '" + key + "' entry");
+  at = header.find(':', at + quoted.size());
+  if (at == std::string::npos) Fail(path, "npy header entry '" + key + "' has no value");
+  ++at;
+  while (at < header.size() && header[at] == ' ') ++at;
+  return header.substr(at);
+}
+
+std::string ParseDescr(const std::string& header, const std::string& path) {
+  const std::string rest = ValueOf(header, "descr", path);
+  if (rest.empty() || (rest[0] != '\'' && rest[0] != '"')) {
+    Fail(path, "unsupported dtype (a structured array); grain reads float32 or float64");
+  }
+  const size_t end = rest.find(rest[0], 1);
+  if (end == std::string::npos) Fail(path, "npy header has an unterminated 'descr'");
+  return rest.substr(1, end - 1);
+}
+
+bool ParseFortranOrder(const std::string& header, const std::string& path) {
+  const std::string rest = ValueOf(header, "fortran_order", path);
+  if (rest.rfind("True", 0) == 0) return true;
+  if (rest.rfind("False", 0) == 0) return false;
+  Fail(path, "npy header has an unreadable 'fortran_order'");
+}
+
+std::vector<size_t> ParseShape(const std::string& header, const std::string& path) {
+  const std::string rest = ValueOf(header, "shape", path);
+  if (rest.empty() || rest[0] != '(') Fail(path, "npy header has an unreadable 'shape'");
+  const size_t end = rest.find(')');
+  if (end == std::string::npos) Fail(path, "npy header has an unterminated 'shape'");
+  std::vector<size_t> shape;
+  std::stringstream items(rest.substr(1, end - 1));
+  std::string item;
+  while (std::getline(items, item, ',')) {
+    const size_t first = item.find_first_not_of(' ');
+    if (first == std::string::npos) continue;  // trailing comma of a 1-tuple
+    size_t value = 0;
+    try {
+      size_t used = 0;
+      value = std::stoull(item.substr(first), &used);
+      if (item.find_first_not_of(' ', first + used) != std::string::npos) throw 0;
+    } catch (...) {
+      Fail(path, "npy header has a non-integer dimension in 'shape': '" + item + "'");
+    }
+    shape.push_back(value);
+  }
+  return shape;
+}
+
+std::string ShapeText(const std::vector<size_t>& shape) {
+  std::string text = "[";
+  for (size_t i = 0; i < shape.size(); ++i) {
+    if (i > 0) text += ',';
+    text += std::to_string(shape[i]);
+  }
+  return text + "]";
+}
+
+}  // namespace
+
+NpyArray ReadNpy(const std::string& path) {
+  std::error_code error;
+  if (!std::filesystem::exists(path, error)) Fail(path, "no such file");
+  if (std::filesystem::is_directory(path, error)) Fail(path, "is a directory, not an .npy file");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) Fail(path, "cannot open for reading");
+  in.seekg(0, std::ios::end);
+  const auto file_size = static_cast<size_t>(in.tellg());
+  in.seekg(0);
+
+  char preamble[kMagicSize + 2] = {};
+  in.read(preamble, sizeof(preamble));
+  if (!in || std::memcmp(preamble, kMagic, kMagicSize) != 0) {
+    Fail(path, "not an .npy file (it does not start with the \\x93NUMPY magic)");
+  }
+  const int major = static_cast<unsigned char>(preamble[kMagicSize]);
+  size_t header_size = 0;
+  if (major == 1) {
+    unsigned char bytes[2] = {};
+    in.read(reinterpret_cast<char*>(bytes), 2);
+    header_size = bytes[0] | (bytes[1] << 8);
+  } else if (major == 2 || major == 3) {
+    unsigned char bytes[4] = {};
+    in.read(reinterpret_cast<char*>(bytes), 4);
+    header_size = bytes[0] | (bytes[1] << 8) | (bytes[2] << 16) | (size_t{bytes[3]} << 24);
+  } else {
+    Fail(path, "unsupported .npy format version " + std::to_string(major) +
+                   " (grain reads versions 1, 2 and 3)");
+  }
+  std::string header(header_size, '\0');
+  in.read(header.data(), static_cast<std::streamsize>(header_size));
+  if (!in) Fail(path, "truncated .npy header");
+
+  NpyArray array;
+  array.dtype = ParseDescr(header, path);
+  const std::string& descr = array.dtype;
+  size_t item_size = 0;
+  if (descr == "<f8" || descr == "<f4") {
+    item_size = descr == "<f8" ? 8 : 4;
+  } else if (descr == ">f8" || descr == ">f4") {
+    Fail(path, "unsupported byte order: dtype '" + descr +
+                   "' is big-endian; grain reads little-endian '<f4' or '<f8' "
+                   "(convert with a.astype('<f8'))");
+  } else {
+    Fail(path, "unsupported dtype '" + descr +
+                   "'; grain reads float32 ('<f4') or float64 ('<f8')");
+  }
+  if (ParseFortranOrder(header, path)) {
+    Fail(path, "Fortran-order array; grain reads C order (save np.ascontiguousarray(a))");
+  }
+  array.shape = ParseShape(header, path);
+
+  size_t count = 1;
+  for (size_t extent : array.shape) count *= extent;
+  const size_t data_offset = static_cast<size_t>(in.tellg());
+  const size_t needed = count * item_size;
+  if (file_size < data_offset + needed) {
+    Fail(path, "truncated data: shape " + ShapeText(array.shape) + " of '" + descr + "' needs " +
+                   std::to_string(needed) + " bytes, the file has " +
+                   std::to_string(file_size - data_offset));
+  }
+  array.data.resize(count);
+  if (item_size == 8) {
+    in.read(reinterpret_cast<char*>(array.data.data()), static_cast<std::streamsize>(needed));
+  } else {
+    std::vector<float> values(count);
+    in.read(reinterpret_cast<char*>(values.data()), static_cast<std::streamsize>(needed));
+    for (size_t i = 0; i < count; ++i) array.data[i] = values[i];
+  }
+  if (!in) Fail(path, "read error in the data block");
+  static_assert(std::endian::native == std::endian::little, "grain assumes a little-endian host");
+  return array;
+}
+
+Positionsd ReadPositions(const std::string& path) {
+  NpyArray array = ReadNpy(path);
+  if (array.shape.size() != 2 || array.shape[1] != 3) {
+    Fail(path, "expected a point cloud of shape [N,3], got an array of shape " +
+                   ShapeText(array.shape));
+  }
+  const size_t n = array.shape[0];
+  if (n == 0) Fail(path, "empty point cloud (shape [0,3]); it needs at least one point");
+  Positionsd positions = Eigen::Map<const Positionsd>(array.data.data(), static_cast<Eigen::Index>(n), 3);
+  for (Eigen::Index i = 0; i < positions.rows(); ++i) {
+    if (!positions.row(i).allFinite()) {
+      std::ostringstream row;
+      row << positions.row(i);
+      Fail(path, "point " + std::to_string(i) + " has a NaN or infinite coordinate (" + row.str() +
+                     ")");
+    }
+  }
+  return positions;
+}
+
+void WriteNpy(const std::string& path, const double* data, const std::vector<size_t>& shape) {
+  std::string dict = "{'descr': '<f8', 'fortran_order': False, 'shape': (";
+  size_t count = 1;
+  for (size_t extent : shape) {
+    dict += std::to_string(extent) + ",";
+    count *= extent;
+  }
+  if (shape.size() > 1) dict.pop_back();
+  dict += "), }";
+  // Pad so that the data starts on a 64-byte boundary, header ending in '\n'.
+  const size_t unpadded = kMagicSize + 2 + 2 + dict.size() + 1;
+  dict.append((64 - unpadded % 64) % 64, ' ');
+  dict += '\n';
+  if (dict.size() > 65535) throw UserError(path + ": array has too many dimensions for .npy 1.0");
+
+  const std::string temporary = path + ".tmp";
+  {
+    std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
+    if (!out) throw UserError(path + ": cannot open for writing");
+    out.write(kMagic, kMagicSize);
+    const char version[2] = {1, 0};
+    out.write(version, 2);
+    const unsigned char length[2] = {static_cast<unsigned char>(dict.size() & 0xff),
+                                     static_cast<unsigned char>(dict.size() >> 8)};
+    out.write(reinterpret_cast<const char*>(length), 2);
+    out.write(dict.data(), static_cast<std::streamsize>(dict.size()));
+    out.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(count * 8));
+    out.flush();
+    if (!out) {
+      std::remove(temporary.c_str());
+      throw UserError(path + ": write failed");
+    }
+  }
+  std::error_code error;
+  std::filesystem::rename(temporary, path, error);
+  if (error) {
+    std::remove(temporary.c_str());
+    throw UserError(path + ": cannot move the written file into place: " + error.message());
+  }
+}
+
+void WritePositions(const std::string& path, const Positionsd& positions) {
+  WriteNpy(path, positions.data(), {static_cast<size_t>(positions.rows()), 3});
+}
+
+}  // namespace grain

@@ -1,0 +1,28 @@
+#pragma once
+// The kernel of every Sinkhorn iteration: a soft minimum over one cloud, in the log domain.
+#include <Eigen/Core>
+
+#include "common/positions.h"
+
+namespace grain {
+
+// The column cloud of a softmin, stored as structure of arrays for vector loads.
+struct ColumnPoints {
+  explicit ColumnPoints(const Positionsd& points);
+  Eigen::ArrayXd x, y, z;  // [M] m
+  Eigen::Index size() const { return x.size(); }
+};
+
+// The ground cost C(x, y): |x-y| for p = 1 (with GeomLoss's tensorized clamp
+// |x-y| = sqrt(max(|x-y|^2, 1e-8))), |x-y|^2 / 2 for p = 2.
+double GroundCost(int p, const double* x, const double* y);
+
+// out_i = -eps * log sum_j exp(h_j - C(row_i, column_j) / eps)   (GeomLoss's softmin),
+// computed with the row's maximum taken out, in parallel over rows.
+// With plan_gradient, also writes sum_j P_ij grad_x C(row_i, column_j) to its row i, where
+// P_ij = exp(h_j - C_ij/eps) / sum_k exp(h_k - C_ik/eps) is the row-normalised plan.
+// Requires: p in {1, 2}, eps > 0, h.size() == columns.size(), out sized rows.rows().
+void Softmin(int p, double eps, const Positionsd& rows, const ColumnPoints& columns,
+             const Eigen::VectorXd& h, Eigen::VectorXd* out, Positionsd* plan_gradient = nullptr);
+
+}  // namespace grain

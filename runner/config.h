@@ -1,0 +1,173 @@
+#pragma once
+// Strict YAML configuration bound to option structs (common/fields.h; DESIGN.md "Config").
+//
+// An unknown key, a value of the wrong type or out of its bounds is a UserError naming the
+// file and line (or the --set that gave it), the key, and the valid keys or range.
+#include <map>
+#include <string>
+#include <vector>
+
+#include <yaml-cpp/yaml.h>
+
+#include "common/error.h"
+#include "common/fields.h"
+
+namespace grain {
+
+// Where the values being read came from, for messages.
+struct ConfigOrigin {
+  std::string file;                              // the YAML file, or "" for defaults only
+  std::map<std::string, std::string> overrides;  // key path -> the --set text that set it
+};
+
+// Reads `path` ("" for an empty document) and applies overrides "a.b.c=value" (value is
+// YAML, e.g. 0.01, true, [1, 2]). Throws UserError for an unreadable file, YAML syntax
+// errors, or a malformed override.
+YAML::Node LoadYamlWithOverrides(const std::string& path, const std::vector<std::string>& overrides,
+                                 ConfigOrigin* origin);
+
+namespace config_internal {
+
+// "file:line: " or "--set a.b=1: " for the node at key path `key`.
+std::string Where(const YAML::Node& node, const std::string& key, const ConfigOrigin& origin);
+[[noreturn]] void Fail(const YAML::Node& node, const std::string& key, const ConfigOrigin& origin,
+                       const std::string& problem);
+// Throws for any key of the mapping `node` not in `known`, listing the valid keys.
+void RejectUnknownKeys(const YAML::Node& node, const std::string& prefix,
+                       const std::vector<std::string>& known, const ConfigOrigin& origin);
+std::string NodeText(const YAML::Node& node);
+
+template <class T>
+const char* TypeName() {
+  if constexpr (std::is_same_v<T, bool>) return "a boolean (true or false)";
+  else if constexpr (std::is_integral_v<T>) return "an integer";
+  else if constexpr (std::is_floating_point_v<T>) return "a number";
+  else return "a string";
+}
+
+class Reader {
+ public:
+  Reader(const YAML::Node& node, std::string prefix, const ConfigOrigin& origin)
+      : node_(node), prefix_(std::move(prefix)), origin_(origin) {}
+
+  template <class T>
+  void Field(const char* key, T& value, const char* /*doc*/, const Bounds& bounds = Bounds::Any()) {
+    known_.emplace_back(key);
+    const YAML::Node child = node_[key];
+    if (!child) return;  // absent: the struct's default stands
+    const std::string path = prefix_ + key;
+    if (!child.IsScalar()) {
+      Fail(child, path, origin_, "key '" + path + "' expects " + TypeName<T>() + ", got " +
+                                     (child.IsNull() ? "nothing" : "a " + Kind(child)));
+    }
+    T parsed{};
+    if (!YAML::convert<T>::decode(child, parsed)) {
+      Fail(child, path, origin_,
+           "key '" + path + "' expects " + TypeName<T>() + ", got '" + child.Scalar() + "'");
+    }
+    if constexpr (std::is_arithmetic_v<T> && !std::is_same_v<T, bool>) {
+      if (!bounds.Contains(static_cast<double>(parsed))) {
+        Fail(child, path, origin_,
+             "key '" + path + "' must be " + bounds.Describe() + " (got " + child.Scalar() + ")");
+      }
+    }
+    value = parsed;
+  }
+
+  template <class S>
+  void Section(const char* key, S& section, const char* /*doc*/) {
+    known_.emplace_back(key);
+    const YAML::Node child = node_[key];
+    if (!child) return;
+    const std::string path = prefix_ + key;
+    if (!child.IsMap()) {
+      Fail(child, path, origin_, "key '" + path + "' expects a mapping of keys, got " +
+                                     (child.IsNull() ? "nothing" : "a " + Kind(child)));
+    }
+    Reader inner(child, path + ".", origin_);
+    S::Fields(section, inner);
+    inner.Finish();
+  }
+
+  void Finish() const { RejectUnknownKeys(node_, prefix_, known_, origin_); }
+
+ private:
+  static std::string Kind(const YAML::Node& node) {
+    return node.IsMap() ? "mapping" : node.IsSequence() ? "list" : "value";
+  }
+  const YAML::Node node_;
+  std::string prefix_;
+  const ConfigOrigin& origin_;
+  std::vector<std::string> known_;
+};
+
+class Writer {
+ public:
+  explicit Writer(YAML::Emitter* out) : out_(*out) {}
+
+  template <class T>
+  void Field(const char* key, const T& value, const char* doc, const Bounds& = Bounds::Any()) {
+    out_ << YAML::Key << key << YAML::Value;
+    if constexpr (std::is_same_v<T, bool>) {
+      out_ << YAML::TrueFalseBool << value;
+    } else if constexpr (std::is_floating_point_v<T>) {
+      out_ << FormatNumber(static_cast<double>(value));
+    } else {
+      out_ << value;
+    }
+    out_ << YAML::Comment(doc);
+  }
+
+  template <class S>
+  void Section(const char* key, const S& section, const char* doc) {
+    out_ << YAML::Comment(doc) << YAML::Key << key << YAML::Value << YAML::BeginMap;
+    S::Fields(section, *this);
+    out_ << YAML::EndMap;
+  }
+
+ private:
+  YAML::Emitter& out_;
+};
+
+}  // namespace config_internal
+
+// Binds `node` to the option struct T strictly, then checks T::IsValid.
+template <class T>
+T BindConfig(const YAML::Node& node, const ConfigOrigin& origin) {
+  T config;
+  if (node && !node.IsNull()) {
+    if (!node.IsMap()) {
+      config_internal::Fail(node, "", origin, "the config must be a mapping of keys");
+    }
+    config_internal::Reader reader(node, "", origin);
+    T::Fields(config, reader);
+    reader.Finish();
+  }
+  std::string why;
+  if (!config.IsValid(&why)) {
+    throw UserError((origin.file.empty() ? std::string("config") : origin.file) + ": " + why);
+  }
+  return config;
+}
+
+// Reads `path` ("" for defaults only), applies the overrides, binds and validates.
+template <class T>
+T LoadConfig(const std::string& path, const std::vector<std::string>& overrides) {
+  ConfigOrigin origin;
+  const YAML::Node node = LoadYamlWithOverrides(path, overrides, &origin);
+  return BindConfig<T>(node, origin);
+}
+
+// The config as YAML that BindConfig reads back to the same struct, with each field's
+// documentation as a comment.
+template <class T>
+std::string ConfigToYaml(const T& config) {
+  YAML::Emitter out;
+  out << YAML::BeginMap;
+  config_internal::Writer writer(&out);
+  T::Fields(config, writer);
+  out << YAML::EndMap;
+  return std::string(out.c_str()) + "\n";
+}
+
+}  // namespace grain

@@ -1,0 +1,133 @@
+// The `grain` command line (CLI11). Bad input of any kind ends with a message on stderr
+// and exit code 2 (DESIGN.md, "Errors").
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "common/build_info.h"
+#include "common/error.h"
+#include "common/parallel.h"
+#include "runner/config.h"
+#include "runner/metric_command.h"
+
+namespace grain {
+namespace {
+
+constexpr int kUserErrorExit = 2;
+
+std::string VersionText() {
+  return std::string("grain ") + BuildVersion() + " (commit " + BuildCommit() + ", " +
+         BuildType() + " build)";
+}
+
+struct ConfigFlags {
+  std::string file;                // --config
+  std::vector<std::string> sets;  // --set key=value, in order
+};
+
+void AddConfigFlags(CLI::App* command, ConfigFlags* flags) {
+  command->add_option("--config", flags->file, "YAML config file (strict: unknown keys are errors)");
+  command->add_option("--set", flags->sets, "override a config key: --set sinkhorn.blur=0.01")
+      ->type_name("KEY=VALUE")
+      ->take_all();
+}
+
+int Main(int argc, char** argv) {
+  CLI::App app{"grain: batch experiment runner and benchmark harness for learned granular "
+               "manipulation"};
+  app.set_version_flag("--version", VersionText(), "print version, git commit and build type");
+  app.require_subcommand(1);
+  app.fallthrough();
+  int threads = 0;
+  app.add_option("--threads", threads,
+                 "threads for parallel kernels (default: OMP_NUM_THREADS, else all cores)")
+      ->check(CLI::PositiveNumber);
+
+  // grain metric
+  CLI::App* metric = app.add_subcommand("metric", "distance between two point clouds (.npy [N,3])");
+  MetricRequest request;
+  ConfigFlags metric_flags;
+  std::string blur, scaling, p;
+  bool no_debias = false;
+  metric->add_option("metric", request.metric, "sinkhorn, w2 or chamfer")->required();
+  metric->add_option("a", request.path_a, "first cloud, .npy float32/float64 [N,3]")->required();
+  metric->add_option("b", request.path_b, "second cloud, .npy float32/float64 [M,3]")->required();
+  metric->add_option("--blur", blur, "sinkhorn: final blur in metres (default 0.05)");
+  metric->add_option("--scaling", scaling, "sinkhorn: epsilon-scaling ratio in (0,1) (default 0.5)");
+  metric->add_option("--p", p, "sinkhorn: ground cost exponent, 1 or 2 (default 2)");
+  metric->add_flag("--no-debias", no_debias, "sinkhorn: entropic OT cost without debiasing");
+  metric->add_option("--gradient", request.gradient_path,
+                     "sinkhorn: write d value / d a as .npy [N,3] to this file");
+  AddConfigFlags(metric, &metric_flags);
+
+  // grain config
+  CLI::App* config = app.add_subcommand("config", "print a resolved config as YAML");
+  std::string schema, output;
+  ConfigFlags config_flags;
+  config->add_option("schema", schema, "which config: metric")->required();
+  config->add_option("-o,--output", output, "write to this file instead of stdout");
+  AddConfigFlags(config, &config_flags);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::Success& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    // Name an unknown command rather than CLI11's "A subcommand is required".
+    for (int i = 1; i < argc; ++i) {
+      const std::string word = argv[i];
+      if (word == "--threads") {
+        ++i;
+        continue;
+      }
+      if (word.empty() || word[0] == '-') continue;
+      if (app.get_subcommands([&](CLI::App* c) { return c->get_name() == word; }).empty()) {
+        std::cerr << "grain: error: unknown command '" << word
+                  << "'; valid commands: metric, config (see grain --help)" << std::endl;
+        return kUserErrorExit;
+      }
+      break;
+    }
+    app.exit(e);
+    return kUserErrorExit;
+  }
+
+  try {
+    if (threads > 0) SetThreadCount(threads);
+    if (metric->parsed()) {
+      // Flags are overrides like --set, so they are checked and reported the same way.
+      std::vector<std::string> sets = metric_flags.sets;
+      if (!blur.empty()) sets.push_back("sinkhorn.blur=" + blur);
+      if (!scaling.empty()) sets.push_back("sinkhorn.scaling=" + scaling);
+      if (!p.empty()) sets.push_back("sinkhorn.p=" + p);
+      if (no_debias) sets.push_back("sinkhorn.debias=false");
+      request.config = LoadConfig<MetricConfig>(metric_flags.file, sets);
+      std::cout << RunMetric(request) << std::endl;
+      return 0;
+    }
+    if (config->parsed()) {
+      if (schema != "metric") throw UserError("unknown config schema '" + schema + "'; valid: metric");
+      const std::string text = ConfigToYaml(LoadConfig<MetricConfig>(config_flags.file, config_flags.sets));
+      if (output.empty()) {
+        std::cout << text;
+      } else {
+        std::ofstream out(output);
+        if (!(out << text)) throw UserError(output + ": cannot write the config");
+      }
+      return 0;
+    }
+  } catch (const UserError& e) {
+    std::cerr << "grain: error: " << e.what() << std::endl;
+    return kUserErrorExit;
+  }
+  return 0;
+}
+
+}  // namespace
+}  // namespace grain
+
+int main(int argc, char** argv) { return grain::Main(argc, argv); }

@@ -1,0 +1,83 @@
+#include "runner/metric_command.h"
+
+#include <algorithm>
+#include <chrono>
+
+#include <nlohmann/json.hpp>
+
+#include "common/error.h"
+#include "common/parallel.h"
+#include "formats/npy.h"
+#include "metrics/chamfer.h"
+#include "metrics/wasserstein.h"
+
+namespace grain {
+
+const std::vector<std::string>& MetricNames() {
+  static const std::vector<std::string> names = {"sinkhorn", "w2", "chamfer"};
+  return names;
+}
+
+std::string RunMetric(const MetricRequest& request) {
+  const auto& names = MetricNames();
+  if (std::find(names.begin(), names.end(), request.metric) == names.end()) {
+    throw UserError("unknown metric '" + request.metric + "'; valid metrics: sinkhorn, w2, chamfer");
+  }
+  if (!request.gradient_path.empty() && request.metric != "sinkhorn") {
+    throw UserError("--gradient is available for the sinkhorn metric only");
+  }
+  std::string why;
+  if (!request.config.IsValid(&why)) throw UserError(why);
+
+  const Positionsd a = ReadPositions(request.path_a);
+  const Positionsd b = ReadPositions(request.path_b);
+
+  nlohmann::ordered_json out;
+  out["metric"] = request.metric;
+  out["value"] = nullptr;
+  out["n_a"] = a.rows();
+  out["n_b"] = b.rows();
+  out["dim"] = 3;
+  out["seconds"] = nullptr;
+  out["threads"] = ThreadCount();
+
+  const auto start = std::chrono::steady_clock::now();
+  if (request.metric == "sinkhorn") {
+    const SinkhornOptions& options = request.config.sinkhorn;
+    const SinkhornResult result =
+        SinkhornDivergence(a, b, options, /*gradient=*/!request.gradient_path.empty());
+    out["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    out["value"] = result.value;
+    out["epsilon_steps"] = result.epsilons.size();
+    out["blur"] = options.blur;
+    out["scaling"] = options.scaling;
+    out["p"] = options.p;
+    out["debias"] = options.debias;
+    out["diameter"] = result.diameter;
+    if (!request.gradient_path.empty()) {
+      WritePositions(request.gradient_path, result.gradient);
+      out["gradient"] = request.gradient_path;
+    }
+  } else if (request.metric == "w2") {
+    if (a.rows() != b.rows()) {
+      throw UserError(request.path_a + " has " + std::to_string(a.rows()) + " points and " +
+                      request.path_b + " has " + std::to_string(b.rows()) +
+                      ": exact W2 needs clouds of equal size; use `grain metric sinkhorn` for "
+                      "clouds of different sizes");
+    }
+    const ExactW2Result result = ExactW2(a, b);
+    out["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    out["value"] = result.w2;
+    out["w2_squared"] = result.w2_squared;
+    out["cost_sum"] = result.cost_sum;
+  } else {
+    const ChamferResult result = ChamferDistance(a, b);
+    out["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    out["value"] = result.value;
+    out["a_to_b"] = result.a_to_b;
+    out["b_to_a"] = result.b_to_a;
+  }
+  return out.dump();
+}
+
+}  // namespace grain

@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Installs every Debian package grain needs to build, test and benchmark.
+# Idempotent: when all packages are present it does not call apt at all.
+set -euo pipefail
+
+packages=(
+  # toolchain
+  build-essential cmake pkg-config git ccache
+  # numerics, optimisation
+  libeigen3-dev libceres-dev libgoogle-glog-dev libnlopt-cxx-dev libnlopt-dev
+  # images, video, off-screen rendering
+  libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-videoio-dev
+  libosmesa6-dev
+  # config, files, logging, CLI
+  libyaml-cpp-dev libhdf5-dev nlohmann-json3-dev libcli11-dev libspdlog-dev
+  # spatial search
+  libnanoflann-dev
+  # tests and benchmarks
+  libgtest-dev libgmock-dev libbenchmark-dev
+  # peer comparisons in bench/peers (run with /usr/bin/python3)
+  python3-numpy python3-scipy python3-pot
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "setup: all ${#packages[@]} packages present"
+  exit 0
+fi
+
+echo "setup: installing ${missing[*]}"
+sudo_cmd=()
+if [ "$(id -u)" -ne 0 ]; then sudo_cmd=(sudo); fi
+export DEBIAN_FRONTEND=noninteractive
+"${sudo_cmd[@]}" apt-get update -qq
+"${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Installs what is missing, configures, builds and runs every test.
+#   scripts/test.sh            # Release build in build/
+#   BUILD_DIR=out scripts/test.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+scripts/setup.sh
+
+build_dir=${BUILD_DIR:-build}
+jobs=${JOBS:-$(nproc)}
+cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release
+cmake --build "$build_dir" -j "$jobs"
+# Tests run two at a time; each keeps to one OpenMP thread unless it sets its own count,
+# so that parallel tests do not oversubscribe the cores.
+cd "$build_dir"
+OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} ctest --output-on-failure -j "$jobs" --timeout 600

@@ -1,0 +1,159 @@
+// Runs the built `grain` executable as a user would.
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "formats/npy.h"
+#include "tests/test_util.h"
+
+namespace grain {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Outcome {
+  int exit_code = -1;
+  std::string out;  // stdout
+  std::string err;  // stderr
+};
+
+class CliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    directory_ = fs::temp_directory_path() /
+                 ("grain_cli_test_" + std::to_string(::getpid()) + "_" +
+                  ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(directory_);
+    a_ = Path("a.npy");
+    b_ = Path("b.npy");
+    WritePositions(a_, testing::RandomCloud(60, 1));
+    WritePositions(b_, testing::RandomCloud(60, 2, {0.1, 0.2, 0.05}, {0.01, 0, 0}));
+  }
+  void TearDown() override { fs::remove_all(directory_); }
+
+  std::string Path(const std::string& name) const { return (directory_ / name).string(); }
+
+  Outcome Run(const std::string& arguments) const {
+    const std::string err_path = Path("stderr.txt");
+    const std::string command = std::string(GRAIN_EXECUTABLE) + " " + arguments + " 2>" + err_path;
+    Outcome outcome;
+    FILE* pipe = popen(command.c_str(), "r");
+    char buffer[4096];
+    while (size_t n = fread(buffer, 1, sizeof(buffer), pipe)) outcome.out.append(buffer, n);
+    const int status = pclose(pipe);
+    outcome.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    std::ifstream in(err_path);
+    outcome.err.assign(std::istreambuf_iterator<char>(in), {});
+    return outcome;
+  }
+
+  // Expects exit code 2, nothing on stdout, and `expected` in the message.
+  void ExpectUserError(const std::string& arguments, const std::string& expected) const {
+    const Outcome outcome = Run(arguments);
+    EXPECT_EQ(outcome.exit_code, 2) << arguments << "\n" << outcome.err;
+    EXPECT_NE(outcome.err.find(expected), std::string::npos)
+        << arguments << "\nstderr: " << outcome.err;
+    EXPECT_EQ(outcome.out, "") << arguments;
+  }
+
+  fs::path directory_;
+  std::string a_, b_;
+};
+
+TEST_F(CliTest, SinkhornPrintsOneJsonObjectWithTheDocumentedKeys) {
+  const Outcome outcome = Run("metric sinkhorn " + a_ + " " + b_ + " --threads 1");
+  ASSERT_EQ(outcome.exit_code, 0) << outcome.err;
+  const auto json = nlohmann::json::parse(outcome.out);
+  for (const char* key : {"metric", "value", "n_a", "n_b", "dim", "seconds", "threads",
+                          "epsilon_steps", "blur", "scaling", "p", "debias"}) {
+    EXPECT_TRUE(json.contains(key)) << key;
+  }
+  EXPECT_EQ(json["metric"], "sinkhorn");
+  EXPECT_EQ(json["n_a"], 60);
+  EXPECT_EQ(json["dim"], 3);
+  EXPECT_EQ(json["threads"], 1);
+  EXPECT_EQ(json["blur"], 0.05);
+  EXPECT_GT(json["value"].get<double>(), 0);
+}
+
+TEST_F(CliTest, FlagsReachTheSinkhornOptions) {
+  const Outcome outcome = Run("metric sinkhorn " + a_ + " " + b_ + " --blur 0.01 --scaling 0.7 --p 1 --no-debias");
+  ASSERT_EQ(outcome.exit_code, 0) << outcome.err;
+  const auto json = nlohmann::json::parse(outcome.out);
+  EXPECT_EQ(json["blur"], 0.01);
+  EXPECT_EQ(json["scaling"], 0.7);
+  EXPECT_EQ(json["p"], 1);
+  EXPECT_EQ(json["debias"], false);
+}
+
+TEST_F(CliTest, W2AndChamferPrintTheirExtras) {
+  Outcome outcome = Run("metric w2 " + a_ + " " + b_);
+  ASSERT_EQ(outcome.exit_code, 0) << outcome.err;
+  auto json = nlohmann::json::parse(outcome.out);
+  EXPECT_NEAR(json["value"].get<double>(), std::sqrt(json["w2_squared"].get<double>()), 1e-15);
+  EXPECT_NEAR(json["cost_sum"].get<double>(), 60 * json["w2_squared"].get<double>(), 1e-15);
+  outcome = Run("metric chamfer " + a_ + " " + b_);
+  ASSERT_EQ(outcome.exit_code, 0) << outcome.err;
+  json = nlohmann::json::parse(outcome.out);
+  EXPECT_EQ(json["metric"], "chamfer");
+}
+
+TEST_F(CliTest, VersionAndHelpExitZero) {
+  const Outcome version = Run("--version");
+  EXPECT_EQ(version.exit_code, 0);
+  EXPECT_NE(version.out.find("commit"), std::string::npos) << version.out;
+  EXPECT_EQ(Run("metric --help").exit_code, 0);
+  EXPECT_EQ(Run("config --help").exit_code, 0);
+}
+
+TEST_F(CliTest, BadInputsExitTwoWithAMessageNamingTheProblem) {
+  std::ofstream(Path("text.npy")) << "not numpy";
+  WriteNpy(Path("dim2.npy"), std::vector<double>(10, 0.0).data(), {5, 2});
+  WriteNpy(Path("rank1.npy"), std::vector<double>(6, 0.0).data(), {6});
+  WriteNpy(Path("empty.npy"), nullptr, {0, 3});
+  std::vector<double> with_nan(9, 0.0);
+  with_nan[4] = NAN;
+  WriteNpy(Path("nan.npy"), with_nan.data(), {3, 3});
+  WritePositions(Path("small.npy"), testing::RandomCloud(10, 3));
+
+  const std::string ab = a_ + " " + b_;
+  ExpectUserError("metric sinkhorn " + Path("missing.npy") + " " + b_, "missing.npy: no such file");
+  ExpectUserError("metric sinkhorn " + Path("text.npy") + " " + b_, "text.npy: not an .npy file");
+  ExpectUserError("metric sinkhorn " + a_ + " " + Path("dim2.npy"), "dim2.npy: expected a point cloud of shape [N,3]");
+  ExpectUserError("metric chamfer " + Path("rank1.npy") + " " + b_, "got an array of shape [6]");
+  ExpectUserError("metric sinkhorn " + Path("empty.npy") + " " + b_, "empty point cloud");
+  ExpectUserError("metric sinkhorn " + a_ + " " + Path("nan.npy"), "nan.npy: point 1 has a NaN");
+  ExpectUserError("metric sinkhorn " + ab + " --blur 0", "must be > 0 (got 0)");
+  ExpectUserError("metric sinkhorn " + ab + " --blur -1", "must be > 0");
+  ExpectUserError("metric sinkhorn " + ab + " --scaling 1.5", "must be in (0, 1)");
+  ExpectUserError("metric sinkhorn " + ab + " --p 3", "one of 1, 2");
+  ExpectUserError("metric sinkhorn " + ab + " --blur abc", "expects a number, got 'abc'");
+  ExpectUserError("metric emd " + ab, "unknown metric 'emd'; valid metrics: sinkhorn, w2, chamfer");
+  ExpectUserError("metric w2 " + a_ + " " + Path("small.npy"), "use `grain metric sinkhorn`");
+  ExpectUserError("metric sinkhorn " + ab + " --set sinkhorn.blr=1", "unknown key 'sinkhorn.blr'");
+  ExpectUserError("metric sinkhorn " + ab + " --threads 0", "--threads");
+  ExpectUserError("metric sinkhorn " + ab + " --config " + Path("absent.yaml"), "absent.yaml: no such config file");
+  ExpectUserError("frobnicate", "frobnicate");
+}
+
+TEST_F(CliTest, ConfigCommandWritesAResolvedConfigThatMetricReads) {
+  const std::string config = Path("resolved.yaml");
+  ASSERT_EQ(Run("config metric --set sinkhorn.blur=0.02 -o " + config).exit_code, 0);
+  const Outcome outcome = Run("metric sinkhorn " + a_ + " " + b_ + " --config " + config);
+  ASSERT_EQ(outcome.exit_code, 0) << outcome.err;
+  EXPECT_EQ(nlohmann::json::parse(outcome.out)["blur"], 0.02);
+}
+
+TEST_F(CliTest, GradientFileHasOneRowPerPointOfA) {
+  const Outcome outcome = Run("metric sinkhorn " + a_ + " " + b_ + " --gradient " + Path("grad.npy"));
+  ASSERT_EQ(outcome.exit_code, 0) << outcome.err;
+  EXPECT_EQ(ReadPositions(Path("grad.npy")).rows(), 60);
+}
+
+}  // namespace
+}  // namespace grain
