@@ -1,5 +1,6 @@
 #include "metrics/sinkhorn.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "common/error.h"
@@ -29,6 +30,67 @@ double BoundingDiameter(const Positionsd& x, const Positionsd& y) {
   const Eigen::RowVector3d low = x.colwise().minCoeff().cwiseMin(y.colwise().minCoeff());
   const Eigen::RowVector3d high = x.colwise().maxCoeff().cwiseMax(y.colwise().maxCoeff());
   return (high - low).norm();
+}
+
+// L1 distance between the weights w and the marginal of a plan whose potential moves from
+// `before` to `after` in one softmin update: that marginal is w exp((before - after)/eps).
+double MarginalError(const Eigen::VectorXd& weights, const Eigen::VectorXd& before,
+                     const Eigen::VectorXd& after, double eps) {
+  return (weights.array() * (1.0 - ((before - after).array() / eps).exp()).abs()).sum();
+}
+
+// Sinkhorn iterations at a fixed epsilon (alternating for OT(a,b), averaged for the
+// symmetric self-transport problems) until every plan's marginal error is at most
+// options.marginal_tolerance, or options.max_final_iterations.
+//
+// OT(a,b) is over-relaxed, f <- f + omega (T(g) - f) (Thibault et al. 2021, "Overrelaxed
+// Sinkhorn-Knopp algorithm for regularized optimal transport"): the first iterations are
+// plain (omega = 1) and measure the linear convergence rate kappa of the marginal error;
+// then omega = 2 / (1 + sqrt(1 - kappa)), the optimal relaxation of a linear iteration
+// with that rate. The fixed point, hence the result, is the same; only the count changes.
+void ConvergeAtFinalEpsilon(const SinkhornOptions& options, double eps, const Positionsd& x,
+                            const ColumnPoints& x_columns, const Eigen::VectorXd& a,
+                            const Eigen::VectorXd& a_log, const Positionsd& y,
+                            const ColumnPoints& y_columns, const Eigen::VectorXd& b,
+                            const Eigen::VectorXd& b_log, Eigen::VectorXd* f_ba,
+                            Eigen::VectorXd* g_ab, Eigen::VectorXd* f_aa, Eigen::VectorXd* g_bb,
+                            SinkhornResult* result) {
+  const int p = options.p;
+  const bool debias = options.debias;
+  Eigen::VectorXd updated_f(x.rows()), updated_g(y.rows());
+  bool self_converged = !debias;
+  result->converged = false;
+  constexpr int kPlainIterations = 4;  // iterations that measure the rate
+  double omega = 1.0, previous_error = 0;
+  while (result->final_iterations < options.max_final_iterations) {
+    ++result->final_iterations;
+    Softmin(p, eps, x, y_columns, b_log + *g_ab / eps, &updated_f);
+    *f_ba += omega * (updated_f - *f_ba);
+    Softmin(p, eps, y, x_columns, a_log + *f_ba / eps, &updated_g);
+    double error = MarginalError(b, *g_ab, updated_g, eps);
+    *g_ab += omega * (updated_g - *g_ab);
+    if (result->final_iterations == kPlainIterations && previous_error > 0) {
+      const double kappa = error / previous_error;
+      if (kappa > 0 && kappa < 1) omega = 2.0 / (1.0 + std::sqrt(1.0 - kappa));
+    }
+    previous_error = error;
+    if (!self_converged) {
+      Softmin(p, eps, x, x_columns, a_log + *f_aa / eps, &updated_f);
+      Softmin(p, eps, y, y_columns, b_log + *g_bb / eps, &updated_g);
+      const double self_error = std::max(MarginalError(a, *f_aa, updated_f, eps),
+                                         MarginalError(b, *g_bb, updated_g, eps));
+      *f_aa = 0.5 * (*f_aa + updated_f);
+      *g_bb = 0.5 * (*g_bb + updated_g);
+      // The symmetric problems converge much faster; once settled they are left alone.
+      self_converged = self_error <= options.marginal_tolerance;
+      error = std::max(error, self_error);
+    }
+    result->marginal_error = error;
+    if (error <= options.marginal_tolerance && self_converged) {
+      result->converged = true;
+      return;
+    }
+  }
 }
 
 }  // namespace
@@ -107,14 +169,22 @@ SinkhornResult SinkhornDivergence(const Positionsd& x, const Eigen::VectorXd& a,
       g_bb = 0.5 * (g_bb + gt_bb);
     }
   }
+  if (options.marginal_tolerance > 0) {
+    ConvergeAtFinalEpsilon(options, eps, x, x_columns, a, a_log, y, y_columns, b, b_log,
+                           &f_ba, &g_ab, &f_aa, &g_bb, &result);
+  }
 
   // Last extrapolation at eps = blur^p: one plain simultaneous update. The gradient comes
   // from this step alone, the previous potentials held fixed (the envelope theorem).
   Positionsd grad_ab, grad_aa;
-  Softmin(p, eps, x, y_columns, b_log + g_ab / eps, &ft_ba, gradient ? &grad_ab : nullptr);
+  Eigen::VectorXd row_cost;
+  Softmin(p, eps, x, y_columns, b_log + g_ab / eps, &ft_ba,
+          {.gradient = gradient ? &grad_ab : nullptr, .cost = &row_cost});
+  result.transport_cost = a.dot(row_cost);
   Softmin(p, eps, y, x_columns, a_log + f_ba / eps, &gt_ab);
   if (debias) {
-    Softmin(p, eps, x, x_columns, a_log + f_aa / eps, &ft_aa, gradient ? &grad_aa : nullptr);
+    Softmin(p, eps, x, x_columns, a_log + f_aa / eps, &ft_aa,
+            {.gradient = gradient ? &grad_aa : nullptr});
     Softmin(p, eps, y, y_columns, b_log + g_bb / eps, &gt_bb);
   }
 

@@ -21,6 +21,11 @@ struct SinkhornOptions {
                          // steps and converges better
   bool debias = true;    // true: OT(a,b) - OT(a,a)/2 - OT(b,b)/2, zero for equal clouds;
                          // false: the entropic OT cost OT_eps(a,b) alone
+  double marginal_tolerance = 0;  // 0: GeomLoss (one pass per epsilon). > 0: then Sinkhorn
+                                  // iterations at blur^p until the plans' marginals are
+                                  // within this (L1) of the weights, as POT's stopThr:
+                                  // converged values, slower
+  int max_final_iterations = 10000;  // cap on those extra iterations
 
   bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
 
@@ -32,6 +37,11 @@ struct SinkhornOptions {
             Bounds::Positive());
     v.Field("scaling", self.scaling, "epsilon-scaling ratio per step", Bounds::Open(0, 1));
     v.Field("debias", self.debias, "subtract the self-transport terms (Sinkhorn divergence)");
+    v.Field("marginal_tolerance", self.marginal_tolerance,
+            "0 = GeomLoss; > 0 = iterate at the final epsilon until the plans' marginals "
+            "are this close (L1) to the weights", Bounds::AtLeast(0));
+    v.Field("max_final_iterations", self.max_final_iterations,
+            "cap on the iterations at the final epsilon", Bounds::AtLeast(1));
   }
 };
 
@@ -39,6 +49,12 @@ struct SinkhornResult {
   double value = 0;               // the divergence (or OT_eps without debias)
   double diameter = 0;            // m; bounding-box diagonal of both clouds together
   std::vector<double> epsilons;   // the epsilon schedule, coarse to fine
+  int final_iterations = 0;       // iterations at the final epsilon beyond the schedule
+  double marginal_error = 0;      // L1 marginal error of the plans when they stopped (0
+                                  // when marginal_tolerance is 0: not measured)
+  bool converged = true;          // false when max_final_iterations stopped them first
+  double transport_cost = 0;      // <pi, C> of the a-b plan of the last step (POT's
+                                  // sinkhorn2 value when converged, with C = M/2 for p = 2)
   Eigen::VectorXd f_ba;           // [N] dual potential on x of OT(a,b), at eps = blur^p
   Eigen::VectorXd g_ab;           // [M] dual potential on y of OT(a,b)
   Eigen::VectorXd f_aa;           // [N] potential of OT(a,a); empty without debias

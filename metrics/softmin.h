@@ -17,12 +17,18 @@ struct ColumnPoints {
 // |x-y| = sqrt(max(|x-y|^2, 1e-8))), |x-y|^2 / 2 for p = 2.
 double GroundCost(int p, const double* x, const double* y);
 
+// What the plan of a softmin gives besides the softmin itself.
+struct PlanOutputs {
+  Positionsd* gradient = nullptr;  // [N,3] row i: sum_j P_ij grad_x C(row_i, column_j)
+  Eigen::VectorXd* cost = nullptr;  // [N] row i: sum_j P_ij C(row_i, column_j)
+};
+
 // out_i = -eps * log sum_j exp(h_j - C(row_i, column_j) / eps)   (GeomLoss's softmin),
-// computed with the row's maximum taken out, in parallel over rows.
-// With plan_gradient, also writes sum_j P_ij grad_x C(row_i, column_j) to its row i, where
-// P_ij = exp(h_j - C_ij/eps) / sum_k exp(h_k - C_ik/eps) is the row-normalised plan.
+// computed with the row's maximum taken out, in parallel over rows. With `plan`, also the
+// averages under P_ij = exp(h_j - C_ij/eps) / sum_k exp(h_k - C_ik/eps), the row-normalised
+// transport plan.
 // Requires: p in {1, 2}, eps > 0, h.size() == columns.size(), out sized rows.rows().
 void Softmin(int p, double eps, const Positionsd& rows, const ColumnPoints& columns,
-             const Eigen::VectorXd& h, Eigen::VectorXd* out, Positionsd* plan_gradient = nullptr);
+             const Eigen::VectorXd& h, Eigen::VectorXd* out, const PlanOutputs& plan = {});
 
 }  // namespace grain

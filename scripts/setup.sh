@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Installs every Debian package grain needs to build, test and benchmark.
 # Idempotent: when all packages are present it does not call apt at all.
+#   scripts/setup.sh           # build, test, benchmark, peer scripts (POT, scipy)
+#   scripts/setup.sh --peers   # also PyTorch, for the GeomLoss peer in bench/peers
 set -euo pipefail
 
 packages=(
@@ -20,6 +22,9 @@ packages=(
   # peer comparisons in bench/peers (run with /usr/bin/python3)
   python3-numpy python3-scipy python3-pot
 )
+if [ "${1:-}" = "--peers" ]; then
+  packages+=(python3-torch)
+fi
 
 missing=()
 for p in "${packages[@]}"; do

@@ -113,6 +113,33 @@ TEST(SinkhornTest, ConvergesToFixedEpsilonSinkhornWithFineScaling) {
   }
 }
 
+TEST(SinkhornTest, MarginalToleranceConvergesToFixedEpsilonSinkhornAtSmallBlur) {
+  const Positionsd x = RandomCloud(40, 4), y = RandomCloud(30, 5, {0.1, 0.2, 0.05}, {0.03, 0.01, 0});
+  SinkhornOptions options;
+  options.marginal_tolerance = 1e-13;
+  const SinkhornResult result = SinkhornDivergence(x, y, options);
+  EXPECT_TRUE(result.converged);
+  EXPECT_GT(result.final_iterations, 0);
+  const double truth = ConvergedDivergence(x, y, 2, options.blur);
+  EXPECT_NEAR(result.value, truth, 1e-9 * std::abs(truth));
+}
+
+TEST(SinkhornTest, ConvergedTransportCostMatchesPotSinkhorn2OnReferenceClouds) {
+  // POT's sinkhorn2(a, b, M = |x-y|^2, reg) is <pi, M> of the converged entropic plan; the
+  // same plan is grain's with cost |x-y|^2 / 2 at epsilon = reg / 2, without debiasing.
+  const auto reference = testing::ReadJson(DataPath("ot/reference.json"))["pot_sinkhorn2"];
+  const Positionsd x = ReadPositions(DataPath("ot/ot_N500_x.npy"));
+  const Positionsd y = ReadPositions(DataPath("ot/ot_N500_y.npy"));
+  SinkhornOptions options;
+  options.debias = false;
+  options.blur = std::sqrt(0.0025 / 2);
+  options.marginal_tolerance = 1e-9;  // POT's stopThr
+  const SinkhornResult result = SinkhornDivergence(x, y, options);
+  ASSERT_TRUE(result.converged);
+  const double expected = reference["value"].get<double>();
+  EXPECT_NEAR(2 * result.transport_cost, expected, 1e-6 * expected);
+}
+
 TEST(SinkhornTest, DebiasOffGivesEntropicOTCost) {
   const Positionsd x = RandomCloud(40, 6), y = RandomCloud(35, 7, {0.1, 0.2, 0.05}, {0.01, 0.02, 0});
   SinkhornOptions options;
