@@ -26,12 +26,6 @@ void RequireCloud(const Positionsd& points, const Eigen::VectorXd& weights, cons
   }
 }
 
-double BoundingDiameter(const Positionsd& x, const Positionsd& y) {
-  const Eigen::RowVector3d low = x.colwise().minCoeff().cwiseMin(y.colwise().minCoeff());
-  const Eigen::RowVector3d high = x.colwise().maxCoeff().cwiseMax(y.colwise().maxCoeff());
-  return (high - low).norm();
-}
-
 // L1 distance between the weights w and the marginal of a plan whose potential moves from
 // `before` to `after` in one softmin update: that marginal is w exp((before - after)/eps).
 double MarginalError(const Eigen::VectorXd& weights, const Eigen::VectorXd& before,
@@ -94,6 +88,12 @@ void ConvergeAtFinalEpsilon(const SinkhornOptions& options, double eps, const Po
 }
 
 }  // namespace
+
+double BoundingDiameter(const Positionsd& x, const Positionsd& y) {
+  const Eigen::RowVector3d low = x.colwise().minCoeff().cwiseMin(y.colwise().minCoeff());
+  const Eigen::RowVector3d high = x.colwise().maxCoeff().cwiseMax(y.colwise().maxCoeff());
+  return (high - low).norm();
+}
 
 std::vector<double> EpsilonSchedule(int p, double diameter, double blur, double scaling) {
   std::vector<double> schedule{std::pow(diameter, p)};

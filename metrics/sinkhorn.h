@@ -74,6 +74,10 @@ SinkhornResult SinkhornDivergence(const Positionsd& x, const Eigen::VectorXd& a,
 SinkhornResult SinkhornDivergence(const Positionsd& x, const Positionsd& y,
                                   const SinkhornOptions& options, bool gradient = false);
 
+// The norm of the bounding box diagonal of both clouds together (GeomLoss's diameter).
+// Requires: x and y non-empty.
+double BoundingDiameter(const Positionsd& x, const Positionsd& y);
+
 // GeomLoss's epsilon schedule: [diameter^p] + exp(arange(p ln diameter, p ln blur,
 // p ln scaling)) + [blur^p].
 std::vector<double> EpsilonSchedule(int p, double diameter, double blur, double scaling);

@@ -1,10 +1,12 @@
 #include "metrics/wasserstein.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
 #include "common/error.h"
 #include "metrics/assignment.h"
+#include "metrics/sinkhorn.h"
 
 namespace grain {
 
@@ -23,18 +25,17 @@ ExactW2Result ExactW2(const Positionsd& x, const Positionsd& y) {
     throw UserError("exact W2: too many points (" + std::to_string(x.rows()) + ")");
   }
   const int n = static_cast<int>(x.rows());
-  std::vector<double> cost(static_cast<size_t>(n) * n);
-#pragma omp parallel for schedule(static)
-  for (int i = 0; i < n; ++i) {
-    double* row = cost.data() + static_cast<size_t>(i) * n;
-    const double x0 = x(i, 0), x1 = x(i, 1), x2 = x(i, 2);
-    for (int j = 0; j < n; ++j) {
-      const double d0 = x0 - y(j, 0), d1 = x1 - y(j, 1), d2 = x2 - y(j, 2);
-      row[j] = d0 * d0 + d1 * d1 + d2 * d2;
-    }
-  }
+  // Warm prices, used only for far-apart clouds: the entropic dual potential on y at a blur
+  // of 1/50 of the clouds' diameter (scaled from GeomLoss's cost |x-y|^2/2 to |x-y|^2).
+  const WarmPrices warm_prices = [&x, &y]() {
+    SinkhornOptions options;
+    options.debias = false;
+    options.blur = std::max(BoundingDiameter(x, y) / 50, 1e-12);
+    const Eigen::VectorXd potential = 2 * SinkhornDivergence(x, y, options).g_ab;
+    return std::vector<double>(potential.data(), potential.data() + potential.size());
+  };
   ExactW2Result result;
-  result.match = SolveAssignment(cost.data(), n);
+  result.match = SolveSquaredDistanceAssignment(x, y, warm_prices);
   for (int i = 0; i < n; ++i) result.cost_sum += (x.row(i) - y.row(result.match[i])).squaredNorm();
   result.w2_squared = result.cost_sum / n;
   result.w2 = std::sqrt(result.w2_squared);

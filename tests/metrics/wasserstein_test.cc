@@ -9,6 +9,7 @@
 #include "common/error.h"
 #include "formats/npy.h"
 #include "metrics/assignment.h"
+#include "metrics/sinkhorn.h"
 #include "tests/test_util.h"
 
 namespace grain {
@@ -96,6 +97,49 @@ TEST(ExactW2Test, AgreesWithAssignmentOnAdversarialCosts) {
     } while (std::next_permutation(permutation.begin(), permutation.end()));
     EXPECT_EQ(sum, best) << "seed " << seed;
   }
+}
+
+TEST(ExactW2Test, AnyStartingPricesGiveTheSameOptimum) {
+  // Prices only change where the solver starts; the optimum is the same.
+  const Positionsd x = RandomCloud(150, 31), y = RandomCloud(150, 32);
+  std::vector<double> cost(150 * 150);
+  for (int i = 0; i < 150; ++i) {
+    for (int j = 0; j < 150; ++j) cost[i * 150 + j] = (x.row(i) - y.row(j)).squaredNorm();
+  }
+  const auto sum_of = [&](const std::vector<int>& match) {
+    double sum = 0;
+    for (int i = 0; i < 150; ++i) sum += cost[i * 150 + match[i]];
+    return sum;
+  };
+  const double cold = sum_of(SolveAssignment(cost.data(), 150));
+  std::mt19937_64 generator(33);
+  std::uniform_real_distribution<double> price(-0.05, 0.05);
+  for (int trial = 0; trial < 5; ++trial) {
+    std::vector<double> prices(150);
+    for (double& p : prices) p = price(generator);
+    EXPECT_NEAR(sum_of(SolveAssignment(cost.data(), 150, prices.data())), cold, 1e-14);
+  }
+}
+
+TEST(ExactW2Test, FarApartCloudsTakeWarmPricesAndStayExact) {
+  // A cloud and its translate by far more than its size: nearly every column's cheapest
+  // row is the same extreme point, so the warm start is taken; the matching must still be
+  // the translation (W2 = |t|).
+  const Positionsd x = RandomCloud(400, 34);
+  const Eigen::RowVector3d shift(0.0, 2.0, 0.5);
+  const Positionsd y = x.rowwise() + shift;
+  bool asked = false;
+  const std::vector<int> match = SolveSquaredDistanceAssignment(x, y, [&]() {
+    asked = true;
+    SinkhornOptions options;
+    options.debias = false;
+    options.blur = 0.005;
+    const Eigen::VectorXd potential = 2 * SinkhornDivergence(x, y, options).g_ab;
+    return std::vector<double>(potential.data(), potential.data() + potential.size());
+  });
+  EXPECT_TRUE(asked);
+  for (int i = 0; i < 400; ++i) EXPECT_EQ(match[i], i);
+  EXPECT_NEAR(ExactW2(x, y).w2, shift.norm(), 1e-12);
 }
 
 TEST(ExactW2Test, UnequalSizesErrorSuggestsSinkhorn) {
