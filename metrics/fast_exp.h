@@ -7,7 +7,7 @@
 
 namespace grain {
 
-// exp(x) for x <= 0 with relative error below 4e-16 (tested against std::exp). Inputs below
+// exp(x) for x <= 0 with relative error below 6e-16 (tested against std::exp). Inputs below
 // -700 return exp(-700) ~ 1e-304 instead of a denormal or zero: every caller adds the
 // results to a sum that holds at least 1, where such terms do not count.
 inline double ExpNonPositive(double x) {
@@ -20,19 +20,19 @@ inline double ExpNonPositive(double x) {
   const double shifted = std::fma(x, kLog2e, kShift);
   const double n = shifted - kShift;
   const double r = std::fma(-n, kLn2Low, std::fma(-n, kLn2High, x));
-  // Taylor series of exp(r) to degree 12: truncation below 2e-16 relative on |r| <= ln2/2.
-  double p = 1.0 / 479001600.0;
-  p = std::fma(p, r, 1.0 / 39916800.0);
-  p = std::fma(p, r, 1.0 / 3628800.0);
-  p = std::fma(p, r, 1.0 / 362880.0);
-  p = std::fma(p, r, 1.0 / 40320.0);
-  p = std::fma(p, r, 1.0 / 5040.0);
-  p = std::fma(p, r, 1.0 / 720.0);
-  p = std::fma(p, r, 1.0 / 120.0);
-  p = std::fma(p, r, 1.0 / 24.0);
-  p = std::fma(p, r, 1.0 / 6.0);
-  p = std::fma(p, r, 0.5);
-  p = std::fma(p, r, 1.0);
+  // exp(r) by its degree-10 Chebyshev interpolant on [-ln2/2, ln2/2] (coefficients
+  // computed at 40 digits and rounded; error below 5e-16 relative with the rounding of
+  // this evaluation).
+  double p = 2.7626357241447223e-07;
+  p = std::fma(p, r, 2.764018079620985e-06);
+  p = std::fma(p, r, 2.4801504346997686e-05);
+  p = std::fma(p, r, 0.00019841170270440067);
+  p = std::fma(p, r, 0.0013888888932488599);
+  p = std::fma(p, r, 0.008333333385667782);
+  p = std::fma(p, r, 0.04166666666657314);
+  p = std::fma(p, r, 0.16666666666554406);
+  p = std::fma(p, r, 0.5000000000000006);
+  p = std::fma(p, r, 1.0000000000000067);
   p = std::fma(p, r, 1.0);
   const int64_t exponent = std::bit_cast<int64_t>(shifted) - std::bit_cast<int64_t>(kShift);
   return p * std::bit_cast<double>((exponent + 1023) << 52);
