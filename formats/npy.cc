@@ -179,6 +179,23 @@ Positionsd ReadPositions(const std::string& path) {
   return positions;
 }
 
+Eigen::VectorXd ReadWeights(const std::string& path, size_t count) {
+  NpyArray array = ReadNpy(path);
+  if (array.shape.size() != 1 || array.shape[0] != count) {
+    Fail(path, "expected weights of shape [" + std::to_string(count) +
+                   "] (one per point), got an array of shape " + ShapeText(array.shape));
+  }
+  Eigen::VectorXd weights = Eigen::Map<const Eigen::VectorXd>(array.data.data(), static_cast<Eigen::Index>(count));
+  for (Eigen::Index i = 0; i < weights.size(); ++i) {
+    if (!std::isfinite(weights(i)) || weights(i) < 0) {
+      Fail(path, "weight " + std::to_string(i) + " is " + std::to_string(weights(i)) +
+                     "; weights must be finite and non-negative");
+    }
+  }
+  if (!(weights.sum() > 0)) Fail(path, "all weights are zero");
+  return weights;
+}
+
 void WriteNpy(const std::string& path, const double* data, const std::vector<size_t>& shape) {
   std::string dict = "{'descr': '<f8', 'fortran_order': False, 'shape': (";
   size_t count = 1;

@@ -23,6 +23,10 @@ NpyArray ReadNpy(const std::string& path);
 // Throws UserError naming `path` and the problem otherwise.
 Positionsd ReadPositions(const std::string& path);
 
+// Reads point weights: an .npy array of shape [count] with finite, non-negative values that
+// are not all zero. Throws UserError naming `path` and the problem otherwise.
+Eigen::VectorXd ReadWeights(const std::string& path, size_t count);
+
 // Writes `data` (C order, prod(shape) values) as a little-endian float64 .npy file.
 // Writes to a temporary file beside `path` and renames it, so `path` is either the old
 // file or the complete new one. Throws UserError when the file cannot be written.

@@ -23,8 +23,9 @@ struct CloudAdaptor {
 using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, CloudAdaptor>,
                                                  CloudAdaptor, 3, uint32_t>;
 
-// Mean over `queries` of the squared distance to the nearest point of `targets`.
-double MeanNearestSquared(const Positionsd& queries, const Positionsd& targets) {
+// Weighted mean over `queries` of the squared distance to the nearest point of `targets`.
+double MeanNearestSquared(const Positionsd& queries, const Eigen::VectorXd& weights,
+                          const Positionsd& targets) {
   const CloudAdaptor adaptor{targets};
   const Tree tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(10));
   double sum = 0;
@@ -34,23 +35,39 @@ double MeanNearestSquared(const Positionsd& queries, const Positionsd& targets) 
     uint32_t index = 0;
     double squared = 0;
     tree.knnSearch(query, 1, &index, &squared);
-    sum += squared;
+    sum += weights(i) * squared;
   }
-  return sum / static_cast<double>(queries.rows());
+  return sum / weights.sum();
+}
+
+void RequireCloud(const Positionsd& points, const Eigen::VectorXd& weights, const char* name) {
+  const std::string cloud(name);
+  if (points.rows() == 0) throw UserError("Chamfer distance: cloud " + cloud + " is empty");
+  if (!points.allFinite()) {
+    throw UserError("Chamfer distance: cloud " + cloud + " has NaN or infinite coordinates");
+  }
+  if (weights.size() != points.rows() || !weights.allFinite() ||
+      (weights.array() < 0).any() || !(weights.sum() > 0)) {
+    throw UserError("Chamfer distance: cloud " + cloud +
+                    " needs one finite, non-negative weight per point, not all zero");
+  }
 }
 
 }  // namespace
 
-ChamferResult ChamferDistance(const Positionsd& a, const Positionsd& b) {
-  if (a.rows() == 0 || b.rows() == 0) throw UserError("Chamfer distance: a cloud is empty");
-  if (!a.allFinite() || !b.allFinite()) {
-    throw UserError("Chamfer distance: a cloud has NaN or infinite coordinates");
-  }
+ChamferResult ChamferDistance(const Positionsd& a, const Eigen::VectorXd& a_weights,
+                              const Positionsd& b, const Eigen::VectorXd& b_weights) {
+  RequireCloud(a, a_weights, "a");
+  RequireCloud(b, b_weights, "b");
   ChamferResult result;
-  result.a_to_b = MeanNearestSquared(a, b);
-  result.b_to_a = MeanNearestSquared(b, a);
+  result.a_to_b = MeanNearestSquared(a, a_weights, b);
+  result.b_to_a = MeanNearestSquared(b, b_weights, a);
   result.value = result.a_to_b + result.b_to_a;
   return result;
+}
+
+ChamferResult ChamferDistance(const Positionsd& a, const Positionsd& b) {
+  return ChamferDistance(a, Eigen::VectorXd::Ones(a.rows()), b, Eigen::VectorXd::Ones(b.rows()));
 }
 
 }  // namespace grain

@@ -62,6 +62,10 @@ int Main(int argc, char** argv) {
   metric->add_flag("--no-debias", no_debias, "sinkhorn: entropic OT cost without debiasing");
   metric->add_option("--gradient", request.gradient_path,
                      "sinkhorn: write d value / d a as .npy [N,3] to this file");
+  metric->add_option("--weights-a", request.weights_a_path,
+                     "sinkhorn, chamfer: weights of a, .npy [N] (default uniform)");
+  metric->add_option("--weights-b", request.weights_b_path,
+                     "sinkhorn, chamfer: weights of b, .npy [M] (default uniform)");
   AddConfigFlags(metric, &metric_flags);
 
   // grain config

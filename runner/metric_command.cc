@@ -5,6 +5,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "common/build_info.h"
 #include "common/error.h"
 #include "common/parallel.h"
 #include "formats/npy.h"
@@ -29,8 +30,20 @@ std::string RunMetric(const MetricRequest& request) {
   std::string why;
   if (!request.config.IsValid(&why)) throw UserError(why);
 
+  const bool weighted = !request.weights_a_path.empty() || !request.weights_b_path.empty();
+  if (weighted && request.metric == "w2") {
+    throw UserError("exact W2 takes uniform weights; for weighted clouds use `grain metric sinkhorn`");
+  }
   const Positionsd a = ReadPositions(request.path_a);
   const Positionsd b = ReadPositions(request.path_b);
+  // Uniform unless given, then normalised to sum 1.
+  const auto weights_of = [](const std::string& path, const Positionsd& points) {
+    Eigen::VectorXd weights = path.empty() ? Eigen::VectorXd::Ones(points.rows())
+                                           : ReadWeights(path, static_cast<size_t>(points.rows()));
+    return Eigen::VectorXd(weights / weights.sum());
+  };
+  const Eigen::VectorXd a_weights = weights_of(request.weights_a_path, a);
+  const Eigen::VectorXd b_weights = weights_of(request.weights_b_path, b);
 
   nlohmann::ordered_json out;
   out["metric"] = request.metric;
@@ -44,8 +57,8 @@ std::string RunMetric(const MetricRequest& request) {
   const auto start = std::chrono::steady_clock::now();
   if (request.metric == "sinkhorn") {
     const SinkhornOptions& options = request.config.sinkhorn;
-    const SinkhornResult result =
-        SinkhornDivergence(a, b, options, /*gradient=*/!request.gradient_path.empty());
+    const SinkhornResult result = SinkhornDivergence(a, a_weights, b, b_weights, options,
+                                                     /*gradient=*/!request.gradient_path.empty());
     out["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     out["value"] = result.value;
     out["epsilon_steps"] = result.epsilons.size();
@@ -75,12 +88,17 @@ std::string RunMetric(const MetricRequest& request) {
     out["w2_squared"] = result.w2_squared;
     out["cost_sum"] = result.cost_sum;
   } else {
-    const ChamferResult result = ChamferDistance(a, b);
+    const ChamferResult result = ChamferDistance(a, a_weights, b, b_weights);
     out["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     out["value"] = result.value;
     out["a_to_b"] = result.a_to_b;
     out["b_to_a"] = result.b_to_a;
   }
+  if (weighted) {
+    out["weights_a"] = request.weights_a_path.empty() ? "uniform" : request.weights_a_path;
+    out["weights_b"] = request.weights_b_path.empty() ? "uniform" : request.weights_b_path;
+  }
+  out["provenance"] = {{"version", BuildVersion()}, {"commit", BuildCommit()}, {"build_type", BuildType()}};
   return out.dump();
 }
 

@@ -26,13 +26,17 @@ struct MetricRequest {
   std::string path_b;         // .npy [M,3]
   MetricConfig config;
   std::string gradient_path;  // sinkhorn only: write d value / d A as .npy [N,3] here
+  std::string weights_a_path;  // optional .npy [N] weights of A (sinkhorn, chamfer)
+  std::string weights_b_path;  // optional .npy [M] weights of B
 };
 
 // The metric names `grain metric` accepts.
 const std::vector<std::string>& MetricNames();
 
 // Reads both clouds, computes the metric and returns one JSON object (one line): metric,
-// value, n_a, n_b, dim, seconds (compute only), threads, and the metric's extras.
+// value, n_a, n_b, dim, seconds (compute only), threads, the metric's extras, and the
+// provenance of the binary (version, commit, build type). Sinkhorn weights are normalised
+// to sum 1 per cloud (the divergence compares distributions); Chamfer takes weighted means.
 // Throws UserError for bad input, naming the file or value.
 std::string RunMetric(const MetricRequest& request);
 

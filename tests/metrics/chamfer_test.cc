@@ -35,6 +35,18 @@ TEST(ChamferTest, ZeroForACloudAndItselfAndSymmetric) {
   EXPECT_NEAR(ChamferDistance(a, b).value, ChamferDistance(b, a).value, 1e-18);
 }
 
+TEST(ChamferTest, IntegerWeightsEqualRepeatedPoints) {
+  // A point of weight 3 counts as three copies of itself in the means.
+  const Positionsd a = RandomCloud(20, 5), b = RandomCloud(25, 6);
+  Eigen::VectorXd weights = Eigen::VectorXd::Ones(20);
+  weights(4) = 3;
+  Positionsd repeated(22, 3);
+  repeated << a, a.row(4), a.row(4);
+  const ChamferResult weighted = ChamferDistance(a, weights, b, Eigen::VectorXd::Ones(25));
+  EXPECT_NEAR(weighted.a_to_b, BruteForceMeanNearest(repeated, b), 1e-15);
+  EXPECT_NEAR(weighted.b_to_a, BruteForceMeanNearest(b, a), 1e-15);
+}
+
 TEST(ChamferTest, EmptyCloudThrowsUserError) {
   EXPECT_THROW(ChamferDistance(Positionsd(0, 3), RandomCloud(3, 1)), UserError);
 }

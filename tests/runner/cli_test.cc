@@ -138,7 +138,67 @@ TEST_F(CliTest, BadInputsExitTwoWithAMessageNamingTheProblem) {
   ExpectUserError("metric sinkhorn " + ab + " --set sinkhorn.blr=1", "unknown key 'sinkhorn.blr'");
   ExpectUserError("metric sinkhorn " + ab + " --threads 0", "--threads");
   ExpectUserError("metric sinkhorn " + ab + " --config " + Path("absent.yaml"), "absent.yaml: no such config file");
-  ExpectUserError("frobnicate", "frobnicate");
+  ExpectUserError("frobnicate", "unknown command 'frobnicate'");
+
+  // Files numpy can write that grain does not read.
+  const auto write_header = [&](const std::string& name, const std::string& dict) {
+    std::ofstream out(Path(name), std::ios::binary);
+    std::string header = dict;
+    while ((10 + header.size() + 1) % 64 != 0) header += ' ';
+    header += '\n';
+    out.write("\x93NUMPY\x01\x00", 8);
+    const uint16_t size = static_cast<uint16_t>(header.size());
+    out.write(reinterpret_cast<const char*>(&size), 2);
+    out << header << std::string(72, '\0');
+    return Path(name);
+  };
+  ExpectUserError("metric sinkhorn " + write_header("i4.npy", "{'descr': '<i4', 'fortran_order': False, 'shape': (3, 3), }") + " " + b_,
+                  "i4.npy: unsupported dtype '<i4'");
+  ExpectUserError("metric sinkhorn " + write_header("be.npy", "{'descr': '>f8', 'fortran_order': False, 'shape': (3, 3), }") + " " + b_,
+                  "be.npy: unsupported byte order");
+  ExpectUserError("metric sinkhorn " + write_header("f.npy", "{'descr': '<f8', 'fortran_order': True, 'shape': (3, 3), }") + " " + b_,
+                  "f.npy: Fortran-order array");
+  std::vector<double> weights(60, 1.0);
+  weights[7] = -1;
+  WriteNpy(Path("negative.npy"), weights.data(), {60});
+  WriteNpy(Path("short_weights.npy"), weights.data(), {59});
+  ExpectUserError("metric sinkhorn " + ab + " --weights-a " + Path("negative.npy"), "negative.npy: weight 7 is -1");
+  ExpectUserError("metric chamfer " + ab + " --weights-b " + Path("short_weights.npy"), "expected weights of shape [60]");
+  ExpectUserError("metric w2 " + ab + " --weights-b " + Path("short_weights.npy"), "exact W2 takes uniform weights");
+}
+
+TEST_F(CliTest, ThreadsComeFromTheFlagElseOmpNumThreads) {
+  Outcome outcome = Run("metric chamfer " + a_ + " " + b_ + " --threads 2");
+  EXPECT_EQ(nlohmann::json::parse(outcome.out)["threads"], 2);
+  outcome = Run("--threads 1 metric chamfer " + a_ + " " + b_);
+  EXPECT_EQ(nlohmann::json::parse(outcome.out)["threads"], 1);
+  setenv("OMP_NUM_THREADS", "2", 1);
+  outcome = Run("metric chamfer " + a_ + " " + b_);
+  EXPECT_EQ(nlohmann::json::parse(outcome.out)["threads"], 2);
+  setenv("OMP_NUM_THREADS", "1", 1);
+  outcome = Run("metric chamfer " + a_ + " " + b_);
+  EXPECT_EQ(nlohmann::json::parse(outcome.out)["threads"], 1);
+}
+
+TEST_F(CliTest, UniformWeightFilesGiveTheUnweightedValue) {
+  const std::vector<double> twos(60, 2.0);
+  WriteNpy(Path("wa.npy"), twos.data(), {60});
+  WriteNpy(Path("wb.npy"), twos.data(), {60});
+  for (const char* metric : {"sinkhorn", "chamfer"}) {
+    const Outcome plain = Run(std::string("metric ") + metric + " " + a_ + " " + b_);
+    const Outcome weighted = Run(std::string("metric ") + metric + " " + a_ + " " + b_ +
+                                 " --weights-a " + Path("wa.npy") + " --weights-b " + Path("wb.npy"));
+    ASSERT_EQ(weighted.exit_code, 0) << weighted.err;
+    EXPECT_NEAR(nlohmann::json::parse(weighted.out)["value"].get<double>(),
+                nlohmann::json::parse(plain.out)["value"].get<double>(), 1e-15)
+        << metric;
+  }
+}
+
+TEST_F(CliTest, OutputNamesTheCommitThatComputedIt) {
+  const auto json = nlohmann::json::parse(Run("metric chamfer " + a_ + " " + b_).out);
+  EXPECT_TRUE(json["provenance"].contains("commit"));
+  EXPECT_TRUE(json["provenance"].contains("build_type"));
 }
 
 TEST_F(CliTest, ConfigCommandWritesAResolvedConfigThatMetricReads) {
