@@ -1,10 +1,14 @@
 #pragma once
 // Helpers shared by the tests: seeded random clouds and the reference data folder.
+#include <unistd.h>
+
+#include <filesystem>
 #include <fstream>
 #include <random>
 #include <sstream>
 #include <string>
 
+#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "common/positions.h"
@@ -33,5 +37,21 @@ inline nlohmann::json ReadJson(const std::string& path) {
   text << in.rdbuf();
   return nlohmann::json::parse(text.str());
 }
+
+// A test fixture with a fresh folder of its own, removed after the test.
+class TempDirTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    directory_ = std::filesystem::temp_directory_path() /
+                 ("grain_test_" + std::to_string(::getpid()) + "_" +
+                  ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::create_directories(directory_);
+  }
+  void TearDown() override { std::filesystem::remove_all(directory_); }
+
+  std::string Path(const std::string& name) const { return (directory_ / name).string(); }
+
+  std::filesystem::path directory_;
+};
 
 }  // namespace grain::testing

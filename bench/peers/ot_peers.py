@@ -156,6 +156,23 @@ def main():
         seconds, record = grain_run(grain, "chamfer", x_path, y_path, repeats)
         row("Chamfer", "grain", seconds, record["value"])
 
+    # Far-apart distributions, where assignment solvers work hardest: the example clouds.
+    examples = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "examples", "clouds")
+    x_path, y_path = os.path.join(examples, "heap.npy"), os.path.join(examples, "layer.npy")
+    x, y = np.load(x_path), np.load(y_path)
+    n = len(x)
+    a = np.full(n, 1.0 / n)
+    label = f"{n} (heap vs layer)"
+    seconds, record = grain_run(grain, "w2", x_path, y_path, 5)
+    print(f"| {label} | exact W2^2 | grain | {seconds * 1e3:.1f} ms | {record['w2_squared']:.12g} |")
+    seconds, value = median_time(lambda: ot.emd2(a, a, ot.dist(x, y), numItermax=10**8), 5)
+    print(f"| {label} | exact W2^2 | POT emd2 | {seconds * 1e3:.1f} ms | {float(value):.12g} |")
+    def scipy_w2():
+        cost = cdist(x, y, "sqeuclidean")
+        return cost[linear_sum_assignment(cost)].mean()
+    seconds, value = median_time(scipy_w2, 3)
+    print(f"| {label} | exact W2^2 | scipy linear_sum_assignment | {seconds * 1e3:.1f} ms | {value:.12g} |")
+
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -14,16 +14,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-class NpyTest : public ::testing::Test {
+class NpyTest : public testing::TempDirTest {
  protected:
-  void SetUp() override {
-    directory_ = fs::temp_directory_path() /
-                 ("grain_npy_test_" + std::to_string(::getpid()) + "_" +
-                  ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(directory_);
-  }
-  void TearDown() override { fs::remove_all(directory_); }
-
   // Writes an .npy file with the given header dictionary and raw data bytes.
   std::string WriteRaw(const std::string& name, const std::string& dict, const std::string& data,
                        int major = 1) {
@@ -50,8 +42,6 @@ class NpyTest : public ::testing::Test {
     }
     return "";
   }
-
-  fs::path directory_;
 };
 
 std::string Bytes(const std::vector<double>& values) {

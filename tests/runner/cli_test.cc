@@ -22,21 +22,15 @@ struct Outcome {
   std::string err;  // stderr
 };
 
-class CliTest : public ::testing::Test {
+class CliTest : public testing::TempDirTest {
  protected:
   void SetUp() override {
-    directory_ = fs::temp_directory_path() /
-                 ("grain_cli_test_" + std::to_string(::getpid()) + "_" +
-                  ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(directory_);
+    TempDirTest::SetUp();
     a_ = Path("a.npy");
     b_ = Path("b.npy");
     WritePositions(a_, testing::RandomCloud(60, 1));
     WritePositions(b_, testing::RandomCloud(60, 2, {0.1, 0.2, 0.05}, {0.01, 0, 0}));
   }
-  void TearDown() override { fs::remove_all(directory_); }
-
-  std::string Path(const std::string& name) const { return (directory_ / name).string(); }
 
   Outcome Run(const std::string& arguments) const {
     const std::string err_path = Path("stderr.txt");
@@ -60,8 +54,6 @@ class CliTest : public ::testing::Test {
         << arguments << "\nstderr: " << outcome.err;
     EXPECT_EQ(outcome.out, "") << arguments;
   }
-
-  fs::path directory_;
   std::string a_, b_;
 };
 

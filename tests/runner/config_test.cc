@@ -6,22 +6,15 @@
 #include <gtest/gtest.h>
 
 #include "runner/metric_command.h"
+#include "tests/test_util.h"
 
 namespace grain {
 namespace {
 
 namespace fs = std::filesystem;
 
-class ConfigTest : public ::testing::Test {
+class ConfigTest : public testing::TempDirTest {
  protected:
-  void SetUp() override {
-    directory_ = fs::temp_directory_path() /
-                 ("grain_config_test_" + std::to_string(::getpid()) + "_" +
-                  ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(directory_);
-  }
-  void TearDown() override { fs::remove_all(directory_); }
-
   std::string Write(const std::string& text) {
     const std::string path = (directory_ / "config.yaml").string();
     std::ofstream(path) << text;
@@ -37,8 +30,6 @@ class ConfigTest : public ::testing::Test {
     }
     return "";
   }
-
-  fs::path directory_;
 };
 
 TEST_F(ConfigTest, DefaultsAreValidAndAnEmptyFileGivesThem) {
