@@ -91,7 +91,8 @@ void Sizes(benchmark::internal::Benchmark* b) {
   for (int n : {500, 1360, 4000}) {
     for (int threads : {1, 2}) b->Args({n, threads});
   }
-  b->ArgNames({"N", "threads"})->Unit(benchmark::kMillisecond)->UseRealTime();
+  // Names read BM_<What>/<N>/<threads>.
+  b->Unit(benchmark::kMillisecond)->UseRealTime();
 }
 
 BENCHMARK(BM_SinkhornDivergence)->Apply(Sizes);

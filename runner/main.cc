@@ -127,6 +127,10 @@ int Main(int argc, char** argv) {
   } catch (const UserError& e) {
     std::cerr << "grain: error: " << e.what() << std::endl;
     return kUserErrorExit;
+  } catch (const std::exception& e) {
+    // Not the user's input: a resource or library failure. Say so, without a stack trace.
+    std::cerr << "grain: internal error: " << e.what() << std::endl;
+    return 1;
   }
   return 0;
 }
