@@ -28,16 +28,15 @@ double MeanNearestSquared(const Positionsd& queries, const Eigen::VectorXd& weig
                           const Positionsd& targets) {
   const CloudAdaptor adaptor{targets};
   const Tree tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(10));
-  double sum = 0;
-#pragma omp parallel for schedule(static) reduction(+ : sum)
+  Eigen::VectorXd squared(queries.rows());
+#pragma omp parallel for schedule(static)
   for (Eigen::Index i = 0; i < queries.rows(); ++i) {
     const double query[3] = {queries(i, 0), queries(i, 1), queries(i, 2)};
     uint32_t index = 0;
-    double squared = 0;
-    tree.knnSearch(query, 1, &index, &squared);
-    sum += weights(i) * squared;
+    tree.knnSearch(query, 1, &index, &squared(i));
   }
-  return sum / weights.sum();
+  // Summed in one fixed order, so the value does not depend on the thread count.
+  return weights.dot(squared) / weights.sum();
 }
 
 void RequireCloud(const Positionsd& points, const Eigen::VectorXd& weights, const char* name) {

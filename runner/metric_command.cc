@@ -68,9 +68,11 @@ std::string RunMetric(const MetricRequest& request) {
     out["debias"] = options.debias;
     out["diameter"] = result.diameter;
     out["transport_cost"] = result.transport_cost;
-    out["final_iterations"] = result.final_iterations;
-    out["marginal_error"] = result.marginal_error;
-    out["converged"] = result.converged;
+    if (options.marginal_tolerance > 0) {  // only measured in the converged mode
+      out["final_iterations"] = result.final_iterations;
+      out["marginal_error"] = result.marginal_error;
+      out["converged"] = result.converged;
+    }
     if (!request.gradient_path.empty()) {
       WritePositions(request.gradient_path, result.gradient);
       out["gradient"] = request.gradient_path;

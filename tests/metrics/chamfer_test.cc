@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "common/error.h"
+#include "common/parallel.h"
 #include "tests/test_util.h"
 
 namespace grain {
@@ -45,6 +46,14 @@ TEST(ChamferTest, IntegerWeightsEqualRepeatedPoints) {
   const ChamferResult weighted = ChamferDistance(a, weights, b, Eigen::VectorXd::Ones(25));
   EXPECT_NEAR(weighted.a_to_b, BruteForceMeanNearest(repeated, b), 1e-15);
   EXPECT_NEAR(weighted.b_to_a, BruteForceMeanNearest(b, a), 1e-15);
+}
+
+TEST(ChamferTest, ValueDoesNotDependOnThreadCount) {
+  const Positionsd a = RandomCloud(1001, 7), b = RandomCloud(999, 8);
+  SetThreadCount(1);
+  const double one = ChamferDistance(a, b).value;
+  SetThreadCount(2);
+  EXPECT_EQ(ChamferDistance(a, b).value, one);
 }
 
 TEST(ChamferTest, EmptyCloudThrowsUserError) {

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "common/error.h"
+#include "common/parallel.h"
 #include "formats/npy.h"
 #include "metrics/wasserstein.h"
 #include "tests/test_util.h"
@@ -231,6 +232,17 @@ TEST(SinkhornTest, BadInputThrowsUserError) {
   EXPECT_THROW(SinkhornDivergence(x, Eigen::VectorXd::Constant(10, 0.1), x,
                                   Eigen::VectorXd::Constant(10, 0.2), options),
                UserError);
+}
+
+TEST(SinkhornTest, ValueAndGradientDoNotDependOnThreadCount) {
+  const Positionsd x = RandomCloud(301, 40), y = RandomCloud(257, 41);
+  const SinkhornOptions options;
+  SetThreadCount(1);
+  const SinkhornResult one = SinkhornDivergence(x, y, options, true);
+  SetThreadCount(2);
+  const SinkhornResult two = SinkhornDivergence(x, y, options, true);
+  EXPECT_EQ(one.value, two.value);
+  EXPECT_EQ(one.gradient, two.gradient);
 }
 
 TEST(SinkhornTest, DefaultOptionsAreValid) {
