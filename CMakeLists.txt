@@ -39,6 +39,7 @@ include(cmake/GitVersion.cmake)
 add_subdirectory(common)
 add_subdirectory(formats)
 add_subdirectory(metrics)
+add_subdirectory(scene)
 add_subdirectory(runner)
 
 if(GRAIN_BUILD_TESTS)

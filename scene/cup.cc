@@ -1,0 +1,113 @@
+#include "scene/cup.h"
+
+#include <cmath>
+
+#include <Eigen/Geometry>
+
+namespace grain {
+namespace {
+
+// Signed distance to the rectangle [low_a, high_a] x [low_b, high_b] in the (a, b) plane.
+double RectangleDistance(double a, double b, double low_a, double high_a, double low_b,
+                         double high_b) {
+  const double center_a = 0.5 * (low_a + high_a), center_b = 0.5 * (low_b + high_b);
+  const double da = std::abs(a - center_a) - 0.5 * (high_a - low_a);
+  const double db = std::abs(b - center_b) - 0.5 * (high_b - low_b);
+  const double outside = std::hypot(std::max(da, 0.0), std::max(db, 0.0));
+  return outside + std::min(std::max(da, db), 0.0);
+}
+
+Eigen::Matrix3d RotationX(double angle) {
+  const double c = std::cos(angle), s = std::sin(angle);
+  Eigen::Matrix3d rotation;
+  rotation << 1, 0, 0, 0, c, -s, 0, s, c;
+  return rotation;
+}
+
+}  // namespace
+
+Cup::Cup(const CupConfig& config)
+    : outer_radius_(config.outer_diameter / 2),
+      inner_radius_(config.outer_diameter / 2 - config.wall_thickness),
+      height_(config.height),
+      thickness_(config.wall_thickness),
+      rest_origin_(config.start_x, config.start_y, config.start_z),
+      rest_pivot_(config.start_x, config.start_y, config.start_z + config.pivot_height) {}
+
+Eigen::Vector3d Cup::ToWorld(const CupPose& pose, const Eigen::Vector3d& local) const {
+  const Eigen::Vector3d at_rest = rest_origin_ + local;
+  return RotationX(pose.rotation) * (at_rest - rest_pivot_) + rest_pivot_ +
+         Eigen::Vector3d(0, pose.translation, 0);
+}
+
+Eigen::Vector3d Cup::ToLocal(const CupPose& pose, const Eigen::Vector3d& world) const {
+  const Eigen::Vector3d pivot = rest_pivot_ + Eigen::Vector3d(0, pose.translation, 0);
+  const Eigen::Vector3d at_rest = RotationX(-pose.rotation) * (world - pivot) + rest_pivot_;
+  return at_rest - rest_origin_;
+}
+
+Eigen::Vector3d Cup::Velocity(const CupPose& pose, const CupPose& rate,
+                              const Eigen::Vector3d& world) const {
+  const Eigen::Vector3d pivot = rest_pivot_ + Eigen::Vector3d(0, pose.translation, 0);
+  const Eigen::Vector3d omega(rate.rotation, 0, 0);
+  return omega.cross(world - pivot) + Eigen::Vector3d(0, rate.translation, 0);
+}
+
+double Cup::SignedDistanceLocal(const Eigen::Vector3d& local) const {
+  const double rho = std::hypot(local.x(), local.y());
+  const double wall = RectangleDistance(rho, local.z(), inner_radius_, outer_radius_, 0, height_);
+  // The bottom disc as a rectangle symmetric in rho, so that its distance is right at the axis.
+  const double bottom = RectangleDistance(rho, local.z(), -outer_radius_, outer_radius_, 0, thickness_);
+  return std::min(wall, bottom);
+}
+
+Eigen::Vector3d Cup::NormalLocal(const Eigen::Vector3d& local) const {
+  const double h = 1e-6;
+  Eigen::Vector3d gradient;
+  for (int d = 0; d < 3; ++d) {
+    Eigen::Vector3d plus = local, minus = local;
+    plus(d) += h;
+    minus(d) -= h;
+    gradient(d) = SignedDistanceLocal(plus) - SignedDistanceLocal(minus);
+  }
+  const double norm = gradient.norm();
+  return norm > 0 ? Eigen::Vector3d(gradient / norm) : Eigen::Vector3d::UnitZ();
+}
+
+bool Cup::InCavityLocal(const Eigen::Vector3d& local) const {
+  return std::hypot(local.x(), local.y()) < inner_radius_ && local.z() > thickness_ &&
+         local.z() < height_;
+}
+
+Positionsd Cup::SurfaceParticles(double spacing) const {
+  std::vector<Eigen::Vector3d> points;
+  const double wall_radius = 0.5 * (inner_radius_ + outer_radius_);
+  const double bottom_z = 0.5 * thickness_;
+  // Wall: rings from the bottom's mid-plane to the rim.
+  const int rings = std::max(1, static_cast<int>(std::round((height_ - bottom_z) / spacing)));
+  const int around = std::max(3, static_cast<int>(std::round(2 * M_PI * wall_radius / spacing)));
+  for (int ring = 0; ring <= rings; ++ring) {
+    const double z = bottom_z + (height_ - bottom_z) * ring / rings;
+    const double phase = (ring % 2) * M_PI / around;  // staggered rings
+    for (int k = 0; k < around; ++k) {
+      const double angle = 2 * M_PI * k / around + phase;
+      points.emplace_back(wall_radius * std::cos(angle), wall_radius * std::sin(angle), z);
+    }
+  }
+  // Bottom: concentric rings inside the wall's ring.
+  const int discs = std::max(1, static_cast<int>(std::round(wall_radius / spacing)));
+  points.emplace_back(0, 0, bottom_z);
+  for (int ring = 1; ring < discs; ++ring) {
+    const double radius = wall_radius * ring / discs;
+    const int count = std::max(3, static_cast<int>(std::round(2 * M_PI * radius / spacing)));
+    for (int k = 0; k < count; ++k) {
+      const double angle = 2 * M_PI * k / count;
+      points.emplace_back(radius * std::cos(angle), radius * std::sin(angle), bottom_z);
+    }
+  }
+  Positionsd result(static_cast<Eigen::Index>(points.size()), 3);
+  for (size_t i = 0; i < points.size(); ++i) result.row(static_cast<Eigen::Index>(i)) = points[i].transpose();
+  return result;
+}
+
+}  // namespace grain

@@ -1,0 +1,71 @@
+#include "scene/cup.h"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+namespace grain {
+namespace {
+
+TEST(CupTest, WorldAndLocalAreInverseAndThePivotStaysPut) {
+  const Cup cup(CupConfig{});
+  const CupPose pose{1.1, -0.03};
+  const Eigen::Vector3d local(0.01, -0.02, 0.05);
+  EXPECT_LT((cup.ToLocal(pose, cup.ToWorld(pose, local)) - local).norm(), 1e-15);
+  const Eigen::Vector3d pivot_local = cup.rest_pivot() - cup.rest_origin();
+  const Eigen::Vector3d moved = cup.ToWorld({2.0, 0.0}, pivot_local);
+  EXPECT_LT((moved - cup.rest_pivot()).norm(), 1e-15);
+  // At rest the frame's origin is the configured start.
+  EXPECT_LT((cup.ToWorld({}, Eigen::Vector3d::Zero()) - Eigen::Vector3d(0.05, 0.10, 0.21)).norm(), 1e-15);
+}
+
+TEST(CupTest, RotationByHalfTurnPutsTheRimBelowThePivot) {
+  const Cup cup(CupConfig{});
+  const Eigen::Vector3d bottom = cup.ToWorld({M_PI, 0}, Eigen::Vector3d::Zero());
+  EXPECT_NEAR(bottom.z(), cup.rest_pivot().z() + 0.10, 1e-12);  // upside down
+}
+
+TEST(CupTest, VelocityMatchesFiniteDifferencesOfThePose) {
+  const Cup cup(CupConfig{});
+  const CupPose pose{0.7, 0.02}, rate{1.3, -0.4};
+  const Eigen::Vector3d local(0.02, 0.01, 0.08);
+  const Eigen::Vector3d world = cup.ToWorld(pose, local);
+  const double h = 1e-7;
+  const CupPose plus{pose.rotation + h * rate.rotation, pose.translation + h * rate.translation};
+  const CupPose minus{pose.rotation - h * rate.rotation, pose.translation - h * rate.translation};
+  const Eigen::Vector3d numeric = (cup.ToWorld(plus, local) - cup.ToWorld(minus, local)) / (2 * h);
+  EXPECT_LT((cup.Velocity(pose, rate, world) - numeric).norm(), 1e-7);
+}
+
+TEST(CupTest, SignedDistanceIsNegativeInTheWallAndExactInTheCavity) {
+  CupConfig config;
+  const Cup cup(config);
+  const double mid_wall = 0.5 * (cup.inner_radius() + cup.outer_radius());
+  EXPECT_NEAR(cup.SignedDistanceLocal({mid_wall, 0, 0.05}), -0.5 * config.wall_thickness, 1e-12);
+  // On the axis in the cavity: the nearest surface is the bottom or the inner wall.
+  EXPECT_NEAR(cup.SignedDistanceLocal({0, 0, 0.03}), std::min(0.03 - config.wall_thickness, cup.inner_radius()), 1e-12);
+  EXPECT_NEAR(cup.SignedDistanceLocal({0, 0, -0.01}), 0.01, 1e-12);  // below the bottom
+  EXPECT_TRUE(cup.InCavityLocal({0, 0, 0.05}));
+  EXPECT_FALSE(cup.InCavityLocal({0, 0, 0.11}));
+  EXPECT_FALSE(cup.InCavityLocal({mid_wall, 0, 0.05}));
+}
+
+TEST(CupTest, SurfaceParticlesLieOnTheWallsMidSurfaceAtTheRequestedSpacing) {
+  CupConfig config;
+  const Cup cup(config);
+  const Positionsd particles = cup.SurfaceParticles(config.particle_spacing);
+  for (Eigen::Index i = 0; i < particles.rows(); ++i) {
+    // In the solid (the top ring sits on the rim), never deeper than the mid-surface.
+    const double distance = cup.SignedDistanceLocal(particles.row(i).transpose());
+    EXPECT_LE(distance, 1e-12);
+    EXPECT_GE(distance, -0.5 * config.wall_thickness - 1e-12);
+  }
+  // Count close to the mid-surface area over the spacing squared.
+  const double radius = 0.5 * (cup.inner_radius() + cup.outer_radius());
+  const double area = 2 * M_PI * radius * (config.height - config.wall_thickness / 2) + M_PI * radius * radius;
+  const double expected = area / (config.particle_spacing * config.particle_spacing);
+  EXPECT_NEAR(particles.rows(), expected, 0.15 * expected);
+}
+
+}  // namespace
+}  // namespace grain

@@ -1,0 +1,96 @@
+#include "scene/trajectory.h"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "common/error.h"
+
+namespace grain {
+namespace {
+
+TEST(TrajectoryTest, EveryFamilyRespectsBoundsAndRateLimitsFor1000Seeds) {
+  const PoseLimits limits;
+  for (const std::string& name : TrajectoryFamilyNames()) {
+    const TrajectoryFamily family = ParseFamily(name);
+    for (uint64_t seed = 0; seed < 1000; ++seed) {
+      const CupTrajectory trajectory = MakeTrajectory(family, 300, seed, limits);
+      ASSERT_EQ(trajectory.poses.size(), 300u);
+      EXPECT_EQ(trajectory.poses[0].rotation, 0);
+      EXPECT_EQ(trajectory.poses[0].translation, 0);
+      for (size_t t = 0; t < trajectory.poses.size(); ++t) {
+        const CupPose& pose = trajectory.poses[t];
+        ASSERT_LE(std::abs(pose.rotation), limits.max_rotation) << name << " seed " << seed;
+        ASSERT_LE(std::abs(pose.translation), limits.max_translation) << name << " seed " << seed;
+        if (t == 0) continue;
+        const CupPose& previous = trajectory.poses[t - 1];
+        ASSERT_LE(std::abs(pose.rotation - previous.rotation), limits.max_rotation_rate * (1 + 1e-12))
+            << name << " seed " << seed << " frame " << t;
+        ASSERT_LE(std::abs(pose.translation - previous.translation),
+                  limits.max_translation_rate * (1 + 1e-12))
+            << name << " seed " << seed << " frame " << t;
+      }
+    }
+  }
+}
+
+TEST(TrajectoryTest, SameSeedSameTrajectoryOtherSeedAnother) {
+  const PoseLimits limits;
+  for (TrajectoryFamily family : {TrajectoryFamily::kCosineHold, TrajectoryFamily::kSinusoidal,
+                                  TrajectoryFamily::kLinearTilt, TrajectoryFamily::kLinearNoiseThirds,
+                                  TrajectoryFamily::kNoiseOnly}) {
+    const auto a = MakeTrajectory(family, 300, 7, limits), b = MakeTrajectory(family, 300, 7, limits);
+    const auto c = MakeTrajectory(family, 300, 8, limits);
+    double same = 0, different = 0;
+    for (int t = 0; t < 300; ++t) {
+      same += std::abs(a.poses[t].rotation - b.poses[t].rotation) +
+              std::abs(a.poses[t].translation - b.poses[t].translation);
+      different += std::abs(a.poses[t].rotation - c.poses[t].rotation) +
+                   std::abs(a.poses[t].translation - c.poses[t].translation);
+    }
+    EXPECT_EQ(same, 0) << FamilyName(family);
+    EXPECT_GT(different, 0) << FamilyName(family);
+  }
+  EXPECT_FALSE(MakeTrajectory(TrajectoryFamily::kNoCup, 10, 1, limits).cup_present);
+}
+
+TEST(TrajectoryTest, FamiliesTiltTheCupFarEnoughToPour) {
+  // All but noise-only reach at least 0.5 rad for most seeds: they pour.
+  const PoseLimits limits;
+  for (TrajectoryFamily family : {TrajectoryFamily::kCosineHold, TrajectoryFamily::kSinusoidal,
+                                  TrajectoryFamily::kLinearTilt, TrajectoryFamily::kLinearNoiseThirds}) {
+    int pours = 0;
+    for (uint64_t seed = 0; seed < 100; ++seed) {
+      double largest = 0;
+      for (const CupPose& pose : MakeTrajectory(family, 300, seed, limits).poses) {
+        largest = std::max(largest, std::abs(pose.rotation));
+      }
+      pours += largest > 0.5;
+    }
+    EXPECT_GE(pours, 80) << FamilyName(family);
+  }
+}
+
+TEST(TrajectoryTest, ViaPointTrajectoryStartsAtRestAndPassesThroughItsKnots) {
+  const std::vector<CupPose> via = {{0.3, 0.01}, {0.9, 0.02}, {1.6, -0.01}, {2.2, 0.0}, {2.5, 0.03}, {2.6, 0.05}};
+  const std::vector<CupPose> poses = ViaPointTrajectory(via, 300);
+  ASSERT_EQ(poses.size(), 301u);
+  EXPECT_EQ(poses[0].rotation, 0);
+  EXPECT_EQ(poses[0].translation, 0);
+  for (int k = 1; k <= 6; ++k) {
+    EXPECT_NEAR(poses[50 * k].rotation, via[k - 1].rotation, 1e-15);
+    EXPECT_NEAR(poses[50 * k].translation, via[k - 1].translation, 1e-15);
+  }
+}
+
+TEST(TrajectoryTest, UnknownFamilyNamesTheValidOnes) {
+  try {
+    ParseFamily("spiral");
+    FAIL();
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("cosine_hold, sinusoidal"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace grain
