@@ -40,6 +40,7 @@ add_subdirectory(common)
 add_subdirectory(formats)
 add_subdirectory(metrics)
 add_subdirectory(scene)
+add_subdirectory(models)
 add_subdirectory(runner)
 
 if(GRAIN_BUILD_TESTS)

@@ -1,0 +1,375 @@
+#include "models/mpm/simulator.h"
+
+#include <chrono>
+#include <cmath>
+#include <random>
+
+#include "common/error.h"
+
+namespace grain {
+namespace {
+
+constexpr double kGravity = 9.81;  // m/s^2, along -z
+
+using Clock = std::chrono::steady_clock;
+double Since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+// Removes the part of `relative` moving into a surface of normal `normal` (all of the
+// normal part when `inside` the solid) and applies Coulomb friction to the rest.
+Eigen::Vector3d SeparateWithFriction(const Eigen::Vector3d& relative, const Eigen::Vector3d& normal,
+                                     double friction, bool inside) {
+  const double normal_speed = relative.dot(normal);
+  if (normal_speed >= 0 && !inside) return relative;
+  const Eigen::Vector3d tangential = relative - normal_speed * normal;
+  const double tangential_speed = tangential.norm();
+  const double lost = std::abs(normal_speed);
+  if (tangential_speed <= friction * lost) return Eigen::Vector3d::Zero();
+  return tangential * (1 - friction * lost / tangential_speed);
+}
+
+// Quadratic B-spline weights and base node of a particle (Hu et al. 2018).
+struct Stencil {
+  Eigen::Vector3i base;
+  Eigen::Vector3d fx;      // position in cells relative to base
+  double w[3][3];          // [axis][offset]
+};
+
+inline Stencil MakeStencil(const Eigen::Vector3d& x, const Eigen::Vector3d& lower, double inv_dx) {
+  Stencil s;
+  const Eigen::Vector3d cell = (x - lower) * inv_dx;
+  for (int d = 0; d < 3; ++d) {
+    s.base(d) = static_cast<int>(std::floor(cell(d) - 0.5));
+    const double f = cell(d) - s.base(d);
+    s.fx(d) = f;
+    s.w[d][0] = 0.5 * (1.5 - f) * (1.5 - f);
+    s.w[d][1] = 0.75 - (f - 1) * (f - 1);
+    s.w[d][2] = 0.5 * (f - 0.5) * (f - 0.5);
+  }
+  return s;
+}
+
+}  // namespace
+
+MpmSimulator::MpmSimulator(const MpmConfig& config, const MpmScene& scene)
+    : config_(config), scene_(scene), material_(config.sand), cup_(scene.scene.cup), dx_(config.dx) {
+  std::string why;
+  if (!config.IsValid(&why)) throw UserError("simulator: " + why);
+  if (!scene.scene.IsValid(&why)) throw UserError("scene: " + why);
+  const double frame = 1.0 / config.frame_rate;
+  const double stable = config.cfl * dx_ / material_.WaveSpeed();
+  const double wanted = config.dt > 0 ? config.dt : stable;
+  substeps_ = std::max(1, static_cast<int>(std::ceil(frame / wanted - 1e-9)));
+  dt_ = frame / substeps_;
+
+  // The domain: the container and everywhere the cup can reach, plus a margin.
+  const SceneConfig& s = scene.scene;
+  const double radius = s.cup.outer_diameter / 2;
+  // The cup's farthest point from its pivot: a corner of the bottom or of the rim.
+  const double reach = std::hypot(radius, std::max(std::abs(s.cup.pivot_height),
+                                                   std::abs(s.cup.height - s.cup.pivot_height)));
+  const Eigen::Vector3d pivot = cup_.rest_pivot();
+  const double margin = 4 * dx_;
+  const double spill = 0.03;  // m, room beyond the cup's reach for sand poured off its rim
+  Eigen::Vector3d low(std::min(0.0, s.cup.start_x - radius),
+                      std::min(0.0, pivot.y() - s.limits.max_translation - reach - spill), 0.0);
+  Eigen::Vector3d high(std::max(s.container.size_x, s.cup.start_x + radius),
+                       std::max(s.container.size_y, pivot.y() + s.limits.max_translation + reach + spill),
+                       std::max(s.container.size_z, pivot.z() + reach));
+  low -= Eigen::Vector3d::Constant(margin);
+  high += Eigen::Vector3d::Constant(margin);
+  lower_ = low;
+  size_ = ((high - low) / dx_).array().ceil().cast<int>() + 1;
+}
+
+Positionsd MpmSimulator::SampleSand() const {
+  const double spacing = dx_ / std::cbrt(static_cast<double>(config_.particles_per_cell));
+  const double radius = cup_.inner_radius() - 0.5 * spacing;
+  const double bottom = cup_.bottom_thickness() + 0.5 * spacing;
+  const double top = cup_.bottom_thickness() + config_.fill_height;
+  std::mt19937_64 generator(config_.seed);
+  std::uniform_real_distribution<double> jitter(-config_.jitter * spacing, config_.jitter * spacing);
+  std::vector<Eigen::Vector3d> points;
+  const int across = static_cast<int>(std::floor(radius / spacing));
+  for (double z = bottom; z <= top - 0.5 * spacing + 1e-12; z += spacing) {
+    for (int i = -across; i <= across; ++i) {
+      for (int j = -across; j <= across; ++j) {
+        const double x = i * spacing, y = j * spacing;
+        if (std::hypot(x, y) > radius) continue;
+        Eigen::Vector3d local(x + jitter(generator), y + jitter(generator), z + jitter(generator));
+        local.z() = std::max(local.z(), cup_.bottom_thickness() + 1e-4);
+        if (std::hypot(local.x(), local.y()) > cup_.inner_radius() - 1e-4) {
+          local.head<2>() *= (cup_.inner_radius() - 1e-4) / std::hypot(local.x(), local.y());
+        }
+        points.push_back(cup_.ToWorld({}, local));
+      }
+    }
+  }
+  Positionsd positions(static_cast<Eigen::Index>(points.size()), 3);
+  for (size_t p = 0; p < points.size(); ++p) positions.row(static_cast<Eigen::Index>(p)) = points[p].transpose();
+  return positions;
+}
+
+MpmState MpmSimulator::MakeState(const Positionsd& positions, double volume) const {
+  MpmState state;
+  const Eigen::Index n = positions.rows();
+  state.x = positions;
+  state.v = Positionsd::Zero(n, 3);
+  state.C.assign(n, Eigen::Matrix3d::Zero());
+  state.F.assign(n, Eigen::Matrix3d::Identity());
+  state.stress.assign(n, Eigen::Matrix3d::Zero());
+  state.log_volume_gain = Eigen::VectorXd::Zero(n);
+  state.in_cavity.assign(n, 0);
+  state.leaked.assign(n, 0);
+  for (Eigen::Index p = 0; p < n; ++p) {
+    state.in_cavity[p] = scene_.cup_present && cup_.InCavityLocal(cup_.ToLocal({}, positions.row(p).transpose()));
+  }
+  state.particle_volume = volume > 0 ? volume : dx_ * dx_ * dx_ / config_.particles_per_cell;
+  state.particle_mass = material_.density * state.particle_volume;
+  const size_t nodes = static_cast<size_t>(size_.prod());
+  state.grid_mass.assign(nodes, 0.0);
+  state.grid_velocity.assign(nodes, Eigen::Vector3d::Zero());
+  state.active.reserve(nodes / 8);
+  return state;
+}
+
+void MpmSimulator::ParticlesToGrid(MpmState* state) const {
+  const double inv_dx = 1 / dx_;
+  const double mass = state->particle_mass;
+  // MLS-MPM's stress term: -dt V0 (4 / dx^2) tau, merged with the APIC term m C.
+  const double stress_scale = -dt_ * state->particle_volume * 4 * inv_dx * inv_dx;
+  for (Eigen::Index p = 0; p < state->x.rows(); ++p) {
+    const Stencil s = MakeStencil(state->x.row(p).transpose(), lower_, inv_dx);
+    const Eigen::Matrix3d affine = stress_scale * state->stress[p] + mass * state->C[p];
+    const Eigen::Vector3d momentum = mass * state->v.row(p).transpose();
+    for (int a = 0; a < 3; ++a) {
+      for (int b = 0; b < 3; ++b) {
+        const double wab = s.w[0][a] * s.w[1][b];
+        const int row = NodeIndex(s.base.x() + a, s.base.y() + b, 0);
+        for (int c = 0; c < 3; ++c) {
+          const double weight = wab * s.w[2][c];
+          if (weight == 0) continue;  // a particle half a cell from a node: no share
+          const Eigen::Vector3d offset = (Eigen::Vector3d(a, b, c) - s.fx) * dx_;
+          const int node = row + s.base.z() + c;
+          if (state->grid_mass[node] == 0) state->active.push_back(node);
+          state->grid_mass[node] += weight * mass;
+          state->grid_velocity[node] += weight * (momentum + affine * offset);
+        }
+      }
+    }
+  }
+}
+
+void MpmSimulator::CollideNode(const Eigen::Vector3d& position, const CupPose& pose,
+                               const CupPose& rate, Eigen::Vector3d* velocity) const {
+  const ContainerConfig& box = scene_.scene.container;
+  const double band = dx_;
+  // The floor z = 0 under the whole domain.
+  if (position.z() < band) {
+    *velocity = SeparateWithFriction(*velocity, Eigen::Vector3d::UnitZ(), box.friction, position.z() < 0);
+  }
+  if (scene_.container_present && position.z() < box.size_z) {
+    // Thin walls: a node near a wall is pushed back to its own side.
+    const auto wall = [&](double coordinate, double plane, int axis, bool within) {
+      const double distance = coordinate - plane;
+      if (!within || std::abs(distance) >= band) return;
+      Eigen::Vector3d normal = Eigen::Vector3d::Zero();
+      normal(axis) = distance >= 0 ? 1 : -1;
+      *velocity = SeparateWithFriction(*velocity, normal, box.friction, false);
+    };
+    const bool within_y = position.y() > -band && position.y() < box.size_y + band;
+    const bool within_x = position.x() > -band && position.x() < box.size_x + band;
+    wall(position.x(), 0, 0, within_y);
+    wall(position.x(), box.size_x, 0, within_y);
+    wall(position.y(), 0, 1, within_x);
+    wall(position.y(), box.size_y, 1, within_x);
+  }
+  if (scene_.cup_present) {
+    const Eigen::Vector3d local = cup_.ToLocal(pose, position);
+    const double distance = cup_.SignedDistanceLocal(local);
+    if (distance < band) {
+      const Eigen::Vector3d normal = cup_.ToWorld(pose, local + cup_.NormalLocal(local)) - position;
+      const Eigen::Vector3d cup_velocity = cup_.Velocity(pose, rate, position);
+      *velocity = cup_velocity + SeparateWithFriction(*velocity - cup_velocity, normal.normalized(),
+                                                      scene_.scene.cup.friction, distance < 0);
+    }
+  }
+}
+
+void MpmSimulator::UpdateGrid(const CupPose& pose, const CupPose& rate, MpmState* state) const {
+  for (int node : state->active) {
+    Eigen::Vector3d& velocity = state->grid_velocity[node];
+    velocity /= state->grid_mass[node];
+    velocity.z() -= dt_ * kGravity;
+    const int k = node % size_.z(), j = (node / size_.z()) % size_.y(), i = node / (size_.y() * size_.z());
+    // The domain's edges are sticky.
+    if (i < 2 || j < 2 || k < 2 || i >= size_.x() - 2 || j >= size_.y() - 2 || k >= size_.z() - 2) {
+      velocity.setZero();
+      continue;
+    }
+    CollideNode(lower_ + dx_ * Eigen::Vector3d(i, j, k), pose, rate, &velocity);
+  }
+}
+
+void MpmSimulator::GridToParticles(MpmState* state) const {
+  const double inv_dx = 1 / dx_;
+  for (Eigen::Index p = 0; p < state->x.rows(); ++p) {
+    const Stencil s = MakeStencil(state->x.row(p).transpose(), lower_, inv_dx);
+    Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d affine = Eigen::Matrix3d::Zero();
+    for (int a = 0; a < 3; ++a) {
+      for (int b = 0; b < 3; ++b) {
+        const double wab = s.w[0][a] * s.w[1][b];
+        const int row = NodeIndex(s.base.x() + a, s.base.y() + b, 0);
+        for (int c = 0; c < 3; ++c) {
+          const double weight = wab * s.w[2][c];
+          const Eigen::Vector3d& node_velocity = state->grid_velocity[row + s.base.z() + c];
+          const Eigen::Vector3d offset = (Eigen::Vector3d(a, b, c) - s.fx) * dx_;
+          velocity += weight * node_velocity;
+          affine += (4 * inv_dx * inv_dx * weight) * node_velocity * offset.transpose();
+        }
+      }
+    }
+    state->v.row(p) = velocity.transpose();
+    state->C[p] = affine;
+    state->x.row(p) += dt_ * velocity.transpose();
+    state->F[p] = (Eigen::Matrix3d::Identity() + dt_ * affine) * state->F[p];
+    Eigen::Matrix3d U;
+    Eigen::Vector3d sigma;
+    ProjectDruckerPrager(material_, &state->F[p], &state->log_volume_gain(p), &U, &sigma);
+    state->stress[p] = KirchhoffStress(material_, U, sigma);
+  }
+}
+
+std::string MpmSimulator::CollideParticles(const CupPose& pose, const CupPose& rate,
+                                           const Positionsd& previous, MpmState* state) const {
+  const ContainerConfig& box = scene_.scene.container;
+  const Eigen::Vector3d upper = domain_upper();
+  for (Eigen::Index p = 0; p < state->x.rows(); ++p) {
+    Eigen::Vector3d x = state->x.row(p).transpose();
+    Eigen::Vector3d v = state->v.row(p).transpose();
+    if (!x.allFinite() || !v.allFinite()) return "particle " + std::to_string(p) + " has a NaN position or velocity";
+    if (v.norm() > config_.max_speed) {
+      return "particle " + std::to_string(p) + " moves at " + FormatNumber(v.norm()) +
+             " m/s, above max_speed " + FormatNumber(config_.max_speed);
+    }
+    if (x.z() < -dx_) return "particle " + std::to_string(p) + " went through the floor";
+    // Floor and container walls: a particle stays on the side it came from.
+    if (x.z() < 0) x.z() = 0, v.z() = std::max(v.z(), 0.0);
+    if (scene_.container_present && x.z() < box.size_z) {
+      const Eigen::Vector3d before = previous.row(p).transpose();
+      for (int axis = 0; axis < 2; ++axis) {
+        const double extent = axis == 0 ? box.size_x : box.size_y;
+        const int other = 1 - axis;
+        const double other_extent = axis == 0 ? box.size_y : box.size_x;
+        if (x(other) < 0 || x(other) > other_extent) continue;
+        for (double plane : {0.0, extent}) {
+          if ((before(axis) >= plane) != (x(axis) >= plane)) {
+            const double side = before(axis) >= plane ? 1 : -1;
+            x(axis) = plane + side * 1e-6;
+            v(axis) = 0;
+          }
+        }
+      }
+    }
+    if (scene_.cup_present) {
+      // Out of the cup's material, to the side it came from: a substep moves a particle far
+      // less than half the wall, so the nearest surface is that side.
+      Eigen::Vector3d local = cup_.ToLocal(pose, x);
+      const double distance = cup_.SignedDistanceLocal(local);
+      if (distance < 0) {
+        const Eigen::Vector3d normal_local = cup_.NormalLocal(local);
+        local += (-distance + 1e-7) * normal_local;
+        const Eigen::Vector3d surface = cup_.ToWorld(pose, local);
+        const Eigen::Vector3d normal = (cup_.ToWorld(pose, local + normal_local) - surface).normalized();
+        x = surface;
+        const Eigen::Vector3d cup_velocity = cup_.Velocity(pose, rate, x);
+        v = cup_velocity + SeparateWithFriction(v - cup_velocity, normal, scene_.scene.cup.friction, false);
+      }
+      // Leakage: leaving the cavity anywhere but over the rim.
+      const bool inside = cup_.InCavityLocal(local);
+      if (state->in_cavity[p] && !inside && local.z() < cup_.height() && !state->leaked[p]) {
+        state->leaked[p] = 1;
+      }
+      state->in_cavity[p] = inside;
+    }
+    for (int d = 0; d < 3; ++d) {
+      if (x(d) < lower_(d) + 2 * dx_ || x(d) > upper(d) - 2 * dx_) {
+        return "particle " + std::to_string(p) + " left the simulation domain";
+      }
+    }
+    state->x.row(p) = x.transpose();
+    state->v.row(p) = v.transpose();
+  }
+  return "";
+}
+
+std::string MpmSimulator::Substep(const CupPose& pose, const CupPose& rate, MpmState* state,
+                                  MpmTimings* timings) const {
+  auto start = Clock::now();
+  for (int node : state->active) {
+    state->grid_mass[node] = 0;
+    state->grid_velocity[node].setZero();
+  }
+  state->active.clear();
+  ParticlesToGrid(state);
+  timings->p2g += Since(start);
+  start = Clock::now();
+  UpdateGrid(pose, rate, state);
+  timings->grid += Since(start);
+  start = Clock::now();
+  const Positionsd previous = state->x;
+  GridToParticles(state);
+  timings->g2p += Since(start);
+  start = Clock::now();
+  const std::string failure = CollideParticles(pose, rate, previous, state);
+  timings->collider += Since(start);
+  state->time += dt_;
+  return failure;
+}
+
+MpmRun MpmSimulator::Run(const CupTrajectory& trajectory) const {
+  const auto start = Clock::now();
+  MpmRun run;
+  MpmState state = MakeState(SampleSand());
+  run.particles = static_cast<int>(state.x.rows());
+  run.substeps_per_frame = substeps_;
+  run.dt = dt_;
+  const int settle = config_.settle_frames;
+  const int frames = config_.frames;
+  const auto pose_at = [&](int frame) {
+    if (frame < settle || trajectory.poses.empty()) return CupPose{};
+    const size_t index = std::min(static_cast<size_t>(frame - settle), trajectory.poses.size() - 1);
+    return trajectory.poses[index];
+  };
+  for (int frame = 0; frame < settle + frames; ++frame) {
+    if (frame >= settle) {
+      run.sand.push_back(state.x);
+      run.poses.push_back(pose_at(frame));
+    }
+    if (frame == settle + frames - 1) break;
+    const CupPose from = pose_at(frame), to = pose_at(frame + 1);
+    const CupPose rate{(to.rotation - from.rotation) * config_.frame_rate,
+                       (to.translation - from.translation) * config_.frame_rate};
+    for (int step = 1; step <= substeps_; ++step) {
+      const double alpha = static_cast<double>(step) / substeps_;
+      const CupPose pose{from.rotation + alpha * (to.rotation - from.rotation),
+                         from.translation + alpha * (to.translation - from.translation)};
+      const std::string failure = Substep(pose, rate, &state, &run.timings);
+      run.particle_substeps += state.x.rows();
+      if (!failure.empty()) {
+        run.status = "failed";
+        run.reason = "frame " + std::to_string(frame) + ": " + failure;
+        run.leaked = static_cast<int>(std::count(state.leaked.begin(), state.leaked.end(), 1));
+        run.seconds = Since(start);
+        return run;
+      }
+    }
+  }
+  run.leaked = static_cast<int>(std::count(state.leaked.begin(), state.leaked.end(), 1));
+  run.seconds = Since(start);
+  return run;
+}
+
+}  // namespace grain
