@@ -6,7 +6,7 @@
 namespace grain {
 
 bool Bounds::Contains(double value) const {
-  if (std::isnan(value)) return false;
+  if (!std::isfinite(value)) return false;  // configs hold finite numbers only
   if (!choices.empty()) {
     return std::find(choices.begin(), choices.end(), value) != choices.end();
   }

@@ -28,7 +28,7 @@ struct Bounds {
   bool max_open = false;        // max itself is not valid
   std::vector<double> choices;  // when not empty, the only valid values
 
-  bool Contains(double value) const;
+  bool Contains(double value) const;  // false for NaN and infinities
   // A phrase that completes "must be ...": "> 0", "in (0, 1)", "one of 1, 2".
   std::string Describe() const;
 

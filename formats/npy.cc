@@ -3,7 +3,9 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cctype>
 #include <cstring>
+#include <limits>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -64,6 +66,7 @@ std::vector<size_t> ParseShape(const std::string& header, const std::string& pat
     size_t value = 0;
     try {
       size_t used = 0;
+      if (!std::isdigit(static_cast<unsigned char>(item[first]))) throw 0;  // no sign
       value = std::stoull(item.substr(first), &used);
       if (item.find_first_not_of(' ', first + used) != std::string::npos) throw 0;
     } catch (...) {
@@ -114,6 +117,7 @@ NpyArray ReadNpy(const std::string& path) {
     Fail(path, "unsupported .npy format version " + std::to_string(major) +
                    " (grain reads versions 1, 2 and 3)");
   }
+  if (header_size > file_size) Fail(path, "truncated .npy header");
   std::string header(header_size, '\0');
   in.read(header.data(), static_cast<std::streamsize>(header_size));
   if (!in) Fail(path, "truncated .npy header");
@@ -138,10 +142,14 @@ NpyArray ReadNpy(const std::string& path) {
   array.shape = ParseShape(header, path);
 
   size_t count = 1;
-  for (size_t extent : array.shape) count *= extent;
+  bool overflow = false;
+  for (size_t extent : array.shape) {
+    if (extent != 0 && count > std::numeric_limits<size_t>::max() / item_size / extent) overflow = true;
+    count *= extent;
+  }
   const size_t data_offset = static_cast<size_t>(in.tellg());
   const size_t needed = count * item_size;
-  if (file_size < data_offset + needed) {
+  if (overflow || needed > file_size - data_offset) {
     Fail(path, "truncated data: shape " + ShapeText(array.shape) + " of '" + descr + "' needs " +
                    std::to_string(needed) + " bytes, the file has " +
                    std::to_string(file_size - data_offset));

@@ -74,9 +74,11 @@ class AssignmentSolver {
       // near-optimal prices.
       const std::vector<double> warm = warm_prices();
       GRAIN_CHECK(warm.size() == static_cast<size_t>(n_));
-      std::fill(row_to_column_.begin(), row_to_column_.end(), -1);
-      std::fill(column_to_row_.begin(), column_to_row_.end(), -1);
-      free_rows = Reduce(warm.data());
+      if (std::all_of(warm.begin(), warm.end(), [](double p) { return std::isfinite(p); })) {
+        std::fill(row_to_column_.begin(), row_to_column_.end(), -1);
+        std::fill(column_to_row_.begin(), column_to_row_.end(), -1);
+        free_rows = Reduce(warm.data());
+      }
     }
     for (int row : free_rows) Augment(row);
     return row_to_column_;
@@ -117,7 +119,8 @@ class AssignmentSolver {
   // The first column whose value equals `minimum` (a block minimum).
   int FirstColumnAt(double minimum) const {
     int block = 0;
-    while (!(block_minimum_[block] == minimum)) ++block;
+    while (block < blocks_ && !(block_minimum_[block] == minimum)) ++block;
+    GRAIN_CHECK(block < blocks_);  // finite costs and prices always have a minimum
     int column = block * kBlock;
     while (!(values_[column] == minimum)) ++column;
     return column;

@@ -3,6 +3,7 @@
 #include <nanoflann.hpp>
 
 #include "common/error.h"
+#include "metrics/validation.h"
 
 namespace grain {
 namespace {
@@ -39,25 +40,12 @@ double MeanNearestSquared(const Positionsd& queries, const Eigen::VectorXd& weig
   return weights.dot(squared) / weights.sum();
 }
 
-void RequireCloud(const Positionsd& points, const Eigen::VectorXd& weights, const char* name) {
-  const std::string cloud(name);
-  if (points.rows() == 0) throw UserError("Chamfer distance: cloud " + cloud + " is empty");
-  if (!points.allFinite()) {
-    throw UserError("Chamfer distance: cloud " + cloud + " has NaN or infinite coordinates");
-  }
-  if (weights.size() != points.rows() || !weights.allFinite() ||
-      (weights.array() < 0).any() || !(weights.sum() > 0)) {
-    throw UserError("Chamfer distance: cloud " + cloud +
-                    " needs one finite, non-negative weight per point, not all zero");
-  }
-}
-
 }  // namespace
 
 ChamferResult ChamferDistance(const Positionsd& a, const Eigen::VectorXd& a_weights,
                               const Positionsd& b, const Eigen::VectorXd& b_weights) {
-  RequireCloud(a, a_weights, "a");
-  RequireCloud(b, b_weights, "b");
+  RequireCloud("Chamfer distance", "a", a, &a_weights);
+  RequireCloud("Chamfer distance", "b", b, &b_weights);
   ChamferResult result;
   result.a_to_b = MeanNearestSquared(a, a_weights, b);
   result.b_to_a = MeanNearestSquared(b, b_weights, a);

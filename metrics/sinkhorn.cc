@@ -5,26 +5,12 @@
 
 #include "common/error.h"
 #include "metrics/softmin.h"
+#include "metrics/validation.h"
 
 namespace grain {
 namespace {
 
-void RequireCloud(const Positionsd& points, const Eigen::VectorXd& weights, const char* name) {
-  const std::string cloud(name);
-  if (points.rows() == 0) throw UserError("Sinkhorn divergence: cloud " + cloud + " is empty");
-  if (!points.allFinite()) {
-    throw UserError("Sinkhorn divergence: cloud " + cloud + " has NaN or infinite coordinates");
-  }
-  if (weights.size() != points.rows()) {
-    throw UserError("Sinkhorn divergence: cloud " + cloud + " has " +
-                    std::to_string(points.rows()) + " points but " +
-                    std::to_string(weights.size()) + " weights");
-  }
-  if (!weights.allFinite() || (weights.array() < 0).any() || !(weights.sum() > 0)) {
-    throw UserError("Sinkhorn divergence: weights of cloud " + cloud +
-                    " must be finite, non-negative and not all zero");
-  }
-}
+constexpr int kMaxEpsilonSteps = 100000;  // a schedule longer than this is a mistake
 
 // L1 distance between the weights w and the marginal of a plan whose potential moves from
 // `before` to `after` in one softmin update: that marginal is w exp((before - after)/eps).
@@ -59,13 +45,17 @@ void ConvergeAtFinalEpsilon(const SinkhornOptions& options, double eps, const Po
   while (result->final_iterations < options.max_final_iterations) {
     ++result->final_iterations;
     Softmin(p, eps, x, y_columns, b_log + *g_ab / eps, &updated_f);
+    // With omega != 1 the relaxed f is not T(g): its side of the plan is off by this much.
+    double error = MarginalError(a, *f_ba + omega * (updated_f - *f_ba), updated_f, eps);
     *f_ba += omega * (updated_f - *f_ba);
     Softmin(p, eps, y, x_columns, a_log + *f_ba / eps, &updated_g);
-    double error = MarginalError(b, *g_ab, updated_g, eps);
+    error += MarginalError(b, *g_ab, updated_g, eps);
     *g_ab += omega * (updated_g - *g_ab);
     if (result->final_iterations == kPlainIterations && previous_error > 0) {
       const double kappa = error / previous_error;
       if (kappa > 0 && kappa < 1) omega = 2.0 / (1.0 + std::sqrt(1.0 - kappa));
+    } else if (omega > 1 && error > previous_error) {
+      omega = 1.0;  // over-relaxation made it worse: plain Sinkhorn from here on
     }
     previous_error = error;
     if (!self_converged) {
@@ -111,13 +101,20 @@ std::vector<double> EpsilonSchedule(int p, double diameter, double blur, double 
   return schedule;
 }
 
-SinkhornResult SinkhornDivergence(const Positionsd& x, const Eigen::VectorXd& a,
-                                  const Positionsd& y, const Eigen::VectorXd& b,
+SinkhornResult SinkhornDivergence(const Positionsd& x_input, const Eigen::VectorXd& a,
+                                  const Positionsd& y_input, const Eigen::VectorXd& b,
                                   const SinkhornOptions& options, bool gradient) {
   std::string why;
   if (!options.IsValid(&why)) throw UserError("Sinkhorn divergence: " + why);
-  RequireCloud(x, a, "x");
-  RequireCloud(y, b, "y");
+  RequireCloud("Sinkhorn divergence", "x", x_input, &a);
+  RequireCloud("Sinkhorn divergence", "y", y_input, &b);
+  // Costs, values and gradients do not change under a common translation; centring both
+  // clouds keeps the p = 2 expansion (|y|^2 / (2 eps) terms) exact far from the origin.
+  const Eigen::RowVector3d center =
+      0.5 * (x_input.colwise().minCoeff().cwiseMin(y_input.colwise().minCoeff()) +
+             x_input.colwise().maxCoeff().cwiseMax(y_input.colwise().maxCoeff()));
+  const Positionsd x = x_input.rowwise() - center;
+  const Positionsd y = y_input.rowwise() - center;
   if (std::abs(a.sum() - b.sum()) > 1e-9 * std::max(a.sum(), b.sum())) {
     throw UserError("Sinkhorn divergence: the clouds' weights sum to " + FormatNumber(a.sum()) +
                     " and " + FormatNumber(b.sum()) + "; balanced transport needs equal sums");
@@ -129,7 +126,17 @@ SinkhornResult SinkhornDivergence(const Positionsd& x, const Eigen::VectorXd& a,
   result.diameter = BoundingDiameter(x, y);
   // Clouds of one single common point have diameter 0, where GeomLoss's schedule takes
   // log(0); starting at the blur gives the same (zero) divergence without it.
-  const double diameter = std::max(result.diameter, options.blur);
+  const double diameter = result.diameter > 0 ? result.diameter : options.blur;
+  if (!(std::pow(options.blur, p) > 1e-280)) {
+    throw UserError("Sinkhorn divergence: blur " + FormatNumber(options.blur) + " is too small (blur^p underflows)");
+  }
+  const double steps = std::ceil(std::log(options.blur / diameter) / std::log(options.scaling));
+  if (steps > kMaxEpsilonSteps) {
+    throw UserError("Sinkhorn divergence: blur " + FormatNumber(options.blur) + " with scaling " +
+                    FormatNumber(options.scaling) + " takes " + FormatNumber(steps) +
+                    " epsilon steps from the diameter " + FormatNumber(diameter) + "; at most " +
+                    std::to_string(kMaxEpsilonSteps) + " (raise blur or lower scaling)");
+  }
   result.epsilons = EpsilonSchedule(p, diameter, options.blur, options.scaling);
 
   const Eigen::VectorXd a_log = a.array().log().matrix();

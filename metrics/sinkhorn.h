@@ -23,7 +23,8 @@ struct SinkhornOptions {
                          // false: the entropic OT cost OT_eps(a,b) alone
   double marginal_tolerance = 0;  // 0: GeomLoss (one pass per epsilon). > 0: then Sinkhorn
                                   // iterations at blur^p until the plans' marginals are
-                                  // within this (L1) of the weights, as POT's stopThr:
+                                  // within this (L1, both sides) of the weights, like
+                                  // POT's stopThr (an L2 norm of one side):
                                   // converged values, slower
   int max_final_iterations = 10000;  // cap on those extra iterations
 

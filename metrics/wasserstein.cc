@@ -7,6 +7,7 @@
 #include "common/error.h"
 #include "metrics/assignment.h"
 #include "metrics/sinkhorn.h"
+#include "metrics/validation.h"
 
 namespace grain {
 
@@ -18,9 +19,8 @@ ExactW2Result ExactW2(const Positionsd& x, const Positionsd& y) {
                     " points); for clouds of different sizes use the Sinkhorn divergence "
                     "(grain metric sinkhorn)");
   }
-  if (!x.allFinite() || !y.allFinite()) {
-    throw UserError("exact W2: a cloud has NaN or infinite coordinates");
-  }
+  RequireCloud("exact W2", "x", x);
+  RequireCloud("exact W2", "y", y);
   if (x.rows() > std::numeric_limits<int>::max() / 2) {
     throw UserError("exact W2: too many points (" + std::to_string(x.rows()) + ")");
   }

@@ -28,7 +28,9 @@ size_t EditDistance(const std::string& a, const std::string& b) {
 
 std::string Where(const YAML::Node& node, const std::string& key, const ConfigOrigin& origin) {
   // A key set (or created under) an override names the override.
-  for (const auto& [path, text] : origin.overrides) {
+  // The last override that set the key (or a section holding it) is the one in force.
+  for (auto it = origin.overrides.rbegin(); it != origin.overrides.rend(); ++it) {
+    const auto& [path, text] = *it;
     if (path == key || key.rfind(path + ".", 0) == 0) return "--set " + text + ": ";
   }
   const std::string file = origin.file.empty() ? std::string("config") : origin.file;
@@ -50,8 +52,16 @@ std::string NodeText(const YAML::Node& node) {
 
 void RejectUnknownKeys(const YAML::Node& node, const std::string& prefix,
                        const std::vector<std::string>& known, const ConfigOrigin& origin) {
+  std::vector<std::string> seen;
   for (const auto& entry : node) {
+    if (!entry.first.IsScalar()) {
+      Fail(entry.first, prefix, origin, "keys must be plain names, got " + NodeText(entry.first));
+    }
     const std::string key = entry.first.as<std::string>();
+    if (std::find(seen.begin(), seen.end(), key) != seen.end()) {
+      Fail(entry.first, prefix + key, origin, "key '" + prefix + key + "' is given twice");
+    }
+    seen.push_back(key);
     if (std::find(known.begin(), known.end(), key) != known.end()) continue;
     std::string valid;
     std::string closest;
@@ -86,7 +96,12 @@ YAML::Node LoadYamlWithOverrides(const std::string& path, const std::vector<std:
     std::stringstream text;
     text << in.rdbuf();
     try {
-      root = YAML::Load(text.str());
+      const std::vector<YAML::Node> documents = YAML::LoadAll(text.str());
+      if (documents.size() > 1) {
+        throw UserError(path + ": holds " + std::to_string(documents.size()) +
+                        " YAML documents (separated by ---); a config is one document");
+      }
+      if (!documents.empty()) root = documents.front();
     } catch (const YAML::Exception& e) {
       throw UserError(path + ":" + std::to_string(e.mark.line + 1) + ": YAML syntax error: " + e.msg);
     }
@@ -127,7 +142,7 @@ YAML::Node LoadYamlWithOverrides(const std::string& path, const std::vector<std:
       node.reset(child);
     }
     node[parts.back()] = value;
-    origin->overrides[key] = text;
+    origin->overrides.emplace_back(key, text);
   }
   return root;
 }

@@ -3,7 +3,7 @@
 //
 // An unknown key, a value of the wrong type or out of its bounds is a UserError naming the
 // file and line (or the --set that gave it), the key, and the valid keys or range.
-#include <map>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -17,7 +17,8 @@ namespace grain {
 // Where the values being read came from, for messages.
 struct ConfigOrigin {
   std::string file;                              // the YAML file, or "" for defaults only
-  std::map<std::string, std::string> overrides;  // key path -> the --set text that set it
+  std::vector<std::pair<std::string, std::string>> overrides;  // (key path, --set text), in
+                                                               // the order applied
 };
 
 // Reads `path` ("" for an empty document) and applies overrides "a.b.c=value" (value is

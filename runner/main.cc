@@ -45,7 +45,7 @@ int Main(int argc, char** argv) {
   int threads = 0;
   app.add_option("--threads", threads,
                  "threads for parallel kernels (default: OMP_NUM_THREADS, else all cores)")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Range(1, 1024));
 
   // grain metric
   CLI::App* metric = app.add_subcommand("metric", "distance between two point clouds (.npy [N,3])");
@@ -105,22 +105,26 @@ int Main(int argc, char** argv) {
     if (metric->parsed()) {
       // Flags are overrides like --set, so they are checked and reported the same way.
       std::vector<std::string> sets = metric_flags.sets;
-      if (!blur.empty()) sets.push_back("sinkhorn.blur=" + blur);
-      if (!scaling.empty()) sets.push_back("sinkhorn.scaling=" + scaling);
-      if (!p.empty()) sets.push_back("sinkhorn.p=" + p);
+      if (metric->count("--blur") > 0) sets.push_back("sinkhorn.blur=" + blur);
+      if (metric->count("--scaling") > 0) sets.push_back("sinkhorn.scaling=" + scaling);
+      if (metric->count("--p") > 0) sets.push_back("sinkhorn.p=" + p);
       if (no_debias) sets.push_back("sinkhorn.debias=false");
       request.config = LoadConfig<MetricConfig>(metric_flags.file, sets);
       std::cout << RunMetric(request) << std::endl;
+      if (!std::cout) throw UserError("cannot write the result to standard output");
       return 0;
     }
     if (config->parsed()) {
       if (schema != "metric") throw UserError("unknown config schema '" + schema + "'; valid: metric");
       const std::string text = ConfigToYaml(LoadConfig<MetricConfig>(config_flags.file, config_flags.sets));
       if (output.empty()) {
-        std::cout << text;
+        std::cout << text << std::flush;
+        if (!std::cout) throw UserError("cannot write the config to standard output");
       } else {
         std::ofstream out(output);
-        if (!(out << text)) throw UserError(output + ": cannot write the config");
+        out << text;
+        out.close();
+        if (!out) throw UserError(output + ": cannot write the config");
       }
       return 0;
     }

@@ -101,7 +101,7 @@ std::string RunMetric(const MetricRequest& request) {
     out["weights_b"] = request.weights_b_path.empty() ? "uniform" : request.weights_b_path;
   }
   out["provenance"] = {{"version", BuildVersion()}, {"commit", BuildCommit()}, {"build_type", BuildType()}};
-  return out.dump();
+  return out.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace);
 }
 
 }  // namespace grain

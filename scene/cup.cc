@@ -7,14 +7,25 @@
 namespace grain {
 namespace {
 
-// Signed distance to the rectangle [low_a, high_a] x [low_b, high_b] in the (a, b) plane.
+// Signed distance to the rectangle [low_a, high_a] x [low_b, high_b] in the (a, b) plane,
+// and its gradient.
 double RectangleDistance(double a, double b, double low_a, double high_a, double low_b,
-                         double high_b) {
+                         double high_b, double* grad_a = nullptr, double* grad_b = nullptr) {
   const double center_a = 0.5 * (low_a + high_a), center_b = 0.5 * (low_b + high_b);
+  const double sign_a = a >= center_a ? 1 : -1, sign_b = b >= center_b ? 1 : -1;
   const double da = std::abs(a - center_a) - 0.5 * (high_a - low_a);
   const double db = std::abs(b - center_b) - 0.5 * (high_b - low_b);
-  const double outside = std::hypot(std::max(da, 0.0), std::max(db, 0.0));
-  return outside + std::min(std::max(da, db), 0.0);
+  if (da > 0 || db > 0) {
+    const double oa = std::max(da, 0.0), ob = std::max(db, 0.0);
+    const double outside = std::hypot(oa, ob);
+    if (grad_a) *grad_a = sign_a * oa / outside, *grad_b = sign_b * ob / outside;
+    return outside;
+  }
+  if (grad_a) {
+    *grad_a = da > db ? sign_a : 0;
+    *grad_b = da > db ? 0 : sign_b;
+  }
+  return std::max(da, db);
 }
 
 Eigen::Matrix3d RotationX(double angle) {
@@ -51,6 +62,28 @@ Eigen::Vector3d Cup::Velocity(const CupPose& pose, const CupPose& rate,
   const Eigen::Vector3d pivot = rest_pivot_ + Eigen::Vector3d(0, pose.translation, 0);
   const Eigen::Vector3d omega(rate.rotation, 0, 0);
   return omega.cross(world - pivot) + Eigen::Vector3d(0, rate.translation, 0);
+}
+
+PosedCup Cup::At(const CupPose& pose) const {
+  PosedCup posed;
+  posed.rotation = RotationX(pose.rotation);
+  const Eigen::Vector3d translation(0, pose.translation, 0);
+  posed.pivot = rest_pivot_ + translation;
+  posed.origin = posed.rotation * (rest_origin_ - rest_pivot_) + posed.pivot;
+  return posed;
+}
+
+double Cup::SignedDistanceAndNormalLocal(const Eigen::Vector3d& local, Eigen::Vector3d* normal) const {
+  const double rho = std::hypot(local.x(), local.y());
+  double wall_a, wall_b, bottom_a, bottom_b;
+  const double wall = RectangleDistance(rho, local.z(), inner_radius_, outer_radius_, 0, height_, &wall_a, &wall_b);
+  const double bottom = RectangleDistance(rho, local.z(), -outer_radius_, outer_radius_, 0, thickness_,
+                                          &bottom_a, &bottom_b);
+  const bool is_wall = wall < bottom;
+  const double grad_rho = is_wall ? wall_a : bottom_a, grad_z = is_wall ? wall_b : bottom_b;
+  const double cos_phi = rho > 0 ? local.x() / rho : 1, sin_phi = rho > 0 ? local.y() / rho : 0;
+  *normal = Eigen::Vector3d(grad_rho * cos_phi, grad_rho * sin_phi, grad_z);
+  return is_wall ? wall : bottom;
 }
 
 double Cup::SignedDistanceLocal(const Eigen::Vector3d& local) const {

@@ -13,6 +13,23 @@ struct CupPose {
   double translation = 0;  // m
 };
 
+// The cup's frame at one pose, for many points: a rotation and two positions.
+struct PosedCup {
+  Eigen::Matrix3d rotation;  // cup frame to world
+  Eigen::Vector3d origin;    // m, world position of the cup frame's origin
+  Eigen::Vector3d pivot;     // m, world position of the rotation pivot
+  Eigen::Vector3d ToLocal(const Eigen::Vector3d& world) const {
+    return rotation.transpose() * (world - origin);
+  }
+  Eigen::Vector3d ToWorld(const Eigen::Vector3d& local) const { return origin + rotation * local; }
+  // Velocity of the cup's material at `world` when the pose moves at `rate` (per second).
+  Eigen::Vector3d Velocity(const CupPose& rate, const Eigen::Vector3d& world) const {
+    const Eigen::Vector3d r = world - pivot;
+    // (rate.rotation, 0, 0) x r, plus the translation along Y.
+    return Eigen::Vector3d(0, -rate.rotation * r.z() + rate.translation, rate.rotation * r.y());
+  }
+};
+
 // The cup's rigid motion and shape. The cup frame has its origin at the centre of the
 // outer bottom and its z axis along the cup's axis, pointing to the open rim.
 class Cup {
@@ -27,11 +44,15 @@ class Cup {
   Eigen::Vector3d Velocity(const CupPose& pose, const CupPose& rate,
                            const Eigen::Vector3d& world) const;
 
+  PosedCup At(const CupPose& pose) const;
+
   // Signed distance (m) from a cup-frame point to the cup's solid (wall and bottom):
   // negative inside the material. Exact outside the solid.
   double SignedDistanceLocal(const Eigen::Vector3d& local) const;
   // Outward unit normal of the solid at a cup-frame point (gradient of the distance).
   Eigen::Vector3d NormalLocal(const Eigen::Vector3d& local) const;
+  // Both at once, in closed form.
+  double SignedDistanceAndNormalLocal(const Eigen::Vector3d& local, Eigen::Vector3d* normal) const;
 
   // True for a cup-frame point inside the cup's cavity (below the rim, inside the wall,
   // above the bottom): where the sand starts and should stay until poured.

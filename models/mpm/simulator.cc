@@ -161,7 +161,7 @@ void MpmSimulator::ParticlesToGrid(MpmState* state) const {
   }
 }
 
-void MpmSimulator::CollideNode(const Eigen::Vector3d& position, const CupPose& pose,
+void MpmSimulator::CollideNode(const Eigen::Vector3d& position, const PosedCup& posed,
                                const CupPose& rate, Eigen::Vector3d* velocity) const {
   const ContainerConfig& box = scene_.scene.container;
   const double band = dx_;
@@ -186,18 +186,18 @@ void MpmSimulator::CollideNode(const Eigen::Vector3d& position, const CupPose& p
     wall(position.y(), box.size_y, 1, within_x);
   }
   if (scene_.cup_present) {
-    const Eigen::Vector3d local = cup_.ToLocal(pose, position);
-    const double distance = cup_.SignedDistanceLocal(local);
+    Eigen::Vector3d normal_local;
+    const double distance = cup_.SignedDistanceAndNormalLocal(posed.ToLocal(position), &normal_local);
     if (distance < band) {
-      const Eigen::Vector3d normal = cup_.ToWorld(pose, local + cup_.NormalLocal(local)) - position;
-      const Eigen::Vector3d cup_velocity = cup_.Velocity(pose, rate, position);
-      *velocity = cup_velocity + SeparateWithFriction(*velocity - cup_velocity, normal.normalized(),
+      const Eigen::Vector3d cup_velocity = posed.Velocity(rate, position);
+      *velocity = cup_velocity + SeparateWithFriction(*velocity - cup_velocity, posed.rotation * normal_local,
                                                       scene_.scene.cup.friction, distance < 0);
     }
   }
 }
 
 void MpmSimulator::UpdateGrid(const CupPose& pose, const CupPose& rate, MpmState* state) const {
+  const PosedCup posed = cup_.At(pose);
   for (int node : state->active) {
     Eigen::Vector3d& velocity = state->grid_velocity[node];
     velocity /= state->grid_mass[node];
@@ -208,7 +208,7 @@ void MpmSimulator::UpdateGrid(const CupPose& pose, const CupPose& rate, MpmState
       velocity.setZero();
       continue;
     }
-    CollideNode(lower_ + dx_ * Eigen::Vector3d(i, j, k), pose, rate, &velocity);
+    CollideNode(lower_ + dx_ * Eigen::Vector3d(i, j, k), posed, rate, &velocity);
   }
 }
 
@@ -246,6 +246,7 @@ std::string MpmSimulator::CollideParticles(const CupPose& pose, const CupPose& r
                                            const Positionsd& previous, MpmState* state) const {
   const ContainerConfig& box = scene_.scene.container;
   const Eigen::Vector3d upper = domain_upper();
+  const PosedCup posed = cup_.At(pose);
   for (Eigen::Index p = 0; p < state->x.rows(); ++p) {
     Eigen::Vector3d x = state->x.row(p).transpose();
     Eigen::Vector3d v = state->v.row(p).transpose();
@@ -276,23 +277,26 @@ std::string MpmSimulator::CollideParticles(const CupPose& pose, const CupPose& r
     if (scene_.cup_present) {
       // Out of the cup's material, to the side it came from: a substep moves a particle far
       // less than half the wall, so the nearest surface is that side.
-      Eigen::Vector3d local = cup_.ToLocal(pose, x);
-      const double distance = cup_.SignedDistanceLocal(local);
+      Eigen::Vector3d local = posed.ToLocal(x);
+      Eigen::Vector3d normal_local;
+      const double distance = cup_.SignedDistanceAndNormalLocal(local, &normal_local);
       if (distance < 0) {
-        const Eigen::Vector3d normal_local = cup_.NormalLocal(local);
         local += (-distance + 1e-7) * normal_local;
-        const Eigen::Vector3d surface = cup_.ToWorld(pose, local);
-        const Eigen::Vector3d normal = (cup_.ToWorld(pose, local + normal_local) - surface).normalized();
-        x = surface;
-        const Eigen::Vector3d cup_velocity = cup_.Velocity(pose, rate, x);
-        v = cup_velocity + SeparateWithFriction(v - cup_velocity, normal, scene_.scene.cup.friction, false);
+        x = posed.ToWorld(local);
+        const Eigen::Vector3d cup_velocity = posed.Velocity(rate, x);
+        v = cup_velocity + SeparateWithFriction(v - cup_velocity, posed.rotation * normal_local,
+                                                scene_.scene.cup.friction, false);
       }
-      // Leakage: leaving the cavity anywhere but over the rim.
-      const bool inside = cup_.InCavityLocal(local);
-      if (state->in_cavity[p] && !inside && local.z() < cup_.height() && !state->leaked[p]) {
-        state->leaked[p] = 1;
+      // Leakage: a particle last seen in the cavity that is now outside the cup's outer
+      // envelope below the rim went through the wall (a pour passes over the rim).
+      const double rho = std::hypot(local.x(), local.y());
+      const bool outside = rho > cup_.outer_radius() || local.z() < 0 || local.z() >= cup_.height();
+      if (state->in_cavity[p] && outside && local.z() < cup_.height()) state->leaked[p] = 1;
+      if (cup_.InCavityLocal(local)) {
+        state->in_cavity[p] = 1;
+      } else if (outside) {
+        state->in_cavity[p] = 0;
       }
-      state->in_cavity[p] = inside;
     }
     for (int d = 0; d < 3; ++d) {
       if (x(d) < lower_(d) + 2 * dx_ || x(d) > upper(d) - 2 * dx_) {

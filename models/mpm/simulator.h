@@ -95,7 +95,7 @@ class MpmSimulator {
   void GridToParticles(MpmState* state) const;
   std::string CollideParticles(const CupPose& pose, const CupPose& rate, const Positionsd& previous,
                                MpmState* state) const;
-  void CollideNode(const Eigen::Vector3d& position, const CupPose& pose, const CupPose& rate,
+  void CollideNode(const Eigen::Vector3d& position, const PosedCup& posed, const CupPose& rate,
                    Eigen::Vector3d* velocity) const;
 
   MpmConfig config_;

@@ -71,6 +71,14 @@ TEST_F(NpyTest, ReadsFloat32AndVersion2Headers) {
   EXPECT_EQ(points(0, 0), 1.5);
 }
 
+TEST_F(NpyTest, AHeaderLongerThanTheFileIsTruncatedNotAllocated) {
+  const std::string path = Path("long_header.npy");
+  std::ofstream out(path, std::ios::binary);
+  out.write("\x93NUMPY\x02\x00\xff\xff\xff\xff", 12);
+  out.close();
+  EXPECT_NE(ErrorOf(path).find("truncated .npy header"), std::string::npos);
+}
+
 TEST_F(NpyTest, EachBadFileGivesAMessageNamingFileAndProblem) {
   const std::string good = "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), }";
   const std::string data = Bytes({0, 1, 2, 3, 4, 5});
@@ -96,6 +104,10 @@ TEST_F(NpyTest, EachBadFileGivesAMessageNamingFileAndProblem) {
       {WriteRaw("nan.npy", good, Bytes({0, 1, 2, 3, NAN, 5})), "point 1 has a NaN"},
       {WriteRaw("inf.npy", good, Bytes({INFINITY, 1, 2, 3, 4, 5})), "point 0 has a NaN or infinite"},
       {WriteRaw("short.npy", good, Bytes({0, 1, 2})), "truncated data"},
+      {WriteRaw("negative.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (-1, 3), }", data),
+       "non-integer dimension"},
+      {WriteRaw("huge.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (6148914691236517206, 3), }", data),
+       "truncated data"},
   };
   for (const Case& c : cases) {
     const std::string message = ErrorOf(c.path);

@@ -245,6 +245,28 @@ TEST(SinkhornTest, ValueAndGradientDoNotDependOnThreadCount) {
   EXPECT_EQ(one.gradient, two.gradient);
 }
 
+TEST(SinkhornTest, TranslatingBothCloudsFarFromTheOriginLeavesTheValue) {
+  const Positionsd x = RandomCloud(200, 50), y = RandomCloud(200, 51, {0.1, 0.2, 0.05}, {0.001, 0, 0});
+  const SinkhornOptions options;
+  const double here = SinkhornDivergence(x, y, options).value;
+  const Eigen::RowVector3d far(1e5, -3e4, 2e5);
+  const double there = SinkhornDivergence(x.rowwise() + far, y.rowwise() + far, options).value;
+  EXPECT_NEAR(there, here, 1e-6 * here);
+}
+
+TEST(SinkhornTest, SchedulesThatCannotRunAreUserErrors) {
+  const Positionsd x = RandomCloud(10, 52), y = RandomCloud(10, 53);
+  SinkhornOptions options;
+  options.blur = 1e-300;
+  EXPECT_THROW(SinkhornDivergence(x, y, options), UserError);
+  options.blur = 0.05;
+  options.scaling = 0.9999999999999999;
+  EXPECT_THROW(SinkhornDivergence(x, y, options), UserError);
+  Positionsd huge = x;
+  huge(3, 1) = 1e160;
+  EXPECT_THROW(SinkhornDivergence(huge, y, SinkhornOptions{}), UserError);
+}
+
 TEST(SinkhornTest, DefaultOptionsAreValid) {
   std::string why;
   EXPECT_TRUE(SinkhornOptions{}.IsValid(&why)) << why;

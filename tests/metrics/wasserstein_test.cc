@@ -142,6 +142,12 @@ TEST(ExactW2Test, FarApartCloudsTakeWarmPricesAndStayExact) {
   EXPECT_NEAR(ExactW2(x, y).w2, shift.norm(), 1e-12);
 }
 
+TEST(ExactW2Test, CoordinatesTooLargeToSquareAreUserErrors) {
+  Positionsd x = RandomCloud(5, 60);
+  x(2, 0) = 1e160;
+  EXPECT_THROW(ExactW2(x, RandomCloud(5, 61)), UserError);
+}
+
 TEST(ExactW2Test, UnequalSizesErrorSuggestsSinkhorn) {
   try {
     ExactW2(RandomCloud(10, 1), RandomCloud(11, 2));

@@ -129,6 +129,8 @@ TEST_F(CliTest, BadInputsExitTwoWithAMessageNamingTheProblem) {
   ExpectUserError("metric w2 " + a_ + " " + Path("small.npy"), "use `grain metric sinkhorn`");
   ExpectUserError("metric sinkhorn " + ab + " --set sinkhorn.blr=1", "unknown key 'sinkhorn.blr'");
   ExpectUserError("metric sinkhorn " + ab + " --threads 0", "--threads");
+  ExpectUserError("metric sinkhorn " + ab + " --threads 100000", "--threads");
+  ExpectUserError("metric sinkhorn " + ab + " --blur ''", "expects a number, got nothing");
   ExpectUserError("metric sinkhorn " + ab + " --config " + Path("absent.yaml"), "absent.yaml: no such config file");
   ExpectUserError("frobnicate", "unknown command 'frobnicate'");
 

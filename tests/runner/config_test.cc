@@ -93,6 +93,18 @@ TEST_F(ConfigTest, SetOverridesFileValuesAndIsNamedInErrors) {
   EXPECT_NE(ErrorOf("", {"sinkhorn.blur"}).find("expected key=value"), std::string::npos);
 }
 
+TEST_F(ConfigTest, DuplicateKeysListKeysExtraDocumentsAndInfinityAreErrors) {
+  EXPECT_NE(ErrorOf("sinkhorn:\n  blur: 0.1\n  blur: 0.2\n").find("'sinkhorn.blur' is given twice"), std::string::npos);
+  EXPECT_NE(ErrorOf("[a, b]: 1\n").find("keys must be plain names"), std::string::npos);
+  EXPECT_NE(ErrorOf("sinkhorn: {}\n---\nsinkhorn: {}\n").find("2 YAML documents"), std::string::npos);
+  EXPECT_NE(ErrorOf("sinkhorn: {blur: .inf}\n").find("must be > 0 (got .inf)"), std::string::npos);
+}
+
+TEST_F(ConfigTest, TheLastOverrideOfAKeyIsTheOneNamed) {
+  const std::string message = ErrorOf("", {"sinkhorn={blur: 0.1}", "sinkhorn.blur=-2"});
+  EXPECT_NE(message.find("--set sinkhorn.blur=-2:"), std::string::npos) << message;
+}
+
 TEST_F(ConfigTest, WrittenConfigReadsBackToTheSameStructs) {
   MetricConfig config;
   config.sinkhorn.p = 1;

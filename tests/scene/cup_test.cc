@@ -1,6 +1,7 @@
 #include "scene/cup.h"
 
 #include <cmath>
+#include <random>
 
 #include <gtest/gtest.h>
 
@@ -65,6 +66,36 @@ TEST(CupTest, SurfaceParticlesLieOnTheWallsMidSurfaceAtTheRequestedSpacing) {
   const double area = 2 * M_PI * radius * (config.height - config.wall_thickness / 2) + M_PI * radius * radius;
   const double expected = area / (config.particle_spacing * config.particle_spacing);
   EXPECT_NEAR(particles.rows(), expected, 0.15 * expected);
+}
+
+}  // namespace
+}  // namespace grain
+
+namespace grain {
+namespace {
+
+TEST(CupTest, ClosedFormNormalMatchesTheDistanceGradientAndPosedMatchesPose) {
+  const Cup cup(CupConfig{});
+  std::mt19937_64 generator(3);
+  std::uniform_real_distribution<double> coordinate(-0.05, 0.12);
+  int checked = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    const Eigen::Vector3d local(coordinate(generator) * 0.6, coordinate(generator) * 0.6, coordinate(generator));
+    Eigen::Vector3d normal;
+    const double distance = cup.SignedDistanceAndNormalLocal(local, &normal);
+    EXPECT_NEAR(distance, cup.SignedDistanceLocal(local), 1e-15);
+    // Away from the medial surfaces (where the gradient jumps), finite differences agree.
+    const Eigen::Vector3d numeric = cup.NormalLocal(local);
+    if ((numeric - normal).norm() < 1e-3) ++checked;
+  }
+  EXPECT_GT(checked, 1900);
+  const CupPose pose{0.8, -0.04};
+  const PosedCup posed = cup.At(pose);
+  const Eigen::Vector3d local(0.01, 0.02, 0.07);
+  EXPECT_LT((posed.ToWorld(local) - cup.ToWorld(pose, local)).norm(), 1e-15);
+  EXPECT_LT((posed.ToLocal(cup.ToWorld(pose, local)) - local).norm(), 1e-15);
+  const CupPose rate{0.6, 0.3};
+  EXPECT_LT((posed.Velocity(rate, posed.ToWorld(local)) - cup.Velocity(pose, rate, posed.ToWorld(local))).norm(), 1e-15);
 }
 
 }  // namespace
