@@ -37,7 +37,7 @@ struct CupConfig {
                                  // centre
   double friction = 0.2;         // Coulomb friction with sand (taichi_mpm "slip with
                                  // friction 0.2")
-  double particle_spacing = 0.006;  // m, spacing of the cup's particles for the learned
+  double particle_spacing = 0.0062;  // m, spacing of the cup's particles for the learned
                                     // model (one layer on the wall and bottom mid-surfaces)
 
   bool IsValid(std::string* why) const;

@@ -33,7 +33,7 @@ struct MpmConfig {
   double cfl = 0.5;             // time step = cfl * dx / (elastic wave speed), unless dt > 0
   double dt = 0;                // s, fixed substep when > 0 (taichi_mpm used 1e-4)
   int particles_per_cell = 8;   // sand particles per grid cell at sampling
-  double fill_height = 0.035;   // m of sand in the cup's cavity at the start (about 1360
+  double fill_height = 0.0395;  // m of sand in the cup's cavity at the start (about 1360
                                 // particles at dx = 1/128, 8 per cell: the paper's 70 %)
   double jitter = 0.3;          // random offset of sampled particles, in lattice spacings
   double max_speed = 10;        // m/s; a faster particle is a numerical failure
