@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(grain VERSION 0.1.0 LANGUAGES CXX)
+project(grain VERSION 0.1.0 LANGUAGES C CXX)  # C for FindHDF5's probe
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -33,6 +33,7 @@ find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C)
 
 include(cmake/GitVersion.cmake)
 

@@ -19,8 +19,8 @@ packages=(
   libnanoflann-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
-  # peer comparisons in bench/peers (run with /usr/bin/python3)
-  python3-numpy python3-scipy python3-pot
+  # peer comparisons in bench/peers and the dataset read-back test (run with /usr/bin/python3)
+  python3-numpy python3-scipy python3-pot python3-h5py
 )
 if [ "${1:-}" = "--peers" ]; then
   packages+=(python3-torch)

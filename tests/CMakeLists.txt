@@ -12,6 +12,7 @@ endfunction()
 
 grain_test(common_fields_test common/fields_test.cc)
 grain_test(formats_npy_test formats/npy_test.cc)
+grain_test(formats_dataset_test formats/dataset_test.cc)
 grain_test(metrics_sinkhorn_test metrics/sinkhorn_test.cc)
 grain_test(metrics_fast_exp_test metrics/fast_exp_test.cc)
 grain_test(metrics_wasserstein_test metrics/wasserstein_test.cc)

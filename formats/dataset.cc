@@ -1,0 +1,227 @@
+#include "formats/dataset.h"
+
+#include <hdf5.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "common/error.h"
+
+namespace grain {
+namespace {
+
+// Closes an HDF5 handle on scope exit.
+class Handle {
+ public:
+  Handle(hid_t id, herr_t (*close)(hid_t)) : id_(id), close_(close) {}
+  ~Handle() {
+    if (id_ >= 0) close_(id_);
+  }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  hid_t get() const { return id_; }
+  bool ok() const { return id_ >= 0; }
+
+ private:
+  hid_t id_;
+  herr_t (*close_)(hid_t);
+};
+
+std::string GroupName(size_t index) {
+  char name[24];
+  std::snprintf(name, sizeof(name), "%05zu", index);
+  return name;
+}
+
+void WriteArray(hid_t group, const char* name, hid_t type, const std::vector<hsize_t>& dims,
+                const void* data, const std::string& path) {
+  Handle space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose);
+  Handle dataset(H5Dcreate2(group, name, type, space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose);
+  if (!dataset.ok() || H5Dwrite(dataset.get(), type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0) {
+    throw UserError(path + ": cannot write dataset " + name);
+  }
+}
+
+// Reads a dataset of `rank` dimensions as `type`; returns its dims.
+template <class T>
+std::vector<hsize_t> ReadArray(hid_t group, const std::string& name, hid_t type, int rank,
+                               std::vector<T>* out, const std::string& where) {
+  if (H5Lexists(group, name.c_str(), H5P_DEFAULT) <= 0) throw UserError(where + ": no dataset '" + name + "'");
+  Handle dataset(H5Dopen2(group, name.c_str(), H5P_DEFAULT), H5Dclose);
+  Handle space(H5Dget_space(dataset.get()), H5Sclose);
+  if (H5Sget_simple_extent_ndims(space.get()) != rank) {
+    throw UserError(where + ": dataset '" + name + "' should have " + std::to_string(rank) + " dimensions");
+  }
+  std::vector<hsize_t> dims(rank);
+  H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr);
+  size_t count = 1;
+  for (hsize_t d : dims) count *= d;
+  out->resize(count);
+  if (count > 0 && H5Dread(dataset.get(), type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out->data()) < 0) {
+    throw UserError(where + ": cannot read dataset '" + name + "'");
+  }
+  return dims;
+}
+
+}  // namespace
+
+void WriteSplit(const std::string& path, const std::vector<Trajectory>& trajectories) {
+  const std::string temporary = path + ".tmp";
+  {
+    Handle file(H5Fcreate(temporary.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
+    if (!file.ok()) throw UserError(path + ": cannot create the HDF5 file");
+    for (size_t index = 0; index < trajectories.size(); ++index) {
+      const Trajectory& trajectory = trajectories[index];
+      const size_t frames = trajectory.position.size();
+      const size_t particles = trajectory.particle_type.size();
+      GRAIN_CHECK(trajectory.cup_pose.size() == frames);
+      Handle group(H5Gcreate2(file.get(), GroupName(index).c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+      std::vector<float> position(frames * particles * 3);
+      for (size_t t = 0; t < frames; ++t) {
+        GRAIN_CHECK(static_cast<size_t>(trajectory.position[t].rows()) == particles);
+        std::copy(trajectory.position[t].data(), trajectory.position[t].data() + particles * 3,
+                  position.begin() + static_cast<std::ptrdiff_t>(t * particles * 3));
+      }
+      WriteArray(group.get(), "position", H5T_NATIVE_FLOAT, {frames, particles, 3}, position.data(), path);
+      WriteArray(group.get(), "particle_type", H5T_NATIVE_INT, {particles}, trajectory.particle_type.data(), path);
+      WriteArray(group.get(), "cup_pose", H5T_NATIVE_FLOAT, {frames, 2}, trajectory.cup_pose.data(), path);
+    }
+  }
+  std::error_code error;
+  std::filesystem::rename(temporary, path, error);
+  if (error) throw UserError(path + ": cannot move the written file into place: " + error.message());
+}
+
+std::vector<Trajectory> ReadSplit(const std::string& path) {
+  if (!std::filesystem::is_regular_file(path)) throw UserError(path + ": no such dataset file");
+  if (H5Fis_hdf5(path.c_str()) <= 0) throw UserError(path + ": not an HDF5 file");
+  Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
+  if (!file.ok()) throw UserError(path + ": cannot open the HDF5 file");
+  std::vector<Trajectory> trajectories;
+  for (size_t index = 0;; ++index) {
+    const std::string name = GroupName(index);
+    if (H5Lexists(file.get(), name.c_str(), H5P_DEFAULT) <= 0) break;
+    Handle group(H5Gopen2(file.get(), name.c_str(), H5P_DEFAULT), H5Gclose);
+    const std::string where = path + ":/" + name;
+    Trajectory trajectory;
+    std::vector<float> position, pose;
+    const auto dims = ReadArray(group.get(), "position", H5T_NATIVE_FLOAT, 3, &position, where);
+    if (dims[2] != 3) throw UserError(where + ": position must be [T,N,3]");
+    const auto types = ReadArray(group.get(), "particle_type", H5T_NATIVE_INT, 1, &trajectory.particle_type, where);
+    if (types[0] != dims[1]) throw UserError(where + ": particle_type has a different N than position");
+    const auto pose_dims = ReadArray(group.get(), "cup_pose", H5T_NATIVE_FLOAT, 2, &pose, where);
+    if (pose_dims[0] != dims[0] || pose_dims[1] != 2) throw UserError(where + ": cup_pose must be [T,2]");
+    const auto frames = static_cast<Eigen::Index>(dims[0]), particles = static_cast<Eigen::Index>(dims[1]);
+    for (Eigen::Index t = 0; t < frames; ++t) {
+      trajectory.position.push_back(Eigen::Map<const Positionsf>(position.data() + t * particles * 3, particles, 3));
+      trajectory.cup_pose.push_back({pose[2 * t], pose[2 * t + 1]});
+    }
+    trajectories.push_back(std::move(trajectory));
+  }
+  return trajectories;
+}
+
+MotionStatistics ComputeMotionStatistics(const std::vector<Trajectory>& trajectories) {
+  // Sums in double over every particle and frame.
+  Eigen::Vector3d vel_sum = Eigen::Vector3d::Zero(), vel_squares = Eigen::Vector3d::Zero();
+  Eigen::Vector3d acc_sum = Eigen::Vector3d::Zero(), acc_squares = Eigen::Vector3d::Zero();
+  double vel_count = 0, acc_count = 0;
+  for (const Trajectory& trajectory : trajectories) {
+    const auto& p = trajectory.position;
+    for (size_t t = 1; t < p.size(); ++t) {
+      const Eigen::MatrixX3d vel = (p[t] - p[t - 1]).cast<double>();
+      vel_sum += vel.colwise().sum().transpose();
+      vel_squares += vel.array().square().colwise().sum().matrix().transpose();
+      vel_count += static_cast<double>(vel.rows());
+      if (t + 1 < p.size()) {
+        const Eigen::MatrixX3d acc = (p[t + 1] - 2 * p[t] + p[t - 1]).cast<double>();
+        acc_sum += acc.colwise().sum().transpose();
+        acc_squares += acc.array().square().colwise().sum().matrix().transpose();
+        acc_count += static_cast<double>(acc.rows());
+      }
+    }
+  }
+  MotionStatistics statistics;
+  if (vel_count > 0) {
+    statistics.vel_mean = vel_sum / vel_count;
+    statistics.vel_std = (vel_squares / vel_count - statistics.vel_mean.cwiseAbs2()).cwiseMax(0).cwiseSqrt();
+  }
+  if (acc_count > 0) {
+    statistics.acc_mean = acc_sum / acc_count;
+    statistics.acc_std = (acc_squares / acc_count - statistics.acc_mean.cwiseAbs2()).cwiseMax(0).cwiseSqrt();
+  }
+  return statistics;
+}
+
+namespace {
+
+nlohmann::json ToJson(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+Eigen::Vector3d VectorFrom(const nlohmann::json& value, const std::string& key, const std::string& path) {
+  if (!value.contains(key) || !value[key].is_array() || value[key].size() != 3) {
+    throw UserError(path + ": key '" + key + "' must be a list of 3 numbers");
+  }
+  return Eigen::Vector3d(value[key][0].get<double>(), value[key][1].get<double>(), value[key][2].get<double>());
+}
+
+}  // namespace
+
+void WriteMetadata(const std::string& path, const DatasetMetadata& metadata) {
+  nlohmann::ordered_json out;
+  out["bounds"] = metadata.bounds;
+  out["sequence_length"] = metadata.sequence_length;
+  out["default_connectivity_radius"] = metadata.default_connectivity_radius;
+  out["dim"] = metadata.dim;
+  out["dt"] = metadata.dt;
+  out["vel_mean"] = ToJson(metadata.statistics.vel_mean);
+  out["vel_std"] = ToJson(metadata.statistics.vel_std);
+  out["acc_mean"] = ToJson(metadata.statistics.acc_mean);
+  out["acc_std"] = ToJson(metadata.statistics.acc_std);
+  const nlohmann::ordered_json extra = nlohmann::ordered_json::parse(metadata.extra_json);
+  for (const auto& [key, value] : extra.items()) out[key] = value;
+  const std::string temporary = path + ".tmp";
+  {
+    std::ofstream file(temporary);
+    file << out.dump(1) << "\n";
+    file.close();
+    if (!file) throw UserError(path + ": cannot write the metadata");
+  }
+  std::error_code error;
+  std::filesystem::rename(temporary, path, error);
+  if (error) throw UserError(path + ": cannot move the written file into place: " + error.message());
+}
+
+DatasetMetadata ReadMetadata(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw UserError(path + ": no such metadata file");
+  std::stringstream text;
+  text << in.rdbuf();
+  nlohmann::json value;
+  try {
+    value = nlohmann::json::parse(text.str());
+  } catch (const nlohmann::json::exception& e) {
+    throw UserError(path + ": not valid JSON: " + e.what());
+  }
+  DatasetMetadata metadata;
+  try {
+    metadata.bounds = value.at("bounds").get<std::array<std::array<double, 2>, 3>>();
+    metadata.sequence_length = value.at("sequence_length").get<int>();
+    metadata.default_connectivity_radius = value.at("default_connectivity_radius").get<double>();
+    metadata.dim = value.at("dim").get<int>();
+    metadata.dt = value.at("dt").get<double>();
+  } catch (const nlohmann::json::exception& e) {
+    throw UserError(path + ": " + e.what());
+  }
+  metadata.statistics.vel_mean = VectorFrom(value, "vel_mean", path);
+  metadata.statistics.vel_std = VectorFrom(value, "vel_std", path);
+  metadata.statistics.acc_mean = VectorFrom(value, "acc_mean", path);
+  metadata.statistics.acc_std = VectorFrom(value, "acc_std", path);
+  return metadata;
+}
+
+}  // namespace grain

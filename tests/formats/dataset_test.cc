@@ -1,0 +1,114 @@
+#include "formats/dataset.h"
+
+#include <cstdlib>
+#include <fstream>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "common/error.h"
+#include "tests/test_util.h"
+
+namespace grain {
+namespace {
+
+class DatasetTest : public testing::TempDirTest {};
+
+Trajectory RandomTrajectory(int frames, int particles, uint64_t seed) {
+  std::mt19937_64 generator(seed);
+  std::normal_distribution<float> step(0.0f, 0.001f);
+  Trajectory trajectory;
+  Positionsf position = Positionsf::Random(particles, 3) * 0.05f;
+  for (int t = 0; t < frames; ++t) {
+    for (int i = 0; i < particles; ++i) {
+      for (int d = 0; d < 3; ++d) position(i, d) += step(generator);
+    }
+    trajectory.position.push_back(position);
+    trajectory.cup_pose.push_back({0.01f * t, -0.001f * t});
+  }
+  for (int i = 0; i < particles; ++i) trajectory.particle_type.push_back(i % 3 == 0);
+  return trajectory;
+}
+
+TEST_F(DatasetTest, WrittenSplitReadsBackIdentically) {
+  const std::vector<Trajectory> split = {RandomTrajectory(7, 11, 1), RandomTrajectory(5, 4, 2)};
+  WriteSplit(Path("train.h5"), split);
+  const std::vector<Trajectory> back = ReadSplit(Path("train.h5"));
+  ASSERT_EQ(back.size(), 2u);
+  for (size_t k = 0; k < 2; ++k) {
+    ASSERT_EQ(back[k].position.size(), split[k].position.size());
+    for (size_t t = 0; t < split[k].position.size(); ++t) EXPECT_EQ(back[k].position[t], split[k].position[t]);
+    EXPECT_EQ(back[k].particle_type, split[k].particle_type);
+    EXPECT_EQ(back[k].cup_pose, split[k].cup_pose);
+  }
+}
+
+TEST_F(DatasetTest, H5pyReadsTheLagrangeBenchLayout) {
+  // An independent reader: Debian's h5py, as Python users would open the file.
+  if (std::system("/usr/bin/python3 -c 'import h5py' 2>/dev/null") != 0) {
+    FAIL() << "python3-h5py is missing: run scripts/setup.sh";
+  }
+  WriteSplit(Path("valid.h5"), {RandomTrajectory(6, 9, 3)});
+  const std::string script = Path("check.py");
+  std::ofstream(script) << "import h5py, sys\n"
+                           "f = h5py.File(sys.argv[1], 'r')\n"
+                           "g = f['00000']\n"
+                           "assert g['position'].shape == (6, 9, 3) and g['position'].dtype == 'float32'\n"
+                           "assert g['particle_type'].shape == (9,) and list(g['particle_type'][:4]) == [1, 0, 0, 1]\n"
+                           "assert g['cup_pose'].shape == (6, 2)\n"
+                           "print('ok')\n";
+  EXPECT_EQ(std::system(("/usr/bin/python3 " + script + " " + Path("valid.h5")).c_str()), 0);
+}
+
+TEST_F(DatasetTest, StatisticsEqualDirectSumsOverEveryParticleAndFrame) {
+  const std::vector<Trajectory> split = {RandomTrajectory(9, 13, 4), RandomTrajectory(6, 5, 5)};
+  const MotionStatistics statistics = ComputeMotionStatistics(split);
+  std::vector<Eigen::Vector3d> velocities, accelerations;
+  for (const Trajectory& trajectory : split) {
+    const auto& p = trajectory.position;
+    for (size_t t = 1; t < p.size(); ++t) {
+      for (Eigen::Index i = 0; i < p[t].rows(); ++i) {
+        velocities.push_back((p[t].row(i) - p[t - 1].row(i)).cast<double>().transpose());
+        if (t + 1 < p.size()) {
+          accelerations.push_back((p[t + 1].row(i) - 2 * p[t].row(i) + p[t - 1].row(i)).cast<double>().transpose());
+        }
+      }
+    }
+  }
+  const auto mean_std = [](const std::vector<Eigen::Vector3d>& values, Eigen::Vector3d* mean, Eigen::Vector3d* std) {
+    *mean = Eigen::Vector3d::Zero();
+    for (const auto& v : values) *mean += v;
+    *mean /= values.size();
+    *std = Eigen::Vector3d::Zero();
+    for (const auto& v : values) *std += (v - *mean).cwiseAbs2();
+    *std = (*std / values.size()).cwiseSqrt();
+  };
+  Eigen::Vector3d mean, std;
+  mean_std(velocities, &mean, &std);
+  EXPECT_LT((statistics.vel_mean - mean).norm(), 1e-12);
+  EXPECT_LT((statistics.vel_std - std).norm(), 1e-9 * std.norm());
+  mean_std(accelerations, &mean, &std);
+  EXPECT_LT((statistics.acc_mean - mean).norm(), 1e-12);
+  EXPECT_LT((statistics.acc_std - std).norm(), 1e-9 * std.norm());
+}
+
+TEST_F(DatasetTest, MetadataRoundTripsAndBadFilesNameTheProblem) {
+  DatasetMetadata metadata;
+  metadata.bounds = {{{0, 0.1}, {0, 0.2}, {0, 0.4}}};
+  metadata.sequence_length = 300;
+  metadata.statistics.vel_std = {1e-3, 2e-3, 3e-3};
+  metadata.extra_json = R"({"particles": 1930})";
+  WriteMetadata(Path("metadata.json"), metadata);
+  const DatasetMetadata back = ReadMetadata(Path("metadata.json"));
+  EXPECT_EQ(back.bounds, metadata.bounds);
+  EXPECT_EQ(back.sequence_length, 300);
+  EXPECT_EQ(back.statistics.vel_std, metadata.statistics.vel_std);
+  std::ofstream(Path("broken.json")) << "{\"bounds\": 1}";
+  EXPECT_THROW(ReadMetadata(Path("broken.json")), UserError);
+  std::ofstream(Path("text.h5")) << "not hdf5";
+  EXPECT_THROW(ReadSplit(Path("text.h5")), UserError);
+  EXPECT_THROW(ReadSplit(Path("missing.h5")), UserError);
+}
+
+}  // namespace
+}  // namespace grain
