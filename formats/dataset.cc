@@ -41,7 +41,10 @@ std::string GroupName(size_t index) {
 void WriteArray(hid_t group, const char* name, hid_t type, const std::vector<hsize_t>& dims,
                 const void* data, const std::string& path) {
   Handle space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose);
-  Handle dataset(H5Dcreate2(group, name, type, space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose);
+  // No modification times in the object headers: the same data give the same bytes.
+  Handle properties(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
+  H5Pset_obj_track_times(properties.get(), 0);
+  Handle dataset(H5Dcreate2(group, name, type, space.get(), H5P_DEFAULT, properties.get(), H5P_DEFAULT), H5Dclose);
   if (!dataset.ok() || H5Dwrite(dataset.get(), type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0) {
     throw UserError(path + ": cannot write dataset " + name);
   }
@@ -80,7 +83,10 @@ void WriteSplit(const std::string& path, const std::vector<Trajectory>& trajecto
       const size_t frames = trajectory.position.size();
       const size_t particles = trajectory.particle_type.size();
       GRAIN_CHECK(trajectory.cup_pose.size() == frames);
-      Handle group(H5Gcreate2(file.get(), GroupName(index).c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+      Handle group_properties(H5Pcreate(H5P_GROUP_CREATE), H5Pclose);
+      H5Pset_obj_track_times(group_properties.get(), 0);
+      Handle group(H5Gcreate2(file.get(), GroupName(index).c_str(), H5P_DEFAULT, group_properties.get(), H5P_DEFAULT),
+                   H5Gclose);
       std::vector<float> position(frames * particles * 3);
       for (size_t t = 0; t < frames; ++t) {
         GRAIN_CHECK(static_cast<size_t>(trajectory.position[t].rows()) == particles);

@@ -13,6 +13,7 @@
 #include "common/parallel.h"
 #include "runner/config.h"
 #include "runner/metric_command.h"
+#include "runner/run_command.h"
 
 namespace grain {
 namespace {
@@ -76,6 +77,19 @@ int Main(int argc, char** argv) {
   config->add_option("-o,--output", output, "write to this file instead of stdout");
   AddConfigFlags(config, &config_flags);
 
+  // grain run
+  CLI::App* run = app.add_subcommand("run", "run a study: simulate, build datasets (cached stages)");
+  RunRequest run_request;
+  run->add_option("study", run_request.study_path, "the study YAML, e.g. configs/smoke.yaml")->required();
+  run->add_option("--out", run_request.out, "output folder holding store/ and studies/ (default out)");
+  run->add_option("--jobs", run_request.jobs, "jobs at once (default: the number of cores)")
+      ->check(CLI::Range(1, 1024));
+  run->add_option("--set", run_request.sets, "override a study key: --set simulator.dx=0.01")
+      ->type_name("KEY=VALUE")
+      ->take_all();
+  run->add_flag("--dry-run", run_request.dry_run, "print the stage graph, what is stored and an estimate");
+  run->add_option("--force", run_request.force, "redo the jobs of this stage (simulate, dataset)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {
@@ -91,7 +105,7 @@ int Main(int argc, char** argv) {
       if (word.empty() || word[0] == '-') continue;
       if (app.get_subcommands([&](CLI::App* c) { return c->get_name() == word; }).empty()) {
         std::cerr << "grain: error: unknown command '" << word
-                  << "'; valid commands: metric, config (see grain --help)" << std::endl;
+                  << "'; valid commands: run, metric, config (see grain --help)" << std::endl;
         return kUserErrorExit;
       }
       break;
@@ -113,6 +127,10 @@ int Main(int argc, char** argv) {
       std::cout << RunMetric(request) << std::endl;
       if (!std::cout) throw UserError("cannot write the result to standard output");
       return 0;
+    }
+    if (run->parsed()) {
+      run_request.threads = ThreadCount();
+      return RunStudy(run_request);
     }
     if (config->parsed()) {
       if (schema != "metric") throw UserError("unknown config schema '" + schema + "'; valid: metric");

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The main job: installs what is missing, builds grain, and runs the example study.
-# Today the study is the three metrics between the example sand distributions.
+# The main job: installs what is missing, builds grain, and runs the smoke study
+# (configs/smoke.yaml: simulate the pouring trajectories, assemble the datasets) into out/,
+# then measures the example sand distributions with the three metrics.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -10,6 +11,7 @@ cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build "$build_dir" -j "$(nproc)" --target grain
 
 grain="$build_dir/runner/grain"
+"$grain" run configs/smoke.yaml --out "${OUT_DIR:-out}"
 for metric in sinkhorn w2 chamfer; do
   "$grain" metric "$metric" examples/clouds/heap.npy examples/clouds/layer.npy
 done

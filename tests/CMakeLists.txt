@@ -6,7 +6,8 @@ function(grain_test name)
   target_link_libraries(${name} PRIVATE GTest::gtest_main grain_runner grain_scene grain_mpm)
   target_compile_definitions(${name} PRIVATE
     GRAIN_TEST_DATA_DIR="${GRAIN_TEST_DATA_DIR}"
-    GRAIN_EXECUTABLE="$<TARGET_FILE:grain>")
+    GRAIN_EXECUTABLE="$<TARGET_FILE:grain>"
+    GRAIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
@@ -23,4 +24,6 @@ grain_test(scene_trajectory_test scene/trajectory_test.cc)
 grain_test(models_mpm_simulator_test models/mpm/simulator_test.cc)
 grain_test(runner_config_test runner/config_test.cc)
 grain_test(runner_cli_test runner/cli_test.cc)
+grain_test(runner_run_test runner/run_test.cc)
 add_dependencies(runner_cli_test grain)
+add_dependencies(runner_run_test grain)

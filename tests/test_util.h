@@ -1,7 +1,9 @@
 #pragma once
 // Helpers shared by the tests: seeded random clouds and the reference data folder.
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -36,6 +38,27 @@ inline nlohmann::json ReadJson(const std::string& path) {
   std::stringstream text;
   text << in.rdbuf();
   return nlohmann::json::parse(text.str());
+}
+
+// What a command printed and returned.
+struct Outcome {
+  int exit_code = -1;
+  std::string out;  // stdout
+  std::string err;  // stderr
+};
+
+// Runs the built `grain` with `arguments` (shell words), stderr captured via `err_path`.
+inline Outcome RunGrain(const std::string& arguments, const std::string& err_path) {
+  const std::string command = std::string(GRAIN_EXECUTABLE) + " " + arguments + " 2>" + err_path;
+  Outcome outcome;
+  FILE* pipe = popen(command.c_str(), "r");
+  char buffer[4096];
+  while (size_t n = fread(buffer, 1, sizeof(buffer), pipe)) outcome.out.append(buffer, n);
+  const int status = pclose(pipe);
+  outcome.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::ifstream in(err_path);
+  outcome.err.assign(std::istreambuf_iterator<char>(in), {});
+  return outcome;
 }
 
 // A test fixture with a fresh folder of its own, removed after the test.

@@ -1,6 +1,4 @@
 // Runs the built `grain` executable as a user would.
-#include <sys/wait.h>
-
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -16,11 +14,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct Outcome {
-  int exit_code = -1;
-  std::string out;  // stdout
-  std::string err;  // stderr
-};
+using testing::Outcome;
 
 class CliTest : public testing::TempDirTest {
  protected:
@@ -32,19 +26,7 @@ class CliTest : public testing::TempDirTest {
     WritePositions(b_, testing::RandomCloud(60, 2, {0.1, 0.2, 0.05}, {0.01, 0, 0}));
   }
 
-  Outcome Run(const std::string& arguments) const {
-    const std::string err_path = Path("stderr.txt");
-    const std::string command = std::string(GRAIN_EXECUTABLE) + " " + arguments + " 2>" + err_path;
-    Outcome outcome;
-    FILE* pipe = popen(command.c_str(), "r");
-    char buffer[4096];
-    while (size_t n = fread(buffer, 1, sizeof(buffer), pipe)) outcome.out.append(buffer, n);
-    const int status = pclose(pipe);
-    outcome.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    std::ifstream in(err_path);
-    outcome.err.assign(std::istreambuf_iterator<char>(in), {});
-    return outcome;
-  }
+  Outcome Run(const std::string& arguments) const { return testing::RunGrain(arguments, Path("stderr.txt")); }
 
   // Expects exit code 2, nothing on stdout, and `expected` in the message.
   void ExpectUserError(const std::string& arguments, const std::string& expected) const {

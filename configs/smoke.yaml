@@ -1,0 +1,16 @@
+# Smoke study: the whole pipeline on a coarse scene in well under two minutes on 2 cores.
+# The paper's scene and defaults, with a 1/64 m grid, 20 settling and 60 recorded frames,
+# one training trajectory per family and one of each other split.
+name: smoke
+simulator:
+  dx: 0.015625
+  settle_frames: 20
+  frames: 60
+dataset:
+  per_family: 1
+  noise_only: 1
+  no_cup: 1
+  valid: 1
+  test: 1
+  targets: 1
+  seed: 1

@@ -1,0 +1,39 @@
+#pragma once
+// The content-addressed store of stage outputs (DESIGN.md, "Store"):
+// <out>/store/<stage>/<hash>/, complete when it holds summary.json. A stage writes into a
+// temporary folder beside it and renames it when done, so a killed stage never looks
+// complete; the next run removes what it left and does the work again.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace grain {
+
+constexpr int kStoreSchemaVersion = 1;  // part of every hash: a new layout, new folders
+
+// 64-bit FNV-1a of the parts (each terminated), as 16 hex digits.
+std::string ContentHash(const std::vector<std::string>& parts);
+
+class Store {
+ public:
+  explicit Store(std::string root);  // <out>/store
+
+  std::string StagePath(const std::string& stage, const std::string& hash) const;
+  bool IsComplete(const std::string& stage, const std::string& hash) const;
+
+  // A fresh temporary folder for the stage's output (removes an earlier one of a killed run).
+  std::string BeginStage(const std::string& stage, const std::string& hash) const;
+  // Writes summary.json into `temporary` and renames it to the stage's path. A complete
+  // folder already there (forced rerun) is replaced.
+  void CompleteStage(const std::string& stage, const std::string& hash, const std::string& temporary,
+                     const std::string& summary_json) const;
+  // Removes a complete stage (for --force).
+  void Remove(const std::string& stage, const std::string& hash) const;
+
+  const std::string& root() const { return root_; }
+
+ private:
+  std::string root_;
+};
+
+}  // namespace grain

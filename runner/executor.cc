@@ -1,0 +1,112 @@
+#include "runner/executor.h"
+
+#include <omp.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+namespace grain {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::string Now() {
+  const std::time_t now = std::time(nullptr);
+  char text[32];
+  std::strftime(text, sizeof(text), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+  return text;
+}
+
+}  // namespace
+
+StageReport RunStage(const std::string& stage, const std::vector<StageJob>& jobs, const Store& store,
+                     const ExecutorOptions& options) {
+  const auto start = Clock::now();
+  StageReport report;
+  report.total = static_cast<int>(jobs.size());
+  std::vector<const StageJob*> pending;
+  for (const StageJob& job : jobs) {
+    if (options.force) store.Remove(job.stage, job.hash);
+    if (store.IsComplete(job.stage, job.hash)) {
+      ++report.skipped;
+    } else {
+      pending.push_back(&job);
+    }
+  }
+  std::mutex mutex;
+  std::atomic<size_t> next{0};
+  int done = 0;
+  const int workers = std::max(1, std::min<int>(options.jobs, static_cast<int>(pending.size())));
+  const int threads_per_job = std::max(1, options.threads / workers);
+  const auto show = [&](const StageJob& job, const std::string& status) {
+    // Called with the mutex held.
+    ++done;
+    const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
+    const double rate = done / std::max(elapsed, 1e-9);
+    const double eta = (pending.size() - done) / std::max(rate, 1e-9);
+    if (options.progress_bar) {
+      const int width = 30, filled = static_cast<int>(width * done / std::max<size_t>(pending.size(), 1));
+      std::fprintf(stderr, "\r%-9s [%s%s] %d/%zu  %.2f jobs/s  ETA %.0f s   ", stage.c_str(),
+                   std::string(filled, '#').c_str(), std::string(width - filled, '.').c_str(), done,
+                   pending.size(), rate, eta);
+      if (done == static_cast<int>(pending.size())) std::fprintf(stderr, "\n");
+    } else {
+      std::fprintf(stderr, "%s %s: %d/%zu %s %s (%.1f s elapsed, ETA %.0f s)\n", Now().c_str(), stage.c_str(),
+                   done, pending.size(), job.label.c_str(), status.c_str(), elapsed, eta);
+    }
+    std::fflush(stderr);
+  };
+  const auto work = [&]() {
+    omp_set_num_threads(threads_per_job);
+    while (true) {
+      const size_t index = next++;
+      if (index >= pending.size()) return;
+      const StageJob& job = *pending[index];
+      std::string status, message;
+      try {
+        const std::string folder = store.BeginStage(job.stage, job.hash);
+        std::ofstream log((std::filesystem::path(folder) / "job.log").string());
+        log << Now() << " start " << job.stage << " " << job.hash << " " << job.label << " threads "
+            << threads_per_job << "\n" << std::flush;
+        const auto job_start = Clock::now();
+        const std::string summary = job.run(folder);
+        status = nlohmann::json::parse(summary).value("status", "ok");
+        if (status != "ok") message = job.label + ": " + nlohmann::json::parse(summary).value("reason", "");
+        log << Now() << " end status " << status << " after "
+            << std::chrono::duration<double>(Clock::now() - job_start).count() << " s\n";
+        log.close();
+        store.CompleteStage(job.stage, job.hash, folder, summary);
+      } catch (const std::exception& e) {
+        status = "error";
+        message = job.label + ": " + e.what();
+      }
+      std::lock_guard<std::mutex> lock(mutex);
+      if (status == "ok") {
+        ++report.ok;
+      } else if (status == "error") {
+        ++report.errors;
+        report.messages.push_back("error (not stored, retried next run): " + message);
+      } else {
+        ++report.failed;
+        report.messages.push_back("failed (recorded): " + message);
+      }
+      show(job, status);
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int w = 1; w < workers; ++w) threads.emplace_back(work);
+  work();
+  for (std::thread& thread : threads) thread.join();
+  report.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  return report;
+}
+
+}  // namespace grain

@@ -1,0 +1,28 @@
+#pragma once
+// The local executor (DESIGN.md, "Executors"): a stage's jobs, `jobs` at a time, each with
+// its share of the threads, skipping what the store holds complete.
+#include <string>
+#include <vector>
+
+#include "formats/store.h"
+#include "runner/stages.h"
+
+namespace grain {
+
+struct ExecutorOptions {
+  int jobs = 1;           // jobs at once
+  int threads = 1;        // threads in all; each job gets threads / jobs (at least 1)
+  bool force = false;     // redo complete jobs of this stage
+  bool progress_bar = false;  // a redrawn bar (a terminal) rather than a line per job
+};
+
+struct StageReport {
+  int total = 0, skipped = 0, ok = 0, failed = 0, errors = 0;  // errors: not stored, retried next run
+  double seconds = 0;
+  std::vector<std::string> messages;  // one per failed or erroneous job
+};
+
+StageReport RunStage(const std::string& stage, const std::vector<StageJob>& jobs, const Store& store,
+                     const ExecutorOptions& options);
+
+}  // namespace grain

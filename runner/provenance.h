@@ -1,0 +1,11 @@
+#pragma once
+// What every summary records about where its numbers came from (DESIGN.md, "Files";
+// STYLE.md 8): version, git commit, build type, CPU, threads, dependency versions, schema.
+#include <string>
+
+namespace grain {
+
+// A JSON object (text) with the provenance of this process, `threads` and `seed`.
+std::string ProvenanceJson(int threads, unsigned long long seed);
+
+}  // namespace grain

@@ -1,0 +1,129 @@
+#include "runner/run_command.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "common/error.h"
+#include "formats/store.h"
+#include "models/mpm/simulator.h"
+#include "runner/config.h"
+#include "runner/executor.h"
+#include "runner/provenance.h"
+#include "runner/stages.h"
+#include "runner/study_config.h"
+
+namespace grain {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::vector<std::string> kStages = {"simulate", "dataset"};
+
+// Checks that need the simulator: a scene the sand can start in.
+void ValidateStudy(const StudyConfig& study, const std::string& path) {
+  MpmScene scene;
+  scene.scene = study.scene;
+  const MpmSimulator simulator(study.simulator, scene);
+  if (simulator.SampleSand().rows() == 0) {
+    throw UserError(path + ": simulator.fill_height " + FormatNumber(study.simulator.fill_height) + " at dx " +
+                    FormatNumber(study.simulator.dx) +
+                    " gives no sand particles; raise fill_height or particles_per_cell");
+  }
+}
+
+void WriteText(const fs::path& path, const std::string& text) {
+  std::ofstream out(path);
+  out << text;
+  out.close();
+  if (!out) throw UserError(path.string() + ": cannot write");
+}
+
+}  // namespace
+
+int RunStudy(const RunRequest& request) {
+  for (const std::string& stage : request.force) {
+    if (std::find(kStages.begin(), kStages.end(), stage) == kStages.end()) {
+      throw UserError("--force " + stage + ": unknown stage; valid stages: simulate, dataset");
+    }
+  }
+  const StudyConfig study = LoadConfig<StudyConfig>(request.study_path, request.sets);
+  ValidateStudy(study, request.study_path);
+
+  const Store store((fs::path(request.out) / "store").string());
+  const std::vector<StageJob> simulate = SimulateJobs(study);
+  const std::vector<StageJob> dataset = {DatasetJob(study, simulate, store)};
+  const std::vector<std::pair<std::string, const std::vector<StageJob>*>> graph = {
+      {"simulate", &simulate}, {"dataset", &dataset}};
+
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int jobs = request.jobs > 0 ? request.jobs : cores;
+  if (request.dry_run) {
+    std::printf("study %s: %s\n", study.name.c_str(), request.study_path.c_str());
+    for (const auto& [stage, stage_jobs] : graph) {
+      int complete = 0;
+      double remaining = 0;
+      for (const StageJob& job : *stage_jobs) {
+        const bool forced = std::find(request.force.begin(), request.force.end(), stage) != request.force.end();
+        if (store.IsComplete(job.stage, job.hash) && !forced) {
+          ++complete;
+        } else {
+          remaining += job.estimate_seconds;
+        }
+      }
+      std::printf("  %-9s %3zu jobs, %3d in the store, about %.0f s of work left on %d jobs at once\n",
+                  stage.c_str(), stage_jobs->size(), complete, remaining / std::min<size_t>(jobs, stage_jobs->size()),
+                  jobs);
+    }
+    return 0;
+  }
+
+  const fs::path study_folder = fs::path(request.out) / "studies" / study.name;
+  fs::create_directories(study_folder);
+  WriteText(study_folder / "study.yaml", ConfigToYaml(study));
+  std::string overrides;
+  for (const std::string& set : request.sets) overrides += set + "\n";
+  WriteText(study_folder / "overrides.txt", overrides);
+
+  int exit_code = 0;
+  nlohmann::ordered_json record;
+  record["study"] = study.name;
+  record["config"] = fs::absolute(request.study_path).string();
+  record["provenance"] = nlohmann::json::parse(ProvenanceJson(request.threads, study.dataset.seed));
+  for (const auto& [stage, stage_jobs] : graph) {
+    ExecutorOptions options;
+    options.jobs = jobs;
+    options.threads = request.threads;
+    options.force = std::find(request.force.begin(), request.force.end(), stage) != request.force.end();
+    options.progress_bar = isatty(fileno(stderr));
+    const StageReport report = RunStage(stage, *stage_jobs, store, options);
+    std::fprintf(stderr, "%s: %d jobs, %d already in the store, %d ok, %d failed, %d errors, %.1f s\n", stage.c_str(),
+                 report.total, report.skipped, report.ok, report.failed, report.errors, report.seconds);
+    for (const std::string& message : report.messages) std::fprintf(stderr, "  %s\n", message.c_str());
+    nlohmann::ordered_json paths = nlohmann::json::array();
+    for (const StageJob& job : *stage_jobs) paths.push_back(store.StagePath(job.stage, job.hash));
+    record["stages"][stage] = {{"jobs", report.total}, {"skipped", report.skipped}, {"ok", report.ok},
+                               {"failed", report.failed}, {"errors", report.errors},
+                               {"seconds", report.seconds}, {"paths", paths}};
+    if (report.errors > 0) {
+      exit_code = 1;
+      break;  // later stages need these outputs
+    }
+  }
+  // The dataset the study used, linked from its folder.
+  const fs::path link = study_folder / "dataset";
+  std::error_code error;
+  fs::remove(link, error);
+  fs::create_directory_symlink(fs::absolute(store.StagePath("dataset", dataset.front().hash)), link, error);
+  WriteText(study_folder / "run.json", record.dump(1) + "\n");
+  std::printf("%s\n", (study_folder / "run.json").string().c_str());
+  return exit_code;
+}
+
+}  // namespace grain

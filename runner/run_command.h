@@ -1,0 +1,23 @@
+#pragma once
+// `grain run STUDY.yaml`: the stage graph of a study, executed against the store.
+#include <string>
+#include <vector>
+
+namespace grain {
+
+struct RunRequest {
+  std::string study_path;            // the study YAML
+  std::string out = "out";           // <out>/store and <out>/studies
+  int jobs = 0;                      // jobs at once; 0 = the number of cores
+  int threads = 1;                   // threads in all
+  std::vector<std::string> sets;     // --set overrides
+  bool dry_run = false;              // print the graph and estimates, do nothing
+  std::vector<std::string> force;    // stages to redo
+};
+
+// Returns the process exit code: 0 when every stage completed (numerical failures of
+// single jobs are recorded and reported, not fatal), 1 when a job could not be done.
+// Throws UserError for a bad study before any work.
+int RunStudy(const RunRequest& request);
+
+}  // namespace grain

@@ -1,0 +1,147 @@
+// `grain run` end to end on tiny studies: caching, resumption after a kill, determinism,
+// and bad study files.
+#include <signal.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "formats/dataset.h"
+#include "tests/test_util.h"
+
+namespace grain {
+namespace {
+
+namespace fs = std::filesystem;
+
+// The smoke study made smaller still: 5 + 10 frames.
+const char* kTiny = " --set simulator.settle_frames=5 --set simulator.frames=10";
+
+class RunTest : public testing::TempDirTest {
+ protected:
+  testing::Outcome Run(const std::string& arguments) const {
+    return testing::RunGrain(arguments, Path("stderr.txt"));
+  }
+  std::string Study() const { return std::string(GRAIN_SOURCE_DIR) + "/configs/smoke.yaml"; }
+};
+
+TEST_F(RunTest, ASecondRunOfTheSameStudyDoesNoWork) {
+  const std::string out = Path("out");
+  testing::Outcome first = Run("--threads 1 run " + Study() + " --out " + out + kTiny);
+  ASSERT_EQ(first.exit_code, 0) << first.err;
+  EXPECT_NE(first.err.find("simulate: 9 jobs, 0 already in the store, 9 ok"), std::string::npos) << first.err;
+  testing::Outcome second = Run("--threads 1 run " + Study() + " --out " + out + kTiny);
+  ASSERT_EQ(second.exit_code, 0) << second.err;
+  EXPECT_NE(second.err.find("simulate: 9 jobs, 9 already in the store, 0 ok"), std::string::npos) << second.err;
+  EXPECT_NE(second.err.find("dataset: 1 jobs, 1 already in the store, 0 ok"), std::string::npos) << second.err;
+  // The dataset the study links to holds every split and the metadata.
+  for (const char* file : {"train.h5", "valid.h5", "test.h5", "targets.h5", "metadata.json", "summary.json", "job.log"}) {
+    EXPECT_TRUE(fs::exists(fs::path(out) / "studies/smoke/dataset" / file)) << file;
+  }
+  EXPECT_EQ(ReadSplit((fs::path(out) / "studies/smoke/dataset/train.h5").string()).size(), 6u);
+  // Changing only the dataset's split sizes reuses every simulation it shares.
+  testing::Outcome third = Run("--threads 1 run " + Study() + " --out " + out + kTiny + " --set dataset.targets=2");
+  ASSERT_EQ(third.exit_code, 0) << third.err;
+  EXPECT_NE(third.err.find("simulate: 10 jobs, 9 already in the store, 1 ok"), std::string::npos) << third.err;
+}
+
+TEST_F(RunTest, TheSameSeedGivesIdenticalFilesAndAnotherSeedOtherTrajectories) {
+  ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + Path("a") + kTiny).exit_code, 0);
+  ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + Path("b") + kTiny).exit_code, 0);
+  ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + Path("c") + kTiny + " --set dataset.seed=2").exit_code, 0);
+  const auto bytes = [](const fs::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  const fs::path a = fs::path(Path("a")) / "studies/smoke/dataset/train.h5";
+  const fs::path b = fs::path(Path("b")) / "studies/smoke/dataset/train.h5";
+  const fs::path c = fs::path(Path("c")) / "studies/smoke/dataset/train.h5";
+  EXPECT_EQ(bytes(a), bytes(b));
+  const auto first = ReadSplit(a.string()), other = ReadSplit(c.string());
+  EXPECT_NE(first[1].cup_pose, other[1].cup_pose);
+}
+
+TEST_F(RunTest, AStageKilledHalfWayIsRedoneAndNeverTakenAsComplete) {
+  const std::string out = Path("out");
+  // Long enough jobs (300 frames each) that the kill lands in the middle of the stage.
+  const std::string command = std::string(GRAIN_EXECUTABLE) + " --threads 1 run " + Study() + " --out " + out +
+                              " --jobs 1 --set simulator.frames=300 >/dev/null 2>&1";
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    setpgid(0, 0);
+    execl("/bin/sh", "sh", "-c", ("exec " + command).c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  const auto complete = [&]() {
+    int count = 0;
+    if (!fs::exists(fs::path(out) / "store/simulate")) return 0;
+    for (const auto& entry : fs::directory_iterator(fs::path(out) / "store/simulate")) {
+      count += fs::exists(entry.path() / "summary.json");
+    }
+    return count;
+  };
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (complete() < 2 && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  kill(child, SIGKILL);
+  int status = 0;
+  waitpid(child, &status, 0);
+  const int before = complete();
+  ASSERT_GE(before, 2);
+  ASSERT_LT(before, 9) << "the stage finished before the kill";
+  // Complete folders all have their summary; the half-written one is a temporary folder.
+  for (const auto& entry : fs::directory_iterator(fs::path(out) / "store/simulate")) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind(".tmp-", 0) != 0) {
+      EXPECT_TRUE(fs::exists(entry.path() / "summary.json")) << name;
+    }
+  }
+  const testing::Outcome resumed = Run("--threads 1 run " + Study() + " --out " + out + " --set simulator.frames=300");
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
+  EXPECT_NE(resumed.err.find("simulate: 9 jobs, " + std::to_string(before) + " already in the store, " +
+                             std::to_string(9 - before) + " ok"),
+            std::string::npos)
+      << resumed.err;
+}
+
+TEST_F(RunTest, BadStudyFilesStopBeforeAnyWorkNamingTheKey) {
+  const auto study = [&](const std::string& text) {
+    std::ofstream(Path("study.yaml")) << text;
+    return Path("study.yaml");
+  };
+  const struct {
+    std::string text, expected;
+  } cases[] = {
+      {"name: x\nsimulator: {dxx: 0.01}\n", "unknown key 'simulator.dxx'"},
+      {"name: x\nsimulator: {frames: many}\n", "'simulator.frames' expects an integer, got 'many'"},
+      {"name: x\nsimulator: {dx: -0.01}\n", "'simulator.dx' must be > 0"},
+      {"name: x\nsimulator: {fill_height: 0.0001}\n", "gives no sand particles"},
+      {"name: x\nscene: {cup: {outer_diameter: 0.3}}\n", "cup.outer_diameter"},
+  };
+  for (const auto& c : cases) {
+    const testing::Outcome outcome = Run("run " + study(c.text) + " --out " + Path("out"));
+    EXPECT_EQ(outcome.exit_code, 2) << c.text << outcome.err;
+    EXPECT_NE(outcome.err.find(c.expected), std::string::npos) << c.text << outcome.err;
+    EXPECT_FALSE(fs::exists(Path("out"))) << "work started for " << c.text;
+  }
+  const testing::Outcome unknown_stage = Run("run " + Study() + " --out " + Path("out") + " --force train");
+  EXPECT_EQ(unknown_stage.exit_code, 2);
+  EXPECT_NE(unknown_stage.err.find("valid stages: simulate, dataset"), std::string::npos) << unknown_stage.err;
+}
+
+TEST_F(RunTest, DryRunPrintsTheGraphAndDoesNothing) {
+  const testing::Outcome outcome = Run("run " + Study() + " --out " + Path("out") + " --dry-run" + kTiny);
+  ASSERT_EQ(outcome.exit_code, 0) << outcome.err;
+  EXPECT_NE(outcome.out.find("simulate    9 jobs,   0 in the store"), std::string::npos) << outcome.out;
+  EXPECT_NE(outcome.out.find("dataset     1 jobs"), std::string::npos) << outcome.out;
+  EXPECT_FALSE(fs::exists(Path("out")));
+}
+
+}  // namespace
+}  // namespace grain
