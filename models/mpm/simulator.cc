@@ -119,6 +119,7 @@ MpmState MpmSimulator::MakeState(const Positionsd& positions, double volume) con
   state.C.assign(n, Eigen::Matrix3d::Zero());
   state.F.assign(n, Eigen::Matrix3d::Identity());
   state.stress.assign(n, Eigen::Matrix3d::Zero());
+  state.V.assign(n, Eigen::Matrix3d::Identity());
   state.log_volume_gain = Eigen::VectorXd::Zero(n);
   state.in_cavity.assign(n, 0);
   state.leaked.assign(n, 0);
@@ -235,10 +236,7 @@ void MpmSimulator::GridToParticles(MpmState* state) const {
     state->C[p] = affine;
     state->x.row(p) += dt_ * velocity.transpose();
     state->F[p] = (Eigen::Matrix3d::Identity() + dt_ * affine) * state->F[p];
-    Eigen::Matrix3d U;
-    Eigen::Vector3d sigma;
-    ProjectDruckerPrager(material_, &state->F[p], &state->log_volume_gain(p), &U, &sigma);
-    state->stress[p] = KirchhoffStress(material_, U, sigma);
+    state->stress[p] = ProjectAndStress(material_, &state->F[p], &state->log_volume_gain(p), &state->V[p]);
   }
 }
 

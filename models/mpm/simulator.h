@@ -30,6 +30,7 @@ struct MpmState {
   std::vector<Eigen::Matrix3d> C;        // [N] APIC affine velocity, 1/s
   std::vector<Eigen::Matrix3d> F;        // [N] elastic deformation gradient
   std::vector<Eigen::Matrix3d> stress;   // [N] Kirchhoff stress of F, Pa
+  std::vector<Eigen::Matrix3d> V;        // [N] right singular vectors of F (SVD warm start)
   Eigen::VectorXd log_volume_gain;       // [N] volume correction (Tampubolon et al. 2017)
   std::vector<char> in_cavity;           // [N] inside the cup's cavity after the last substep
   std::vector<char> leaked;              // [N] crossed the cup wall below the rim
