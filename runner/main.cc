@@ -14,6 +14,7 @@
 #include "runner/config.h"
 #include "runner/metric_command.h"
 #include "runner/run_command.h"
+#include "runner/study_config.h"
 
 namespace grain {
 namespace {
@@ -73,7 +74,7 @@ int Main(int argc, char** argv) {
   CLI::App* config = app.add_subcommand("config", "print a resolved config as YAML");
   std::string schema, output;
   ConfigFlags config_flags;
-  config->add_option("schema", schema, "which config: metric")->required();
+  config->add_option("schema", schema, "which config: metric or study")->required();
   config->add_option("-o,--output", output, "write to this file instead of stdout");
   AddConfigFlags(config, &config_flags);
 
@@ -133,8 +134,14 @@ int Main(int argc, char** argv) {
       return RunStudy(run_request);
     }
     if (config->parsed()) {
-      if (schema != "metric") throw UserError("unknown config schema '" + schema + "'; valid: metric");
-      const std::string text = ConfigToYaml(LoadConfig<MetricConfig>(config_flags.file, config_flags.sets));
+      std::string text;
+      if (schema == "metric") {
+        text = ConfigToYaml(LoadConfig<MetricConfig>(config_flags.file, config_flags.sets));
+      } else if (schema == "study") {
+        text = ConfigToYaml(LoadConfig<StudyConfig>(config_flags.file, config_flags.sets));
+      } else {
+        throw UserError("unknown config schema '" + schema + "'; valid: metric, study");
+      }
       if (output.empty()) {
         std::cout << text << std::flush;
         if (!std::cout) throw UserError("cannot write the config to standard output");

@@ -11,6 +11,7 @@ namespace grain {
 namespace {
 
 constexpr double kDegree = M_PI / 180;
+constexpr double kPourAngle = 1.6;  // rad; a cup filled to 40 % pours past about 90 degrees
 
 double Uniform(std::mt19937_64& generator, double low, double high) {
   return std::uniform_real_distribution<double>(low, high)(generator);
@@ -35,7 +36,8 @@ std::vector<CupPose> Generate(TrajectoryFamily family, int frames, std::mt19937_
   const double last = std::max(frames - 1, 1);
   switch (family) {
     case TrajectoryFamily::kCosineHold: {
-      const double angle = RandomSign(generator) * Uniform(generator, 0.6, 0.8 * limits.max_rotation);
+      // Past about 1.6 rad (90 degrees) the cup pours; amplitudes start there.
+      const double angle = RandomSign(generator) * Uniform(generator, kPourAngle, 0.8 * limits.max_rotation);
       const double up = std::round(Uniform(generator, 0.2, 0.35) * frames);
       const double hold = std::round(Uniform(generator, 0.1, 0.2) * frames);
       const double down = std::round(Uniform(generator, 0.2, 0.35) * frames);
@@ -58,8 +60,10 @@ std::vector<CupPose> Generate(TrajectoryFamily family, int frames, std::mt19937_
       break;
     }
     case TrajectoryFamily::kSinusoidal: {
-      const double angle = RandomSign(generator) * Uniform(generator, 0.5, 0.8 * limits.max_rotation);
-      const double rotation_cycles = Uniform(generator, 0.5, 1.5);
+      const double angle = RandomSign(generator) * Uniform(generator, kPourAngle, 0.8 * limits.max_rotation);
+      // At most as many cycles as the rotation rate limit allows at this amplitude.
+      const double most_cycles = limits.max_rotation_rate * last / (2 * M_PI * std::abs(angle));
+      const double rotation_cycles = Uniform(generator, 0.5, std::max(0.5, std::min(1.5, most_cycles)));
       const double shift = RandomSign(generator) * Uniform(generator, 0.2, 0.8) * limits.max_translation;
       const double translation_cycles = Uniform(generator, 0.5, 2.0);
       for (int t = 0; t < frames; ++t) {
@@ -70,7 +74,7 @@ std::vector<CupPose> Generate(TrajectoryFamily family, int frames, std::mt19937_
     }
     case TrajectoryFamily::kLinearTilt: {
       const double angle = RandomSign(generator) *
-                           std::min(Uniform(generator, 0.01, 0.03) * frames / 4, 0.8 * limits.max_rotation);
+                           std::min(Uniform(generator, 0.025, 0.04) * frames / 4, 0.8 * limits.max_rotation);
       const double shift = RandomSign(generator) *
                            std::min(Uniform(generator, 1e-4, 5e-4) * frames / 4, 0.8 * limits.max_translation);
       for (int t = 0; t < frames; ++t) {
@@ -82,7 +86,7 @@ std::vector<CupPose> Generate(TrajectoryFamily family, int frames, std::mt19937_
     case TrajectoryFamily::kLinearNoiseThirds: {
       const int third = frames / 3;
       const double velocity = RandomSign(generator) * Uniform(generator, 1e-4, 6e-4);  // m/frame
-      const double rate = RandomSign(generator) * Uniform(generator, 0.005, 0.02);    // rad/frame
+      const double rate = RandomSign(generator) * Uniform(generator, 0.018, 0.028);   // rad/frame
       CupPose pose;
       for (int t = 1; t < frames; ++t) {
         if (t <= third) {

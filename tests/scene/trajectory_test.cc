@@ -55,7 +55,8 @@ TEST(TrajectoryTest, SameSeedSameTrajectoryOtherSeedAnother) {
 }
 
 TEST(TrajectoryTest, FamiliesTiltTheCupFarEnoughToPour) {
-  // All but noise-only reach at least 0.5 rad for most seeds: they pour.
+  // The pouring families tilt past 1.5 rad (about 90 degrees, where the sand pours) for
+  // most seeds.
   const PoseLimits limits;
   for (TrajectoryFamily family : {TrajectoryFamily::kCosineHold, TrajectoryFamily::kSinusoidal,
                                   TrajectoryFamily::kLinearTilt, TrajectoryFamily::kLinearNoiseThirds}) {
@@ -65,7 +66,7 @@ TEST(TrajectoryTest, FamiliesTiltTheCupFarEnoughToPour) {
       for (const CupPose& pose : MakeTrajectory(family, 300, seed, limits).poses) {
         largest = std::max(largest, std::abs(pose.rotation));
       }
-      pours += largest > 0.5;
+      pours += largest > 1.5;
     }
     EXPECT_GE(pours, 80) << FamilyName(family);
   }
