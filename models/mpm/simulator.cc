@@ -1,5 +1,6 @@
 #include "models/mpm/simulator.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <random>
@@ -71,12 +72,12 @@ MpmSimulator::MpmSimulator(const MpmConfig& config, const MpmScene& scene)
                                                    std::abs(s.cup.height - s.cup.pivot_height)));
   const Eigen::Vector3d pivot = cup_.rest_pivot();
   const double margin = 4 * dx_;
-  const double spill = 0.03;  // m, room beyond the cup's reach for sand poured off its rim
+  const double spill = 0.06;  // m, room beyond the cup's reach for sand poured off its rim
   Eigen::Vector3d low(std::min(0.0, s.cup.start_x - radius),
                       std::min(0.0, pivot.y() - s.limits.max_translation - reach - spill), 0.0);
   Eigen::Vector3d high(std::max(s.container.size_x, s.cup.start_x + radius),
                        std::max(s.container.size_y, pivot.y() + s.limits.max_translation + reach + spill),
-                       std::max(s.container.size_z, pivot.z() + reach));
+                       std::max(s.container.size_z, pivot.z() + reach + spill));
   low -= Eigen::Vector3d::Constant(margin);
   high += Eigen::Vector3d::Constant(margin);
   lower_ = low;
@@ -296,9 +297,12 @@ std::string MpmSimulator::CollideParticles(const CupPose& pose, const CupPose& r
         state->in_cavity[p] = 0;
       }
     }
+    // The domain's edges are sticky: a particle flung that far stops there.
     for (int d = 0; d < 3; ++d) {
-      if (x(d) < lower_(d) + 2 * dx_ || x(d) > upper(d) - 2 * dx_) {
-        return "particle " + std::to_string(p) + " left the simulation domain";
+      const double low = lower_(d) + 2 * dx_, high = upper(d) - 2 * dx_;
+      if (x(d) < low || x(d) > high) {
+        x(d) = std::clamp(x(d), low, high);
+        v.setZero();
       }
     }
     state->x.row(p) = x.transpose();

@@ -74,7 +74,8 @@ class MpmSimulator {
   MpmState MakeState(const Positionsd& positions, double volume = 0) const;
 
   // One substep of length dt() with the cup at `pose` moving at `rate` (per second).
-  // Returns "" or the reason of a numerical failure.
+  // Returns "" or the reason of a numerical failure (NaN, a particle faster than
+  // max_speed, a particle through the floor).
   std::string Substep(const CupPose& pose, const CupPose& rate, MpmState* state,
                       MpmTimings* timings) const;
 

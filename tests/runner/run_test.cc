@@ -135,6 +135,27 @@ TEST_F(RunTest, BadStudyFilesStopBeforeAnyWorkNamingTheKey) {
   EXPECT_NE(unknown_stage.err.find("valid stages: simulate, dataset"), std::string::npos) << unknown_stage.err;
 }
 
+TEST_F(RunTest, ANumericalFailureIsRecordedAndTheBatchGoesOn) {
+  // A speed bound no falling sand respects: every simulation fails, each is recorded with
+  // its reason, and the run still completes every stage.
+  const std::string out = Path("out");
+  const testing::Outcome outcome =
+      Run("--threads 1 run " + Study() + " --out " + out + kTiny + " --set simulator.max_speed=0.001");
+  EXPECT_EQ(outcome.exit_code, 0) << outcome.err;
+  EXPECT_NE(outcome.err.find("simulate: 9 jobs, 0 already in the store, 0 ok, 9 failed"), std::string::npos)
+      << outcome.err;
+  EXPECT_NE(outcome.err.find("above max_speed"), std::string::npos) << outcome.err;
+  int failed = 0;
+  for (const auto& entry : fs::directory_iterator(fs::path(out) / "store/simulate")) {
+    std::ifstream in(entry.path() / "summary.json");
+    const std::string text((std::istreambuf_iterator<char>(in)), {});
+    failed += text.find("\"status\": \"failed\"") != std::string::npos;
+  }
+  EXPECT_EQ(failed, 9);
+  EXPECT_NE(outcome.err.find("dataset: 1 jobs, 0 already in the store, 0 ok, 1 failed"), std::string::npos)
+      << outcome.err;
+}
+
 TEST_F(RunTest, DryRunPrintsTheGraphAndDoesNothing) {
   const testing::Outcome outcome = Run("run " + Study() + " --out " + Path("out") + " --dry-run" + kTiny);
   ASSERT_EQ(outcome.exit_code, 0) << outcome.err;
