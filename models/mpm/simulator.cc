@@ -143,20 +143,22 @@ void MpmSimulator::ParticlesToGrid(MpmState* state) const {
   const double stress_scale = -dt_ * state->particle_volume * 4 * inv_dx * inv_dx;
   for (Eigen::Index p = 0; p < state->x.rows(); ++p) {
     const Stencil s = MakeStencil(state->x.row(p).transpose(), lower_, inv_dx);
-    const Eigen::Matrix3d affine = stress_scale * state->stress[p] + mass * state->C[p];
-    const Eigen::Vector3d momentum = mass * state->v.row(p).transpose();
+    // Each node receives w (m v + A (x_i - x_p)) with A the stress and APIC term; with
+    // x_i - x_p = ((a, b, c) - fx) dx that is m v - A fx dx plus a, b, c times A's columns dx.
+    const Eigen::Matrix3d affine = (stress_scale * state->stress[p] + mass * state->C[p]) * dx_;
+    const Eigen::Vector3d origin = mass * state->v.row(p).transpose() - affine * s.fx;
     for (int a = 0; a < 3; ++a) {
       for (int b = 0; b < 3; ++b) {
         const double wab = s.w[0][a] * s.w[1][b];
         const int row = NodeIndex(s.base.x() + a, s.base.y() + b, 0);
+        const Eigen::Vector3d line = origin + a * affine.col(0) + b * affine.col(1);
         for (int c = 0; c < 3; ++c) {
           const double weight = wab * s.w[2][c];
           if (weight == 0) continue;  // a particle half a cell from a node: no share
-          const Eigen::Vector3d offset = (Eigen::Vector3d(a, b, c) - s.fx) * dx_;
           const int node = row + s.base.z() + c;
           if (state->grid_mass[node] == 0) state->active.push_back(node);
           state->grid_mass[node] += weight * mass;
-          state->grid_velocity[node] += weight * (momentum + affine * offset);
+          state->grid_velocity[node] += weight * (line + c * affine.col(2));
         }
       }
     }
@@ -218,21 +220,32 @@ void MpmSimulator::GridToParticles(MpmState* state) const {
   const double inv_dx = 1 / dx_;
   for (Eigen::Index p = 0; p < state->x.rows(); ++p) {
     const Stencil s = MakeStencil(state->x.row(p).transpose(), lower_, inv_dx);
+    // v = sum w v_i and C = (4 / dx^2) sum w v_i (x_i - x_p)^T. With x_i - x_p =
+    // ((a, b, c) - fx) dx, C = (4 / dx) ([sum w v_i a, sum w v_i b, sum w v_i c] - v fx^T):
+    // three weighted sums instead of an outer product per node.
     Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
-    Eigen::Matrix3d affine = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d by_a = Eigen::Vector3d::Zero(), by_b = Eigen::Vector3d::Zero(), by_c = Eigen::Vector3d::Zero();
     for (int a = 0; a < 3; ++a) {
+      Eigen::Vector3d sum_a = Eigen::Vector3d::Zero();
       for (int b = 0; b < 3; ++b) {
         const double wab = s.w[0][a] * s.w[1][b];
-        const int row = NodeIndex(s.base.x() + a, s.base.y() + b, 0);
-        for (int c = 0; c < 3; ++c) {
-          const double weight = wab * s.w[2][c];
-          const Eigen::Vector3d& node_velocity = state->grid_velocity[row + s.base.z() + c];
-          const Eigen::Vector3d offset = (Eigen::Vector3d(a, b, c) - s.fx) * dx_;
-          velocity += weight * node_velocity;
-          affine += (4 * inv_dx * inv_dx * weight) * node_velocity * offset.transpose();
-        }
+        const Eigen::Vector3d* node = &state->grid_velocity[NodeIndex(s.base.x() + a, s.base.y() + b, s.base.z())];
+        const Eigen::Vector3d w0 = (wab * s.w[2][0]) * node[0];
+        const Eigen::Vector3d w1 = (wab * s.w[2][1]) * node[1];
+        const Eigen::Vector3d w2 = (wab * s.w[2][2]) * node[2];
+        const Eigen::Vector3d sum_b = w0 + w1 + w2;
+        by_c += w1 + 2 * w2;
+        by_b += b * sum_b;
+        sum_a += sum_b;
       }
+      by_a += a * sum_a;
+      velocity += sum_a;
     }
+    Eigen::Matrix3d affine;
+    affine.col(0) = by_a - velocity * s.fx.x();
+    affine.col(1) = by_b - velocity * s.fx.y();
+    affine.col(2) = by_c - velocity * s.fx.z();
+    affine *= 4 * inv_dx;
     state->v.row(p) = velocity.transpose();
     state->C[p] = affine;
     state->x.row(p) += dt_ * velocity.transpose();
