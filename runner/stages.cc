@@ -82,13 +82,13 @@ std::string StageConfigText(const StudyConfig& study, const std::string& stage) 
 std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
   std::vector<StageJob> jobs;
   const std::string config_text = StageConfigText(study, "simulate");
-  // Expected cost: particle-substeps at a measured ~1.5 million per second per core.
+  // Expected cost: particle-substeps at a measured ~3 million per second per core.
   MpmScene probe_scene;
   probe_scene.scene = study.scene;
   const MpmSimulator probe(study.simulator, probe_scene);
   const double particles = static_cast<double>(probe.SampleSand().rows());
   const double estimate = particles * probe.substeps_per_frame() *
-                          (study.simulator.settle_frames + study.simulator.frames) / 1.5e6;
+                          (study.simulator.settle_frames + study.simulator.frames) / 3e6;
   for (const TrajectorySpec& spec : PlanTrajectories(study.dataset)) {
     StageJob job;
     job.stage = "simulate";
