@@ -128,12 +128,6 @@ void SoftminRows(double eps, const Positionsd& rows, const ColumnPoints& columns
 ColumnPoints::ColumnPoints(const Positionsd& points)
     : x(points.col(0).array()), y(points.col(1).array()), z(points.col(2).array()) {}
 
-double GroundCost(int p, const double* x, const double* y) {
-  const double d0 = x[0] - y[0], d1 = x[1] - y[1], d2 = x[2] - y[2];
-  const double squared = d0 * d0 + d1 * d1 + d2 * d2;
-  return p == 1 ? CostOfSquared<1>(squared) : CostOfSquared<2>(squared);
-}
-
 void Softmin(int p, double eps, const Positionsd& rows, const ColumnPoints& columns,
              const Eigen::VectorXd& h, Eigen::VectorXd* out, const PlanOutputs& plan) {
   GRAIN_CHECK(p == 1 || p == 2);

@@ -13,10 +13,6 @@ struct ColumnPoints {
   Eigen::Index size() const { return x.size(); }
 };
 
-// The ground cost C(x, y): |x-y| for p = 1 (with GeomLoss's tensorized clamp
-// |x-y| = sqrt(max(|x-y|^2, 1e-8))), |x-y|^2 / 2 for p = 2.
-double GroundCost(int p, const double* x, const double* y);
-
 // What the plan of a softmin gives besides the softmin itself.
 struct PlanOutputs {
   Positionsd* gradient = nullptr;  // [N,3] row i: sum_j P_ij grad_x C(row_i, column_j)

@@ -94,19 +94,6 @@ double Cup::SignedDistanceLocal(const Eigen::Vector3d& local) const {
   return std::min(wall, bottom);
 }
 
-Eigen::Vector3d Cup::NormalLocal(const Eigen::Vector3d& local) const {
-  const double h = 1e-6;
-  Eigen::Vector3d gradient;
-  for (int d = 0; d < 3; ++d) {
-    Eigen::Vector3d plus = local, minus = local;
-    plus(d) += h;
-    minus(d) -= h;
-    gradient(d) = SignedDistanceLocal(plus) - SignedDistanceLocal(minus);
-  }
-  const double norm = gradient.norm();
-  return norm > 0 ? Eigen::Vector3d(gradient / norm) : Eigen::Vector3d::UnitZ();
-}
-
 bool Cup::InCavityLocal(const Eigen::Vector3d& local) const {
   return std::hypot(local.x(), local.y()) < inner_radius_ && local.z() > thickness_ &&
          local.z() < height_;

@@ -49,9 +49,8 @@ class Cup {
   // Signed distance (m) from a cup-frame point to the cup's solid (wall and bottom):
   // negative inside the material. Exact outside the solid.
   double SignedDistanceLocal(const Eigen::Vector3d& local) const;
-  // Outward unit normal of the solid at a cup-frame point (gradient of the distance).
-  Eigen::Vector3d NormalLocal(const Eigen::Vector3d& local) const;
-  // Both at once, in closed form.
+  // The distance and the outward unit normal of the solid (the distance's gradient), in
+  // closed form.
   double SignedDistanceAndNormalLocal(const Eigen::Vector3d& local, Eigen::Vector3d* normal) const;
 
   // True for a cup-frame point inside the cup's cavity (below the rim, inside the wall,

@@ -85,7 +85,13 @@ TEST(CupTest, ClosedFormNormalMatchesTheDistanceGradientAndPosedMatchesPose) {
     const double distance = cup.SignedDistanceAndNormalLocal(local, &normal);
     EXPECT_NEAR(distance, cup.SignedDistanceLocal(local), 1e-15);
     // Away from the medial surfaces (where the gradient jumps), finite differences agree.
-    const Eigen::Vector3d numeric = cup.NormalLocal(local);
+    Eigen::Vector3d numeric;  // central differences of the distance
+    for (int d = 0; d < 3; ++d) {
+      Eigen::Vector3d plus = local, minus = local;
+      plus(d) += 1e-6;
+      minus(d) -= 1e-6;
+      numeric(d) = (cup.SignedDistanceLocal(plus) - cup.SignedDistanceLocal(minus)) / 2e-6;
+    }
     if ((numeric - normal).norm() < 1e-3) ++checked;
   }
   EXPECT_GT(checked, 1900);
