@@ -119,6 +119,7 @@ std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
       summary["particles"] = {{"sand", run.particles},
                               {"cup", static_cast<int>(data.particle_type.size()) - run.particles}};
       summary["leaked"] = run.leaked;
+      summary["held_at_domain_edge"] = run.held_at_domain_edge;
       summary["dt"] = run.dt;
       summary["substeps_per_frame"] = run.substeps_per_frame;
       summary["seconds"] = run.seconds;

@@ -79,19 +79,33 @@ double Cup::SignedDistanceAndNormalLocal(const Eigen::Vector3d& local, Eigen::Ve
   const double wall = RectangleDistance(rho, local.z(), inner_radius_, outer_radius_, 0, height_, &wall_a, &wall_b);
   const double bottom = RectangleDistance(rho, local.z(), -outer_radius_, outer_radius_, 0, thickness_,
                                           &bottom_a, &bottom_b);
+  const double cos_phi = rho > 0 ? local.x() / rho : 1, sin_phi = rho > 0 ? local.y() / rho : 0;
+  if (wall < 0 && bottom < 0) {
+    // In the corner where wall and bottom overlap, the exposed faces are the outer wall,
+    // the outer bottom and the cavity's corner edge (inner radius, bottom thickness).
+    const double to_outer = outer_radius_ - rho, to_floor = local.z();
+    const double to_edge = std::hypot(rho - inner_radius_, thickness_ - local.z());
+    if (to_outer <= to_floor && to_outer <= to_edge) {
+      *normal = Eigen::Vector3d(cos_phi, sin_phi, 0);
+      return -to_outer;
+    }
+    if (to_floor <= to_edge) {
+      *normal = Eigen::Vector3d(0, 0, -1);
+      return -to_floor;
+    }
+    const double grad_rho = (inner_radius_ - rho) / to_edge, grad_z = (thickness_ - local.z()) / to_edge;
+    *normal = Eigen::Vector3d(grad_rho * cos_phi, grad_rho * sin_phi, grad_z);
+    return -to_edge;
+  }
   const bool is_wall = wall < bottom;
   const double grad_rho = is_wall ? wall_a : bottom_a, grad_z = is_wall ? wall_b : bottom_b;
-  const double cos_phi = rho > 0 ? local.x() / rho : 1, sin_phi = rho > 0 ? local.y() / rho : 0;
   *normal = Eigen::Vector3d(grad_rho * cos_phi, grad_rho * sin_phi, grad_z);
   return is_wall ? wall : bottom;
 }
 
 double Cup::SignedDistanceLocal(const Eigen::Vector3d& local) const {
-  const double rho = std::hypot(local.x(), local.y());
-  const double wall = RectangleDistance(rho, local.z(), inner_radius_, outer_radius_, 0, height_);
-  // The bottom disc as a rectangle symmetric in rho, so that its distance is right at the axis.
-  const double bottom = RectangleDistance(rho, local.z(), -outer_radius_, outer_radius_, 0, thickness_);
-  return std::min(wall, bottom);
+  Eigen::Vector3d normal;
+  return SignedDistanceAndNormalLocal(local, &normal);
 }
 
 bool Cup::InCavityLocal(const Eigen::Vector3d& local) const {

@@ -95,9 +95,9 @@ std::vector<CupPose> Generate(TrajectoryFamily family, int frames, std::mt19937_
           pose.rotation += rate + Normal(generator, 1 * kDegree);
         } else {
           // Straight back to rest over the last third.
-          const double remaining = frames - t;
-          pose.translation -= pose.translation / (remaining + 1);
-          pose.rotation -= pose.rotation / (remaining + 1);
+          const double remaining = frames - t;  // frames left including this one
+          pose.translation -= pose.translation / remaining;
+          pose.rotation -= pose.rotation / remaining;
         }
         poses[t] = pose;
       }

@@ -17,15 +17,16 @@ double Since(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
-// Removes the part of `relative` moving into a surface of normal `normal` (all of the
-// normal part when `inside` the solid) and applies Coulomb friction to the rest.
+// Removes the part of `relative` moving into a surface of outward normal `normal` and
+// applies Coulomb friction, in proportion to the removed speed, to the tangential part.
+// Motion away from the surface is kept.
 Eigen::Vector3d SeparateWithFriction(const Eigen::Vector3d& relative, const Eigen::Vector3d& normal,
-                                     double friction, bool inside) {
+                                     double friction) {
   const double normal_speed = relative.dot(normal);
-  if (normal_speed >= 0 && !inside) return relative;
+  if (normal_speed >= 0) return relative;
   const Eigen::Vector3d tangential = relative - normal_speed * normal;
   const double tangential_speed = tangential.norm();
-  const double lost = std::abs(normal_speed);
+  const double lost = -normal_speed;
   if (tangential_speed <= friction * lost) return Eigen::Vector3d::Zero();
   return tangential * (1 - friction * lost / tangential_speed);
 }
@@ -124,6 +125,7 @@ MpmState MpmSimulator::MakeState(const Positionsd& positions, double volume) con
   state.log_volume_gain = Eigen::VectorXd::Zero(n);
   state.in_cavity.assign(n, 0);
   state.leaked.assign(n, 0);
+  state.held.assign(n, 0);
   for (Eigen::Index p = 0; p < n; ++p) {
     state.in_cavity[p] = scene_.cup_present && cup_.InCavityLocal(cup_.ToLocal({}, positions.row(p).transpose()));
   }
@@ -171,23 +173,24 @@ void MpmSimulator::CollideNode(const Eigen::Vector3d& position, const PosedCup& 
   const double band = dx_;
   // The floor z = 0 under the whole domain.
   if (position.z() < band) {
-    *velocity = SeparateWithFriction(*velocity, Eigen::Vector3d::UnitZ(), box.friction, position.z() < 0);
+    *velocity = SeparateWithFriction(*velocity, Eigen::Vector3d::UnitZ(), box.friction);
   }
   if (scene_.container_present && position.z() < box.size_z) {
     // Thin walls: a node near a wall is pushed back to its own side.
-    const auto wall = [&](double coordinate, double plane, int axis, bool within) {
+    const auto wall = [&](double coordinate, double plane, int axis, bool within, double inward) {
       const double distance = coordinate - plane;
       if (!within || std::abs(distance) >= band) return;
+      // The node's side of the wall; a node on the plane belongs to the container's inside.
       Eigen::Vector3d normal = Eigen::Vector3d::Zero();
-      normal(axis) = distance >= 0 ? 1 : -1;
-      *velocity = SeparateWithFriction(*velocity, normal, box.friction, false);
+      normal(axis) = distance * inward >= 0 ? inward : -inward;
+      *velocity = SeparateWithFriction(*velocity, normal, box.friction);
     };
     const bool within_y = position.y() > -band && position.y() < box.size_y + band;
     const bool within_x = position.x() > -band && position.x() < box.size_x + band;
-    wall(position.x(), 0, 0, within_y);
-    wall(position.x(), box.size_x, 0, within_y);
-    wall(position.y(), 0, 1, within_x);
-    wall(position.y(), box.size_y, 1, within_x);
+    wall(position.x(), 0, 0, within_y, 1);
+    wall(position.x(), box.size_x, 0, within_y, -1);
+    wall(position.y(), 0, 1, within_x, 1);
+    wall(position.y(), box.size_y, 1, within_x, -1);
   }
   if (scene_.cup_present) {
     Eigen::Vector3d normal_local;
@@ -195,7 +198,7 @@ void MpmSimulator::CollideNode(const Eigen::Vector3d& position, const PosedCup& 
     if (distance < band) {
       const Eigen::Vector3d cup_velocity = posed.Velocity(rate, position);
       *velocity = cup_velocity + SeparateWithFriction(*velocity - cup_velocity, posed.rotation * normal_local,
-                                                      scene_.scene.cup.friction, distance < 0);
+                                                      scene_.scene.cup.friction);
     }
   }
 }
@@ -276,7 +279,10 @@ std::string MpmSimulator::CollideParticles(const CupPose& pose, const CupPose& r
         const double extent = axis == 0 ? box.size_x : box.size_y;
         const int other = 1 - axis;
         const double other_extent = axis == 0 ? box.size_y : box.size_x;
-        if (x(other) < 0 || x(other) > other_extent) continue;
+        // Outside the wall's span both before and after: the move did not meet this wall.
+        const bool before_within = before(other) >= 0 && before(other) <= other_extent;
+        const bool after_within = x(other) >= 0 && x(other) <= other_extent;
+        if (!before_within && !after_within) continue;
         for (double plane : {0.0, extent}) {
           if ((before(axis) >= plane) != (x(axis) >= plane)) {
             const double side = before(axis) >= plane ? 1 : -1;
@@ -297,7 +303,7 @@ std::string MpmSimulator::CollideParticles(const CupPose& pose, const CupPose& r
         x = posed.ToWorld(local);
         const Eigen::Vector3d cup_velocity = posed.Velocity(rate, x);
         v = cup_velocity + SeparateWithFriction(v - cup_velocity, posed.rotation * normal_local,
-                                                scene_.scene.cup.friction, false);
+                                                scene_.scene.cup.friction);
       }
       // Leakage: a particle last seen in the cavity that is now outside the cup's outer
       // envelope below the rim went through the wall (a pour passes over the rim).
@@ -316,6 +322,8 @@ std::string MpmSimulator::CollideParticles(const CupPose& pose, const CupPose& r
       if (x(d) < low || x(d) > high) {
         x(d) = std::clamp(x(d), low, high);
         v.setZero();
+        state->C[p].setZero();
+        if (!state->held[p]) state->held[p] = 1;
       }
     }
     state->x.row(p) = x.transpose();
@@ -381,12 +389,14 @@ MpmRun MpmSimulator::Run(const CupTrajectory& trajectory) const {
         run.status = "failed";
         run.reason = "frame " + std::to_string(frame) + ": " + failure;
         run.leaked = static_cast<int>(std::count(state.leaked.begin(), state.leaked.end(), 1));
+        run.held_at_domain_edge = static_cast<int>(std::count(state.held.begin(), state.held.end(), 1));
         run.seconds = Since(start);
         return run;
       }
     }
   }
   run.leaked = static_cast<int>(std::count(state.leaked.begin(), state.leaked.end(), 1));
+  run.held_at_domain_edge = static_cast<int>(std::count(state.held.begin(), state.held.end(), 1));
   run.seconds = Since(start);
   return run;
 }

@@ -34,6 +34,7 @@ struct MpmState {
   Eigen::VectorXd log_volume_gain;       // [N] volume correction (Tampubolon et al. 2017)
   std::vector<char> in_cavity;           // [N] inside the cup's cavity after the last substep
   std::vector<char> leaked;              // [N] crossed the cup wall below the rim
+  std::vector<char> held;                // [N] reached the domain's edge and was held there
   double particle_volume = 0;            // m^3, at rest
   double particle_mass = 0;              // kg
   double time = 0;                       // s
@@ -54,6 +55,7 @@ struct MpmRun {
   std::vector<CupPose> poses;          // [H] cup pose per recorded frame
   int particles = 0;
   int leaked = 0;                      // sand particles that crossed the cup wall below its rim
+  int held_at_domain_edge = 0;         // sand particles flung to the domain's edge and held
   int substeps_per_frame = 0;
   double dt = 0;                       // s
   long long particle_substeps = 0;

@@ -74,6 +74,21 @@ TEST(CupTest, SurfaceParticlesLieOnTheWallsMidSurfaceAtTheRequestedSpacing) {
 namespace grain {
 namespace {
 
+TEST(CupTest, InTheWallBottomCornerTheDistanceIsToTheNearestExposedFace) {
+  CupConfig config;
+  const Cup cup(config);
+  // 1 mm outside the inner radius, 4 mm up: inside the solid where wall and bottom overlap.
+  // Nearest exposed surface: the cavity's corner edge (1 mm in rho, 4 mm in z), not the
+  // bottom's top face (which there is inside the wall).
+  const Eigen::Vector3d local(cup.inner_radius() + 0.001, 0, 0.004);
+  Eigen::Vector3d normal;
+  const double distance = cup.SignedDistanceAndNormalLocal(local, &normal);
+  const double to_edge = std::hypot(0.001, config.wall_thickness - 0.004);
+  EXPECT_NEAR(distance, -std::min({cup.outer_radius() - local.x(), 0.004, to_edge}), 1e-15);
+  // Stepping out along the normal by the distance reaches the surface.
+  EXPECT_NEAR(cup.SignedDistanceLocal(local - distance * normal), 0, 1e-12);
+}
+
 TEST(CupTest, ClosedFormNormalMatchesTheDistanceGradientAndPosedMatchesPose) {
   const Cup cup(CupConfig{});
   std::mt19937_64 generator(3);
@@ -83,7 +98,11 @@ TEST(CupTest, ClosedFormNormalMatchesTheDistanceGradientAndPosedMatchesPose) {
     const Eigen::Vector3d local(coordinate(generator) * 0.6, coordinate(generator) * 0.6, coordinate(generator));
     Eigen::Vector3d normal;
     const double distance = cup.SignedDistanceAndNormalLocal(local, &normal);
-    EXPECT_NEAR(distance, cup.SignedDistanceLocal(local), 1e-15);
+    // The distance is exact: a point at depth d inside is within d of the surface along
+    // the normal.
+    if (distance < 0) {
+      EXPECT_NEAR(cup.SignedDistanceLocal(local - distance * normal), 0, 1e-12);
+    }
     // Away from the medial surfaces (where the gradient jumps), finite differences agree.
     Eigen::Vector3d numeric;  // central differences of the distance
     for (int d = 0; d < 3; ++d) {
