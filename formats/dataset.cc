@@ -26,6 +26,12 @@ class Handle {
   Handle& operator=(const Handle&) = delete;
   hid_t get() const { return id_; }
   bool ok() const { return id_ >= 0; }
+  // Closes now and returns the library's result (a failed flush shows here).
+  herr_t Close() {
+    const herr_t result = id_ >= 0 ? close_(id_) : 0;
+    id_ = -1;
+    return result;
+  }
 
  private:
   hid_t id_;
@@ -97,6 +103,12 @@ void WriteSplit(const std::string& path, const std::vector<Trajectory>& trajecto
       WriteArray(group.get(), "particle_type", H5T_NATIVE_INT, {particles}, trajectory.particle_type.data(), path);
       WriteArray(group.get(), "cup_pose", H5T_NATIVE_FLOAT, {frames, 2}, trajectory.cup_pose.data(), path);
     }
+    // The final flush happens at close: a failure there (a full disk) must not be renamed
+    // into place as if complete.
+    if (file.Close() < 0) {
+      std::remove(temporary.c_str());
+      throw UserError(path + ": cannot finish writing the HDF5 file");
+    }
   }
   std::error_code error;
   std::filesystem::rename(temporary, path, error);
@@ -120,8 +132,13 @@ std::vector<Trajectory> ReadSplit(const std::string& path) {
     if (dims[2] != 3) throw UserError(where + ": position must be [T,N,3]");
     const auto types = ReadArray(group.get(), "particle_type", H5T_NATIVE_INT, 1, &trajectory.particle_type, where);
     if (types[0] != dims[1]) throw UserError(where + ": particle_type has a different N than position");
-    const auto pose_dims = ReadArray(group.get(), "cup_pose", H5T_NATIVE_FLOAT, 2, &pose, where);
-    if (pose_dims[0] != dims[0] || pose_dims[1] != 2) throw UserError(where + ": cup_pose must be [T,2]");
+    // cup_pose is grain's own; files of other tools in this layout have none.
+    if (H5Lexists(group.get(), "cup_pose", H5P_DEFAULT) > 0) {
+      const auto pose_dims = ReadArray(group.get(), "cup_pose", H5T_NATIVE_FLOAT, 2, &pose, where);
+      if (pose_dims[0] != dims[0] || pose_dims[1] != 2) throw UserError(where + ": cup_pose must be [T,2]");
+    } else {
+      pose.assign(2 * dims[0], 0.0f);
+    }
     const auto frames = static_cast<Eigen::Index>(dims[0]), particles = static_cast<Eigen::Index>(dims[1]);
     for (Eigen::Index t = 0; t < frames; ++t) {
       trajectory.position.push_back(Eigen::Map<const Positionsf>(position.data() + t * particles * 3, particles, 3));

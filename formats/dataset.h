@@ -24,8 +24,9 @@ struct Trajectory {
 // Throws UserError when the file cannot be written.
 void WriteSplit(const std::string& path, const std::vector<Trajectory>& trajectories);
 
-// Reads a split written by WriteSplit (or by any tool in the same layout). Throws UserError
-// naming the file and the group for a missing or malformed dataset.
+// Reads a split written by WriteSplit (or by any tool in the same layout; a missing
+// cup_pose reads as zeros). Throws UserError naming the file and the group for a missing
+// or malformed dataset.
 std::vector<Trajectory> ReadSplit(const std::string& path);
 
 // Velocity and acceleration statistics in frames (position differences), over every

@@ -1,7 +1,9 @@
 #include "formats/store.h"
 
+#include <signal.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -38,8 +40,20 @@ bool Store::IsComplete(const std::string& stage, const std::string& hash) const 
 }
 
 std::string Store::BeginStage(const std::string& stage, const std::string& hash) const {
-  const fs::path temporary = fs::path(root_) / stage / (".tmp-" + hash);
+  const fs::path folder = fs::path(root_) / stage;
   std::error_code error;
+  fs::create_directories(folder, error);
+  // Folders left by killed runs of this job (their process is gone) are removed; a folder
+  // of a run still going on in another process is left alone.
+  const std::string prefix = ".tmp-" + hash + "-";
+  for (const auto& entry : fs::directory_iterator(folder, error)) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind(prefix, 0) != 0) continue;
+    const pid_t owner = static_cast<pid_t>(std::atol(name.c_str() + prefix.size()));
+    if (owner > 0 && owner != getpid() && ::kill(owner, 0) == 0) continue;
+    fs::remove_all(entry.path(), error);
+  }
+  const fs::path temporary = folder / (prefix + std::to_string(getpid()));
   fs::remove_all(temporary, error);
   fs::create_directories(temporary, error);
   if (error) throw UserError(temporary.string() + ": cannot create the stage folder: " + error.message());
@@ -57,9 +71,23 @@ void Store::CompleteStage(const std::string& stage, const std::string& hash, con
   }
   const fs::path final_path = StagePath(stage, hash);
   std::error_code error;
-  if (fs::exists(final_path)) fs::remove_all(final_path, error);
+  // A forced rerun replaces the complete folder: move it aside first, so that the stage
+  // is never missing its complete folder for long and never half written.
+  fs::path previous;
+  if (fs::exists(final_path)) {
+    previous = final_path;
+    previous += ".old-" + std::to_string(getpid());
+    fs::rename(final_path, previous, error);
+  }
   fs::rename(temporary, final_path, error);
-  if (error) throw UserError(final_path.string() + ": cannot complete the stage: " + error.message());
+  if (error) {
+    if (IsComplete(stage, hash)) {  // another process completed the same job first
+      fs::remove_all(temporary, error);
+      return;
+    }
+    throw UserError(final_path.string() + ": cannot complete the stage: " + error.message());
+  }
+  if (!previous.empty()) fs::remove_all(previous, error);
 }
 
 void Store::Remove(const std::string& stage, const std::string& hash) const {

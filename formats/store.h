@@ -21,13 +21,14 @@ class Store {
   std::string StagePath(const std::string& stage, const std::string& hash) const;
   bool IsComplete(const std::string& stage, const std::string& hash) const;
 
-  // A fresh temporary folder for the stage's output (removes an earlier one of a killed run).
+  // A fresh temporary folder for the stage's output, named for this process; folders of
+  // killed runs of the same job are removed, those of live processes kept.
   std::string BeginStage(const std::string& stage, const std::string& hash) const;
   // Writes summary.json into `temporary` and renames it to the stage's path. A complete
   // folder already there (forced rerun) is replaced.
   void CompleteStage(const std::string& stage, const std::string& hash, const std::string& temporary,
                      const std::string& summary_json) const;
-  // Removes a complete stage (for --force).
+  // Removes a complete stage.
   void Remove(const std::string& stage, const std::string& hash) const;
 
   const std::string& root() const { return root_; }

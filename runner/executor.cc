@@ -34,8 +34,8 @@ StageReport RunStage(const std::string& stage, const std::vector<StageJob>& jobs
   report.total = static_cast<int>(jobs.size());
   std::vector<const StageJob*> pending;
   for (const StageJob& job : jobs) {
-    if (options.force) store.Remove(job.stage, job.hash);
-    if (store.IsComplete(job.stage, job.hash)) {
+    // A forced job is redone; its complete folder is replaced only when the new one is.
+    if (!options.force && store.IsComplete(job.stage, job.hash)) {
       ++report.skipped;
     } else {
       pending.push_back(&job);

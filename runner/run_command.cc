@@ -92,6 +92,7 @@ int RunStudy(const RunRequest& request) {
   WriteText(study_folder / "overrides.txt", overrides);
 
   int exit_code = 0;
+  bool forcing = false;
   nlohmann::ordered_json record;
   record["study"] = study.name;
   record["config"] = fs::absolute(request.study_path).string();
@@ -100,7 +101,9 @@ int RunStudy(const RunRequest& request) {
     ExecutorOptions options;
     options.jobs = jobs;
     options.threads = request.threads;
-    options.force = std::find(request.force.begin(), request.force.end(), stage) != request.force.end();
+    // Forcing a stage forces the stages after it, which read its outputs.
+    forcing = forcing || std::find(request.force.begin(), request.force.end(), stage) != request.force.end();
+    options.force = forcing;
     options.progress_bar = isatty(fileno(stderr));
     const StageReport report = RunStage(stage, *stage_jobs, store, options);
     std::fprintf(stderr, "%s: %d jobs, %d already in the store, %d ok, %d failed, %d errors, %.1f s\n", stage.c_str(),
@@ -115,12 +118,21 @@ int RunStudy(const RunRequest& request) {
       exit_code = 1;
       break;  // later stages need these outputs
     }
+    if (stage == "dataset" && report.failed > 0) exit_code = 1;  // no usable dataset
   }
-  // The dataset the study used, linked from its folder.
+  // The dataset the study used, linked from its folder when there is one.
   const fs::path link = study_folder / "dataset";
   std::error_code error;
   fs::remove(link, error);
-  fs::create_directory_symlink(fs::absolute(store.StagePath("dataset", dataset.front().hash)), link, error);
+  const fs::path dataset_summary = fs::path(store.StagePath("dataset", dataset.front().hash)) / "summary.json";
+  bool dataset_ok = false;
+  if (fs::is_regular_file(dataset_summary)) {
+    std::ifstream in(dataset_summary);
+    dataset_ok = nlohmann::json::parse(in).value("status", "") == "ok";
+  }
+  if (dataset_ok) {
+    fs::create_directory_symlink(fs::absolute(store.StagePath("dataset", dataset.front().hash)), link, error);
+  }
   WriteText(study_folder / "run.json", record.dump(1) + "\n");
   std::printf("%s\n", (study_folder / "run.json").string().c_str());
   return exit_code;

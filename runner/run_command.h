@@ -12,11 +12,12 @@ struct RunRequest {
   int threads = 1;                   // threads in all
   std::vector<std::string> sets;     // --set overrides
   bool dry_run = false;              // print the graph and estimates, do nothing
-  std::vector<std::string> force;    // stages to redo
+  std::vector<std::string> force;    // stages to redo, with the stages after them
 };
 
 // Returns the process exit code: 0 when every stage completed (numerical failures of
-// single jobs are recorded and reported, not fatal), 1 when a job could not be done.
+// single trajectories are recorded and reported, not fatal), 1 when a job could not be
+// done or no usable dataset came out (every training trajectory failed).
 // Throws UserError for a bad study before any work.
 int RunStudy(const RunRequest& request);
 

@@ -93,7 +93,7 @@ std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
     StageJob job;
     job.stage = "simulate";
     job.hash = ContentHash({"simulate", config_text, FamilyName(spec.family), std::to_string(spec.seed),
-                            std::to_string(kStoreSchemaVersion)});
+                            std::to_string(kStoreSchemaVersion), "simulator " + std::to_string(kSimulatorVersion)});
     char index[16];
     std::snprintf(index, sizeof(index), "%05d", spec.index);
     job.label = spec.split + "/" + index + " " + FamilyName(spec.family);

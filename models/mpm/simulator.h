@@ -16,6 +16,10 @@
 
 namespace grain {
 
+// Raised whenever a change to the simulator changes its results, so that stored
+// simulations of an older simulator are not taken for new ones.
+constexpr int kSimulatorVersion = 1;
+
 // What the sand collides with.
 struct MpmScene {
   SceneConfig scene;

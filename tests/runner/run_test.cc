@@ -137,11 +137,13 @@ TEST_F(RunTest, BadStudyFilesStopBeforeAnyWorkNamingTheKey) {
 
 TEST_F(RunTest, ANumericalFailureIsRecordedAndTheBatchGoesOn) {
   // A speed bound no falling sand respects: every simulation fails, each is recorded with
-  // its reason, and the run still completes every stage.
+  // its reason, and the run still goes through every stage; with no training trajectory
+  // left there is no usable dataset, which the exit code says.
   const std::string out = Path("out");
   const testing::Outcome outcome =
       Run("--threads 1 run " + Study() + " --out " + out + kTiny + " --set simulator.max_speed=0.001");
-  EXPECT_EQ(outcome.exit_code, 0) << outcome.err;
+  EXPECT_EQ(outcome.exit_code, 1) << outcome.err;
+  EXPECT_FALSE(fs::exists(fs::path(out) / "studies/smoke/dataset"));
   EXPECT_NE(outcome.err.find("simulate: 9 jobs, 0 already in the store, 0 ok, 9 failed"), std::string::npos)
       << outcome.err;
   EXPECT_NE(outcome.err.find("above max_speed"), std::string::npos) << outcome.err;
@@ -154,6 +156,16 @@ TEST_F(RunTest, ANumericalFailureIsRecordedAndTheBatchGoesOn) {
   EXPECT_EQ(failed, 9);
   EXPECT_NE(outcome.err.find("dataset: 1 jobs, 0 already in the store, 0 ok, 1 failed"), std::string::npos)
       << outcome.err;
+}
+
+TEST_F(RunTest, ForcingAStageRedoesItAndTheStagesAfterIt) {
+  const std::string out = Path("out");
+  ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + out + kTiny).exit_code, 0);
+  const testing::Outcome forced = Run("--threads 1 run " + Study() + " --out " + out + kTiny + " --force simulate");
+  ASSERT_EQ(forced.exit_code, 0) << forced.err;
+  EXPECT_NE(forced.err.find("simulate: 9 jobs, 0 already in the store, 9 ok"), std::string::npos) << forced.err;
+  EXPECT_NE(forced.err.find("dataset: 1 jobs, 0 already in the store, 1 ok"), std::string::npos) << forced.err;
+  EXPECT_EQ(ReadSplit((fs::path(out) / "studies/smoke/dataset/train.h5").string()).size(), 6u);
 }
 
 TEST_F(RunTest, DryRunPrintsTheGraphAndDoesNothing) {
