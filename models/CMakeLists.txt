@@ -1,1 +1,2 @@
 add_subdirectory(mpm)
+add_subdirectory(gns)

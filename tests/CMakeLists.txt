@@ -3,7 +3,7 @@ set(GRAIN_TEST_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 function(grain_test name)
   add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE GTest::gtest_main grain_runner grain_scene grain_mpm)
+  target_link_libraries(${name} PRIVATE GTest::gtest_main grain_runner grain_scene grain_mpm grain_gns)
   target_compile_definitions(${name} PRIVATE
     GRAIN_TEST_DATA_DIR="${GRAIN_TEST_DATA_DIR}"
     GRAIN_EXECUTABLE="$<TARGET_FILE:grain>"
@@ -23,6 +23,7 @@ grain_test(scene_cup_test scene/cup_test.cc)
 grain_test(scene_trajectory_test scene/trajectory_test.cc)
 grain_test(models_mpm_simulator_test models/mpm/simulator_test.cc)
 grain_test(models_mpm_material_test models/mpm/material_test.cc)
+grain_test(models_gns_graph_test models/gns/graph_test.cc)
 grain_test(runner_config_test runner/config_test.cc)
 grain_test(runner_cli_test runner/cli_test.cc)
 grain_test(runner_run_test runner/run_test.cc)

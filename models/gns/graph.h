@@ -1,0 +1,42 @@
+#pragma once
+// The GNS's graph (paper Sec. III-B): an edge from every particle within the connectivity
+// radius R of a receiver to it, found with a cell list.
+#include <string>
+#include <vector>
+
+#include "common/fields.h"
+#include "common/positions.h"
+
+namespace grain {
+
+struct GraphOptions {
+  double radius = 0.015;   // m, connectivity radius R (paper Sec. IV-B)
+  bool self_edges = true;  // an edge from each particle to itself (DeepMind's GNS adds them)
+  int max_neighbours = 0;  // > 0: keep only this many senders per receiver, nearest first,
+                           // itself included (the authors' code keeps 20); 0: all
+
+  bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
+  template <class Self, class Visitor>
+  static void Fields(Self& self, Visitor& v) {
+    v.Field("radius", self.radius, "connectivity radius R in m", Bounds::Positive());
+    v.Field("self_edges", self.self_edges, "an edge from each particle to itself");
+    v.Field("max_neighbours", self.max_neighbours, "cap on senders per receiver, nearest first (0 = none)",
+            Bounds::AtLeast(0));
+  }
+};
+
+// Edges sender -> receiver, grouped by receiver in increasing order and, within a receiver,
+// by increasing distance (ties by sender index): the same positions give the same graph.
+struct Graph {
+  int nodes = 0;
+  std::vector<int> senders;    // [E]
+  std::vector<int> receivers;  // [E]
+  size_t edges() const { return senders.size(); }
+};
+
+// Every ordered pair (sender, receiver) with |p_s - p_r| < radius (and s != r unless
+// self_edges), capped per receiver when max_neighbours > 0.
+// Requires: options valid, positions finite.
+Graph BuildRadiusGraph(const Positionsf& positions, const GraphOptions& options);
+
+}  // namespace grain
