@@ -1,0 +1,51 @@
+#include "models/gns/features.h"
+
+#include <algorithm>
+
+#include "common/error.h"
+
+namespace grain {
+
+Features BuildFeatures(const std::vector<Positionsf>& history, const Positionsf& next,
+                       const std::vector<int>& particle_type, const Graph& graph, const FeatureSpec& spec) {
+  GRAIN_CHECK(static_cast<int>(history.size()) == spec.C + 1);
+  const Eigen::Index n = history.back().rows();
+  GRAIN_CHECK(static_cast<Eigen::Index>(particle_type.size()) == n && next.rows() == n);
+  const Positionsf& current = history.back();
+  const Eigen::Array3f mean = spec.vel_mean.cast<float>().array(), inverse_std = spec.vel_std.cast<float>().array().inverse();
+  const float inverse_radius = static_cast<float>(1.0 / spec.radius);
+  Features features;
+  features.node.resize(n, spec.NodeWidth());
+  for (Eigen::Index i = 0; i < n; ++i) {
+    int column = 0;
+    for (int k = 1; k <= spec.C; ++k) {
+      const Eigen::Array3f velocity = (history[k].row(i) - history[k - 1].row(i)).transpose().array();
+      features.node.row(i).segment<3>(column) = ((velocity - mean) * inverse_std).matrix().transpose();
+      column += 3;
+    }
+    for (int d = 0; d < 3; ++d) {
+      features.node(i, column + d) = std::clamp((current(i, d) - static_cast<float>(spec.lower(d))) * inverse_radius, -1.0f, 1.0f);
+      features.node(i, column + 3 + d) = std::clamp((static_cast<float>(spec.upper(d)) - current(i, d)) * inverse_radius, -1.0f, 1.0f);
+    }
+    column += 6;
+    features.node(i, column++) = static_cast<float>(particle_type[i]);
+    if (spec.control_inputs) {
+      Eigen::Array3f control = Eigen::Array3f::Zero();
+      if (particle_type[i] == 1) {
+        control = ((next.row(i) - current.row(i)).transpose().array() - mean) * inverse_std;
+      }
+      features.node.row(i).segment<3>(column) = control.matrix().transpose();
+    }
+  }
+  features.edge.resize(static_cast<Eigen::Index>(graph.edges()), FeatureSpec::kEdgeWidth);
+  for (size_t e = 0; e < graph.edges(); ++e) {
+    const Eigen::RowVector3f displacement =
+        (current.row(graph.senders[e]) - current.row(graph.receivers[e])) * inverse_radius;
+    const auto row = static_cast<Eigen::Index>(e);
+    features.edge.row(row).head<3>() = displacement;
+    features.edge(row, 3) = displacement.norm();
+  }
+  return features;
+}
+
+}  // namespace grain
