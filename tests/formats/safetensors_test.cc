@@ -1,0 +1,68 @@
+#include "formats/safetensors.h"
+
+#include <cstdlib>
+#include <fstream>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "common/error.h"
+#include "tests/test_util.h"
+
+namespace grain {
+namespace {
+
+class SafetensorsTest : public testing::TempDirTest {};
+
+Checkpoint Example() {
+  Checkpoint checkpoint;
+  std::mt19937_64 generator(4);
+  std::normal_distribution<float> normal;
+  Tensor weight{{3, 5}, {}}, bias{{5}, {}};
+  for (int i = 0; i < 15; ++i) weight.data.push_back(normal(generator));
+  for (int i = 0; i < 5; ++i) bias.data.push_back(normal(generator));
+  checkpoint.tensors["encoder.node.0.weight"] = weight;
+  checkpoint.tensors["encoder.node.0.bias"] = bias;
+  checkpoint.metadata["config"] = "K: 10\nC: 5\n";
+  return checkpoint;
+}
+
+TEST_F(SafetensorsTest, RoundTripIsBitwise) {
+  const Checkpoint checkpoint = Example();
+  WriteSafetensors(Path("model.safetensors"), checkpoint);
+  const Checkpoint back = ReadSafetensors(Path("model.safetensors"));
+  ASSERT_EQ(back.tensors.size(), 2u);
+  for (const auto& [name, tensor] : checkpoint.tensors) {
+    EXPECT_EQ(back.tensors.at(name).shape, tensor.shape);
+    EXPECT_EQ(back.tensors.at(name).data, tensor.data);  // exact float equality
+  }
+  EXPECT_EQ(back.metadata, checkpoint.metadata);
+}
+
+TEST_F(SafetensorsTest, PythonReadsItWithJsonAndNumpyAsTheFormatSays) {
+  WriteSafetensors(Path("model.safetensors"), Example());
+  const Checkpoint expected = Example();
+  std::ofstream(Path("read.py")) << "import json, struct, sys, numpy as np\n"
+                                    "raw = open(sys.argv[1], 'rb').read()\n"
+                                    "(n,) = struct.unpack('<Q', raw[:8])\n"
+                                    "h = json.loads(raw[8:8 + n])\n"
+                                    "assert h['__metadata__']['config'].startswith('K: 10')\n"
+                                    "w = h['encoder.node.0.weight']\n"
+                                    "a, b = w['data_offsets']\n"
+                                    "t = np.frombuffer(raw[8 + n + a: 8 + n + b], dtype='<f4').reshape(w['shape'])\n"
+                                    "print(repr(float(t[2, 4])))\n";
+  FILE* pipe = popen(("/usr/bin/python3 " + Path("read.py") + " " + Path("model.safetensors")).c_str(), "r");
+  char buffer[64] = {};
+  ASSERT_NE(fgets(buffer, sizeof(buffer), pipe), nullptr);
+  EXPECT_EQ(pclose(pipe), 0);
+  EXPECT_FLOAT_EQ(std::stof(buffer), expected.tensors.at("encoder.node.0.weight").data[14]);
+}
+
+TEST_F(SafetensorsTest, BadFilesNameTheProblem) {
+  EXPECT_THROW(ReadSafetensors(Path("missing.safetensors")), UserError);
+  std::ofstream(Path("text.safetensors")) << "hello, this is not a checkpoint";
+  EXPECT_THROW(ReadSafetensors(Path("text.safetensors")), UserError);
+}
+
+}  // namespace
+}  // namespace grain
