@@ -1,0 +1,53 @@
+#pragma once
+// The encoder-processor-decoder graph network of the GNS (Sanchez-Gonzalez et al. 2020;
+// paper Sec. III-B; REFERENCE.md "MLPs"): node and edge encoders, K interaction-network
+// blocks with their own weights and residuals on nodes and edges, sum aggregation at the
+// receiver with message input [edge, receiver, sender], and a decoder to a 3-D
+// acceleration. Every MLP has LayerNorm except the decoder. Hand-written backward pass.
+#include <random>
+#include <vector>
+
+#include "models/gns/graph.h"
+#include "models/gns/mlp.h"
+
+namespace grain {
+
+struct NetworkShape {
+  int node_in = 25;      // node feature width (C = 5 with control inputs)
+  int edge_in = 4;       // edge feature width
+  int latent = 128;      // latent size of nodes and edges
+  int hidden = 128;      // MLP hidden width
+  int hidden_layers = 2;
+  int K = 10;            // message-passing steps
+  int out = 3;
+};
+
+template <class T>
+struct NetworkParameters {
+  MlpParameters<T> node_encoder, edge_encoder, decoder;
+  std::vector<MlpParameters<T>> edge_update, node_update;  // [K] each
+  NetworkParameters ZerosLike() const;
+  template <class U>
+  NetworkParameters<U> Cast() const;
+};
+
+NetworkParameters<float> MakeNetwork(const NetworkShape& shape, std::mt19937_64* generator);
+
+template <class T>
+struct NetworkTape {
+  MlpTape<T> node_encoder, edge_encoder, decoder;
+  std::vector<MlpTape<T>> edge_update, node_update;
+  std::vector<MatrixRows<T>> nodes, edges;  // latents entering each block (K + 1 of each)
+};
+
+// Accelerations [N, out] for the features of `graph`.
+template <class T>
+MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& graph, const MatrixRows<T>& node_features,
+                             const MatrixRows<T>& edge_features, NetworkTape<T>* tape);
+
+// Adds dL/dparameters to *grad, given dL/d(accelerations).
+template <class T>
+void NetworkBackward(const NetworkParameters<T>& network, const Graph& graph, const NetworkTape<T>& tape,
+                     const MatrixRows<T>& d_out, NetworkParameters<T>* grad);
+
+}  // namespace grain

@@ -1,0 +1,99 @@
+#include "models/gns/network.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+namespace grain {
+namespace {
+
+using MatrixD = MatrixRows<double>;
+
+MatrixD Random(int rows, int cols, std::mt19937_64* generator) {
+  std::normal_distribution<double> normal;
+  MatrixD m(rows, cols);
+  for (int i = 0; i < m.size(); ++i) m.data()[i] = normal(*generator);
+  return m;
+}
+
+struct Problem {
+  Graph graph;
+  MatrixD nodes, edges, weights;  // loss = sum(out .* weights)
+};
+
+double Loss(const NetworkParameters<double>& network, const Problem& problem) {
+  NetworkTape<double> tape;
+  return (NetworkForward(network, problem.graph, problem.nodes, problem.edges, &tape).array() * problem.weights.array()).sum();
+}
+
+// Largest relative difference between central differences and `analytic` over every
+// entry of one parameter block.
+template <class Block>
+double WorstError(NetworkParameters<double>* network, Block* block, const Block& analytic, const Problem& problem) {
+  const double h = 1e-6;
+  double worst = 0;
+  for (int i = 0; i < block->size(); ++i) {
+    const double saved = block->data()[i];
+    block->data()[i] = saved + h;
+    const double plus = Loss(*network, problem);
+    block->data()[i] = saved - h;
+    const double minus = Loss(*network, problem);
+    block->data()[i] = saved;
+    const double numeric = (plus - minus) / (2 * h);
+    worst = std::max(worst, std::abs(numeric - analytic.data()[i]) / std::max(1.0, std::abs(numeric)));
+  }
+  return worst;
+}
+
+double WorstErrorOfMlp(NetworkParameters<double>* network, MlpParameters<double>* mlp, const MlpParameters<double>& grad,
+                       const Problem& problem) {
+  double worst = 0;
+  for (size_t layer = 0; layer < mlp->weight.size(); ++layer) {
+    worst = std::max(worst, WorstError(network, &mlp->weight[layer], grad.weight[layer], problem));
+    worst = std::max(worst, WorstError(network, &mlp->bias[layer], grad.bias[layer], problem));
+  }
+  if (mlp->norm_scale.size() > 0) {
+    worst = std::max(worst, WorstError(network, &mlp->norm_scale, grad.norm_scale, problem));
+    worst = std::max(worst, WorstError(network, &mlp->norm_shift, grad.norm_shift, problem));
+  }
+  return worst;
+}
+
+TEST(NetworkTest, EveryBlockOfTheFullNetworkMatchesFiniteDifferences) {
+  std::mt19937_64 generator(5);
+  NetworkShape shape;
+  shape.node_in = 6, shape.edge_in = 4, shape.latent = 5, shape.hidden = 6, shape.K = 2;
+  NetworkParameters<double> network = MakeNetwork(shape, &generator).Cast<double>();
+  Problem problem;
+  // A small graph with self edges and a hub, so that gathers and scatters repeat indices.
+  problem.graph.nodes = 5;
+  problem.graph.senders = {0, 1, 2, 3, 4, 1, 2, 3, 4, 0, 0};
+  problem.graph.receivers = {0, 1, 2, 3, 4, 0, 0, 0, 0, 1, 2};
+  problem.nodes = Random(5, shape.node_in, &generator);
+  problem.edges = Random(11, shape.edge_in, &generator);
+  problem.weights = Random(5, 3, &generator);
+  NetworkTape<double> tape;
+  NetworkForward(network, problem.graph, problem.nodes, problem.edges, &tape);
+  NetworkParameters<double> grad = network.ZerosLike();
+  NetworkBackward(network, problem.graph, tape, problem.weights, &grad);
+  // Stated tolerance: 1e-6 relative, double evaluation of the float-initialised weights.
+  EXPECT_LT(WorstErrorOfMlp(&network, &network.node_encoder, grad.node_encoder, problem), 1e-6) << "node encoder";
+  EXPECT_LT(WorstErrorOfMlp(&network, &network.edge_encoder, grad.edge_encoder, problem), 1e-6) << "edge encoder";
+  for (int k = 0; k < shape.K; ++k) {
+    EXPECT_LT(WorstErrorOfMlp(&network, &network.edge_update[k], grad.edge_update[k], problem), 1e-6) << "edge block " << k;
+    EXPECT_LT(WorstErrorOfMlp(&network, &network.node_update[k], grad.node_update[k], problem), 1e-6) << "node block " << k;
+  }
+  EXPECT_LT(WorstErrorOfMlp(&network, &network.decoder, grad.decoder, problem), 1e-6) << "decoder";
+}
+
+TEST(NetworkTest, DefaultShapeTakesThePapersNodeInputOf25) {
+  std::mt19937_64 generator(6);
+  const NetworkParameters<float> network = MakeNetwork(NetworkShape{}, &generator);
+  EXPECT_EQ(network.node_encoder.weight.front().cols(), 25);
+  EXPECT_EQ(network.edge_update.size(), 10u);
+  EXPECT_EQ(network.decoder.norm_scale.size(), 0);  // no LayerNorm on the decoder
+  EXPECT_EQ(network.edge_update[0].weight.front().cols(), 3 * 128);  // [edge, receiver, sender]
+}
+
+}  // namespace
+}  // namespace grain
