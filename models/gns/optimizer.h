@@ -1,0 +1,37 @@
+#pragma once
+// Training pieces of the GNS (REFERENCE.md, "Loss"; paper Sec. IV-B): the L1 loss on
+// normalised accelerations and Adam with the paper's learning-rate schedule.
+#include <vector>
+
+#include "models/gns/mlp.h"
+#include "models/gns/network.h"
+
+namespace grain {
+
+// Mean absolute error over the entries (particle x component) of the rows where `mask` is
+// 1: L_g masks the rigid particles, L_g+r keeps all (torch.nn.L1Loss on the selection).
+// Writes dL/dprediction into *gradient (zero on masked-out rows and where the error is 0).
+// Returns 0 (and a zero gradient) when no row is selected.
+template <class T>
+T L1Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std::vector<char>& mask,
+         MatrixRows<T>* gradient);
+
+// The learning rate of an epoch: `rate` for the first `constant_epochs`, then times `decay`
+// per epoch (paper: 1e-4 for 500 epochs, then x 0.997).
+double LearningRate(double rate, int constant_epochs, double decay, int epoch);
+
+// Adam (Kingma & Ba 2015) with bias correction, on every parameter block of a network.
+class Adam {
+ public:
+  explicit Adam(const NetworkParameters<float>& like, double beta1 = 0.9, double beta2 = 0.999, double epsilon = 1e-8);
+  // One step with learning rate `rate` along `gradient`.
+  void Step(const NetworkParameters<float>& gradient, double rate, NetworkParameters<float>* network);
+  long long steps() const { return steps_; }
+
+ private:
+  NetworkParameters<float> first_, second_;
+  double beta1_, beta2_, epsilon_;
+  long long steps_ = 0;
+};
+
+}  // namespace grain

@@ -1,0 +1,58 @@
+#include "models/gns/optimizer.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+namespace grain {
+namespace {
+
+TEST(OptimizerTest, L1LossAndItsGradientMatchFiniteDifferencesAndTheMask) {
+  std::mt19937_64 generator(7);
+  std::normal_distribution<double> normal;
+  MatrixRows<double> prediction(6, 3), target(6, 3);
+  for (int i = 0; i < 18; ++i) prediction.data()[i] = normal(generator), target.data()[i] = normal(generator);
+  const std::vector<char> mask = {1, 0, 1, 1, 0, 1};  // L_g: sand rows only
+  MatrixRows<double> gradient;
+  const double loss = L1Loss(prediction, target, mask, &gradient);
+  double expected = 0;
+  for (int i : {0, 2, 3, 5}) expected += (prediction.row(i) - target.row(i)).cwiseAbs().sum();
+  EXPECT_NEAR(loss, expected / 12, 1e-15);
+  const double h = 1e-7;
+  for (int i = 0; i < 18; ++i) {
+    MatrixRows<double> plus = prediction, minus = prediction, ignored;
+    plus.data()[i] += h;
+    minus.data()[i] -= h;
+    const double numeric = (L1Loss(plus, target, mask, &ignored) - L1Loss(minus, target, mask, &ignored)) / (2 * h);
+    EXPECT_NEAR(gradient.data()[i], numeric, 1e-7) << i;
+  }
+  EXPECT_EQ(gradient.row(1).cwiseAbs().sum(), 0);
+}
+
+TEST(OptimizerTest, ScheduleIsConstantThenDecays) {
+  EXPECT_EQ(LearningRate(1e-4, 500, 0.997, 0), 1e-4);
+  EXPECT_EQ(LearningRate(1e-4, 500, 0.997, 499), 1e-4);
+  EXPECT_NEAR(LearningRate(1e-4, 500, 0.997, 500), 1e-4 * 0.997, 1e-18);
+  EXPECT_NEAR(LearningRate(1e-4, 500, 0.997, 1999), 1e-4 * std::pow(0.997, 1500), 1e-18);
+}
+
+TEST(OptimizerTest, AdamsFirstStepMovesEachParameterByTheRateAgainstItsGradientSign) {
+  std::mt19937_64 generator(8);
+  NetworkShape shape;
+  shape.node_in = 3, shape.edge_in = 4, shape.latent = 4, shape.hidden = 4, shape.K = 1;
+  NetworkParameters<float> network = MakeNetwork(shape, &generator);
+  const NetworkParameters<float> before = network;
+  NetworkParameters<float> gradient = network.ZerosLike();
+  gradient.decoder.weight[0].setConstant(0.5f);
+  gradient.decoder.bias[0].setConstant(-2.0f);
+  Adam adam(network);
+  adam.Step(gradient, 1e-3, &network);
+  // m_hat = g, v_hat = g^2: the step is rate * g / (|g| + eps).
+  // Weights are float: the difference carries their rounding (~6e-8 at magnitude 1).
+  EXPECT_NEAR((network.decoder.weight[0] - before.decoder.weight[0]).maxCoeff(), -1e-3, 2e-7);
+  EXPECT_NEAR((network.decoder.bias[0] - before.decoder.bias[0]).minCoeff(), 1e-3, 2e-7);
+  EXPECT_EQ(network.node_encoder.weight[0], before.node_encoder.weight[0]);  // zero gradient: no move
+}
+
+}  // namespace
+}  // namespace grain
