@@ -1,0 +1,32 @@
+#include "models/gns/sample.h"
+
+#include <cmath>
+
+#include "common/error.h"
+
+namespace grain {
+
+TrainingSample MakeTrainingSample(const std::vector<Positionsf>& frames, const std::vector<int>& particle_type, int t,
+                                  int C, double noise_std, std::mt19937_64* generator) {
+  GRAIN_CHECK(C >= 1 && t >= C && t + 1 < static_cast<int>(frames.size()));
+  const Eigen::Index n = frames[t].rows();
+  GRAIN_CHECK(static_cast<Eigen::Index>(particle_type.size()) == n);
+  std::normal_distribution<float> step(0.0f, static_cast<float>(noise_std / std::sqrt(static_cast<double>(C))));
+  TrainingSample sample;
+  sample.history.assign(frames.begin() + (t - C), frames.begin() + t + 1);
+  Positionsf velocity_noise = Positionsf::Zero(n, 3), position_noise = Positionsf::Zero(n, 3);
+  for (int k = 1; k <= C; ++k) {
+    for (Eigen::Index i = 0; i < n; ++i) {
+      if (particle_type[i] != 0) continue;
+      for (int d = 0; d < 3; ++d) velocity_noise(i, d) += step(*generator);
+    }
+    position_noise += velocity_noise;
+    sample.history[k] += position_noise;
+  }
+  sample.next = frames[t + 1];
+  // The target keeps the true next position but starts from the noisy last one.
+  sample.acceleration = (frames[t + 1] + position_noise) - 2 * sample.history[C] + sample.history[C - 1];
+  return sample;
+}
+
+}  // namespace grain

@@ -1,0 +1,29 @@
+#pragma once
+// One training sample of the GNS (REFERENCE.md, "Noise"; Sanchez-Gonzalez et al. 2020): C + 1
+// input frames with random-walk noise on the sand and the acceleration target corrected for
+// the noise of the last input position.
+#include <random>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "common/positions.h"
+
+namespace grain {
+
+struct TrainingSample {
+  std::vector<Positionsf> history;  // [C + 1] noisy input positions, oldest first
+  Positionsf next;                  // positions at t + 1 (the cup's give its control input)
+  Positionsf acceleration;          // [N,3] target p[t+1] + n_t - 2 p~[t] + p~[t-1], per frame^2
+};
+
+// Frames t - C .. t of `frames` as input and t + 1 as target. The sand's velocities get a
+// random walk: per-step noise N(0, noise_std / sqrt(C)) accumulated over the C velocities, so
+// the last velocity's noise has standard deviation noise_std, and integrated to positions
+// (the oldest frame unperturbed). The target's next velocity is the true p[t+1] - p[t].
+// Rigid particles (type 1) are not perturbed.
+// Requires: C <= t, t + 1 < frames.size().
+TrainingSample MakeTrainingSample(const std::vector<Positionsf>& frames, const std::vector<int>& particle_type, int t,
+                                  int C, double noise_std, std::mt19937_64* generator);
+
+}  // namespace grain

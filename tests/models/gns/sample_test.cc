@@ -1,0 +1,58 @@
+#include "models/gns/sample.h"
+
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+namespace grain {
+namespace {
+
+TEST(SampleTest, TheLastVelocityNoiseHasTheRequestedStdAndPositionsItsIntegral) {
+  // Particles at rest: every input offset is noise. The velocity noise is a random walk of C
+  // steps of std sigma / sqrt(C), so its last step has std sigma; the positions integrate it,
+  // so the last position's noise has std sigma sqrt((C + 1)(2C + 1) / 6).
+  const int n = 2000, C = 5;
+  const double sigma = 3e-4;
+  std::vector<Positionsf> frames(8, Positionsf::Zero(n, 3));
+  std::vector<int> type(n, 0);
+  type[0] = 1;  // one rigid particle, never perturbed
+  std::mt19937_64 generator(11);
+  double velocity_squares = 0, position_squares = 0;
+  long long count = 0;
+  for (int repeat = 0; repeat < 5; ++repeat) {
+    const TrainingSample sample = MakeTrainingSample(frames, type, 5, C, sigma, &generator);
+    EXPECT_EQ(sample.history.front().cwiseAbs().maxCoeff(), 0.0f);  // the oldest frame is exact
+    EXPECT_EQ(sample.history.back().row(0).cwiseAbs().maxCoeff(), 0.0f);  // rigid: exact
+    for (Eigen::Index i = 1; i < n; ++i) {
+      velocity_squares += (sample.history[C].row(i) - sample.history[C - 1].row(i)).cast<double>().squaredNorm();
+      position_squares += sample.history[C].row(i).cast<double>().squaredNorm();
+      count += 3;
+    }
+  }
+  // 29 985 samples each: within 2 %.
+  EXPECT_NEAR(std::sqrt(velocity_squares / count), sigma, 0.02 * sigma);
+  const double position_std = sigma * std::sqrt((C + 1) * (2 * C + 1) / 6.0);
+  EXPECT_NEAR(std::sqrt(position_squares / count), position_std, 0.02 * position_std);
+}
+
+TEST(SampleTest, TargetKeepsTheTrueNextDisplacementFromTheNoisyLastPosition) {
+  // Constant acceleration a: without noise the target is exactly a. With noise, the target's
+  // next velocity is the true one, p[t+1] - p[t] (the next position shifted by the last
+  // input's noise, as in Sanchez-Gonzalez et al.), less the noisy last velocity.
+  const int n = 50, C = 3;
+  const float a = 1e-4f;
+  std::vector<Positionsf> frames;
+  for (int k = 0; k < 6; ++k) frames.push_back(Positionsf::Constant(n, 3, 0.5f * a * k * k));
+  const std::vector<int> type(n, 0);
+  std::mt19937_64 generator(12);
+  const TrainingSample clean = MakeTrainingSample(frames, type, 4, C, 0.0, &generator);
+  EXPECT_LT((clean.acceleration.array() - a).abs().maxCoeff(), 1e-9f);
+  const TrainingSample noisy = MakeTrainingSample(frames, type, 4, C, 3e-4, &generator);
+  const Positionsf next_velocity = frames[5] - frames[4];  // the true displacement
+  const Positionsf last_velocity = noisy.history[C] - noisy.history[C - 1];
+  EXPECT_LT((noisy.acceleration - (next_velocity - last_velocity)).cwiseAbs().maxCoeff(), 1e-9f);
+}
+
+}  // namespace
+}  // namespace grain
