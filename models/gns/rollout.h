@@ -1,0 +1,33 @@
+#pragma once
+// The learned simulator's step and rollout (paper Eq. 4, dt = 1 frame): the network predicts
+// normalised sand accelerations; v = v_last + a, p = p_last + v. The rigid (cup) particles
+// are never predicted: their positions come from the known trajectory.
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "common/positions.h"
+#include "models/gns/features.h"
+#include "models/gns/graph.h"
+#include "models/gns/network.h"
+
+namespace grain {
+
+struct LearnedSimulator {
+  NetworkParameters<float> network;
+  FeatureSpec features;   // C, control inputs, R, bounds, velocity statistics
+  GraphOptions graph;
+  Eigen::Vector3d acc_mean = Eigen::Vector3d::Zero(), acc_std = Eigen::Vector3d::Ones();  // per frame^2
+};
+
+// Positions at t + 1 from the C + 1 frames ending at t; rigid rows are taken from
+// `next_rigid` (the trajectory's positions at t + 1), sand rows predicted.
+Positionsf PredictNext(const LearnedSimulator& model, const std::vector<Positionsf>& history,
+                       const Positionsf& next_rigid, const std::vector<int>& particle_type);
+
+// Starts from frames[0..C] and predicts the sand of every later frame, the rigid particles
+// following `frames` exactly. Returns all frames (the first C + 1 as given).
+std::vector<Positionsf> Rollout(const LearnedSimulator& model, const std::vector<Positionsf>& frames,
+                                const std::vector<int>& particle_type);
+
+}  // namespace grain

@@ -1,0 +1,65 @@
+#include "models/gns/rollout.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+namespace grain {
+namespace {
+
+LearnedSimulator SmallModel(uint64_t seed) {
+  std::mt19937_64 generator(seed);
+  LearnedSimulator model;
+  model.features.C = 2;
+  model.features.upper = Eigen::Vector3d(0.1, 0.2, 0.2);
+  NetworkShape shape;
+  shape.node_in = model.features.NodeWidth(), shape.latent = 8, shape.hidden = 8, shape.K = 2;
+  model.network = MakeNetwork(shape, &generator);
+  model.acc_std = Eigen::Vector3d::Constant(1e-4);
+  return model;
+}
+
+// Sand in a block, a "cup" particle row moving along y.
+std::vector<Positionsf> Frames(int count, std::vector<int>* type) {
+  const int sand = 40, cup = 10;
+  type->assign(sand + cup, 0);
+  std::fill(type->begin() + sand, type->end(), 1);
+  std::vector<Positionsf> frames;
+  for (int t = 0; t < count; ++t) {
+    Positionsf p(sand + cup, 3);
+    for (int i = 0; i < sand; ++i) p.row(i) = Eigen::RowVector3f(0.04f + 0.004f * (i % 5), 0.1f + 0.004f * (i / 5 % 4), 0.05f + 0.004f * (i / 20));
+    for (int i = 0; i < cup; ++i) p.row(sand + i) = Eigen::RowVector3f(0.05f, 0.08f + 0.001f * t, 0.04f + 0.004f * i);
+    frames.push_back(p);
+  }
+  return frames;
+}
+
+TEST(RolloutTest, RigidParticlesFollowTheTrajectoryExactly) {
+  std::vector<int> type;
+  const std::vector<Positionsf> frames = Frames(12, &type);
+  const std::vector<Positionsf> out = Rollout(SmallModel(1), frames, type);
+  ASSERT_EQ(out.size(), frames.size());
+  for (size_t t = 0; t < frames.size(); ++t) {
+    EXPECT_EQ(out[t].bottomRows(10), frames[t].bottomRows(10)) << "frame " << t;
+  }
+  // The sand is predicted, not copied.
+  EXPECT_NE(out.back().topRows(40), frames.back().topRows(40));
+}
+
+TEST(RolloutTest, ZeroPredictedAccelerationKeepsTheSandsVelocity) {
+  // A decoder of zeros predicts normalised acceleration 0, i.e. acc_mean = 0: Eq. (4) then
+  // moves each grain by its last displacement, p[t+1] = 2 p[t] - p[t-1].
+  LearnedSimulator model = SmallModel(2);
+  model.network.decoder.weight.back().setZero();
+  model.network.decoder.bias.back().setZero();
+  std::vector<int> type;
+  std::vector<Positionsf> frames = Frames(8, &type);
+  for (int t = 0; t < 8; ++t) frames[t].topRows(40).col(2).array() -= 0.001f * t;  // sand falls at 1 mm/frame
+  const std::vector<Positionsf> out = Rollout(model, frames, type);
+  for (size_t t = 3; t < out.size(); ++t) {
+    EXPECT_LT((out[t].topRows(40) - frames[t].topRows(40)).cwiseAbs().maxCoeff(), 1e-6f) << "frame " << t;
+  }
+}
+
+}  // namespace
+}  // namespace grain
