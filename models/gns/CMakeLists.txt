@@ -1,3 +1,3 @@
 # grain_gns: the learned simulator (graph, features, network, training, rollout).
-add_library(grain_gns graph.cc mlp.cc features.cc network.cc optimizer.cc sample.cc rollout.cc)
-target_link_libraries(grain_gns PUBLIC grain_common)
+add_library(grain_gns graph.cc mlp.cc features.cc network.cc optimizer.cc sample.cc rollout.cc trainer.cc)
+target_link_libraries(grain_gns PUBLIC grain_common grain_formats)

@@ -1,0 +1,75 @@
+#include "models/gns/trainer.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+namespace grain {
+namespace {
+
+// Sand falling at a constant acceleration past a still row of cup particles.
+std::vector<Trajectory> FallingSand() {
+  std::vector<Trajectory> trajectories;
+  for (int k = 0; k < 2; ++k) {
+    Trajectory trajectory;
+    const int sand = 20, cup = 5;
+    trajectory.particle_type.assign(sand, 0);
+    trajectory.particle_type.resize(sand + cup, 1);
+    for (int t = 0; t < 20; ++t) {
+      Positionsf p(sand + cup, 3);
+      for (int i = 0; i < sand; ++i) {
+        p.row(i) = Eigen::RowVector3f(0.03f + 0.005f * (i % 4) + 0.01f * k, 0.1f + 0.005f * (i / 4), 0.15f - 0.5e-4f * t * t);
+      }
+      for (int i = 0; i < cup; ++i) p.row(sand + i) = Eigen::RowVector3f(0.05f, 0.08f, 0.1f + 0.005f * i);
+      trajectory.position.push_back(p);
+      trajectory.cup_pose.push_back({0, 0});
+    }
+    trajectories.push_back(trajectory);
+  }
+  return trajectories;
+}
+
+LearnedSimulator TinyModel() {
+  LearnedSimulator model;
+  model.features.C = 2;
+  model.features.upper = Eigen::Vector3d(0.1, 0.2, 0.2);
+  model.features.vel_std = Eigen::Vector3d::Constant(1e-3);
+  model.acc_std = Eigen::Vector3d::Constant(1e-4);
+  NetworkShape shape;
+  shape.node_in = model.features.NodeWidth(), shape.latent = 16, shape.hidden = 16, shape.K = 1;
+  std::mt19937_64 generator(3);
+  model.network = MakeNetwork(shape, &generator);
+  return model;
+}
+
+TEST(TrainerTest, TrainingOnATinyDatasetLowersTheOneStepLossTenfold) {
+  const std::vector<Trajectory> data = FallingSand();
+  LearnedSimulator model = TinyModel();
+  const double before = OneStepLoss(model, data, 20, false, 9);
+  TrainOptions options;
+  options.steps = 400;
+  options.steps_per_epoch = 50;
+  options.learning_rate = 3e-3;
+  options.noise_std = 0;
+  const TrainResult result = Train(&model, data, options);
+  ASSERT_EQ(result.status, "ok") << result.reason;
+  const double after = OneStepLoss(model, data, 20, false, 9);
+  EXPECT_LT(after, before / 10) << "before " << before << " after " << after;
+  EXPECT_EQ(result.epoch_loss.size(), 8u);
+  EXPECT_LT(result.epoch_loss.back(), result.epoch_loss.front());
+}
+
+TEST(TrainerTest, TheSameSeedTrainsTheSameWeights) {
+  const std::vector<Trajectory> data = FallingSand();
+  TrainOptions options;
+  options.steps = 20;
+  options.noise_std = 3e-4;
+  LearnedSimulator a = TinyModel(), b = TinyModel();
+  Train(&a, data, options);
+  Train(&b, data, options);
+  EXPECT_EQ(a.network.decoder.weight.back(), b.network.decoder.weight.back());
+  EXPECT_EQ(a.network.edge_update[0].weight[0], b.network.edge_update[0].weight[0]);
+}
+
+}  // namespace
+}  // namespace grain
