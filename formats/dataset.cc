@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "formats/atomic_file.h"
 
 namespace grain {
 namespace {
@@ -80,7 +81,7 @@ std::vector<hsize_t> ReadArray(hid_t group, const std::string& name, hid_t type,
 }  // namespace
 
 void WriteSplit(const std::string& path, const std::vector<Trajectory>& trajectories) {
-  const std::string temporary = path + ".tmp";
+  const std::string temporary = TemporaryPath(path);
   {
     Handle file(H5Fcreate(temporary.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
     if (!file.ok()) throw UserError(path + ": cannot create the HDF5 file");
@@ -110,9 +111,7 @@ void WriteSplit(const std::string& path, const std::vector<Trajectory>& trajecto
       throw UserError(path + ": cannot finish writing the HDF5 file");
     }
   }
-  std::error_code error;
-  std::filesystem::rename(temporary, path, error);
-  if (error) throw UserError(path + ": cannot move the written file into place: " + error.message());
+  CommitFile(temporary, path);
 }
 
 std::vector<Trajectory> ReadSplit(const std::string& path) {
@@ -207,16 +206,14 @@ void WriteMetadata(const std::string& path, const DatasetMetadata& metadata) {
   out["acc_std"] = ToJson(metadata.statistics.acc_std);
   const nlohmann::ordered_json extra = nlohmann::ordered_json::parse(metadata.extra_json);
   for (const auto& [key, value] : extra.items()) out[key] = value;
-  const std::string temporary = path + ".tmp";
+  const std::string temporary = TemporaryPath(path);
   {
     std::ofstream file(temporary);
     file << out.dump(1) << "\n";
     file.close();
     if (!file) throw UserError(path + ": cannot write the metadata");
   }
-  std::error_code error;
-  std::filesystem::rename(temporary, path, error);
-  if (error) throw UserError(path + ": cannot move the written file into place: " + error.message());
+  CommitFile(temporary, path);
 }
 
 DatasetMetadata ReadMetadata(const std::string& path) {

@@ -12,6 +12,7 @@
 #include <bit>
 
 #include "common/error.h"
+#include "formats/atomic_file.h"
 
 namespace grain {
 namespace {
@@ -219,7 +220,7 @@ void WriteNpy(const std::string& path, const double* data, const std::vector<siz
   dict += '\n';
   if (dict.size() > 65535) throw UserError(path + ": array has too many dimensions for .npy 1.0");
 
-  const std::string temporary = path + ".tmp";
+  const std::string temporary = TemporaryPath(path);
   {
     std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
     if (!out) throw UserError(path + ": cannot open for writing");
@@ -237,12 +238,7 @@ void WriteNpy(const std::string& path, const double* data, const std::vector<siz
       throw UserError(path + ": write failed");
     }
   }
-  std::error_code error;
-  std::filesystem::rename(temporary, path, error);
-  if (error) {
-    std::remove(temporary.c_str());
-    throw UserError(path + ": cannot move the written file into place: " + error.message());
-  }
+  CommitFile(temporary, path);
 }
 
 void WritePositions(const std::string& path, const Positionsd& positions) {

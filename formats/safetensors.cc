@@ -2,12 +2,12 @@
 
 #include <cstdint>
 #include <cstdio>
-#include <filesystem>
 #include <fstream>
 
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "formats/atomic_file.h"
 
 namespace grain {
 
@@ -24,7 +24,7 @@ void WriteSafetensors(const std::string& path, const Checkpoint& checkpoint) {
   }
   std::string text = header.dump();
   text.append((8 - text.size() % 8) % 8, ' ');  // the data starts 8-byte aligned
-  const std::string temporary = path + ".tmp";
+  const std::string temporary = TemporaryPath(path);
   {
     std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
     const uint64_t length = text.size();
@@ -41,9 +41,7 @@ void WriteSafetensors(const std::string& path, const Checkpoint& checkpoint) {
       throw UserError(path + ": cannot write the checkpoint");
     }
   }
-  std::error_code error;
-  std::filesystem::rename(temporary, path, error);
-  if (error) throw UserError(path + ": cannot move the written file into place: " + error.message());
+  CommitFile(temporary, path);
 }
 
 Checkpoint ReadSafetensors(const std::string& path) {

@@ -29,6 +29,15 @@ inline Positionsd RandomCloud(int n, uint64_t seed, Eigen::RowVector3d extent = 
   return points;
 }
 
+// A rows x cols matrix of standard normal entries.
+template <class Matrix>
+Matrix RandomNormal(int rows, int cols, std::mt19937_64* generator) {
+  std::normal_distribution<double> normal;
+  Matrix m(rows, cols);
+  for (int i = 0; i < m.size(); ++i) m.data()[i] = normal(*generator);
+  return m;
+}
+
 inline std::string DataPath(const std::string& relative) {
   return std::string(GRAIN_TEST_DATA_DIR) + "/" + relative;
 }

@@ -4,16 +4,15 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/test_util.h"
+
 namespace grain {
 namespace {
 
 using MatrixD = MatrixRows<double>;
 
 MatrixD Random(int rows, int cols, std::mt19937_64* generator) {
-  std::normal_distribution<double> normal;
-  MatrixD m(rows, cols);
-  for (int i = 0; i < m.size(); ++i) m.data()[i] = normal(*generator);
-  return m;
+  return testing::RandomNormal<MatrixD>(rows, cols, generator);
 }
 
 // L = sum(y .* R): dL/dy = R.
