@@ -8,7 +8,9 @@
 
 #include <benchmark/benchmark.h>
 
+#include "common/memory.h"
 #include "common/parallel.h"
+#include "bench/gns_problems.h"
 #include "formats/npy.h"
 #include "metrics/chamfer.h"
 #include "metrics/sinkhorn.h"
@@ -104,6 +106,7 @@ BENCHMARK(BM_Chamfer)->Apply(Sizes);
 }  // namespace grain
 
 int main(int argc, char** argv) {
+  grain::RetainFreedMemory();
   // --write_clouds DIR: write the benchmark clouds for the peer script, then exit.
   for (int i = 1; i + 1 < argc; ++i) {
     if (std::strcmp(argv[i], "--write_clouds") == 0) {
@@ -113,6 +116,11 @@ int main(int argc, char** argv) {
         grain::WritePositions(stem + "_x.npy", clouds.x);
         grain::WritePositions(stem + "_y.npy", clouds.y);
       }
+      return 0;
+    }
+    // --write_gns DIR: write the GNS benchmark graphs for bench/peers/gns_torch.py.
+    if (std::strcmp(argv[i], "--write_gns") == 0) {
+      grain::WriteGnsProblems(argv[i + 1]);
       return 0;
     }
   }

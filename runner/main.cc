@@ -10,6 +10,7 @@
 
 #include "common/build_info.h"
 #include "common/error.h"
+#include "common/memory.h"
 #include "common/parallel.h"
 #include "runner/config.h"
 #include "runner/metric_command.h"
@@ -167,4 +168,7 @@ int Main(int argc, char** argv) {
 }  // namespace
 }  // namespace grain
 
-int main(int argc, char** argv) { return grain::Main(argc, argv); }
+int main(int argc, char** argv) {
+  grain::RetainFreedMemory();
+  return grain::Main(argc, argv);
+}

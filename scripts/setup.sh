@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Installs every Debian package grain needs to build, test and benchmark.
 # Idempotent: when all packages are present it does not call apt at all.
-#   scripts/setup.sh           # build, test, benchmark, peer scripts (POT, scipy)
-#   scripts/setup.sh --peers   # also PyTorch, for the GeomLoss peer in bench/peers
+#   scripts/setup.sh           # build, test (PyTorch for the GNS oracle), benchmark, peers
+#   scripts/setup.sh --peers   # also OpenBLAS, which the PyTorch peer timings use
 set -euo pipefail
 
 packages=(
@@ -21,9 +21,13 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   # peer comparisons in bench/peers and the dataset read-back test (run with /usr/bin/python3)
   python3-numpy python3-scipy python3-pot python3-h5py
+  # tests/oracle/gns_torch_oracle.py and the PyTorch peers
+  python3-torch
 )
 if [ "${1:-}" = "--peers" ]; then
-  packages+=(python3-torch)
+  # Debian's python3-torch calls whatever libblas.so.3 resolves to; the peers load
+  # OpenBLAS explicitly (bench/README.md), 20x faster than the reference BLAS.
+  packages+=(libopenblas0-pthread)
 fi
 
 missing=()

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "common/error.h"
+#include "models/gns/tiles.h"
 
 namespace grain {
 
@@ -27,8 +28,36 @@ MlpParameters<U> MlpParameters<T>::Cast() const {
   return out;
 }
 
+template <class T>
+void MlpParameters<T>::Add(const MlpParameters& other) {
+  for (size_t layer = 0; layer < weight.size(); ++layer) {
+    weight[layer] += other.weight[layer];
+    bias[layer] += other.bias[layer];
+  }
+  norm_scale += other.norm_scale;
+  norm_shift += other.norm_shift;
+}
+
+template <class T>
+void MlpParameters<T>::Scale(T factor) {
+  for (auto& w : weight) w *= factor;
+  for (auto& b : bias) b *= factor;
+  norm_scale *= factor;
+  norm_shift *= factor;
+}
+
+template <class T>
+void MlpTape<T>::Resize(const MlpParameters<T>& mlp, Eigen::Index rows) {
+  hidden.resize(mlp.weight.size() - 1);
+  for (size_t layer = 0; layer + 1 < mlp.weight.size(); ++layer) hidden[layer].resize(rows, mlp.weight[layer].rows());
+  if (mlp.norm_scale.size() > 0) {
+    normalized.resize(rows, mlp.norm_scale.size());
+    inverse_std.resize(rows);
+  }
+}
+
 MlpParameters<float> MakeMlp(const std::vector<int>& sizes, bool layer_norm, std::mt19937_64* generator) {
-  GRAIN_CHECK(sizes.size() >= 2);
+  GRAIN_CHECK(sizes.size() >= 3);
   MlpParameters<float> mlp;
   for (size_t layer = 0; layer + 1 < sizes.size(); ++layer) {
     const int in = sizes[layer], out = sizes[layer + 1];
@@ -49,55 +78,100 @@ MlpParameters<float> MakeMlp(const std::vector<int>& sizes, bool layer_norm, std
 }
 
 template <class T>
-MatrixRows<T> MlpForward(const MlpParameters<T>& mlp, const MatrixRows<T>& x, MlpTape<T>* tape) {
+void MlpTileForward(const MlpParameters<T>& mlp, Eigen::Index row, Eigen::Index n, MlpTape<T>* tape, std::type_identity_t<RowsRef<T>> out) {
   const size_t layers = mlp.weight.size();
-  tape->inputs.resize(layers);
-  tape->pre.resize(layers);
-  MatrixRows<T> h = x;
-  for (size_t layer = 0; layer < layers; ++layer) {
-    GRAIN_CHECK(h.cols() == mlp.weight[layer].cols());
-    tape->inputs[layer] = h;
-    tape->pre[layer] = (h * mlp.weight[layer].transpose()).rowwise() + mlp.bias[layer].transpose();
-    h = layer + 1 < layers ? MatrixRows<T>(tape->pre[layer].cwiseMax(T(0))) : tape->pre[layer];
+  {
+    auto h = tape->hidden[0].middleRows(row, n);
+    h = (h.rowwise() + mlp.bias[0].transpose()).cwiseMax(T(0));
   }
-  if (mlp.norm_scale.size() == 0) return h;
+  for (size_t layer = 1; layer < layers; ++layer) {
+    const auto in = tape->hidden[layer - 1].middleRows(row, n);
+    if (layer + 1 < layers) {
+      auto h = tape->hidden[layer].middleRows(row, n);
+      h.noalias() = in * mlp.weight[layer].transpose();
+      h = (h.rowwise() + mlp.bias[layer].transpose()).cwiseMax(T(0));
+    } else {
+      out.noalias() = in * mlp.weight[layer].transpose();
+      out.rowwise() += mlp.bias[layer].transpose();
+    }
+  }
+  if (mlp.norm_scale.size() == 0) return;
   // LayerNorm over each row: (h - mean) / sqrt(var + eps) * gamma + beta (biased variance).
-  const Eigen::Matrix<T, Eigen::Dynamic, 1> mean = h.rowwise().mean();
-  MatrixRows<T> centred = h.colwise() - mean;
-  const Eigen::Matrix<T, Eigen::Dynamic, 1> variance = centred.cwiseAbs2().rowwise().mean();
-  tape->inverse_std = (variance.array() + T(kLayerNormEpsilon)).rsqrt().matrix();
-  tape->normalized = centred.array().colwise() * tape->inverse_std.array();
-  return (tape->normalized.array().rowwise() * mlp.norm_scale.transpose().array()).rowwise() +
-         mlp.norm_shift.transpose().array();
+  const T width = static_cast<T>(out.cols());
+  for (Eigen::Index i = 0; i < n; ++i) {
+    auto y = out.row(i);
+    auto x_hat = tape->normalized.row(row + i);
+    const T mean = y.sum() / width;
+    x_hat = y.array() - mean;
+    const T inverse_std = T(1) / std::sqrt(x_hat.squaredNorm() / width + T(kLayerNormEpsilon));
+    tape->inverse_std(row + i) = inverse_std;
+    x_hat *= inverse_std;
+    y = x_hat.cwiseProduct(mlp.norm_scale.transpose()) + mlp.norm_shift.transpose();
+  }
+}
+
+template <class T>
+void MlpTileBackward(const MlpParameters<T>& mlp, const MlpTape<T>& tape, Eigen::Index row, Eigen::Index n,
+                     std::type_identity_t<ConstRowsRef<T>> dy, MlpParameters<T>* grad,
+                     std::type_identity_t<RowsRef<T>> d_first) {
+  MatrixRows<T> d = dy;
+  if (mlp.norm_scale.size() > 0) {
+    const auto x_hat = tape.normalized.middleRows(row, n);
+    grad->norm_scale += (dy.array() * x_hat.array()).colwise().sum().matrix().transpose();
+    grad->norm_shift += dy.colwise().sum().transpose();
+    // d/dh of LayerNorm: inv_std * (g - mean(g) - x_hat * mean(g * x_hat)), g = dy * gamma.
+    const T width = static_cast<T>(d.cols());
+    for (Eigen::Index i = 0; i < n; ++i) {
+      auto g = d.row(i);
+      g = g.cwiseProduct(mlp.norm_scale.transpose());
+      const T mean_g = g.sum() / width;
+      const T mean_gx = g.dot(x_hat.row(i)) / width;
+      g = ((g.array() - mean_g) - x_hat.row(i).array() * mean_gx) * tape.inverse_std(row + i);
+    }
+  }
+  for (size_t layer = mlp.weight.size(); layer-- > 1;) {
+    const auto in = tape.hidden[layer - 1].middleRows(row, n);
+    grad->weight[layer].noalias() += d.transpose() * in;
+    grad->bias[layer] += d.colwise().sum().transpose();
+    MatrixRows<T> d_in = d * mlp.weight[layer];
+    d = (in.array() > T(0)).select(d_in, T(0));  // ReLU
+  }
+  grad->bias[0] += d.colwise().sum().transpose();
+  d_first = d;
+}
+
+template <class T>
+MatrixRows<T> MlpForward(const MlpParameters<T>& mlp, const MatrixRows<T>& x, MlpTape<T>* tape) {
+  GRAIN_CHECK(x.cols() == mlp.weight[0].cols());
+  tape->input = x;
+  tape->Resize(mlp, x.rows());
+  MatrixRows<T> out(x.rows(), mlp.OutputWidth());
+  ForEachTile(x.rows(), [&](Eigen::Index row, Eigen::Index n, int) {
+    tape->hidden[0].middleRows(row, n).noalias() = x.middleRows(row, n) * mlp.weight[0].transpose();
+    MlpTileForward(mlp, row, n, tape, out.middleRows(row, n));
+  });
+  return out;
 }
 
 template <class T>
 MatrixRows<T> MlpBackward(const MlpParameters<T>& mlp, const MlpTape<T>& tape, const MatrixRows<T>& dy,
                           MlpParameters<T>* grad) {
-  MatrixRows<T> d = dy;
-  if (mlp.norm_scale.size() > 0) {
-    grad->norm_scale += (dy.array() * tape.normalized.array()).colwise().sum().matrix().transpose();
-    grad->norm_shift += dy.colwise().sum().transpose();
-    // d/dh of LayerNorm: inv_std * (g - mean(g) - xhat * mean(g * xhat)), g = dy * gamma.
-    const MatrixRows<T> g = dy.array().rowwise() * mlp.norm_scale.transpose().array();
-    const Eigen::Matrix<T, Eigen::Dynamic, 1> mean_g = g.rowwise().mean();
-    const Eigen::Matrix<T, Eigen::Dynamic, 1> mean_gx = (g.array() * tape.normalized.array()).rowwise().mean();
-    d = ((g.colwise() - mean_g).array() - tape.normalized.array().colwise() * mean_gx.array()).colwise() *
-        tape.inverse_std.array();
-  }
-  for (size_t layer = mlp.weight.size(); layer-- > 0;) {
-    if (layer + 1 < mlp.weight.size()) {
-      d = (tape.pre[layer].array() > T(0)).select(d, T(0));  // ReLU
-    }
-    grad->weight[layer] += d.transpose() * tape.inputs[layer];
-    grad->bias[layer] += d.colwise().sum().transpose();
-    d = d * mlp.weight[layer];
-  }
-  return d;
+  MatrixRows<T> dx(dy.rows(), mlp.weight[0].cols());
+  std::vector<MlpParameters<T>> partials = PartialGradients(mlp);
+  ForEachTile(dy.rows(), [&](Eigen::Index row, Eigen::Index n, int thread) {
+    MatrixRows<T> d_first(n, mlp.weight[0].rows());
+    MlpTileBackward(mlp, tape, row, n, dy.middleRows(row, n), &partials[thread], d_first);
+    partials[thread].weight[0].noalias() += d_first.transpose() * tape.input.middleRows(row, n);
+    dx.middleRows(row, n).noalias() = d_first * mlp.weight[0];
+  });
+  SumPartials(partials, grad);
+  return dx;
 }
 
 template struct MlpParameters<float>;
 template struct MlpParameters<double>;
+template struct MlpTape<float>;
+template struct MlpTape<double>;
 template MlpParameters<double> MlpParameters<float>::Cast<double>() const;
 template MlpParameters<float> MlpParameters<double>::Cast<float>() const;
 template MatrixRows<float> MlpForward(const MlpParameters<float>&, const MatrixRows<float>&, MlpTape<float>*);
@@ -106,5 +180,11 @@ template MatrixRows<float> MlpBackward(const MlpParameters<float>&, const MlpTap
                                        MlpParameters<float>*);
 template MatrixRows<double> MlpBackward(const MlpParameters<double>&, const MlpTape<double>&,
                                         const MatrixRows<double>&, MlpParameters<double>*);
+template void MlpTileForward(const MlpParameters<float>&, Eigen::Index, Eigen::Index, MlpTape<float>*, RowsRef<float>);
+template void MlpTileForward(const MlpParameters<double>&, Eigen::Index, Eigen::Index, MlpTape<double>*, RowsRef<double>);
+template void MlpTileBackward(const MlpParameters<float>&, const MlpTape<float>&, Eigen::Index, Eigen::Index,
+                              ConstRowsRef<float>, MlpParameters<float>*, RowsRef<float>);
+template void MlpTileBackward(const MlpParameters<double>&, const MlpTape<double>&, Eigen::Index, Eigen::Index,
+                              ConstRowsRef<double>, MlpParameters<double>*, RowsRef<double>);
 
 }  // namespace grain

@@ -2,7 +2,13 @@
 // The GNS's multilayer perceptrons (REFERENCE.md, "MLPs"): Linear layers with ReLU between
 // them and an optional LayerNorm at the end, over a batch of rows, with a hand-written
 // backward pass. Templated on the scalar: float for training, double for gradient checks.
+//
+// The passes run on tiles of kTileRows rows so that a tile's activations stay in cache, and
+// the tiles are shared among the OpenMP threads. The tile functions let the network compute
+// a first layer itself (the edge update's split projections, network.cc); MlpForward and
+// MlpBackward are the whole MLP on a matrix of inputs.
 #include <random>
+#include <type_traits>
 #include <vector>
 
 #include <Eigen/Core>
@@ -11,6 +17,12 @@ namespace grain {
 
 template <class T>
 using MatrixRows = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;  // [rows, width]
+template <class T>
+using RowsRef = Eigen::Ref<MatrixRows<T>>;
+template <class T>
+using ConstRowsRef = Eigen::Ref<const MatrixRows<T>>;
+
+constexpr Eigen::Index kTileRows = 128;
 
 template <class T>
 struct MlpParameters {
@@ -23,19 +35,26 @@ struct MlpParameters {
   MlpParameters ZerosLike() const;
   template <class U>
   MlpParameters<U> Cast() const;
+  // *this += other (same shapes).
+  void Add(const MlpParameters& other);
+  void Scale(T factor);
+  int OutputWidth() const { return static_cast<int>(weight.back().rows()); }
 };
 
-// What the forward pass keeps for the backward pass.
+// What the forward pass keeps for the backward pass, one row per input row.
 template <class T>
 struct MlpTape {
-  std::vector<MatrixRows<T>> inputs;  // the input of each layer (after the previous ReLU)
-  std::vector<MatrixRows<T>> pre;     // each layer's output before its ReLU
+  MatrixRows<T> input;                // the MLP's input (MlpForward only)
+  std::vector<MatrixRows<T>> hidden;  // each hidden layer's output after its ReLU
   MatrixRows<T> normalized;           // LayerNorm's (x - mean) / std
   Eigen::Matrix<T, Eigen::Dynamic, 1> inverse_std;  // [rows]
+  // Sizes every matrix for `rows` rows of `mlp` (keeps the storage when it fits).
+  void Resize(const MlpParameters<T>& mlp, Eigen::Index rows);
 };
 
 // `sizes` = {in, hidden..., out}; weights drawn from U(-1/sqrt(in), 1/sqrt(in)) as
 // PyTorch's Linear default, biases likewise; LayerNorm (gamma 1, beta 0) when `layer_norm`.
+// Requires: at least one hidden layer.
 MlpParameters<float> MakeMlp(const std::vector<int>& sizes, bool layer_norm, std::mt19937_64* generator);
 
 // y = MLP(x). Requires: x.cols() == the first layer's input width.
@@ -46,6 +65,18 @@ MatrixRows<T> MlpForward(const MlpParameters<T>& mlp, const MatrixRows<T>& x, Ml
 template <class T>
 MatrixRows<T> MlpBackward(const MlpParameters<T>& mlp, const MlpTape<T>& tape, const MatrixRows<T>& dy,
                           MlpParameters<T>* grad);
+
+// One tile: on entry tape->hidden[0] rows [row, row + n) hold x W0^T (no bias); runs the
+// bias, the ReLU, the later layers and the norm, writing the tape's rows and out (n rows).
+template <class T>
+void MlpTileForward(const MlpParameters<T>& mlp, Eigen::Index row, Eigen::Index n, MlpTape<T>* tape, std::type_identity_t<RowsRef<T>> out);
+
+// One tile's backward: given dL/dy for tape rows [row, row + n), adds the gradients of every
+// parameter except the first weight to *grad and writes dL/d(x W0^T) into d_first (n rows).
+template <class T>
+void MlpTileBackward(const MlpParameters<T>& mlp, const MlpTape<T>& tape, Eigen::Index row, Eigen::Index n,
+                     std::type_identity_t<ConstRowsRef<T>> dy, MlpParameters<T>* grad,
+                     std::type_identity_t<RowsRef<T>> d_first);
 
 constexpr double kLayerNormEpsilon = 1e-5;  // PyTorch's default
 

@@ -27,20 +27,37 @@ struct NetworkParameters {
   MlpParameters<T> node_encoder, edge_encoder, decoder;
   std::vector<MlpParameters<T>> edge_update, node_update;  // [K] each
   NetworkParameters ZerosLike() const;
+  void Scale(T factor);
   template <class U>
   NetworkParameters<U> Cast() const;
 };
 
 NetworkParameters<float> MakeNetwork(const NetworkShape& shape, std::mt19937_64* generator);
 
+// The graph's edges by receiver and by sender, for aggregation without write conflicts.
+struct GraphIndex {
+  std::vector<int> receiver_start;  // [N + 1] by_receiver[receiver_start[i] ..] are i's edges in
+  std::vector<int> sender_start;    // [N + 1] by_sender[sender_start[i] ..] are i's edges out
+  std::vector<int> by_receiver;     // [E] edge ids ordered by receiver (stable)
+  std::vector<int> by_sender;       // [E] edge ids ordered by sender (stable)
+  explicit GraphIndex(const Graph& graph);
+  GraphIndex() = default;
+};
+
 template <class T>
 struct NetworkTape {
   MlpTape<T> node_encoder, edge_encoder, decoder;
-  std::vector<MlpTape<T>> edge_update, node_update;
+  std::vector<MlpTape<T>> edge_update, node_update;  // [K]
   std::vector<MatrixRows<T>> nodes, edges;  // latents entering each block (K + 1 of each)
+  std::vector<MatrixRows<T>> aggregate;     // [K] the summed messages at each receiver
+  GraphIndex index;
 };
 
-// Accelerations [N, out] for the features of `graph`.
+// Accelerations [N, out] for the features of `graph`. With a tape, keeps what
+// NetworkBackward needs; without (nullptr), keeps only the current block's latents.
+// The edge update's first layer, W [e, v_receiver, v_sender] + b, is computed as
+// e W_e^T + (v W_r^T)[receiver] + (v W_s^T)[sender] + b: the node projections once per
+// node rather than once per edge (the same sum; network_test checks it).
 template <class T>
 MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& graph, const MatrixRows<T>& node_features,
                              const MatrixRows<T>& edge_features, NetworkTape<T>* tape);

@@ -40,13 +40,6 @@ std::pair<size_t, int> RandomFrame(const std::vector<Trajectory>& trajectories, 
   return {k, std::uniform_int_distribution<int>(C, frames - 2)(*generator)};
 }
 
-void Scale(float factor, MlpParameters<float>* m) {
-  for (auto& w : m->weight) w *= factor;
-  for (auto& b : m->bias) b *= factor;
-  m->norm_scale *= factor;
-  m->norm_shift *= factor;
-}
-
 }  // namespace
 
 double OneStepLoss(const LearnedSimulator& model, const std::vector<Trajectory>& trajectories, int samples,
@@ -80,11 +73,7 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& trajec
       return result;
     }
     // The mean over the minibatch.
-    const float inverse = 1.0f / static_cast<float>(options.batch);
-    Scale(inverse, &grad.node_encoder);
-    Scale(inverse, &grad.edge_encoder);
-    Scale(inverse, &grad.decoder);
-    for (size_t j = 0; j < grad.edge_update.size(); ++j) Scale(inverse, &grad.edge_update[j]), Scale(inverse, &grad.node_update[j]);
+    grad.Scale(1.0f / static_cast<float>(options.batch));  // the mean over the minibatch
     const int epoch = step / options.steps_per_epoch;
     adam.Step(grad, LearningRate(options.learning_rate, options.constant_epochs, options.decay, epoch), &model->network);
     epoch_total += loss;

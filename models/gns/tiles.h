@@ -1,0 +1,36 @@
+#pragma once
+// Row tiles shared among the OpenMP threads (internal to models/gns). The schedule is
+// static, so a given thread count always gives each thread the same tiles and the
+// per-thread partial gradients sum to the same bits.
+#include <algorithm>
+#include <vector>
+
+#include <omp.h>
+
+#include "models/gns/mlp.h"
+
+namespace grain {
+
+// Calls fn(row, n, thread) for every tile of kTileRows rows (the last may be shorter).
+template <class Fn>
+void ForEachTile(Eigen::Index rows, Fn&& fn) {
+  const Eigen::Index tiles = (rows + kTileRows - 1) / kTileRows;
+#pragma omp parallel for schedule(static)
+  for (Eigen::Index t = 0; t < tiles; ++t) {
+    fn(t * kTileRows, std::min(kTileRows, rows - t * kTileRows), omp_get_thread_num());
+  }
+}
+
+// One zeroed copy of `like` per thread that may run a tile.
+template <class T>
+std::vector<MlpParameters<T>> PartialGradients(const MlpParameters<T>& like) {
+  return std::vector<MlpParameters<T>>(static_cast<size_t>(omp_get_max_threads()), like.ZerosLike());
+}
+
+// Adds the partials to *grad in thread order.
+template <class T>
+void SumPartials(const std::vector<MlpParameters<T>>& partials, MlpParameters<T>* grad) {
+  for (const auto& partial : partials) grad->Add(partial);
+}
+
+}  // namespace grain
