@@ -113,6 +113,17 @@ bool Cup::InCavityLocal(const Eigen::Vector3d& local) const {
          local.z() < height_;
 }
 
+void Cup::TrackLeak(const Eigen::Vector3d& local, char* in_cavity, char* leaked) const {
+  const double rho = std::hypot(local.x(), local.y());
+  const bool outside = rho > outer_radius_ || local.z() < 0 || local.z() >= height_;
+  if (*in_cavity && outside && local.z() < height_) *leaked = 1;
+  if (InCavityLocal(local)) {
+    *in_cavity = 1;
+  } else if (outside) {
+    *in_cavity = 0;
+  }
+}
+
 Positionsd Cup::SurfaceParticles(double spacing) const {
   std::vector<Eigen::Vector3d> points;
   const double wall_radius = 0.5 * (inner_radius_ + outer_radius_);

@@ -57,6 +57,11 @@ class Cup {
   // above the bottom): where the sand starts and should stay until poured.
   bool InCavityLocal(const Eigen::Vector3d& local) const;
 
+  // Leakage through the wall, for one particle at a cup-frame point: a particle last seen in
+  // the cavity (*in_cavity) that is now outside the cup's outer envelope below the rim went
+  // through the wall (a pour passes over the rim), and *leaked is set. Updates *in_cavity.
+  void TrackLeak(const Eigen::Vector3d& local, char* in_cavity, char* leaked) const;
+
   // Particles on the mid-surfaces of the wall and the bottom, about `spacing` apart, in the
   // cup frame: the cup as the learned model sees it.
   Positionsd SurfaceParticles(double spacing) const;

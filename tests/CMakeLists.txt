@@ -32,8 +32,16 @@ grain_test(models_gns_optimizer_test models/gns/optimizer_test.cc)
 grain_test(models_gns_sample_test models/gns/sample_test.cc)
 grain_test(models_gns_rollout_test models/gns/rollout_test.cc)
 grain_test(models_gns_trainer_test models/gns/trainer_test.cc)
+grain_test(models_gns_checkpoint_test models/gns/checkpoint_test.cc)
+grain_test(models_gns_evaluate_test models/gns/evaluate_test.cc)
 grain_test(runner_config_test runner/config_test.cc)
 grain_test(runner_cli_test runner/cli_test.cc)
 grain_test(runner_run_test runner/run_test.cc)
 add_dependencies(runner_cli_test grain)
 add_dependencies(runner_run_test grain)
+
+# The PyTorch oracle of the GNS: grain writes a case, Debian's python3 + torch checks it.
+add_executable(write_gns_case oracle/write_gns_case.cc)
+target_link_libraries(write_gns_case PRIVATE grain_gns grain_formats)
+add_test(NAME GnsTorchOracle.AccelerationsAndLossGradientsMatchPyTorch
+         COMMAND sh -c "d=$(mktemp -d) && $<TARGET_FILE:write_gns_case> $d && /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/oracle/gns_torch_oracle.py $d; r=$?; rm -rf $d; exit $r")

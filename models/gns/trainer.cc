@@ -1,6 +1,9 @@
 #include "models/gns/trainer.h"
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "common/error.h"
@@ -53,35 +56,71 @@ double OneStepLoss(const LearnedSimulator& model, const std::vector<Trajectory>&
   return total / samples;
 }
 
-TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& trajectories, const TrainOptions& options) {
-  GRAIN_CHECK(!trajectories.empty() && options.batch >= 1 && options.steps_per_epoch >= 1);
-  std::mt19937_64 generator(options.seed);
+namespace {
+
+ValidationRecord Validate(const LearnedSimulator& model, const std::vector<Trajectory>& valid, const TrainConfig& config,
+                          int epoch) {
+  ValidationRecord record;
+  record.epoch = epoch;
+  record.one_step_loss = OneStepLoss(model, valid, config.validation_samples, config.RigidLoss(), config.seed + 1);
+  const int rollouts = std::min<int>(config.validation_rollouts, static_cast<int>(valid.size()));
+  EvaluationOptions options;
+  options.per_frame_sinkhorn = false;
+  options.exact_w2 = false;
+  for (int k = 0; k < rollouts; ++k) {
+    const RolloutEvaluation evaluation = EvaluateRollout(model, valid[k], options, nullptr);
+    if (evaluation.status != "ok") {
+      record.rollout_sinkhorn = record.rollout_mse = std::numeric_limits<double>::quiet_NaN();
+      break;
+    }
+    double mse = 0;
+    for (double m : evaluation.mse) mse += m;
+    record.rollout_sinkhorn += evaluation.final_sinkhorn / rollouts;
+    record.rollout_mse += mse / evaluation.mse.size() / rollouts;
+  }
+  return record;
+}
+
+}  // namespace
+
+TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train, const std::vector<Trajectory>& valid,
+                  const TrainConfig& config) {
+  GRAIN_CHECK(!train.empty());
+  const auto start = std::chrono::steady_clock::now();
+  std::mt19937_64 generator(config.seed);
   Adam adam(model->network);
   TrainResult result;
   double epoch_total = 0;
-  for (int step = 0; step < options.steps; ++step) {
+  const int epochs = (config.steps + config.steps_per_epoch - 1) / config.steps_per_epoch;
+  for (int step = 0; step < config.steps; ++step) {
     NetworkParameters<float> grad = model->network.ZerosLike();
     double loss = 0;
-    for (int b = 0; b < options.batch; ++b) {
-      const auto [k, t] = RandomFrame(trajectories, model->features.C, &generator);
-      loss += SampleLoss(*model, trajectories[k], t, options.noise_std, options.rigid_loss, &generator, &grad);
+    for (int b = 0; b < config.batch; ++b) {
+      const auto [k, t] = RandomFrame(train, model->features.C, &generator);
+      loss += SampleLoss(*model, train[k], t, config.noise_std, config.RigidLoss(), &generator, &grad);
     }
-    loss /= options.batch;
+    loss /= config.batch;
     if (!std::isfinite(loss)) {
       result.status = "failed";
       result.reason = "the training loss became " + std::to_string(loss) + " at step " + std::to_string(step);
-      return result;
+      break;
     }
-    // The mean over the minibatch.
-    grad.Scale(1.0f / static_cast<float>(options.batch));  // the mean over the minibatch
-    const int epoch = step / options.steps_per_epoch;
-    adam.Step(grad, LearningRate(options.learning_rate, options.constant_epochs, options.decay, epoch), &model->network);
+    grad.Scale(1.0f / static_cast<float>(config.batch));  // the mean over the minibatch
+    const int epoch = step / config.steps_per_epoch;
+    adam.Step(grad, LearningRate(config.learning_rate, config.constant_epochs, config.decay, epoch), &model->network);
     epoch_total += loss;
-    if ((step + 1) % options.steps_per_epoch == 0) {
-      result.epoch_loss.push_back(epoch_total / options.steps_per_epoch);
-      epoch_total = 0;
+    result.steps = step + 1;
+    const bool epoch_end = (step + 1) % config.steps_per_epoch == 0 || step + 1 == config.steps;
+    if (!epoch_end) continue;
+    const int steps_in_epoch = step + 1 - epoch * config.steps_per_epoch;
+    result.epoch_loss.push_back(epoch_total / steps_in_epoch);
+    epoch_total = 0;
+    const int done = epoch + 1;
+    if (!valid.empty() && (done % config.validate_every == 0 || done == epochs)) {
+      result.validation.push_back(Validate(*model, valid, config, done));
     }
   }
+  result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
 }
 

@@ -2,39 +2,43 @@
 // One-step supervised training of the GNS (paper Sec. IV-B; REFERENCE.md): random
 // (trajectory, frame) samples with random-walk noise, the L1 loss on normalised
 // accelerations (sand only for L_g, all particles for L_g+r), Adam with a constant then
-// exponentially decaying learning rate, minibatches of graphs.
+// exponentially decaying learning rate, minibatches of graphs, and validation records.
 #include <cstdint>
 #include <string>
 #include <vector>
 
 #include "formats/dataset.h"
+#include "models/gns/evaluate.h"
+#include "models/gns/model_config.h"
 #include "models/gns/rollout.h"
 
 namespace grain {
 
-struct TrainOptions {
-  int steps = 1000;             // optimiser steps
-  int steps_per_epoch = 100;    // steps between learning-rate updates and loss records
-  int batch = 2;                // graphs per minibatch
-  double learning_rate = 1e-4;
-  int constant_epochs = 500;    // epochs at the initial rate, then x decay per epoch
-  double decay = 0.997;
-  double noise_std = 3e-4;      // random-walk noise, std of the last velocity (frames)
-  bool rigid_loss = false;      // false: L_g (sand only); true: L_g+r
-  uint64_t seed = 1;
+struct ValidationRecord {
+  int epoch = 0;                 // epochs done when recorded
+  double one_step_loss = 0;      // on validation samples, no noise
+  double rollout_sinkhorn = 0;   // mean final-frame S_eps of the validation rollouts (0: none)
+  double rollout_mse = 0;        // m^2, mean position MSE over those rollouts' frames
 };
 
 struct TrainResult {
-  std::string status = "ok";        // "failed" when the loss became NaN
+  std::string status = "ok";        // "failed" when the loss became non-finite
   std::string reason;
   std::vector<double> epoch_loss;   // mean training loss of each epoch
+  std::vector<ValidationRecord> validation;
+  int steps = 0;                    // optimiser steps taken
+  double seconds = 0;
 };
 
 // The mean one-step loss over `samples` random samples (no noise), for validation.
 double OneStepLoss(const LearnedSimulator& model, const std::vector<Trajectory>& trajectories, int samples,
                    bool rigid_loss, uint64_t seed);
 
-// Trains `model` in place. Requires: trajectories longer than C + 2 frames.
-TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& trajectories, const TrainOptions& options);
+// Trains `model` in place on `train`; every validate_every epochs (and at the end) records
+// the one-step loss on `valid` and rolls out its first validation_rollouts trajectories.
+// Deterministic for a given seed and thread count.
+// Requires: trajectories longer than C + 2 frames; `valid` may be empty (no records).
+TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train, const std::vector<Trajectory>& valid,
+                  const TrainConfig& config);
 
 }  // namespace grain

@@ -305,16 +305,7 @@ std::string MpmSimulator::CollideParticles(const CupPose& pose, const CupPose& r
         v = cup_velocity + SeparateWithFriction(v - cup_velocity, posed.rotation * normal_local,
                                                 scene_.scene.cup.friction);
       }
-      // Leakage: a particle last seen in the cavity that is now outside the cup's outer
-      // envelope below the rim went through the wall (a pour passes over the rim).
-      const double rho = std::hypot(local.x(), local.y());
-      const bool outside = rho > cup_.outer_radius() || local.z() < 0 || local.z() >= cup_.height();
-      if (state->in_cavity[p] && outside && local.z() < cup_.height()) state->leaked[p] = 1;
-      if (cup_.InCavityLocal(local)) {
-        state->in_cavity[p] = 1;
-      } else if (outside) {
-        state->in_cavity[p] = 0;
-      }
+      cup_.TrackLeak(local, &state->in_cavity[p], &state->leaked[p]);
     }
     // The domain's edges are sticky: a particle flung that far stops there.
     for (int d = 0; d < 3; ++d) {

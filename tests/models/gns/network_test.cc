@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include "common/parallel.h"
 #include "tests/test_util.h"
 
 namespace grain {
@@ -83,6 +84,72 @@ TEST(NetworkTest, EveryBlockOfTheFullNetworkMatchesFiniteDifferences) {
     EXPECT_LT(WorstErrorOfMlp(&network, &network.node_update[k], grad.node_update[k], problem), 1e-6) << "node block " << k;
   }
   EXPECT_LT(WorstErrorOfMlp(&network, &network.decoder, grad.decoder, problem), 1e-6) << "decoder";
+}
+
+// The network as written in the paper and in PyTorch: concatenated messages through the
+// whole edge MLP, sums at the receiver, one matrix per block. NetworkForward computes the
+// edge MLP's first layer from per-node projections instead; the two must agree.
+MatrixD ConcatenatedForward(const NetworkParameters<double>& network, const Graph& graph, const MatrixD& nodes,
+                            const MatrixD& edges) {
+  MlpTape<double> tape;
+  MatrixD v = MlpForward(network.node_encoder, nodes, &tape);
+  MatrixD e = MlpForward(network.edge_encoder, edges, &tape);
+  const Eigen::Index L = v.cols();
+  for (size_t k = 0; k < network.edge_update.size(); ++k) {
+    MatrixD message(e.rows(), 3 * L);
+    for (Eigen::Index j = 0; j < e.rows(); ++j) {
+      message.row(j) << e.row(j), v.row(graph.receivers[j]), v.row(graph.senders[j]);
+    }
+    const MatrixD delta = MlpForward(network.edge_update[k], message, &tape);
+    MatrixD node_in(v.rows(), 2 * L);
+    node_in << v, MatrixD::Zero(v.rows(), L);
+    for (Eigen::Index j = 0; j < e.rows(); ++j) node_in.row(graph.receivers[j]).tail(L) += delta.row(j);
+    v += MlpForward(network.node_update[k], node_in, &tape);
+    e += delta;
+  }
+  return MlpForward(network.decoder, v, &tape);
+}
+
+TEST(NetworkTest, SplitFirstLayerEqualsTheConcatenatedMessageNetwork) {
+  std::mt19937_64 generator(8);
+  NetworkShape shape;
+  shape.node_in = 9, shape.latent = 12, shape.hidden = 10, shape.K = 3;
+  const NetworkParameters<double> network = MakeNetwork(shape, &generator).Cast<double>();
+  // More rows than one tile, receivers in no particular order, repeated pairs.
+  Graph graph;
+  graph.nodes = 300;
+  std::uniform_int_distribution<int> node(0, graph.nodes - 1);
+  for (int j = 0; j < 2000; ++j) graph.senders.push_back(node(generator)), graph.receivers.push_back(node(generator));
+  const MatrixD nodes = Random(graph.nodes, shape.node_in, &generator);
+  const MatrixD edges = Random(2000, shape.edge_in, &generator);
+  NetworkTape<double> tape;
+  const MatrixD split = NetworkForward(network, graph, nodes, edges, &tape);
+  const MatrixD reference = ConcatenatedForward(network, graph, nodes, edges);
+  EXPECT_LT((split - reference).cwiseAbs().maxCoeff(), 1e-12 * reference.cwiseAbs().maxCoeff());
+  // Without a tape (rollouts) the result is the same bits.
+  const MatrixD untaped = NetworkForward(network, graph, nodes, edges, static_cast<NetworkTape<double>*>(nullptr));
+  EXPECT_EQ((untaped - split).cwiseAbs().maxCoeff(), 0.0);
+}
+
+TEST(NetworkTest, TwoThreadsGiveTheSameForwardAsOne) {
+  std::mt19937_64 generator(9);
+  NetworkShape shape;
+  shape.node_in = 9, shape.latent = 16, shape.hidden = 16, shape.K = 2;
+  const NetworkParameters<float> network = MakeNetwork(shape, &generator);
+  Graph graph;
+  graph.nodes = 500;
+  std::uniform_int_distribution<int> node(0, graph.nodes - 1);
+  for (int j = 0; j < 3000; ++j) graph.senders.push_back(node(generator)), graph.receivers.push_back(node(generator));
+  const MatrixRows<float> nodes = Random(graph.nodes, shape.node_in, &generator).cast<float>();
+  const MatrixRows<float> edges = Random(3000, shape.edge_in, &generator).cast<float>();
+  SetThreadCount(1);
+  const MatrixRows<float> one = NetworkForward(network, graph, nodes, edges, static_cast<NetworkTape<float>*>(nullptr));
+  SetThreadCount(2);
+  const MatrixRows<float> two = NetworkForward(network, graph, nodes, edges, static_cast<NetworkTape<float>*>(nullptr));
+  SetThreadCount(1);
+  // Each row is computed by one thread in the same order: the forward pass does not depend
+  // on the thread count at all.
+  EXPECT_EQ((one - two).cwiseAbs().maxCoeff(), 0.0f);
 }
 
 TEST(NetworkTest, DefaultShapeTakesThePapersNodeInputOf25) {

@@ -46,12 +46,12 @@ TEST(TrainerTest, TrainingOnATinyDatasetLowersTheOneStepLossTenfold) {
   const std::vector<Trajectory> data = FallingSand();
   LearnedSimulator model = TinyModel();
   const double before = OneStepLoss(model, data, 20, false, 9);
-  TrainOptions options;
+  TrainConfig options;
   options.steps = 400;
   options.steps_per_epoch = 50;
   options.learning_rate = 3e-3;
   options.noise_std = 0;
-  const TrainResult result = Train(&model, data, options);
+  const TrainResult result = Train(&model, data, {}, options);
   ASSERT_EQ(result.status, "ok") << result.reason;
   const double after = OneStepLoss(model, data, 20, false, 9);
   EXPECT_LT(after, before / 10) << "before " << before << " after " << after;
@@ -61,12 +61,12 @@ TEST(TrainerTest, TrainingOnATinyDatasetLowersTheOneStepLossTenfold) {
 
 TEST(TrainerTest, TheSameSeedTrainsTheSameWeights) {
   const std::vector<Trajectory> data = FallingSand();
-  TrainOptions options;
+  TrainConfig options;
   options.steps = 20;
   options.noise_std = 3e-4;
   LearnedSimulator a = TinyModel(), b = TinyModel();
-  Train(&a, data, options);
-  Train(&b, data, options);
+  Train(&a, data, {}, options);
+  Train(&b, data, {}, options);
   EXPECT_EQ(a.network.decoder.weight.back(), b.network.decoder.weight.back());
   EXPECT_EQ(a.network.edge_update[0].weight[0], b.network.edge_update[0].weight[0]);
 }

@@ -1,0 +1,238 @@
+#include "models/gns/checkpoint.h"
+
+#include <nlohmann/json.hpp>
+
+#include "common/error.h"
+#include "formats/safetensors.h"
+
+namespace grain {
+namespace {
+
+constexpr const char* kFormat = "gns-checkpoint-1";
+
+// Fields visitors to and from JSON (common/fields.h).
+class JsonWriter {
+ public:
+  explicit JsonWriter(nlohmann::ordered_json* out) : out_(*out) {}
+  template <class T>
+  void Field(const char* key, const T& value, const char*, const Bounds& = Bounds::Any()) {
+    out_[key] = value;
+  }
+  template <class S>
+  void Section(const char* key, const S& section, const char*) {
+    nlohmann::ordered_json inner = nlohmann::ordered_json::object();
+    JsonWriter writer(&inner);
+    S::Fields(section, writer);
+    out_[key] = inner;
+  }
+
+ private:
+  nlohmann::ordered_json& out_;
+};
+
+class JsonReader {
+ public:
+  JsonReader(const nlohmann::json& in, std::string where) : in_(in), where_(std::move(where)) {}
+  template <class T>
+  void Field(const char* key, T& value, const char*, const Bounds& = Bounds::Any()) {
+    if (!in_.contains(key)) return;
+    try {
+      value = in_.at(key).get<T>();
+    } catch (const nlohmann::json::exception&) {
+      throw UserError(where_ + ": key '" + key + "' has the wrong type: " + in_.at(key).dump());
+    }
+  }
+  template <class S>
+  void Section(const char* key, S& section, const char*) {
+    if (!in_.contains(key)) return;
+    JsonReader reader(in_.at(key), where_);
+    S::Fields(section, reader);
+  }
+
+ private:
+  const nlohmann::json& in_;
+  std::string where_;
+};
+
+NetworkShape ShapeOf(const ModelConfig& config, const FeatureSpec& features) {
+  NetworkShape shape;
+  shape.node_in = features.NodeWidth();
+  shape.edge_in = FeatureSpec::kEdgeWidth;
+  shape.latent = config.latent;
+  shape.hidden = config.hidden;
+  shape.hidden_layers = config.hidden_layers;
+  shape.K = config.K;
+  return shape;
+}
+
+template <class Fn>
+void ForEachMlp(NetworkParameters<float>& network, Fn&& fn) {
+  fn("node_encoder", network.node_encoder);
+  fn("edge_encoder", network.edge_encoder);
+  for (size_t k = 0; k < network.edge_update.size(); ++k) {
+    fn("processor." + std::to_string(k) + ".edge", network.edge_update[k]);
+    fn("processor." + std::to_string(k) + ".node", network.node_update[k]);
+  }
+  fn("decoder", network.decoder);
+}
+
+nlohmann::ordered_json Vector3Json(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+Eigen::Vector3d Vector3FromJson(const nlohmann::json& j) { return {j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>()}; }
+
+template <class Matrix>
+Tensor ToTensor(const Matrix& m, bool vector) {
+  Tensor tensor;
+  if (vector) {
+    tensor.shape = {static_cast<long long>(m.size())};
+  } else {
+    tensor.shape = {static_cast<long long>(m.rows()), static_cast<long long>(m.cols())};
+  }
+  tensor.data.assign(m.data(), m.data() + m.size());
+  return tensor;
+}
+
+template <class Matrix>
+void FromTensor(const Checkpoint& checkpoint, const std::string& name, const std::string& path, Matrix* m) {
+  const auto it = checkpoint.tensors.find(name);
+  if (it == checkpoint.tensors.end()) throw UserError(path + ": the checkpoint has no tensor '" + name + "'");
+  const Tensor& tensor = it->second;
+  long long count = 1;
+  for (long long d : tensor.shape) count *= d;
+  if (count != static_cast<long long>(m->size()) || (m->cols() > 1 && tensor.shape.size() != 2) ||
+      (m->cols() > 1 && (tensor.shape[0] != m->rows() || tensor.shape[1] != m->cols()))) {
+    throw UserError(path + ": tensor '" + name + "' has " + std::to_string(count) + " values in shape [" +
+                    (tensor.shape.empty() ? std::string() : std::to_string(tensor.shape[0])) +
+                    (tensor.shape.size() > 1 ? ", " + std::to_string(tensor.shape[1]) : std::string()) +
+                    "]; its model config wants [" + std::to_string(m->rows()) + ", " + std::to_string(m->cols()) + "]");
+  }
+  std::copy(tensor.data.begin(), tensor.data.end(), m->data());
+}
+
+}  // namespace
+
+std::string ModelConfigJson(const ModelConfig& config) {
+  nlohmann::ordered_json out = nlohmann::ordered_json::object();
+  JsonWriter writer(&out);
+  ModelConfig::Fields(config, writer);
+  return out.dump();
+}
+
+ModelConfig ModelConfigFromJson(const std::string& json, const std::string& where) {
+  nlohmann::json in;
+  try {
+    in = nlohmann::json::parse(json);
+  } catch (const nlohmann::json::exception& e) {
+    throw UserError(where + ": the model config is not JSON: " + e.what());
+  }
+  ModelConfig config;
+  JsonReader reader(in, where);
+  ModelConfig::Fields(config, reader);
+  std::string why;
+  if (!config.IsValid(&why)) throw UserError(where + ": model config: " + why);
+  return config;
+}
+
+LearnedSimulator MakeLearnedSimulator(const ModelConfig& config, const DatasetMetadata& metadata, uint64_t seed) {
+  LearnedSimulator model;
+  model.features.C = config.C;
+  model.features.control_inputs = config.control_inputs;
+  model.features.radius = config.graph.radius;
+  for (int d = 0; d < 3; ++d) {
+    model.features.lower(d) = metadata.bounds[d][0];
+    model.features.upper(d) = metadata.bounds[d][1];
+  }
+  // A component that never moves in the training data would divide by zero.
+  const auto floor = [](const Eigen::Vector3d& s) { return s.cwiseMax(1e-12); };
+  model.features.vel_mean = metadata.statistics.vel_mean;
+  model.features.vel_std = floor(metadata.statistics.vel_std);
+  model.acc_mean = metadata.statistics.acc_mean;
+  model.acc_std = floor(metadata.statistics.acc_std);
+  model.graph = config.graph;
+  std::mt19937_64 generator(seed);
+  model.network = MakeNetwork(ShapeOf(config, model.features), &generator);
+  return model;
+}
+
+void SaveCheckpoint(const std::string& path, const LearnedSimulator& model, const ModelConfig& config,
+                    const std::map<std::string, std::string>& extra_metadata) {
+  Checkpoint checkpoint;
+  NetworkParameters<float> network = model.network;
+  ForEachMlp(network, [&](const std::string& prefix, const MlpParameters<float>& mlp) {
+    for (size_t l = 0; l < mlp.weight.size(); ++l) {
+      checkpoint.tensors[prefix + ".linear" + std::to_string(l) + ".weight"] = ToTensor(mlp.weight[l], false);
+      checkpoint.tensors[prefix + ".linear" + std::to_string(l) + ".bias"] = ToTensor(mlp.bias[l], true);
+    }
+    if (mlp.norm_scale.size() > 0) {
+      checkpoint.tensors[prefix + ".norm.weight"] = ToTensor(mlp.norm_scale, true);
+      checkpoint.tensors[prefix + ".norm.bias"] = ToTensor(mlp.norm_shift, true);
+    }
+  });
+  checkpoint.metadata = extra_metadata;
+  checkpoint.metadata["grain.format"] = kFormat;
+  checkpoint.metadata["grain.model"] = ModelConfigJson(config);
+  const NetworkShape shape = ShapeOf(config, model.features);
+  checkpoint.metadata["grain.network"] =
+      nlohmann::ordered_json{{"node_in", shape.node_in}, {"edge_in", shape.edge_in}, {"latent", shape.latent},
+                             {"hidden", shape.hidden},   {"hidden_layers", shape.hidden_layers},
+                             {"K", shape.K},             {"out", shape.out}}
+          .dump();
+  checkpoint.metadata["grain.normalisation"] =
+      nlohmann::ordered_json{{"lower", Vector3Json(model.features.lower)},     {"upper", Vector3Json(model.features.upper)},
+                             {"vel_mean", Vector3Json(model.features.vel_mean)}, {"vel_std", Vector3Json(model.features.vel_std)},
+                             {"acc_mean", Vector3Json(model.acc_mean)},        {"acc_std", Vector3Json(model.acc_std)}}
+          .dump();
+  WriteSafetensors(path, checkpoint);
+}
+
+LoadedCheckpoint LoadCheckpoint(const std::string& path) {
+  const Checkpoint checkpoint = ReadSafetensors(path);
+  const auto format = checkpoint.metadata.find("grain.format");
+  if (format == checkpoint.metadata.end() || format->second != kFormat) {
+    throw UserError(path + ": not a grain GNS checkpoint (its metadata has no grain.format \"" + kFormat + "\")");
+  }
+  for (const char* key : {"grain.model", "grain.normalisation"}) {
+    if (!checkpoint.metadata.count(key)) throw UserError(path + ": the checkpoint's metadata has no " + key);
+  }
+  LoadedCheckpoint loaded;
+  loaded.metadata = checkpoint.metadata;
+  loaded.config = ModelConfigFromJson(checkpoint.metadata.at("grain.model"), path);
+  DatasetMetadata metadata;
+  try {
+    const nlohmann::json norm = nlohmann::json::parse(checkpoint.metadata.at("grain.normalisation"));
+    const Eigen::Vector3d lower = Vector3FromJson(norm.at("lower")), upper = Vector3FromJson(norm.at("upper"));
+    for (int d = 0; d < 3; ++d) metadata.bounds[d] = {lower(d), upper(d)};
+    metadata.statistics.vel_mean = Vector3FromJson(norm.at("vel_mean"));
+    metadata.statistics.vel_std = Vector3FromJson(norm.at("vel_std"));
+    metadata.statistics.acc_mean = Vector3FromJson(norm.at("acc_mean"));
+    metadata.statistics.acc_std = Vector3FromJson(norm.at("acc_std"));
+  } catch (const nlohmann::json::exception& e) {
+    throw UserError(path + ": malformed grain.normalisation: " + e.what());
+  }
+  loaded.model = MakeLearnedSimulator(loaded.config, metadata, 0);
+  ForEachMlp(loaded.model.network, [&](const std::string& prefix, MlpParameters<float>& mlp) {
+    for (size_t l = 0; l < mlp.weight.size(); ++l) {
+      FromTensor(checkpoint, prefix + ".linear" + std::to_string(l) + ".weight", path, &mlp.weight[l]);
+      FromTensor(checkpoint, prefix + ".linear" + std::to_string(l) + ".bias", path, &mlp.bias[l]);
+    }
+    if (mlp.norm_scale.size() > 0) {
+      FromTensor(checkpoint, prefix + ".norm.weight", path, &mlp.norm_scale);
+      FromTensor(checkpoint, prefix + ".norm.bias", path, &mlp.norm_shift);
+    }
+  });
+  return loaded;
+}
+
+void RequireSameModel(const ModelConfig& checkpoint, const ModelConfig& wanted, const std::string& path) {
+  const nlohmann::json a = nlohmann::json::parse(ModelConfigJson(checkpoint));
+  const nlohmann::json b = nlohmann::json::parse(ModelConfigJson(wanted));
+  const nlohmann::json difference = nlohmann::json::diff(b, a);
+  if (difference.empty()) return;
+  const std::string pointer = difference.front().at("path").get<std::string>();
+  const nlohmann::json::json_pointer at(pointer);
+  std::string key = pointer.substr(1);
+  std::replace(key.begin(), key.end(), '/', '.');
+  throw UserError(path + ": the checkpoint is of another model config: model." + key + " is " + a.at(at).dump() +
+                  " in the checkpoint but " + b.at(at).dump() + " in the config");
+}
+
+}  // namespace grain

@@ -1,0 +1,45 @@
+#pragma once
+// GNS checkpoints (DESIGN.md, "Files"): safetensors with one F32 tensor per parameter,
+// named "<mlp>.linear<l>.weight|bias" and "<mlp>.norm.weight|bias" for the MLPs
+// node_encoder, edge_encoder, processor.<k>.edge, processor.<k>.node and decoder (the
+// names tests/oracle/gns_torch.py maps onto PyTorch modules), and in the metadata:
+//   grain.format         "gns-checkpoint-1"
+//   grain.model          the ModelConfig as JSON
+//   grain.network        the network's shape as JSON (widths, K)
+//   grain.normalisation  bounds and velocity/acceleration statistics (JSON, per frame)
+// plus any extra entries the caller gives (provenance, the training config).
+#include <cstdint>
+#include <map>
+#include <string>
+
+#include "formats/dataset.h"
+#include "models/gns/model_config.h"
+#include "models/gns/rollout.h"
+
+namespace grain {
+
+// A fresh model for a dataset: weights from `seed`, inputs normalised by its metadata.
+LearnedSimulator MakeLearnedSimulator(const ModelConfig& config, const DatasetMetadata& metadata, uint64_t seed);
+
+void SaveCheckpoint(const std::string& path, const LearnedSimulator& model, const ModelConfig& config,
+                    const std::map<std::string, std::string>& extra_metadata = {});
+
+struct LoadedCheckpoint {
+  LearnedSimulator model;
+  ModelConfig config;
+  std::map<std::string, std::string> metadata;  // every entry, the grain.* ones included
+};
+
+// Throws UserError naming the file and the problem: not a GNS checkpoint, a missing or
+// misshapen tensor.
+LoadedCheckpoint LoadCheckpoint(const std::string& path);
+
+// Throws UserError naming the checkpoint, the first key whose value differs and both
+// values when `checkpoint` is not the model `wanted` describes.
+void RequireSameModel(const ModelConfig& checkpoint, const ModelConfig& wanted, const std::string& path);
+
+// The config as a JSON object, and back (keys as in YAML; a missing key keeps its default).
+std::string ModelConfigJson(const ModelConfig& config);
+ModelConfig ModelConfigFromJson(const std::string& json, const std::string& where);
+
+}  // namespace grain

@@ -1,0 +1,90 @@
+#include "models/gns/evaluate.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "common/error.h"
+#include "metrics/wasserstein.h"
+
+namespace grain {
+namespace {
+
+double SandMse(const Positionsd& a, const Positionsd& b) { return (a - b).squaredNorm() / static_cast<double>(a.size()); }
+
+// Sand particles that went through the cup wall over `frames`, given the cup pose of each.
+int CountLeaks(const std::vector<Positionsf>& frames, const Trajectory& truth, const Cup& cup) {
+  std::vector<char> in_cavity(truth.particle_type.size(), 0), leaked(truth.particle_type.size(), 0);
+  for (size_t t = 0; t < frames.size(); ++t) {
+    const PosedCup posed = cup.At({truth.cup_pose[t][0], truth.cup_pose[t][1]});
+    for (size_t i = 0; i < truth.particle_type.size(); ++i) {
+      if (truth.particle_type[i] != 0) continue;
+      const Eigen::Vector3d local = posed.ToLocal(frames[t].row(static_cast<Eigen::Index>(i)).cast<double>().transpose());
+      cup.TrackLeak(local, &in_cavity[i], &leaked[i]);
+    }
+  }
+  int count = 0;
+  for (char c : leaked) count += c;
+  return count;
+}
+
+}  // namespace
+
+Positionsd SandOf(const Positionsf& positions, const std::vector<int>& particle_type) {
+  int sand = 0;
+  for (int type : particle_type) sand += type == 0;
+  Positionsd out(sand, 3);
+  Eigen::Index row = 0;
+  for (size_t i = 0; i < particle_type.size(); ++i) {
+    if (particle_type[i] == 0) out.row(row++) = positions.row(static_cast<Eigen::Index>(i)).cast<double>();
+  }
+  return out;
+}
+
+RolloutEvaluation EvaluateRollout(const LearnedSimulator& model, const Trajectory& truth,
+                                  const EvaluationOptions& options, const Cup* cup,
+                                  std::vector<Positionsf>* rollout_out) {
+  const int C = model.features.C;
+  GRAIN_CHECK(static_cast<int>(truth.position.size()) > C + 1);
+  RolloutEvaluation result;
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<Positionsf> rollout = Rollout(model, truth.position, truth.particle_type);
+  result.steps = static_cast<int>(rollout.size()) - (C + 1);
+  result.seconds_per_step =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / result.steps;
+  for (const Positionsf& frame : rollout) {
+    if (!frame.allFinite()) {
+      result.status = "failed";
+      result.reason = "the rollout's positions became non-finite";
+      if (rollout_out) *rollout_out = rollout;
+      return result;
+    }
+  }
+  for (int step = 1; step <= result.steps; ++step) {
+    const size_t t = static_cast<size_t>(C + step);
+    const Positionsd predicted = SandOf(rollout[t], truth.particle_type);
+    const Positionsd actual = SandOf(truth.position[t], truth.particle_type);
+    result.mse.push_back(SandMse(predicted, actual));
+    if (options.per_frame_sinkhorn || step == result.steps) {
+      const double s = SinkhornDivergence(actual, predicted, options.sinkhorn).value;
+      if (options.per_frame_sinkhorn) result.sinkhorn.push_back(s);
+      if (step == result.steps) result.final_sinkhorn = s;
+    }
+    if (step == result.steps && options.exact_w2) result.final_w2 = ExactW2(actual, predicted).w2;
+  }
+  for (int horizon : options.horizons) {
+    if (horizon <= result.steps) result.mse_at.emplace_back(horizon, result.mse[horizon - 1]);
+  }
+  double total = 0;
+  for (double s : result.sinkhorn) total += s;
+  result.mean_sinkhorn = result.sinkhorn.empty() ? result.final_sinkhorn : total / result.sinkhorn.size();
+  const bool has_cup = std::find(truth.particle_type.begin(), truth.particle_type.end(), 1) != truth.particle_type.end();
+  if (cup != nullptr && has_cup && !truth.cup_pose.empty()) {
+    result.leaked = CountLeaks(rollout, truth, *cup);
+    result.truth_leaked = CountLeaks(truth.position, truth, *cup);
+  }
+  if (rollout_out) *rollout_out = rollout;
+  return result;
+}
+
+}  // namespace grain

@@ -1,0 +1,48 @@
+#pragma once
+// Evaluation of a learned simulator on held-out trajectories (issue 4; paper Sec. IV-D):
+// roll out from the first C + 1 frames over the whole horizon and compare the sand with the
+// simulator's, frame by frame.
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "formats/dataset.h"
+#include "metrics/sinkhorn.h"
+#include "models/gns/rollout.h"
+#include "scene/cup.h"
+
+namespace grain {
+
+struct EvaluationOptions {
+  SinkhornOptions sinkhorn;          // the paper's settings by default (p 2, blur 0.05)
+  bool per_frame_sinkhorn = true;    // S_eps of every predicted frame (else the last only)
+  bool exact_w2 = true;              // exact W2 of the final frame
+  std::vector<int> horizons = {1, 5, 10, 20, 50, 100};  // position-MSE horizons (LagrangeBench)
+};
+
+struct RolloutEvaluation {
+  std::string status = "ok";            // "failed" when the rollout became non-finite
+  std::string reason;
+  int steps = 0;                        // predicted frames
+  std::vector<double> sinkhorn;         // S_eps(truth, rollout) of predicted frame 1, 2, ..
+  double mean_sinkhorn = 0;             // their mean: the paper's ablation measure
+  std::vector<double> mse;              // m^2, mean over sand and axes, of each predicted frame
+  std::vector<std::pair<int, double>> mse_at;  // (horizon, MSE) for the horizons reached
+  double final_sinkhorn = 0;            // S_eps of the last frame
+  double final_w2 = 0;                  // m, exact W2 of the last frame (0 when not computed)
+  int leaked = 0;                       // sand particles the rollout moved through the cup wall
+  int truth_leaked = 0;                 // the same count on the simulator's frames
+  double seconds_per_step = 0;          // wall time of one learned step
+};
+
+// The sand rows (type 0) of `positions`, in double.
+Positionsd SandOf(const Positionsf& positions, const std::vector<int>& particle_type);
+
+// Rolls `model` out along `truth` (its cup particles follow `truth`) and compares. With a
+// cup, counts leakage (Cup::TrackLeak) from the recorded cup poses.
+// Requires: truth longer than C + 1 frames.
+RolloutEvaluation EvaluateRollout(const LearnedSimulator& model, const Trajectory& truth,
+                                  const EvaluationOptions& options, const Cup* cup,
+                                  std::vector<Positionsf>* rollout = nullptr);
+
+}  // namespace grain

@@ -1,0 +1,76 @@
+#pragma once
+// What a study says about a GNS (paper Sec. III-B, IV-B, IV-D): the model's shape and
+// inputs, and how it is trained. Bound from YAML by the runner (common/fields.h).
+#include <cstdint>
+#include <string>
+
+#include "common/fields.h"
+#include "models/gns/graph.h"
+
+namespace grain {
+
+struct ModelConfig {
+  int K = 10;                  // message-passing steps (paper ablation: 1..10)
+  int C = 5;                   // velocities in the history (paper ablation: 1..5)
+  bool control_inputs = true;  // the rigid particles' next displacement as a node input
+  int latent = 128;            // latent size of nodes and edges
+  int hidden = 128;            // MLP hidden width
+  int hidden_layers = 2;       // hidden layers per MLP
+  GraphOptions graph;          // connectivity radius, self edges, neighbour cap
+
+  bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
+  template <class Self, class Visitor>
+  static void Fields(Self& self, Visitor& v) {
+    v.Field("K", self.K, "message-passing steps", Bounds::Closed(1, 64));
+    v.Field("C", self.C, "previous velocities in the node input", Bounds::Closed(1, 16));
+    v.Field("control_inputs", self.control_inputs, "the cup particles' next displacement as a node input");
+    v.Field("latent", self.latent, "latent size of nodes and edges", Bounds::Closed(1, 4096));
+    v.Field("hidden", self.hidden, "hidden width of every MLP", Bounds::Closed(1, 4096));
+    v.Field("hidden_layers", self.hidden_layers, "hidden layers of every MLP", Bounds::Closed(1, 8));
+    v.Section("graph", self.graph, "the radius graph");
+  }
+};
+
+struct TrainConfig {
+  std::string loss = "granular";  // granular: L_g (sand only); granular_rigid: L_g+r
+  int steps = 2000;               // optimiser steps in all
+  int steps_per_epoch = 100;      // steps between learning-rate updates and records
+  int batch = 2;                  // graphs per minibatch
+  double learning_rate = 1e-4;
+  int constant_epochs = 500;      // epochs at the initial rate, then x decay per epoch
+  double decay = 0.997;
+  double noise_std = 3e-4;        // random-walk noise: std of the last input velocity (m/frame)
+  int validate_every = 5;         // epochs between validation records
+  int validation_samples = 16;    // one-step samples of the validation loss
+  int validation_rollouts = 1;    // validation trajectories rolled out for the rollout metric
+  uint64_t seed = 1;              // initial weights, samples and noise
+
+  bool RigidLoss() const { return loss == "granular_rigid"; }
+  bool IsValid(std::string* why) const {
+    if (!FieldsValid(*this, why)) return false;
+    if (loss != "granular" && loss != "granular_rigid") {
+      if (why) *why = "loss must be granular or granular_rigid (got '" + loss + "')";
+      return false;
+    }
+    return true;
+  }
+  template <class Self, class Visitor>
+  static void Fields(Self& self, Visitor& v) {
+    v.Field("loss", self.loss, "granular (L_g, sand only) or granular_rigid (L_g+r, sand and cup)");
+    v.Field("steps", self.steps, "optimiser steps", Bounds::AtLeast(1));
+    v.Field("steps_per_epoch", self.steps_per_epoch, "steps per epoch", Bounds::AtLeast(1));
+    v.Field("batch", self.batch, "graphs per minibatch", Bounds::AtLeast(1));
+    v.Field("learning_rate", self.learning_rate, "Adam's initial learning rate", Bounds::Positive());
+    v.Field("constant_epochs", self.constant_epochs, "epochs before the rate decays", Bounds::AtLeast(0));
+    v.Field("decay", self.decay, "learning-rate factor per epoch after that", Bounds::Closed(0, 1));
+    v.Field("noise_std", self.noise_std, "random-walk noise std of the last velocity, m per frame", Bounds::AtLeast(0));
+    v.Field("validate_every", self.validate_every, "epochs between validation records", Bounds::AtLeast(1));
+    v.Field("validation_samples", self.validation_samples, "samples of the validation one-step loss",
+            Bounds::AtLeast(1));
+    v.Field("validation_rollouts", self.validation_rollouts, "validation trajectories rolled out (0: none)",
+            Bounds::AtLeast(0));
+    v.Field("seed", self.seed, "seed of the weights, samples and noise", Bounds::AtLeast(0));
+  }
+};
+
+}  // namespace grain
