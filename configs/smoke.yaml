@@ -14,3 +14,21 @@ dataset:
   test: 1
   targets: 1
   seed: 1
+# A tiny GNS and a three-point ablation (the base, the L_g+r loss, one message-passing
+# step), a few hundred optimiser steps each.
+sweep:
+  mode: one_at_a_time
+  base:
+    model:
+      K: 2
+      C: 2
+      latent: 16
+      hidden: 16
+    train:
+      steps: 300
+      steps_per_epoch: 50
+      learning_rate: 0.001
+      validate_every: 2
+  axes:
+    train.loss: [granular, granular_rigid]
+    model.K: [1, 2]

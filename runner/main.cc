@@ -14,6 +14,7 @@
 #include "common/parallel.h"
 #include "runner/config.h"
 #include "runner/metric_command.h"
+#include "runner/model_commands.h"
 #include "runner/run_command.h"
 #include "runner/study_config.h"
 
@@ -80,7 +81,7 @@ int Main(int argc, char** argv) {
   AddConfigFlags(config, &config_flags);
 
   // grain run
-  CLI::App* run = app.add_subcommand("run", "run a study: simulate, build datasets (cached stages)");
+  CLI::App* run = app.add_subcommand("run", "run a study: simulate, dataset, train, evaluate (cached stages)");
   RunRequest run_request;
   run->add_option("study", run_request.study_path, "the study YAML, e.g. configs/smoke.yaml")->required();
   run->add_option("--out", run_request.out, "output folder holding store/ and studies/ (default out)");
@@ -90,7 +91,32 @@ int Main(int argc, char** argv) {
       ->type_name("KEY=VALUE")
       ->take_all();
   run->add_flag("--dry-run", run_request.dry_run, "print the stage graph, what is stored and an estimate");
-  run->add_option("--force", run_request.force, "redo the jobs of this stage (simulate, dataset)");
+  run->add_option("--force", run_request.force, "redo the jobs of this stage (simulate, dataset, train, evaluate)");
+
+  // grain train / rollout / evaluate: one learned-model stage by hand.
+  ModelCommandRequest model_request;
+  CLI::App* train = app.add_subcommand("train", "train one GNS on a dataset folder (outside the store)");
+  train->add_option("dataset", model_request.dataset, "dataset folder (train.h5, valid.h5, metadata.json)")->required();
+  train->add_option("--config", model_request.config, "model point YAML with model: and train: sections");
+  train->add_option("--set", model_request.sets, "override a key of --config: --set model.K=4")
+      ->type_name("KEY=VALUE")
+      ->take_all();
+  train->add_option("--study", model_request.study, "take the model from this study's sweep (with --point)");
+  train->add_option("--point", model_request.point, "the sweep point's name, e.g. base or K=4");
+  train->add_option("--out", model_request.out, "folder for model.safetensors and summary.json")->required();
+  CLI::App* rollout = app.add_subcommand("rollout", "roll a checkpoint out along one dataset trajectory");
+  rollout->add_option("checkpoint", model_request.checkpoint, "model.safetensors")->required();
+  rollout->add_option("dataset", model_request.dataset, "dataset folder")->required();
+  rollout->add_option("--split", model_request.split, "train, valid, test or targets (default test)");
+  rollout->add_option("--index", model_request.index, "trajectory of the split (default 0)");
+  rollout->add_option("--config", model_request.config, "check the checkpoint is this model point");
+  rollout->add_option("--out", model_request.out, "the rollout as a one-trajectory .h5 split")->required();
+  CLI::App* evaluate = app.add_subcommand("evaluate", "evaluate a checkpoint on a dataset's valid and test splits");
+  evaluate->add_option("checkpoint", model_request.checkpoint, "model.safetensors")->required();
+  evaluate->add_option("dataset", model_request.dataset, "dataset folder")->required();
+  evaluate->add_option("--config", model_request.config, "check the checkpoint is this model point");
+  evaluate->add_option("--study", model_request.study, "the study whose cup counts leakage (default: the paper's)");
+  evaluate->add_option("--out", model_request.out, "folder for summary.json and the rollouts")->required();
 
   try {
     app.parse(argc, argv);
@@ -107,7 +133,7 @@ int Main(int argc, char** argv) {
       if (word.empty() || word[0] == '-') continue;
       if (app.get_subcommands([&](CLI::App* c) { return c->get_name() == word; }).empty()) {
         std::cerr << "grain: error: unknown command '" << word
-                  << "'; valid commands: run, metric, config (see grain --help)" << std::endl;
+                  << "'; valid commands: run, train, rollout, evaluate, metric, config (see grain --help)" << std::endl;
         return kUserErrorExit;
       }
       break;
@@ -130,6 +156,9 @@ int Main(int argc, char** argv) {
       if (!std::cout) throw UserError("cannot write the result to standard output");
       return 0;
     }
+    if (train->parsed()) return RunTrainCommand(model_request);
+    if (rollout->parsed()) return RunRolloutCommand(model_request);
+    if (evaluate->parsed()) return RunEvaluateCommand(model_request);
     if (run->parsed()) {
       run_request.threads = ThreadCount();
       return RunStudy(run_request);
@@ -139,7 +168,16 @@ int Main(int argc, char** argv) {
       if (schema == "metric") {
         text = ConfigToYaml(LoadConfig<MetricConfig>(config_flags.file, config_flags.sets));
       } else if (schema == "study") {
-        text = ConfigToYaml(LoadConfig<StudyConfig>(config_flags.file, config_flags.sets));
+        const StudyFile file = LoadStudy(config_flags.file, config_flags.sets);
+        text = ConfigToYaml(file.study);
+        if (file.has_sweep) {
+          // The expanded sweep: every point's resolved model and training.
+          YAML::Emitter out;
+          out << YAML::BeginMap << YAML::Key << "sweep" << YAML::Value << file.sweep_node << YAML::EndMap;
+          text += std::string(out.c_str()) + "\n# sweep points (" + file.sweep.mode + "):";
+          for (const SweepPoint& point : file.sweep.points) text += " " + point.name;
+          text += "\n";
+        }
       } else {
         throw UserError("unknown config schema '" + schema + "'; valid: metric, study");
       }

@@ -15,6 +15,7 @@
 #include "models/mpm/simulator.h"
 #include "runner/config.h"
 #include "runner/executor.h"
+#include "runner/model_stages.h"
 #include "runner/provenance.h"
 #include "runner/stages.h"
 #include "runner/study_config.h"
@@ -24,7 +25,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-const std::vector<std::string> kStages = {"simulate", "dataset"};
+const std::vector<std::string> kStages = {"simulate", "dataset", "train", "evaluate"};
 
 // Checks that need the simulator: a scene the sand can start in.
 void ValidateStudy(const StudyConfig& study, const std::string& path) {
@@ -47,20 +48,44 @@ void WriteText(const fs::path& path, const std::string& text) {
 
 }  // namespace
 
+StudyFile LoadStudy(const std::string& path, const std::vector<std::string>& sets) {
+  // The sweep is read apart from the rest (its axes are key paths, not fixed fields).
+  ConfigOrigin origin;
+  YAML::Node root = LoadYamlWithOverrides(path, sets, &origin);
+  StudyFile file;
+  file.has_sweep = root["sweep"].IsDefined();
+  if (file.has_sweep) file.sweep_node = YAML::Clone(root["sweep"]);
+  root.remove("sweep");
+  file.study = BindConfig<StudyConfig>(root, origin);
+  file.sweep = ExpandSweep(file.sweep_node, origin);
+  return file;
+}
+
 int RunStudy(const RunRequest& request) {
   for (const std::string& stage : request.force) {
     if (std::find(kStages.begin(), kStages.end(), stage) == kStages.end()) {
-      throw UserError("--force " + stage + ": unknown stage; valid stages: simulate, dataset");
+      throw UserError("--force " + stage + ": unknown stage; valid stages: simulate, dataset, train, evaluate");
     }
   }
-  const StudyConfig study = LoadConfig<StudyConfig>(request.study_path, request.sets);
+  const StudyFile file = LoadStudy(request.study_path, request.sets);
+  const StudyConfig& study = file.study;
+  const Sweep& sweep = file.sweep;
+  const bool has_sweep = file.has_sweep;
+  const YAML::Node& sweep_node = file.sweep_node;
   ValidateStudy(study, request.study_path);
 
   const Store store((fs::path(request.out) / "store").string());
   const std::vector<StageJob> simulate = SimulateJobs(study);
   const std::vector<StageJob> dataset = {DatasetJob(study, simulate, store)};
-  const std::vector<std::pair<std::string, const std::vector<StageJob>*>> graph = {
-      {"simulate", &simulate}, {"dataset", &dataset}};
+  const std::vector<StageJob> train = has_sweep ? TrainJobs(sweep, dataset.front(), store) : std::vector<StageJob>{};
+  const std::vector<StageJob> evaluate =
+      has_sweep ? EvaluateJobs(study, sweep, train, dataset.front(), simulate, store) : std::vector<StageJob>{};
+  std::vector<std::pair<std::string, const std::vector<StageJob>*>> graph = {{"simulate", &simulate},
+                                                                             {"dataset", &dataset}};
+  if (has_sweep) {
+    graph.emplace_back("train", &train);
+    graph.emplace_back("evaluate", &evaluate);
+  }
 
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const int jobs = request.jobs > 0 ? request.jobs : cores;
@@ -86,7 +111,13 @@ int RunStudy(const RunRequest& request) {
 
   const fs::path study_folder = fs::path(request.out) / "studies" / study.name;
   fs::create_directories(study_folder);
-  WriteText(study_folder / "study.yaml", ConfigToYaml(study));
+  std::string study_yaml = ConfigToYaml(study);
+  if (has_sweep) {
+    YAML::Emitter sweep_text;
+    sweep_text << YAML::BeginMap << YAML::Key << "sweep" << YAML::Value << sweep_node << YAML::EndMap;
+    study_yaml += std::string(sweep_text.c_str()) + "\n";
+  }
+  WriteText(study_folder / "study.yaml", study_yaml);
   std::string overrides;
   for (const std::string& set : request.sets) overrides += set + "\n";
   WriteText(study_folder / "overrides.txt", overrides);
@@ -118,7 +149,10 @@ int RunStudy(const RunRequest& request) {
       exit_code = 1;
       break;  // later stages need these outputs
     }
-    if (stage == "dataset" && report.failed > 0) exit_code = 1;  // no usable dataset
+    if (stage == "dataset" && report.failed > 0) {
+      exit_code = 1;  // no usable dataset
+      break;
+    }
   }
   // The dataset the study used, linked from its folder when there is one.
   const fs::path link = study_folder / "dataset";
@@ -132,6 +166,17 @@ int RunStudy(const RunRequest& request) {
   }
   if (dataset_ok) {
     fs::create_directory_symlink(fs::absolute(store.StagePath("dataset", dataset.front().hash)), link, error);
+  }
+  // The sweep's models by name: their train and evaluate folders.
+  if (has_sweep) {
+    nlohmann::ordered_json models = nlohmann::json::array();
+    for (size_t p = 0; p < sweep.points.size(); ++p) {
+      models.push_back({{"name", sweep.points[p].name},
+                        {"axes", sweep.points[p].axes},
+                        {"train", store.StagePath("train", train[p].hash)},
+                        {"evaluate", store.StagePath("evaluate", evaluate[p].hash)}});
+    }
+    record["sweep"] = {{"mode", sweep.mode}, {"axes", sweep.axis_keys}, {"models", models}};
   }
   WriteText(study_folder / "run.json", record.dump(1) + "\n");
   std::printf("%s\n", (study_folder / "run.json").string().c_str());

@@ -3,6 +3,11 @@
 #include <string>
 #include <vector>
 
+#include <yaml-cpp/yaml.h>
+
+#include "runner/study_config.h"
+#include "runner/sweep.h"
+
 namespace grain {
 
 struct RunRequest {
@@ -14,6 +19,16 @@ struct RunRequest {
   bool dry_run = false;              // print the graph and estimates, do nothing
   std::vector<std::string> force;    // stages to redo, with the stages after them
 };
+
+// A study file: the fixed sections, and the sweep (when the file has one) expanded.
+struct StudyFile {
+  StudyConfig study;
+  bool has_sweep = false;
+  YAML::Node sweep_node;  // as written (with --set overrides applied)
+  Sweep sweep;
+};
+// Throws UserError for a bad file, key or value (runner/config.h).
+StudyFile LoadStudy(const std::string& path, const std::vector<std::string>& sets);
 
 // Returns the process exit code: 0 when every stage completed (numerical failures of
 // single trajectories are recorded and reported, not fatal), 1 when a job could not be

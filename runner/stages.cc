@@ -46,14 +46,14 @@ Trajectory ToTrajectory(const MpmRun& run, const MpmSimulator& simulator, bool c
   return trajectory;
 }
 
+}  // namespace
+
 std::string ReadText(const std::string& path) {
   std::ifstream in(path);
   std::stringstream text;
   text << in.rdbuf();
   return text.str();
 }
-
-}  // namespace
 
 std::vector<TrajectorySpec> PlanTrajectories(const DatasetConfig& dataset) {
   std::vector<TrajectorySpec> specs;

@@ -18,8 +18,10 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// The smoke study made smaller still: 5 + 10 frames.
-const char* kTiny = " --set simulator.settle_frames=5 --set simulator.frames=10";
+// The smoke study made smaller still: 5 + 10 frames, 20 optimiser steps per model.
+const char* kTiny =
+    " --set simulator.settle_frames=5 --set simulator.frames=10 --set sweep.base.train.steps=20"
+    " --set sweep.base.train.steps_per_epoch=10";
 
 class RunTest : public testing::TempDirTest {
  protected:
@@ -102,7 +104,8 @@ TEST_F(RunTest, AStageKilledHalfWayIsRedoneAndNeverTakenAsComplete) {
       EXPECT_TRUE(fs::exists(entry.path() / "summary.json")) << name;
     }
   }
-  const testing::Outcome resumed = Run("--threads 1 run " + Study() + " --out " + out + " --set simulator.frames=300");
+  const testing::Outcome resumed = Run("--threads 1 run " + Study() + " --out " + out +
+                                       " --set simulator.frames=300 --set sweep.base.train.steps=20");
   ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
   EXPECT_NE(resumed.err.find("simulate: 9 jobs, " + std::to_string(before) + " already in the store, " +
                              std::to_string(9 - before) + " ok"),
@@ -130,9 +133,15 @@ TEST_F(RunTest, BadStudyFilesStopBeforeAnyWorkNamingTheKey) {
     EXPECT_NE(outcome.err.find(c.expected), std::string::npos) << c.text << outcome.err;
     EXPECT_FALSE(fs::exists(Path("out"))) << "work started for " << c.text;
   }
-  const testing::Outcome unknown_stage = Run("run " + Study() + " --out " + Path("out") + " --force train");
+  const testing::Outcome unknown_stage = Run("run " + Study() + " --out " + Path("out") + " --force plan");
   EXPECT_EQ(unknown_stage.exit_code, 2);
-  EXPECT_NE(unknown_stage.err.find("valid stages: simulate, dataset"), std::string::npos) << unknown_stage.err;
+  EXPECT_NE(unknown_stage.err.find("valid stages: simulate, dataset, train, evaluate"), std::string::npos)
+      << unknown_stage.err;
+  // A sweep axis naming a key the model does not have.
+  const testing::Outcome axis = Run("run " + Study() + " --out " + Path("out") + " --set sweep.axes.model.Kx=[1]");
+  EXPECT_EQ(axis.exit_code, 2);
+  EXPECT_NE(axis.err.find("unknown key 'model.Kx' (did you mean 'model.K'?)"), std::string::npos) << axis.err;
+  EXPECT_FALSE(fs::exists(Path("out")));
 }
 
 TEST_F(RunTest, ANumericalFailureIsRecordedAndTheBatchGoesOn) {
@@ -156,6 +165,88 @@ TEST_F(RunTest, ANumericalFailureIsRecordedAndTheBatchGoesOn) {
   EXPECT_EQ(failed, 9);
   EXPECT_NE(outcome.err.find("dataset: 1 jobs, 0 already in the store, 0 ok, 1 failed"), std::string::npos)
       << outcome.err;
+}
+
+TEST_F(RunTest, ASweepTrainsAndEvaluatesEachPointAndAChangedAxisRetrainsOnlyItsModels) {
+  const std::string out = Path("out");
+  const testing::Outcome first = Run("--threads 1 run " + Study() + " --out " + out + kTiny);
+  ASSERT_EQ(first.exit_code, 0) << first.err;
+  EXPECT_NE(first.err.find("train: 3 jobs, 0 already in the store, 3 ok"), std::string::npos) << first.err;
+  EXPECT_NE(first.err.find("evaluate: 3 jobs, 0 already in the store, 3 ok"), std::string::npos) << first.err;
+  const nlohmann::json run = testing::ReadJson((fs::path(out) / "studies/smoke/run.json").string());
+  ASSERT_EQ(run["sweep"]["models"].size(), 3u);
+  EXPECT_EQ(run["sweep"]["models"][2]["name"], "K=1");
+  const fs::path evaluate = run["sweep"]["models"][2]["evaluate"].get<std::string>();
+  const nlohmann::json summary = testing::ReadJson((evaluate / "summary.json").string());
+  EXPECT_EQ(summary["status"], "ok");
+  EXPECT_EQ(summary["name"], "K=1");
+  EXPECT_GT(summary["splits"]["test"]["mean_sinkhorn"].get<double>(), 0);
+  EXPECT_TRUE(fs::exists(fs::path(run["sweep"]["models"][2]["train"].get<std::string>()) / "model.safetensors"));
+  // One more K value: only that model is trained and evaluated.
+  const testing::Outcome second = Run("--threads 1 run " + Study() + " --out " + out + kTiny +
+                                      " --set sweep.axes.model.K=[1,2,3]");
+  ASSERT_EQ(second.exit_code, 0) << second.err;
+  EXPECT_NE(second.err.find("train: 4 jobs, 3 already in the store, 1 ok"), std::string::npos) << second.err;
+  EXPECT_NE(second.err.find("evaluate: 4 jobs, 3 already in the store, 1 ok"), std::string::npos) << second.err;
+}
+
+TEST_F(RunTest, AModelWhoseTrainingDivergesIsRecordedFailedAndTheSweepGoesOn) {
+  const std::string out = Path("out");
+  // Adam's steps are about the learning rate in size: 1e30 overflows the weights at once.
+  const testing::Outcome outcome = Run("--threads 1 run " + Study() + " --out " + out + kTiny +
+                                       " --set sweep.axes.train.learning_rate=[1e30]");
+  EXPECT_EQ(outcome.exit_code, 0) << outcome.err;
+  EXPECT_NE(outcome.err.find("train: 4 jobs, 0 already in the store, 3 ok, 1 failed"), std::string::npos) << outcome.err;
+  EXPECT_NE(outcome.err.find("evaluate: 4 jobs, 0 already in the store, 3 ok, 1 failed"), std::string::npos)
+      << outcome.err;
+  const nlohmann::json run = testing::ReadJson((fs::path(out) / "studies/smoke/run.json").string());
+  const nlohmann::json summary =
+      testing::ReadJson((fs::path(run["sweep"]["models"][3]["evaluate"].get<std::string>()) / "summary.json").string());
+  EXPECT_EQ(summary["status"], "failed");
+  EXPECT_NE(summary["reason"].get<std::string>().find("training failed: the training loss became"), std::string::npos)
+      << summary["reason"];
+}
+
+TEST_F(RunTest, TrainRolloutAndEvaluateRunByHandAndRejectBadInputs) {
+  const std::string out = Path("out");
+  ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + out + kTiny).exit_code, 0);
+  const std::string dataset = (fs::path(out) / "studies/smoke/dataset").string();
+  const std::string model = Path("model");
+  std::ofstream(Path("point.yaml")) << "model: {K: 1, C: 2, latent: 8, hidden: 8}\ntrain: {steps: 10}\n";
+  const testing::Outcome train = Run("--threads 1 train " + dataset + " --config " + Path("point.yaml") + " --out " + model);
+  ASSERT_EQ(train.exit_code, 0) << train.err;
+  const std::string checkpoint = model + "/model.safetensors";
+  EXPECT_TRUE(fs::exists(checkpoint));
+  const testing::Outcome rollout = Run("rollout " + checkpoint + " " + dataset + " --split valid --out " + Path("r.h5"));
+  ASSERT_EQ(rollout.exit_code, 0) << rollout.err;
+  const std::vector<Trajectory> rolled = ReadSplit(Path("r.h5"));
+  ASSERT_EQ(rolled.size(), 1u);
+  EXPECT_EQ(rolled[0].position.size(), 10u);
+  const testing::Outcome evaluate = Run("evaluate " + checkpoint + " " + dataset + " --config " + Path("point.yaml") +
+                                        " --out " + Path("eval"));
+  ASSERT_EQ(evaluate.exit_code, 0) << evaluate.err;
+  EXPECT_EQ(testing::ReadJson(Path("eval/summary.json"))["splits"]["test"]["trajectories"], 1);
+
+  // A dataset folder without its metadata.
+  fs::create_directories(Path("bare"));
+  fs::copy_file(fs::path(dataset) / "train.h5", Path("bare/train.h5"));
+  const testing::Outcome bare = Run("train " + Path("bare") + " --config " + Path("point.yaml") + " --out " + Path("m2"));
+  EXPECT_EQ(bare.exit_code, 2);
+  EXPECT_NE(bare.err.find("it has no metadata.json"), std::string::npos) << bare.err;
+  // A checkpoint of another model config.
+  std::ofstream(Path("other.yaml")) << "model: {K: 4, C: 2, latent: 8, hidden: 8}\n";
+  const testing::Outcome other = Run("evaluate " + checkpoint + " " + dataset + " --config " + Path("other.yaml") +
+                                     " --out " + Path("eval2"));
+  EXPECT_EQ(other.exit_code, 2);
+  EXPECT_NE(other.err.find("model.K is 1 in the checkpoint but 4 in the config"), std::string::npos) << other.err;
+  EXPECT_FALSE(fs::exists(Path("eval2")));
+  // A sweep point the study does not have, and a trajectory index out of range.
+  const testing::Outcome point = Run("train " + dataset + " --study " + Study() + " --point K=7 --out " + Path("m3"));
+  EXPECT_EQ(point.exit_code, 2);
+  EXPECT_NE(point.err.find("its points: base, loss=granular_rigid, K=1"), std::string::npos) << point.err;
+  const testing::Outcome index = Run("rollout " + checkpoint + " " + dataset + " --index 5 --out " + Path("r2.h5"));
+  EXPECT_EQ(index.exit_code, 2);
+  EXPECT_NE(index.err.find("valid: 0..0"), std::string::npos) << index.err;
 }
 
 TEST_F(RunTest, ForcingAStageRedoesItAndTheStagesAfterIt) {

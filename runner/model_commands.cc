@@ -1,0 +1,124 @@
+#include "runner/model_commands.h"
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "common/error.h"
+#include "formats/dataset.h"
+#include "models/gns/checkpoint.h"
+#include "models/gns/rollout.h"
+#include "runner/config.h"
+#include "runner/model_stages.h"
+#include "runner/run_command.h"
+
+namespace grain {
+namespace {
+
+namespace fs = std::filesystem;
+
+// The model point of a request: --study with --point, or --config (and --set).
+SweepPoint RequestedPoint(const ModelCommandRequest& request, bool required) {
+  if (!request.point.empty()) {
+    if (request.study.empty()) throw UserError("--point " + request.point + " needs --study, the study it is from");
+    const StudyFile file = LoadStudy(request.study, {});
+    std::string names;
+    for (const SweepPoint& point : file.sweep.points) {
+      if (point.name == request.point) return point;
+      names += (names.empty() ? "" : ", ") + point.name;
+    }
+    throw UserError(request.study + ": the sweep has no point '" + request.point + "'; its points: " + names);
+  }
+  if (request.config.empty() && required) {
+    throw UserError("give the model with --config FILE (model: and train: sections) or --study FILE --point NAME");
+  }
+  SweepPoint point;
+  point.name = request.config.empty() ? "" : fs::path(request.config).stem().string();
+  point.config = LoadConfig<ModelPoint>(request.config, request.sets);
+  return point;
+}
+
+CupConfig RequestedCup(const ModelCommandRequest& request) {
+  return request.study.empty() ? CupConfig{} : LoadStudy(request.study, {}).study.scene.cup;
+}
+
+void WriteSummary(const std::string& folder, const std::string& text) {
+  std::ofstream out(fs::path(folder) / "summary.json");
+  out << text << "\n";
+  out.close();
+  if (!out) throw UserError(folder + "/summary.json: cannot write");
+}
+
+void RequireOut(const ModelCommandRequest& request) {
+  if (request.out.empty()) throw UserError("--out is required");
+}
+
+LoadedCheckpoint CheckedCheckpoint(const ModelCommandRequest& request) {
+  if (!fs::is_regular_file(request.checkpoint)) throw UserError(request.checkpoint + ": no such checkpoint");
+  LoadedCheckpoint loaded = LoadCheckpoint(request.checkpoint);
+  if (!request.config.empty() || !request.point.empty()) {
+    RequireSameModel(loaded.config, RequestedPoint(request, false).config.model, request.checkpoint);
+  }
+  return loaded;
+}
+
+}  // namespace
+
+int RunTrainCommand(const ModelCommandRequest& request) {
+  RequireOut(request);
+  const SweepPoint point = RequestedPoint(request, true);
+  fs::create_directories(request.out);
+  const std::string text = TrainModel(request.dataset, point, request.out);
+  WriteSummary(request.out, text);
+  const auto summary = nlohmann::json::parse(text);
+  std::printf("%s: %s, %d steps in %.1f s%s\n", (fs::path(request.out) / "model.safetensors").string().c_str(),
+              summary["status"].get<std::string>().c_str(), summary["steps"].get<int>(),
+              summary["seconds"].get<double>(),
+              summary["status"] == "ok" ? "" : (", " + summary["reason"].get<std::string>()).c_str());
+  return summary["status"] == "ok" ? 0 : 1;
+}
+
+int RunRolloutCommand(const ModelCommandRequest& request) {
+  RequireOut(request);
+  const LoadedCheckpoint loaded = CheckedCheckpoint(request);
+  const fs::path path = fs::path(request.dataset) / (request.split + ".h5");
+  if (!fs::is_regular_file(fs::path(request.dataset) / "metadata.json")) {
+    throw UserError(request.dataset + ": not a dataset folder: it has no metadata.json");
+  }
+  if (!fs::is_regular_file(path)) throw UserError(request.dataset + ": the dataset has no split '" + request.split + "'");
+  const std::vector<Trajectory> split = ReadSplit(path.string());
+  if (request.index < 0 || request.index >= static_cast<int>(split.size())) {
+    throw UserError("--index " + std::to_string(request.index) + ": the " + request.split + " split has " +
+                    std::to_string(split.size()) + " trajectories (valid: 0.." + std::to_string(split.size() - 1) + ")");
+  }
+  Trajectory rollout = split[request.index];
+  if (static_cast<int>(rollout.position.size()) <= loaded.config.C + 1) {
+    throw UserError(path.string() + ": the trajectory is too short for C = " + std::to_string(loaded.config.C));
+  }
+  rollout.position = Rollout(loaded.model, rollout.position, rollout.particle_type);
+  WriteSplit(request.out, {rollout});
+  bool finite = true;
+  for (const Positionsf& frame : rollout.position) finite = finite && frame.allFinite();
+  std::printf("%s: %zu frames%s\n", request.out.c_str(), rollout.position.size(), finite ? "" : " (non-finite!)");
+  return finite ? 0 : 1;
+}
+
+int RunEvaluateCommand(const ModelCommandRequest& request) {
+  RequireOut(request);
+  CheckedCheckpoint(request);
+  fs::create_directories(request.out);
+  const std::string text = EvaluateModel(request.checkpoint, request.dataset, RequestedCup(request), {},
+                                         EvaluationOptions{}, request.out);
+  WriteSummary(request.out, text);
+  const auto summary = nlohmann::json::parse(text);
+  for (const auto& [split, values] : summary["splits"].items()) {
+    std::printf("%s: %d trajectories, mean rollout S_eps %.4g, final S_eps %.4g, final W2 %.4g m\n", split.c_str(),
+                values["trajectories"].get<int>(), values["mean_sinkhorn"].get<double>(),
+                values["final_sinkhorn"].get<double>(), values["final_w2"].get<double>());
+  }
+  return summary["status"] == "ok" ? 0 : 1;
+}
+
+}  // namespace grain

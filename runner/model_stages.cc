@@ -1,0 +1,241 @@
+#include "runner/model_stages.h"
+
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
+#include "common/error.h"
+#include "common/parallel.h"
+#include "formats/dataset.h"
+#include "models/gns/checkpoint.h"
+#include "models/gns/trainer.h"
+#include "runner/config.h"
+#include "runner/provenance.h"
+
+namespace grain {
+namespace {
+
+namespace fs = std::filesystem;
+
+const char* const kEvaluatedSplits[] = {"valid", "test"};
+
+DatasetMetadata ReadDatasetMetadata(const std::string& dataset) {
+  const fs::path path = fs::path(dataset) / "metadata.json";
+  if (!fs::is_regular_file(path)) {
+    throw UserError(dataset + ": not a dataset folder: it has no metadata.json (a dataset holds train.h5, "
+                              "valid.h5, test.h5 and metadata.json, as `grain run` writes them)");
+  }
+  return ReadMetadata(path.string());
+}
+
+std::vector<Trajectory> ReadDatasetSplit(const std::string& dataset, const std::string& split) {
+  const fs::path path = fs::path(dataset) / (split + ".h5");
+  if (!fs::is_regular_file(path)) throw UserError(dataset + ": the dataset has no " + split + ".h5");
+  return ReadSplit(path.string());
+}
+
+nlohmann::ordered_json Series(const std::vector<double>& values) {
+  nlohmann::ordered_json out = nlohmann::json::array();
+  for (double v : values) out.push_back(v);
+  return out;
+}
+
+double Mean(const std::vector<double>& values) {
+  double total = 0;
+  for (double v : values) total += v;
+  return values.empty() ? 0.0 : total / values.size();
+}
+
+}  // namespace
+
+std::string TrainModel(const std::string& dataset, const SweepPoint& point, const std::string& folder) {
+  const DatasetMetadata metadata = ReadDatasetMetadata(dataset);
+  const std::vector<Trajectory> train = ReadDatasetSplit(dataset, "train");
+  const std::vector<Trajectory> valid = ReadDatasetSplit(dataset, "valid");
+  const int needed = point.config.model.C + 3;
+  for (const std::vector<Trajectory>* split : {&train, &valid}) {
+    for (const Trajectory& t : *split) {
+      if (static_cast<int>(t.position.size()) < needed) {
+        throw UserError(dataset + ": a trajectory has " + std::to_string(t.position.size()) +
+                        " frames; model.C = " + std::to_string(point.config.model.C) + " needs at least " +
+                        std::to_string(needed));
+      }
+    }
+  }
+  if (train.empty()) throw UserError(dataset + ": the training split is empty");
+  LearnedSimulator model = MakeLearnedSimulator(point.config.model, metadata, point.config.train.seed);
+  const TrainResult result = Train(&model, train, valid, point.config.train);
+  nlohmann::ordered_json summary;
+  summary["stage"] = "train";
+  summary["status"] = result.status;
+  summary["reason"] = result.reason;
+  summary["name"] = point.name;
+  summary["axes"] = point.axes;
+  summary["config"] = ConfigToYaml(point.config);
+  summary["steps"] = result.steps;
+  summary["seconds"] = result.seconds;
+  summary["epoch_loss"] = Series(result.epoch_loss);
+  nlohmann::ordered_json validation = nlohmann::json::array();
+  for (const ValidationRecord& r : result.validation) {
+    validation.push_back({{"epoch", r.epoch},
+                          {"one_step_loss", r.one_step_loss},
+                          {"rollout_final_sinkhorn", r.rollout_sinkhorn},
+                          {"rollout_mse", r.rollout_mse}});
+  }
+  summary["validation"] = validation;
+  summary["provenance"] = nlohmann::json::parse(ProvenanceJson(ThreadCount(), point.config.train.seed));
+  if (result.status == "ok") {
+    SaveCheckpoint((fs::path(folder) / "model.safetensors").string(), model, point.config.model,
+                   {{"grain.train", ConfigToYaml(point.config.train)},
+                    {"grain.name", point.name},
+                    {"grain.provenance", summary["provenance"].dump()}});
+  }
+  return summary.dump(1);
+}
+
+std::string EvaluateModel(const std::string& checkpoint, const std::string& dataset, const CupConfig& cup_config,
+                          const std::vector<double>& simulator_seconds_per_frame, const EvaluationOptions& options,
+                          const std::string& folder) {
+  if (!fs::is_regular_file(checkpoint)) throw UserError(checkpoint + ": no such checkpoint");
+  const LoadedCheckpoint loaded = LoadCheckpoint(checkpoint);
+  ReadDatasetMetadata(dataset);  // a dataset folder, or a clear error
+  const Cup cup(cup_config);
+  nlohmann::ordered_json summary;
+  summary["stage"] = "evaluate";
+  summary["status"] = "ok";
+  summary["reason"] = "";
+  summary["checkpoint"] = fs::absolute(checkpoint).string();
+  summary["name"] = loaded.metadata.count("grain.name") ? loaded.metadata.at("grain.name") : "";
+  size_t simulated = 0;
+  int failed = 0;
+  for (const char* split : kEvaluatedSplits) {
+    const std::vector<Trajectory> truths = ReadDatasetSplit(dataset, split);
+    nlohmann::ordered_json trajectories = nlohmann::json::array();
+    std::vector<double> means, finals, w2s, speedups;
+    std::vector<Trajectory> rollouts;
+    for (size_t k = 0; k < truths.size(); ++k) {
+      const Trajectory& truth = truths[k];
+      std::vector<Positionsf> frames;
+      const RolloutEvaluation e = EvaluateRollout(loaded.model, truth, options, &cup, &frames);
+      Trajectory rollout = truth;
+      rollout.position = frames;
+      rollouts.push_back(std::move(rollout));
+      nlohmann::ordered_json t;
+      t["index"] = k;
+      t["status"] = e.status;
+      t["reason"] = e.reason;
+      t["steps"] = e.steps;
+      if (e.status == "ok") {
+        t["mean_sinkhorn"] = e.mean_sinkhorn;
+        t["final_sinkhorn"] = e.final_sinkhorn;
+        t["final_w2"] = e.final_w2;
+        nlohmann::ordered_json at = nlohmann::json::object();
+        for (const auto& [h, v] : e.mse_at) at[std::to_string(h)] = v;
+        t["mse_at"] = at;
+        t["leaked"] = e.leaked;
+        t["truth_leaked"] = e.truth_leaked;
+        means.push_back(e.mean_sinkhorn);
+        finals.push_back(e.final_sinkhorn);
+        w2s.push_back(e.final_w2);
+      } else {
+        ++failed;
+      }
+      t["gns_seconds_per_step"] = e.seconds_per_step;
+      if (simulated < simulator_seconds_per_frame.size()) {
+        const double mpm = simulator_seconds_per_frame[simulated];
+        t["mpm_seconds_per_frame"] = mpm;
+        t["speedup"] = e.seconds_per_step > 0 ? mpm / e.seconds_per_step : 0.0;
+        speedups.push_back(t["speedup"].get<double>());
+      }
+      ++simulated;
+      t["sinkhorn"] = Series(e.sinkhorn);
+      t["mse"] = Series(e.mse);
+      trajectories.push_back(t);
+    }
+    WriteSplit((fs::path(folder) / ("rollouts_" + std::string(split) + ".h5")).string(), rollouts);
+    summary["splits"][split] = {{"trajectories", trajectories.size()},
+                                {"mean_sinkhorn", Mean(means)},
+                                {"final_sinkhorn", Mean(finals)},
+                                {"final_w2", Mean(w2s)},
+                                {"speedup", Mean(speedups)},
+                                {"per_trajectory", trajectories}};
+  }
+  if (failed > 0) {
+    summary["status"] = "failed";
+    summary["reason"] = std::to_string(failed) + " rollout(s) became non-finite";
+  }
+  summary["provenance"] = nlohmann::json::parse(ProvenanceJson(ThreadCount(), 0));
+  return summary.dump(1);
+}
+
+std::vector<StageJob> TrainJobs(const Sweep& sweep, const StageJob& dataset, const Store& store) {
+  std::vector<StageJob> jobs;
+  const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
+  for (const SweepPoint& point : sweep.points) {
+    StageJob job;
+    job.stage = "train";
+    // The point's resolved config and the dataset: the name is a label, not an input.
+    job.hash = ContentHash({"train", ConfigToYaml(point.config), dataset.hash, std::to_string(kStoreSchemaVersion)});
+    job.label = point.name;
+    job.estimate_seconds = 0.05 * point.config.train.steps * point.config.train.batch * point.config.model.K / 10.0;
+    job.run = [point, dataset_folder](const std::string& folder) { return TrainModel(dataset_folder, point, folder); };
+    jobs.push_back(std::move(job));
+  }
+  return jobs;
+}
+
+std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep, const std::vector<StageJob>& train,
+                                   const StageJob& dataset, const std::vector<StageJob>& simulate, const Store& store) {
+  GRAIN_CHECK(train.size() == sweep.points.size());
+  const std::vector<TrajectorySpec> specs = PlanTrajectories(study.dataset);
+  GRAIN_CHECK(specs.size() == simulate.size());
+  // The simulate folders of the evaluated splits, valid then test, in dataset order.
+  std::vector<std::string> simulated;
+  for (const char* split : kEvaluatedSplits) {
+    for (size_t k = 0; k < specs.size(); ++k) {
+      if (specs[k].split == split) simulated.push_back(store.StagePath("simulate", simulate[k].hash));
+    }
+  }
+  const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
+  const int frames = study.simulator.settle_frames + study.simulator.frames;
+  std::vector<StageJob> jobs;
+  for (size_t p = 0; p < train.size(); ++p) {
+    StageJob job;
+    job.stage = "evaluate";
+    job.hash = ContentHash({"evaluate", train[p].hash, dataset.hash, ConfigToYaml(study.scene.cup),
+                            std::to_string(kStoreSchemaVersion)});
+    job.label = sweep.points[p].name;
+    job.estimate_seconds = 10;
+    const std::string train_folder = store.StagePath("train", train[p].hash);
+    const CupConfig cup = study.scene.cup;
+    job.run = [=](const std::string& folder) {
+      const auto trained = nlohmann::json::parse(ReadText((fs::path(train_folder) / "summary.json").string()));
+      if (trained.value("status", "") != "ok") {
+        nlohmann::ordered_json summary;
+        summary["stage"] = "evaluate";
+        summary["status"] = "failed";
+        summary["reason"] = "training failed: " + trained.value("reason", std::string());
+        summary["name"] = trained.value("name", std::string());
+        return summary.dump(1);
+      }
+      // MPM time per frame of the same trajectories (settling included), from the
+      // trajectories that made it into the dataset.
+      std::vector<double> mpm;
+      for (const std::string& s : simulated) {
+        const auto sim = nlohmann::json::parse(ReadText((fs::path(s) / "summary.json").string()));
+        if (sim.value("status", "") == "ok") mpm.push_back(sim.value("seconds", 0.0) / frames);
+      }
+      std::string text = EvaluateModel((fs::path(train_folder) / "model.safetensors").string(), dataset_folder, cup,
+                                       mpm, EvaluationOptions{}, folder);
+      auto summary = nlohmann::ordered_json::parse(text);
+      summary["name"] = trained.value("name", std::string());
+      summary["axes"] = trained["axes"];
+      summary["train"] = train_folder;
+      return summary.dump(1);
+    };
+    jobs.push_back(std::move(job));
+  }
+  return jobs;
+}
+
+}  // namespace grain

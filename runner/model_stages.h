@@ -1,0 +1,33 @@
+#pragma once
+// The learned-model stages of a study (issue 4): `train`, one job per sweep point, and
+// `evaluate`, one job per trained model. The same functions run one stage by hand
+// (`grain train`, `grain evaluate`).
+#include <string>
+#include <vector>
+
+#include "formats/store.h"
+#include "models/gns/evaluate.h"
+#include "runner/stages.h"
+#include "runner/sweep.h"
+
+namespace grain {
+
+// Trains `point` on the dataset folder (train.h5, valid.h5, metadata.json) and writes
+// `folder`/model.safetensors. Returns the summary (JSON text): status, loss and validation
+// curves, timings, provenance. Throws UserError for a missing or malformed dataset.
+std::string TrainModel(const std::string& dataset, const SweepPoint& point, const std::string& folder);
+
+// Rolls the checkpoint out over the dataset's valid and test splits and writes the
+// summary's metrics per trajectory and per split, and `folder`/rollouts_<split>.h5.
+// `simulator_seconds_per_frame` (may be empty) holds the MPM's time per frame for each
+// valid then test trajectory, for the speed-up. Throws UserError for bad inputs.
+std::string EvaluateModel(const std::string& checkpoint, const std::string& dataset, const CupConfig& cup,
+                          const std::vector<double>& simulator_seconds_per_frame, const EvaluationOptions& options,
+                          const std::string& folder);
+
+std::vector<StageJob> TrainJobs(const Sweep& sweep, const StageJob& dataset, const Store& store);
+// Requires: `train` from TrainJobs on the same sweep, `simulate` the study's simulate jobs.
+std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep, const std::vector<StageJob>& train,
+                                   const StageJob& dataset, const std::vector<StageJob>& simulate, const Store& store);
+
+}  // namespace grain

@@ -1,0 +1,133 @@
+#include "runner/sweep.h"
+
+#include <functional>
+#include <set>
+#include <sstream>
+
+namespace grain {
+namespace {
+
+using config_internal::Fail;
+
+std::vector<std::string> SplitKey(const std::string& key) {
+  std::vector<std::string> parts;
+  std::stringstream in(key);
+  for (std::string part; std::getline(in, part, '.');) parts.push_back(part);
+  return parts;
+}
+
+// A copy of `base` with the value at `key` replaced.
+YAML::Node WithValue(const YAML::Node& base, const std::vector<std::string>& parts, const YAML::Node& value) {
+  YAML::Node root = YAML::Clone(base);
+  YAML::Node node;
+  node.reset(root);
+  for (size_t i = 0; i + 1 < parts.size(); ++i) {
+    YAML::Node child = node[parts[i]];
+    if (!child.IsDefined() || child.IsNull()) node[parts[i]] = YAML::Node(YAML::NodeType::Map);
+    YAML::Node next = node[parts[i]];
+    node.reset(next);
+  }
+  node[parts.back()] = value;
+  return root;
+}
+
+std::string ValueText(const YAML::Node& value) {
+  if (value.IsScalar()) return value.Scalar();
+  YAML::Emitter out;
+  out << YAML::Flow << value;
+  return out.c_str();
+}
+
+}  // namespace
+
+Sweep ExpandSweep(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
+  Sweep sweep;
+  sweep.mode = "one_at_a_time";
+  YAML::Node base = YAML::Node(YAML::NodeType::Map);
+  std::vector<std::pair<std::string, YAML::Node>> axes;
+  if (sweep_node && !sweep_node.IsNull()) {
+    if (!sweep_node.IsMap()) Fail(sweep_node, "sweep", origin, "key 'sweep' expects a mapping of mode, base and axes");
+    config_internal::RejectUnknownKeys(sweep_node, "sweep.", {"mode", "base", "axes"}, origin);
+    if (sweep_node["mode"]) {
+      sweep.mode = sweep_node["mode"].as<std::string>();
+      if (sweep.mode != "one_at_a_time" && sweep.mode != "grid") {
+        Fail(sweep_node["mode"], "sweep.mode", origin,
+             "key 'sweep.mode' must be one_at_a_time or grid (got '" + sweep.mode + "')");
+      }
+    }
+    if (sweep_node["base"] && !sweep_node["base"].IsNull()) base = YAML::Clone(sweep_node["base"]);
+    if (const YAML::Node axes_node = sweep_node["axes"]; axes_node && !axes_node.IsNull()) {
+      if (!axes_node.IsMap()) Fail(axes_node, "sweep.axes", origin, "key 'sweep.axes' expects a mapping of key: [values]");
+      // Keys are paths ("model.K"), or nested mappings down to the list, as --set writes
+      // them (sweep.axes.model.K=[1,2]).
+      std::function<void(const YAML::Node&, const std::string&)> flatten = [&](const YAML::Node& node,
+                                                                                const std::string& prefix) {
+        for (const auto& entry : node) {
+          const std::string key = prefix + entry.first.as<std::string>();
+          if (entry.second.IsMap()) {
+            flatten(entry.second, key + ".");
+            continue;
+          }
+          if (!entry.second.IsSequence() || entry.second.size() == 0) {
+            Fail(entry.second, "sweep.axes." + key, origin,
+                 "key 'sweep.axes." + key + "' expects a non-empty list of values, e.g. [1, 2, 4]");
+          }
+          axes.emplace_back(key, entry.second);
+          sweep.axis_keys.push_back(key);
+        }
+      };
+      flatten(axes_node, "");
+    }
+  }
+  // Binds a point, reporting problems under sweep.base (the axis values are checked here
+  // too: a bad key or value names the axis).
+  const auto bind = [&](const YAML::Node& node, const std::string& what) {
+    try {
+      return BindConfig<ModelPoint>(node, origin);
+    } catch (const UserError& e) {
+      throw UserError(std::string(e.what()) + " (in " + what + "; keys are paths under sweep.base)");
+    }
+  };
+  std::set<std::string> seen;
+  const auto add = [&](const YAML::Node& node, const std::string& name, std::vector<std::string> varied,
+                       const std::string& what) {
+    SweepPoint point;
+    point.config = bind(node, what);
+    const std::string text = ConfigToYaml(point.config);
+    if (!seen.insert(text).second) return;
+    point.name = name;
+    point.axes = std::move(varied);
+    sweep.points.push_back(std::move(point));
+  };
+  add(base, "base", {}, "sweep.base");
+  const auto short_name = [](const std::string& key) { return SplitKey(key).back(); };
+  if (sweep.mode == "one_at_a_time") {
+    for (const auto& [key, values] : axes) {
+      const std::vector<std::string> parts = SplitKey(key);
+      for (const YAML::Node& value : values) {
+        add(WithValue(base, parts, value), short_name(key) + "=" + ValueText(value), {key},
+            "sweep.axes." + key + " value " + ValueText(value));
+      }
+    }
+  } else {
+    std::vector<size_t> index(axes.size(), 0);
+    while (!axes.empty()) {
+      YAML::Node node = base;
+      std::string name;
+      std::vector<std::string> varied;
+      for (size_t a = 0; a < axes.size(); ++a) {
+        const YAML::Node value = axes[a].second[index[a]];
+        node = WithValue(node, SplitKey(axes[a].first), value);
+        name += (a ? "," : "") + short_name(axes[a].first) + "=" + ValueText(value);
+        varied.push_back(axes[a].first);
+      }
+      add(node, name, varied, "sweep grid point " + name);
+      size_t a = 0;
+      while (a < axes.size() && ++index[a] == axes[a].second.size()) index[a++] = 0;
+      if (a == axes.size()) break;
+    }
+  }
+  return sweep;
+}
+
+}  // namespace grain

@@ -1,0 +1,55 @@
+#pragma once
+// The ablation sweep of a study (issue 4; paper Sec. IV-D, Fig. 5):
+//
+//   sweep:
+//     mode: one_at_a_time        # or grid
+//     base:                      # a model and its training, as ModelPoint
+//       model: {K: 10, C: 5}
+//       train: {loss: granular}
+//     axes:                      # key path under base -> values
+//       model.K: [1, 2, 4]
+//       train: {loss: [granular, granular_rigid]}   # nested keys are paths too
+//
+// one_at_a_time: the base, then each axis's values with the other keys at the base;
+// grid: every combination. A point equal to the base (or to an earlier point) is not
+// repeated. Any key of base can be an axis; an unknown one is a UserError with the valid keys.
+#include <string>
+#include <vector>
+
+#include <yaml-cpp/yaml.h>
+
+#include "common/fields.h"
+#include "models/gns/model_config.h"
+#include "runner/config.h"
+
+namespace grain {
+
+struct ModelPoint {
+  ModelConfig model;
+  TrainConfig train;
+
+  bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
+  template <class Self, class Visitor>
+  static void Fields(Self& self, Visitor& v) {
+    v.Section("model", self.model, "the GNS");
+    v.Section("train", self.train, "its training");
+  }
+};
+
+struct SweepPoint {
+  std::string name;                  // "base", "K=4", "K=4,loss=granular_rigid"
+  ModelPoint config;
+  std::vector<std::string> axes;     // the axes this point varies (empty for the base)
+};
+
+struct Sweep {
+  std::string mode;                  // one_at_a_time or grid
+  std::vector<std::string> axis_keys;
+  std::vector<SweepPoint> points;    // the base first
+};
+
+// Expands the `sweep` node of a study (absent or null: one point, the defaults).
+// Throws UserError naming the file, key and what is valid.
+Sweep ExpandSweep(const YAML::Node& sweep, const ConfigOrigin& origin);
+
+}  // namespace grain

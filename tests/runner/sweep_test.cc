@@ -1,0 +1,89 @@
+#include "runner/sweep.h"
+
+#include <gtest/gtest.h>
+
+#include "common/error.h"
+
+namespace grain {
+namespace {
+
+Sweep Expand(const std::string& yaml) {
+  ConfigOrigin origin;
+  origin.file = "study.yaml";
+  return ExpandSweep(YAML::Load(yaml)["sweep"], origin);
+}
+
+std::vector<std::string> Names(const Sweep& sweep) {
+  std::vector<std::string> names;
+  for (const SweepPoint& p : sweep.points) names.push_back(p.name);
+  return names;
+}
+
+TEST(SweepTest, OneAtATimeVariesEachAxisAroundTheBaseWithoutRepeatingIt) {
+  const Sweep sweep = Expand(R"(
+sweep:
+  base: {model: {K: 10, C: 5}}
+  axes:
+    train.loss: [granular, granular_rigid]
+    model.control_inputs: [true, false]
+    model.K: [1, 2, 4, 5, 6, 8, 10]
+    model: {C: [1, 2, 3, 4, 5]}
+)");
+  // The paper's ablation: 1 base + 1 loss + 1 control + 6 K + 4 C.
+  EXPECT_EQ(Names(sweep), (std::vector<std::string>{"base", "loss=granular_rigid", "control_inputs=false", "K=1", "K=2",
+                                                    "K=4", "K=5", "K=6", "K=8", "C=1", "C=2", "C=3", "C=4"}));
+  EXPECT_EQ(sweep.axis_keys, (std::vector<std::string>{"train.loss", "model.control_inputs", "model.K", "model.C"}));
+  for (const SweepPoint& point : sweep.points) {
+    if (point.name == "K=4") {
+      EXPECT_EQ(point.config.model.K, 4);
+      EXPECT_EQ(point.config.model.C, 5);  // the others at the base
+      EXPECT_EQ(point.config.train.loss, "granular");
+      EXPECT_EQ(point.axes, std::vector<std::string>{"model.K"});
+    }
+    if (point.name == "loss=granular_rigid") EXPECT_TRUE(point.config.train.RigidLoss());
+  }
+}
+
+TEST(SweepTest, GridTakesTheProductOfTheAxes) {
+  const Sweep sweep = Expand(R"(
+sweep:
+  mode: grid
+  base: {model: {K: 2}}
+  axes:
+    model.K: [1, 2, 3]
+    train.loss: [granular, granular_rigid]
+)");
+  // 3 x 2 combinations; K=2,loss=granular is the base.
+  ASSERT_EQ(sweep.points.size(), 6u);
+  EXPECT_EQ(Names(sweep), (std::vector<std::string>{"base", "K=1,loss=granular", "K=3,loss=granular",
+                                                    "K=1,loss=granular_rigid", "K=2,loss=granular_rigid",
+                                                    "K=3,loss=granular_rigid"}));
+}
+
+TEST(SweepTest, NoSweepIsOnePointOfDefaults) {
+  const Sweep sweep = Expand("name: x");
+  ASSERT_EQ(sweep.points.size(), 1u);
+  EXPECT_EQ(sweep.points[0].config.model.K, 10);
+}
+
+void ExpectError(const std::string& yaml, const std::string& part) {
+  try {
+    Expand(yaml);
+    FAIL() << "accepted: " << yaml;
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << e.what();
+  }
+}
+
+TEST(SweepTest, AnUnknownAxisKeyOrModeOrValueIsAnErrorThatNamesIt) {
+  ExpectError("sweep: {axes: {model.Kx: [1]}}", "unknown key 'model.Kx'");
+  ExpectError("sweep: {axes: {model.Kx: [1]}}", "did you mean");  // the valid keys follow
+  ExpectError("sweep: {mode: random}", "one_at_a_time or grid");
+  ExpectError("sweep: {axes: {model.K: [0]}}", "model.K");
+  ExpectError("sweep: {axes: {train.loss: [l2]}}", "granular or granular_rigid");
+  ExpectError("sweep: {axes: {model.K: 4}}", "expects a non-empty list");
+  ExpectError("sweep: {bases: {}}", "unknown key 'sweep.bases'");
+}
+
+}  // namespace
+}  // namespace grain
