@@ -78,16 +78,6 @@ NetworkShape Shape(int latent, int K) {
   return shape;
 }
 
-// Multiply-adds x 2 of one forward pass (the edge MLP's first layer counted as computed:
-// edge part per edge, receiver and sender parts per node).
-double ForwardFlops(const NetworkShape& s, double n, double e) {
-  const double h = s.hidden, l = s.latent;
-  const auto mlp = [&](double rows, double in, double out) { return rows * (in * h + (s.hidden_layers - 1) * h * h + h * out); };
-  double macs = mlp(n, s.node_in, l) + mlp(e, s.edge_in, l) + mlp(n, l, s.out);
-  macs += s.K * (mlp(e, l, l) + 2 * n * l * h + mlp(n, 2 * l, l));
-  return 2 * macs;
-}
-
 void BM_GnsForward(benchmark::State& state) {
   SetThreadCount(static_cast<int>(state.range(3)));
   const GnsProblem& problem = ProblemOfSize(static_cast<int>(state.range(0)));
@@ -100,7 +90,7 @@ void BM_GnsForward(benchmark::State& state) {
     benchmark::DoNotOptimize(out.data());
     benchmark::ClobberMemory();
   }
-  const double flops = ForwardFlops(shape, problem.positions.rows(), problem.graph.edges());
+  const double flops = NetworkForwardFlops(shape, problem.positions.rows(), problem.graph.edges());
   state.counters["edges"] = static_cast<double>(problem.graph.edges());
   state.counters["GFLOPs"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
 }
@@ -122,7 +112,7 @@ void BM_GnsTrainStep(benchmark::State& state) {
     benchmark::ClobberMemory();
   }
   // Backward: twice the forward's multiply-adds (input and weight gradients).
-  const double flops = 3 * ForwardFlops(shape, problem.positions.rows(), problem.graph.edges());
+  const double flops = 3 * NetworkForwardFlops(shape, problem.positions.rows(), problem.graph.edges());
   state.counters["edges"] = static_cast<double>(problem.graph.edges());
   state.counters["GFLOPs"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
 }

@@ -1,5 +1,6 @@
 #include "runner/model_stages.h"
 
+#include <cmath>
 #include <filesystem>
 
 #include <nlohmann/json.hpp>
@@ -9,6 +10,7 @@
 #include "formats/dataset.h"
 #include "models/gns/checkpoint.h"
 #include "models/gns/trainer.h"
+#include "models/mpm/simulator.h"
 #include "runner/config.h"
 #include "runner/provenance.h"
 
@@ -168,7 +170,35 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
   return summary.dump(1);
 }
 
-std::vector<StageJob> TrainJobs(const Sweep& sweep, const StageJob& dataset, const Store& store) {
+namespace {
+
+// Particles of one trajectory of the study (sand and cup), for cost estimates.
+double StudyParticles(const StudyConfig& study) {
+  MpmScene scene;
+  scene.scene = study.scene;
+  const MpmSimulator simulator(study.simulator, scene);
+  return static_cast<double>(simulator.SampleSand().rows() +
+                             simulator.cup().SurfaceParticles(study.scene.cup.particle_spacing).rows());
+}
+
+double CupParticles(const StudyConfig& study) {
+  const Cup cup(study.scene.cup);
+  return static_cast<double>(cup.SurfaceParticles(study.scene.cup.particle_spacing).rows());
+}
+
+// Seconds of one forward pass on one core: edges from the neighbour cap (else ~30 per
+// particle, what R = 0.015 m gives at the smoke grid), at the ~100 GFLOP/s bench/README.md
+// measures.
+double ForwardSeconds(const ModelConfig& model, double particles) {
+  const double per_particle = model.graph.max_neighbours > 0 ? model.graph.max_neighbours : 30;
+  return NetworkForwardFlops(ShapeOf(model), particles, per_particle * particles) / 1e11;
+}
+
+}  // namespace
+
+std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, const StageJob& dataset,
+                                const Store& store) {
+  const double particles = StudyParticles(study);
   std::vector<StageJob> jobs;
   const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
   for (const SweepPoint& point : sweep.points) {
@@ -177,7 +207,12 @@ std::vector<StageJob> TrainJobs(const Sweep& sweep, const StageJob& dataset, con
     // The point's resolved config and the dataset: the name is a label, not an input.
     job.hash = ContentHash({"train", ConfigToYaml(point.config), dataset.hash, std::to_string(kStoreSchemaVersion)});
     job.label = point.name;
-    job.estimate_seconds = 0.05 * point.config.train.steps * point.config.train.batch * point.config.model.K / 10.0;
+    // Forward and backward (3 forward passes) per graph, plus the validation rollouts.
+    const TrainConfig& train = point.config.train;
+    const double forward = ForwardSeconds(point.config.model, particles);
+    const double validations = std::ceil(static_cast<double>(train.steps) / train.steps_per_epoch / train.validate_every);
+    job.estimate_seconds = forward * (3.0 * train.steps * train.batch +
+                                      validations * (train.validation_samples + train.validation_rollouts * study.simulator.frames));
     job.run = [point, dataset_folder](const std::string& folder) { return TrainModel(dataset_folder, point, folder); };
     jobs.push_back(std::move(job));
   }
@@ -198,6 +233,7 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
   }
   const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
   const int frames = study.simulator.settle_frames + study.simulator.frames;
+  const double particles = StudyParticles(study);
   std::vector<StageJob> jobs;
   for (size_t p = 0; p < train.size(); ++p) {
     StageJob job;
@@ -205,7 +241,13 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
     job.hash = ContentHash({"evaluate", train[p].hash, dataset.hash, ConfigToYaml(study.scene.cup),
                             std::to_string(kStoreSchemaVersion)});
     job.label = sweep.points[p].name;
-    job.estimate_seconds = 10;
+    // A rollout over every frame of each valid and test trajectory, and a Sinkhorn
+    // divergence per frame (26 ms at 1,360 points, bench/README.md, growing as N^2).
+    const double rollouts = study.dataset.valid + study.dataset.test;
+    const double sand = particles - CupParticles(study);
+    const double sinkhorn = 0.026 * std::pow(sand / 1360.0, 2);
+    job.estimate_seconds =
+        rollouts * study.simulator.frames * (ForwardSeconds(sweep.points[p].config.model, particles) + sinkhorn);
     const std::string train_folder = store.StagePath("train", train[p].hash);
     const CupConfig cup = study.scene.cup;
     job.run = [=](const std::string& folder) {

@@ -25,7 +25,8 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
                           const std::vector<double>& simulator_seconds_per_frame, const EvaluationOptions& options,
                           const std::string& folder);
 
-std::vector<StageJob> TrainJobs(const Sweep& sweep, const StageJob& dataset, const Store& store);
+std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, const StageJob& dataset,
+                                const Store& store);
 // Requires: `train` from TrainJobs on the same sweep, `simulate` the study's simulate jobs.
 std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep, const std::vector<StageJob>& train,
                                    const StageJob& dataset, const std::vector<StageJob>& simulate, const Store& store);

@@ -77,7 +77,7 @@ int RunStudy(const RunRequest& request) {
   const Store store((fs::path(request.out) / "store").string());
   const std::vector<StageJob> simulate = SimulateJobs(study);
   const std::vector<StageJob> dataset = {DatasetJob(study, simulate, store)};
-  const std::vector<StageJob> train = has_sweep ? TrainJobs(sweep, dataset.front(), store) : std::vector<StageJob>{};
+  const std::vector<StageJob> train = has_sweep ? TrainJobs(study, sweep, dataset.front(), store) : std::vector<StageJob>{};
   const std::vector<StageJob> evaluate =
       has_sweep ? EvaluateJobs(study, sweep, train, dataset.front(), simulate, store) : std::vector<StageJob>{};
   std::vector<std::pair<std::string, const std::vector<StageJob>*>> graph = {{"simulate", &simulate},

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The main job: installs what is missing, builds grain, and runs the smoke study
-# (configs/smoke.yaml: simulate the pouring trajectories, assemble the datasets) into out/,
+# (configs/smoke.yaml: simulate the pouring trajectories, assemble the datasets, train and
+# evaluate the GNS of each sweep point) into out/,
 # then measures the example sand distributions with the three metrics.
 set -euo pipefail
 cd "$(dirname "$0")/.."

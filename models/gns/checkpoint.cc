@@ -54,7 +54,12 @@ class JsonReader {
   std::string where_;
 };
 
-NetworkShape ShapeOf(const ModelConfig& config, const FeatureSpec& features) {
+}  // namespace
+
+NetworkShape ShapeOf(const ModelConfig& config) {
+  FeatureSpec features;
+  features.C = config.C;
+  features.control_inputs = config.control_inputs;
   NetworkShape shape;
   shape.node_in = features.NodeWidth();
   shape.edge_in = FeatureSpec::kEdgeWidth;
@@ -64,6 +69,8 @@ NetworkShape ShapeOf(const ModelConfig& config, const FeatureSpec& features) {
   shape.K = config.K;
   return shape;
 }
+
+namespace {
 
 template <class Fn>
 void ForEachMlp(NetworkParameters<float>& network, Fn&& fn) {
@@ -149,7 +156,7 @@ LearnedSimulator MakeLearnedSimulator(const ModelConfig& config, const DatasetMe
   model.acc_std = floor(metadata.statistics.acc_std);
   model.graph = config.graph;
   std::mt19937_64 generator(seed);
-  model.network = MakeNetwork(ShapeOf(config, model.features), &generator);
+  model.network = MakeNetwork(ShapeOf(config), &generator);
   return model;
 }
 
@@ -170,7 +177,7 @@ void SaveCheckpoint(const std::string& path, const LearnedSimulator& model, cons
   checkpoint.metadata = extra_metadata;
   checkpoint.metadata["grain.format"] = kFormat;
   checkpoint.metadata["grain.model"] = ModelConfigJson(config);
-  const NetworkShape shape = ShapeOf(config, model.features);
+  const NetworkShape shape = ShapeOf(config);
   checkpoint.metadata["grain.network"] =
       nlohmann::ordered_json{{"node_in", shape.node_in}, {"edge_in", shape.edge_in}, {"latent", shape.latent},
                              {"hidden", shape.hidden},   {"hidden_layers", shape.hidden_layers},

@@ -18,6 +18,9 @@
 
 namespace grain {
 
+// The network shape of a model config (node input width from C and control inputs).
+NetworkShape ShapeOf(const ModelConfig& config);
+
 // A fresh model for a dataset: weights from `seed`, inputs normalised by its metadata.
 LearnedSimulator MakeLearnedSimulator(const ModelConfig& config, const DatasetMetadata& metadata, uint64_t seed);
 

@@ -78,6 +78,14 @@ GraphIndex::GraphIndex(const Graph& graph)
   }
 }
 
+double NetworkForwardFlops(const NetworkShape& s, double n, double e) {
+  const double h = s.hidden, l = s.latent;
+  const auto mlp = [&](double rows, double in, double out) { return rows * (in * h + (s.hidden_layers - 1) * h * h + h * out); };
+  double macs = mlp(n, s.node_in, l) + mlp(e, s.edge_in, l) + mlp(n, l, s.out);
+  macs += s.K * (mlp(e, l, l) + 2 * n * l * h + mlp(n, 2 * l, l));
+  return 2 * macs;
+}
+
 template <class T>
 MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& graph, const MatrixRows<T>& node_features,
                              const MatrixRows<T>& edge_features, NetworkTape<T>* tape) {

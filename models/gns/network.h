@@ -62,6 +62,11 @@ template <class T>
 MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& graph, const MatrixRows<T>& node_features,
                              const MatrixRows<T>& edge_features, NetworkTape<T>* tape);
 
+// Floating-point operations (2 per multiply-add) of one NetworkForward on `nodes` nodes and
+// `edges` edges, the edge update's first layer counted as computed (edge part per edge,
+// node parts per node). A training step's backward pass is about twice this.
+double NetworkForwardFlops(const NetworkShape& shape, double nodes, double edges);
+
 // Adds dL/dparameters to *grad, given dL/d(accelerations).
 template <class T>
 void NetworkBackward(const NetworkParameters<T>& network, const Graph& graph, const NetworkTape<T>& tape,
