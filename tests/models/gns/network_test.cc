@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "common/parallel.h"
+#include "models/gns/optimizer.h"
 #include "tests/test_util.h"
 
 namespace grain {
@@ -84,6 +85,58 @@ TEST(NetworkTest, EveryBlockOfTheFullNetworkMatchesFiniteDifferences) {
     EXPECT_LT(WorstErrorOfMlp(&network, &network.node_update[k], grad.node_update[k], problem), 1e-6) << "node block " << k;
   }
   EXPECT_LT(WorstErrorOfMlp(&network, &network.decoder, grad.decoder, problem), 1e-6) << "decoder";
+}
+
+TEST(NetworkTest, TheFullMaskedL1LossMatchesFiniteDifferencesForEveryBlock) {
+  std::mt19937_64 generator(12);
+  NetworkShape shape;
+  shape.node_in = 7, shape.latent = 6, shape.hidden = 5, shape.K = 2;
+  NetworkParameters<double> network = MakeNetwork(shape, &generator).Cast<double>();
+  Graph graph;
+  graph.nodes = 6;
+  for (int r = 0; r < 6; ++r) {
+    for (int s = 0; s < 6; ++s) {
+      if ((r + 2 * s) % 3 == 0) graph.senders.push_back(s), graph.receivers.push_back(r);
+    }
+  }
+  const MatrixD nodes = Random(6, shape.node_in, &generator);
+  const MatrixD edges = Random(static_cast<int>(graph.edges()), shape.edge_in, &generator);
+  const MatrixD target = Random(6, 3, &generator);
+  const std::vector<char> mask = {1, 1, 0, 1, 0, 1};  // L_g: rows 2 and 4 are "cup"
+  const auto loss = [&](const NetworkParameters<double>& n) {
+    NetworkTape<double> tape;
+    MatrixD d;
+    return L1Loss(NetworkForward(n, graph, nodes, edges, &tape), target, mask, &d);
+  };
+  NetworkTape<double> tape;
+  MatrixD d_out;
+  L1Loss(NetworkForward(network, graph, nodes, edges, &tape), target, mask, &d_out);
+  NetworkParameters<double> grad = network.ZerosLike();
+  NetworkBackward(network, graph, tape, d_out, &grad);
+  // The L1 loss is smooth away from zero residuals, which random targets avoid; step 1e-6,
+  // stated tolerance 1e-6 relative (or absolute below 1).
+  double worst = 0;
+  const auto check = [&](auto* block, const auto& analytic) {
+    for (int i = 0; i < block->size(); ++i) {
+      const double saved = block->data()[i];
+      block->data()[i] = saved + 1e-6;
+      const double plus = loss(network);
+      block->data()[i] = saved - 1e-6;
+      const double minus = loss(network);
+      block->data()[i] = saved;
+      const double numeric = (plus - minus) / 2e-6;
+      worst = std::max(worst, std::abs(numeric - analytic.data()[i]) / std::max(1.0, std::abs(numeric)));
+    }
+  };
+  const auto check_mlp = [&](MlpParameters<double>* m, const MlpParameters<double>& g) {
+    for (size_t l = 0; l < m->weight.size(); ++l) check(&m->weight[l], g.weight[l]), check(&m->bias[l], g.bias[l]);
+    if (m->norm_scale.size() > 0) check(&m->norm_scale, g.norm_scale), check(&m->norm_shift, g.norm_shift);
+  };
+  check_mlp(&network.node_encoder, grad.node_encoder);
+  check_mlp(&network.edge_encoder, grad.edge_encoder);
+  for (int k = 0; k < shape.K; ++k) check_mlp(&network.edge_update[k], grad.edge_update[k]), check_mlp(&network.node_update[k], grad.node_update[k]);
+  check_mlp(&network.decoder, grad.decoder);
+  EXPECT_LT(worst, 1e-6);
 }
 
 // The network as written in the paper and in PyTorch: concatenated messages through the

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include "common/parallel.h"
+
 namespace grain {
 namespace {
 
@@ -59,16 +61,39 @@ TEST(TrainerTest, TrainingOnATinyDatasetLowersTheOneStepLossTenfold) {
   EXPECT_LT(result.epoch_loss.back(), result.epoch_loss.front());
 }
 
-TEST(TrainerTest, TheSameSeedTrainsTheSameWeights) {
+TEST(TrainerTest, TheSameSeedAndThreadCountTrainTheSameWeights) {
   const std::vector<Trajectory> data = FallingSand();
   TrainConfig options;
   options.steps = 20;
   options.noise_std = 3e-4;
-  LearnedSimulator a = TinyModel(), b = TinyModel();
-  Train(&a, data, {}, options);
-  Train(&b, data, {}, options);
-  EXPECT_EQ(a.network.decoder.weight.back(), b.network.decoder.weight.back());
-  EXPECT_EQ(a.network.edge_update[0].weight[0], b.network.edge_update[0].weight[0]);
+  for (int threads : {1, 2}) {
+    SetThreadCount(threads);
+    LearnedSimulator a = TinyModel(), b = TinyModel();
+    Train(&a, data, {}, options);
+    Train(&b, data, {}, options);
+    EXPECT_EQ(a.network.decoder.weight.back(), b.network.decoder.weight.back()) << threads;
+    EXPECT_EQ(a.network.edge_update[0].weight[0], b.network.edge_update[0].weight[0]) << threads;
+    EXPECT_NE(a.network.decoder.weight.back(), TinyModel().network.decoder.weight.back());  // it trained
+  }
+  SetThreadCount(1);
+}
+
+TEST(TrainerTest, ValidationIsRecordedEveryMEpochsAndAtTheEnd) {
+  const std::vector<Trajectory> data = FallingSand();
+  LearnedSimulator model = TinyModel();
+  TrainConfig options;
+  options.steps = 70;
+  options.steps_per_epoch = 10;  // 7 epochs
+  options.validate_every = 3;
+  options.validation_samples = 4;
+  const TrainResult result = Train(&model, data, data, options);
+  ASSERT_EQ(result.validation.size(), 3u);  // epochs 3, 6 and the last, 7
+  EXPECT_EQ(result.validation[0].epoch, 3);
+  EXPECT_EQ(result.validation[2].epoch, 7);
+  for (const ValidationRecord& r : result.validation) {
+    EXPECT_GT(r.one_step_loss, 0);
+    EXPECT_GT(r.rollout_mse, 0);
+  }
 }
 
 }  // namespace
