@@ -187,11 +187,12 @@ double CupParticles(const StudyConfig& study) {
 }
 
 // Seconds of one forward pass on one core: edges from the neighbour cap (else ~30 per
-// particle, what R = 0.015 m gives at the smoke grid), at the ~100 GFLOP/s bench/README.md
-// measures.
+// particle, what R = 0.015 m gives at the smoke grid), at 70 GFLOP/s: a training step of
+// configs/small.yaml's base model runs at that rate on this machine, graph and features
+// included (bench/README.md).
 double ForwardSeconds(const ModelConfig& model, double particles) {
   const double per_particle = model.graph.max_neighbours > 0 ? model.graph.max_neighbours : 30;
-  return NetworkForwardFlops(ShapeOf(model), particles, per_particle * particles) / 1e11;
+  return NetworkForwardFlops(ShapeOf(model), particles, per_particle * particles) / 7e10;
 }
 
 }  // namespace

@@ -16,7 +16,19 @@ import sys
 import time
 
 import numpy as np
-import torch
+
+
+def threads_argument():
+    for i, word in enumerate(sys.argv):
+        if word == "--threads" and i + 1 < len(sys.argv):
+            return sys.argv[i + 1]
+    return "1"
+
+
+# OpenBLAS starts its own threads (one per core) unless told; torch's intra-op threads on
+# top of them oversubscribe the cores. Both get --threads, set before torch loads.
+os.environ["OPENBLAS_NUM_THREADS"] = threads_argument()
+import torch  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tests", "oracle"))
 from gns_torch import Gns  # noqa: E402
