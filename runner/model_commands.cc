@@ -23,6 +23,10 @@ namespace fs = std::filesystem;
 SweepPoint RequestedPoint(const ModelCommandRequest& request, bool required) {
   if (!request.point.empty()) {
     if (request.study.empty()) throw UserError("--point " + request.point + " needs --study, the study it is from");
+    if (!request.sets.empty()) {
+      throw UserError("--set changes --config; a sweep point is as its study defines it (give the changed model as "
+                      "--config, or change the study)");
+    }
     const StudyFile file = LoadStudy(request.study, {});
     std::string names;
     for (const SweepPoint& point : file.sweep.points) {
@@ -51,8 +55,14 @@ void WriteSummary(const std::string& folder, const std::string& text) {
   if (!out) throw UserError(folder + "/summary.json: cannot write");
 }
 
-void RequireOut(const ModelCommandRequest& request) {
+// --out must be new (or an empty folder), so that no earlier result is overwritten.
+void RequireNewOut(const ModelCommandRequest& request, bool folder) {
   if (request.out.empty()) throw UserError("--out is required");
+  std::error_code error;
+  if (!fs::exists(request.out, error)) return;
+  if (folder && fs::is_directory(request.out, error) && fs::is_empty(request.out, error)) return;
+  throw UserError("--out " + request.out + ": already exists; give a new " + (folder ? "folder" : "file") +
+                  " (grain does not overwrite earlier results)");
 }
 
 LoadedCheckpoint CheckedCheckpoint(const ModelCommandRequest& request) {
@@ -67,7 +77,7 @@ LoadedCheckpoint CheckedCheckpoint(const ModelCommandRequest& request) {
 }  // namespace
 
 int RunTrainCommand(const ModelCommandRequest& request) {
-  RequireOut(request);
+  RequireNewOut(request, true);
   const SweepPoint point = RequestedPoint(request, true);
   fs::create_directories(request.out);
   const std::string text = TrainModel(request.dataset, point, request.out);
@@ -81,7 +91,7 @@ int RunTrainCommand(const ModelCommandRequest& request) {
 }
 
 int RunRolloutCommand(const ModelCommandRequest& request) {
-  RequireOut(request);
+  RequireNewOut(request, false);
   const LoadedCheckpoint loaded = CheckedCheckpoint(request);
   const fs::path path = fs::path(request.dataset) / (request.split + ".h5");
   if (!fs::is_regular_file(fs::path(request.dataset) / "metadata.json")) {
@@ -89,6 +99,7 @@ int RunRolloutCommand(const ModelCommandRequest& request) {
   }
   if (!fs::is_regular_file(path)) throw UserError(request.dataset + ": the dataset has no split '" + request.split + "'");
   const std::vector<Trajectory> split = ReadSplit(path.string());
+  if (split.empty()) throw UserError(path.string() + ": the " + request.split + " split has no trajectories");
   if (request.index < 0 || request.index >= static_cast<int>(split.size())) {
     throw UserError("--index " + std::to_string(request.index) + ": the " + request.split + " split has " +
                     std::to_string(split.size()) + " trajectories (valid: 0.." + std::to_string(split.size() - 1) + ")");
@@ -97,16 +108,18 @@ int RunRolloutCommand(const ModelCommandRequest& request) {
   if (static_cast<int>(rollout.position.size()) <= loaded.config.C + 1) {
     throw UserError(path.string() + ": the trajectory is too short for C = " + std::to_string(loaded.config.C));
   }
+  const size_t frames = rollout.position.size();
   rollout.position = Rollout(loaded.model, rollout.position, rollout.particle_type);
+  const bool whole = rollout.position.size() == frames;
+  rollout.cup_pose.resize(std::min(rollout.cup_pose.size(), rollout.position.size()));
   WriteSplit(request.out, {rollout});
-  bool finite = true;
-  for (const Positionsf& frame : rollout.position) finite = finite && frame.allFinite();
-  std::printf("%s: %zu frames%s\n", request.out.c_str(), rollout.position.size(), finite ? "" : " (non-finite!)");
-  return finite ? 0 : 1;
+  std::printf("%s: %zu frames%s\n", request.out.c_str(), rollout.position.size(),
+              whole ? "" : " (the rollout diverged; it stops at the first frame that left the scene)");
+  return whole ? 0 : 1;
 }
 
 int RunEvaluateCommand(const ModelCommandRequest& request) {
-  RequireOut(request);
+  RequireNewOut(request, true);
   CheckedCheckpoint(request);
   fs::create_directories(request.out);
   const std::string text = EvaluateModel(request.checkpoint, request.dataset, RequestedCup(request), {},
@@ -114,9 +127,15 @@ int RunEvaluateCommand(const ModelCommandRequest& request) {
   WriteSummary(request.out, text);
   const auto summary = nlohmann::json::parse(text);
   for (const auto& [split, values] : summary["splits"].items()) {
-    std::printf("%s: %d trajectories, mean rollout S_eps %.4g, final S_eps %.4g, final W2 %.4g m\n", split.c_str(),
-                values["trajectories"].get<int>(), values["mean_sinkhorn"].get<double>(),
-                values["final_sinkhorn"].get<double>(), values["final_w2"].get<double>());
+    if (values["mean_sinkhorn"].is_null()) {
+      std::printf("%s: %d trajectories, none rolled out without diverging\n", split.c_str(),
+                  values["trajectories"].get<int>());
+      continue;
+    }
+    std::printf("%s: %d of %d trajectories rolled out, mean rollout S_eps %.4g, final S_eps %.4g, final W2 %.4g m\n",
+                split.c_str(), values["ok"].get<int>(), values["trajectories"].get<int>(),
+                values["mean_sinkhorn"].get<double>(), values["final_sinkhorn"].get<double>(),
+                values["final_w2"].get<double>());
   }
   return summary["status"] == "ok" ? 0 : 1;
 }

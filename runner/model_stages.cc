@@ -42,11 +42,16 @@ nlohmann::ordered_json Series(const std::vector<double>& values) {
   return out;
 }
 
-double Mean(const std::vector<double>& values) {
+// The mean, or null when there is nothing to average (every rollout failed, or none).
+nlohmann::ordered_json Mean(const std::vector<double>& values) {
+  if (values.empty()) return nullptr;
   double total = 0;
   for (double v : values) total += v;
-  return values.empty() ? 0.0 : total / values.size();
+  return total / values.size();
 }
+
+// Bumped when training or the network changes what a stored model would be.
+constexpr int kTrainerVersion = 1;
 
 }  // namespace
 
@@ -112,6 +117,13 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
   int failed = 0;
   for (const char* split : kEvaluatedSplits) {
     const std::vector<Trajectory> truths = ReadDatasetSplit(dataset, split);
+    for (const Trajectory& t : truths) {
+      if (static_cast<int>(t.position.size()) < loaded.config.C + 2) {
+        throw UserError(dataset + ": a " + std::string(split) + " trajectory has " + std::to_string(t.position.size()) +
+                        " frames; the checkpoint's C = " + std::to_string(loaded.config.C) + " needs at least " +
+                        std::to_string(loaded.config.C + 2));
+      }
+    }
     nlohmann::ordered_json trajectories = nlohmann::json::array();
     std::vector<double> means, finals, w2s, speedups;
     std::vector<Trajectory> rollouts;
@@ -120,7 +132,8 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
       std::vector<Positionsf> frames;
       const RolloutEvaluation e = EvaluateRollout(loaded.model, truth, options, &cup, &frames);
       Trajectory rollout = truth;
-      rollout.position = frames;
+      rollout.position = frames;  // shorter than the truth when the rollout diverged
+      rollout.cup_pose.resize(std::min(rollout.cup_pose.size(), frames.size()));
       rollouts.push_back(std::move(rollout));
       nlohmann::ordered_json t;
       t["index"] = k;
@@ -156,6 +169,7 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
     }
     WriteSplit((fs::path(folder) / ("rollouts_" + std::string(split) + ".h5")).string(), rollouts);
     summary["splits"][split] = {{"trajectories", trajectories.size()},
+                                {"ok", means.size()},
                                 {"mean_sinkhorn", Mean(means)},
                                 {"final_sinkhorn", Mean(finals)},
                                 {"final_w2", Mean(w2s)},
@@ -206,7 +220,8 @@ std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, co
     StageJob job;
     job.stage = "train";
     // The point's resolved config and the dataset: the name is a label, not an input.
-    job.hash = ContentHash({"train", ConfigToYaml(point.config), dataset.hash, std::to_string(kStoreSchemaVersion)});
+    job.hash = ContentHash({"train", ConfigToYaml(point.config), dataset.hash, std::to_string(kStoreSchemaVersion),
+                            "trainer " + std::to_string(kTrainerVersion)});
     job.label = point.name;
     // Forward and backward (3 forward passes) per graph, plus the validation rollouts.
     const TrainConfig& train = point.config.train;
@@ -240,7 +255,7 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
     StageJob job;
     job.stage = "evaluate";
     job.hash = ContentHash({"evaluate", train[p].hash, dataset.hash, ConfigToYaml(study.scene.cup),
-                            std::to_string(kStoreSchemaVersion)});
+                            std::to_string(kStoreSchemaVersion), "trainer " + std::to_string(kTrainerVersion)});
     job.label = sweep.points[p].name;
     // A rollout over every frame of each valid and test trajectory, and a Sinkhorn
     // divergence per frame (26 ms at 1,360 points, bench/README.md, growing as N^2).
@@ -264,9 +279,13 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
       // MPM time per frame of the same trajectories (settling included), from the
       // trajectories that made it into the dataset.
       std::vector<double> mpm;
+      int mpm_threads = 0;
       for (const std::string& s : simulated) {
         const auto sim = nlohmann::json::parse(ReadText((fs::path(s) / "summary.json").string()));
-        if (sim.value("status", "") == "ok") mpm.push_back(sim.value("seconds", 0.0) / frames);
+        if (sim.value("status", "") == "ok") {
+          mpm.push_back(sim.value("seconds", 0.0) / frames);
+          mpm_threads = sim["provenance"].value("threads", 0);
+        }
       }
       std::string text = EvaluateModel((fs::path(train_folder) / "model.safetensors").string(), dataset_folder, cup,
                                        mpm, EvaluationOptions{}, folder);
@@ -274,6 +293,8 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
       summary["name"] = trained.value("name", std::string());
       summary["axes"] = trained["axes"];
       summary["train"] = train_folder;
+      // The speed-up compares times on these thread counts (the GNS's: provenance.threads).
+      summary["mpm_threads"] = mpm_threads;
       return summary.dump(1);
     };
     jobs.push_back(std::move(job));

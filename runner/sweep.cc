@@ -40,7 +40,24 @@ std::string ValueText(const YAML::Node& value) {
 
 }  // namespace
 
+namespace {
+Sweep Expand(const YAML::Node& sweep_node, const ConfigOrigin& origin);
+}  // namespace
+
 Sweep ExpandSweep(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
+  try {
+    return Expand(sweep_node, origin);
+  } catch (const YAML::Exception& e) {
+    // A value of the wrong shape (a list for mode, a key under a value, ...).
+    const std::string file = origin.file.empty() ? std::string("config") : origin.file;
+    throw UserError(file + ": malformed sweep (" + e.msg +
+                    "); sweep has mode: one_at_a_time|grid, base: {model: .., train: ..} and axes: {key.path: [values]}");
+  }
+}
+
+namespace {
+
+Sweep Expand(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
   Sweep sweep;
   sweep.mode = "one_at_a_time";
   YAML::Node base = YAML::Node(YAML::NodeType::Map);
@@ -129,5 +146,7 @@ Sweep ExpandSweep(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
   }
   return sweep;
 }
+
+}  // namespace
 
 }  // namespace grain

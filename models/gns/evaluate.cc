@@ -52,13 +52,12 @@ RolloutEvaluation EvaluateRollout(const LearnedSimulator& model, const Trajector
   result.steps = static_cast<int>(rollout.size()) - (C + 1);
   result.seconds_per_step =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / result.steps;
-  for (const Positionsf& frame : rollout) {
-    if (!frame.allFinite()) {
-      result.status = "failed";
-      result.reason = "the rollout's positions became non-finite";
-      if (rollout_out) *rollout_out = rollout;
-      return result;
-    }
+  if (rollout.size() < truth.position.size()) {
+    result.status = "failed";
+    result.reason = "the rollout diverged at step " + std::to_string(result.steps) +
+                    " (non-finite, or sand more than 1 m outside the scene)";
+    if (rollout_out) *rollout_out = rollout;
+    return result;
   }
   for (int step = 1; step <= result.steps; ++step) {
     const size_t t = static_cast<size_t>(C + step);

@@ -17,15 +17,21 @@ Graph BuildRadiusGraph(const Positionsf& positions, const GraphOptions& options)
   if (n == 0) return graph;
   GRAIN_CHECK(positions.allFinite());
 
-  // Cells of side R over the bounding box: a receiver's senders lie in the 27 cells around it.
+  // Cells of side h >= R over the bounding box: a receiver's senders lie in the 27 cells
+  // around it. h = R unless that would make far more cells than particles (a cloud spread
+  // far apart, as a diverging rollout's), then doubled until it does not.
   const Eigen::RowVector3d low = positions.colwise().minCoeff().cast<double>();
   const Eigen::RowVector3d high = positions.colwise().maxCoeff().cast<double>();
   const double r = options.radius;
-  const Eigen::Array3i cells = ((high - low).array() / r).floor().cast<int>().transpose() + 1;
+  const double most_cells = 8.0 * n + 1e6;
+  double h = r;
+  const auto count = [&](double side) { return ((high - low).array() / side).floor() + 1; };
+  while (count(h).prod() > most_cells) h *= 2;
+  const Eigen::Array3i cells = count(h).cast<int>().transpose();
   const auto cell_of = [&](int i) {
     Eigen::Array3i c;
     for (int d = 0; d < 3; ++d) {
-      c(d) = std::min(cells(d) - 1, static_cast<int>((positions(i, d) - low(d)) / r));
+      c(d) = std::min(cells(d) - 1, static_cast<int>((positions(i, d) - low(d)) / h));
     }
     return c;
   };

@@ -3,6 +3,18 @@
 #include "common/error.h"
 
 namespace grain {
+namespace {
+
+constexpr float kDivergenceMargin = 1.0f;  // m outside the scene bounds
+
+bool Diverged(const LearnedSimulator& model, const Positionsf& frame) {
+  if (!frame.allFinite()) return true;
+  const Eigen::RowVector3f low = model.features.lower.cast<float>().transpose().array() - kDivergenceMargin;
+  const Eigen::RowVector3f high = model.features.upper.cast<float>().transpose().array() + kDivergenceMargin;
+  return ((frame.colwise().minCoeff().array() < low.array()) || (frame.colwise().maxCoeff().array() > high.array())).any();
+}
+
+}  // namespace
 
 Positionsf PredictNext(const LearnedSimulator& model, const std::vector<Positionsf>& history,
                        const Positionsf& next_rigid, const std::vector<int>& particle_type) {
@@ -36,6 +48,7 @@ std::vector<Positionsf> Rollout(const LearnedSimulator& model, const std::vector
   for (size_t t = C; t + 1 < frames.size(); ++t) {
     const std::vector<Positionsf> history(out.end() - (C + 1), out.end());
     out.push_back(PredictNext(model, history, frames[t + 1], particle_type));
+    if (Diverged(model, out.back())) break;
   }
   return out;
 }

@@ -15,7 +15,8 @@ namespace grain {
 template <class Fn>
 void ForEachTile(Eigen::Index rows, Fn&& fn) {
   const Eigen::Index tiles = (rows + kTileRows - 1) / kTileRows;
-#pragma omp parallel for schedule(static)
+  // An explicit team size: with OMP_DYNAMIC the runtime could otherwise pick fewer threads.
+#pragma omp parallel for schedule(static) num_threads(omp_get_max_threads())
   for (Eigen::Index t = 0; t < tiles; ++t) {
     fn(t * kTileRows, std::min(kTileRows, rows - t * kTileRows), omp_get_thread_num());
   }

@@ -83,6 +83,9 @@ TEST(SweepTest, AnUnknownAxisKeyOrModeOrValueIsAnErrorThatNamesIt) {
   ExpectError("sweep: {axes: {train.loss: [l2]}}", "granular or granular_rigid");
   ExpectError("sweep: {axes: {model.K: 4}}", "expects a non-empty list");
   ExpectError("sweep: {bases: {}}", "unknown key 'sweep.bases'");
+  // Values of the wrong shape are errors of the file, not crashes.
+  ExpectError("sweep: {mode: [grid]}", "malformed sweep");
+  ExpectError("sweep: {base: {model: {K: 2}}, axes: {model.K.x: [1]}}", "malformed sweep");
 }
 
 }  // namespace

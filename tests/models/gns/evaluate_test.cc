@@ -74,5 +74,15 @@ TEST(EvaluateTest, SeriesCoverEveryPredictedFrameAndHorizonsIndexThem) {
   EXPECT_GT(result.final_w2, 0);
 }
 
+TEST(EvaluateTest, ARolloutThatDivergesIsRecordedFailedNotACrash) {
+  const Cup cup{CupConfig{}};
+  const Trajectory truth = CupTrajectory(cup, 40);
+  LearnedSimulator model = SmallModel();
+  model.acc_std = Eigen::Vector3d::Constant(1e6);  // accelerations of kilometres per frame
+  const RolloutEvaluation result = EvaluateRollout(model, truth, EvaluationOptions{}, &cup);
+  EXPECT_EQ(result.status, "failed");
+  EXPECT_NE(result.reason.find("diverged at step 1"), std::string::npos) << result.reason;
+}
+
 }  // namespace
 }  // namespace grain

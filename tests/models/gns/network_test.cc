@@ -184,7 +184,7 @@ TEST(NetworkTest, SplitFirstLayerEqualsTheConcatenatedMessageNetwork) {
   EXPECT_EQ((untaped - split).cwiseAbs().maxCoeff(), 0.0);
 }
 
-TEST(NetworkTest, TwoThreadsGiveTheSameForwardAsOne) {
+TEST(NetworkTest, TwoThreadsGiveTheSameForwardAsOneAndTheSameGradientToRounding) {
   std::mt19937_64 generator(9);
   NetworkShape shape;
   shape.node_in = 9, shape.latent = 16, shape.hidden = 16, shape.K = 2;
@@ -203,6 +203,22 @@ TEST(NetworkTest, TwoThreadsGiveTheSameForwardAsOne) {
   // Each row is computed by one thread in the same order: the forward pass does not depend
   // on the thread count at all.
   EXPECT_EQ((one - two).cwiseAbs().maxCoeff(), 0.0f);
+  // The backward pass sums per-thread partial gradients over several tiles of nodes and of
+  // edges: the same gradient up to float rounding of the summation order.
+  const MatrixRows<float> d_out = Random(graph.nodes, 3, &generator).cast<float>();
+  NetworkParameters<float> grad[2] = {network.ZerosLike(), network.ZerosLike()};
+  for (int threads : {1, 2}) {
+    SetThreadCount(threads);
+    NetworkTape<float> tape;
+    NetworkForward(network, graph, nodes, edges, &tape);
+    NetworkBackward(network, graph, tape, d_out, &grad[threads - 1]);
+  }
+  SetThreadCount(1);
+  const auto relative = [](const MatrixRows<float>& a, const MatrixRows<float>& b) { return (a - b).norm() / b.norm(); };
+  EXPECT_LT(relative(grad[1].edge_update[0].weight[0], grad[0].edge_update[0].weight[0]), 1e-5);
+  EXPECT_LT(relative(grad[1].node_update[1].weight[0], grad[0].node_update[1].weight[0]), 1e-5);
+  EXPECT_LT(relative(grad[1].edge_encoder.weight[1], grad[0].edge_encoder.weight[1]), 1e-5);
+  EXPECT_LT(relative(grad[1].node_encoder.weight[0], grad[0].node_encoder.weight[0]), 1e-5);
 }
 
 TEST(NetworkTest, DefaultShapeTakesThePapersNodeInputOf25) {
