@@ -42,6 +42,7 @@ add_subdirectory(formats)
 add_subdirectory(metrics)
 add_subdirectory(scene)
 add_subdirectory(models)
+add_subdirectory(planning)
 add_subdirectory(runner)
 
 if(GRAIN_BUILD_TESTS)

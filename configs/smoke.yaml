@@ -32,3 +32,17 @@ sweep:
   axes:
     train.loss: [granular, granular_rigid]
     model.K: [1, 2]
+# Planning (paper Sec. IV-C) on one test case with one seed: CMA-ES through the base GNS
+# over the smoke horizon (60 frames, 6 via-points), a few iterations; then the MPM
+# executes the plan.
+planning:
+  cases: 1
+  seeds: 1
+  planners: cmaes
+  dynamics: gns
+  problem:
+    horizon: 60
+  planner:
+    population: 8
+    iterations: 5
+    budget: 41

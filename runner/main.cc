@@ -1,12 +1,14 @@
 // The `grain` command line (CLI11). Bad input of any kind ends with a message on stderr
 // and exit code 2 (DESIGN.md, "Errors").
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <string>
 #include <vector>
 
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 
 #include "common/build_info.h"
 #include "common/error.h"
@@ -15,6 +17,7 @@
 #include "runner/config.h"
 #include "runner/metric_command.h"
 #include "runner/model_commands.h"
+#include "runner/plan_stages.h"
 #include "runner/run_command.h"
 #include "runner/study_config.h"
 
@@ -118,6 +121,25 @@ int Main(int argc, char** argv) {
   evaluate->add_option("--study", model_request.study, "the study whose cup counts leakage (default: the paper's)");
   evaluate->add_option("--out", model_request.out, "folder for summary.json and the rollouts")->required();
 
+  // grain plan: one plan by hand.
+  CLI::App* plan = app.add_subcommand("plan", "plan one cup trajectory toward a target (CMA-ES, NLopt)");
+  PlanInputs plan_inputs;
+  std::string plan_study, plan_out, plan_method = "cmaes", plan_dynamics;
+  std::vector<std::string> plan_sets;
+  uint64_t plan_seed = 1;
+  plan->add_option("dataset", plan_inputs.dataset, "dataset folder (its targets split and start state)")->required();
+  plan->add_option("--study", plan_study, "the study: scene, simulator and its planning section")->required();
+  plan->add_option("--case", plan_inputs.target_case, "the targets split's trajectory whose final sand is the target");
+  plan->add_option("--target", plan_inputs.target_file, "a target sand distribution instead, .npy [N, 3]");
+  plan->add_option("--checkpoint", plan_inputs.checkpoint, "plan through this GNS checkpoint");
+  plan->add_option("--dynamics", plan_dynamics, "mpm: plan through the simulator itself");
+  plan->add_option("--planner", plan_method, "cmaes or nlopt:<ALGORITHM> (default cmaes)");
+  plan->add_option("--seed", plan_seed, "planner seed (default 1)");
+  plan->add_option("--set", plan_sets, "override a study key: --set planning.planner.budget=100")
+      ->type_name("KEY=VALUE")
+      ->take_all();
+  plan->add_option("--out", plan_out, "a new folder for summary.json and the final sand")->required();
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {
@@ -133,7 +155,7 @@ int Main(int argc, char** argv) {
       if (word.empty() || word[0] == '-') continue;
       if (app.get_subcommands([&](CLI::App* c) { return c->get_name() == word; }).empty()) {
         std::cerr << "grain: error: unknown command '" << word
-                  << "'; valid commands: run, train, rollout, evaluate, metric, config (see grain --help)" << std::endl;
+                  << "'; valid commands: run, train, rollout, evaluate, plan, metric, config (see grain --help)" << std::endl;
         return kUserErrorExit;
       }
       break;
@@ -155,6 +177,34 @@ int Main(int argc, char** argv) {
       std::cout << RunMetric(request) << std::endl;
       if (!std::cout) throw UserError("cannot write the result to standard output");
       return 0;
+    }
+    if (plan->parsed()) {
+      if (plan_dynamics.empty() == plan_inputs.checkpoint.empty()) {
+        throw UserError("give the dynamics: --checkpoint MODEL.safetensors or --dynamics mpm");
+      }
+      if (!plan_dynamics.empty() && plan_dynamics != "mpm") {
+        throw UserError("--dynamics " + plan_dynamics + ": valid: mpm (or give --checkpoint for a GNS)");
+      }
+      plan_inputs.mpm = plan_dynamics == "mpm";
+      const StudyFile file = LoadStudy(plan_study, plan_sets);
+      PlannerConfig planner = file.planning.planner;
+      planner.method = plan_method;
+      planner.seed = plan_seed;
+      std::string why;
+      if (!planner.IsValid(&why)) throw UserError("--planner: " + why);
+      std::error_code error;
+      if (std::filesystem::exists(plan_out, error) && !std::filesystem::is_empty(plan_out, error)) {
+        throw UserError("--out " + plan_out + ": already exists; give a new folder");
+      }
+      std::filesystem::create_directories(plan_out);
+      const std::string text = RunPlan(file.study, file.planning, planner, plan_inputs, plan_out);
+      std::ofstream(std::filesystem::path(plan_out) / "summary.json") << text << "\n";
+      const auto summary = nlohmann::json::parse(text);
+      std::cout << plan_out << "/summary.json: " << summary["status"].get<std::string>()
+                << ", S_eps(target, initial state) " << summary["sinkhorn_initial_state"]
+                << ", initial trajectory " << summary["sinkhorn_initial_trajectory"] << ", optimal "
+                << summary["sinkhorn_optimal"] << ", " << summary["rollouts"] << " rollouts" << std::endl;
+      return summary["status"] == "ok" ? 0 : 1;
     }
     if (train->parsed()) return RunTrainCommand(model_request);
     if (rollout->parsed()) return RunRolloutCommand(model_request);

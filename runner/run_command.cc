@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <thread>
 
 #include <nlohmann/json.hpp>
@@ -25,7 +26,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-const std::vector<std::string> kStages = {"simulate", "dataset", "train", "evaluate"};
+const std::vector<std::string> kStages = {"simulate", "dataset", "train", "evaluate", "plan", "execute"};
 
 // Checks that need the simulator: a scene the sand can start in.
 void ValidateStudy(const StudyConfig& study, const std::string& path) {
@@ -48,6 +49,17 @@ void WriteText(const fs::path& path, const std::string& text) {
 
 }  // namespace
 
+namespace {
+struct PlanningFile {
+  PlanningSection planning;
+  bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
+  template <class Self, class Visitor>
+  static void Fields(Self& self, Visitor& v) {
+    v.Section("planning", self.planning, "planning");
+  }
+};
+}  // namespace
+
 StudyFile LoadStudy(const std::string& path, const std::vector<std::string>& sets) {
   // The sweep is read apart from the rest (its axes are key paths, not fixed fields).
   ConfigOrigin origin;
@@ -56,15 +68,35 @@ StudyFile LoadStudy(const std::string& path, const std::vector<std::string>& set
   file.has_sweep = root["sweep"].IsDefined();
   if (file.has_sweep) file.sweep_node = YAML::Clone(root["sweep"]);
   root.remove("sweep");
+  // The planning section needs the planning module's structs; read it apart too.
+  file.has_planning = root["planning"].IsDefined();
+  if (file.has_planning) {
+    // Bound under its own key, so that messages name planning.<key>.
+    YAML::Node only(YAML::NodeType::Map);
+    only["planning"] = root["planning"];
+    file.planning = BindConfig<PlanningFile>(only, origin).planning;
+    root.remove("planning");
+  }
   file.study = BindConfig<StudyConfig>(root, origin);
   file.sweep = ExpandSweep(file.sweep_node, origin);
+  if (file.has_planning && file.planning.dynamics == "gns" && !file.has_sweep) {
+    throw UserError(path + ": planning.dynamics gns plans with the sweep's base model, and the study has no sweep "
+                           "(add one, or plan with dynamics: mpm)");
+  }
+  if (file.has_planning && file.planning.problem.horizon > file.study.simulator.frames &&
+      file.planning.dynamics == "gns") {
+    // The GNS can roll out longer than it was trained on, but the paper plans over the
+    // training horizon; say so rather than guess.
+    throw UserError(path + ": planning.problem.horizon " + std::to_string(file.planning.problem.horizon) +
+                    " is longer than simulator.frames " + std::to_string(file.study.simulator.frames));
+  }
   return file;
 }
 
 int RunStudy(const RunRequest& request) {
   for (const std::string& stage : request.force) {
     if (std::find(kStages.begin(), kStages.end(), stage) == kStages.end()) {
-      throw UserError("--force " + stage + ": unknown stage; valid stages: simulate, dataset, train, evaluate");
+      throw UserError("--force " + stage + ": unknown stage; valid stages: simulate, dataset, train, evaluate, plan, execute");
     }
   }
   const StudyFile file = LoadStudy(request.study_path, request.sets);
@@ -85,6 +117,15 @@ int RunStudy(const RunRequest& request) {
   if (has_sweep) {
     graph.emplace_back("train", &train);
     graph.emplace_back("evaluate", &evaluate);
+  }
+  const std::vector<StageJob> plan = file.has_planning
+                                         ? PlanJobs(study, file.planning, sweep, train, dataset.front(), store)
+                                         : std::vector<StageJob>{};
+  const std::vector<StageJob> execute =
+      file.has_planning ? ExecuteJobs(study, file.planning, plan, store) : std::vector<StageJob>{};
+  if (file.has_planning) {
+    graph.emplace_back("plan", &plan);
+    graph.emplace_back("execute", &execute);
   }
 
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
@@ -116,6 +157,11 @@ int RunStudy(const RunRequest& request) {
     YAML::Emitter sweep_text;
     sweep_text << YAML::BeginMap << YAML::Key << "sweep" << YAML::Value << sweep_node << YAML::EndMap;
     study_yaml += std::string(sweep_text.c_str()) + "\n";
+  }
+  if (file.has_planning) {
+    study_yaml += "planning:\n";
+    std::stringstream planning_yaml(ConfigToYaml(file.planning));
+    for (std::string line; std::getline(planning_yaml, line);) study_yaml += "  " + line + "\n";
   }
   WriteText(study_folder / "study.yaml", study_yaml);
   std::string overrides;
@@ -177,6 +223,15 @@ int RunStudy(const RunRequest& request) {
                         {"evaluate", store.StagePath("evaluate", evaluate[p].hash)}});
     }
     record["sweep"] = {{"mode", sweep.mode}, {"axes", sweep.axis_keys}, {"models", models}};
+  }
+  if (file.has_planning) {
+    nlohmann::ordered_json plans = nlohmann::json::array();
+    for (size_t p = 0; p < plan.size(); ++p) {
+      plans.push_back({{"label", plan[p].label},
+                       {"plan", store.StagePath("plan", plan[p].hash)},
+                       {"execute", store.StagePath("execute", execute[p].hash)}});
+    }
+    record["planning"] = {{"dynamics", file.planning.dynamics}, {"plans", plans}};
   }
   WriteText(study_folder / "run.json", record.dump(1) + "\n");
   std::printf("%s\n", (study_folder / "run.json").string().c_str());

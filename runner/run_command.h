@@ -5,6 +5,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "runner/plan_stages.h"
 #include "runner/study_config.h"
 #include "runner/sweep.h"
 
@@ -26,6 +27,8 @@ struct StudyFile {
   bool has_sweep = false;
   YAML::Node sweep_node;  // as written (with --set overrides applied)
   Sweep sweep;
+  bool has_planning = false;
+  PlanningSection planning;
 };
 // Throws UserError for a bad file, key or value (runner/config.h).
 StudyFile LoadStudy(const std::string& path, const std::vector<std::string>& sets);

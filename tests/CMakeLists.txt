@@ -46,3 +46,10 @@ add_executable(write_gns_case oracle/write_gns_case.cc)
 target_link_libraries(write_gns_case PRIVATE grain_gns grain_formats)
 add_test(NAME GnsTorchOracle.AccelerationsAndLossGradientsMatchPyTorch
          COMMAND sh -c "d=$(mktemp -d) && $<TARGET_FILE:write_gns_case> $d && /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/oracle/gns_torch_oracle.py $d; r=$?; rm -rf $d; exit $r")
+
+grain_test(planning_cmaes_test planning/cmaes_test.cc)
+target_link_libraries(planning_cmaes_test PRIVATE grain_planning)
+grain_test(planning_planner_test planning/planner_test.cc)
+target_link_libraries(planning_planner_test PRIVATE grain_planning)
+grain_test(planning_mpm_planning_test planning/mpm_planning_test.cc)
+target_link_libraries(planning_mpm_planning_test PRIVATE grain_planning)

@@ -21,7 +21,8 @@ namespace fs = std::filesystem;
 // The smoke study made smaller still: 5 + 10 frames, 20 optimiser steps per model.
 const char* kTiny =
     " --set simulator.settle_frames=5 --set simulator.frames=10 --set sweep.base.train.steps=20"
-    " --set sweep.base.train.steps_per_epoch=10";
+    " --set sweep.base.train.steps_per_epoch=10 --set planning.problem.horizon=6"
+    " --set planning.planner.iterations=1 --set planning.planner.budget=9";
 
 class RunTest : public testing::TempDirTest {
  protected:
@@ -133,9 +134,9 @@ TEST_F(RunTest, BadStudyFilesStopBeforeAnyWorkNamingTheKey) {
     EXPECT_NE(outcome.err.find(c.expected), std::string::npos) << c.text << outcome.err;
     EXPECT_FALSE(fs::exists(Path("out"))) << "work started for " << c.text;
   }
-  const testing::Outcome unknown_stage = Run("run " + Study() + " --out " + Path("out") + " --force plan");
+  const testing::Outcome unknown_stage = Run("run " + Study() + " --out " + Path("out") + " --force render");
   EXPECT_EQ(unknown_stage.exit_code, 2);
-  EXPECT_NE(unknown_stage.err.find("valid stages: simulate, dataset, train, evaluate"), std::string::npos)
+  EXPECT_NE(unknown_stage.err.find("valid stages: simulate, dataset, train, evaluate, plan, execute"), std::string::npos)
       << unknown_stage.err;
   // A sweep axis naming a key the model does not have.
   const testing::Outcome axis = Run("run " + Study() + " --out " + Path("out") + " --set sweep.axes.model.Kx=[1]");
@@ -182,6 +183,19 @@ TEST_F(RunTest, ASweepTrainsAndEvaluatesEachPointAndAChangedAxisRetrainsOnlyItsM
   EXPECT_EQ(summary["name"], "K=1");
   EXPECT_GT(summary["splits"]["test"]["mean_sinkhorn"].get<double>(), 0);
   EXPECT_TRUE(fs::exists(fs::path(run["sweep"]["models"][2]["train"].get<std::string>()) / "model.safetensors"));
+  // Planning through the base model, then the plan executed in the MPM: Table I's columns.
+  EXPECT_NE(first.err.find("plan: 1 jobs, 0 already in the store, 1 ok"), std::string::npos) << first.err;
+  EXPECT_NE(first.err.find("execute: 1 jobs, 0 already in the store, 1 ok"), std::string::npos) << first.err;
+  const nlohmann::json plan =
+      testing::ReadJson((fs::path(run["planning"]["plans"][0]["plan"].get<std::string>()) / "summary.json").string());
+  for (const char* column : {"sinkhorn_initial_state", "sinkhorn_initial_trajectory", "sinkhorn_optimal"}) {
+    EXPECT_TRUE(plan[column].is_number()) << column;
+  }
+  EXPECT_LE(plan["J_optimal"].get<double>(), plan["J_initial"].get<double>());  // never worse than the start
+  EXPECT_EQ(plan["dense"].size(), 7u);  // frames 0..6 of the tiny horizon
+  const nlohmann::json executed =
+      testing::ReadJson((fs::path(run["planning"]["plans"][0]["execute"].get<std::string>()) / "summary.json").string());
+  EXPECT_TRUE(executed["sinkhorn_executed_optimal"].is_number());
   // One more K value: only that model is trained and evaluated.
   const testing::Outcome second = Run("--threads 1 run " + Study() + " --out " + out + kTiny +
                                       " --set sweep.axes.model.K=[1,2,3]");

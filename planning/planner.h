@@ -1,0 +1,70 @@
+#pragma once
+// Planners of a PlanningProblem (issue 5): CMA-ES (the paper's), any derivative-free NLopt
+// algorithm, on the same rollout budget, and the via-point fit that starts them from a
+// dense trajectory.
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "common/fields.h"
+#include "planning/cmaes.h"
+#include "planning/problem.h"
+
+namespace grain {
+
+struct PlannerConfig {
+  std::string method = "cmaes";  // cmaes, or nlopt:<ALGORITHM> (e.g. nlopt:LN_BOBYQA)
+  int population = 20;           // CMA-ES lambda
+  double sigma0 = 1.5;           // CMA-ES initial step, scaled units
+  int iterations = 150;          // CMA-ES iterations
+  long long budget = 3000;       // rollouts at most (the paper: 20 x 150)
+  uint64_t seed = 1;
+
+  bool IsValid(std::string* why) const;
+  template <class Self, class Visitor>
+  static void Fields(Self& self, Visitor& v) {
+    v.Field("method", self.method, "cmaes or nlopt:<ALGORITHM> (a derivative-free NLopt algorithm)");
+    v.Field("population", self.population, "CMA-ES population lambda", Bounds::AtLeast(2));
+    v.Field("sigma0", self.sigma0, "CMA-ES initial step size (scaled units)", Bounds::Positive());
+    v.Field("iterations", self.iterations, "CMA-ES iterations", Bounds::AtLeast(1));
+    v.Field("budget", self.budget, "rollouts at most, the start included", Bounds::AtLeast(1));
+    v.Field("seed", self.seed, "seed of the planner", Bounds::AtLeast(0));
+  }
+};
+
+// Derivative-free NLopt algorithms by name ("LN_BOBYQA", ...).
+std::vector<std::string> NloptAlgorithms();
+
+struct PlanRecord {            // one iteration (CMA-ES) or one evaluation (NLopt)
+  int iteration = 0;
+  double best = 0, median = 0;  // of this population (NLopt: of this evaluation)
+  double best_so_far = 0;
+  double sigma = 0, condition = 0;  // CMA-ES only
+  long long rollouts = 0;
+  double seconds = 0;
+};
+
+struct PlanResult {
+  Eigen::VectorXd z;            // the best feasible decision vector
+  PlanCost cost;                // its cost
+  bool feasible = false;        // within the bounds and rate limits
+  long long rollouts = 0;
+  double seconds = 0;
+  std::string stop;
+  std::vector<PlanRecord> history;
+};
+
+// Plans from z0, first projected onto the feasible set (ProjectFeasible; it counts as the
+// first rollout), so the result is feasible unless every rollout failed. Populations are evaluated
+// in parallel over the threads.
+PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const PlannerConfig& config);
+
+// The via-points whose PCHIP trajectory is closest (least squares over frames 0..H) to
+// `dense` (at least H + 1 poses), within the bounds, by Ceres (Levenberg-Marquardt through
+// the PCHIP decoder), from `start` (default: the dense poses at the knots). Returns the
+// scaled vector.
+Eigen::VectorXd FitViaPoints(const PlanningProblem& problem, const std::vector<CupPose>& dense,
+                             const Eigen::VectorXd* start = nullptr);
+
+}  // namespace grain
