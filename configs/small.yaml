@@ -42,3 +42,17 @@ sweep:
     model.control_inputs: [true, false]
     model.K: [1, 2, 4, 5, 6, 8, 10]
     model.C: [1, 2, 3, 4, 5]
+# Table I: the four test cases, five planner seeds each, CMA-ES with the paper's settings
+# (population 20, sigma0 1.5, 150 iterations) through the base model over 300 frames.
+planning:
+  cases: 4
+  seeds: 5
+  planners: cmaes
+  dynamics: gns
+  problem:
+    horizon: 300
+  planner:
+    population: 20
+    sigma0: 1.5
+    iterations: 150
+    budget: 3001

@@ -43,7 +43,7 @@ std::vector<std::string> NloptAlgorithms() {
 
 bool PlannerConfig::IsValid(std::string* why) const {
   if (!FieldsValid(*this, why)) return false;
-  if (method == "cmaes") return true;
+  if (method == "cmaes" || method == "ceres") return true;
   if (method.rfind("nlopt:", 0) == 0) {
     const std::string name = method.substr(6);
     const std::vector<std::string> valid = NloptAlgorithms();
@@ -55,9 +55,139 @@ bool PlannerConfig::IsValid(std::string* why) const {
     }
     return false;
   }
-  if (why) *why = "method must be cmaes or nlopt:<ALGORITHM> (got '" + method + "')";
+  if (why) *why = "method must be cmaes, ceres or nlopt:<ALGORITHM> (got '" + method + "')";
   return false;
 }
+
+// The Ceres planner's residuals (issue 5): for each final sand particle sqrt(alpha / N)
+// (x_i - T_i), T_i its barycentric target under the entropic transport plan of
+// S_eps(sand, target) (from the Sinkhorn potentials at eps = blur^p, recomputed at every
+// evaluation, held fixed for the Jacobian's differences); sqrt(2 beta) x the dense poses'
+// second differences; sqrt(2 rate_penalty) x each knot step's excess over its rate limit.
+// Half the squared norm is then about J (S_eps ~ OT_eps ~ sum |x_i - T_i|^2 / 2N for p = 2).
+class TransportResiduals : public ceres::CostFunction {
+ public:
+  TransportResiduals(const PlanningProblem& problem, int sand, long long* rollouts)
+      : problem_(problem), sand_(sand), rollouts_(rollouts) {
+    const PlanningConfig& c = problem.config();
+    set_num_residuals(3 * sand + 2 * (c.horizon - 1) + 2 * c.via_points);
+    mutable_parameter_block_sizes()->push_back(problem.dimension());
+  }
+
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+    const int n = problem_.dimension();
+    const Eigen::VectorXd z = Eigen::Map<const Eigen::VectorXd>(parameters[0], n);
+    const Positionsd sand = problem_.dynamics().FinalSand(problem_.Dense(z));
+    ++*rollouts_;
+    if (sand.rows() != sand_) return false;  // the rollout failed: Ceres shortens the step
+    const Positionsd targets = BarycentricTargets(sand);
+    Eigen::Map<Eigen::VectorXd> r(residuals, num_residuals());
+    r = Residuals(z, sand, targets);
+    if (jacobians == nullptr || jacobians[0] == nullptr) return true;
+    // Forward differences, the rollouts in parallel; a step away from a bound it touches.
+    const Eigen::VectorXd upper = problem_.Upper();
+    Eigen::MatrixXd J(num_residuals(), n);
+    bool ok = true;
+#pragma omp parallel for schedule(dynamic)
+    for (int k = 0; k < n; ++k) {
+      Eigen::VectorXd moved = z;
+      const double h = moved(k) + kStep <= upper(k) ? kStep : -kStep;
+      moved(k) += h;
+      const Positionsd s = problem_.dynamics().FinalSand(problem_.Dense(moved));
+      if (s.rows() != sand_) {
+#pragma omp atomic write
+        ok = false;
+        continue;
+      }
+      J.col(k) = (Residuals(moved, s, targets) - r) / h;
+    }
+    *rollouts_ += n;
+    if (!ok) return false;
+    Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(jacobians[0], num_residuals(), n) = J;
+    return true;
+  }
+
+ private:
+  static constexpr double kStep = 1e-2;  // scaled units: 0.03 rad, 1.1 mm
+
+  Positionsd BarycentricTargets(const Positionsd& sand) const {
+    const SinkhornOptions& options = problem_.config().sinkhorn;
+    const Positionsd& target = problem_.target();
+    const SinkhornResult result = SinkhornDivergence(sand, target, options);
+    const double epsilon = std::pow(options.blur, options.p);
+    const double log_b = -std::log(static_cast<double>(target.rows()));
+    Positionsd out(sand.rows(), 3);
+#pragma omp parallel for schedule(static)
+    for (Eigen::Index i = 0; i < sand.rows(); ++i) {
+      // pi_ij is proportional to b_j exp((g_j - C_ij) / eps) along row i.
+      Eigen::VectorXd logits(target.rows());
+      for (Eigen::Index j = 0; j < target.rows(); ++j) {
+        const double d2 = (sand.row(i) - target.row(j)).squaredNorm();
+        const double cost = options.p == 2 ? 0.5 * d2 : std::sqrt(d2);
+        logits(j) = log_b + (result.g_ab(j) - cost) / epsilon;
+      }
+      const double top = logits.maxCoeff();
+      const Eigen::VectorXd w = (logits.array() - top).exp();
+      out.row(i) = (w.transpose() * target) / w.sum();
+    }
+    return out;
+  }
+
+  Eigen::VectorXd Residuals(const Eigen::VectorXd& z, const Positionsd& sand, const Positionsd& targets) const {
+    const PlanningConfig& c = problem_.config();
+    Eigen::VectorXd r(num_residuals());
+    const double scale = std::sqrt(c.alpha / sand_);
+    Eigen::Index row = 0;
+    for (Eigen::Index i = 0; i < sand.rows(); ++i) {
+      for (int d = 0; d < 3; ++d) r(row++) = scale * (sand(i, d) - targets(i, d));
+    }
+    const std::vector<CupPose> poses = problem_.Dense(z);
+    const double smooth = std::sqrt(2 * c.beta);
+    for (size_t t = 2; t < poses.size(); ++t) {
+      r(row++) = smooth * (poses[t].rotation - 2 * poses[t - 1].rotation + poses[t - 2].rotation);
+      r(row++) = smooth * (poses[t].translation - 2 * poses[t - 1].translation + poses[t - 2].translation);
+    }
+    const double rate = std::sqrt(2 * c.rate_penalty);
+    const double limits[2] = {c.max_rotation_step / c.rotation_scale, c.max_translation_step / c.translation_scale};
+    for (int channel = 0; channel < 2; ++channel) {
+      double previous = 0;
+      for (int k = 0; k < c.via_points; ++k) {
+        const double value = z(channel * c.via_points + k);
+        r(row++) = rate * std::max(0.0, std::abs(value - previous) - limits[channel]);
+        previous = value;
+      }
+    }
+    return r;
+  }
+
+  const PlanningProblem& problem_;
+  int sand_;
+  long long* rollouts_;
+};
+
+class RecordIterations : public ceres::IterationCallback {
+ public:
+  RecordIterations(PlanResult* result, std::chrono::steady_clock::time_point start, long long budget)
+      : result_(result), start_(start), budget_(budget) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& summary) override {
+    PlanRecord record;
+    record.iteration = summary.iteration;
+    record.best = record.median = 2 * summary.cost;  // ~J
+    record.best_so_far = result_->cost.J;
+    record.rollouts = result_->rollouts;
+    record.seconds = Since(start_);
+    result_->history.push_back(record);
+    // The next iteration's Jacobian and step would pass the budget.
+    return result_->rollouts + static_cast<long long>(2 * kDimensionHint) > budget_ ? ceres::SOLVER_TERMINATE_SUCCESSFULLY
+                                                                                 : ceres::SOLVER_CONTINUE;
+  }
+  static constexpr int kDimensionHint = 12;
+
+ private:
+  PlanResult* result_;
+  std::chrono::steady_clock::time_point start_;
+  long long budget_;
+};
 
 PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const PlannerConfig& config) {
   std::string why;
@@ -120,6 +250,28 @@ PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const
       result.history.push_back({it.iteration, it.best, it.median, std::min(it.best_so_far, result.cost.J), it.sigma,
                                 it.condition, it.evaluations + 1, it.seconds});
     }
+  } else if (config.method == "ceres") {
+    Eigen::VectorXd z = start_z;
+    const int sand = static_cast<int>(problem.target().rows());
+    ceres::Problem ceres_problem;
+    ceres_problem.AddResidualBlock(new TransportResiduals(problem, sand, &result.rollouts), nullptr, z.data());
+    for (int i = 0; i < problem.dimension(); ++i) {
+      ceres_problem.SetParameterLowerBound(z.data(), i, lower(i));
+      ceres_problem.SetParameterUpperBound(z.data(), i, upper(i));
+    }
+    ceres::Solver::Options options;
+    options.linear_solver_type = ceres::DENSE_QR;
+    options.max_num_iterations = static_cast<int>(std::max<long long>(1, (budget - 1) / (problem.dimension() + 2)));
+    options.num_threads = 1;
+    RecordIterations callback(&result, start, budget);
+    options.callbacks.push_back(&callback);
+    ceres::Solver::Summary summary;
+    ceres::Solve(options, &ceres_problem, &summary);
+    result.stop = ceres::TerminationTypeToString(summary.termination_type);
+    // The penalty leaves the rate limits nearly met; the returned plan meets them exactly.
+    const Eigen::VectorXd feasible = problem.ProjectFeasible(z);
+    consider(feasible, problem.Evaluate(feasible));
+    ++result.rollouts;
   } else {
     const std::string name = config.method.substr(6);
     nlopt::opt opt(static_cast<nlopt::algorithm>(nlopt_algorithm_from_string(name.c_str())),

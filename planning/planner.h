@@ -14,7 +14,8 @@
 namespace grain {
 
 struct PlannerConfig {
-  std::string method = "cmaes";  // cmaes, or nlopt:<ALGORITHM> (e.g. nlopt:LN_BOBYQA)
+  std::string method = "cmaes";  // cmaes, ceres (Levenberg-Marquardt on transport residuals),
+                                 // or nlopt:<ALGORITHM> (e.g. nlopt:LN_BOBYQA)
   int population = 20;           // CMA-ES lambda
   double sigma0 = 1.5;           // CMA-ES initial step, scaled units
   int iterations = 150;          // CMA-ES iterations
@@ -24,7 +25,7 @@ struct PlannerConfig {
   bool IsValid(std::string* why) const;
   template <class Self, class Visitor>
   static void Fields(Self& self, Visitor& v) {
-    v.Field("method", self.method, "cmaes or nlopt:<ALGORITHM> (a derivative-free NLopt algorithm)");
+    v.Field("method", self.method, "cmaes, ceres, or nlopt:<ALGORITHM> (a derivative-free NLopt algorithm)");
     v.Field("population", self.population, "CMA-ES population lambda", Bounds::AtLeast(2));
     v.Field("sigma0", self.sigma0, "CMA-ES initial step size (scaled units)", Bounds::Positive());
     v.Field("iterations", self.iterations, "CMA-ES iterations", Bounds::AtLeast(1));

@@ -114,6 +114,7 @@ void ExpectRecovers(const std::string& method, long long budget, double toleranc
 }
 
 TEST(PlannerTest, CmaesRecoversKnownViaPointsOnASmoothSyntheticDynamics) { ExpectRecovers("cmaes", 6000, 1e-3); }
+TEST(PlannerTest, CeresOnTransportResidualsRecoversKnownViaPoints) { ExpectRecovers("ceres", 400, 1e-3); }
 TEST(PlannerTest, NloptBobyqaRecoversKnownViaPoints) { ExpectRecovers("nlopt:LN_BOBYQA", 3000, 1e-3); }
 TEST(PlannerTest, NloptCobylaWithRateConstraintsRecoversKnownViaPoints) { ExpectRecovers("nlopt:LN_COBYLA", 4000, 1e-3); }
 
