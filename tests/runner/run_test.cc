@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "formats/dataset.h"
+#include "formats/npy.h"
 #include "tests/test_util.h"
 
 namespace grain {
@@ -261,6 +262,30 @@ TEST_F(RunTest, TrainRolloutAndEvaluateRunByHandAndRejectBadInputs) {
   const testing::Outcome index = Run("rollout " + checkpoint + " " + dataset + " --index 5 --out " + Path("r2.h5"));
   EXPECT_EQ(index.exit_code, 2);
   EXPECT_NE(index.err.find("valid: 0..0"), std::string::npos) << index.err;
+}
+
+TEST_F(RunTest, PlanByHandRejectsABadTargetPlannerOrBudgetWithExit2) {
+  const std::string out = Path("out");
+  ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + out + kTiny).exit_code, 0);
+  const std::string dataset = (fs::path(out) / "studies/smoke/dataset").string();
+  const std::string base = "plan " + dataset + " --study " + Study() + " --dynamics mpm" + kTiny;
+  // A target of 5 particles: the scene has hundreds.
+  Positionsd five(5, 3);
+  five.setZero();
+  WritePositions(Path("five.npy"), five);
+  const testing::Outcome target = Run(base + " --target " + Path("five.npy") + " --out " + Path("p1"));
+  EXPECT_EQ(target.exit_code, 2);
+  EXPECT_NE(target.err.find("has 5 sand particles; the scene has"), std::string::npos) << target.err;
+  const testing::Outcome planner = Run(base + " --planner nlopt:LN_NOPE --out " + Path("p2"));
+  EXPECT_EQ(planner.exit_code, 2);
+  EXPECT_NE(planner.err.find("valid: GN_DIRECT"), std::string::npos) << planner.err;
+  const testing::Outcome budget = Run(base + " --set planning.planner.budget=0 --out " + Path("p3"));
+  EXPECT_EQ(budget.exit_code, 2);
+  EXPECT_NE(budget.err.find("planning.planner.budget' must be >= 1"), std::string::npos) << budget.err;
+  // And a good one: the oracle planner through the MPM on the tiny horizon.
+  const testing::Outcome good = Run(base + " --out " + Path("p4"));
+  EXPECT_EQ(good.exit_code, 0) << good.err;
+  EXPECT_TRUE(testing::ReadJson(Path("p4/summary.json"))["sinkhorn_optimal"].is_number());
 }
 
 TEST_F(RunTest, ForcingAStageRedoesItAndTheStagesAfterIt) {
