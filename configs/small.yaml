@@ -42,8 +42,11 @@ sweep:
     model.control_inputs: [true, false]
     model.K: [1, 2, 4, 5, 6, 8, 10]
     model.C: [1, 2, 3, 4, 5]
-# Table I: the four test cases, five planner seeds each, CMA-ES with the paper's settings
-# (population 20, sigma0 1.5, 150 iterations) through the base model over 300 frames.
+# Table I: the four test cases, five planner seeds each, CMA-ES through the base model over
+# 300 frames. The paper's budget (population 20, 150 iterations: 3,000 rollouts) would take
+# about 400 hours here (a rollout of the base model is 30-45 s on one core; the paper
+# took 10 hours per seed on a V100), so small plans with 101 rollouts per seed (population
+# 10, 10 iterations, sigma0 0.5): about 13 hours on 2 cores (grain run --dry-run).
 planning:
   cases: 4
   seeds: 5
@@ -52,7 +55,7 @@ planning:
   problem:
     horizon: 300
   planner:
-    population: 20
-    sigma0: 1.5
-    iterations: 150
-    budget: 3001
+    population: 10
+    sigma0: 0.5
+    iterations: 10
+    budget: 101

@@ -184,8 +184,6 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
   return summary.dump(1);
 }
 
-namespace {
-
 // Particles of one trajectory of the study (sand and cup), for cost estimates.
 double StudyParticles(const StudyConfig& study) {
   MpmScene scene;
@@ -194,6 +192,8 @@ double StudyParticles(const StudyConfig& study) {
   return static_cast<double>(simulator.SampleSand().rows() +
                              simulator.cup().SurfaceParticles(study.scene.cup.particle_spacing).rows());
 }
+
+namespace {
 
 double CupParticles(const StudyConfig& study) {
   const Cup cup(study.scene.cup);
@@ -204,12 +204,12 @@ double CupParticles(const StudyConfig& study) {
 // particle, what R = 0.015 m gives at the smoke grid), at 70 GFLOP/s: a training step of
 // configs/small.yaml's base model runs at that rate on this machine, graph and features
 // included (bench/README.md).
+}  // namespace
+
 double ForwardSeconds(const ModelConfig& model, double particles) {
   const double per_particle = model.graph.max_neighbours > 0 ? model.graph.max_neighbours : 30;
   return NetworkForwardFlops(ShapeOf(model), particles, per_particle * particles) / 7e10;
 }
-
-}  // namespace
 
 std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, const StageJob& dataset,
                                 const Store& store) {

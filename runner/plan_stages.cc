@@ -12,6 +12,7 @@
 #include "models/gns/checkpoint.h"
 #include "models/gns/evaluate.h"
 #include "runner/config.h"
+#include "runner/model_stages.h"
 #include "runner/provenance.h"
 #include "scene/trajectory.h"
 
@@ -207,7 +208,18 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
       mpm ? "mpm " + ConfigToYaml(study.scene) + ConfigToYaml(study.simulator) : "gns " + train.front().hash;
   const std::string train_folder = mpm ? "" : store.StagePath("train", train.front().hash);
   const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
-  (void)sweep;
+  // One rollout on one core: the base GNS per frame, or the MPM's particle-substeps at the
+  // ~3 M per second bench/README.md measures (settling included).
+  double rollout_seconds = 0;
+  if (mpm) {
+    MpmScene scene;
+    scene.scene = study.scene;
+    const MpmSimulator simulator(study.simulator, scene);
+    rollout_seconds = static_cast<double>(simulator.SampleSand().rows()) * simulator.substeps_per_frame() *
+                      (study.simulator.settle_frames + planning.problem.horizon + 1) / 3e6;
+  } else {
+    rollout_seconds = (planning.problem.horizon + 1) * ForwardSeconds(sweep.points.front().config.model, StudyParticles(study));
+  }
   for (int c = 0; c < cases; ++c) {
     for (const std::string& method : planning.Planners()) {
       for (int seed = 1; seed <= planning.seeds; ++seed) {
@@ -219,7 +231,7 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
         job.hash = ContentHash({"plan", ConfigToYaml(planning.problem), ConfigToYaml(planner), std::to_string(c),
                                 dataset.hash, dynamics_key, std::to_string(kStoreSchemaVersion)});
         job.label = "case " + std::to_string(c) + " " + method + " seed " + std::to_string(seed);
-        job.estimate_seconds = 0.1 * planner.budget;
+        job.estimate_seconds = rollout_seconds * planner.budget;
         job.run = [=](const std::string& folder) {
           PlanInputs inputs;
           inputs.dataset = dataset_folder;
@@ -248,13 +260,19 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
 std::vector<StageJob> ExecuteJobs(const StudyConfig& study, const PlanningSection& planning,
                                   const std::vector<StageJob>& plan, const Store& store) {
   std::vector<StageJob> jobs;
+  MpmScene scene;
+  scene.scene = study.scene;
+  const MpmSimulator simulator(study.simulator, scene);
+  // Two MPM runs (the optimal and the initial trajectory) at ~3 M particle-substeps/s.
+  const double estimate = 2.0 * static_cast<double>(simulator.SampleSand().rows()) * simulator.substeps_per_frame() *
+                          (study.simulator.settle_frames + planning.problem.horizon + 1) / 3e6;
   for (const StageJob& p : plan) {
     StageJob job;
     job.stage = "execute";
     job.hash = ContentHash({"execute", p.hash, ConfigToYaml(study.scene), ConfigToYaml(study.simulator),
                             ConfigToYaml(planning.problem.sinkhorn), std::to_string(kStoreSchemaVersion)});
     job.label = p.label;
-    job.estimate_seconds = 2;
+    job.estimate_seconds = estimate;
     const std::string plan_folder = store.StagePath("plan", p.hash);
     job.run = [=](const std::string& folder) { return ExecutePlan(study, planning, plan_folder, folder); };
     jobs.push_back(std::move(job));
