@@ -218,7 +218,7 @@ PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const
     options.sigma0 = config.sigma0;
     options.max_iterations = config.iterations;
     options.max_evaluations = budget - 1;
-    options.tol_fun = 0;
+    options.tol_fun = config.tolerance;
     options.tol_x = 1e-12;
     options.seed = config.seed;
     options.lower = lower;

@@ -20,6 +20,8 @@ struct PlannerConfig {
   double sigma0 = 1.5;           // CMA-ES initial step, scaled units
   int iterations = 150;          // CMA-ES iterations
   long long budget = 3000;       // rollouts at most (the paper: 20 x 150)
+  double tolerance = 1e-9;       // CMA-ES stops when J's recent best values and the current
+                                 // population lie within this range (0: never)
   uint64_t seed = 1;
 
   bool IsValid(std::string* why) const;
@@ -30,6 +32,7 @@ struct PlannerConfig {
     v.Field("sigma0", self.sigma0, "CMA-ES initial step size (scaled units)", Bounds::Positive());
     v.Field("iterations", self.iterations, "CMA-ES iterations", Bounds::AtLeast(1));
     v.Field("budget", self.budget, "rollouts at most, the start included", Bounds::AtLeast(1));
+    v.Field("tolerance", self.tolerance, "CMA-ES: stop when J is flat to within this (0: never)", Bounds::AtLeast(0));
     v.Field("seed", self.seed, "seed of the planner", Bounds::AtLeast(0));
   }
 };

@@ -135,6 +135,10 @@ int Main(int argc, char** argv) {
   plan->add_option("--dynamics", plan_dynamics, "mpm: plan through the simulator itself");
   plan->add_option("--planner", plan_method, "cmaes or nlopt:<ALGORITHM> (default cmaes)");
   plan->add_option("--seed", plan_seed, "planner seed (default 1)");
+  plan->add_option("--start", plan_inputs.start,
+                   "start from these scaled via-points (2 Q values: rotations / pi, then translations / 0.11) "
+                   "instead of the fitted sinusoidal training trajectory")
+      ->delimiter(',');
   plan->add_option("--set", plan_sets, "override a study key: --set planning.planner.budget=100")
       ->type_name("KEY=VALUE")
       ->take_all();

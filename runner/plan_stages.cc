@@ -118,8 +118,18 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
                     std::to_string(initial_sand.rows()) + " (a target must be a distribution of the same sand)");
   }
   const PlanningProblem problem(planning.problem, target, dynamics.get());
-  const std::vector<CupPose> initial_dense = InitialTrajectory(study, planning.problem.horizon);
-  const Eigen::VectorXd z0 = problem.ProjectFeasible(FitViaPoints(problem, initial_dense));
+  Eigen::VectorXd fitted;
+  if (inputs.start.empty()) {
+    fitted = FitViaPoints(problem, InitialTrajectory(study, planning.problem.horizon));
+  } else {
+    if (static_cast<int>(inputs.start.size()) != problem.dimension()) {
+      throw UserError("--start has " + std::to_string(inputs.start.size()) + " values; the problem has " +
+                      std::to_string(problem.dimension()) + " (via_points rotations / rotation_scale, then translations"
+                      " / translation_scale)");
+    }
+    fitted = Eigen::Map<const Eigen::VectorXd>(inputs.start.data(), problem.dimension());
+  }
+  const Eigen::VectorXd z0 = problem.ProjectFeasible(fitted);
   Positionsd initial_final, optimal_final;
   const PlanCost initial_cost = problem.Evaluate(z0, &initial_final);
   const PlanResult result = Plan(problem, z0, planner);

@@ -42,6 +42,8 @@ struct PlanInputs {
   std::string target_file; // .npy [N, 3] sand, instead of a targets case
   std::string checkpoint;  // GNS checkpoint (dynamics gns)
   bool mpm = false;        // dynamics: the MPM simulator of `study`
+  std::vector<double> start;  // a given start (2 Q scaled via-point values), instead of the
+                              // fitted sinusoidal training trajectory
 };
 
 // Plans one case; writes `folder`/plan.json-like summary text (returned) and the final sand
