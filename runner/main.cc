@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -231,6 +232,11 @@ int Main(int argc, char** argv) {
           text += std::string(out.c_str()) + "\n# sweep points (" + file.sweep.mode + "):";
           for (const SweepPoint& point : file.sweep.points) text += " " + point.name;
           text += "\n";
+        }
+        if (file.has_planning) {
+          text += "planning:\n";
+          std::stringstream planning(ConfigToYaml(file.planning));
+          for (std::string line; std::getline(planning, line);) text += "  " + line + "\n";
         }
       } else {
         throw UserError("unknown config schema '" + schema + "'; valid: metric, study");

@@ -16,7 +16,7 @@ namespace grain {
 struct PlanningSection {
   int cases = 0;                   // the first N trajectories of the targets split (0: all)
   int seeds = 5;                   // planner seeds 1..seeds
-  std::string planners = "cmaes";  // comma-separated methods (cmaes, nlopt:LN_BOBYQA, ...)
+  std::string planners = "cmaes";  // comma-separated methods (cmaes, ceres, nlopt:LN_BOBYQA)
   std::string dynamics = "gns";    // gns: the sweep's base model; mpm: the simulator (oracle)
   PlanningConfig problem;          // via-points, bounds, rate limits, alpha, beta, S_eps
   PlannerConfig planner;           // population, sigma0, iterations, budget (method and seed
@@ -27,7 +27,7 @@ struct PlanningSection {
   static void Fields(Self& self, Visitor& v) {
     v.Field("cases", self.cases, "planning test cases: the first N targets (0: all)", Bounds::AtLeast(0));
     v.Field("seeds", self.seeds, "planner seeds per case", Bounds::AtLeast(1));
-    v.Field("planners", self.planners, "comma-separated planners: cmaes, nlopt:<ALGORITHM>");
+    v.Field("planners", self.planners, "comma-separated planners: cmaes, ceres, nlopt:<ALGORITHM>");
     v.Field("dynamics", self.dynamics, "gns (the sweep's base model) or mpm (the simulator itself)");
     v.Section("problem", self.problem, "the planning problem");
     v.Section("planner", self.planner, "planner settings");
