@@ -51,11 +51,19 @@ class GnsDynamics : public Dynamics {
 
 class MpmDynamics : public Dynamics {
  public:
-  MpmDynamics(const MpmConfig& config, const MpmScene& scene) : simulator_(config, scene) {}
+  MpmDynamics(const MpmConfig& config, const MpmScene& scene) : config_(config), scene_(scene), simulator_(config, scene) {}
 
   Positionsd FinalSand(const std::vector<CupPose>& poses) const override {
     CupTrajectory trajectory;
     trajectory.poses = poses;
+    // Exactly the plan's frames: the study's simulator records config.frames.
+    if (static_cast<int>(poses.size()) != config_.frames) {
+      MpmConfig config = config_;
+      config.frames = static_cast<int>(poses.size());
+      const MpmRun run = MpmSimulator(config, scene_).Run(trajectory);
+      if (run.status != "ok" || run.sand.empty()) return Positionsd(0, 3);
+      return run.sand.back();
+    }
     const MpmRun run = simulator_.Run(trajectory);
     if (run.status != "ok" || run.sand.empty()) return Positionsd(0, 3);
     return run.sand.back();
@@ -70,6 +78,8 @@ class MpmDynamics : public Dynamics {
   std::string Name() const override { return "mpm"; }
 
  private:
+  MpmConfig config_;
+  MpmScene scene_;
   MpmSimulator simulator_;
 };
 

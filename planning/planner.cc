@@ -33,8 +33,10 @@ std::vector<std::string> NloptAlgorithms() {
     const std::string text = name;
     // Derivative-free (xN_) and usable alone (not the AUGLAG/MLSL wrappers that need a
     // local optimiser).
+    // Also not: LN_NEWUOA (ignores bounds; LN_NEWUOA_BOUND is offered), GN_AGS (at most 10
+    // dimensions; a plan has 12).
     if (text.size() > 3 && text[1] == 'N' && text[2] == '_' && text.find("AUGLAG") == std::string::npos &&
-        text.find("MLSL") == std::string::npos) {
+        text.find("MLSL") == std::string::npos && text != "LN_NEWUOA" && text != "GN_AGS") {
       names.push_back(text);
     }
   }
@@ -43,6 +45,11 @@ std::vector<std::string> NloptAlgorithms() {
 
 bool PlannerConfig::IsValid(std::string* why) const {
   if (!FieldsValid(*this, why)) return false;
+  if (method == "cmaes" && budget < population + 1) {
+    if (why) *why = "budget " + std::to_string(budget) + " is less than the start and one CMA-ES population (" +
+                    std::to_string(population + 1) + " rollouts)";
+    return false;
+  }
   if (method == "cmaes" || method == "ceres") return true;
   if (method.rfind("nlopt:", 0) == 0) {
     const std::string name = method.substr(6);
@@ -67,8 +74,10 @@ bool PlannerConfig::IsValid(std::string* why) const {
 // Half the squared norm is then about J (S_eps ~ OT_eps ~ sum |x_i - T_i|^2 / 2N for p = 2).
 class TransportResiduals : public ceres::CostFunction {
  public:
-  TransportResiduals(const PlanningProblem& problem, int sand, long long* rollouts)
-      : problem_(problem), sand_(sand), rollouts_(rollouts) {
+  // `limit`: rollouts it may use in all (counted in *rollouts); past it an evaluation fails
+  // before rolling out, so Ceres shrinks its step and the iteration callback stops it.
+  TransportResiduals(const PlanningProblem& problem, int sand, long long* rollouts, long long limit)
+      : problem_(problem), sand_(sand), rollouts_(rollouts), limit_(limit) {
     const PlanningConfig& c = problem.config();
     set_num_residuals(3 * sand + 2 * (c.horizon - 1) + 2 * c.via_points);
     mutable_parameter_block_sizes()->push_back(problem.dimension());
@@ -76,14 +85,16 @@ class TransportResiduals : public ceres::CostFunction {
 
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
     const int n = problem_.dimension();
+    const bool jacobian = jacobians != nullptr && jacobians[0] != nullptr;
+    if (*rollouts_ + 1 + (jacobian ? n : 0) > limit_) return false;
     const Eigen::VectorXd z = Eigen::Map<const Eigen::VectorXd>(parameters[0], n);
     const Positionsd sand = problem_.dynamics().FinalSand(problem_.Dense(z));
     ++*rollouts_;
-    if (sand.rows() != sand_) return false;  // the rollout failed: Ceres shortens the step
+    if (sand.rows() != sand_ || !sand.allFinite()) return false;  // the rollout failed: Ceres shortens the step
     const Positionsd targets = BarycentricTargets(sand);
     Eigen::Map<Eigen::VectorXd> r(residuals, num_residuals());
     r = Residuals(z, sand, targets);
-    if (jacobians == nullptr || jacobians[0] == nullptr) return true;
+    if (!jacobian) return true;
     // Forward differences, the rollouts in parallel; a step away from a bound it touches.
     const Eigen::VectorXd upper = problem_.Upper();
     Eigen::MatrixXd J(num_residuals(), n);
@@ -94,7 +105,7 @@ class TransportResiduals : public ceres::CostFunction {
       const double h = moved(k) + kStep <= upper(k) ? kStep : -kStep;
       moved(k) += h;
       const Positionsd s = problem_.dynamics().FinalSand(problem_.Dense(moved));
-      if (s.rows() != sand_) {
+      if (s.rows() != sand_ || !s.allFinite()) {
 #pragma omp atomic write
         ok = false;
         continue;
@@ -163,12 +174,13 @@ class TransportResiduals : public ceres::CostFunction {
   const PlanningProblem& problem_;
   int sand_;
   long long* rollouts_;
+  long long limit_;
 };
 
 class RecordIterations : public ceres::IterationCallback {
  public:
-  RecordIterations(PlanResult* result, std::chrono::steady_clock::time_point start, long long budget)
-      : result_(result), start_(start), budget_(budget) {}
+  RecordIterations(PlanResult* result, std::chrono::steady_clock::time_point start, long long budget, int dimension)
+      : result_(result), start_(start), budget_(budget), dimension_(dimension) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& summary) override {
     PlanRecord record;
     record.iteration = summary.iteration;
@@ -177,19 +189,20 @@ class RecordIterations : public ceres::IterationCallback {
     record.rollouts = result_->rollouts;
     record.seconds = Since(start_);
     result_->history.push_back(record);
-    // The next iteration's Jacobian and step would pass the budget.
-    return result_->rollouts + static_cast<long long>(2 * kDimensionHint) > budget_ ? ceres::SOLVER_TERMINATE_SUCCESSFULLY
-                                                                                 : ceres::SOLVER_CONTINUE;
+    // The next iteration (a step, a Jacobian of n rollouts) and the final feasible rollout
+    // would pass the budget.
+    return result_->rollouts + dimension_ + 2 > budget_ ? ceres::SOLVER_TERMINATE_SUCCESSFULLY : ceres::SOLVER_CONTINUE;
   }
-  static constexpr int kDimensionHint = 12;
 
  private:
   PlanResult* result_;
   std::chrono::steady_clock::time_point start_;
   long long budget_;
+  int dimension_;
 };
 
-PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const PlannerConfig& config) {
+PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const PlannerConfig& config,
+                const PlanCost* start_cost) {
   std::string why;
   GRAIN_CHECK(config.IsValid(&why));
   const auto start = std::chrono::steady_clock::now();
@@ -209,8 +222,9 @@ PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const
   const long long budget = config.budget;
   // The start, made feasible: a plan is always returned, and never worse than it.
   const Eigen::VectorXd start_z = problem.ProjectFeasible(z0);
-  consider(start_z, problem.Evaluate(start_z));
+  consider(start_z, start_cost ? *start_cost : problem.Evaluate(start_z));
   result.rollouts = 1;
+  const double start_J = result.cost.J;
 
   if (config.method == "cmaes") {
     CmaesOptions options;
@@ -247,23 +261,27 @@ PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const
     result.rollouts += cmaes.evaluations;
     result.stop = cmaes.stop;
     for (const CmaesIteration& it : cmaes.history) {
-      result.history.push_back({it.iteration, it.best, it.median, std::min(it.best_so_far, result.cost.J), it.sigma,
+      result.history.push_back({it.iteration, it.best, it.median, std::min(it.best_so_far, start_J), it.sigma,
                                 it.condition, it.evaluations + 1, it.seconds});
     }
   } else if (config.method == "ceres") {
+    if (budget < problem.dimension() + 3) {
+      throw UserError("budget " + std::to_string(budget) + ": the Ceres planner needs at least " +
+                      std::to_string(problem.dimension() + 3) + " rollouts (the start, one Jacobian, the result)");
+    }
     Eigen::VectorXd z = start_z;
     const int sand = static_cast<int>(problem.target().rows());
     ceres::Problem ceres_problem;
-    ceres_problem.AddResidualBlock(new TransportResiduals(problem, sand, &result.rollouts), nullptr, z.data());
+    ceres_problem.AddResidualBlock(new TransportResiduals(problem, sand, &result.rollouts, budget - 1), nullptr, z.data());
     for (int i = 0; i < problem.dimension(); ++i) {
       ceres_problem.SetParameterLowerBound(z.data(), i, lower(i));
       ceres_problem.SetParameterUpperBound(z.data(), i, upper(i));
     }
     ceres::Solver::Options options;
     options.linear_solver_type = ceres::DENSE_QR;
-    options.max_num_iterations = static_cast<int>(std::max<long long>(1, (budget - 1) / (problem.dimension() + 2)));
+    options.max_num_iterations = static_cast<int>(std::max<long long>(0, (budget - 2) / (problem.dimension() + 1)));
     options.num_threads = 1;
-    RecordIterations callback(&result, start, budget);
+    RecordIterations callback(&result, start, budget, problem.dimension());
     options.callbacks.push_back(&callback);
     ceres::Solver::Summary summary;
     ceres::Solve(options, &ceres_problem, &summary);
@@ -343,8 +361,13 @@ PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const
     try {
       const nlopt::result r = opt.optimize(x, value);
       result.stop = r == nlopt::MAXEVAL_REACHED ? "evaluations" : "converged (" + std::to_string(static_cast<int>(r)) + ")";
+    } catch (const nlopt::roundoff_limited&) {
+      result.stop = "roundoff limited";  // NLopt's own stop: the best so far stands
+    } catch (const std::invalid_argument& e) {
+      throw UserError("nlopt:" + name + " cannot run this problem (" + e.what() + ")");
     } catch (const std::exception& e) {
-      result.stop = std::string("nlopt stopped: ") + e.what();
+      result.stop = "nlopt failed";
+      result.error = "nlopt:" + name + " failed: " + e.what();
     }
   }
   result.seconds = Since(start);

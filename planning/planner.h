@@ -56,13 +56,16 @@ struct PlanResult {
   long long rollouts = 0;
   double seconds = 0;
   std::string stop;
+  std::string error;            // the planner could not run (an NLopt failure): the plan failed
   std::vector<PlanRecord> history;
 };
 
 // Plans from z0, first projected onto the feasible set (ProjectFeasible; it counts as the
 // first rollout), so the result is feasible unless every rollout failed. Populations are evaluated
 // in parallel over the threads.
-PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const PlannerConfig& config);
+// `start_cost` (may be null): the cost of ProjectFeasible(z0), when the caller has it.
+PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const PlannerConfig& config,
+                const PlanCost* start_cost = nullptr);
 
 // The via-points whose PCHIP trajectory is closest (least squares over frames 0..H) to
 // `dense` (at least H + 1 poses), within the bounds, by Ceres (Levenberg-Marquardt through

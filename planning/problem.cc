@@ -116,13 +116,21 @@ PlanCost PlanningProblem::Evaluate(const Eigen::VectorXd& z, Positionsd* final_s
   const std::vector<CupPose> poses = Dense(z);
   PlanCost cost;
   cost.smoothness = Smoothness(poses);
-  Positionsd sand = dynamics_->FinalSand(poses);
-  if (sand.rows() == 0 || !sand.allFinite()) {
-    cost.ok = false;
-    cost.J = std::numeric_limits<double>::infinity();
-  } else {
-    cost.sinkhorn = SinkhornTo(sand);
-    cost.J = config_.alpha * cost.sinkhorn + config_.beta * cost.smoothness;
+  Positionsd sand;
+  try {
+    sand = dynamics_->FinalSand(poses);
+    if (sand.rows() > 0 && sand.allFinite()) {
+      cost.sinkhorn = SinkhornTo(sand);
+      cost.J = config_.alpha * cost.sinkhorn + config_.beta * cost.smoothness;
+    } else {
+      cost.ok = false;
+    }
+  } catch (const std::exception&) {
+    cost.ok = false;  // a numerical failure of this rollout (e.g. sand too far for Sinkhorn)
+  }
+  if (!cost.ok) {
+    cost.J = cost.sinkhorn = std::numeric_limits<double>::infinity();
+    sand.resize(0, 3);
   }
   if (final_sand) *final_sand = std::move(sand);
   return cost;

@@ -5,6 +5,7 @@
 //   J = alpha S_eps(target, final sand) + beta sum_t |u_t - 2 u_{t-1} + u_{t-2}|^2.
 // The decision vector is scaled: [theta_1 .. theta_Q] / rotation_scale, then
 // [y_1 .. y_Q] / translation_scale.
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -63,6 +64,12 @@ struct PlanCost {
   double sinkhorn = 0;    // S_eps(target, final sand)
   double smoothness = 0;  // sum of squared second differences of the dense poses (rad, m)
   bool ok = true;         // false when the rollout failed (J is then +inf)
+  static PlanCost Failed() {
+    PlanCost c;
+    c.ok = false;
+    c.J = c.sinkhorn = std::numeric_limits<double>::infinity();
+    return c;
+  }
 };
 
 class PlanningProblem {

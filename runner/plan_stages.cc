@@ -93,11 +93,18 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   }
   const std::vector<Trajectory> targets = ReadSplit((dataset / "targets.h5").string());
   if (targets.empty() && inputs.target_file.empty()) throw UserError(inputs.dataset + ": the targets split is empty");
-  const Trajectory& reference = targets.empty() ? ReadSplit((dataset / "train.h5").string()).front()
-                                                : targets[std::min<size_t>(inputs.target_case, targets.size() - 1)];
   if (inputs.target_file.empty() && (inputs.target_case < 0 || inputs.target_case >= static_cast<int>(targets.size()))) {
     throw UserError("case " + std::to_string(inputs.target_case) + ": the targets split has " +
                     std::to_string(targets.size()) + " trajectories");
+  }
+  // The trajectory whose first frame is the start (and, for a case, whose last is the target).
+  Trajectory reference;
+  if (!targets.empty()) {
+    reference = targets[inputs.target_file.empty() ? inputs.target_case : 0];
+  } else {
+    const std::vector<Trajectory> train = ReadSplit((dataset / "train.h5").string());
+    if (train.empty()) throw UserError(inputs.dataset + ": the dataset has no trajectory to start from");
+    reference = train.front();
   }
   // The start: the sand at rest in the cup, the first frame of a recorded trajectory.
   const Positionsf& start = reference.position.front();
@@ -107,6 +114,10 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   } else {
     if (!fs::is_regular_file(inputs.checkpoint)) throw UserError(inputs.checkpoint + ": no such checkpoint");
     const LoadedCheckpoint loaded = LoadCheckpoint(inputs.checkpoint);
+    if (planning.problem.horizon <= loaded.config.C) {
+      throw UserError("planning.problem.horizon " + std::to_string(planning.problem.horizon) +
+                      " is not longer than the model's history C = " + std::to_string(loaded.config.C));
+    }
     dynamics = MakeGnsDynamics(loaded.model, start, reference.particle_type, study.scene.cup);
   }
   const Positionsd initial_sand = dynamics->InitialSand();
@@ -132,17 +143,22 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   const Eigen::VectorXd z0 = problem.ProjectFeasible(fitted);
   Positionsd initial_final, optimal_final;
   const PlanCost initial_cost = problem.Evaluate(z0, &initial_final);
-  const PlanResult result = Plan(problem, z0, planner);
-  const PlanCost optimal_cost = result.feasible ? problem.Evaluate(result.z, &optimal_final) : PlanCost{};
+  const PlanResult result = Plan(problem, z0, planner, &initial_cost);
+  PlanCost optimal_cost = PlanCost::Failed();
+  if (result.feasible) {
+    optimal_cost = result.z == z0 ? initial_cost : problem.Evaluate(result.z, &optimal_final);
+    if (result.z == z0) optimal_final = initial_final;
+  }
 
   WritePositions((fs::path(folder) / "target.npy").string(), target);
   if (initial_final.rows() > 0) WritePositions((fs::path(folder) / "final_initial.npy").string(), initial_final);
   if (optimal_final.rows() > 0) WritePositions((fs::path(folder) / "final_optimal.npy").string(), optimal_final);
   nlohmann::ordered_json summary;
   summary["stage"] = "plan";
-  summary["status"] = result.feasible && optimal_cost.ok ? "ok" : "failed";
-  summary["reason"] = result.feasible ? (optimal_cost.ok ? "" : "the optimal trajectory's rollout failed")
-                                      : "no rollout succeeded";
+  summary["status"] = result.feasible && optimal_cost.ok && result.error.empty() ? "ok" : "failed";
+  summary["reason"] = !result.error.empty() ? result.error
+                      : result.feasible     ? (optimal_cost.ok ? "" : "the optimal trajectory's rollout failed")
+                                            : "no rollout succeeded";
   summary["case"] = inputs.target_file.empty() ? nlohmann::ordered_json(inputs.target_case) : nlohmann::ordered_json(inputs.target_file);
   summary["seed"] = planner.seed;
   summary["planner"] = planner.method;
@@ -152,9 +168,11 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   summary["sinkhorn_initial_state"] = problem.SinkhornTo(initial_sand);
   summary["sinkhorn_initial_trajectory"] = initial_cost.ok ? nlohmann::ordered_json(initial_cost.sinkhorn) : nullptr;
   summary["sinkhorn_optimal"] = optimal_cost.ok ? nlohmann::ordered_json(optimal_cost.sinkhorn) : nullptr;
-  summary["J_initial"] = initial_cost.J;
-  summary["J_optimal"] = optimal_cost.J;
-  summary["rollouts"] = result.rollouts + 2;  // the initial and the optimum's final rollouts
+  summary["J_initial"] = initial_cost.ok ? nlohmann::ordered_json(initial_cost.J) : nullptr;
+  summary["J_optimal"] = optimal_cost.ok ? nlohmann::ordered_json(optimal_cost.J) : nullptr;
+  // The planner's rollouts (the start's included) and the optimum's, rolled out again for
+  // its final sand.
+  summary["rollouts"] = result.rollouts + (result.feasible && !(result.z == z0) ? 1 : 0);
   summary["seconds"] = result.seconds;
   summary["stop"] = result.stop;
   std::vector<double> z(result.z.data(), result.z.data() + result.z.size());

@@ -51,10 +51,10 @@ RolloutEvaluation EvaluateRollout(const LearnedSimulator& model, const Trajector
   const std::vector<Positionsf> rollout = Rollout(model, truth.position, truth.particle_type);
   result.steps = static_cast<int>(rollout.size()) - (C + 1);
   result.seconds_per_step =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / result.steps;
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / std::max(1, result.steps);
   if (rollout.size() < truth.position.size()) {
     result.status = "failed";
-    result.reason = "the rollout diverged at step " + std::to_string(result.steps) +
+    result.reason = "the rollout diverged at step " + std::to_string(result.steps + 1) +
                     " (non-finite, or sand more than 1 m outside the scene)";
     if (rollout_out) *rollout_out = rollout;
     return result;

@@ -47,8 +47,9 @@ std::vector<Positionsf> Rollout(const LearnedSimulator& model, const std::vector
   std::vector<Positionsf> out(frames.begin(), frames.begin() + C + 1);
   for (size_t t = C; t + 1 < frames.size(); ++t) {
     const std::vector<Positionsf> history(out.end() - (C + 1), out.end());
-    out.push_back(PredictNext(model, history, frames[t + 1], particle_type));
-    if (Diverged(model, out.back())) break;
+    Positionsf next = PredictNext(model, history, frames[t + 1], particle_type);
+    if (Diverged(model, next)) break;
+    out.push_back(std::move(next));
   }
   return out;
 }

@@ -26,9 +26,9 @@ Positionsf PredictNext(const LearnedSimulator& model, const std::vector<Position
                        const Positionsf& next_rigid, const std::vector<int>& particle_type);
 
 // Starts from frames[0..C] and predicts the sand of every later frame, the rigid particles
-// following `frames` exactly. Returns all frames (the first C + 1 as given), or fewer when
-// a predicted frame is non-finite or has sand farther than 1 m outside the scene bounds
-// (a diverged rollout; the offending frame is the last one returned).
+// following `frames` exactly. Returns all frames (the first C + 1 as given), or, when a
+// predicted frame is non-finite or has sand farther than 1 m outside the scene bounds (a
+// diverged rollout), the frames before it: fewer frames than given means it diverged.
 std::vector<Positionsf> Rollout(const LearnedSimulator& model, const std::vector<Positionsf>& frames,
                                 const std::vector<int>& particle_type);
 

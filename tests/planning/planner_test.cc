@@ -154,6 +154,45 @@ TEST(PlannerTest, EveryEvaluatedAndReturnedPlanIsWithinBoundsAndTheReturnedMeets
   EXPECT_EQ(returned, 1000);  // the feasible start at least
 }
 
+TEST(PlannerTest, EveryPlannerStaysWithinItsRolloutBudgetAndItsBestSoFarNeverRises) {
+  PlanningConfig config = SmallConfig();
+  config.via_points = 12;  // 24 variables
+  config.horizon = 60;
+  SyntheticDynamics dynamics(config.horizon, config.max_rotation, config.max_translation);
+  Positionsd target = dynamics.InitialSand();
+  target.col(1).array() += 0.03;
+  const PlanningProblem problem(config, target, &dynamics);
+  for (const std::string method : {"cmaes", "ceres", "nlopt:LN_BOBYQA", "nlopt:LN_COBYLA"}) {
+    for (long long budget : {27LL, 61LL}) {
+      PlannerConfig planner;
+      planner.method = method;
+      planner.population = 8;
+      planner.iterations = 1000;  // the budget must stop it
+      planner.budget = budget;
+      dynamics.calls_ = 0;
+      const PlanResult result = Plan(problem, Eigen::VectorXd::Zero(24), planner);
+      EXPECT_LE(result.rollouts, budget) << method << " " << budget;
+      EXPECT_LE(dynamics.calls_.load(), budget) << method << " " << budget;  // counted where they happen
+      // And the budget is used: all but less than a population (CMA-ES), or a Jacobian (Ceres).
+      EXPECT_GE(result.rollouts, method == "ceres" ? 26 : budget - 8) << method << " " << budget;
+      ASSERT_FALSE(result.history.empty()) << method;
+      for (size_t i = 1; i < result.history.size(); ++i) {
+        EXPECT_LE(result.history[i].best_so_far, result.history[i - 1].best_so_far) << method;
+      }
+      EXPECT_LE(result.cost.J, result.history.front().best_so_far) << method;
+    }
+  }
+}
+
+TEST(PlannerTest, ABudgetBelowOnePopulationIsRejected) {
+  PlannerConfig planner;
+  planner.population = 20;
+  planner.budget = 10;
+  std::string why;
+  EXPECT_FALSE(planner.IsValid(&why));
+  EXPECT_NE(why.find("budget 10 is less than the start and one CMA-ES population (21"), std::string::npos) << why;
+}
+
 TEST(PlannerTest, AnNloptNameItDoesNotHaveListsTheValidOnes) {
   PlannerConfig planner;
   planner.method = "nlopt:LN_NOPE";
