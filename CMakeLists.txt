@@ -43,6 +43,7 @@ add_subdirectory(metrics)
 add_subdirectory(scene)
 add_subdirectory(models)
 add_subdirectory(planning)
+add_subdirectory(reports)
 add_subdirectory(runner)
 
 if(GRAIN_BUILD_TESTS)

@@ -5,4 +5,4 @@ target_link_libraries(grain_runner PUBLIC grain_metrics grain_formats grain_mpm 
                       PRIVATE nlohmann_json::nlohmann_json HDF5::HDF5)
 
 add_executable(grain main.cc)
-target_link_libraries(grain PRIVATE grain_runner CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(grain PRIVATE grain_runner grain_reports CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -19,6 +19,8 @@
 #include "runner/metric_command.h"
 #include "runner/model_commands.h"
 #include "runner/plan_stages.h"
+#include "reports/render.h"
+#include "formats/dataset.h"
 #include "runner/run_command.h"
 #include "runner/study_config.h"
 
@@ -145,6 +147,18 @@ int Main(int argc, char** argv) {
       ->take_all();
   plan->add_option("--out", plan_out, "a new folder for summary.json and the final sand")->required();
 
+  // grain render: one frame of a split or rollout file as a PNG.
+  CLI::App* render = app.add_subcommand("render", "render one frame of a dataset split or rollout (.h5) as a PNG");
+  std::string render_input, render_view = "front", render_out;
+  int render_index = 0, render_frame = -1, render_width = 800, render_height = 600;
+  render->add_option("input", render_input, "a split or rollout file (.h5), e.g. DATASET/test.h5")->required();
+  render->add_option("--index", render_index, "trajectory in the file (default 0)");
+  render->add_option("--frame", render_frame, "frame (default the last)");
+  render->add_option("--view", render_view, "front or top (default front)");
+  render->add_option("--width", render_width, "pixels (default 800)")->check(CLI::Range(16, 8192));
+  render->add_option("--height", render_height, "pixels (default 600)")->check(CLI::Range(16, 8192));
+  render->add_option("--out", render_out, "the PNG to write")->required();
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {
@@ -160,7 +174,7 @@ int Main(int argc, char** argv) {
       if (word.empty() || word[0] == '-') continue;
       if (app.get_subcommands([&](CLI::App* c) { return c->get_name() == word; }).empty()) {
         std::cerr << "grain: error: unknown command '" << word
-                  << "'; valid commands: run, train, rollout, evaluate, plan, metric, config (see grain --help)" << std::endl;
+                  << "'; valid commands: run, train, rollout, evaluate, plan, render, metric, config (see grain --help)" << std::endl;
         return kUserErrorExit;
       }
       break;
@@ -210,6 +224,38 @@ int Main(int argc, char** argv) {
                 << ", initial trajectory " << summary["sinkhorn_initial_trajectory"] << ", optimal "
                 << summary["sinkhorn_optimal"] << ", " << summary["rollouts"] << " rollouts" << std::endl;
       return summary["status"] == "ok" ? 0 : 1;
+    }
+    if (render->parsed()) {
+      if (render_view != "front" && render_view != "top") {
+        throw UserError("--view " + render_view + ": valid: front, top");
+      }
+      const std::vector<Trajectory> split = ReadSplit(render_input);
+      if (render_index < 0 || render_index >= static_cast<int>(split.size())) {
+        throw UserError("--index " + std::to_string(render_index) + ": " + render_input + " has " +
+                        std::to_string(split.size()) + " trajectories");
+      }
+      const Trajectory& t = split[render_index];
+      const int frames = static_cast<int>(t.position.size());
+      const int frame = render_frame < 0 ? frames - 1 : render_frame;
+      if (frame >= frames) {
+        throw UserError("--frame " + std::to_string(frame) + ": the trajectory has " + std::to_string(frames) +
+                        " frames (valid: 0.." + std::to_string(frames - 1) + ")");
+      }
+      Positionsd sand(0, 3), cup(0, 3);
+      for (size_t i = 0; i < t.particle_type.size(); ++i) {
+        Positionsd& rows = t.particle_type[i] == 0 ? sand : cup;
+        rows.conservativeResize(rows.rows() + 1, 3);
+        rows.row(rows.rows() - 1) = t.position[frame].row(static_cast<Eigen::Index>(i)).cast<double>();
+      }
+      RenderOptions options;
+      options.width = render_width;
+      options.height = render_height;
+      const Image image = Render({{&cup, {0.45f, 0.55f, 0.7f}}, {&sand, {0.85f, 0.65f, 0.3f}}},
+                                 render_view == "front" ? View::kFront : View::kTop, options);
+      WritePng(render_out, image);
+      std::cout << render_out << ": frame " << frame << ", " << sand.rows() << " sand and " << cup.rows()
+                << " cup particles, " << render_view << " view" << std::endl;
+      return 0;
     }
     if (train->parsed()) return RunTrainCommand(model_request);
     if (rollout->parsed()) return RunRolloutCommand(model_request);

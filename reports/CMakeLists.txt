@@ -1,0 +1,12 @@
+# grain_reports: off-screen rendering (OSMesa), and later the HTML report and comparison.
+# Debian's split OpenCV packages (libopencv-core-dev, ...) ship no CMake config or .pc file
+# (the libopencv-dev metapackage would pull all of OpenCV): find the libraries directly.
+find_path(OPENCV_INCLUDE_DIR opencv2/core.hpp PATH_SUFFIXES opencv4 REQUIRED)
+foreach(module core imgproc imgcodecs videoio)
+  find_library(OPENCV_${module}_LIBRARY opencv_${module} REQUIRED)
+  list(APPEND OPENCV_LIBRARIES ${OPENCV_${module}_LIBRARY})
+endforeach()
+find_library(OSMESA_LIBRARY OSMesa REQUIRED)
+add_library(grain_reports render.cc)
+target_link_libraries(grain_reports PUBLIC grain_common PRIVATE ${OSMESA_LIBRARY} ${OPENCV_LIBRARIES})
+target_include_directories(grain_reports PRIVATE ${OPENCV_INCLUDE_DIR})

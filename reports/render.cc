@@ -1,0 +1,170 @@
+#include "reports/render.h"
+
+#define GL_GLEXT_PROTOTYPES
+#include <GL/osmesa.h>
+#include <GL/gl.h>
+#include <GL/glext.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "common/error.h"
+
+namespace grain {
+namespace {
+
+// Eye coordinates of a world point: (right, up, toward the camera).
+Eigen::Vector3d Eye(const Eigen::Vector3d& p, View view) {
+  return view == View::kFront ? Eigen::Vector3d(p.y(), p.z(), -p.x()) : Eigen::Vector3d(p.y(), p.x(), p.z());
+}
+
+// The eye-space window [u0, u1] x [v0, v1] framing the box at equal scale on both axes.
+struct Window {
+  double u0, u1, v0, v1, near, far;
+};
+
+Window Frame(View view, const RenderOptions& o) {
+  const Eigen::Vector3d a = Eye(o.lower, view), b = Eye(o.upper, view);
+  const Eigen::Vector3d lo = a.cwiseMin(b), hi = a.cwiseMax(b);
+  const double scale = std::min(o.width / (hi.x() - lo.x()), o.height / (hi.y() - lo.y()));  // px per m
+  const double uc = 0.5 * (lo.x() + hi.x()), vc = 0.5 * (lo.y() + hi.y());
+  // glOrtho's near and far are distances along -z_eye.
+  return {uc - 0.5 * o.width / scale, uc + 0.5 * o.width / scale, vc - 0.5 * o.height / scale,
+          vc + 0.5 * o.height / scale, -hi.z() - 1.0, -lo.z() + 1.0};
+}
+
+const char* kVertex = R"(#version 120
+uniform float size;
+void main() {
+  gl_Position = gl_ModelViewProjectionMatrix * gl_Vertex;
+  gl_PointSize = size;
+})";
+
+// A sphere impostor: discard outside the disc, Lambert + ambient shading from the sphere's
+// normal, and the depth of the sphere's surface rather than of its centre.
+const char* kFragment = R"(#version 120
+uniform vec3 color;
+uniform float depth_radius;
+void main() {
+  vec2 c = gl_PointCoord * 2.0 - 1.0;
+  float r2 = dot(c, c);
+  if (r2 > 1.0) discard;
+  float z = sqrt(1.0 - r2);
+  vec3 n = vec3(c.x, -c.y, z);
+  float light = 0.3 + 0.7 * max(dot(n, normalize(vec3(-0.4, 0.6, 0.7))), 0.0);
+  gl_FragColor = vec4(color * light, 1.0);
+  gl_FragDepth = gl_FragCoord.z - z * depth_radius;
+})";
+
+GLuint Compile(GLenum type, const char* source) {
+  const GLuint shader = glCreateShader(type);
+  glShaderSource(shader, 1, &source, nullptr);
+  glCompileShader(shader);
+  GLint ok = 0;
+  glGetShaderiv(shader, GL_COMPILE_STATUS, &ok);
+  if (!ok) {
+    char log[1024];
+    glGetShaderInfoLog(shader, sizeof(log), nullptr, log);
+    throw UserError(std::string("OSMesa could not compile the particle shader: ") + log);
+  }
+  return shader;
+}
+
+}  // namespace
+
+Eigen::Vector2d ProjectToPixel(const Eigen::Vector3d& point, View view, const RenderOptions& options) {
+  const Window w = Frame(view, options);
+  const Eigen::Vector3d e = Eye(point, view);
+  return {(e.x() - w.u0) / (w.u1 - w.u0) * options.width, (w.v1 - e.y()) / (w.v1 - w.v0) * options.height};
+}
+
+Image Render(const std::vector<Cloud>& clouds, View view, const RenderOptions& options) {
+  OSMesaContext context = OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, nullptr);
+  if (context == nullptr) throw UserError("OSMesa could not create an off-screen OpenGL context");
+  std::vector<uint8_t> buffer(static_cast<size_t>(options.width) * options.height * 4);
+  if (!OSMesaMakeCurrent(context, buffer.data(), GL_UNSIGNED_BYTE, options.width, options.height)) {
+    OSMesaDestroyContext(context);
+    throw UserError("OSMesa could not make its context current");
+  }
+  const Window w = Frame(view, options);
+  glViewport(0, 0, options.width, options.height);
+  glClearColor(1, 1, 1, 1);
+  glClearDepth(1);
+  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  glEnable(GL_DEPTH_TEST);
+  glMatrixMode(GL_PROJECTION);
+  glLoadIdentity();
+  glOrtho(w.u0, w.u1, w.v0, w.v1, w.near, w.far);
+  glMatrixMode(GL_MODELVIEW);
+  // World to eye: the rows of Eye().
+  const GLdouble front[16] = {0, 0, -1, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 1};  // column-major
+  const GLdouble top[16] = {0, 1, 0, 0, 1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  glLoadMatrixd(view == View::kFront ? front : top);
+
+  // The container's edges.
+  if (options.container.minCoeff() > 0) {
+    const Eigen::Vector3d& s = options.container;
+    glColor3f(0.35f, 0.35f, 0.35f);
+    glLineWidth(1.5f);
+    glBegin(GL_LINES);
+    for (int axis = 0; axis < 3; ++axis) {
+      for (int corner = 0; corner < 4; ++corner) {
+        Eigen::Vector3d a = Eigen::Vector3d::Zero();
+        const int u = (axis + 1) % 3, v = (axis + 2) % 3;
+        a(u) = (corner & 1) ? s(u) : 0;
+        a(v) = (corner & 2) ? s(v) : 0;
+        Eigen::Vector3d b = a;
+        b(axis) = s(axis);
+        glVertex3d(a.x(), a.y(), a.z());
+        glVertex3d(b.x(), b.y(), b.z());
+      }
+    }
+    glEnd();
+  }
+
+  // The particles as sphere impostors.
+  const GLuint program = glCreateProgram();
+  glAttachShader(program, Compile(GL_VERTEX_SHADER, kVertex));
+  glAttachShader(program, Compile(GL_FRAGMENT_SHADER, kFragment));
+  glLinkProgram(program);
+  glUseProgram(program);
+  const double pixels_per_metre = options.width / (w.u1 - w.u0);
+  glUniform1f(glGetUniformLocation(program, "size"), static_cast<float>(2 * options.radius * pixels_per_metre));
+  // The sphere's radius in window depth units (glOrtho maps far - near to 1).
+  glUniform1f(glGetUniformLocation(program, "depth_radius"), static_cast<float>(options.radius / (w.far - w.near)));
+  glEnable(GL_VERTEX_PROGRAM_POINT_SIZE);
+  glEnable(GL_POINT_SPRITE);
+  glEnableClientState(GL_VERTEX_ARRAY);
+  for (const Cloud& cloud : clouds) {
+    glUniform3f(glGetUniformLocation(program, "color"), cloud.color[0], cloud.color[1], cloud.color[2]);
+    glVertexPointer(3, GL_DOUBLE, 0, cloud.points->data());
+    glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(cloud.points->rows()));
+  }
+  glFinish();
+  glDeleteProgram(program);
+
+  Image image;
+  image.width = options.width;
+  image.height = options.height;
+  image.rgb.resize(static_cast<size_t>(options.width) * options.height * 3);
+  for (int row = 0; row < options.height; ++row) {
+    const uint8_t* source = buffer.data() + 4 * static_cast<size_t>(options.height - 1 - row) * options.width;
+    for (int column = 0; column < options.width; ++column) {
+      std::copy(source + 4 * column, source + 4 * column + 3, image.rgb.data() + 3 * (static_cast<size_t>(row) * options.width + column));
+    }
+  }
+  OSMesaDestroyContext(context);
+  return image;
+}
+
+void WritePng(const std::string& path, const Image& image) {
+  cv::Mat rgb(image.height, image.width, CV_8UC3, const_cast<uint8_t*>(image.rgb.data()));
+  cv::Mat bgr;
+  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  if (!cv::imwrite(path, bgr)) throw UserError(path + ": cannot write the PNG");
+}
+
+}  // namespace grain

@@ -1,0 +1,100 @@
+#include "reports/render.h"
+
+#include <gtest/gtest.h>
+
+namespace grain {
+namespace {
+
+bool White(const std::array<uint8_t, 3>& p) { return p[0] == 255 && p[1] == 255 && p[2] == 255; }
+
+RenderOptions NoContainer() {
+  RenderOptions options;  // 800 x 600, box (-0.05, -0.05, 0) .. (0.15, 0.30, 0.35)
+  options.container = Eigen::Vector3d::Zero();
+  options.radius = 0.004;
+  return options;
+}
+
+// By hand, for a particle at (0.05, 0.10, 0.10):
+//   front (right = y, up = z): y spans 0.35 m, z 0.35 m; 800 / 0.35 and 600 / 0.35 px/m give
+//   1714.29 px/m; the window is 0.4667 m wide about y = 0.125, so column (0.10 + 0.10833) *
+//   1714.29 = 357.1, row (0.35 - 0.10) * 1714.29 = 428.6.
+//   top (right = y, up = x): y 0.35 m, x 0.2 m; min(800 / 0.35, 600 / 0.2) = 2285.71 px/m;
+//   column (0.10 + 0.05) * 2285.71 = 342.9; the window is 0.2625 m tall about x = 0.05,
+//   row (0.18125 - 0.05) * 2285.71 = 300.0.
+TEST(RenderTest, ASingleParticleAppearsAtTheExpectedPixelInBothViews) {
+  Positionsd one(1, 3);
+  one << 0.05, 0.10, 0.10;
+  const RenderOptions options = NoContainer();
+  const Eigen::Vector2d front = ProjectToPixel(one.row(0).transpose(), View::kFront, options);
+  const Eigen::Vector2d top = ProjectToPixel(one.row(0).transpose(), View::kTop, options);
+  EXPECT_NEAR(front.x(), 357.1, 0.1);
+  EXPECT_NEAR(front.y(), 428.6, 0.1);
+  EXPECT_NEAR(top.x(), 342.9, 0.1);
+  EXPECT_NEAR(top.y(), 300.0, 0.1);
+  for (const auto& [view, at] : {std::pair{View::kFront, front}, std::pair{View::kTop, top}}) {
+    const Image image = Render({{&one, {0.9f, 0.3f, 0.1f}}}, view, options);
+    ASSERT_EQ(image.width, 800);
+    const auto centre = image.At(static_cast<int>(at.x()), static_cast<int>(at.y()));
+    EXPECT_FALSE(White(centre)) << "no particle at its pixel";
+    EXPECT_GT(centre[0], centre[2]) << "not the particle's colour";
+    // Everything farther than the sphere's radius (4 mm: 7 px front, 9 px top) is background.
+    int coloured = 0;
+    double sum_x = 0, sum_y = 0;
+    for (int row = 0; row < image.height; ++row) {
+      for (int column = 0; column < image.width; ++column) {
+        if (White(image.At(column, row))) continue;
+        ++coloured;
+        sum_x += column + 0.5;
+        sum_y += row + 0.5;
+        EXPECT_LT(std::hypot(column + 0.5 - at.x(), row + 0.5 - at.y()), 11) << column << "," << row;
+      }
+    }
+    ASSERT_GT(coloured, 20);
+    EXPECT_NEAR(sum_x / coloured, at.x(), 1.0);
+    EXPECT_NEAR(sum_y / coloured, at.y(), 1.0);
+  }
+}
+
+TEST(RenderTest, FrontAndTopDifferAsTheirAxesSay) {
+  // Two particles at the same y and z but different x: one disc in front (x is depth),
+  // two in the top view (x is up).
+  Positionsd two(2, 3);
+  two << 0.0, 0.10, 0.10, 0.10, 0.10, 0.10;
+  const RenderOptions options = NoContainer();
+  const auto discs = [&](View view) {
+    const Image image = Render({{&two, {0.2f, 0.4f, 0.9f}}}, view, options);
+    int count = 0;
+    for (int k = 0; k < 2; ++k) {
+      const Eigen::Vector2d at = ProjectToPixel(two.row(k).transpose(), view, options);
+      count += !White(image.At(static_cast<int>(at.x()), static_cast<int>(at.y())));
+    }
+    return std::pair{image, count};
+  };
+  const auto [front, in_front] = discs(View::kFront);
+  const auto [top, in_top] = discs(View::kTop);
+  EXPECT_EQ(in_front, 2);  // both project to the same pixel
+  EXPECT_EQ(ProjectToPixel(two.row(0).transpose(), View::kFront, options),
+            ProjectToPixel(two.row(1).transpose(), View::kFront, options));
+  EXPECT_EQ(in_top, 2);
+  EXPECT_GT((ProjectToPixel(two.row(0).transpose(), View::kTop, options) -
+             ProjectToPixel(two.row(1).transpose(), View::kTop, options)).norm(), 200);
+  EXPECT_NE(front.rgb, top.rgb);
+}
+
+TEST(RenderTest, TheNearerSphereHidesTheFartherWhereTheyOverlap) {
+  // Front view: x is depth, smaller x is nearer. Red at x = 0 in front of blue at x = 0.05.
+  Positionsd red(1, 3), blue(1, 3);
+  red << 0.0, 0.10, 0.10;
+  blue << 0.05, 0.10, 0.10;
+  const RenderOptions options = NoContainer();
+  const Eigen::Vector2d at = ProjectToPixel(red.row(0).transpose(), View::kFront, options);
+  for (bool red_first : {true, false}) {
+    const std::vector<Cloud> clouds = red_first ? std::vector<Cloud>{{&red, {1, 0, 0}}, {&blue, {0, 0, 1}}}
+                                                : std::vector<Cloud>{{&blue, {0, 0, 1}}, {&red, {1, 0, 0}}};
+    const auto pixel = Render(clouds, View::kFront, options).At(static_cast<int>(at.x()), static_cast<int>(at.y()));
+    EXPECT_GT(pixel[0], pixel[2]) << "drawn " << (red_first ? "red first" : "blue first");
+  }
+}
+
+}  // namespace
+}  // namespace grain
