@@ -10,6 +10,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
 
 #include "common/error.h"
 
@@ -165,6 +166,56 @@ void WritePng(const std::string& path, const Image& image) {
   cv::Mat bgr;
   cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
   if (!cv::imwrite(path, bgr)) throw UserError(path + ": cannot write the PNG");
+}
+
+Image RenderOverlay(const Positionsd& predicted, const Positionsd& target, View view, const RenderOptions& options) {
+  return Render({{&target, kTargetColor}, {&predicted, kPredictedColor}}, view, options);
+}
+
+Image SideBySide(const Image& left, const Image& right) {
+  GRAIN_CHECK(left.height == right.height);
+  constexpr int kGap = 4;
+  Image out;
+  out.width = left.width + kGap + right.width;
+  out.height = left.height;
+  out.rgb.assign(static_cast<size_t>(out.width) * out.height * 3, 160);
+  for (int row = 0; row < out.height; ++row) {
+    uint8_t* line = out.rgb.data() + 3 * static_cast<size_t>(row) * out.width;
+    std::copy_n(left.rgb.data() + 3 * static_cast<size_t>(row) * left.width, 3 * left.width, line);
+    std::copy_n(right.rgb.data() + 3 * static_cast<size_t>(row) * right.width, 3 * right.width,
+                line + 3 * (left.width + kGap));
+  }
+  return out;
+}
+
+Image RenderFrame(const Trajectory& trajectory, int frame, View view, const RenderOptions& options) {
+  GRAIN_CHECK(frame >= 0 && frame < static_cast<int>(trajectory.position.size()));
+  Eigen::Index sand_count = 0;
+  for (int type : trajectory.particle_type) sand_count += type == 0;
+  Positionsd sand(sand_count, 3), cup(static_cast<Eigen::Index>(trajectory.particle_type.size()) - sand_count, 3);
+  Eigen::Index s = 0, c = 0;
+  for (size_t i = 0; i < trajectory.particle_type.size(); ++i) {
+    const Eigen::RowVector3d p = trajectory.position[frame].row(static_cast<Eigen::Index>(i)).cast<double>();
+    if (trajectory.particle_type[i] == 0) {
+      sand.row(s++) = p;
+    } else {
+      cup.row(c++) = p;
+    }
+  }
+  return Render({{&cup, kCupColor}, {&sand, kSandColor}}, view, options);
+}
+
+void WriteVideo(const std::string& path, const Trajectory& trajectory, View view, const RenderOptions& options,
+                double fps, int stride) {
+  cv::VideoWriter writer(path, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), fps, cv::Size(options.width, options.height));
+  if (!writer.isOpened()) throw UserError(path + ": cannot write the video (OpenCV has no MP4 writer?)");
+  for (size_t t = 0; t < trajectory.position.size(); t += std::max(1, stride)) {
+    const Image image = RenderFrame(trajectory, static_cast<int>(t), view, options);
+    cv::Mat rgb(image.height, image.width, CV_8UC3, const_cast<uint8_t*>(image.rgb.data()));
+    cv::Mat bgr;
+    cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+    writer.write(bgr);
+  }
 }
 
 }  // namespace grain

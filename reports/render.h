@@ -13,6 +13,7 @@
 #include <Eigen/Core>
 
 #include "common/positions.h"
+#include "formats/dataset.h"
 
 namespace grain {
 
@@ -50,5 +51,23 @@ Image Render(const std::vector<Cloud>& clouds, View view, const RenderOptions& o
 
 // Writes a PNG (OpenCV). Throws UserError when it cannot be written.
 void WritePng(const std::string& path, const Image& image);
+
+// The colours of the figures: sand, cup, the target, a prediction (paper Fig. 4, 6).
+constexpr std::array<float, 3> kSandColor{0.85f, 0.65f, 0.30f};
+constexpr std::array<float, 3> kCupColor{0.45f, 0.55f, 0.70f};
+constexpr std::array<float, 3> kTargetColor{0.20f, 0.45f, 0.85f};
+constexpr std::array<float, 3> kPredictedColor{0.90f, 0.35f, 0.15f};
+
+// The prediction and the target in one image, each in its colour.
+Image RenderOverlay(const Positionsd& predicted, const Positionsd& target, View view, const RenderOptions& options);
+// `left` and `right` next to each other (same height), a grey line between.
+Image SideBySide(const Image& left, const Image& right);
+
+// One frame of a trajectory (sand and cup particles in their colours).
+Image RenderFrame(const Trajectory& trajectory, int frame, View view, const RenderOptions& options);
+// An MP4 video (OpenCV VideoWriter, mp4v) of every `stride`-th frame at `fps`. Throws
+// UserError when it cannot be written.
+void WriteVideo(const std::string& path, const Trajectory& trajectory, View view, const RenderOptions& options,
+                double fps = 25, int stride = 4);
 
 }  // namespace grain

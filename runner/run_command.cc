@@ -17,6 +17,7 @@
 #include "runner/config.h"
 #include "runner/executor.h"
 #include "runner/model_stages.h"
+#include "runner/render_stages.h"
 #include "runner/provenance.h"
 #include "runner/stages.h"
 #include "runner/study_config.h"
@@ -26,7 +27,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-const std::vector<std::string> kStages = {"simulate", "dataset", "train", "evaluate", "plan", "execute"};
+const std::vector<std::string> kStages = {"simulate", "dataset", "train", "evaluate", "plan", "execute", "render"};
 
 // Checks that need the simulator: a scene the sand can start in.
 void ValidateStudy(const StudyConfig& study, const std::string& path) {
@@ -96,7 +97,7 @@ StudyFile LoadStudy(const std::string& path, const std::vector<std::string>& set
 int RunStudy(const RunRequest& request) {
   for (const std::string& stage : request.force) {
     if (std::find(kStages.begin(), kStages.end(), stage) == kStages.end()) {
-      throw UserError("--force " + stage + ": unknown stage; valid stages: simulate, dataset, train, evaluate, plan, execute");
+      throw UserError("--force " + stage + ": unknown stage; valid stages: simulate, dataset, train, evaluate, plan, execute, render");
     }
   }
   const StudyFile file = LoadStudy(request.study_path, request.sets);
@@ -127,6 +128,9 @@ int RunStudy(const RunRequest& request) {
     graph.emplace_back("plan", &plan);
     graph.emplace_back("execute", &execute);
   }
+  const std::vector<StageJob> render =
+      RenderJobs(evaluate, execute, store.StagePath("dataset", dataset.front().hash), store);
+  if (!render.empty()) graph.emplace_back("render", &render);
 
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const int jobs = request.jobs > 0 ? request.jobs : cores;

@@ -1,5 +1,8 @@
 #include "reports/render.h"
 
+#include <cstdio>
+#include <fstream>
+
 #include <gtest/gtest.h>
 
 namespace grain {
@@ -94,6 +97,47 @@ TEST(RenderTest, TheNearerSphereHidesTheFartherWhereTheyOverlap) {
     const auto pixel = Render(clouds, View::kFront, options).At(static_cast<int>(at.x()), static_cast<int>(at.y()));
     EXPECT_GT(pixel[0], pixel[2]) << "drawn " << (red_first ? "red first" : "blue first");
   }
+}
+
+TEST(RenderTest, AnOverlayShowsBothCloudsInTheirColoursAndSideBySideKeepsEach) {
+  Positionsd predicted(1, 3), target(1, 3);
+  predicted << 0.05, 0.05, 0.05;
+  target << 0.05, 0.20, 0.05;
+  const RenderOptions options = NoContainer();
+  const Image overlay = RenderOverlay(predicted, target, View::kFront, options);
+  const Eigen::Vector2d p = ProjectToPixel(predicted.row(0).transpose(), View::kFront, options);
+  const Eigen::Vector2d t = ProjectToPixel(target.row(0).transpose(), View::kFront, options);
+  const auto at_p = overlay.At(static_cast<int>(p.x()), static_cast<int>(p.y()));
+  const auto at_t = overlay.At(static_cast<int>(t.x()), static_cast<int>(t.y()));
+  EXPECT_GT(at_p[0], at_p[2]);  // the prediction's orange
+  EXPECT_GT(at_t[2], at_t[0]);  // the target's blue
+  const Image left = Render({{&predicted, kPredictedColor}}, View::kFront, options);
+  const Image right = Render({{&target, kTargetColor}}, View::kFront, options);
+  const Image both = SideBySide(left, right);
+  EXPECT_EQ(both.width, 2 * 800 + 4);
+  EXPECT_EQ(both.At(static_cast<int>(p.x()), static_cast<int>(p.y())), left.At(static_cast<int>(p.x()), static_cast<int>(p.y())));
+  EXPECT_EQ(both.At(804 + static_cast<int>(t.x()), static_cast<int>(t.y())),
+            right.At(static_cast<int>(t.x()), static_cast<int>(t.y())));
+}
+
+TEST(RenderTest, AVideoOfATrajectoryIsAnMp4File) {
+  Trajectory trajectory;
+  trajectory.particle_type = {0, 1};
+  for (int t = 0; t < 12; ++t) {
+    Positionsf p(2, 3);
+    p << 0.05f, 0.05f + 0.01f * t, 0.1f, 0.05f, 0.15f, 0.2f;
+    trajectory.position.push_back(p);
+    trajectory.cup_pose.push_back({0, 0});
+  }
+  RenderOptions options = NoContainer();
+  options.width = 320, options.height = 240;
+  const std::string path = ::testing::TempDir() + "/grain_render_test.mp4";
+  WriteVideo(path, trajectory, View::kFront, options, 10, 1);
+  std::ifstream in(path, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), {});
+  ASSERT_GT(bytes.size(), 1000u);
+  EXPECT_EQ(bytes.substr(4, 4), "ftyp");  // an ISO media (MP4) file
+  std::remove(path.c_str());
 }
 
 }  // namespace

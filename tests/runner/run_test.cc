@@ -135,9 +135,9 @@ TEST_F(RunTest, BadStudyFilesStopBeforeAnyWorkNamingTheKey) {
     EXPECT_NE(outcome.err.find(c.expected), std::string::npos) << c.text << outcome.err;
     EXPECT_FALSE(fs::exists(Path("out"))) << "work started for " << c.text;
   }
-  const testing::Outcome unknown_stage = Run("run " + Study() + " --out " + Path("out") + " --force render");
+  const testing::Outcome unknown_stage = Run("run " + Study() + " --out " + Path("out") + " --force report");
   EXPECT_EQ(unknown_stage.exit_code, 2);
-  EXPECT_NE(unknown_stage.err.find("valid stages: simulate, dataset, train, evaluate, plan, execute"), std::string::npos)
+  EXPECT_NE(unknown_stage.err.find("valid stages: simulate, dataset, train, evaluate, plan, execute, render"), std::string::npos)
       << unknown_stage.err;
   // A sweep axis naming a key the model does not have.
   const testing::Outcome axis = Run("run " + Study() + " --out " + Path("out") + " --set sweep.axes.model.Kx=[1]");

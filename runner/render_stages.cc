@@ -1,0 +1,121 @@
+#include "runner/render_stages.h"
+
+#include <chrono>
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
+#include "common/parallel.h"
+#include "formats/dataset.h"
+#include "formats/npy.h"
+#include "models/gns/evaluate.h"
+#include "reports/render.h"
+#include "runner/provenance.h"
+
+namespace grain {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr int kRenderVersion = 1;
+
+nlohmann::ordered_json Failed(const std::string& reason) {
+  return {{"stage", "render"}, {"status", "failed"}, {"reason", reason}};
+}
+
+std::string RenderEvaluation(const std::string& evaluate_folder, const std::string& dataset, const std::string& folder) {
+  const auto evaluated = nlohmann::json::parse(ReadText((fs::path(evaluate_folder) / "summary.json").string()));
+  if (evaluated.value("status", "") == "failed" && !fs::exists(fs::path(evaluate_folder) / "rollouts_test.h5")) {
+    return Failed("nothing to draw: " + evaluated.value("reason", std::string())).dump(1);
+  }
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<Trajectory> rollouts = ReadSplit((fs::path(evaluate_folder) / "rollouts_test.h5").string());
+  const std::vector<Trajectory> truths = ReadSplit((fs::path(dataset) / "test.h5").string());
+  nlohmann::ordered_json summary;
+  summary["stage"] = "render";
+  summary["status"] = "ok";
+  summary["reason"] = "";
+  summary["images"] = nlohmann::json::object();
+  if (rollouts.empty() || truths.empty()) return Failed("the test split is empty").dump(1);
+  const Trajectory& rollout = rollouts.front();
+  const Trajectory& truth = truths.front();
+  const RenderOptions options;
+  const int last = static_cast<int>(rollout.position.size()) - 1;
+  const Positionsd predicted = SandOf(rollout.position[last], rollout.particle_type);
+  const Positionsd actual = SandOf(truth.position[last], truth.particle_type);
+  for (const auto& [name, view] : {std::pair{"front", View::kFront}, std::pair{"top", View::kTop}}) {
+    const std::string file = std::string("test0_overlay_") + name + ".png";
+    WritePng((fs::path(folder) / file).string(), RenderOverlay(predicted, actual, view, options));
+    summary["images"][std::string("overlay_") + name] = file;
+  }
+  WritePng((fs::path(folder) / "test0_side_by_side_front.png").string(),
+           SideBySide(RenderFrame(rollout, last, View::kFront, options), RenderFrame(truth, last, View::kFront, options)));
+  summary["images"]["side_by_side_front"] = "test0_side_by_side_front.png";
+  WriteVideo((fs::path(folder) / "test0_rollout_front.mp4").string(), rollout, View::kFront, options);
+  summary["video"] = "test0_rollout_front.mp4";
+  summary["frame"] = last;
+  summary["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  summary["provenance"] = nlohmann::json::parse(ProvenanceJson(ThreadCount(), 0));
+  return summary.dump(1);
+}
+
+std::string RenderPlan(const std::string& execute_folder, const std::string& folder) {
+  const auto executed = nlohmann::json::parse(ReadText((fs::path(execute_folder) / "summary.json").string()));
+  const std::string plan_folder = executed.value("plan", std::string());
+  if (!fs::exists(fs::path(plan_folder) / "target.npy") || !fs::exists(fs::path(plan_folder) / "final_optimal.npy")) {
+    return Failed("the plan has no final sand to draw").dump(1);
+  }
+  const Positionsd target = ReadPositions((fs::path(plan_folder) / "target.npy").string());
+  const Positionsd planned = ReadPositions((fs::path(plan_folder) / "final_optimal.npy").string());
+  nlohmann::ordered_json summary;
+  summary["stage"] = "render";
+  summary["status"] = "ok";
+  summary["reason"] = "";
+  summary["images"] = nlohmann::json::object();
+  const RenderOptions options;
+  for (const auto& [name, view] : {std::pair{"front", View::kFront}, std::pair{"top", View::kTop}}) {
+    const std::string file = std::string("predicted_vs_target_") + name + ".png";
+    WritePng((fs::path(folder) / file).string(), RenderOverlay(planned, target, view, options));
+    summary["images"][std::string("predicted_") + name] = file;
+  }
+  if (fs::exists(fs::path(execute_folder) / "final_executed.npy")) {
+    const Positionsd real = ReadPositions((fs::path(execute_folder) / "final_executed.npy").string());
+    for (const auto& [name, view] : {std::pair{"front", View::kFront}, std::pair{"top", View::kTop}}) {
+      const std::string file = std::string("executed_vs_target_") + name + ".png";
+      WritePng((fs::path(folder) / file).string(), RenderOverlay(real, target, view, options));
+      summary["images"][std::string("executed_") + name] = file;
+    }
+  }
+  summary["provenance"] = nlohmann::json::parse(ProvenanceJson(ThreadCount(), 0));
+  return summary.dump(1);
+}
+
+}  // namespace
+
+std::vector<StageJob> RenderJobs(const std::vector<StageJob>& evaluate, const std::vector<StageJob>& execute,
+                                 const std::string& dataset_folder, const Store& store) {
+  std::vector<StageJob> jobs;
+  for (const StageJob& e : evaluate) {
+    StageJob job;
+    job.stage = "render";
+    job.hash = ContentHash({"render evaluate", e.hash, std::to_string(kStoreSchemaVersion), std::to_string(kRenderVersion)});
+    job.label = "model " + e.label;
+    job.estimate_seconds = 3;
+    const std::string input = store.StagePath("evaluate", e.hash);
+    job.run = [=](const std::string& folder) { return RenderEvaluation(input, dataset_folder, folder); };
+    jobs.push_back(std::move(job));
+  }
+  for (const StageJob& x : execute) {
+    StageJob job;
+    job.stage = "render";
+    job.hash = ContentHash({"render plan", x.hash, std::to_string(kStoreSchemaVersion), std::to_string(kRenderVersion)});
+    job.label = "plan " + x.label;
+    job.estimate_seconds = 1;
+    const std::string input = store.StagePath("execute", x.hash);
+    job.run = [=](const std::string& folder) { return RenderPlan(input, folder); };
+    jobs.push_back(std::move(job));
+  }
+  return jobs;
+}
+
+}  // namespace grain
