@@ -20,6 +20,7 @@
 #include "runner/model_commands.h"
 #include "runner/plan_stages.h"
 #include "reports/render.h"
+#include "reports/report.h"
 #include "formats/dataset.h"
 #include "runner/run_command.h"
 #include "runner/study_config.h"
@@ -159,6 +160,11 @@ int Main(int argc, char** argv) {
   render->add_option("--height", render_height, "pixels (default 600)")->check(CLI::Range(16, 8192));
   render->add_option("--out", render_out, "the PNG to write")->required();
 
+  // grain report: the study's HTML report.
+  CLI::App* report = app.add_subcommand("report", "write STUDY_DIR/report.html from a study's run");
+  std::string report_folder;
+  report->add_option("study", report_folder, "a study folder, out/studies/<name>")->required();
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {
@@ -174,7 +180,7 @@ int Main(int argc, char** argv) {
       if (word.empty() || word[0] == '-') continue;
       if (app.get_subcommands([&](CLI::App* c) { return c->get_name() == word; }).empty()) {
         std::cerr << "grain: error: unknown command '" << word
-                  << "'; valid commands: run, train, rollout, evaluate, plan, render, metric, config (see grain --help)" << std::endl;
+                  << "'; valid commands: run, train, rollout, evaluate, plan, render, report, metric, config (see grain --help)" << std::endl;
         return kUserErrorExit;
       }
       break;
@@ -224,6 +230,11 @@ int Main(int argc, char** argv) {
                 << ", initial trajectory " << summary["sinkhorn_initial_trajectory"] << ", optimal "
                 << summary["sinkhorn_optimal"] << ", " << summary["rollouts"] << " rollouts" << std::endl;
       return summary["status"] == "ok" ? 0 : 1;
+    }
+    if (report->parsed()) {
+      WriteStudyReport(report_folder, DefaultWebAssets());
+      std::cout << (std::filesystem::path(report_folder) / "report.html").string() << std::endl;
+      return 0;
     }
     if (render->parsed()) {
       if (render_view != "front" && render_view != "top") {

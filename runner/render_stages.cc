@@ -17,7 +17,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr int kRenderVersion = 1;
+constexpr int kRenderVersion = 2;
 
 nlohmann::ordered_json Failed(const std::string& reason) {
   return {{"stage", "render"}, {"status", "failed"}, {"reason", reason}};
@@ -102,7 +102,12 @@ std::vector<StageJob> RenderJobs(const std::vector<StageJob>& evaluate, const st
     job.label = "model " + e.label;
     job.estimate_seconds = 3;
     const std::string input = store.StagePath("evaluate", e.hash);
-    job.run = [=](const std::string& folder) { return RenderEvaluation(input, dataset_folder, folder); };
+    const std::string label = job.label;
+    job.run = [=](const std::string& folder) {
+      auto summary = nlohmann::ordered_json::parse(RenderEvaluation(input, dataset_folder, folder));
+      summary["for"] = label;
+      return summary.dump(1);
+    };
     jobs.push_back(std::move(job));
   }
   for (const StageJob& x : execute) {
@@ -112,7 +117,12 @@ std::vector<StageJob> RenderJobs(const std::vector<StageJob>& evaluate, const st
     job.label = "plan " + x.label;
     job.estimate_seconds = 1;
     const std::string input = store.StagePath("execute", x.hash);
-    job.run = [=](const std::string& folder) { return RenderPlan(input, folder); };
+    const std::string label = job.label;
+    job.run = [=](const std::string& folder) {
+      auto summary = nlohmann::ordered_json::parse(RenderPlan(input, folder));
+      summary["for"] = label;
+      return summary.dump(1);
+    };
     jobs.push_back(std::move(job));
   }
   return jobs;

@@ -17,6 +17,7 @@
 #include "runner/config.h"
 #include "runner/executor.h"
 #include "runner/model_stages.h"
+#include "reports/report.h"
 #include "runner/render_stages.h"
 #include "runner/provenance.h"
 #include "runner/stages.h"
@@ -238,6 +239,14 @@ int RunStudy(const RunRequest& request) {
     record["planning"] = {{"dynamics", file.planning.dynamics}, {"plans", plans}};
   }
   WriteText(study_folder / "run.json", record.dump(1) + "\n");
+  // The report, the last stage: from the summaries just written.
+  try {
+    WriteStudyReport(study_folder.string(), DefaultWebAssets());
+    std::printf("%s\n", (study_folder / "report.html").string().c_str());
+  } catch (const UserError& e) {
+    std::fprintf(stderr, "report: not written: %s\n", e.what());
+    exit_code = 1;
+  }
   std::printf("%s\n", (study_folder / "run.json").string().c_str());
   return exit_code;
 }

@@ -23,11 +23,19 @@ packages=(
   python3-numpy python3-scipy python3-pot python3-h5py
   # tests/oracle/gns_torch_oracle.py and the PyTorch peers
   python3-torch
+  # the HTML report's test in headless Chromium
+  chromium
 )
 if [ "${1:-}" = "--peers" ]; then
   # Debian's python3-torch calls whatever libblas.so.3 resolves to; the peers load
   # OpenBLAS explicitly (bench/README.md), 20x faster than the reference BLAS.
   packages+=(libopenblas0-pthread)
+fi
+
+# npm for the report's chart libraries (below), from Debian unless the machine has one
+# (a Node.js install of its own ships npm, and Debian's npm package would conflict with it).
+if ! command -v npm >/dev/null 2>&1; then
+  packages+=(npm)
 fi
 
 missing=()
@@ -39,12 +47,22 @@ done
 
 if [ ${#missing[@]} -eq 0 ]; then
   echo "setup: all ${#packages[@]} packages present"
-  exit 0
+else
+  echo "setup: installing ${missing[*]}"
+  sudo_cmd=()
+  if [ "$(id -u)" -ne 0 ]; then sudo_cmd=(sudo); fi
+  export DEBIAN_FRONTEND=noninteractive
+  "${sudo_cmd[@]}" apt-get update -qq
+  "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
 
-echo "setup: installing ${missing[*]}"
-sudo_cmd=()
-if [ "$(id -u)" -ne 0 ]; then sudo_cmd=(sudo); fi
-export DEBIAN_FRONTEND=noninteractive
-"${sudo_cmd[@]}" apt-get update -qq
-"${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
+# The report's chart libraries (vega, vega-lite, vega-embed), pinned by
+# third_party/web/package-lock.json and inlined into each report: nothing is fetched when
+# a report is written or opened.
+web="$(cd "$(dirname "$0")/.." && pwd)/third_party/web"
+if [ ! -f "$web/node_modules/vega-embed/build/vega-embed.min.js" ]; then
+  echo "setup: installing the report's chart libraries (npm ci in third_party/web)"
+  npm ci --prefix "$web" --no-audit --no-fund --loglevel=error
+else
+  echo "setup: chart libraries present"
+fi

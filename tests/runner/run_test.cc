@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <regex>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -286,6 +287,71 @@ TEST_F(RunTest, PlanByHandRejectsABadTargetPlannerOrBudgetWithExit2) {
   const testing::Outcome good = Run(base + " --out " + Path("p4"));
   EXPECT_EQ(good.exit_code, 0) << good.err;
   EXPECT_TRUE(testing::ReadJson(Path("p4/summary.json"))["sinkhorn_optimal"].is_number());
+}
+
+// The report in headless Chromium: the DOM after its scripts ran.
+std::string ReportDom(const std::string& report, const std::string& profile) {
+  const std::string command = "chromium --headless --no-sandbox --disable-gpu --no-first-run "
+                              "--disable-background-networking --disable-component-update --disable-sync "
+                              "--user-data-dir=" + profile + " --virtual-time-budget=15000 --dump-dom file://" + report +
+                              " 2>/dev/null";
+  FILE* pipe = popen(command.c_str(), "r");
+  if (pipe == nullptr) return "";
+  std::string dom;
+  char buffer[65536];
+  for (size_t n; (n = fread(buffer, 1, sizeof(buffer), pipe)) > 0;) dom.append(buffer, n);
+  pclose(pipe);
+  return dom;
+}
+
+size_t Count(const std::string& text, const std::string& what) {
+  size_t count = 0;
+  for (size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++count;
+  return count;
+}
+
+TEST_F(RunTest, TheReportRendersEveryChartAndImageInHeadlessChromiumWithoutErrors) {
+  const std::string out = Path("out");
+  const testing::Outcome run = Run("--threads 1 run " + Study() + " --out " + out + kTiny);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const std::string report = fs::absolute(fs::path(out) / "studies/smoke/report.html").string();
+  ASSERT_TRUE(fs::exists(report));
+  const std::string dom = ReportDom(report, Path("chromium"));
+  ASSERT_FALSE(dom.empty()) << "chromium did not run";
+  const size_t charts = Count(dom, "class=\"chart");
+  EXPECT_GE(charts, 5u);
+  // vega-embed puts an <svg> in each chart's container.
+  size_t drawn = 0;
+  for (size_t at = dom.find("class=\"chart"); at != std::string::npos; at = dom.find("class=\"chart", at + 1)) {
+    const size_t next = dom.find("class=\"chart", at + 1);
+    drawn += dom.substr(at, (next == std::string::npos ? dom.size() : next) - at).find("<svg") != std::string::npos;
+  }
+  EXPECT_EQ(drawn, charts);
+  // The page's own count, once every chart was embedded: images that loaded of all, and
+  // the errors its window.onerror and vega-embed collected (the console has no errors).
+  const std::smatch status = [&] {
+    std::smatch m;
+    static const std::regex pattern("charts (\\d+) images (\\d+)/(\\d+) errors (\\d+)");
+    std::regex_search(dom, m, pattern);
+    return m;
+  }();
+  ASSERT_EQ(status.size(), 5u) << "the report's scripts did not finish";
+  EXPECT_EQ(std::stoul(status[1]), charts);
+  EXPECT_GE(std::stoul(status[3]), 6u);
+  EXPECT_EQ(status[2], status[3]) << "images that did not load";
+  EXPECT_EQ(status[4], "0") << dom.substr(dom.find("id=\"status\""), 400);
+  EXPECT_NE(dom.find("No job failed."), std::string::npos);
+}
+
+TEST_F(RunTest, AStudyWithAFailedJobStillGetsAReportThatListsTheFailure) {
+  const std::string out = Path("out");
+  const testing::Outcome run = Run("--threads 1 run " + Study() + " --out " + out + kTiny +
+                                   " --set sweep.axes.train.learning_rate=[1e30]");
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  std::ifstream in(fs::path(out) / "studies/smoke/report.html");
+  const std::string html((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(html.find("class=\"failures\""), std::string::npos);
+  EXPECT_NE(html.find("the training loss became"), std::string::npos);
 }
 
 TEST_F(RunTest, ForcingAStageRedoesItAndTheStagesAfterIt) {

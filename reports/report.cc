@@ -1,0 +1,352 @@
+#include "reports/report.h"
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "common/error.h"
+#include "formats/atomic_file.h"
+
+namespace grain {
+namespace {
+
+namespace fs = std::filesystem;
+using json = nlohmann::ordered_json;
+
+std::string Read(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+json ReadJsonOrNull(const fs::path& path) {
+  if (!fs::is_regular_file(path)) return nullptr;
+  try {
+    return json::parse(Read(path));
+  } catch (const json::exception&) {
+    return nullptr;
+  }
+}
+
+std::string Escape(const std::string& text) {
+  std::string out;
+  for (char c : text) {
+    switch (c) {
+      case '<': out += "&lt;"; break;
+      case '>': out += "&gt;"; break;
+      case '&': out += "&amp;"; break;
+      case '"': out += "&quot;"; break;
+      default: out += c;
+    }
+  }
+  return out;
+}
+
+std::string Base64(const std::string& bytes) {
+  static const char* table = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  size_t i = 0;
+  for (; i + 2 < bytes.size(); i += 3) {
+    const unsigned v = (static_cast<unsigned char>(bytes[i]) << 16) | (static_cast<unsigned char>(bytes[i + 1]) << 8) |
+                       static_cast<unsigned char>(bytes[i + 2]);
+    out += {table[v >> 18], table[(v >> 12) & 63], table[(v >> 6) & 63], table[v & 63]};
+  }
+  if (i + 1 == bytes.size()) {
+    const unsigned v = static_cast<unsigned char>(bytes[i]) << 16;
+    out += {table[v >> 18], table[(v >> 12) & 63], '=', '='};
+  } else if (i + 2 == bytes.size()) {
+    const unsigned v = (static_cast<unsigned char>(bytes[i]) << 16) | (static_cast<unsigned char>(bytes[i + 1]) << 8);
+    out += {table[v >> 18], table[(v >> 12) & 63], table[(v >> 6) & 63], '='};
+  }
+  return out;
+}
+
+std::string Number(const json& v) {
+  if (!v.is_number()) return "–";
+  char text[32];
+  std::snprintf(text, sizeof(text), "%.3g", v.get<double>());
+  return text;
+}
+
+// A chart: a container div and its Vega-Lite spec, embedded when the page loads.
+struct Charts {
+  std::string html;
+  json specs = json::array();
+  std::string Add(const std::string& title, json spec) {
+    const std::string id = "chart" + std::to_string(specs.size());
+    spec["$schema"] = "https://vega.github.io/schema/vega-lite/v5.json";
+    spec["title"] = title;
+    specs.push_back({{"id", id}, {"spec", spec}});
+    return "<div class=\"chart\" id=\"" + id + "\"></div>\n";
+  }
+};
+
+std::string Image(const fs::path& path, const std::string& caption) {
+  if (!fs::is_regular_file(path)) return "";
+  return "<figure><img alt=\"" + Escape(caption) + "\" src=\"data:image/png;base64," + Base64(Read(path)) +
+         "\"><figcaption>" + Escape(caption) + "</figcaption></figure>\n";
+}
+
+std::string Video(const fs::path& path, const std::string& caption) {
+  if (!fs::is_regular_file(path)) return "";
+  return "<figure><video controls muted src=\"data:video/mp4;base64," + Base64(Read(path)) + "\"></video><figcaption>" +
+         Escape(caption) + "</figcaption></figure>\n";
+}
+
+// Paper Table I (Sec. IV-E): S_eps(target, initial state), (target, initial trajectory),
+// (target, optimal) mean and std over five seeds, for test cases 1..4.
+const double kPaperTable[4][4] = {{3.90e-2, 1.43e-4, 2.09e-6, 0.80e-6},
+                                  {3.87e-2, 5.68e-3, 1.16e-6, 0.36e-6},
+                                  {3.93e-2, 2.29e-3, 1.88e-4, 0.53e-4},
+                                  {3.83e-2, 1.57e-3, 2.69e-6, 0.78e-6}};
+
+std::string MeanStd(const std::vector<double>& values) {
+  if (values.empty()) return "–";
+  double mean = 0, sq = 0;
+  for (double v : values) mean += v / values.size();
+  for (double v : values) sq += (v - mean) * (v - mean);
+  const double std = values.size() > 1 ? std::sqrt(sq / (values.size() - 1)) : 0.0;
+  char text[64];
+  std::snprintf(text, sizeof(text), "%.3g ± %.2g", mean, std);
+  return text;
+}
+
+}  // namespace
+
+std::string DefaultWebAssets() {
+  if (const char* env = std::getenv("GRAIN_WEB_ASSETS")) return env;
+  return GRAIN_DEFAULT_WEB_ASSETS;
+}
+
+void WriteStudyReport(const std::string& study_folder, const std::string& web_assets) {
+  const fs::path folder(study_folder);
+  const json run = ReadJsonOrNull(folder / "run.json");
+  if (run.is_null()) {
+    throw UserError(study_folder + ": not a study folder (it has no readable run.json; grain run writes one)");
+  }
+  std::string scripts;
+  for (const char* file : {"vega/build/vega.min.js", "vega-lite/build/vega-lite.min.js", "vega-embed/build/vega-embed.min.js"}) {
+    const fs::path path = fs::path(web_assets) / file;
+    if (!fs::is_regular_file(path)) {
+      throw UserError(path.string() + ": the report's chart library is missing; run scripts/setup.sh");
+    }
+    scripts += "<script>" + Read(path) + "</script>\n";
+  }
+  Charts charts;
+  std::string body;
+  const json& provenance = run["provenance"];
+
+  // 1. What ran.
+  body += "<h2>1. What ran</h2>\n<p>Study <b>" + Escape(run.value("study", std::string())) + "</b>, config " +
+          Escape(run.value("config", std::string())) + ".</p>\n";
+  body += "<p>grain " + Escape(provenance.value("version", std::string())) + ", commit <code>" +
+          Escape(provenance.value("commit", std::string())) + "</code>, " + Escape(provenance.value("build_type", std::string())) +
+          " build; CPU " + Escape(provenance.value("cpu", std::string())) + "; threads " +
+          std::to_string(provenance.value("threads", 0)) + ".</p>\n";
+  body += "<details><summary>Resolved config</summary><pre>" + Escape(Read(folder / "study.yaml")) + "</pre></details>\n";
+  body += "<table><tr><th>stage</th><th>jobs</th><th>from the store</th><th>ok</th><th>failed</th><th>errors</th><th>wall time (s)</th></tr>\n";
+  std::string failures;
+  for (const auto& [stage, report] : run["stages"].items()) {
+    body += "<tr><td>" + stage + "</td><td>" + std::to_string(report.value("jobs", 0)) + "</td><td>" +
+            std::to_string(report.value("skipped", 0)) + "</td><td>" + std::to_string(report.value("ok", 0)) + "</td><td>" +
+            std::to_string(report.value("failed", 0)) + "</td><td>" + std::to_string(report.value("errors", 0)) +
+            "</td><td>" + Number(report["seconds"]) + "</td></tr>\n";
+    for (const auto& path : report["paths"]) {
+      const json summary = ReadJsonOrNull(fs::path(path.get<std::string>()) / "summary.json");
+      if (!summary.is_null() && summary.value("status", "") == "failed") {
+        failures += "<li>" + stage + " <code>" + Escape(fs::path(path.get<std::string>()).filename().string()) +
+                    "</code>: " + Escape(summary.value("reason", std::string())) + "</li>\n";
+      }
+    }
+  }
+  body += "</table>\n";
+  body += failures.empty() ? "<p>No job failed.</p>\n" : "<p>Failed jobs:</p><ul class=\"failures\">\n" + failures + "</ul>\n";
+
+  // 2. The ablation (Fig. 5), 5. training curves and rollout error, 6. timings.
+  json ablation = json::array(), loss = json::array(), validation = json::array(), error = json::array();
+  json timing = json::array();
+  std::string pictures;
+  if (run.contains("sweep")) {
+    for (const auto& model : run["sweep"]["models"]) {
+      const std::string name = model.value("name", std::string());
+      const json axes = model["axes"];
+      const std::string axis = axes.empty() ? "base" : axes.front().get<std::string>();
+      const json trained = ReadJsonOrNull(fs::path(model["train"].get<std::string>()) / "summary.json");
+      if (!trained.is_null()) {
+        int epoch = 0;
+        for (const auto& l : trained["epoch_loss"]) loss.push_back({{"model", name}, {"epoch", ++epoch}, {"loss", l}});
+        for (const auto& v : trained["validation"]) {
+          validation.push_back({{"model", name}, {"epoch", v["epoch"]}, {"one_step_loss", v["one_step_loss"]}});
+        }
+      }
+      const json evaluated = ReadJsonOrNull(fs::path(model["evaluate"].get<std::string>()) / "summary.json");
+      if (evaluated.is_null() || !evaluated.contains("splits")) continue;
+      for (const auto& t : evaluated["splits"]["test"]["per_trajectory"]) {
+        if (t.value("status", "") != "ok") continue;
+        // The base belongs to every axis's box plot.
+        std::vector<std::string> in_axes;
+        if (axes.empty()) {
+          for (const auto& a : run["sweep"]["axes"]) in_axes.push_back(a.get<std::string>());
+        } else {
+          in_axes.push_back(axis);
+        }
+        for (const std::string& a : in_axes) {
+          ablation.push_back({{"axis", a}, {"model", name}, {"base", axes.empty()}, {"sinkhorn", t["mean_sinkhorn"]}});
+        }
+        if (t["index"] == 0) {
+          int step = 0;
+          for (const auto& m : t["mse"]) error.push_back({{"model", name}, {"step", ++step}, {"mse", m}});
+        }
+        if (t.contains("mpm_seconds_per_frame")) {
+          timing.push_back({{"model", name}, {"gns_ms_per_step", 1e3 * t["gns_seconds_per_step"].get<double>()},
+                            {"mpm_ms_per_frame", 1e3 * t["mpm_seconds_per_frame"].get<double>()}});
+        }
+      }
+    }
+  }
+  body += "<h2>2. Ablation (paper Fig. 5)</h2>\n";
+  if (ablation.empty()) {
+    body += "<p>No evaluated models.</p>\n";
+  } else {
+    body += "<p>Mean Sinkhorn divergence over each test rollout, per model, grouped by the axis it varies; the "
+            "base model (filled) is in every group. Ticks: median (box) and mean (diamond).</p>\n";
+    body += charts.Add("Rollout S_eps per sweep axis",
+                       {{"data", {{"values", ablation}}},
+                        {"facet", {{"column", {{"field", "axis"}, {"type", "nominal"}}}}},
+                        {"resolve", {{"scale", {{"x", "independent"}}}}},
+                        {"spec",
+                         {{"width", 160},
+                          {"layer",
+                           json::array({{{"mark", {{"type", "boxplot"}, {"extent", "min-max"}}},
+                                         {"encoding", {{"x", {{"field", "model"}, {"type", "nominal"}}},
+                                                       {"y", {{"field", "sinkhorn"}, {"type", "quantitative"}, {"scale", {{"type", "log"}}}}},
+                                                       {"color", {{"field", "base"}, {"type", "nominal"}}}}}},
+                                        {{"mark", {{"type", "point"}, {"shape", "diamond"}, {"filled", true}, {"color", "black"}}},
+                                         {"encoding", {{"x", {{"field", "model"}, {"type", "nominal"}}},
+                                                       {"y", {{"aggregate", "mean"}, {"field", "sinkhorn"}, {"type", "quantitative"}}}}}}})}}}});
+  }
+
+  // 3. Table I and 4. the pictures of the plans.
+  body += "<h2>3. Planning (paper Table I)</h2>\n";
+  std::map<std::string, std::map<std::string, std::vector<double>>> table;  // case -> column -> values
+  json convergence = json::array();
+  std::string plan_pictures;
+  if (run.contains("planning")) {
+    for (const auto& p : run["planning"]["plans"]) {
+      const json plan = ReadJsonOrNull(fs::path(p["plan"].get<std::string>()) / "summary.json");
+      const json executed = ReadJsonOrNull(fs::path(p["execute"].get<std::string>()) / "summary.json");
+      if (plan.is_null() || plan.value("status", "") != "ok") continue;
+      const std::string c = plan["case"].dump();
+      for (const char* column : {"sinkhorn_initial_state", "sinkhorn_initial_trajectory", "sinkhorn_optimal"}) {
+        if (plan[column].is_number()) table[c][column].push_back(plan[column].get<double>());
+      }
+      if (!executed.is_null() && executed["sinkhorn_executed_optimal"].is_number()) {
+        table[c]["executed"].push_back(executed["sinkhorn_executed_optimal"].get<double>());
+      }
+      for (const auto& h : plan["history"]) {
+        convergence.push_back({{"run", plan.value("planner", std::string()) + " case " + c + " seed " + plan["seed"].dump()},
+                               {"planner", plan["planner"]}, {"rollouts", h["rollouts"]}, {"best_J", h["best_so_far"]}});
+      }
+    }
+  }
+  if (table.empty()) {
+    body += "<p>No plans.</p>\n";
+  } else {
+    body += "<table><tr><th>case</th><th>S(target, initial state)</th><th>S(target, initial trajectory)</th>"
+            "<th>S(target, optimal), predicted</th><th>S(target, optimal), executed in the MPM</th>"
+            "<th>paper: initial state</th><th>paper: initial trajectory</th><th>paper: optimal</th></tr>\n";
+    for (const auto& [c, columns] : table) {
+      const auto get = [&](const char* k) { return columns.count(k) ? columns.at(k) : std::vector<double>{}; };
+      const int k = std::atoi(c.c_str());
+      std::string paper = "<td>–</td><td>–</td><td>–</td>";
+      if (k >= 0 && k < 4) {
+        char text[160];
+        std::snprintf(text, sizeof(text), "<td>%.3g</td><td>%.3g</td><td>%.3g ± %.2g</td>", kPaperTable[k][0],
+                      kPaperTable[k][1], kPaperTable[k][2], kPaperTable[k][3]);
+        paper = text;
+      }
+      body += "<tr><td>" + Escape(c) + "</td><td>" + MeanStd(get("sinkhorn_initial_state")) + "</td><td>" +
+              MeanStd(get("sinkhorn_initial_trajectory")) + "</td><td>" + MeanStd(get("sinkhorn_optimal")) + "</td><td>" +
+              MeanStd(get("executed")) + "</td>" + paper + "</tr>\n";
+    }
+    body += "</table>\n<p>Mean ± standard deviation over seeds; grain's cases are its targets split, not the "
+            "paper's four scenes, so the paper's values are for reference, not comparison.</p>\n";
+  }
+
+  // 4. Qualitative figures (Fig. 4, 6): the render stage's images.
+  body += "<h2>4. Final distributions (paper Fig. 4, 6)</h2>\n<div class=\"figures\">\n";
+  if (run["stages"].contains("render")) {
+    for (const auto& path : run["stages"]["render"]["paths"]) {
+      const fs::path dir = path.get<std::string>();
+      const json summary = ReadJsonOrNull(dir / "summary.json");
+      if (summary.is_null() || summary.value("status", "") != "ok") continue;
+      const std::string what = summary.value("for", dir.filename().string());
+      for (const auto& [key, file] : summary["images"].items()) body += Image(dir / file.get<std::string>(), what + ": " + key);
+      if (summary.contains("video")) body += Video(dir / summary["video"].get<std::string>(), what + ": test rollout, front view");
+    }
+  }
+  body += "</div>\n";
+
+  // 5. Curves.
+  body += "<h2>5. Training, rollout error, planner convergence</h2>\n";
+  const auto line = [&](const std::string& title, const json& values, const char* x, const char* y, const char* color,
+                        bool log) {
+    if (values.empty()) return std::string("<p>No data for " + title + ".</p>\n");
+    json yenc = {{"field", y}, {"type", "quantitative"}};
+    if (log) yenc["scale"] = {{"type", "log"}};
+    return charts.Add(title, {{"data", {{"values", values}}}, {"mark", "line"}, {"width", 520},
+                              {"encoding", {{"x", {{"field", x}, {"type", "quantitative"}}}, {"y", yenc},
+                                            {"color", {{"field", color}, {"type", "nominal"}}}}}});
+  };
+  body += line("Training loss per epoch", loss, "epoch", "loss", "model", true);
+  body += line("Validation one-step loss", validation, "epoch", "one_step_loss", "model", true);
+  body += line("Rollout position MSE against step (test trajectory 0)", error, "step", "mse", "model", true);
+  body += line("Planner convergence: best J against rollouts", convergence, "rollouts", "best_J", "run", true);
+
+  // 6. Timings.
+  body += "<h2>6. GNS rollout against the MPM</h2>\n";
+  if (timing.empty()) {
+    body += "<p>No timings.</p>\n";
+  } else {
+    body += "<p>Wall time of one learned step and of one simulated frame of the same test trajectories (the "
+            "paper reports its GNS 20× faster than its simulator).</p>\n";
+    body += charts.Add("ms per frame", {{"data", {{"values", timing}}},
+                                         {"transform", json::array({{{"fold", json::array({"gns_ms_per_step", "mpm_ms_per_frame"})}}})},
+                                         {"mark", "bar"}, {"width", 400},
+                                         {"encoding", {{"x", {{"field", "model"}, {"type", "nominal"}}},
+                                                       {"xOffset", {{"field", "key"}}},
+                                                       {"y", {{"aggregate", "mean"}, {"field", "value"}, {"type", "quantitative"}}},
+                                                       {"color", {{"field", "key"}, {"type", "nominal"}}}}}});
+  }
+
+  std::string html = "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>grain: " +
+                     Escape(run.value("study", std::string())) + "</title>\n<style>body{font-family:sans-serif;"
+                     "max-width:1200px;margin:auto;padding:1em}table{border-collapse:collapse}td,th{border:1px solid #ccc;"
+                     "padding:3px 8px;font-size:90%}img,video{max-width:560px;border:1px solid #ddd}figure{display:inline-block;"
+                     "margin:4px}.chart{margin:1em 0}</style>\n";
+  html += "<script>window.grainErrors=[];window.addEventListener('error',function(e){window.grainErrors.push(String(e.message))});</script>\n";
+  html += scripts + "</head><body>\n<h1>grain study report</h1>\n" + body;
+  html += "<pre id=\"status\"></pre>\n<script>\nconst charts=" + charts.specs.dump() + ";\n";
+  html += R"(Promise.all(charts.map(c=>vegaEmbed('#'+c.id,c.spec,{actions:false,renderer:'svg'}).catch(e=>{window.grainErrors.push(String(e));})))
+.then(()=>{const imgs=[...document.images];const loaded=imgs.filter(i=>i.complete&&i.naturalWidth>0).length;
+document.getElementById('status').textContent='charts '+charts.length+' images '+loaded+'/'+imgs.length+' errors '+window.grainErrors.length+(window.grainErrors.length?': '+window.grainErrors.join('; '):'');});
+</script>
+</body></html>
+)";
+  const fs::path out = folder / "report.html";
+  const std::string temporary = TemporaryPath(out.string());
+  {
+    std::ofstream file(temporary, std::ios::binary);
+    file << html;
+    if (!file) throw UserError(out.string() + ": cannot write the report");
+  }
+  CommitFile(temporary, out.string());
+}
+
+}  // namespace grain
