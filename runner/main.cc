@@ -20,6 +20,7 @@
 #include "runner/model_commands.h"
 #include "runner/plan_stages.h"
 #include "reports/render.h"
+#include "reports/compare.h"
 #include "reports/report.h"
 #include "formats/dataset.h"
 #include "runner/run_command.h"
@@ -165,6 +166,14 @@ int Main(int argc, char** argv) {
   std::string report_folder;
   report->add_option("study", report_folder, "a study folder, out/studies/<name>")->required();
 
+  // grain compare: two studies' metrics, for CI.
+  CLI::App* compare = app.add_subcommand("compare", "compare two studies' metrics; exit 1 on a regression");
+  std::string compare_base, compare_new, compare_tolerance, compare_out;
+  compare->add_option("base", compare_base, "the baseline study folder")->required();
+  compare->add_option("new", compare_new, "the new study folder")->required();
+  compare->add_option("--tolerance", compare_tolerance, "YAML: metric name or prefix -> relative tolerance (default 0.1)");
+  compare->add_option("--out", compare_out, "folder for compare.html")->required();
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {
@@ -180,7 +189,7 @@ int Main(int argc, char** argv) {
       if (word.empty() || word[0] == '-') continue;
       if (app.get_subcommands([&](CLI::App* c) { return c->get_name() == word; }).empty()) {
         std::cerr << "grain: error: unknown command '" << word
-                  << "'; valid commands: run, train, rollout, evaluate, plan, render, report, metric, config (see grain --help)" << std::endl;
+                  << "'; valid commands: run, train, rollout, evaluate, plan, render, report, compare, metric, config (see grain --help)" << std::endl;
         return kUserErrorExit;
       }
       break;
@@ -230,6 +239,18 @@ int Main(int argc, char** argv) {
                 << ", initial trajectory " << summary["sinkhorn_initial_trajectory"] << ", optimal "
                 << summary["sinkhorn_optimal"] << ", " << summary["rollouts"] << " rollouts" << std::endl;
       return summary["status"] == "ok" ? 0 : 1;
+    }
+    if (compare->parsed()) {
+      const std::map<std::string, double> tolerances =
+          compare_tolerance.empty() ? std::map<std::string, double>{} : ReadTolerances(compare_tolerance);
+      const Comparison result = CompareStudies(compare_base, compare_new, tolerances, compare_out);
+      int changed = 0;
+      for (const MetricChange& m : result.metrics) changed += m.relative != 0 || m.missing;
+      std::cout << result.metrics.size() << " metrics, " << changed << " changed, " << result.regressions.size()
+                << " worse than their tolerance; " << (std::filesystem::path(compare_out) / "compare.html").string()
+                << std::endl;
+      for (const std::string& name : result.regressions) std::cout << "regression: " << name << std::endl;
+      return result.regressions.empty() ? 0 : 1;
     }
     if (report->parsed()) {
       WriteStudyReport(report_folder, DefaultWebAssets());

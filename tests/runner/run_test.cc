@@ -354,6 +354,42 @@ TEST_F(RunTest, AStudyWithAFailedJobStillGetsAReportThatListsTheFailure) {
   EXPECT_NE(html.find("the training loss became"), std::string::npos);
 }
 
+TEST_F(RunTest, CompareFindsNoChangeBetweenIdenticalStudiesAndNamesAMetricThatGotWorse) {
+  const std::string out = Path("out");
+  ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + out + kTiny).exit_code, 0);
+  const fs::path study = fs::path(out) / "studies/smoke";
+  const testing::Outcome same = Run("compare " + study.string() + " " + study.string() + " --out " + Path("c1"));
+  EXPECT_EQ(same.exit_code, 0) << same.out << same.err;
+  EXPECT_NE(same.out.find(" 0 changed, 0 worse"), std::string::npos) << same.out;
+  EXPECT_TRUE(fs::exists(Path("c1/compare.html")));
+
+  // A copy of the study whose base model's test rollouts are 50 % worse.
+  const fs::path worse = fs::path(out) / "studies/worse";
+  fs::copy(study, worse, fs::copy_options::recursive | fs::copy_options::copy_symlinks);
+  nlohmann::json run = testing::ReadJson((worse / "run.json").string());
+  const fs::path evaluated = run["sweep"]["models"][0]["evaluate"].get<std::string>();
+  const fs::path copy = Path("worse_evaluate");
+  fs::copy(evaluated, copy, fs::copy_options::recursive);
+  nlohmann::json summary = testing::ReadJson((copy / "summary.json").string());
+  summary["splits"]["test"]["mean_sinkhorn"] = 1.5 * summary["splits"]["test"]["mean_sinkhorn"].get<double>();
+  std::ofstream(copy / "summary.json") << summary.dump(1);
+  run["sweep"]["models"][0]["evaluate"] = copy.string();
+  std::ofstream(worse / "run.json") << run.dump(1);
+  const testing::Outcome regressed = Run("compare " + study.string() + " " + worse.string() + " --out " + Path("c2"));
+  EXPECT_EQ(regressed.exit_code, 1) << regressed.out << regressed.err;
+  EXPECT_NE(regressed.out.find("regression: evaluate/base/test/mean_sinkhorn"), std::string::npos) << regressed.out;
+  // A tolerance of 60 % for that metric lets it pass.
+  std::ofstream(Path("tolerance.yaml")) << "evaluate/base/test/mean_sinkhorn: 0.6\n";
+  const testing::Outcome tolerated = Run("compare " + study.string() + " " + worse.string() + " --tolerance " +
+                                         Path("tolerance.yaml") + " --out " + Path("c3"));
+  EXPECT_EQ(tolerated.exit_code, 0) << tolerated.out << tolerated.err;
+  // A bad tolerance file is an input error.
+  std::ofstream(Path("bad.yaml")) << "default: lots\n";
+  EXPECT_EQ(Run("compare " + study.string() + " " + worse.string() + " --tolerance " + Path("bad.yaml") + " --out " +
+                Path("c4")).exit_code,
+            2);
+}
+
 TEST_F(RunTest, ForcingAStageRedoesItAndTheStagesAfterIt) {
   const std::string out = Path("out");
   ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + out + kTiny).exit_code, 0);

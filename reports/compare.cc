@@ -1,0 +1,195 @@
+#include "reports/compare.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include "common/error.h"
+#include "formats/atomic_file.h"
+
+namespace grain {
+namespace {
+
+namespace fs = std::filesystem;
+using json = nlohmann::ordered_json;
+
+json ReadJson(const fs::path& path) {
+  std::ifstream in(path);
+  if (!in) return nullptr;
+  try {
+    return json::parse(in);
+  } catch (const json::exception&) {
+    return nullptr;
+  }
+}
+
+// name -> value of every metric a study's summaries hold, and name -> image path.
+struct StudyMetrics {
+  std::map<std::string, double> values;
+  std::map<std::string, std::string> images;
+};
+
+StudyMetrics Collect(const std::string& folder) {
+  const json run = ReadJson(fs::path(folder) / "run.json");
+  if (run.is_null()) throw UserError(folder + ": not a study folder (no readable run.json)");
+  StudyMetrics m;
+  const auto put = [&](const std::string& name, const json& v) {
+    if (v.is_number()) m.values[name] = v.get<double>();
+  };
+  if (run.contains("sweep")) {
+    for (const auto& model : run["sweep"]["models"]) {
+      const std::string name = model.value("name", std::string());
+      const json e = ReadJson(fs::path(model["evaluate"].get<std::string>()) / "summary.json");
+      if (e.is_null() || !e.contains("splits")) continue;
+      for (const auto& [split, values] : e["splits"].items()) {
+        for (const char* key : {"mean_sinkhorn", "final_sinkhorn", "final_w2"}) {
+          put("evaluate/" + name + "/" + split + "/" + key, values[key]);
+        }
+      }
+    }
+  }
+  if (run.contains("planning")) {
+    for (const auto& p : run["planning"]["plans"]) {
+      const std::string label = p.value("label", std::string());
+      const json plan = ReadJson(fs::path(p["plan"].get<std::string>()) / "summary.json");
+      const json executed = ReadJson(fs::path(p["execute"].get<std::string>()) / "summary.json");
+      if (!plan.is_null()) put("plan/" + label + "/sinkhorn_optimal", plan["sinkhorn_optimal"]);
+      if (!executed.is_null()) put("plan/" + label + "/sinkhorn_executed_optimal", executed["sinkhorn_executed_optimal"]);
+    }
+  }
+  if (run.contains("stages") && run["stages"].contains("render")) {
+    for (const auto& path : run["stages"]["render"]["paths"]) {
+      const fs::path dir = path.get<std::string>();
+      const json r = ReadJson(dir / "summary.json");
+      if (r.is_null() || !r.contains("images")) continue;
+      for (const auto& [key, file] : r["images"].items()) {
+        m.images[r.value("for", dir.filename().string()) + ": " + key] = (dir / file.get<std::string>()).string();
+      }
+    }
+  }
+  return m;
+}
+
+std::string Read(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::string Base64(const std::string& bytes) {
+  static const char* table = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  unsigned value = 0;
+  int bits = -6;
+  for (unsigned char c : bytes) {
+    value = (value << 8) + c;
+    bits += 8;
+    while (bits >= 0) {
+      out.push_back(table[(value >> bits) & 63]);
+      bits -= 6;
+    }
+  }
+  if (bits > -6) out.push_back(table[((value << 8) >> (bits + 8)) & 63]);
+  while (out.size() % 4) out.push_back('=');
+  return out;
+}
+
+double ToleranceOf(const std::string& name, const std::map<std::string, double>& tolerances) {
+  size_t best = 0;
+  double tolerance = tolerances.count("default") ? tolerances.at("default") : 0.10;
+  for (const auto& [key, value] : tolerances) {
+    if (key != "default" && name.rfind(key, 0) == 0 && key.size() > best) {
+      best = key.size();
+      tolerance = value;
+    }
+  }
+  return tolerance;
+}
+
+}  // namespace
+
+std::map<std::string, double> ReadTolerances(const std::string& path) {
+  std::map<std::string, double> out;
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(path);
+  } catch (const YAML::Exception& e) {
+    throw UserError(path + ": cannot read the tolerances: " + e.msg);
+  }
+  if (!root.IsMap()) throw UserError(path + ": tolerances must be a mapping of metric name (or prefix) -> relative tolerance");
+  for (const auto& entry : root) {
+    const std::string key = entry.first.as<std::string>();
+    double value = 0;
+    if (!entry.second.IsScalar() || !YAML::convert<double>::decode(entry.second, value) || !(value >= 0)) {
+      throw UserError(path + ": tolerance of '" + key + "' must be a number >= 0 (a relative change, 0.1 = 10 %)");
+    }
+    out[key] = value;
+  }
+  return out;
+}
+
+Comparison CompareStudies(const std::string& base, const std::string& now, const std::map<std::string, double>& tolerances,
+                          const std::string& out) {
+  const StudyMetrics a = Collect(base), b = Collect(now);
+  Comparison comparison;
+  std::map<std::string, bool> names;
+  for (const auto& [name, v] : a.values) names[name] = true;
+  for (const auto& [name, v] : b.values) names[name] = true;
+  for (const auto& [name, unused] : names) {
+    MetricChange change;
+    change.name = name;
+    change.tolerance = ToleranceOf(name, tolerances);
+    const bool in_a = a.values.count(name), in_b = b.values.count(name);
+    change.missing = !(in_a && in_b);
+    if (in_a) change.base = a.values.at(name);
+    if (in_b) change.now = b.values.at(name);
+    if (!change.missing) {
+      change.relative = change.base == change.now ? 0.0 : (change.now - change.base) / std::max(std::abs(change.base), 1e-300);
+      change.worse = change.relative > change.tolerance;
+    } else {
+      change.worse = in_a && !in_b;  // a metric the new study lost (its job failed)
+    }
+    if (change.worse) comparison.regressions.push_back(name);
+    comparison.metrics.push_back(change);
+  }
+  // The page.
+  std::string html = "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>grain compare</title><style>"
+                     "body{font-family:sans-serif;max-width:1300px;margin:auto}table{border-collapse:collapse}"
+                     "td,th{border:1px solid #ccc;padding:3px 8px;font-size:90%}.worse{background:#fdd}.better{background:#dfd}"
+                     "img{max-width:600px;border:1px solid #ddd}</style></head><body>\n<h1>grain: comparison</h1>\n";
+  html += "<p>base: " + base + "<br>new: " + now + "</p>\n<p>" + std::to_string(comparison.regressions.size()) +
+          " regression(s). Lower is better for every metric.</p>\n<table><tr><th>metric</th><th>base</th><th>new</th>"
+          "<th>change</th><th>direction</th><th>tolerance</th><th>verdict</th></tr>\n";
+  for (const MetricChange& c : comparison.metrics) {
+    char row[512];
+    std::snprintf(row, sizeof(row), "<tr class=\"%s\"><td>%s</td><td>%.4g</td><td>%.4g</td><td>%+.1f %%</td><td>%s</td><td>%.0f %%</td><td>%s</td></tr>\n",
+                  c.worse ? "worse" : (c.relative < 0 ? "better" : ""), c.name.c_str(), c.base, c.now, 100 * c.relative,
+                  c.missing ? "missing" : c.relative > 0 ? "worse" : c.relative < 0 ? "better" : "same",
+                  100 * c.tolerance, c.worse ? "REGRESSION" : "ok");
+    html += row;
+  }
+  html += "</table>\n<h2>Images</h2>\n";
+  for (const auto& [key, path] : a.images) {
+    html += "<h3>" + key + "</h3><p>base <img src=\"data:image/png;base64," + Base64(Read(path)) + "\"> ";
+    if (b.images.count(key)) html += "new <img src=\"data:image/png;base64," + Base64(Read(b.images.at(key))) + "\">";
+    html += "</p>\n";
+  }
+  html += "</body></html>\n";
+  fs::create_directories(out);
+  const std::string target = (fs::path(out) / "compare.html").string();
+  const std::string temporary = TemporaryPath(target);
+  {
+    std::ofstream file(temporary, std::ios::binary);
+    file << html;
+    if (!file) throw UserError(target + ": cannot write");
+  }
+  CommitFile(temporary, target);
+  return comparison;
+}
+
+}  // namespace grain

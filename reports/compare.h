@@ -1,0 +1,34 @@
+#pragma once
+// Run-to-run comparison for CI (issue 6): the metrics of two studies side by side, the
+// change and its direction, each judged against a tolerance, and the two sets of images.
+#include <map>
+#include <string>
+#include <vector>
+
+namespace grain {
+
+struct MetricChange {
+  std::string name;     // e.g. "evaluate/base/test/mean_sinkhorn"
+  double base = 0, now = 0;
+  double relative = 0;  // (now - base) / |base| (lower is better for every metric here)
+  double tolerance = 0;
+  bool worse = false;   // worse than the tolerance allows
+  bool missing = false; // in one study only
+};
+
+struct Comparison {
+  std::vector<MetricChange> metrics;
+  std::vector<std::string> regressions;  // names of the metrics worse than their tolerance
+};
+
+// Per-metric relative tolerances: the first key that is a prefix of (or equal to) a
+// metric's name wins; "default" applies otherwise (10 % unless given). Read from a YAML or
+// JSON mapping of name -> tolerance. Throws UserError for a bad file.
+std::map<std::string, double> ReadTolerances(const std::string& path);
+
+// Compares the studies' metrics (lower is better: Sinkhorn divergences, W2, MSE) and writes
+// `out`/compare.html. Throws UserError for a folder that is not a study.
+Comparison CompareStudies(const std::string& base, const std::string& now, const std::map<std::string, double>& tolerances,
+                          const std::string& out);
+
+}  // namespace grain
