@@ -153,7 +153,7 @@ int Main(int argc, char** argv) {
   CLI::App* render = app.add_subcommand("render", "render one frame of a dataset split or rollout (.h5) as a PNG");
   std::string render_input, render_view = "front", render_out;
   int render_index = 0, render_frame = -1, render_width = 800, render_height = 600;
-  render->add_option("input", render_input, "a split or rollout file (.h5), e.g. DATASET/test.h5")->required();
+  render->add_option("input", render_input, "a split or rollout file (.h5), or a dataset folder (its test.h5)")->required();
   render->add_option("--index", render_index, "trajectory in the file (default 0)");
   render->add_option("--frame", render_frame, "frame (default the last)");
   render->add_option("--view", render_view, "front or top (default front)");
@@ -261,6 +261,9 @@ int Main(int argc, char** argv) {
       if (render_view != "front" && render_view != "top") {
         throw UserError("--view " + render_view + ": valid: front, top");
       }
+      // A dataset folder means its test split.
+      if (std::filesystem::is_directory(render_input)) render_input = (std::filesystem::path(render_input) / "test.h5").string();
+      if (!std::filesystem::is_regular_file(render_input)) throw UserError(render_input + ": no such split or rollout file");
       const std::vector<Trajectory> split = ReadSplit(render_input);
       if (render_index < 0 || render_index >= static_cast<int>(split.size())) {
         throw UserError("--index " + std::to_string(render_index) + ": " + render_input + " has " +
