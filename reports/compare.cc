@@ -9,7 +9,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "common/error.h"
-#include "formats/atomic_file.h"
+#include "reports/report_files.h"
 
 namespace grain {
 namespace {
@@ -17,15 +17,7 @@ namespace {
 namespace fs = std::filesystem;
 using json = nlohmann::ordered_json;
 
-json ReadJson(const fs::path& path) {
-  std::ifstream in(path);
-  if (!in) return nullptr;
-  try {
-    return json::parse(in);
-  } catch (const json::exception&) {
-    return nullptr;
-  }
-}
+json ReadJson(const fs::path& path) { return ReadJsonOrNull(path.string()); }
 
 // name -> value of every metric a study's summaries hold, and name -> image path.
 struct StudyMetrics {
@@ -74,30 +66,7 @@ StudyMetrics Collect(const std::string& folder) {
   return m;
 }
 
-std::string Read(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-std::string Base64(const std::string& bytes) {
-  static const char* table = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string out;
-  unsigned value = 0;
-  int bits = -6;
-  for (unsigned char c : bytes) {
-    value = (value << 8) + c;
-    bits += 8;
-    while (bits >= 0) {
-      out.push_back(table[(value >> bits) & 63]);
-      bits -= 6;
-    }
-  }
-  if (bits > -6) out.push_back(table[((value << 8) >> (bits + 8)) & 63]);
-  while (out.size() % 4) out.push_back('=');
-  return out;
-}
+std::string Read(const std::string& path) { return ReadWholeFile(path); }
 
 double ToleranceOf(const std::string& name, const std::map<std::string, double>& tolerances) {
   size_t best = 0;
@@ -182,13 +151,8 @@ Comparison CompareStudies(const std::string& base, const std::string& now, const
   html += "</body></html>\n";
   fs::create_directories(out);
   const std::string target = (fs::path(out) / "compare.html").string();
-  const std::string temporary = TemporaryPath(target);
-  {
-    std::ofstream file(temporary, std::ios::binary);
-    file << html;
-    if (!file) throw UserError(target + ": cannot write");
-  }
-  CommitFile(temporary, target);
+  WriteHtml(target, html);
+
   return comparison;
 }
 

@@ -10,7 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
-#include "formats/atomic_file.h"
+#include "reports/report_files.h"
 
 namespace grain {
 namespace {
@@ -18,21 +18,8 @@ namespace {
 namespace fs = std::filesystem;
 using json = nlohmann::ordered_json;
 
-std::string Read(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
-
-json ReadJsonOrNull(const fs::path& path) {
-  if (!fs::is_regular_file(path)) return nullptr;
-  try {
-    return json::parse(Read(path));
-  } catch (const json::exception&) {
-    return nullptr;
-  }
-}
+std::string Read(const fs::path& path) { return ReadWholeFile(path.string()); }
+json ReadJsonOrNull(const fs::path& path) { return grain::ReadJsonOrNull(path.string()); }
 
 std::string Escape(const std::string& text) {
   std::string out;
@@ -44,25 +31,6 @@ std::string Escape(const std::string& text) {
       case '"': out += "&quot;"; break;
       default: out += c;
     }
-  }
-  return out;
-}
-
-std::string Base64(const std::string& bytes) {
-  static const char* table = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string out;
-  size_t i = 0;
-  for (; i + 2 < bytes.size(); i += 3) {
-    const unsigned v = (static_cast<unsigned char>(bytes[i]) << 16) | (static_cast<unsigned char>(bytes[i + 1]) << 8) |
-                       static_cast<unsigned char>(bytes[i + 2]);
-    out += {table[v >> 18], table[(v >> 12) & 63], table[(v >> 6) & 63], table[v & 63]};
-  }
-  if (i + 1 == bytes.size()) {
-    const unsigned v = static_cast<unsigned char>(bytes[i]) << 16;
-    out += {table[v >> 18], table[(v >> 12) & 63], '=', '='};
-  } else if (i + 2 == bytes.size()) {
-    const unsigned v = (static_cast<unsigned char>(bytes[i]) << 16) | (static_cast<unsigned char>(bytes[i + 1]) << 8);
-    out += {table[v >> 18], table[(v >> 12) & 63], table[(v >> 6) & 63], '='};
   }
   return out;
 }
@@ -340,13 +308,8 @@ document.getElementById('status').textContent='charts '+charts.length+' images '
 </body></html>
 )";
   const fs::path out = folder / "report.html";
-  const std::string temporary = TemporaryPath(out.string());
-  {
-    std::ofstream file(temporary, std::ios::binary);
-    file << html;
-    if (!file) throw UserError(out.string() + ": cannot write the report");
-  }
-  CommitFile(temporary, out.string());
+  WriteHtml(out.string(), html);
+
 }
 
 }  // namespace grain

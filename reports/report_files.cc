@@ -1,0 +1,56 @@
+#include "reports/report_files.h"
+
+#include <fstream>
+#include <sstream>
+
+#include "common/error.h"
+#include "formats/atomic_file.h"
+
+namespace grain {
+
+std::string ReadWholeFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+nlohmann::ordered_json ReadJsonOrNull(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return nullptr;
+  try {
+    return nlohmann::ordered_json::parse(in);
+  } catch (const nlohmann::json::exception&) {
+    return nullptr;
+  }
+}
+
+std::string Base64(const std::string& bytes) {
+  static const char* table = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  unsigned value = 0;
+  int bits = -6;
+  for (unsigned char c : bytes) {
+    value = (value << 8) + c;
+    bits += 8;
+    while (bits >= 0) {
+      out.push_back(table[(value >> bits) & 63]);
+      bits -= 6;
+    }
+  }
+  if (bits > -6) out.push_back(table[((value << 8) >> (bits + 8)) & 63]);
+  while (out.size() % 4) out.push_back('=');
+  return out;
+}
+
+void WriteHtml(const std::string& path, const std::string& text) {
+  const std::string temporary = TemporaryPath(path);
+  {
+    std::ofstream file(temporary, std::ios::binary);
+    file << text;
+    if (!file) throw UserError(path + ": cannot write");
+  }
+  CommitFile(temporary, path);
+}
+
+}  // namespace grain

@@ -1,0 +1,16 @@
+#pragma once
+// Helpers the report and the comparison share (internal to reports/).
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+namespace grain {
+
+std::string ReadWholeFile(const std::string& path);  // "" when it cannot be read
+// The JSON of `path`, or null when it is missing or malformed.
+nlohmann::ordered_json ReadJsonOrNull(const std::string& path);
+std::string Base64(const std::string& bytes);
+// Writes `text` whole or not at all (formats/atomic_file.h); throws UserError naming `path`.
+void WriteHtml(const std::string& path, const std::string& text);
+
+}  // namespace grain
