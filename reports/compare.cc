@@ -26,39 +26,44 @@ struct StudyMetrics {
 };
 
 StudyMetrics Collect(const std::string& folder) {
-  const json run = ReadJson(fs::path(folder) / "run.json");
+  json run = ReadJson(fs::path(folder) / "run.json");
   if (run.is_null()) throw UserError(folder + ": not a study folder (no readable run.json)");
   StudyMetrics m;
   const auto put = [&](const std::string& name, const json& v) {
     if (v.is_number()) m.values[name] = v.get<double>();
   };
   if (run.contains("sweep")) {
-    for (const auto& model : run["sweep"]["models"]) {
+    for (auto& model : run["sweep"]["models"]) {
       const std::string name = model.value("name", std::string());
-      const json e = ReadJson(fs::path(model["evaluate"].get<std::string>()) / "summary.json");
+      json e = ReadJson(fs::path(model["evaluate"].get<std::string>()) / "summary.json");
       if (e.is_null() || !e.contains("splits")) continue;
-      for (const auto& [split, values] : e["splits"].items()) {
+      for (auto& [split, values] : e["splits"].items()) {
         for (const char* key : {"mean_sinkhorn", "final_sinkhorn", "final_w2"}) {
           put("evaluate/" + name + "/" + split + "/" + key, values[key]);
+        }
+        // Rollouts that diverged: lower is better too, and a mean over fewer rollouts must
+        // not pass for an improvement.
+        if (values["trajectories"].is_number() && values["ok"].is_number()) {
+          put("evaluate/" + name + "/" + split + "/diverged", values["trajectories"].get<double>() - values["ok"].get<double>());
         }
       }
     }
   }
   if (run.contains("planning")) {
-    for (const auto& p : run["planning"]["plans"]) {
+    for (auto& p : run["planning"]["plans"]) {
       const std::string label = p.value("label", std::string());
-      const json plan = ReadJson(fs::path(p["plan"].get<std::string>()) / "summary.json");
-      const json executed = ReadJson(fs::path(p["execute"].get<std::string>()) / "summary.json");
+      json plan = ReadJson(fs::path(p["plan"].get<std::string>()) / "summary.json");
+      json executed = ReadJson(fs::path(p["execute"].get<std::string>()) / "summary.json");
       if (!plan.is_null()) put("plan/" + label + "/sinkhorn_optimal", plan["sinkhorn_optimal"]);
       if (!executed.is_null()) put("plan/" + label + "/sinkhorn_executed_optimal", executed["sinkhorn_executed_optimal"]);
     }
   }
   if (run.contains("stages") && run["stages"].contains("render")) {
-    for (const auto& path : run["stages"]["render"]["paths"]) {
+    for (auto& path : run["stages"]["render"]["paths"]) {
       const fs::path dir = path.get<std::string>();
-      const json r = ReadJson(dir / "summary.json");
+      json r = ReadJson(dir / "summary.json");
       if (r.is_null() || !r.contains("images")) continue;
-      for (const auto& [key, file] : r["images"].items()) {
+      for (auto& [key, file] : r["images"].items()) {
         m.images[r.value("for", dir.filename().string()) + ": " + key] = (dir / file.get<std::string>()).string();
       }
     }
@@ -71,13 +76,33 @@ std::string Read(const std::string& path) { return ReadWholeFile(path); }
 double ToleranceOf(const std::string& name, const std::map<std::string, double>& tolerances) {
   size_t best = 0;
   double tolerance = tolerances.count("default") ? tolerances.at("default") : 0.10;
-  for (const auto& [key, value] : tolerances) {
+  for (auto& [key, value] : tolerances) {
     if (key != "default" && name.rfind(key, 0) == 0 && key.size() > best) {
       best = key.size();
       tolerance = value;
     }
   }
   return tolerance;
+}
+
+constexpr double kAbsoluteFloor = 1e-12;
+
+std::string Escape(const std::string& text) {
+  std::string out;
+  for (char c : text) {
+    if (c == '<') out += "&lt;";
+    else if (c == '>') out += "&gt;";
+    else if (c == '&') out += "&amp;";
+    else if (c == '"') out += "&quot;";
+    else out += c;
+  }
+  return out;
+}
+
+std::string Format(const char* format, double value) {
+  char text[64];
+  std::snprintf(text, sizeof(text), format, value);
+  return text;
 }
 
 }  // namespace
@@ -104,12 +129,23 @@ std::map<std::string, double> ReadTolerances(const std::string& path) {
 
 Comparison CompareStudies(const std::string& base, const std::string& now, const std::map<std::string, double>& tolerances,
                           const std::string& out) {
-  const StudyMetrics a = Collect(base), b = Collect(now);
+  StudyMetrics a, b;
+  try {
+    a = Collect(base);
+    b = Collect(now);
+  } catch (const nlohmann::json::exception& e) {
+    throw UserError("a summary of " + base + " or " + now + " is not as grain writes it (" + e.what() + ")");
+  }
+  for (const auto& [folder, metrics] : {std::pair{&base, &a}, std::pair{&now, &b}}) {
+    if (metrics->values.empty()) {
+      throw UserError(*folder + ": the study has no metrics to compare (no evaluated model or plan summaries found)");
+    }
+  }
   Comparison comparison;
   std::map<std::string, bool> names;
-  for (const auto& [name, v] : a.values) names[name] = true;
-  for (const auto& [name, v] : b.values) names[name] = true;
-  for (const auto& [name, unused] : names) {
+  for (auto& [name, v] : a.values) names[name] = true;
+  for (auto& [name, v] : b.values) names[name] = true;
+  for (auto& [name, unused] : names) {
     MetricChange change;
     change.name = name;
     change.tolerance = ToleranceOf(name, tolerances);
@@ -118,8 +154,10 @@ Comparison CompareStudies(const std::string& base, const std::string& now, const
     if (in_a) change.base = a.values.at(name);
     if (in_b) change.now = b.values.at(name);
     if (!change.missing) {
-      change.relative = change.base == change.now ? 0.0 : (change.now - change.base) / std::max(std::abs(change.base), 1e-300);
-      change.worse = change.relative > change.tolerance;
+      const double difference = change.now - change.base;
+      change.relative = difference == 0 ? 0.0 : difference / std::max(std::abs(change.base), kAbsoluteFloor);
+      // Worse beyond the tolerance, and beyond an absolute floor (a base of 0 stays 0).
+      change.worse = difference > std::max(change.tolerance * std::abs(change.base), kAbsoluteFloor);
     } else {
       change.worse = in_a && !in_b;  // a metric the new study lost (its job failed)
     }
@@ -131,20 +169,19 @@ Comparison CompareStudies(const std::string& base, const std::string& now, const
                      "body{font-family:sans-serif;max-width:1300px;margin:auto}table{border-collapse:collapse}"
                      "td,th{border:1px solid #ccc;padding:3px 8px;font-size:90%}.worse{background:#fdd}.better{background:#dfd}"
                      "img{max-width:600px;border:1px solid #ddd}</style></head><body>\n<h1>grain: comparison</h1>\n";
-  html += "<p>base: " + base + "<br>new: " + now + "</p>\n<p>" + std::to_string(comparison.regressions.size()) +
+  html += "<p>base: " + Escape(base) + "<br>new: " + Escape(now) + "</p>\n<p>" + std::to_string(comparison.regressions.size()) +
           " regression(s). Lower is better for every metric.</p>\n<table><tr><th>metric</th><th>base</th><th>new</th>"
           "<th>change</th><th>direction</th><th>tolerance</th><th>verdict</th></tr>\n";
   for (const MetricChange& c : comparison.metrics) {
-    char row[512];
-    std::snprintf(row, sizeof(row), "<tr class=\"%s\"><td>%s</td><td>%.4g</td><td>%.4g</td><td>%+.1f %%</td><td>%s</td><td>%.0f %%</td><td>%s</td></tr>\n",
-                  c.worse ? "worse" : (c.relative < 0 ? "better" : ""), c.name.c_str(), c.base, c.now, 100 * c.relative,
-                  c.missing ? "missing" : c.relative > 0 ? "worse" : c.relative < 0 ? "better" : "same",
-                  100 * c.tolerance, c.worse ? "REGRESSION" : "ok");
-    html += row;
+    html += std::string("<tr class=\"") + (c.worse ? "worse" : (c.relative < 0 ? "better" : "")) + "\"><td>" +
+            Escape(c.name) + "</td><td>" + Format("%.4g", c.base) + "</td><td>" + Format("%.4g", c.now) + "</td><td>" +
+            Format("%+.1f %%", 100 * c.relative) + "</td><td>" +
+            (c.missing ? "missing" : c.relative > 0 ? "worse" : c.relative < 0 ? "better" : "same") + "</td><td>" +
+            Format("%.0f %%", 100 * c.tolerance) + "</td><td>" + (c.worse ? "REGRESSION" : "ok") + "</td></tr>\n";
   }
   html += "</table>\n<h2>Images</h2>\n";
-  for (const auto& [key, path] : a.images) {
-    html += "<h3>" + key + "</h3><p>base <img src=\"data:image/png;base64," + Base64(Read(path)) + "\"> ";
+  for (auto& [key, path] : a.images) {
+    html += "<h3>" + Escape(key) + "</h3><p>base <img src=\"data:image/png;base64," + Base64(Read(path)) + "\"> ";
     if (b.images.count(key)) html += "new <img src=\"data:image/png;base64," + Base64(Read(b.images.at(key))) + "\">";
     html += "</p>\n";
   }

@@ -21,12 +21,13 @@ struct Comparison {
   std::vector<std::string> regressions;  // names of the metrics worse than their tolerance
 };
 
-// Per-metric relative tolerances: the first key that is a prefix of (or equal to) a
-// metric's name wins; "default" applies otherwise (10 % unless given). Read from a YAML or
+// Per-metric relative tolerances: the longest key that is a metric's name or a prefix of it
+// ending at a '/' wins; "default" applies otherwise (10 % unless given). Read from a YAML or
 // JSON mapping of name -> tolerance. Throws UserError for a bad file.
 std::map<std::string, double> ReadTolerances(const std::string& path);
 
-// Compares the studies' metrics (lower is better: Sinkhorn divergences, W2, MSE) and writes
+// Compares the studies' metrics (lower is better: Sinkhorn divergences, W2, diverged
+// rollouts; a change within 1e-12 absolute is no change) and writes
 // `out`/compare.html. Throws UserError for a folder that is not a study.
 Comparison CompareStudies(const std::string& base, const std::string& now, const std::map<std::string, double>& tolerances,
                           const std::string& out);

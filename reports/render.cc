@@ -82,14 +82,37 @@ Eigen::Vector2d ProjectToPixel(const Eigen::Vector3d& point, View view, const Re
   return {(e.x() - w.u0) / (w.u1 - w.u0) * options.width, (w.v1 - e.y()) / (w.v1 - w.v0) * options.height};
 }
 
-Image Render(const std::vector<Cloud>& clouds, View view, const RenderOptions& options) {
-  OSMesaContext context = OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, nullptr);
-  if (context == nullptr) throw UserError("OSMesa could not create an off-screen OpenGL context");
-  std::vector<uint8_t> buffer(static_cast<size_t>(options.width) * options.height * 4);
-  if (!OSMesaMakeCurrent(context, buffer.data(), GL_UNSIGNED_BYTE, options.width, options.height)) {
-    OSMesaDestroyContext(context);
-    throw UserError("OSMesa could not make its context current");
+namespace {
+
+// The off-screen context, released (and no longer current) however Render leaves.
+class Context {
+ public:
+  Context(int width, int height) : buffer_(static_cast<size_t>(width) * height * 4) {
+    context_ = OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, nullptr);
+    if (context_ == nullptr) throw UserError("OSMesa could not create an off-screen OpenGL context");
+    if (!OSMesaMakeCurrent(context_, buffer_.data(), GL_UNSIGNED_BYTE, width, height)) {
+      OSMesaDestroyContext(context_);
+      throw UserError("OSMesa could not make its context current");
+    }
   }
+  ~Context() {
+    OSMesaMakeCurrent(nullptr, nullptr, 0, 0, 0);
+    OSMesaDestroyContext(context_);
+  }
+  Context(const Context&) = delete;
+  Context& operator=(const Context&) = delete;
+  const std::vector<uint8_t>& buffer() const { return buffer_; }
+
+ private:
+  std::vector<uint8_t> buffer_;
+  OSMesaContext context_;
+};
+
+}  // namespace
+
+Image Render(const std::vector<Cloud>& clouds, View view, const RenderOptions& options) {
+  const Context context(options.width, options.height);
+  const std::vector<uint8_t>& buffer = context.buffer();
   const Window w = Frame(view, options);
   glViewport(0, 0, options.width, options.height);
   glClearColor(1, 1, 1, 1);
@@ -127,10 +150,20 @@ Image Render(const std::vector<Cloud>& clouds, View view, const RenderOptions& o
   }
 
   // The particles as sphere impostors.
+  const GLuint vertex = Compile(GL_VERTEX_SHADER, kVertex);
+  const GLuint fragment = Compile(GL_FRAGMENT_SHADER, kFragment);
   const GLuint program = glCreateProgram();
-  glAttachShader(program, Compile(GL_VERTEX_SHADER, kVertex));
-  glAttachShader(program, Compile(GL_FRAGMENT_SHADER, kFragment));
+  glAttachShader(program, vertex);
+  glAttachShader(program, fragment);
   glLinkProgram(program);
+  glDeleteShader(vertex);  // freed with the program
+  glDeleteShader(fragment);
+  GLint linked = 0;
+  glGetProgramiv(program, GL_LINK_STATUS, &linked);
+  if (!linked) {
+    glDeleteProgram(program);
+    throw UserError("OSMesa could not link the particle shaders");
+  }
   glUseProgram(program);
   const double pixels_per_metre = options.width / (w.u1 - w.u0);
   glUniform1f(glGetUniformLocation(program, "size"), static_cast<float>(2 * options.radius * pixels_per_metre));
@@ -157,7 +190,6 @@ Image Render(const std::vector<Cloud>& clouds, View view, const RenderOptions& o
       std::copy(source + 4 * column, source + 4 * column + 3, image.rgb.data() + 3 * (static_cast<size_t>(row) * options.width + column));
     }
   }
-  OSMesaDestroyContext(context);
   return image;
 }
 
@@ -165,7 +197,13 @@ void WritePng(const std::string& path, const Image& image) {
   cv::Mat rgb(image.height, image.width, CV_8UC3, const_cast<uint8_t*>(image.rgb.data()));
   cv::Mat bgr;
   cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-  if (!cv::imwrite(path, bgr)) throw UserError(path + ": cannot write the PNG");
+  bool written = false;
+  try {
+    written = cv::imwrite(path, bgr);
+  } catch (const cv::Exception& e) {
+    throw UserError(path + ": cannot write the image (" + e.err + "; give a .png file)");
+  }
+  if (!written) throw UserError(path + ": cannot write the PNG");
 }
 
 Image RenderOverlay(const Positionsd& predicted, const Positionsd& target, View view, const RenderOptions& options) {
@@ -207,7 +245,11 @@ Image RenderFrame(const Trajectory& trajectory, int frame, View view, const Rend
 
 void WriteVideo(const std::string& path, const Trajectory& trajectory, View view, const RenderOptions& options,
                 double fps, int stride) {
-  cv::VideoWriter writer(path, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), fps, cv::Size(options.width, options.height));
+  // H.264 ("avc1"), which browsers play; MPEG-4 Part 2 ("mp4v") only when OpenCV's FFmpeg
+  // has no H.264 encoder.
+  const cv::Size size(options.width, options.height);
+  cv::VideoWriter writer(path, cv::VideoWriter::fourcc('a', 'v', 'c', '1'), fps, size);
+  if (!writer.isOpened()) writer.open(path, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), fps, size);
   if (!writer.isOpened()) throw UserError(path + ": cannot write the video (OpenCV has no MP4 writer?)");
   for (size_t t = 0; t < trajectory.position.size(); t += std::max(1, stride)) {
     const Image image = RenderFrame(trajectory, static_cast<int>(t), view, options);

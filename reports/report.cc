@@ -92,9 +92,22 @@ std::string DefaultWebAssets() {
   return GRAIN_DEFAULT_WEB_ASSETS;
 }
 
+namespace {
+void WriteReport(const std::string& study_folder, const std::string& web_assets);
+}  // namespace
+
 void WriteStudyReport(const std::string& study_folder, const std::string& web_assets) {
+  try {
+    WriteReport(study_folder, web_assets);
+  } catch (const json::exception& e) {
+    throw UserError(study_folder + ": a summary of the study is not as grain writes it (" + e.what() + ")");
+  }
+}
+
+namespace {
+void WriteReport(const std::string& study_folder, const std::string& web_assets) {
   const fs::path folder(study_folder);
-  const json run = ReadJsonOrNull(folder / "run.json");
+  json run = ReadJsonOrNull(folder / "run.json");
   if (run.is_null()) {
     throw UserError(study_folder + ": not a study folder (it has no readable run.json; grain run writes one)");
   }
@@ -108,7 +121,7 @@ void WriteStudyReport(const std::string& study_folder, const std::string& web_as
   }
   Charts charts;
   std::string body;
-  const json& provenance = run["provenance"];
+  json& provenance = run["provenance"];
 
   // 1. What ran.
   body += "<h2>1. What ran</h2>\n<p>Study <b>" + Escape(run.value("study", std::string())) + "</b>, config " +
@@ -120,15 +133,15 @@ void WriteStudyReport(const std::string& study_folder, const std::string& web_as
   body += "<details><summary>Resolved config</summary><pre>" + Escape(Read(folder / "study.yaml")) + "</pre></details>\n";
   body += "<table><tr><th>stage</th><th>jobs</th><th>from the store</th><th>ok</th><th>failed</th><th>errors</th><th>wall time (s)</th></tr>\n";
   std::string failures;
-  for (const auto& [stage, report] : run["stages"].items()) {
-    body += "<tr><td>" + stage + "</td><td>" + std::to_string(report.value("jobs", 0)) + "</td><td>" +
+  for (auto& [stage, report] : run["stages"].items()) {
+    body += "<tr><td>" + Escape(stage) + "</td><td>" + std::to_string(report.value("jobs", 0)) + "</td><td>" +
             std::to_string(report.value("skipped", 0)) + "</td><td>" + std::to_string(report.value("ok", 0)) + "</td><td>" +
             std::to_string(report.value("failed", 0)) + "</td><td>" + std::to_string(report.value("errors", 0)) +
             "</td><td>" + Number(report["seconds"]) + "</td></tr>\n";
-    for (const auto& path : report["paths"]) {
-      const json summary = ReadJsonOrNull(fs::path(path.get<std::string>()) / "summary.json");
+    for (auto& path : report["paths"]) {
+      json summary = ReadJsonOrNull(fs::path(path.get<std::string>()) / "summary.json");
       if (!summary.is_null() && summary.value("status", "") == "failed") {
-        failures += "<li>" + stage + " <code>" + Escape(fs::path(path.get<std::string>()).filename().string()) +
+        failures += "<li>" + Escape(stage) + " <code>" + Escape(fs::path(path.get<std::string>()).filename().string()) +
                     "</code>: " + Escape(summary.value("reason", std::string())) + "</li>\n";
       }
     }
@@ -141,26 +154,26 @@ void WriteStudyReport(const std::string& study_folder, const std::string& web_as
   json timing = json::array();
   std::string pictures;
   if (run.contains("sweep")) {
-    for (const auto& model : run["sweep"]["models"]) {
+    for (auto& model : run["sweep"]["models"]) {
       const std::string name = model.value("name", std::string());
       const json axes = model["axes"];
       const std::string axis = axes.empty() ? "base" : axes.front().get<std::string>();
-      const json trained = ReadJsonOrNull(fs::path(model["train"].get<std::string>()) / "summary.json");
+      json trained = ReadJsonOrNull(fs::path(model["train"].get<std::string>()) / "summary.json");
       if (!trained.is_null()) {
         int epoch = 0;
-        for (const auto& l : trained["epoch_loss"]) loss.push_back({{"model", name}, {"epoch", ++epoch}, {"loss", l}});
-        for (const auto& v : trained["validation"]) {
+        for (auto& l : trained["epoch_loss"]) loss.push_back({{"model", name}, {"epoch", ++epoch}, {"loss", l}});
+        for (auto& v : trained["validation"]) {
           validation.push_back({{"model", name}, {"epoch", v["epoch"]}, {"one_step_loss", v["one_step_loss"]}});
         }
       }
-      const json evaluated = ReadJsonOrNull(fs::path(model["evaluate"].get<std::string>()) / "summary.json");
+      json evaluated = ReadJsonOrNull(fs::path(model["evaluate"].get<std::string>()) / "summary.json");
       if (evaluated.is_null() || !evaluated.contains("splits")) continue;
-      for (const auto& t : evaluated["splits"]["test"]["per_trajectory"]) {
+      for (auto& t : evaluated["splits"]["test"]["per_trajectory"]) {
         if (t.value("status", "") != "ok") continue;
         // The base belongs to every axis's box plot.
         std::vector<std::string> in_axes;
         if (axes.empty()) {
-          for (const auto& a : run["sweep"]["axes"]) in_axes.push_back(a.get<std::string>());
+          for (auto& a : run["sweep"]["axes"]) in_axes.push_back(a.get<std::string>());
         } else {
           in_axes.push_back(axis);
         }
@@ -169,7 +182,7 @@ void WriteStudyReport(const std::string& study_folder, const std::string& web_as
         }
         if (t["index"] == 0) {
           int step = 0;
-          for (const auto& m : t["mse"]) error.push_back({{"model", name}, {"step", ++step}, {"mse", m}});
+          for (auto& m : t["mse"]) error.push_back({{"model", name}, {"step", ++step}, {"mse", m}});
         }
         if (t.contains("mpm_seconds_per_frame")) {
           timing.push_back({{"model", name}, {"gns_ms_per_step", 1e3 * t["gns_seconds_per_step"].get<double>()},
@@ -206,9 +219,9 @@ void WriteStudyReport(const std::string& study_folder, const std::string& web_as
   json convergence = json::array();
   std::string plan_pictures;
   if (run.contains("planning")) {
-    for (const auto& p : run["planning"]["plans"]) {
-      const json plan = ReadJsonOrNull(fs::path(p["plan"].get<std::string>()) / "summary.json");
-      const json executed = ReadJsonOrNull(fs::path(p["execute"].get<std::string>()) / "summary.json");
+    for (auto& p : run["planning"]["plans"]) {
+      json plan = ReadJsonOrNull(fs::path(p["plan"].get<std::string>()) / "summary.json");
+      json executed = ReadJsonOrNull(fs::path(p["execute"].get<std::string>()) / "summary.json");
       if (plan.is_null() || plan.value("status", "") != "ok") continue;
       const std::string c = plan["case"].dump();
       for (const char* column : {"sinkhorn_initial_state", "sinkhorn_initial_trajectory", "sinkhorn_optimal"}) {
@@ -217,7 +230,7 @@ void WriteStudyReport(const std::string& study_folder, const std::string& web_as
       if (!executed.is_null() && executed["sinkhorn_executed_optimal"].is_number()) {
         table[c]["executed"].push_back(executed["sinkhorn_executed_optimal"].get<double>());
       }
-      for (const auto& h : plan["history"]) {
+      for (auto& h : plan["history"]) {
         convergence.push_back({{"run", plan.value("planner", std::string()) + " case " + c + " seed " + plan["seed"].dump()},
                                {"planner", plan["planner"]}, {"rollouts", h["rollouts"]}, {"best_J", h["best_so_far"]}});
       }
@@ -229,7 +242,7 @@ void WriteStudyReport(const std::string& study_folder, const std::string& web_as
     body += "<table><tr><th>case</th><th>S(target, initial state)</th><th>S(target, initial trajectory)</th>"
             "<th>S(target, optimal), predicted</th><th>S(target, optimal), executed in the MPM</th>"
             "<th>paper: initial state</th><th>paper: initial trajectory</th><th>paper: optimal</th></tr>\n";
-    for (const auto& [c, columns] : table) {
+    for (auto& [c, columns] : table) {
       const auto get = [&](const char* k) { return columns.count(k) ? columns.at(k) : std::vector<double>{}; };
       const int k = std::atoi(c.c_str());
       std::string paper = "<td>–</td><td>–</td><td>–</td>";
@@ -250,12 +263,12 @@ void WriteStudyReport(const std::string& study_folder, const std::string& web_as
   // 4. Qualitative figures (Fig. 4, 6): the render stage's images.
   body += "<h2>4. Final distributions (paper Fig. 4, 6)</h2>\n<div class=\"figures\">\n";
   if (run["stages"].contains("render")) {
-    for (const auto& path : run["stages"]["render"]["paths"]) {
+    for (auto& path : run["stages"]["render"]["paths"]) {
       const fs::path dir = path.get<std::string>();
-      const json summary = ReadJsonOrNull(dir / "summary.json");
+      json summary = ReadJsonOrNull(dir / "summary.json");
       if (summary.is_null() || summary.value("status", "") != "ok") continue;
       const std::string what = summary.value("for", dir.filename().string());
-      for (const auto& [key, file] : summary["images"].items()) body += Image(dir / file.get<std::string>(), what + ": " + key);
+      for (auto& [key, file] : summary["images"].items()) body += Image(dir / file.get<std::string>(), what + ": " + key);
       if (summary.contains("video")) body += Video(dir / summary["video"].get<std::string>(), what + ": test rollout, front view");
     }
   }
@@ -300,10 +313,17 @@ void WriteStudyReport(const std::string& study_folder, const std::string& web_as
                      "margin:4px}.chart{margin:1em 0}</style>\n";
   html += "<script>window.grainErrors=[];window.addEventListener('error',function(e){window.grainErrors.push(String(e.message))});</script>\n";
   html += scripts + "</head><body>\n<h1>grain study report</h1>\n" + body;
-  html += "<pre id=\"status\"></pre>\n<script>\nconst charts=" + charts.specs.dump() + ";\n";
+  // The specs hold names from the summaries: no "<" may reach the script's text as such.
+  std::string specs = charts.specs.dump(-1, ' ', false, json::error_handler_t::replace);
+  for (size_t at = specs.find('<'); at != std::string::npos; at = specs.find('<', at + 6)) specs.replace(at, 1, "\\u003c");
+  html += "<pre id=\"status\"></pre>\n<script>\nconst charts=" + specs + ";\n";
   html += R"(Promise.all(charts.map(c=>vegaEmbed('#'+c.id,c.spec,{actions:false,renderer:'svg'}).catch(e=>{window.grainErrors.push(String(e));})))
-.then(()=>{const imgs=[...document.images];const loaded=imgs.filter(i=>i.complete&&i.naturalWidth>0).length;
-document.getElementById('status').textContent='charts '+charts.length+' images '+loaded+'/'+imgs.length+' errors '+window.grainErrors.length+(window.grainErrors.length?': '+window.grainErrors.join('; '):'');});
+.then(()=>Promise.all([...document.querySelectorAll('video')].map(v=>new Promise(ok=>{
+  if(v.readyState>=1){ok(true);return;}
+  v.addEventListener('loadedmetadata',()=>ok(true));v.addEventListener('error',()=>ok(false));setTimeout(()=>ok(false),8000);}))))
+.then(videos=>{const imgs=[...document.images];const loaded=imgs.filter(i=>i.complete&&i.naturalWidth>0).length;
+const played=videos.filter(x=>x).length;
+document.getElementById('status').textContent='charts '+charts.length+' images '+loaded+'/'+imgs.length+' videos '+played+'/'+videos.length+' errors '+window.grainErrors.length+(window.grainErrors.length?': '+window.grainErrors.join('; '):'');});
 </script>
 </body></html>
 )";
@@ -311,5 +331,7 @@ document.getElementById('status').textContent='charts '+charts.length+' images '
   WriteHtml(out.string(), html);
 
 }
+
+}  // namespace
 
 }  // namespace grain

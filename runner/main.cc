@@ -240,7 +240,7 @@ int Main(int argc, char** argv) {
                 << summary["sinkhorn_optimal"] << ", " << summary["rollouts"] << " rollouts" << std::endl;
       return summary["status"] == "ok" ? 0 : 1;
     }
-    if (compare->parsed()) {
+    if (compare->parsed()) try {
       const std::map<std::string, double> tolerances =
           compare_tolerance.empty() ? std::map<std::string, double>{} : ReadTolerances(compare_tolerance);
       const Comparison result = CompareStudies(compare_base, compare_new, tolerances, compare_out);
@@ -251,6 +251,12 @@ int Main(int argc, char** argv) {
                 << std::endl;
       for (const std::string& name : result.regressions) std::cout << "regression: " << name << std::endl;
       return result.regressions.empty() ? 0 : 1;
+    } catch (const UserError&) {
+      throw;  // exit 2 below
+    } catch (const std::exception& e) {
+      // Not 1: CI reads 1 as "a metric regressed".
+      std::cerr << "grain: internal error: " << e.what() << std::endl;
+      return 3;
     }
     if (report->parsed()) {
       WriteStudyReport(report_folder, DefaultWebAssets());
@@ -271,6 +277,7 @@ int Main(int argc, char** argv) {
       }
       const Trajectory& t = split[render_index];
       const int frames = static_cast<int>(t.position.size());
+      if (frames == 0) throw UserError(render_input + ": trajectory " + std::to_string(render_index) + " has no frames");
       const int frame = render_frame < 0 ? frames - 1 : render_frame;
       if (frame >= frames) {
         throw UserError("--frame " + std::to_string(frame) + ": the trajectory has " + std::to_string(frames) +

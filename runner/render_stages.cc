@@ -5,6 +5,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "common/error.h"
 #include "common/parallel.h"
 #include "formats/dataset.h"
 #include "formats/npy.h"
@@ -25,8 +26,10 @@ nlohmann::ordered_json Failed(const std::string& reason) {
 
 std::string RenderEvaluation(const std::string& evaluate_folder, const std::string& dataset, const std::string& folder) {
   const auto evaluated = nlohmann::json::parse(ReadText((fs::path(evaluate_folder) / "summary.json").string()));
-  if (evaluated.value("status", "") == "failed" && !fs::exists(fs::path(evaluate_folder) / "rollouts_test.h5")) {
-    return Failed("nothing to draw: " + evaluated.value("reason", std::string())).dump(1);
+  if (evaluated.is_null() || evaluated.value("status", "") != "ok") {
+    return Failed("nothing to draw: the evaluation " +
+                  (evaluated.is_null() ? std::string("has no summary") : "failed: " + evaluated.value("reason", std::string())))
+        .dump(1);
   }
   const auto start = std::chrono::steady_clock::now();
   const std::vector<Trajectory> rollouts = ReadSplit((fs::path(evaluate_folder) / "rollouts_test.h5").string());
@@ -39,6 +42,9 @@ std::string RenderEvaluation(const std::string& evaluate_folder, const std::stri
   if (rollouts.empty() || truths.empty()) return Failed("the test split is empty").dump(1);
   const Trajectory& rollout = rollouts.front();
   const Trajectory& truth = truths.front();
+  if (rollout.position.empty() || rollout.position.size() > truth.position.size()) {
+    return Failed("the first test rollout has no frames to draw").dump(1);
+  }
   const RenderOptions options;
   const int last = static_cast<int>(rollout.position.size()) - 1;
   const Positionsd predicted = SandOf(rollout.position[last], rollout.particle_type);
@@ -51,8 +57,12 @@ std::string RenderEvaluation(const std::string& evaluate_folder, const std::stri
   WritePng((fs::path(folder) / "test0_side_by_side_front.png").string(),
            SideBySide(RenderFrame(rollout, last, View::kFront, options), RenderFrame(truth, last, View::kFront, options)));
   summary["images"]["side_by_side_front"] = "test0_side_by_side_front.png";
-  WriteVideo((fs::path(folder) / "test0_rollout_front.mp4").string(), rollout, View::kFront, options);
-  summary["video"] = "test0_rollout_front.mp4";
+  try {
+    WriteVideo((fs::path(folder) / "test0_rollout_front.mp4").string(), rollout, View::kFront, options);
+    summary["video"] = "test0_rollout_front.mp4";
+  } catch (const UserError& e) {
+    summary["video_error"] = e.what();  // the images stand without it
+  }
   summary["frame"] = last;
   summary["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   summary["provenance"] = nlohmann::json::parse(ProvenanceJson(ThreadCount(), 0));

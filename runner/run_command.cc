@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "formats/atomic_file.h"
 #include "formats/store.h"
 #include "models/mpm/simulator.h"
 #include "runner/config.h"
@@ -43,10 +44,13 @@ void ValidateStudy(const StudyConfig& study, const std::string& path) {
 }
 
 void WriteText(const fs::path& path, const std::string& text) {
-  std::ofstream out(path);
-  out << text;
-  out.close();
-  if (!out) throw UserError(path.string() + ": cannot write");
+  const std::string temporary = TemporaryPath(path.string());
+  {
+    std::ofstream out(temporary);
+    out << text;
+    if (!out) throw UserError(path.string() + ": cannot write");
+  }
+  CommitFile(temporary, path.string());
 }
 
 }  // namespace
@@ -108,7 +112,8 @@ int RunStudy(const RunRequest& request) {
   const YAML::Node& sweep_node = file.sweep_node;
   ValidateStudy(study, request.study_path);
 
-  const Store store((fs::path(request.out) / "store").string());
+  // Absolute, so that run.json's paths hold from any working directory (grain report, compare).
+  const Store store(fs::absolute(fs::path(request.out) / "store").string());
   const std::vector<StageJob> simulate = SimulateJobs(study);
   const std::vector<StageJob> dataset = {DatasetJob(study, simulate, store)};
   const std::vector<StageJob> train = has_sweep ? TrainJobs(study, sweep, dataset.front(), store) : std::vector<StageJob>{};

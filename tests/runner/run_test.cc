@@ -331,15 +331,17 @@ TEST_F(RunTest, TheReportRendersEveryChartAndImageInHeadlessChromiumWithoutError
   // the errors its window.onerror and vega-embed collected (the console has no errors).
   const std::smatch status = [&] {
     std::smatch m;
-    static const std::regex pattern("charts (\\d+) images (\\d+)/(\\d+) errors (\\d+)");
+    static const std::regex pattern("charts (\\d+) images (\\d+)/(\\d+) videos (\\d+)/(\\d+) errors (\\d+)");
     std::regex_search(dom, m, pattern);
     return m;
   }();
-  ASSERT_EQ(status.size(), 5u) << "the report's scripts did not finish";
+  ASSERT_EQ(status.size(), 7u) << "the report's scripts did not finish";
   EXPECT_EQ(std::stoul(status[1]), charts);
   EXPECT_GE(std::stoul(status[3]), 6u);
   EXPECT_EQ(status[2], status[3]) << "images that did not load";
-  EXPECT_EQ(status[4], "0") << dom.substr(dom.find("id=\"status\""), 400);
+  EXPECT_GE(std::stoul(status[5]), 1u);
+  EXPECT_EQ(status[4], status[5]) << "videos the browser could not open";
+  EXPECT_EQ(status[6], "0") << dom.substr(dom.find("id=\"status\""), 400);
   EXPECT_NE(dom.find("No job failed."), std::string::npos);
 }
 
