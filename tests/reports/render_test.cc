@@ -99,6 +99,24 @@ TEST(RenderTest, TheNearerSphereHidesTheFartherWhereTheyOverlap) {
   }
 }
 
+TEST(RenderTest, IntersectingSpheresMeetAtTheirSurfacesNotAtTheirCentresDepths) {
+  // Front view, radius 10 mm. Red's centre is nearer (x = 0) than blue's (x = 3 mm), but at
+  // blue's centre pixel, 9.5 mm off red's centre, red's surface is at x = -sqrt(10^2 - 9.5^2)
+  // = -3.1 mm while blue's is at 3 - 10 = -7 mm: blue is in front there. Flat discs at the
+  // centres' depths would show red.
+  Positionsd red(1, 3), blue(1, 3);
+  red << 0.0, 0.10, 0.10;
+  blue << 0.003, 0.1095, 0.10;
+  RenderOptions options = NoContainer();
+  options.radius = 0.010;
+  const Eigen::Vector2d at = ProjectToPixel(blue.row(0).transpose(), View::kFront, options);
+  const Eigen::Vector2d red_at = ProjectToPixel(red.row(0).transpose(), View::kFront, options);
+  ASSERT_LT((at - red_at).norm(), 0.010 * 1714.29 - 0.5);  // inside red's disc
+  const auto pixel = Render({{&red, {1, 0, 0}}, {&blue, {0, 0, 1}}}, View::kFront, options)
+                         .At(static_cast<int>(at.x()), static_cast<int>(at.y()));
+  EXPECT_GT(pixel[2], pixel[0]) << "red drawn over blue's nearer surface";
+}
+
 TEST(RenderTest, AnOverlayShowsBothCloudsInTheirColoursAndSideBySideKeepsEach) {
   Positionsd predicted(1, 3), target(1, 3);
   predicted << 0.05, 0.05, 0.05;
