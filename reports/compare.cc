@@ -87,17 +87,7 @@ double ToleranceOf(const std::string& name, const std::map<std::string, double>&
 
 constexpr double kAbsoluteFloor = 1e-12;
 
-std::string Escape(const std::string& text) {
-  std::string out;
-  for (char c : text) {
-    if (c == '<') out += "&lt;";
-    else if (c == '>') out += "&gt;";
-    else if (c == '&') out += "&amp;";
-    else if (c == '"') out += "&quot;";
-    else out += c;
-  }
-  return out;
-}
+std::string Escape(const std::string& text) { return EscapeHtml(text); }
 
 std::string Format(const char* format, double value) {
   char text[64];

@@ -21,19 +21,7 @@ using json = nlohmann::ordered_json;
 std::string Read(const fs::path& path) { return ReadWholeFile(path.string()); }
 json ReadJsonOrNull(const fs::path& path) { return grain::ReadJsonOrNull(path.string()); }
 
-std::string Escape(const std::string& text) {
-  std::string out;
-  for (char c : text) {
-    switch (c) {
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '&': out += "&amp;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
-    }
-  }
-  return out;
-}
+std::string Escape(const std::string& text) { return EscapeHtml(text); }
 
 std::string Number(const json& v) {
   if (!v.is_number()) return "–";

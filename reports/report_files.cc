@@ -43,6 +43,18 @@ std::string Base64(const std::string& bytes) {
   return out;
 }
 
+std::string EscapeHtml(const std::string& text) {
+  std::string out;
+  for (char c : text) {
+    if (c == '<') out += "&lt;";
+    else if (c == '>') out += "&gt;";
+    else if (c == '&') out += "&amp;";
+    else if (c == '"') out += "&quot;";
+    else out += c;
+  }
+  return out;
+}
+
 void WriteHtml(const std::string& path, const std::string& text) {
   const std::string temporary = TemporaryPath(path);
   {

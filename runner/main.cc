@@ -283,20 +283,13 @@ int Main(int argc, char** argv) {
         throw UserError("--frame " + std::to_string(frame) + ": the trajectory has " + std::to_string(frames) +
                         " frames (valid: 0.." + std::to_string(frames - 1) + ")");
       }
-      Positionsd sand(0, 3), cup(0, 3);
-      for (size_t i = 0; i < t.particle_type.size(); ++i) {
-        Positionsd& rows = t.particle_type[i] == 0 ? sand : cup;
-        rows.conservativeResize(rows.rows() + 1, 3);
-        rows.row(rows.rows() - 1) = t.position[frame].row(static_cast<Eigen::Index>(i)).cast<double>();
-      }
       RenderOptions options;
       options.width = render_width;
       options.height = render_height;
-      const Image image = Render({{&cup, {0.45f, 0.55f, 0.7f}}, {&sand, {0.85f, 0.65f, 0.3f}}},
-                                 render_view == "front" ? View::kFront : View::kTop, options);
+      const Image image = RenderFrame(t, frame, render_view == "front" ? View::kFront : View::kTop, options);
       WritePng(render_out, image);
-      std::cout << render_out << ": frame " << frame << ", " << sand.rows() << " sand and " << cup.rows()
-                << " cup particles, " << render_view << " view" << std::endl;
+      std::cout << render_out << ": frame " << frame << " of " << frames << ", " << t.particle_type.size()
+                << " particles, " << render_view << " view" << std::endl;
       return 0;
     }
     if (train->parsed()) return RunTrainCommand(model_request);
@@ -311,21 +304,7 @@ int Main(int argc, char** argv) {
       if (schema == "metric") {
         text = ConfigToYaml(LoadConfig<MetricConfig>(config_flags.file, config_flags.sets));
       } else if (schema == "study") {
-        const StudyFile file = LoadStudy(config_flags.file, config_flags.sets);
-        text = ConfigToYaml(file.study);
-        if (file.has_sweep) {
-          // The expanded sweep: every point's resolved model and training.
-          YAML::Emitter out;
-          out << YAML::BeginMap << YAML::Key << "sweep" << YAML::Value << file.sweep_node << YAML::EndMap;
-          text += std::string(out.c_str()) + "\n# sweep points (" + file.sweep.mode + "):";
-          for (const SweepPoint& point : file.sweep.points) text += " " + point.name;
-          text += "\n";
-        }
-        if (file.has_planning) {
-          text += "planning:\n";
-          std::stringstream planning(ConfigToYaml(file.planning));
-          for (std::string line; std::getline(planning, line);) text += "  " + line + "\n";
-        }
+        text = StudyFileYaml(LoadStudy(config_flags.file, config_flags.sets));
       } else {
         throw UserError("unknown config schema '" + schema + "'; valid: metric, study");
       }

@@ -1,6 +1,7 @@
 #include "runner/render_stages.h"
 
 #include <chrono>
+#include <functional>
 #include <filesystem>
 
 #include <nlohmann/json.hpp>
@@ -102,38 +103,39 @@ std::string RenderPlan(const std::string& execute_folder, const std::string& fol
 
 }  // namespace
 
+namespace {
+
+// A render job of `from`'s output drawn by `draw`, its label in the summary.
+StageJob RenderJob(const std::string& kind, const StageJob& from, double seconds,
+                   std::function<std::string(const std::string&)> draw) {
+  StageJob job;
+  job.stage = "render";
+  job.hash = ContentHash({"render " + kind, from.hash, std::to_string(kStoreSchemaVersion), std::to_string(kRenderVersion)});
+  job.label = (kind == "evaluate" ? "model " : "plan ") + from.label;
+  job.estimate_seconds = seconds;
+  const std::string label = job.label;
+  job.run = [label, draw](const std::string& folder) {
+    auto summary = nlohmann::ordered_json::parse(draw(folder));
+    summary["for"] = label;
+    return summary.dump(1);
+  };
+  return job;
+}
+
+}  // namespace
+
 std::vector<StageJob> RenderJobs(const std::vector<StageJob>& evaluate, const std::vector<StageJob>& execute,
                                  const std::string& dataset_folder, const Store& store) {
   std::vector<StageJob> jobs;
   for (const StageJob& e : evaluate) {
-    StageJob job;
-    job.stage = "render";
-    job.hash = ContentHash({"render evaluate", e.hash, std::to_string(kStoreSchemaVersion), std::to_string(kRenderVersion)});
-    job.label = "model " + e.label;
-    job.estimate_seconds = 3;
     const std::string input = store.StagePath("evaluate", e.hash);
-    const std::string label = job.label;
-    job.run = [=](const std::string& folder) {
-      auto summary = nlohmann::ordered_json::parse(RenderEvaluation(input, dataset_folder, folder));
-      summary["for"] = label;
-      return summary.dump(1);
-    };
-    jobs.push_back(std::move(job));
+    jobs.push_back(RenderJob("evaluate", e, 3, [=](const std::string& folder) {
+      return RenderEvaluation(input, dataset_folder, folder);
+    }));
   }
   for (const StageJob& x : execute) {
-    StageJob job;
-    job.stage = "render";
-    job.hash = ContentHash({"render plan", x.hash, std::to_string(kStoreSchemaVersion), std::to_string(kRenderVersion)});
-    job.label = "plan " + x.label;
-    job.estimate_seconds = 1;
     const std::string input = store.StagePath("execute", x.hash);
-    const std::string label = job.label;
-    job.run = [=](const std::string& folder) {
-      auto summary = nlohmann::ordered_json::parse(RenderPlan(input, folder));
-      summary["for"] = label;
-      return summary.dump(1);
-    };
-    jobs.push_back(std::move(job));
+    jobs.push_back(RenderJob("plan", x, 1, [=](const std::string& folder) { return RenderPlan(input, folder); }));
   }
   return jobs;
 }

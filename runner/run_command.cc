@@ -99,6 +99,23 @@ StudyFile LoadStudy(const std::string& path, const std::vector<std::string>& set
   return file;
 }
 
+std::string StudyFileYaml(const StudyFile& file) {
+  std::string text = ConfigToYaml(file.study);
+  if (file.has_sweep) {
+    YAML::Emitter out;
+    out << YAML::BeginMap << YAML::Key << "sweep" << YAML::Value << file.sweep_node << YAML::EndMap;
+    text += std::string(out.c_str()) + "\n# sweep points (" + file.sweep.mode + "):";
+    for (const SweepPoint& point : file.sweep.points) text += " " + point.name;
+    text += "\n";
+  }
+  if (file.has_planning) {
+    text += "planning:\n";
+    std::stringstream planning(ConfigToYaml(file.planning));
+    for (std::string line; std::getline(planning, line);) text += "  " + line + "\n";
+  }
+  return text;
+}
+
 int RunStudy(const RunRequest& request) {
   for (const std::string& stage : request.force) {
     if (std::find(kStages.begin(), kStages.end(), stage) == kStages.end()) {
@@ -109,7 +126,6 @@ int RunStudy(const RunRequest& request) {
   const StudyConfig& study = file.study;
   const Sweep& sweep = file.sweep;
   const bool has_sweep = file.has_sweep;
-  const YAML::Node& sweep_node = file.sweep_node;
   ValidateStudy(study, request.study_path);
 
   // Absolute, so that run.json's paths hold from any working directory (grain report, compare).
@@ -162,18 +178,7 @@ int RunStudy(const RunRequest& request) {
 
   const fs::path study_folder = fs::path(request.out) / "studies" / study.name;
   fs::create_directories(study_folder);
-  std::string study_yaml = ConfigToYaml(study);
-  if (has_sweep) {
-    YAML::Emitter sweep_text;
-    sweep_text << YAML::BeginMap << YAML::Key << "sweep" << YAML::Value << sweep_node << YAML::EndMap;
-    study_yaml += std::string(sweep_text.c_str()) + "\n";
-  }
-  if (file.has_planning) {
-    study_yaml += "planning:\n";
-    std::stringstream planning_yaml(ConfigToYaml(file.planning));
-    for (std::string line; std::getline(planning_yaml, line);) study_yaml += "  " + line + "\n";
-  }
-  WriteText(study_folder / "study.yaml", study_yaml);
+  WriteText(study_folder / "study.yaml", StudyFileYaml(file));
   std::string overrides;
   for (const std::string& set : request.sets) overrides += set + "\n";
   WriteText(study_folder / "overrides.txt", overrides);

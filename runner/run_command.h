@@ -32,6 +32,9 @@ struct StudyFile {
 };
 // Throws UserError for a bad file, key or value (runner/config.h).
 StudyFile LoadStudy(const std::string& path, const std::vector<std::string>& sets);
+// The study as YAML: the fixed sections, the sweep as written and a comment naming its
+// points, the planning section (what study.yaml holds and `grain config study` prints).
+std::string StudyFileYaml(const StudyFile& file);
 
 // Returns the process exit code: 0 when every stage completed (numerical failures of
 // single trajectories are recorded and reported, not fatal), 1 when a job could not be
