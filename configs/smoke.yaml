@@ -1,11 +1,16 @@
 # Smoke study: the whole pipeline on a coarse scene in well under two minutes on 2 cores.
-# The paper's scene and defaults, with a 1/64 m grid, 20 settling and 60 recorded frames,
-# one training trajectory per family and one of each other split.
+# The paper's scene and defaults, with a 1/64 m grid (125 sand and 160 cup particles), 20
+# settling frames and the paper's 300 recorded frames (the training families pour over
+# that horizon: 6 of the 7 pouring trajectories put most of their sand below the cup's
+# start height; over 60 frames none did), one training trajectory per family and one of
+# each other split.
 name: smoke
 simulator:
   dx: 0.015625
   settle_frames: 20
-  frames: 60
+  frames: 300
+scene:
+  cup: {particle_spacing: 0.0124}  # the repro scale's cup: about the sand's spacing
 dataset:
   per_family: 1
   noise_only: 1
@@ -33,7 +38,7 @@ sweep:
     train.loss: [granular, granular_rigid]
     model.K: [1, 2]
 # Planning (paper Sec. IV-C) on one test case with one seed: CMA-ES through the base GNS
-# over the smoke horizon (60 frames, 6 via-points), a few iterations; then the MPM
+# over the whole horizon (300 frames, 6 via-points), a few iterations; then the MPM
 # executes the plan.
 planning:
   cases: 1
@@ -41,7 +46,7 @@ planning:
   planners: cmaes
   dynamics: gns
   problem:
-    horizon: 60
+    horizon: 300
   planner:
     population: 8
     iterations: 5

@@ -49,6 +49,20 @@ StudyMetrics Collect(const std::string& folder) {
       }
     }
   }
+  // The baselines (issue 10), compared like any metric: a change in one means the data or
+  // the simulator changed under the models.
+  if (run.contains("baseline")) {
+    json b = ReadJson(fs::path(run["baseline"].get<std::string>()) / "summary.json");
+    if (!b.is_null() && b.contains("baselines")) {
+      for (auto& [name, baseline] : b["baselines"].items()) {
+        for (auto& [split, values] : baseline["splits"].items()) {
+          for (const char* key : {"mean_sinkhorn", "final_sinkhorn", "final_w2"}) {
+            put("baseline/" + name + "/" + split + "/" + key, values[key]);
+          }
+        }
+      }
+    }
+  }
   if (run.contains("planning")) {
     for (auto& p : run["planning"]["plans"]) {
       const std::string label = p.value("label", std::string());

@@ -73,6 +73,72 @@ std::string MeanStd(const std::vector<double>& values) {
   return text;
 }
 
+// The test split's means of one summary's split record: mean S_eps, final S_eps, W2, and
+// how many rollouts of how many were scored.
+std::string SplitCells(const json& split) {
+  return "<td>" + Number(split["mean_sinkhorn"]) + "</td><td>" + Number(split["final_sinkhorn"]) + "</td><td>" +
+         Number(split["final_w2"]) + "</td><td>" + Number(split["ok"]) + " / " + Number(split["trajectories"]) + "</td>";
+}
+
+// Every model and every baseline on the test split, and what they say (issue 10): the
+// learned simulator is worth something where it beats the cheap predictions.
+std::string BaselineTable(const json& run, const json& baselines) {
+  if (baselines.empty()) return "";
+  std::string html =
+      "<h3>Against the baselines (test split)</h3>\n<table class=\"baselines\"><tr><th>prediction</th><th>mean "
+      "S_eps per frame</th><th>final S_eps</th><th>final W2 (m)</th><th>rollouts scored</th><th>÷ best of at_rest, "
+      "rigid</th></tr>\n";
+  double cheapest = 0;
+  for (const char* name : {"at_rest", "rigid"}) {
+    if (!baselines.contains(name)) continue;
+    const json& v = baselines[name]["splits"]["test"]["mean_sinkhorn"];
+    if (v.is_number() && (cheapest == 0 || v.get<double>() < cheapest)) cheapest = v.get<double>();
+  }
+  const auto ratio = [&](const json& v) {
+    if (!v.is_number() || cheapest <= 0) return std::string("<td>–</td>");
+    char text[32];
+    std::snprintf(text, sizeof(text), "<td>%.3g</td>", v.get<double>() / cheapest);
+    return std::string(text);
+  };
+  double coarse = -1;
+  for (auto& [name, baseline] : baselines.items()) {
+    const json& test = baseline["splits"]["test"];
+    html += "<tr><td>baseline " + Escape(name) + "</td>" + SplitCells(test) + ratio(test["mean_sinkhorn"]) + "</tr>\n";
+    if (name == "mpm_coarse" && test["mean_sinkhorn"].is_number()) coarse = test["mean_sinkhorn"].get<double>();
+  }
+  std::string notes;
+  if (run.contains("sweep")) {
+    for (auto& model : run["sweep"]["models"]) {
+      json e = ReadJsonOrNull(fs::path(model["evaluate"].get<std::string>()) / "summary.json");
+      if (e.is_null() || !e.contains("splits")) continue;
+      const json& test = e["splits"]["test"];
+      const std::string name = model.value("name", std::string());
+      html += "<tr><td>GNS " + Escape(name) + "</td>" + SplitCells(test) + ratio(test["mean_sinkhorn"]) + "</tr>\n";
+      if (model["axes"].empty() && test["mean_sinkhorn"].is_number()) {
+        const double gns = test["mean_sinkhorn"].get<double>();
+        char text[400];
+        if (cheapest > 0) {
+          std::snprintf(text, sizeof(text),
+                        "<p class=\"verdict\">The base model's mean rollout S_eps on test is %.3g: %.3g× the best "
+                        "cheap prediction (%.3g); %s.</p>\n",
+                        gns, gns / cheapest, cheapest,
+                        gns < cheapest ? "the learned simulator beats doing nothing and carrying the sand with the cup"
+                                       : "the learned simulator does NOT beat the cheap predictions");
+          notes += text;
+        }
+        if (coarse >= 0 && coarse < gns) {
+          std::snprintf(text, sizeof(text),
+                        "<p class=\"verdict\">The coarse MPM (twice the grid spacing) is better than the base GNS on "
+                        "test: %.3g against %.3g.</p>\n",
+                        coarse, gns);
+          notes += text;
+        }
+      }
+    }
+  }
+  return html + "</table>\n" + notes;
+}
+
 }  // namespace
 
 std::string DefaultWebAssets() {
@@ -139,8 +205,14 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
 
   // 2. The ablation (Fig. 5), 5. training curves and rollout error, 6. timings.
   json ablation = json::array(), loss = json::array(), validation = json::array(), error = json::array();
-  json timing = json::array();
+  json timing = json::array(), error_sinkhorn = json::array();
   std::string pictures;
+  // The baselines (issue 10): name -> its summary (splits with the evaluate stage's keys).
+  json baselines = json::object();
+  if (run.contains("baseline")) {
+    json b = ReadJsonOrNull(fs::path(run["baseline"].get<std::string>()) / "summary.json");
+    if (!b.is_null() && b.contains("baselines")) baselines = b["baselines"];
+  }
   if (run.contains("sweep")) {
     for (auto& model : run["sweep"]["models"]) {
       const std::string name = model.value("name", std::string());
@@ -171,6 +243,8 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
         if (t["index"] == 0) {
           int step = 0;
           for (auto& m : t["mse"]) error.push_back({{"model", name}, {"step", ++step}, {"mse", m}});
+          step = 0;
+          for (auto& v : t["sinkhorn"]) error_sinkhorn.push_back({{"model", name}, {"step", ++step}, {"sinkhorn", v}});
         }
         if (t.contains("mpm_seconds_per_frame")) {
           timing.push_back({{"model", name}, {"gns_ms_per_step", 1e3 * t["gns_seconds_per_step"].get<double>()},
@@ -179,12 +253,36 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
       }
     }
   }
+  // Baseline reference values: the mean over the test rollouts of each one's mean S_eps,
+  // drawn as a rule in every axis's group; its first test trajectory in the error charts.
+  std::vector<std::string> ablation_axes;
+  if (run.contains("sweep")) {
+    for (auto& a : run["sweep"]["axes"]) ablation_axes.push_back(a.get<std::string>());
+  }
+  if (ablation_axes.empty()) ablation_axes.push_back("base");
+  for (auto& [name, baseline] : baselines.items()) {
+    const json& test = baseline["splits"]["test"];
+    if (!ablation.empty() && test["mean_sinkhorn"].is_number()) {
+      for (const std::string& a : ablation_axes) {
+        ablation.push_back({{"axis", a}, {"reference", name}, {"reference_sinkhorn", test["mean_sinkhorn"]}});
+      }
+    }
+    for (auto& t : test["per_trajectory"]) {
+      if (t["index"] != 0 || t.value("status", "") != "ok") continue;
+      int step = 0;
+      for (auto& m : t["mse"]) error.push_back({{"model", "baseline " + name}, {"step", ++step}, {"mse", m}});
+      step = 0;
+      for (auto& v : t["sinkhorn"]) error_sinkhorn.push_back({{"model", "baseline " + name}, {"step", ++step}, {"sinkhorn", v}});
+    }
+  }
   body += "<h2>2. Ablation (paper Fig. 5)</h2>\n";
+  body += BaselineTable(run, baselines);
   if (ablation.empty()) {
     body += "<p>No evaluated models.</p>\n";
   } else {
     body += "<p>Mean Sinkhorn divergence over each test rollout, per model, grouped by the axis it varies; the "
-            "base model (filled) is in every group. Ticks: median (box) and mean (diamond).</p>\n";
+            "base model (filled) is in every group. Ticks: median (box) and mean (diamond). Dashed rules: the "
+            "baselines' mean over the same test trajectories.</p>\n";
     body += charts.Add("Rollout S_eps per sweep axis",
                        {{"data", {{"values", ablation}}},
                         {"facet", {{"column", {{"field", "axis"}, {"type", "nominal"}}}}},
@@ -192,13 +290,20 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
                         {"spec",
                          {{"width", 160},
                           {"layer",
-                           json::array({{{"mark", {{"type", "boxplot"}, {"extent", "min-max"}}},
+                           json::array({{{"transform", json::array({{{"filter", "isValid(datum.sinkhorn)"}}})},
+                                         {"mark", {{"type", "boxplot"}, {"extent", "min-max"}}},
                                          {"encoding", {{"x", {{"field", "model"}, {"type", "nominal"}}},
                                                        {"y", {{"field", "sinkhorn"}, {"type", "quantitative"}, {"scale", {{"type", "log"}}}}},
                                                        {"color", {{"field", "base"}, {"type", "nominal"}}}}}},
-                                        {{"mark", {{"type", "point"}, {"shape", "diamond"}, {"filled", true}, {"color", "black"}}},
+                                        {{"transform", json::array({{{"filter", "isValid(datum.sinkhorn)"}}})},
+                                         {"mark", {{"type", "point"}, {"shape", "diamond"}, {"filled", true}, {"color", "black"}}},
                                          {"encoding", {{"x", {{"field", "model"}, {"type", "nominal"}}},
-                                                       {"y", {{"aggregate", "mean"}, {"field", "sinkhorn"}, {"type", "quantitative"}}}}}}})}}}});
+                                                       {"y", {{"aggregate", "mean"}, {"field", "sinkhorn"}, {"type", "quantitative"}}}}}},
+                                        {{"transform", json::array({{{"filter", "isValid(datum.reference)"}}})},
+                                         {"mark", {{"type", "rule"}, {"strokeDash", json::array({6, 4})}}},
+                                         {"encoding", {{"y", {{"field", "reference_sinkhorn"}, {"type", "quantitative"}}},
+                                                       {"stroke", {{"field", "reference"}, {"type", "nominal"},
+                                                                   {"title", "baseline"}}}}}}})}}}});
   }
 
   // 3. Table I and 4. the pictures of the plans.
@@ -275,7 +380,10 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
   };
   body += line("Training loss per epoch", loss, "epoch", "loss", "model", true);
   body += line("Validation one-step loss", validation, "epoch", "one_step_loss", "model", true);
-  body += line("Rollout position MSE against step (test trajectory 0)", error, "step", "mse", "model", true);
+  body += line("Rollout S_eps against step (test trajectory 0; baselines included)", error_sinkhorn, "step", "sinkhorn",
+               "model", true);
+  body += line("Rollout position MSE against step (test trajectory 0; mpm_coarse has no MSE: its particles are not the "
+               "simulator's)", error, "step", "mse", "model", true);
   body += line("Planner convergence: best J against rollouts", convergence, "rollouts", "best_J", "run", true);
 
   // 6. Timings.

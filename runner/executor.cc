@@ -4,10 +4,12 @@
 
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <mutex>
 #include <thread>
 
@@ -23,6 +25,16 @@ std::string Now() {
   char text[32];
   std::strftime(text, sizeof(text), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
   return text;
+}
+
+// The last non-empty line of a text file ("" when there is none).
+std::string LastLine(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::string line, last;
+  while (std::getline(in, line)) {
+    if (!line.empty()) last = line;
+  }
+  return last;
 }
 
 }  // namespace
@@ -64,6 +76,27 @@ StageReport RunStage(const std::string& stage, const std::vector<StageJob>& jobs
     }
     std::fflush(stderr);
   };
+  // The jobs running now (their label and folder), for the progress display.
+  std::map<size_t, std::pair<std::string, std::string>> running;
+  std::condition_variable wake;
+  bool finished = false;
+  const auto monitor = [&]() {
+    std::unique_lock<std::mutex> lock(mutex);
+    std::map<std::string, std::string> shown;  // folder -> the line shown last
+    const auto interval = std::chrono::duration<double>(options.progress_seconds);
+    while (!finished) {
+      wake.wait_for(lock, interval);
+      if (finished) break;
+      for (const auto& [index, job] : running) {
+        const std::string line = LastLine(std::filesystem::path(job.second) / "job.log");
+        if (line.empty() || shown[job.second] == line) continue;
+        shown[job.second] = line;
+        std::fprintf(stderr, "%s%s %s: running %s: %s\n", options.progress_bar ? "\r" : "", Now().c_str(),
+                     stage.c_str(), job.first.c_str(), line.c_str());
+      }
+      std::fflush(stderr);
+    }
+  };
   const auto work = [&]() {
     omp_set_num_threads(threads_per_job);
     while (true) {
@@ -73,16 +106,37 @@ StageReport RunStage(const std::string& stage, const std::vector<StageJob>& jobs
       std::string status, message;
       try {
         const std::string folder = store.BeginStage(job.stage, job.hash);
-        std::ofstream log((std::filesystem::path(folder) / "job.log").string());
-        log << Now() << " start " << job.stage << " " << job.hash << " " << job.label << " threads "
-            << threads_per_job << "\n" << std::flush;
+        const std::filesystem::path log_path = std::filesystem::path(folder) / "job.log";
+        {
+          std::ofstream log(log_path.string());
+          log << Now() << " start " << job.stage << " " << job.hash << " " << job.label << " threads "
+              << threads_per_job << "\n";
+        }
+        {
+          std::lock_guard<std::mutex> lock(mutex);
+          running[index] = {job.label, folder};
+        }
         const auto job_start = Clock::now();
-        const std::string summary = job.run(folder);
+        std::string summary;
+        try {
+          summary = job.run(folder);
+        } catch (...) {
+          std::lock_guard<std::mutex> lock(mutex);
+          running.erase(index);
+          throw;
+        }
+        {
+          std::lock_guard<std::mutex> lock(mutex);
+          running.erase(index);
+        }
         status = nlohmann::json::parse(summary).value("status", "ok");
         if (status != "ok") message = job.label + ": " + nlohmann::json::parse(summary).value("reason", "");
-        log << Now() << " end status " << status << " after "
-            << std::chrono::duration<double>(Clock::now() - job_start).count() << " s\n";
-        log.close();
+        {
+          // Appended: the job may have written its own progress lines in between.
+          std::ofstream log(log_path.string(), std::ios::app);
+          log << Now() << " end status " << status << " after "
+              << std::chrono::duration<double>(Clock::now() - job_start).count() << " s\n";
+        }
         store.CompleteStage(job.stage, job.hash, folder, summary);
       } catch (const std::exception& e) {
         status = "error";
@@ -101,10 +155,20 @@ StageReport RunStage(const std::string& stage, const std::vector<StageJob>& jobs
       show(job, status);
     }
   };
+  std::thread display;
+  if (options.progress_seconds > 0 && !pending.empty()) display = std::thread(monitor);
   std::vector<std::thread> threads;
   for (int w = 1; w < workers; ++w) threads.emplace_back(work);
   work();
   for (std::thread& thread : threads) thread.join();
+  if (display.joinable()) {
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      finished = true;
+    }
+    wake.notify_all();
+    display.join();
+  }
   report.seconds = std::chrono::duration<double>(Clock::now() - start).count();
   return report;
 }

@@ -89,7 +89,7 @@ int Main(int argc, char** argv) {
   AddConfigFlags(config, &config_flags);
 
   // grain run
-  CLI::App* run = app.add_subcommand("run", "run a study: simulate, dataset, train, evaluate (cached stages)");
+  CLI::App* run = app.add_subcommand("run", "run a study: simulate, dataset, baseline, train, evaluate, plan, execute, render (cached stages)");
   RunRequest run_request;
   run->add_option("study", run_request.study_path, "the study YAML, e.g. configs/smoke.yaml")->required();
   run->add_option("--out", run_request.out, "output folder holding store/ and studies/ (default out)");
@@ -99,7 +99,10 @@ int Main(int argc, char** argv) {
       ->type_name("KEY=VALUE")
       ->take_all();
   run->add_flag("--dry-run", run_request.dry_run, "print the stage graph, what is stored and an estimate");
-  run->add_option("--force", run_request.force, "redo the jobs of this stage (simulate, dataset, train, evaluate)");
+  run->add_option("--force", run_request.force, "redo the jobs of this stage (simulate, dataset, baseline, train, evaluate, plan, execute, render)");
+  run->add_option("--log-every", run_request.log_every,
+                  "train jobs write step, loss, rate, steps/s and ETA to job.log every N steps (default 100)")
+      ->check(CLI::Range(1, 1 << 30));
 
   // grain train / rollout / evaluate: one learned-model stage by hand.
   ModelCommandRequest model_request;
@@ -112,6 +115,8 @@ int Main(int argc, char** argv) {
   train->add_option("--study", model_request.study, "take the model from this study's sweep (with --point)");
   train->add_option("--point", model_request.point, "the sweep point's name, e.g. base or K=4");
   train->add_option("--out", model_request.out, "folder for model.safetensors and summary.json")->required();
+  train->add_option("--log-every", model_request.log_every, "a progress line on stderr every N steps (default 100)")
+      ->check(CLI::Range(1, 1 << 30));
   CLI::App* rollout = app.add_subcommand("rollout", "roll a checkpoint out along one dataset trajectory");
   rollout->add_option("checkpoint", model_request.checkpoint, "model.safetensors")->required();
   rollout->add_option("dataset", model_request.dataset, "dataset folder")->required();

@@ -78,12 +78,6 @@ std::string RunMetric(const MetricRequest& request) {
       out["gradient"] = request.gradient_path;
     }
   } else if (request.metric == "w2") {
-    if (a.rows() != b.rows()) {
-      throw UserError(request.path_a + " has " + std::to_string(a.rows()) + " points and " +
-                      request.path_b + " has " + std::to_string(b.rows()) +
-                      ": exact W2 needs clouds of equal size; use `grain metric sinkhorn` for "
-                      "clouds of different sizes");
-    }
     const ExactW2Result result = ExactW2(a, b);
     out["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     out["value"] = result.w2;

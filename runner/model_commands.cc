@@ -80,7 +80,9 @@ int RunTrainCommand(const ModelCommandRequest& request) {
   RequireNewOut(request, true);
   const SweepPoint point = RequestedPoint(request, true);
   fs::create_directories(request.out);
-  const std::string text = TrainModel(request.dataset, point, request.out);
+  const std::string text = TrainModel(
+      request.dataset, point, request.out,
+      [](const std::string& line) { std::fprintf(stderr, "train: %s\n", line.c_str()); }, request.log_every);
   WriteSummary(request.out, text);
   const auto summary = nlohmann::json::parse(text);
   std::printf("%s: %s, %d steps in %.1f s%s\n", (fs::path(request.out) / "model.safetensors").string().c_str(),

@@ -17,6 +17,7 @@ struct ModelCommandRequest {
   std::string split = "test";      // rollout: which split
   int index = 0;                   // rollout: which trajectory of it
   std::string out;                 // train, evaluate: a folder; rollout: an .h5 file
+  int log_every = 100;             // train: a progress line on stderr every this many steps
 };
 
 // Each returns the exit code (0, or 1 when the model's training or rollout failed

@@ -1,7 +1,9 @@
 #include "runner/model_stages.h"
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <fstream>
 
 #include <nlohmann/json.hpp>
 
@@ -12,6 +14,7 @@
 #include "models/gns/trainer.h"
 #include "models/mpm/simulator.h"
 #include "runner/config.h"
+#include "runner/evaluation_json.h"
 #include "runner/provenance.h"
 
 namespace grain {
@@ -42,20 +45,25 @@ nlohmann::ordered_json Series(const std::vector<double>& values) {
   return out;
 }
 
-// The mean, or null when there is nothing to average (every rollout failed, or none).
-nlohmann::ordered_json Mean(const std::vector<double>& values) {
-  if (values.empty()) return nullptr;
-  double total = 0;
-  for (double v : values) total += v;
-  return total / values.size();
-}
-
 // Bumped when training or the network changes what a stored model would be.
 constexpr int kTrainerVersion = 1;
 
+std::string ProgressLine(const TrainProgress& p) {
+  char line[160];
+  std::snprintf(line, sizeof(line), "step %d/%d loss %.5g lr %.3g %.2f steps/s ETA %.0f s", p.step, p.steps, p.loss,
+                p.learning_rate, p.steps_per_second, p.eta_seconds);
+  return line;
+}
+
 }  // namespace
 
-std::string TrainModel(const std::string& dataset, const SweepPoint& point, const std::string& folder) {
+void AppendJobLog(const std::string& folder, const std::string& line) {
+  std::ofstream log((fs::path(folder) / "job.log").string(), std::ios::app);
+  log << line << "\n";
+}
+
+std::string TrainModel(const std::string& dataset, const SweepPoint& point, const std::string& folder,
+                       const LogLine& log, int log_every) {
   const DatasetMetadata metadata = ReadDatasetMetadata(dataset);
   const std::vector<Trajectory> train = ReadDatasetSplit(dataset, "train");
   const std::vector<Trajectory> valid = ReadDatasetSplit(dataset, "valid");
@@ -70,8 +78,19 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& point, cons
     }
   }
   if (train.empty()) throw UserError(dataset + ": the training split is empty");
-  LearnedSimulator model = MakeLearnedSimulator(point.config.model, metadata, point.config.train.seed);
-  const TrainResult result = Train(&model, train, valid, point.config.train);
+  DatasetMetadata statistics = metadata;
+  if (point.config.train.normalize_with_noise) {
+    // The inputs and targets the network sees carry the training noise: their spread is
+    // the data's and the noise's together (DeepMind's GNS, learning_to_simulate/train.py).
+    const double noise = point.config.train.noise_std;
+    for (Eigen::Vector3d* std : {&statistics.statistics.vel_std, &statistics.statistics.acc_std}) {
+      *std = (std->array().square() + noise * noise).sqrt().matrix();
+    }
+  }
+  LearnedSimulator model = MakeLearnedSimulator(point.config.model, statistics, point.config.train.seed);
+  TrainObserver observer;
+  if (log) observer = [&log](const TrainProgress& progress) { log(ProgressLine(progress)); };
+  const TrainResult result = Train(&model, train, valid, point.config.train, observer, log_every);
   nlohmann::ordered_json summary;
   summary["stage"] = "train";
   summary["status"] = result.status;
@@ -80,6 +99,7 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& point, cons
   summary["axes"] = point.axes;
   summary["config"] = ConfigToYaml(point.config);
   summary["steps"] = result.steps;
+  summary["steps_per_epoch"] = result.steps_per_epoch;
   summary["seconds"] = result.seconds;
   summary["epoch_loss"] = Series(result.epoch_loss);
   nlohmann::ordered_json validation = nlohmann::json::array();
@@ -125,7 +145,7 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
       }
     }
     nlohmann::ordered_json trajectories = nlohmann::json::array();
-    std::vector<double> means, finals, w2s, speedups;
+    std::vector<double> speedups;
     std::vector<Trajectory> rollouts;
     for (size_t k = 0; k < truths.size(); ++k) {
       const Trajectory& truth = truths[k];
@@ -135,26 +155,8 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
       rollout.position = frames;  // shorter than the truth when the rollout diverged
       rollout.cup_pose.resize(std::min(rollout.cup_pose.size(), frames.size()));
       rollouts.push_back(std::move(rollout));
-      nlohmann::ordered_json t;
-      t["index"] = k;
-      t["status"] = e.status;
-      t["reason"] = e.reason;
-      t["steps"] = e.steps;
-      if (e.status == "ok") {
-        t["mean_sinkhorn"] = e.mean_sinkhorn;
-        t["final_sinkhorn"] = e.final_sinkhorn;
-        t["final_w2"] = e.final_w2;
-        nlohmann::ordered_json at = nlohmann::json::object();
-        for (const auto& [h, v] : e.mse_at) at[std::to_string(h)] = v;
-        t["mse_at"] = at;
-        t["leaked"] = e.leaked;
-        t["truth_leaked"] = e.truth_leaked;
-        means.push_back(e.mean_sinkhorn);
-        finals.push_back(e.final_sinkhorn);
-        w2s.push_back(e.final_w2);
-      } else {
-        ++failed;
-      }
+      nlohmann::ordered_json t = TrajectoryJson(k, e);
+      if (e.status != "ok") ++failed;
       t["gns_seconds_per_step"] = e.seconds_per_step;
       if (simulated < simulator_seconds_per_frame.size()) {
         const double mpm = simulator_seconds_per_frame[simulated];
@@ -163,18 +165,19 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
         speedups.push_back(t["speedup"].get<double>());
       }
       ++simulated;
-      t["sinkhorn"] = Series(e.sinkhorn);
-      t["mse"] = Series(e.mse);
       trajectories.push_back(t);
     }
     WriteSplit((fs::path(folder) / ("rollouts_" + std::string(split) + ".h5")).string(), rollouts);
-    summary["splits"][split] = {{"trajectories", trajectories.size()},
-                                {"ok", means.size()},
-                                {"mean_sinkhorn", Mean(means)},
-                                {"final_sinkhorn", Mean(finals)},
-                                {"final_w2", Mean(w2s)},
-                                {"speedup", Mean(speedups)},
-                                {"per_trajectory", trajectories}};
+    nlohmann::ordered_json aggregate = SplitJson(trajectories);
+    aggregate["speedup"] = MeanOrNull(speedups);
+    // speedup before the per-trajectory records, as readers of the summary expect.
+    nlohmann::ordered_json ordered;
+    for (auto& [key, value] : aggregate.items()) {
+      if (key == "per_trajectory") continue;
+      ordered[key] = value;
+    }
+    ordered["per_trajectory"] = aggregate["per_trajectory"];
+    summary["splits"][split] = ordered;
   }
   if (failed > 0) {
     summary["status"] = "failed";
@@ -212,8 +215,10 @@ double ForwardSeconds(const ModelConfig& model, double particles) {
 }
 
 std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, const StageJob& dataset,
-                                const Store& store) {
+                                const Store& store, int log_every) {
   const double particles = StudyParticles(study);
+  size_t training_trajectories = 0;
+  for (const TrajectorySpec& spec : PlanTrajectories(study.dataset)) training_trajectories += spec.split == "train";
   std::vector<StageJob> jobs;
   const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
   for (const SweepPoint& point : sweep.points) {
@@ -224,12 +229,16 @@ std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, co
                             "trainer " + std::to_string(kTrainerVersion)});
     job.label = point.name;
     // Forward and backward (3 forward passes) per graph, plus the validation rollouts.
-    const TrainConfig& train = point.config.train;
+    const std::vector<int> frames(training_trajectories, study.simulator.frames);
+    const TrainConfig train = ResolvedSchedule(point.config.train, point.config.model.C, frames);
     const double forward = ForwardSeconds(point.config.model, particles);
     const double validations = std::ceil(static_cast<double>(train.steps) / train.steps_per_epoch / train.validate_every);
     job.estimate_seconds = forward * (3.0 * train.steps * train.batch +
                                       validations * (train.validation_samples + train.validation_rollouts * study.simulator.frames));
-    job.run = [point, dataset_folder](const std::string& folder) { return TrainModel(dataset_folder, point, folder); };
+    job.run = [point, dataset_folder, log_every](const std::string& folder) {
+      return TrainModel(
+          dataset_folder, point, folder, [&folder](const std::string& line) { AppendJobLog(folder, line); }, log_every);
+    };
     jobs.push_back(std::move(job));
   }
   return jobs;

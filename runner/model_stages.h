@@ -2,6 +2,7 @@
 // The learned-model stages of a study (issue 4): `train`, one job per sweep point, and
 // `evaluate`, one job per trained model. The same functions run one stage by hand
 // (`grain train`, `grain evaluate`).
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -12,10 +13,19 @@
 
 namespace grain {
 
+// A line of a job's progress, e.g. appended to its job.log.
+using LogLine = std::function<void(const std::string& line)>;
+
 // Trains `point` on the dataset folder (train.h5, valid.h5, metadata.json) and writes
 // `folder`/model.safetensors. Returns the summary (JSON text): status, loss and validation
-// curves, timings, provenance. Throws UserError for a missing or malformed dataset.
-std::string TrainModel(const std::string& dataset, const SweepPoint& point, const std::string& folder);
+// curves, timings, provenance. Every `log_every` steps it passes `log` a line with the
+// step, loss, learning rate, steps/s and ETA. Throws UserError for a missing or malformed
+// dataset.
+std::string TrainModel(const std::string& dataset, const SweepPoint& point, const std::string& folder,
+                       const LogLine& log = {}, int log_every = 100);
+
+// Appends `line` and a newline to `folder`/job.log (the file the executor shows).
+void AppendJobLog(const std::string& folder, const std::string& line);
 
 // Rolls the checkpoint out over the dataset's valid and test splits and writes the
 // summary's metrics per trajectory and per split, and `folder`/rollouts_<split>.h5.
@@ -30,8 +40,9 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
 double StudyParticles(const StudyConfig& study);
 double ForwardSeconds(const ModelConfig& model, double particles);
 
+// Each job logs its progress to its job.log every `log_every` steps.
 std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, const StageJob& dataset,
-                                const Store& store);
+                                const Store& store, int log_every = 100);
 // Requires: `train` from TrainJobs on the same sweep, `simulate` the study's simulate jobs.
 std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep, const std::vector<StageJob>& train,
                                    const StageJob& dataset, const std::vector<StageJob>& simulate, const Store& store);

@@ -16,6 +16,7 @@
 #include "formats/store.h"
 #include "models/mpm/simulator.h"
 #include "runner/config.h"
+#include "runner/baseline_stage.h"
 #include "runner/executor.h"
 #include "runner/model_stages.h"
 #include "reports/report.h"
@@ -29,7 +30,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-const std::vector<std::string> kStages = {"simulate", "dataset", "train", "evaluate", "plan", "execute", "render"};
+const std::vector<std::string> kStages = {"simulate", "dataset", "baseline", "train", "evaluate", "plan", "execute", "render"};
 
 // Checks that need the simulator: a scene the sand can start in.
 void ValidateStudy(const StudyConfig& study, const std::string& path) {
@@ -119,7 +120,7 @@ std::string StudyFileYaml(const StudyFile& file) {
 int RunStudy(const RunRequest& request) {
   for (const std::string& stage : request.force) {
     if (std::find(kStages.begin(), kStages.end(), stage) == kStages.end()) {
-      throw UserError("--force " + stage + ": unknown stage; valid stages: simulate, dataset, train, evaluate, plan, execute, render");
+      throw UserError("--force " + stage + ": unknown stage; valid stages: simulate, dataset, baseline, train, evaluate, plan, execute, render");
     }
   }
   const StudyFile file = LoadStudy(request.study_path, request.sets);
@@ -132,12 +133,17 @@ int RunStudy(const RunRequest& request) {
   const Store store(fs::absolute(fs::path(request.out) / "store").string());
   const std::vector<StageJob> simulate = SimulateJobs(study);
   const std::vector<StageJob> dataset = {DatasetJob(study, simulate, store)};
-  const std::vector<StageJob> train = has_sweep ? TrainJobs(study, sweep, dataset.front(), store) : std::vector<StageJob>{};
+  // The baselines every model is measured against: once per dataset, from the base's C.
+  const std::vector<StageJob> baseline =
+      has_sweep ? std::vector<StageJob>{BaselineJob(study, sweep.points.front().config.model.C, dataset.front(), simulate, store)}
+                : std::vector<StageJob>{};
+  const std::vector<StageJob> train = has_sweep ? TrainJobs(study, sweep, dataset.front(), store, request.log_every) : std::vector<StageJob>{};
   const std::vector<StageJob> evaluate =
       has_sweep ? EvaluateJobs(study, sweep, train, dataset.front(), simulate, store) : std::vector<StageJob>{};
   std::vector<std::pair<std::string, const std::vector<StageJob>*>> graph = {{"simulate", &simulate},
                                                                              {"dataset", &dataset}};
   if (has_sweep) {
+    graph.emplace_back("baseline", &baseline);
     graph.emplace_back("train", &train);
     graph.emplace_back("evaluate", &evaluate);
   }
@@ -158,6 +164,7 @@ int RunStudy(const RunRequest& request) {
   const int jobs = request.jobs > 0 ? request.jobs : cores;
   if (request.dry_run) {
     std::printf("study %s: %s\n", study.name.c_str(), request.study_path.c_str());
+    double wall = 0, core_seconds = 0;
     for (const auto& [stage, stage_jobs] : graph) {
       int complete = 0;
       double remaining = 0;
@@ -169,10 +176,15 @@ int RunStudy(const RunRequest& request) {
           remaining += job.estimate_seconds;
         }
       }
+      const double stage_wall = remaining / std::max<size_t>(1, std::min<size_t>(jobs, stage_jobs->size()));
       std::printf("  %-9s %3zu jobs, %3d in the store, about %.0f s of work left on %d jobs at once\n",
-                  stage.c_str(), stage_jobs->size(), complete, remaining / std::min<size_t>(jobs, stage_jobs->size()),
-                  jobs);
+                  stage.c_str(), stage_jobs->size(), complete, stage_wall, jobs);
+      wall += stage_wall;
+      core_seconds += remaining;
     }
+    // Estimates are seconds on one core per job; a stage's jobs share the cores evenly.
+    std::printf("  total     about %.2f hours of wall time on %d jobs at once, %.2f core-hours of work\n", wall / 3600,
+                jobs, core_seconds / 3600);
     return 0;
   }
 
@@ -238,6 +250,7 @@ int RunStudy(const RunRequest& request) {
                         {"evaluate", store.StagePath("evaluate", evaluate[p].hash)}});
     }
     record["sweep"] = {{"mode", sweep.mode}, {"axes", sweep.axis_keys}, {"models", models}};
+    record["baseline"] = store.StagePath("baseline", baseline.front().hash);
   }
   if (file.has_planning) {
     nlohmann::ordered_json plans = nlohmann::json::array();

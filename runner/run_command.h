@@ -19,6 +19,7 @@ struct RunRequest {
   std::vector<std::string> sets;     // --set overrides
   bool dry_run = false;              // print the graph and estimates, do nothing
   std::vector<std::string> force;    // stages to redo, with the stages after them
+  int log_every = 100;               // train jobs log their progress every this many steps
 };
 
 // A study file: the fixed sections, and the sweep (when the file has one) expanded.

@@ -41,6 +41,33 @@ Positionsd SandOf(const Positionsf& positions, const std::vector<int>& particle_
   return out;
 }
 
+RolloutEvaluation ScoreSandFrames(const std::vector<Positionsd>& predicted, const std::vector<Positionsd>& actual,
+                                  const EvaluationOptions& options, bool paired) {
+  GRAIN_CHECK(!predicted.empty() && predicted.size() == actual.size());
+  RolloutEvaluation result;
+  result.steps = static_cast<int>(predicted.size());
+  for (int step = 1; step <= result.steps; ++step) {
+    const Positionsd& p = predicted[step - 1];
+    const Positionsd& a = actual[step - 1];
+    if (paired) result.mse.push_back(SandMse(p, a));
+    if (options.per_frame_sinkhorn || step == result.steps) {
+      const double s = SinkhornDivergence(a, p, options.sinkhorn).value;
+      if (options.per_frame_sinkhorn) result.sinkhorn.push_back(s);
+      if (step == result.steps) result.final_sinkhorn = s;
+    }
+    if (step == result.steps && options.exact_w2) result.final_w2 = ExactW2(a, p).w2;
+  }
+  if (paired) {
+    for (int horizon : options.horizons) {
+      if (horizon <= result.steps) result.mse_at.emplace_back(horizon, result.mse[horizon - 1]);
+    }
+  }
+  double total = 0;
+  for (double s : result.sinkhorn) total += s;
+  result.mean_sinkhorn = result.sinkhorn.empty() ? result.final_sinkhorn : total / result.sinkhorn.size();
+  return result;
+}
+
 RolloutEvaluation EvaluateRollout(const LearnedSimulator& model, const Trajectory& truth,
                                   const EvaluationOptions& options, const Cup* cup,
                                   std::vector<Positionsf>* rollout_out) {
@@ -59,24 +86,17 @@ RolloutEvaluation EvaluateRollout(const LearnedSimulator& model, const Trajector
     if (rollout_out) *rollout_out = rollout;
     return result;
   }
+  std::vector<Positionsd> predicted, actual;
   for (int step = 1; step <= result.steps; ++step) {
     const size_t t = static_cast<size_t>(C + step);
-    const Positionsd predicted = SandOf(rollout[t], truth.particle_type);
-    const Positionsd actual = SandOf(truth.position[t], truth.particle_type);
-    result.mse.push_back(SandMse(predicted, actual));
-    if (options.per_frame_sinkhorn || step == result.steps) {
-      const double s = SinkhornDivergence(actual, predicted, options.sinkhorn).value;
-      if (options.per_frame_sinkhorn) result.sinkhorn.push_back(s);
-      if (step == result.steps) result.final_sinkhorn = s;
-    }
-    if (step == result.steps && options.exact_w2) result.final_w2 = ExactW2(actual, predicted).w2;
+    predicted.push_back(SandOf(rollout[t], truth.particle_type));
+    actual.push_back(SandOf(truth.position[t], truth.particle_type));
   }
-  for (int horizon : options.horizons) {
-    if (horizon <= result.steps) result.mse_at.emplace_back(horizon, result.mse[horizon - 1]);
-  }
-  double total = 0;
-  for (double s : result.sinkhorn) total += s;
-  result.mean_sinkhorn = result.sinkhorn.empty() ? result.final_sinkhorn : total / result.sinkhorn.size();
+  const double seconds_per_step = result.seconds_per_step;
+  const int steps = result.steps;
+  result = ScoreSandFrames(predicted, actual, options, true);
+  result.steps = steps;
+  result.seconds_per_step = seconds_per_step;
   const bool has_cup = std::find(truth.particle_type.begin(), truth.particle_type.end(), 1) != truth.particle_type.end();
   if (cup != nullptr && has_cup && !truth.cup_pose.empty()) {
     result.leaked = CountLeaks(rollout, truth, *cup);

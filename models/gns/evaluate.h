@@ -38,6 +38,16 @@ struct RolloutEvaluation {
 // The sand rows (type 0) of `positions`, in double.
 Positionsd SandOf(const Positionsf& positions, const std::vector<int>& particle_type);
 
+// Scores a predicted sequence of sand clouds against the simulator's: `predicted[k]` and
+// `actual[k]` are the same frame (predicted step k + 1). Per-frame (or last-frame)
+// Sinkhorn divergence and its mean, the last frame's exact W2; with `paired` (the same
+// particles in the same order in both) the position MSE of every frame and at the
+// horizons, else no MSE (`mse` and `mse_at` empty: particles of two samplings have no
+// one-to-one correspondence). Leakage and timing are left at 0.
+// Requires: predicted.size() == actual.size() >= 1, every cloud non-empty and finite.
+RolloutEvaluation ScoreSandFrames(const std::vector<Positionsd>& predicted, const std::vector<Positionsd>& actual,
+                                  const EvaluationOptions& options, bool paired);
+
 // Rolls `model` out along `truth` (its cup particles follow `truth`) and compares. With a
 // cup, counts leakage (Cup::TrackLeak) from the recorded cup poses.
 // Requires: truth longer than C + 1 frames.

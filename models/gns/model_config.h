@@ -33,13 +33,20 @@ struct ModelConfig {
 
 struct TrainConfig {
   std::string loss = "granular";  // granular: L_g (sand only); granular_rigid: L_g+r
-  int steps = 2000;               // optimiser steps in all
-  int steps_per_epoch = 100;      // steps between learning-rate updates and records
+  int steps = 2000;               // optimiser steps in all (unless epochs > 0)
+  int epochs = 0;                 // > 0: train this many epochs instead (steps = epochs x
+                                  // steps per epoch), the paper's measure
+  int steps_per_epoch = 100;      // steps between learning-rate updates and records; 0: one
+                                  // pass over the training samples (frames / batch), the
+                                  // paper's epoch
   int batch = 2;                  // graphs per minibatch
   double learning_rate = 1e-4;
   int constant_epochs = 500;      // epochs at the initial rate, then x decay per epoch
   double decay = 0.997;
   double noise_std = 3e-4;        // random-walk noise: std of the last input velocity (m/frame)
+  bool normalize_with_noise = false;  // velocity and acceleration statistics widened by the
+                                      // noise, sqrt(std^2 + noise_std^2) per axis, as
+                                      // DeepMind's GNS does; false: the dataset's (paper)
   int validate_every = 5;         // epochs between validation records
   int validation_samples = 16;    // one-step samples of the validation loss
   int validation_rollouts = 1;    // validation trajectories rolled out for the rollout metric
@@ -57,13 +64,18 @@ struct TrainConfig {
   template <class Self, class Visitor>
   static void Fields(Self& self, Visitor& v) {
     v.Field("loss", self.loss, "granular (L_g, sand only) or granular_rigid (L_g+r, sand and cup)");
-    v.Field("steps", self.steps, "optimiser steps", Bounds::AtLeast(1));
-    v.Field("steps_per_epoch", self.steps_per_epoch, "steps per epoch", Bounds::AtLeast(1));
+    v.Field("steps", self.steps, "optimiser steps (unless epochs > 0)", Bounds::AtLeast(1));
+    v.Field("epochs", self.epochs, "> 0: train this many epochs (steps = epochs x steps_per_epoch)", Bounds::AtLeast(0));
+    v.Field("steps_per_epoch", self.steps_per_epoch,
+            "steps per epoch (0: one pass over the training samples, frames / batch)", Bounds::AtLeast(0));
     v.Field("batch", self.batch, "graphs per minibatch", Bounds::AtLeast(1));
     v.Field("learning_rate", self.learning_rate, "Adam's initial learning rate", Bounds::Positive());
     v.Field("constant_epochs", self.constant_epochs, "epochs before the rate decays", Bounds::AtLeast(0));
     v.Field("decay", self.decay, "learning-rate factor per epoch after that", Bounds::Closed(0, 1));
     v.Field("noise_std", self.noise_std, "random-walk noise std of the last velocity, m per frame", Bounds::AtLeast(0));
+    v.Field("normalize_with_noise", self.normalize_with_noise,
+            "normalise velocities and accelerations by sqrt(std^2 + noise_std^2) (DeepMind's GNS) rather than the "
+            "dataset's std (paper)");
     v.Field("validate_every", self.validate_every, "epochs between validation records", Bounds::AtLeast(1));
     v.Field("validation_samples", self.validation_samples, "samples of the validation one-step loss",
             Bounds::AtLeast(1));

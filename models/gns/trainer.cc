@@ -45,6 +45,23 @@ std::pair<size_t, int> RandomFrame(const std::vector<Trajectory>& trajectories, 
 
 }  // namespace
 
+int StepsPerEpoch(const TrainConfig& config, int C, const std::vector<int>& trajectory_frames) {
+  if (config.steps_per_epoch > 0) return config.steps_per_epoch;
+  long long samples = 0;
+  for (int frames : trajectory_frames) samples += std::max(0, frames - C - 1);
+  return static_cast<int>(std::max<long long>(1, samples / std::max(1, config.batch)));
+}
+
+TrainConfig ResolvedSchedule(const TrainConfig& config, int C, const std::vector<int>& trajectory_frames) {
+  TrainConfig resolved = config;
+  resolved.steps_per_epoch = StepsPerEpoch(config, C, trajectory_frames);
+  if (config.epochs > 0) {
+    resolved.steps = static_cast<int>(std::min<long long>(
+        std::numeric_limits<int>::max(), static_cast<long long>(config.epochs) * resolved.steps_per_epoch));
+  }
+  return resolved;
+}
+
 double OneStepLoss(const LearnedSimulator& model, const std::vector<Trajectory>& trajectories, int samples,
                    bool rigid_loss, uint64_t seed) {
   std::mt19937_64 generator(seed);
@@ -84,13 +101,18 @@ ValidationRecord Validate(const LearnedSimulator& model, const std::vector<Traje
 }  // namespace
 
 TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train, const std::vector<Trajectory>& valid,
-                  const TrainConfig& config) {
+                  const TrainConfig& requested, const TrainObserver& observer, int observe_every) {
   GRAIN_CHECK(!train.empty());
+  std::vector<int> frames;
+  for (const Trajectory& t : train) frames.push_back(static_cast<int>(t.position.size()));
+  const TrainConfig config = ResolvedSchedule(requested, model->features.C, frames);
   const auto start = std::chrono::steady_clock::now();
   std::mt19937_64 generator(config.seed);
   Adam adam(model->network);
   TrainResult result;
-  double epoch_total = 0;
+  result.steps_per_epoch = config.steps_per_epoch;
+  double epoch_total = 0, observed_total = 0;
+  int observed_steps = 0;
   const int epochs = (config.steps + config.steps_per_epoch - 1) / config.steps_per_epoch;
   for (int step = 0; step < config.steps; ++step) {
     NetworkParameters<float> grad = model->network.ZerosLike();
@@ -107,9 +129,25 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
     }
     grad.Scale(1.0f / static_cast<float>(config.batch));  // the mean over the minibatch
     const int epoch = step / config.steps_per_epoch;
-    adam.Step(grad, LearningRate(config.learning_rate, config.constant_epochs, config.decay, epoch), &model->network);
+    const double rate = LearningRate(config.learning_rate, config.constant_epochs, config.decay, epoch);
+    adam.Step(grad, rate, &model->network);
     epoch_total += loss;
     result.steps = step + 1;
+    observed_total += loss;
+    ++observed_steps;
+    if (observer && observe_every > 0 && (result.steps % observe_every == 0 || result.steps == config.steps)) {
+      TrainProgress progress;
+      progress.step = result.steps;
+      progress.steps = config.steps;
+      progress.loss = observed_total / observed_steps;
+      progress.learning_rate = rate;
+      const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      progress.steps_per_second = result.steps / std::max(elapsed, 1e-9);
+      progress.eta_seconds = (config.steps - result.steps) / std::max(progress.steps_per_second, 1e-9);
+      observer(progress);
+      observed_total = 0;
+      observed_steps = 0;
+    }
     const bool epoch_end = (step + 1) % config.steps_per_epoch == 0 || step + 1 == config.steps;
     if (!epoch_end) continue;
     const int steps_in_epoch = step + 1 - epoch * config.steps_per_epoch;

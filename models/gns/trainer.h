@@ -4,6 +4,7 @@
 // accelerations (sand only for L_g, all particles for L_g+r), Adam with a constant then
 // exponentially decaying learning rate, minibatches of graphs, and validation records.
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -27,8 +28,27 @@ struct TrainResult {
   std::vector<double> epoch_loss;   // mean training loss of each epoch
   std::vector<ValidationRecord> validation;
   int steps = 0;                    // optimiser steps taken
+  int steps_per_epoch = 0;          // as used (config.steps_per_epoch resolved)
   double seconds = 0;
 };
+
+// Where training stands, for a progress line (job.log, the executor's display).
+struct TrainProgress {
+  int step = 0;                 // optimiser steps done
+  int steps = 0;                // of these in all
+  double loss = 0;              // mean training loss over the steps since the last report
+  double learning_rate = 0;     // of the last step
+  double steps_per_second = 0;  // since training started (validation included)
+  double eta_seconds = 0;       // at that rate, for the steps left
+};
+using TrainObserver = std::function<void(const TrainProgress&)>;
+
+// Steps per epoch: config.steps_per_epoch, or when that is 0 one pass over the training
+// samples (every frame t in [C, T - 2] of every trajectory, `batch` at a time), at least 1.
+int StepsPerEpoch(const TrainConfig& config, int C, const std::vector<int>& trajectory_frames);
+// The schedule as trained: steps_per_epoch resolved, and steps = epochs x steps_per_epoch
+// when epochs > 0.
+TrainConfig ResolvedSchedule(const TrainConfig& config, int C, const std::vector<int>& trajectory_frames);
 
 // The mean one-step loss over `samples` random samples (no noise), for validation.
 double OneStepLoss(const LearnedSimulator& model, const std::vector<Trajectory>& trajectories, int samples,
@@ -36,9 +56,10 @@ double OneStepLoss(const LearnedSimulator& model, const std::vector<Trajectory>&
 
 // Trains `model` in place on `train`; every validate_every epochs (and at the end) records
 // the one-step loss on `valid` and rolls out its first validation_rollouts trajectories.
-// Deterministic for a given seed and thread count.
+// Every `observe_every` steps (and after the last) it calls `observer`, if given.
+// Deterministic for a given seed and thread count; the observer changes nothing.
 // Requires: trajectories longer than C + 2 frames; `valid` may be empty (no records).
 TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train, const std::vector<Trajectory>& valid,
-                  const TrainConfig& config);
+                  const TrainConfig& config, const TrainObserver& observer = {}, int observe_every = 100);
 
 }  // namespace grain

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <tuple>
 
 #include <gtest/gtest.h>
 
@@ -148,13 +149,133 @@ TEST(ExactW2Test, CoordinatesTooLargeToSquareAreUserErrors) {
   EXPECT_THROW(ExactW2(x, RandomCloud(5, 61)), UserError);
 }
 
-TEST(ExactW2Test, UnequalSizesErrorSuggestsSinkhorn) {
-  try {
-    ExactW2(RandomCloud(10, 1), RandomCloud(11, 2));
-    FAIL() << "expected a UserError";
-  } catch (const UserError& e) {
-    EXPECT_NE(std::string(e.what()).find("Sinkhorn"), std::string::npos) << e.what();
+// Clouds of different sizes.
+
+// The same cloud with each point repeated `copies` times in a row.
+Positionsd Replicate(const Positionsd& points, int copies) {
+  Positionsd replicated(points.rows() * copies, 3);
+  for (int i = 0; i < points.rows(); ++i) {
+    for (int c = 0; c < copies; ++c) replicated.row(i * copies + c) = points.row(i);
   }
+  return replicated;
+}
+
+TEST(ExactW2Test, DifferentSizesMatchPotEmd2OnReferenceClouds) {
+  const auto reference = testing::ReadJson(DataPath("ot/unequal_reference.json"));
+  ASSERT_EQ(reference["cases"].size(), 2u);
+  for (const auto& [name, entry] : reference["cases"].items()) {
+    const Positionsd x = ReadPositions(DataPath("ot/" + entry["x_file"].get<std::string>()));
+    const Positionsd y = ReadPositions(DataPath("ot/" + entry["y_file"].get<std::string>()));
+    ASSERT_EQ(x.rows(), entry["n"].get<int>());
+    ASSERT_EQ(y.rows(), entry["m"].get<int>());
+    ASSERT_NE(x.rows(), y.rows());
+    const ExactW2Result result = ExactW2(x, y);
+    const double w2_squared = entry["w2_squared"].get<double>();
+    EXPECT_NEAR(result.w2_squared, w2_squared, 1e-9 * w2_squared) << name;
+    EXPECT_NEAR(result.w2, entry["w2"].get<double>(), 1e-9 * result.w2) << name;
+    EXPECT_TRUE(result.match.empty()) << name;
+  }
+}
+
+TEST(ExactW2Test, DifferentSizesPlanHasTheUniformMarginalsAndTheReportedCost) {
+  const int n = 90, m = 35;  // gcd 5: 7 units a point of x, 18 a point of y
+  const Positionsd x = RandomCloud(n, 41), y = RandomCloud(m, 42, {0.1, 0.2, 0.05}, {0.02, 0, 0});
+  const ExactW2Result result = ExactW2(x, y);
+  Eigen::VectorXd from_x = Eigen::VectorXd::Zero(n), to_y = Eigen::VectorXd::Zero(m);
+  double cost = 0;
+  for (const PlanEntry& entry : result.plan) {
+    ASSERT_GT(entry.mass, 0);
+    from_x[entry.x] += entry.mass;
+    to_y[entry.y] += entry.mass;
+    cost += entry.mass * (x.row(entry.x) - y.row(entry.y)).squaredNorm();
+  }
+  EXPECT_LT((from_x.array() - 1.0 / n).abs().maxCoeff(), 1e-15);
+  EXPECT_LT((to_y.array() - 1.0 / m).abs().maxCoeff(), 1e-15);
+  EXPECT_NEAR(cost, result.w2_squared, 1e-14 * cost);
+  EXPECT_NEAR(result.cost_sum, 630 * result.w2_squared, 1e-12 * result.cost_sum);  // lcm 630
+  EXPECT_LE(result.plan.size(), static_cast<size_t>(n + m - 1));  // a vertex of the polytope
+}
+
+TEST(ExactW2Test, WhenOneSizeDividesTheOtherW2EqualsTheAssignmentToTheReplicatedCloud) {
+  // Replicating each point of y k times makes the uniform measures equal, so the optimal
+  // assignment between x and the replicated y is the brute-force truth.
+  for (const auto& [m, copies, seed] : {std::tuple{10, 3, 51}, std::tuple{16, 8, 52}, std::tuple{57, 5, 53},
+                                        std::tuple{1, 6, 54}, std::tuple{171, 8, 55}}) {
+    const Positionsd x = RandomCloud(m * copies, seed), y = RandomCloud(m, seed + 100, {0.1, 0.2, 0.05}, {0.01, 0.02, 0});
+    const ExactW2Result truth = ExactW2(x, Replicate(y, copies));
+    const ExactW2Result result = ExactW2(x, y);
+    EXPECT_NEAR(result.w2_squared, truth.w2_squared, 1e-12 * truth.w2_squared) << m << " x " << copies;
+    EXPECT_NEAR(result.cost_sum, truth.cost_sum, 1e-12 * truth.cost_sum) << m << " x " << copies;
+    const ExactW2Result transposed = ExactW2(y, x);
+    EXPECT_NEAR(transposed.w2_squared, truth.w2_squared, 1e-12 * truth.w2_squared) << m << " x " << copies;
+  }
+}
+
+TEST(ExactW2Test, DifferentSizesAgreeWithTheAssignmentBetweenBothCloudsReplicatedToTheLcm) {
+  // n = 6 and m = 4 replicated to lcm = 12 points each: x twice, y three times.
+  for (uint64_t seed = 0; seed < 10; ++seed) {
+    const Positionsd x = RandomCloud(6, 60 + seed), y = RandomCloud(4, 80 + seed);
+    const ExactW2Result truth = ExactW2(Replicate(x, 2), Replicate(y, 3));
+    const ExactW2Result result = ExactW2(x, y);
+    EXPECT_NEAR(result.cost_sum, truth.cost_sum, 1e-12 * truth.cost_sum) << "seed " << seed;
+    EXPECT_NEAR(result.w2_squared, truth.w2_squared, 1e-12 * truth.w2_squared) << "seed " << seed;
+  }
+}
+
+TEST(ExactW2Test, SwappingTheCloudsLeavesW2AndTransposesThePlan) {
+  const Positionsd x = RandomCloud(137, 71), y = RandomCloud(500, 72, {0.1, 0.2, 0.05}, {0.03, 0, 0});
+  const ExactW2Result forward = ExactW2(x, y), backward = ExactW2(y, x);
+  EXPECT_NEAR(forward.w2_squared, backward.w2_squared, 1e-13 * forward.w2_squared);
+  EXPECT_NEAR(forward.cost_sum, backward.cost_sum, 1e-13 * forward.cost_sum);
+  double backward_cost = 0;
+  for (const PlanEntry& entry : backward.plan) {
+    backward_cost += entry.mass * (y.row(entry.x) - x.row(entry.y)).squaredNorm();
+  }
+  EXPECT_NEAR(backward_cost, forward.w2_squared, 1e-13 * forward.w2_squared);
+}
+
+TEST(ExactW2Test, OnePointReceivesAllMassAtTheMeanSquaredDistanceToIt) {
+  const Positionsd cloud = RandomCloud(40, 73);
+  const Positionsd point = RandomCloud(1, 74, {0.1, 0.2, 0.05}, {0.05, 0.1, 0.02});
+  const double mean_squared = (cloud.rowwise() - point.row(0)).rowwise().squaredNorm().mean();
+  const ExactW2Result one_to_many = ExactW2(point, cloud), many_to_one = ExactW2(cloud, point);
+  EXPECT_NEAR(one_to_many.w2_squared, mean_squared, 1e-15 * mean_squared);
+  EXPECT_NEAR(many_to_one.w2_squared, mean_squared, 1e-15 * mean_squared);
+  EXPECT_NEAR(many_to_one.w2, std::sqrt(mean_squared), 1e-15);
+  EXPECT_EQ(one_to_many.plan.size(), 40u);
+  for (const PlanEntry& entry : one_to_many.plan) EXPECT_NEAR(entry.mass, 1.0 / 40, 1e-17);
+}
+
+TEST(ExactW2Test, DifferentSizesOfFarApartCloudsStayExact) {
+  // Far apart, every point of x is nearest the same extreme point of y; the translation
+  // still only adds |t|^2 to W2^2 (the cross term averages to zero under either marginal).
+  const Positionsd x = RandomCloud(300, 75), y = RandomCloud(70, 76);
+  const Eigen::RowVector3d shift(0.0, 2.0, 0.5);
+  const double near = ExactW2(x, y).w2_squared;
+  const double centred = near - (x.colwise().mean() - y.colwise().mean()).squaredNorm();
+  const Positionsd far_y = y.rowwise() + shift;
+  const double far = ExactW2(x, far_y).w2_squared;
+  const double far_centred = far - (x.colwise().mean() - far_y.colwise().mean()).squaredNorm();
+  EXPECT_NEAR(far_centred, centred, 1e-12 * shift.squaredNorm());
+}
+
+TEST(ExactW2Test, EmptyOrNonFiniteCloudsOfDifferentSizesAreUserErrorsNamingTheProblem) {
+  const auto message = [](const Positionsd& x, const Positionsd& y) -> std::string {
+    try {
+      ExactW2(x, y);
+    } catch (const UserError& e) {
+      return e.what();
+    }
+    return "no UserError";
+  };
+  EXPECT_NE(message(Positionsd(0, 3), RandomCloud(5, 1)).find("empty"), std::string::npos);
+  EXPECT_NE(message(RandomCloud(5, 1), Positionsd(0, 3)).find("empty"), std::string::npos);
+  Positionsd with_nan = RandomCloud(7, 2);
+  with_nan(3, 1) = NAN;
+  EXPECT_NE(message(with_nan, RandomCloud(5, 3)).find("cloud x has NaN"), std::string::npos);
+  Positionsd with_infinity = RandomCloud(4, 4);
+  with_infinity(0, 2) = INFINITY;
+  EXPECT_NE(message(RandomCloud(9, 5), with_infinity).find("cloud y has NaN or infinite"), std::string::npos);
 }
 
 }  // namespace

@@ -77,6 +77,17 @@ TEST_F(CliTest, W2AndChamferPrintTheirExtras) {
   EXPECT_EQ(json["metric"], "chamfer");
 }
 
+TEST_F(CliTest, W2TakesCloudsOfDifferentSizes) {
+  WritePositions(Path("small.npy"), testing::RandomCloud(25, 3));
+  const Outcome outcome = Run("metric w2 " + a_ + " " + Path("small.npy"));
+  ASSERT_EQ(outcome.exit_code, 0) << outcome.err;
+  const auto json = nlohmann::json::parse(outcome.out);
+  EXPECT_EQ(json["n_b"], 25);
+  EXPECT_GT(json["w2_squared"].get<double>(), 0);
+  EXPECT_NEAR(json["value"].get<double>(), std::sqrt(json["w2_squared"].get<double>()), 1e-15);
+  EXPECT_NEAR(json["cost_sum"].get<double>(), 300 * json["w2_squared"].get<double>(), 1e-13);  // lcm(60, 25)
+}
+
 TEST_F(CliTest, VersionAndHelpExitZero) {
   const Outcome version = Run("--version");
   EXPECT_EQ(version.exit_code, 0);
@@ -108,7 +119,6 @@ TEST_F(CliTest, BadInputsExitTwoWithAMessageNamingTheProblem) {
   ExpectUserError("metric sinkhorn " + ab + " --p 3", "one of 1, 2");
   ExpectUserError("metric sinkhorn " + ab + " --blur abc", "expects a number, got 'abc'");
   ExpectUserError("metric emd " + ab, "unknown metric 'emd'; valid metrics: sinkhorn, w2, chamfer");
-  ExpectUserError("metric w2 " + a_ + " " + Path("small.npy"), "use `grain metric sinkhorn`");
   ExpectUserError("metric sinkhorn " + ab + " --set sinkhorn.blr=1", "unknown key 'sinkhorn.blr'");
   ExpectUserError("metric sinkhorn " + ab + " --threads 0", "--threads");
   ExpectUserError("metric sinkhorn " + ab + " --threads 100000", "--threads");

@@ -13,6 +13,8 @@
 
 #include "formats/dataset.h"
 #include "formats/npy.h"
+#include "metrics/sinkhorn.h"
+#include "models/gns/evaluate.h"
 #include "tests/test_util.h"
 
 namespace grain {
@@ -138,7 +140,7 @@ TEST_F(RunTest, BadStudyFilesStopBeforeAnyWorkNamingTheKey) {
   }
   const testing::Outcome unknown_stage = Run("run " + Study() + " --out " + Path("out") + " --force report");
   EXPECT_EQ(unknown_stage.exit_code, 2);
-  EXPECT_NE(unknown_stage.err.find("valid stages: simulate, dataset, train, evaluate, plan, execute, render"), std::string::npos)
+  EXPECT_NE(unknown_stage.err.find("valid stages: simulate, dataset, baseline, train, evaluate, plan, execute, render"), std::string::npos)
       << unknown_stage.err;
   // A sweep axis naming a key the model does not have.
   const testing::Outcome axis = Run("run " + Study() + " --out " + Path("out") + " --set sweep.axes.model.Kx=[1]");
@@ -204,6 +206,59 @@ TEST_F(RunTest, ASweepTrainsAndEvaluatesEachPointAndAChangedAxisRetrainsOnlyItsM
   ASSERT_EQ(second.exit_code, 0) << second.err;
   EXPECT_NE(second.err.find("train: 4 jobs, 3 already in the store, 1 ok"), std::string::npos) << second.err;
   EXPECT_NE(second.err.find("evaluate: 4 jobs, 3 already in the store, 1 ok"), std::string::npos) << second.err;
+}
+
+TEST_F(RunTest, TheBaselinesAreScoredOncePerDatasetAsTheirDefinitionsSay) {
+  const std::string out = Path("out");
+  const testing::Outcome first = Run("--threads 1 run " + Study() + " --out " + out + kTiny);
+  ASSERT_EQ(first.exit_code, 0) << first.err;
+  EXPECT_NE(first.err.find("baseline: 1 jobs, 0 already in the store, 1 ok"), std::string::npos) << first.err;
+  const nlohmann::json run = testing::ReadJson((fs::path(out) / "studies/smoke/run.json").string());
+  const nlohmann::json summary = testing::ReadJson((fs::path(run["baseline"].get<std::string>()) / "summary.json").string());
+  ASSERT_EQ(summary["status"], "ok");
+  const int C = summary["start_frame"].get<int>();
+  EXPECT_EQ(C, 2);  // the smoke base's C
+  // at_rest, against the Sinkhorn divergence computed here from the dataset's frames.
+  const std::vector<Trajectory> test = ReadSplit((fs::path(out) / "studies/smoke/dataset/test.h5").string());
+  ASSERT_EQ(test.size(), 1u);
+  const auto sand = [&](int t) { return SandOf(test[0].position[t], test[0].particle_type); };
+  const nlohmann::json at_rest = summary["baselines"]["at_rest"]["splits"]["test"]["per_trajectory"][0];
+  ASSERT_EQ(at_rest["sinkhorn"].size(), test[0].position.size() - C - 1);
+  for (size_t k = 0; k < at_rest["sinkhorn"].size(); ++k) {
+    EXPECT_NEAR(at_rest["sinkhorn"][k].get<double>(), SinkhornDivergence(sand(C + 1 + k), sand(C), {}).value, 1e-12) << k;
+  }
+  EXPECT_TRUE(at_rest["mse_at"].contains("1"));
+  // mpm_coarse: its own, coarser sampling (an eighth of the particles at twice the grid
+  // spacing), so no MSE.
+  const nlohmann::json coarse = summary["baselines"]["mpm_coarse"];
+  const double fine = static_cast<double>(sand(0).rows()), coarse_sand = coarse["sand_particles"].get<double>();
+  EXPECT_GT(coarse_sand, fine / 16);
+  EXPECT_LT(coarse_sand, fine / 4);
+  const nlohmann::json coarse_test = coarse["splits"]["test"]["per_trajectory"][0];
+  EXPECT_EQ(coarse_test["status"], "ok") << coarse_test["reason"];
+  EXPECT_FALSE(coarse_test.contains("mse_at"));
+  EXPECT_TRUE(coarse_test["mse"].empty());
+  EXPECT_GT(coarse_test["final_w2"].get<double>(), 0);
+  // A sweep axis changes no baseline: the stored one is reused.
+  const testing::Outcome second = Run("--threads 1 run " + Study() + " --out " + out + kTiny +
+                                      " --set sweep.axes.model.K=[1,2,3]");
+  ASSERT_EQ(second.exit_code, 0) << second.err;
+  EXPECT_NE(second.err.find("baseline: 1 jobs, 1 already in the store, 0 ok"), std::string::npos) << second.err;
+}
+
+TEST_F(RunTest, ATrainJobLogsStepLossRateSpeedAndEta) {
+  const std::string out = Path("out");
+  const testing::Outcome outcome = Run("--threads 1 run " + Study() + " --out " + out + kTiny + " --log-every 5");
+  ASSERT_EQ(outcome.exit_code, 0) << outcome.err;
+  const nlohmann::json run = testing::ReadJson((fs::path(out) / "studies/smoke/run.json").string());
+  std::ifstream log(fs::path(run["sweep"]["models"][0]["train"].get<std::string>()) / "job.log");
+  const std::string text((std::istreambuf_iterator<char>(log)), {});
+  const std::regex line(R"(step (\d+)/20 loss [0-9.e+-]+ lr [0-9.e+-]+ [0-9.]+ steps/s ETA \d+ s)");
+  std::vector<int> steps;
+  for (std::sregex_iterator it(text.begin(), text.end(), line), end; it != end; ++it) steps.push_back(std::stoi((*it)[1]));
+  EXPECT_EQ(steps, (std::vector<int>{5, 10, 15, 20})) << text;
+  EXPECT_LT(text.find("start train"), text.find("step 5/20"));
+  EXPECT_LT(text.find("step 20/20"), text.find("end status ok"));
 }
 
 TEST_F(RunTest, AModelWhoseTrainingDivergesIsRecordedFailedAndTheSweepGoesOn) {

@@ -1,0 +1,154 @@
+#include "runner/baseline_stage.h"
+
+#include <cmath>
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
+#include "common/error.h"
+#include "common/parallel.h"
+#include "formats/dataset.h"
+#include "models/gns/baselines.h"
+#include "models/mpm/simulator.h"
+#include "runner/config.h"
+#include "runner/evaluation_json.h"
+#include "runner/provenance.h"
+
+namespace grain {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Bumped when a baseline's definition or scoring changes.
+constexpr int kBaselineVersion = 1;
+
+const char* const kScoredSplits[] = {"valid", "test"};
+
+// The coarse simulator: the study's at twice the grid spacing, the rest unchanged (so
+// about an eighth of the sand particles and half the substeps per frame).
+MpmConfig CoarseSimulator(const MpmConfig& fine) {
+  MpmConfig coarse = fine;
+  coarse.dx = 2 * fine.dx;
+  return coarse;
+}
+
+// The MPM's prediction of `spec`'s trajectory at the coarse grid: its sand over frames
+// start + 1 .. frames - 1, or a failed evaluation.
+RolloutEvaluation ScoreCoarse(const StudyConfig& study, const TrajectorySpec& spec, const Trajectory& truth, int start,
+                              const EvaluationOptions& options, double* seconds_per_frame, int* particles) {
+  MpmScene scene;
+  scene.scene = study.scene;
+  scene.cup_present = spec.family != TrajectoryFamily::kNoCup;
+  const MpmConfig coarse = CoarseSimulator(study.simulator);
+  const MpmSimulator simulator(coarse, scene);
+  const CupTrajectory trajectory = MakeTrajectory(spec.family, study.simulator.frames, spec.seed, study.scene.limits);
+  const MpmRun run = simulator.Run(trajectory);
+  *seconds_per_frame = run.seconds / std::max(1, coarse.settle_frames + coarse.frames);
+  *particles = run.particles;
+  RolloutEvaluation failed;
+  failed.status = "failed";
+  if (run.status != "ok") {
+    failed.reason = "the coarse simulation failed: " + run.reason;
+    return failed;
+  }
+  const int frames = static_cast<int>(truth.position.size());
+  if (static_cast<int>(run.sand.size()) != frames || run.particles == 0) {
+    failed.reason = "the coarse simulation recorded " + std::to_string(run.sand.size()) + " frames of " +
+                    std::to_string(run.particles) + " particles; the trajectory has " + std::to_string(frames);
+    return failed;
+  }
+  std::vector<Positionsd> predicted, actual;
+  for (int t = start + 1; t < frames; ++t) {
+    predicted.push_back(run.sand[t]);
+    actual.push_back(SandOf(truth.position[t], truth.particle_type));
+  }
+  RolloutEvaluation e = ScoreSandFrames(predicted, actual, options, false);
+  e.leaked = run.leaked;
+  return e;
+}
+
+}  // namespace
+
+const std::vector<std::string>& BaselineNames() {
+  static const std::vector<std::string> names = {"at_rest", "rigid", "mpm_coarse"};
+  return names;
+}
+
+StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, const std::vector<StageJob>& simulate,
+                     const Store& store) {
+  const std::vector<TrajectorySpec> specs = PlanTrajectories(study.dataset);
+  GRAIN_CHECK(specs.size() == simulate.size());
+  StageJob job;
+  job.stage = "baseline";
+  job.hash = ContentHash({"baseline", dataset.hash, std::to_string(C), ConfigToYaml(study.scene),
+                          ConfigToYaml(study.simulator), std::to_string(kStoreSchemaVersion),
+                          "baseline " + std::to_string(kBaselineVersion), "simulator " + std::to_string(kSimulatorVersion)});
+  job.label = "at_rest, rigid, mpm_coarse";
+  // Sinkhorn per frame for each baseline (26 ms at 1,360 points, growing as N^2) and one
+  // coarse simulation per scored trajectory (an eighth of the particles, half the substeps).
+  MpmScene probe_scene;
+  probe_scene.scene = study.scene;
+  const MpmSimulator probe(study.simulator, probe_scene);
+  const double sand = static_cast<double>(probe.SampleSand().rows());
+  const double scored = study.dataset.valid + study.dataset.test;
+  const double frames = study.simulator.settle_frames + study.simulator.frames;
+  job.estimate_seconds = scored * (3 * study.simulator.frames * 0.026 * std::pow(sand / 1360.0, 2) +
+                                   sand / 8 * probe.substeps_per_frame() / 2 * frames / 3e6);
+  // The dataset's valid and test trajectories are the simulate jobs of those splits that
+  // completed, in order.
+  std::vector<std::pair<TrajectorySpec, std::string>> inputs;
+  for (size_t k = 0; k < specs.size(); ++k) inputs.emplace_back(specs[k], store.StagePath("simulate", simulate[k].hash));
+  const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
+  job.run = [study, C, inputs, dataset_folder](const std::string& folder) {
+    (void)folder;
+    const Cup cup(study.scene.cup);
+    const EvaluationOptions options;
+    nlohmann::ordered_json summary;
+    summary["stage"] = "baseline";
+    summary["status"] = "ok";
+    summary["reason"] = "";
+    summary["start_frame"] = C;
+    summary["coarse_dx"] = CoarseSimulator(study.simulator).dx;
+    nlohmann::ordered_json splits;
+    std::vector<double> coarse_seconds;
+    int coarse_particles = 0;
+    for (const char* split : kScoredSplits) {
+      const std::vector<Trajectory> truths = ReadSplit((fs::path(dataset_folder) / (std::string(split) + ".h5")).string());
+      std::vector<TrajectorySpec> kept;
+      for (const auto& [spec, simulated] : inputs) {
+        if (spec.split != split) continue;
+        const auto sim = nlohmann::json::parse(ReadText((fs::path(simulated) / "summary.json").string()));
+        if (sim.value("status", "") == "ok") kept.push_back(spec);
+      }
+      GRAIN_CHECK(kept.size() == truths.size());
+      std::map<std::string, nlohmann::ordered_json> records;
+      for (const std::string& name : BaselineNames()) records[name] = nlohmann::json::array();
+      for (size_t k = 0; k < truths.size(); ++k) {
+        const Trajectory& truth = truths[k];
+        const int start = std::min<int>(C, static_cast<int>(truth.position.size()) - 2);
+        if (start < 0) throw UserError(dataset_folder + ": a " + std::string(split) + " trajectory has fewer than 2 frames");
+        std::vector<Positionsd> actual;
+        for (size_t t = start + 1; t < truth.position.size(); ++t) actual.push_back(SandOf(truth.position[t], truth.particle_type));
+        records["at_rest"].push_back(TrajectoryJson(k, ScoreSandFrames(AtRestSand(truth, start), actual, options, true)));
+        records["rigid"].push_back(TrajectoryJson(k, ScoreSandFrames(RigidSand(truth, start, cup), actual, options, true)));
+        double seconds = 0;
+        RolloutEvaluation coarse = ScoreCoarse(study, kept[k], truth, start, options, &seconds, &coarse_particles);
+        coarse_seconds.push_back(seconds);
+        nlohmann::ordered_json record = TrajectoryJson(k, coarse);
+        record["mpm_seconds_per_frame"] = seconds;
+        records["mpm_coarse"].push_back(record);
+      }
+      for (const std::string& name : BaselineNames()) splits[name][split] = SplitJson(records[name]);
+    }
+    nlohmann::ordered_json baselines;
+    for (const std::string& name : BaselineNames()) baselines[name] = {{"splits", splits[name]}};
+    baselines["mpm_coarse"]["sand_particles"] = coarse_particles;
+    baselines["mpm_coarse"]["seconds_per_frame"] = MeanOrNull(coarse_seconds);
+    summary["baselines"] = baselines;
+    summary["provenance"] = nlohmann::json::parse(ProvenanceJson(ThreadCount(), study.dataset.seed));
+    return summary.dump(1);
+  };
+  return job;
+}
+
+}  // namespace grain

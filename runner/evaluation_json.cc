@@ -1,0 +1,57 @@
+#include "runner/evaluation_json.h"
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+namespace grain {
+
+nlohmann::ordered_json MeanOrNull(const std::vector<double>& values) {
+  if (values.empty()) return nullptr;
+  double total = 0;
+  for (double v : values) total += v;
+  return total / static_cast<double>(values.size());
+}
+
+nlohmann::ordered_json TrajectoryJson(size_t index, const RolloutEvaluation& e) {
+  nlohmann::ordered_json t;
+  t["index"] = index;
+  t["status"] = e.status;
+  t["reason"] = e.reason;
+  t["steps"] = e.steps;
+  if (e.status == "ok") {
+    t["mean_sinkhorn"] = e.mean_sinkhorn;
+    t["final_sinkhorn"] = e.final_sinkhorn;
+    t["final_w2"] = e.final_w2;
+    if (!e.mse.empty()) {
+      nlohmann::ordered_json at = nlohmann::json::object();
+      for (const auto& [h, v] : e.mse_at) at[std::to_string(h)] = v;
+      t["mse_at"] = at;
+    }
+    t["leaked"] = e.leaked;
+    t["truth_leaked"] = e.truth_leaked;
+  }
+  t["sinkhorn"] = e.sinkhorn;
+  t["mse"] = e.mse;
+  return t;
+}
+
+nlohmann::ordered_json SplitJson(const nlohmann::ordered_json& per_trajectory) {
+  std::vector<double> means, finals, w2s;
+  for (const auto& t : per_trajectory) {
+    if (t.value("status", "") != "ok") continue;
+    means.push_back(t["mean_sinkhorn"].get<double>());
+    finals.push_back(t["final_sinkhorn"].get<double>());
+    w2s.push_back(t["final_w2"].get<double>());
+  }
+  nlohmann::ordered_json split;
+  split["trajectories"] = per_trajectory.size();
+  split["ok"] = means.size();
+  split["mean_sinkhorn"] = MeanOrNull(means);
+  split["final_sinkhorn"] = MeanOrNull(finals);
+  split["final_w2"] = MeanOrNull(w2s);
+  split["per_trajectory"] = per_trajectory;
+  return split;
+}
+
+}  // namespace grain

@@ -1,0 +1,68 @@
+#include "runner/executor.h"
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "tests/test_util.h"
+
+namespace grain {
+namespace {
+
+class ExecutorTest : public testing::TempDirTest {};
+
+// A job that appends progress lines to its job.log while it runs, as a train job does.
+StageJob SlowJob(const std::string& label, const std::string& hash) {
+  StageJob job;
+  job.stage = "work";
+  job.hash = hash;
+  job.label = label;
+  job.run = [label](const std::string& folder) {
+    for (int step = 1; step <= 3; ++step) {
+      {
+        std::ofstream log(std::filesystem::path(folder) / "job.log", std::ios::app);
+        log << label << " step " << step << "/3\n";
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(400));
+    }
+    return std::string(R"({"stage": "work", "status": "ok"})");
+  };
+  return job;
+}
+
+TEST_F(ExecutorTest, RunningJobsShowTheLastLineOfTheirLogWhileTheyRun) {
+  const Store store(Path("store"));
+  ExecutorOptions options;
+  options.jobs = 2;
+  options.threads = 2;
+  options.progress_seconds = 0.1;
+  ::testing::internal::CaptureStderr();
+  const StageReport report = RunStage("work", {SlowJob("first", "a1"), SlowJob("second", "b2")}, store, options);
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(report.ok, 2);
+  for (const char* line : {"running first: first step 1/3", "running first: first step 3/3",
+                           "running second: second step 2/3"}) {
+    EXPECT_NE(err.find(line), std::string::npos) << line << "\n" << err;
+  }
+  // The executor's own lines and the job's are all in the stored log, in order.
+  std::ifstream in(std::filesystem::path(store.StagePath("work", "a1")) / "job.log");
+  const std::string log((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_LT(log.find(" start work a1 first"), log.find("first step 1/3"));
+  EXPECT_LT(log.find("first step 3/3"), log.find(" end status ok"));
+}
+
+TEST_F(ExecutorTest, NoProgressLinesWhenTheIntervalIsZero) {
+  const Store store(Path("store"));
+  ExecutorOptions options;
+  options.progress_seconds = 0;
+  ::testing::internal::CaptureStderr();
+  RunStage("work", {SlowJob("only", "c3")}, store, options);
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(err.find("running only"), std::string::npos) << err;
+}
+
+}  // namespace
+}  // namespace grain
