@@ -1,5 +1,6 @@
 #include "reports/report.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -10,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "reports/render.h"
 #include "reports/report_files.h"
 
 namespace grain {
@@ -71,6 +73,58 @@ std::string MeanStd(const std::vector<double>& values) {
   char text[64];
   std::snprintf(text, sizeof(text), "%.3g ± %.2g", mean, std);
   return text;
+}
+
+// Per model: the mean GNS step and MPM frame over the test trajectories, their thread
+// counts and the ratio; the coarse MPM's frame beside them.
+std::string TimingTable(const json& timing, const json& baselines) {
+  std::map<std::string, std::vector<const json*>> by_model;
+  std::vector<std::string> order;
+  for (const json& t : timing) {
+    const std::string model = t["model"].get<std::string>();
+    if (!by_model.count(model)) order.push_back(model);
+    by_model[model].push_back(&t);
+  }
+  std::string html = "<table class=\"timing\"><tr><th>model</th><th>GNS ms per step</th><th>threads</th><th>MPM ms per "
+                     "frame</th><th>threads</th><th>MPM ÷ GNS</th></tr>\n";
+  for (const std::string& model : order) {
+    double gns = 0, mpm = 0;
+    for (const json* t : by_model[model]) {
+      gns += (*t)["gns_ms_per_step"].get<double>() / by_model[model].size();
+      mpm += (*t)["mpm_ms_per_frame"].get<double>() / by_model[model].size();
+    }
+    const json& first = *by_model[model].front();
+    char row[400];
+    std::snprintf(row, sizeof(row), "<tr><td>%s</td><td>%.3g</td><td>%d</td><td>%.3g</td><td>%d</td><td>%.3g×%s</td></tr>\n",
+                  Escape(model).c_str(), gns, first.value("gns_threads", 0), mpm, first.value("mpm_threads", 0),
+                  gns > 0 ? mpm / gns : 0.0,
+                  first.value("gns_threads", 0) != first.value("mpm_threads", 0) ? " (different thread counts)" : "");
+    html += row;
+  }
+  html += "</table>\n";
+  if (baselines.contains("mpm_coarse") && baselines["mpm_coarse"]["seconds_per_frame"].is_number()) {
+    char text[200];
+    std::snprintf(text, sizeof(text), "<p>The coarse MPM (twice the grid spacing, %s sand particles) takes %.3g ms per frame.</p>\n",
+                  Number(baselines["mpm_coarse"]["sand_particles"]).c_str(),
+                  1e3 * baselines["mpm_coarse"]["seconds_per_frame"].get<double>());
+    html += text;
+  }
+  return html;
+}
+
+// The colours of the figures (reports/render.h), named once for every overlay.
+std::string ColourLegend() {
+  const auto swatch = [](const std::array<float, 3>& c, const std::string& what) {
+    char colour[32];
+    std::snprintf(colour, sizeof(colour), "#%02x%02x%02x", static_cast<int>(255 * c[0]), static_cast<int>(255 * c[1]),
+                  static_cast<int>(255 * c[2]));
+    return "<span class=\"swatch\" style=\"display:inline-block;width:1em;height:1em;background:" + std::string(colour) +
+           "\"></span> " + what + " &nbsp; ";
+  };
+  return "<p class=\"legend\">" + swatch(kPredictedColor, "orange: a prediction (the GNS rollout, the planned or the "
+                                                           "executed final sand)") +
+         swatch(kTargetColor, "blue: the truth it is compared with (the MPM's sand, or the plan's target)") +
+         swatch(kSandColor, "sand") + swatch(kCupColor, "cup (side-by-side images and videos)") + "</p>\n";
 }
 
 // The test split's means of one summary's split record: mean S_eps, final S_eps, W2, and
@@ -248,7 +302,9 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
         }
         if (t.contains("mpm_seconds_per_frame")) {
           timing.push_back({{"model", name}, {"gns_ms_per_step", 1e3 * t["gns_seconds_per_step"].get<double>()},
-                            {"mpm_ms_per_frame", 1e3 * t["mpm_seconds_per_frame"].get<double>()}});
+                            {"mpm_ms_per_frame", 1e3 * t["mpm_seconds_per_frame"].get<double>()},
+                            {"gns_threads", evaluated["provenance"].value("threads", 0)},
+                            {"mpm_threads", evaluated.value("mpm_threads", 0)}});
         }
       }
     }
@@ -323,6 +379,10 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
       if (!executed.is_null() && executed["sinkhorn_executed_optimal"].is_number()) {
         table[c]["executed"].push_back(executed["sinkhorn_executed_optimal"].get<double>());
       }
+      if (!executed.is_null() && executed["sinkhorn_executed_initial"].is_number()) {
+        table[c]["executed_initial"].push_back(executed["sinkhorn_executed_initial"].get<double>());
+      }
+      if (plan["rollouts"].is_number()) table[c]["rollouts"].push_back(plan["rollouts"].get<double>());
       for (auto& h : plan["history"]) {
         convergence.push_back({{"run", plan.value("planner", std::string()) + " case " + c + " seed " + plan["seed"].dump()},
                                {"planner", plan["planner"]}, {"rollouts", h["rollouts"]}, {"best_J", h["best_so_far"]}});
@@ -332,8 +392,10 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
   if (table.empty()) {
     body += "<p>No plans.</p>\n";
   } else {
-    body += "<table><tr><th>case</th><th>S(target, initial state)</th><th>S(target, initial trajectory)</th>"
+    body += "<table class=\"table1\"><tr><th>case</th><th>S(target, initial state)</th><th>S(target, initial "
+            "trajectory), predicted</th><th>S(target, initial trajectory), executed in the MPM</th>"
             "<th>S(target, optimal), predicted</th><th>S(target, optimal), executed in the MPM</th>"
+            "<th>rollouts per seed (paper: 3,000)</th>"
             "<th>paper: initial state</th><th>paper: initial trajectory</th><th>paper: optimal</th></tr>\n";
     for (auto& [c, columns] : table) {
       const auto get = [&](const char* k) { return columns.count(k) ? columns.at(k) : std::vector<double>{}; };
@@ -345,24 +407,37 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
                       kPaperTable[k][1], kPaperTable[k][2], kPaperTable[k][3]);
         paper = text;
       }
+      const std::vector<double> rollouts = get("rollouts");
+      const std::string budget = rollouts.empty() ? "–" : Number(*std::max_element(rollouts.begin(), rollouts.end()));
       body += "<tr><td>" + Escape(c) + "</td><td>" + MeanStd(get("sinkhorn_initial_state")) + "</td><td>" +
-              MeanStd(get("sinkhorn_initial_trajectory")) + "</td><td>" + MeanStd(get("sinkhorn_optimal")) + "</td><td>" +
-              MeanStd(get("executed")) + "</td>" + paper + "</tr>\n";
+              MeanStd(get("sinkhorn_initial_trajectory")) + "</td><td>" + MeanStd(get("executed_initial")) + "</td><td>" +
+              MeanStd(get("sinkhorn_optimal")) + "</td><td>" + MeanStd(get("executed")) + "</td><td>" + budget + "</td>" +
+              paper + "</tr>\n";
     }
-    body += "</table>\n<p>Mean ± standard deviation over seeds; grain's cases are its targets split, not the "
-            "paper's four scenes, so the paper's values are for reference, not comparison.</p>\n";
+    body += "</table>\n<p>Mean ± standard deviation over seeds. \"Predicted\" is the planning dynamics' final sand, "
+            "\"executed\" the MPM's when it runs the same cup trajectory (the sim-to-\"real\" gap of a plan made "
+            "through the learned model). grain's cases are its targets split, not the paper's four scenes, so the "
+            "paper's values are for reference, not comparison.</p>\n";
   }
 
   // 4. Qualitative figures (Fig. 4, 6): the render stage's images.
-  body += "<h2>4. Final distributions (paper Fig. 4, 6)</h2>\n<div class=\"figures\">\n";
+  body += "<h2>4. Final distributions (paper Fig. 4, 6)</h2>\n" + ColourLegend() + "<div class=\"figures\">\n";
   if (run["stages"].contains("render")) {
     for (auto& path : run["stages"]["render"]["paths"]) {
       const fs::path dir = path.get<std::string>();
       json summary = ReadJsonOrNull(dir / "summary.json");
       if (summary.is_null() || summary.value("status", "") != "ok") continue;
       const std::string what = summary.value("for", dir.filename().string());
-      for (auto& [key, file] : summary["images"].items()) body += Image(dir / file.get<std::string>(), what + ": " + key);
-      if (summary.contains("video")) body += Video(dir / summary["video"].get<std::string>(), what + ": test rollout, front view");
+      const json captions = summary.value("captions", json::object());
+      const auto caption = [&](const std::string& key, const std::string& otherwise) {
+        return captions.contains(key) ? captions[key].get<std::string>() : otherwise;
+      };
+      for (auto& [key, file] : summary["images"].items()) {
+        body += Image(dir / file.get<std::string>(), caption(key, what + ": " + key));
+      }
+      if (summary.contains("video")) {
+        body += Video(dir / summary["video"].get<std::string>(), caption("video", what + ": test rollout, front view"));
+      }
     }
   }
   body += "</div>\n";
@@ -391,8 +466,9 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
   if (timing.empty()) {
     body += "<p>No timings.</p>\n";
   } else {
-    body += "<p>Wall time of one learned step and of one simulated frame of the same test trajectories (the "
-            "paper reports its GNS 20× faster than its simulator).</p>\n";
+    body += "<p>Wall time of one learned step and of one simulated frame (settling included) of the same test "
+            "trajectories, so the same particles (sand and cup); the paper reports its GNS 20× faster than its "
+            "simulator.</p>\n" + TimingTable(timing, baselines);
     body += charts.Add("ms per frame", {{"data", {{"values", timing}}},
                                          {"transform", json::array({{{"fold", json::array({"gns_ms_per_step", "mpm_ms_per_frame"})}}})},
                                          {"mark", "bar"}, {"width", 400},

@@ -19,7 +19,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr int kRenderVersion = 2;
+constexpr int kRenderVersion = 3;
 
 nlohmann::ordered_json Failed(const std::string& reason) {
   return {{"stage", "render"}, {"status", "failed"}, {"reason", reason}};
@@ -105,6 +105,31 @@ std::string RenderPlan(const std::string& execute_folder, const std::string& fol
 
 namespace {
 
+// What each image shows, as a sentence with its colours named (reports/render.h: the
+// target in blue, a prediction in orange).
+nlohmann::ordered_json Captions(const std::string& kind, const std::string& name, const nlohmann::ordered_json& summary) {
+  nlohmann::ordered_json captions;
+  if (kind == "evaluate") {
+    const std::string frame = summary.contains("frame") ? std::to_string(summary["frame"].get<int>()) : "last";
+    for (const char* view : {"front", "top"}) {
+      captions[std::string("overlay_") + view] = name + ": frame " + frame + " (the last) of test trajectory 0, " + view +
+                                                 " view; orange: the GNS rollout, blue: the MPM's sand.";
+    }
+    captions["side_by_side_front"] =
+        name + ": frame " + frame + " of test trajectory 0, front view; left the GNS rollout, right the MPM (sand and cup).";
+    captions["video"] = name + ": the GNS rollout of test trajectory 0, front view.";
+  } else {
+    for (const char* view : {"front", "top"}) {
+      captions[std::string("predicted_") + view] =
+          name + ": final sand, " + view + " view; orange: as the planning dynamics predict it under the optimal "
+          "trajectory, blue: the target.";
+      captions[std::string("executed_") + view] =
+          name + ": final sand, " + view + " view; orange: the MPM executing the optimal trajectory, blue: the target.";
+    }
+  }
+  return captions;
+}
+
 // A render job of `from`'s output drawn by `draw`, its label in the summary.
 StageJob RenderJob(const std::string& kind, const StageJob& from, double seconds,
                    std::function<std::string(const std::string&)> draw) {
@@ -114,9 +139,11 @@ StageJob RenderJob(const std::string& kind, const StageJob& from, double seconds
   job.label = (kind == "evaluate" ? "model " : "plan ") + from.label;
   job.estimate_seconds = seconds;
   const std::string label = job.label;
-  job.run = [label, draw](const std::string& folder) {
+  const std::string name = from.label;
+  job.run = [kind, name, label, draw](const std::string& folder) {
     auto summary = nlohmann::ordered_json::parse(draw(folder));
     summary["for"] = label;
+    if (summary.value("status", "") == "ok") summary["captions"] = Captions(kind, name, summary);
     return summary.dump(1);
   };
   return job;
