@@ -20,7 +20,8 @@ dataset:
   targets: 1
   seed: 1
 # A tiny GNS and a three-point ablation (the base, the L_g+r loss, one message-passing
-# step), a few hundred optimiser steps each.
+# step), a few hundred optimiser steps each. Its rollouts hold the sand within the scene
+# bounds (clamp_to_bounds): a model this small lets poured sand fall through the floor.
 sweep:
   mode: one_at_a_time
   base:
@@ -29,6 +30,7 @@ sweep:
       C: 2
       latent: 16
       hidden: 16
+      clamp_to_bounds: true
     train:
       steps: 300
       steps_per_epoch: 50

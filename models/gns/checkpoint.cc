@@ -144,6 +144,8 @@ LearnedSimulator MakeLearnedSimulator(const ModelConfig& config, const DatasetMe
   model.features.C = config.C;
   model.features.control_inputs = config.control_inputs;
   model.features.radius = config.graph.radius;
+  model.features.boundary_range = config.boundary_range;
+  model.clamp_to_bounds = config.clamp_to_bounds;
   for (int d = 0; d < 3; ++d) {
     model.features.lower(d) = metadata.bounds[d][0];
     model.features.upper(d) = metadata.bounds[d][1];

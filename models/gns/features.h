@@ -14,7 +14,8 @@ namespace grain {
 struct FeatureSpec {
   int C = 5;                    // velocities in the history
   bool control_inputs = true;   // rigid particles' control input (sand: zeros)
-  double radius = 0.015;        // m, R: scales boundary distances and displacements
+  double radius = 0.015;        // m, R: scales displacements (and boundary distances)
+  double boundary_range = 0;    // m, scales boundary distances; 0: radius
   Eigen::Vector3d lower = Eigen::Vector3d::Zero();  // m, scene bounds (metadata "bounds")
   Eigen::Vector3d upper = Eigen::Vector3d::Ones();
   Eigen::Vector3d vel_mean = Eigen::Vector3d::Zero(), vel_std = Eigen::Vector3d::Ones();  // per frame
@@ -34,7 +35,8 @@ struct Features {
 // read: their control input is their displacement p[t+1] - p[t] (the cup's motion over the
 // step being predicted, known from its trajectory), normalised like the velocities.
 // Node features, per particle: the C velocities p[k] - p[k-1] normalised by the dataset's
-// mean and std; [p - lower, upper - p] / R clipped to [-1, 1]; the type (0 sand, 1 rigid);
+// mean and std; [p - lower, upper - p] / R (or boundary_range) clipped to [-1, 1]; the
+// type (0 sand, 1 rigid);
 // the control input (sand: 0). Edge features: (p_sender - p_receiver) / R and its norm.
 // Requires: history.size() == C + 1, all of N rows; particle_type of size N.
 Features BuildFeatures(const std::vector<Positionsf>& history, const Positionsf& next,

@@ -17,6 +17,13 @@ struct ModelConfig {
   int hidden = 128;            // MLP hidden width
   int hidden_layers = 2;       // hidden layers per MLP
   GraphOptions graph;          // connectivity radius, self edges, neighbour cap
+  double boundary_range = 0;   // m: the boundary features see the scene's walls and floor
+                               // this far, [p - lower, upper - p] / range clipped to
+                               // [-1, 1]; 0: R (paper). Sand falls about 0.02 m a frame
+                               // when it reaches the floor, more than R = 0.015 m.
+  bool clamp_to_bounds = false;  // rollout: hold predicted sand within the scene bounds
+                                 // (the container's walls and floor), as the simulator's
+                                 // boundaries hold it; false: the paper's Eq. (4) alone
 
   bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
   template <class Self, class Visitor>
@@ -28,6 +35,11 @@ struct ModelConfig {
     v.Field("hidden", self.hidden, "hidden width of every MLP", Bounds::Closed(1, 4096));
     v.Field("hidden_layers", self.hidden_layers, "hidden layers of every MLP", Bounds::Closed(1, 8));
     v.Section("graph", self.graph, "the radius graph");
+    v.Field("boundary_range", self.boundary_range,
+            "m over which the boundary features see the scene bounds (0: the connectivity radius, paper)",
+            Bounds::AtLeast(0));
+    v.Field("clamp_to_bounds", self.clamp_to_bounds,
+            "rollout: hold predicted sand within the scene bounds (false: Eq. 4 alone, paper)");
   }
 };
 

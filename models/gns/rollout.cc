@@ -1,5 +1,7 @@
 #include "models/gns/rollout.h"
 
+#include <algorithm>
+
 #include "common/error.h"
 
 namespace grain {
@@ -35,6 +37,10 @@ Positionsf PredictNext(const LearnedSimulator& model, const std::vector<Position
       const float acceleration = static_cast<float>(normalized(i, d) * model.acc_std(d) + model.acc_mean(d));
       const float velocity = current(i, d) - history[C - 1](i, d) + acceleration;  // Eq. (4)
       next(i, d) = current(i, d) + velocity;
+      if (model.clamp_to_bounds) {
+        next(i, d) = std::clamp(next(i, d), static_cast<float>(model.features.lower(d)),
+                                static_cast<float>(model.features.upper(d)));
+      }
     }
   }
   return next;

@@ -18,10 +18,13 @@ struct LearnedSimulator {
   FeatureSpec features;   // C, control inputs, R, bounds, velocity statistics
   GraphOptions graph;
   Eigen::Vector3d acc_mean = Eigen::Vector3d::Zero(), acc_std = Eigen::Vector3d::Ones();  // per frame^2
+  bool clamp_to_bounds = false;  // predicted sand held within features.lower .. upper
 };
 
 // Positions at t + 1 from the C + 1 frames ending at t; rigid rows are taken from
-// `next_rigid` (the trajectory's positions at t + 1), sand rows predicted.
+// `next_rigid` (the trajectory's positions at t + 1), sand rows predicted and, with
+// clamp_to_bounds, held within the scene bounds (the next velocity, p[t+1] - p[t], then
+// has no component through the wall).
 Positionsf PredictNext(const LearnedSimulator& model, const std::vector<Positionsf>& history,
                        const Positionsf& next_rigid, const std::vector<int>& particle_type);
 

@@ -61,5 +61,33 @@ TEST(FeaturesTest, ThreeParticleSceneGivesTheHandComputedFeatures) {
   EXPECT_EQ(BuildFeatures(history, next, type, graph, spec).node.cols(), 13);
 }
 
+// With a boundary range wider than R the features see the floor and walls farther away;
+// the edge features keep R.
+TEST(FeaturesTest, ABoundaryRangeScalesTheBoundaryDistancesOnly) {
+  FeatureSpec spec;
+  spec.C = 1;
+  spec.radius = 0.015;
+  spec.boundary_range = 0.05;
+  spec.upper = Eigen::Vector3d(0.1, 0.2, 0.5);
+  std::vector<Positionsf> history(2, Positionsf(2, 3));
+  for (int k = 0; k < 2; ++k) {
+    history[k].row(0) = Eigen::RowVector3f(0.05f, 0.1f, 0.03f);  // 3 cm above the floor
+    history[k].row(1) = Eigen::RowVector3f(0.05f, 0.11f, 0.03f);
+  }
+  const std::vector<int> type = {0, 0};
+  const Graph graph = BuildRadiusGraph(history.back(), GraphOptions{});
+  const Features f = BuildFeatures(history, history.back(), type, graph, spec);
+  const int column = 3;  // after one velocity
+  EXPECT_NEAR(f.node(0, column + 2), 0.03f / 0.05f, 1e-6);   // z - 0, over the range
+  EXPECT_NEAR(f.node(0, column + 0), 1.0f, 1e-6);            // x: 0.05 / 0.05
+  EXPECT_NEAR(f.node(0, column + 4), 1.0f, 1e-6);            // 0.2 - y = 0.1: clipped
+  spec.boundary_range = 0;                                    // R: the floor is out of sight
+  EXPECT_EQ(BuildFeatures(history, history.back(), type, graph, spec).node(0, column + 2), 1.0f);
+  // The edge 1 -> 0 is 0.01 m along y: / R, whatever the boundary range.
+  for (size_t e = 0; e < graph.edges(); ++e) {
+    if (graph.senders[e] == 1 && graph.receivers[e] == 0) EXPECT_NEAR(f.edge(static_cast<Eigen::Index>(e), 1), 0.01f / 0.015f, 1e-5);
+  }
+}
+
 }  // namespace
 }  // namespace grain

@@ -63,3 +63,48 @@ TEST(RolloutTest, ZeroPredictedAccelerationKeepsTheSandsVelocity) {
 
 }  // namespace
 }  // namespace grain
+
+namespace grain {
+namespace {
+
+// A model whose every predicted acceleration is g = 0.01 m/frame^2 downwards: a zero
+// decoder gives acc_mean exactly.
+LearnedSimulator FallingModel(bool clamp) {
+  LearnedSimulator model = SmallModel(3);
+  model.network.decoder.weight.back().setZero();
+  model.network.decoder.bias.back().setZero();
+  model.acc_mean = Eigen::Vector3d(0, 0, -0.01);
+  model.clamp_to_bounds = clamp;
+  return model;
+}
+
+TEST(RolloutTest, WithoutTheClampSandFallsThroughTheFloorAndTheRolloutDiverges) {
+  std::vector<int> type;
+  const std::vector<Positionsf> frames = Frames(40, &type);
+  // Falling from z ~ 0.05 m at 0.01 m/frame^2: below the floor within 4 frames, 1 m below
+  // it after ~15.
+  const std::vector<Positionsf> out = Rollout(FallingModel(false), frames, type);
+  EXPECT_LT(out.size(), frames.size());
+}
+
+TEST(RolloutTest, TheClampHoldsSandOnTheFloorAtRestAndWithinEveryBound) {
+  std::vector<int> type;
+  const std::vector<Positionsf> frames = Frames(40, &type);
+  const LearnedSimulator model = FallingModel(true);
+  const std::vector<Positionsf> out = Rollout(model, frames, type);
+  ASSERT_EQ(out.size(), frames.size());
+  for (size_t t = 0; t < out.size(); ++t) {
+    for (int d = 0; d < 3; ++d) {
+      EXPECT_GE(out[t].topRows(40).col(d).minCoeff(), static_cast<float>(model.features.lower(d))) << t;
+      EXPECT_LE(out[t].topRows(40).col(d).maxCoeff(), static_cast<float>(model.features.upper(d))) << t;
+    }
+  }
+  // Free fall (Eq. 4 with a = g) until the floor, then held there: exactly on it.
+  const float z0 = frames[2](0, 2);
+  EXPECT_NEAR(out[3](0, 2), z0 - 0.01f, 1e-6f);
+  EXPECT_NEAR(out[4](0, 2), z0 - 0.03f, 1e-6f);
+  EXPECT_EQ(out.back().topRows(40).col(2).maxCoeff(), 0.0f);
+}
+
+}  // namespace
+}  // namespace grain
