@@ -27,10 +27,13 @@ void BM_CmaesIteration(benchmark::State& state) {
   }
 }
 
-// One CMA-ES population (lambda = 20) of smoke-scene MPM rollouts, 60 frames each.
+// One CMA-ES population (lambda = 20) of smoke-scene MPM rollouts, 60 frames each (the
+// smoke study's scene over the horizon it had when the figures in bench/README.md were
+// measured; it now records 300 frames).
 void BM_MpmPopulation(benchmark::State& state) {
   SetThreadCount(static_cast<int>(state.range(0)));
-  const StudyFile file = LoadStudy(std::string(GRAIN_SOURCE_DIR) + "/configs/smoke.yaml", {});
+  const StudyFile file = LoadStudy(std::string(GRAIN_SOURCE_DIR) + "/configs/smoke.yaml",
+                                   {"simulator.frames=60", "planning.problem.horizon=60"});
   MpmScene scene;
   scene.scene = file.study.scene;
   const std::unique_ptr<Dynamics> mpm = MakeMpmDynamics(file.study.simulator, scene);
