@@ -26,8 +26,9 @@ dataset:
   test: 4
   targets: 4
   seed: 1
-# The recipe of studies/recipe/ (bench/README.md, "Training recipe"): Adam at 3e-4 held for
-# half the steps, then x0.93 every 1/80 of them, minibatch 2, training noise 1e-4 m/frame.
+# The best recipe of studies/recipe/ so far (bench/README.md, "Training recipe"; its
+# bounds.yaml base): 16,000 steps of minibatch 2, Adam at 3e-4 held for half of them,
+# then x0.93 every 200 steps, training noise 1e-4 m/frame, rollouts clamped to the scene.
 sweep:
   mode: one_at_a_time
   base:
@@ -41,8 +42,8 @@ sweep:
       clamp_to_bounds: true
     train:
       loss: granular
-      steps: 24000
-      steps_per_epoch: 300
+      steps: 16000
+      steps_per_epoch: 200
       batch: 2
       learning_rate: 0.0003
       noise_std: 0.0001
