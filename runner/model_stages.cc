@@ -100,6 +100,7 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& point, cons
   summary["config"] = ConfigToYaml(point.config);
   summary["steps"] = result.steps;
   summary["steps_per_epoch"] = result.steps_per_epoch;
+  summary["kept_epoch"] = result.kept_epoch;
   summary["seconds"] = result.seconds;
   summary["epoch_loss"] = Series(result.epoch_loss);
   nlohmann::ordered_json validation = nlohmann::json::array();
@@ -107,6 +108,7 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& point, cons
     validation.push_back({{"epoch", r.epoch},
                           {"one_step_loss", r.one_step_loss},
                           {"rollout_final_sinkhorn", r.rollout_sinkhorn},
+                          {"rollout_mean_sinkhorn", r.rollout_mean_sinkhorn},
                           {"rollout_mse", r.rollout_mse}});
   }
   summary["validation"] = validation;

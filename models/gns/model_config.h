@@ -62,6 +62,9 @@ struct TrainConfig {
   int validate_every = 5;         // epochs between validation records
   int validation_samples = 16;    // one-step samples of the validation loss
   int validation_rollouts = 1;    // validation trajectories rolled out for the rollout metric
+  std::string keep = "last";      // last: the weights after the last step; best_validation:
+                                  // those of the validation record with the lowest mean
+                                  // per-frame rollout S_eps (model selection)
   uint64_t seed = 1;              // initial weights, samples and noise
 
   bool RigidLoss() const { return loss == "granular_rigid"; }
@@ -69,6 +72,10 @@ struct TrainConfig {
     if (!FieldsValid(*this, why)) return false;
     if (loss != "granular" && loss != "granular_rigid") {
       if (why) *why = "loss must be granular or granular_rigid (got '" + loss + "')";
+      return false;
+    }
+    if (keep != "last" && keep != "best_validation") {
+      if (why) *why = "keep must be last or best_validation (got '" + keep + "')";
       return false;
     }
     return true;
@@ -93,6 +100,9 @@ struct TrainConfig {
             Bounds::AtLeast(1));
     v.Field("validation_rollouts", self.validation_rollouts, "validation trajectories rolled out (0: none)",
             Bounds::AtLeast(0));
+    v.Field("keep", self.keep,
+            "last (the final weights) or best_validation (the weights of the validation record with the lowest mean "
+            "per-frame rollout S_eps)");
     v.Field("seed", self.seed, "seed of the weights, samples and noise", Bounds::AtLeast(0));
   }
 };

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <random>
 
 #include "common/error.h"
@@ -82,17 +83,19 @@ ValidationRecord Validate(const LearnedSimulator& model, const std::vector<Traje
   record.one_step_loss = OneStepLoss(model, valid, config.validation_samples, config.RigidLoss(), config.seed + 1);
   const int rollouts = std::min<int>(config.validation_rollouts, static_cast<int>(valid.size()));
   EvaluationOptions options;
-  options.per_frame_sinkhorn = false;
+  options.per_frame_sinkhorn = config.keep == "best_validation";  // the test stage's measure
   options.exact_w2 = false;
   for (int k = 0; k < rollouts; ++k) {
     const RolloutEvaluation evaluation = EvaluateRollout(model, valid[k], options, nullptr);
     if (evaluation.status != "ok") {
-      record.rollout_sinkhorn = record.rollout_mse = std::numeric_limits<double>::quiet_NaN();
+      record.rollout_sinkhorn = record.rollout_mse = record.rollout_mean_sinkhorn =
+          std::numeric_limits<double>::quiet_NaN();
       break;
     }
     double mse = 0;
     for (double m : evaluation.mse) mse += m;
     record.rollout_sinkhorn += evaluation.final_sinkhorn / rollouts;
+    record.rollout_mean_sinkhorn += evaluation.mean_sinkhorn / rollouts;
     record.rollout_mse += mse / evaluation.mse.size() / rollouts;
   }
   return record;
@@ -112,6 +115,8 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
   TrainResult result;
   result.steps_per_epoch = config.steps_per_epoch;
   double epoch_total = 0, observed_total = 0;
+  double best_score = std::numeric_limits<double>::infinity();
+  std::optional<NetworkParameters<float>> best;  // keep: best_validation
   int observed_steps = 0;
   const int epochs = (config.steps + config.steps_per_epoch - 1) / config.steps_per_epoch;
   for (int step = 0; step < config.steps; ++step) {
@@ -156,7 +161,18 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
     const int done = epoch + 1;
     if (!valid.empty() && (done % config.validate_every == 0 || done == epochs)) {
       result.validation.push_back(Validate(*model, valid, config, done));
+      const double score = result.validation.back().rollout_mean_sinkhorn;
+      if (config.keep == "best_validation" && std::isfinite(score) && score < best_score) {
+        best_score = score;
+        best = model->network;
+        result.kept_epoch = done;
+      }
     }
+  }
+  if (best && result.status == "ok") {
+    model->network = *best;
+  } else {
+    result.kept_epoch = (result.steps + config.steps_per_epoch - 1) / config.steps_per_epoch;
   }
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;

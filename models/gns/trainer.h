@@ -19,6 +19,7 @@ struct ValidationRecord {
   int epoch = 0;                 // epochs done when recorded
   double one_step_loss = 0;      // on validation samples, no noise
   double rollout_sinkhorn = 0;   // mean final-frame S_eps of the validation rollouts (0: none)
+  double rollout_mean_sinkhorn = 0;  // their mean per-frame S_eps (keep: best_validation only)
   double rollout_mse = 0;        // m^2, mean position MSE over those rollouts' frames
 };
 
@@ -29,6 +30,7 @@ struct TrainResult {
   std::vector<ValidationRecord> validation;
   int steps = 0;                    // optimiser steps taken
   int steps_per_epoch = 0;          // as used (config.steps_per_epoch resolved)
+  int kept_epoch = 0;               // the epoch whose weights the model holds
   double seconds = 0;
 };
 
@@ -56,6 +58,8 @@ double OneStepLoss(const LearnedSimulator& model, const std::vector<Trajectory>&
 
 // Trains `model` in place on `train`; every validate_every epochs (and at the end) records
 // the one-step loss on `valid` and rolls out its first validation_rollouts trajectories.
+// With keep = best_validation the model ends with the weights of the record whose mean
+// per-frame rollout S_eps is lowest (the last weights when no rollout stayed finite).
 // Every `observe_every` steps (and after the last) it calls `observer`, if given.
 // Deterministic for a given seed and thread count; the observer changes nothing.
 // Requires: trajectories longer than C + 2 frames; `valid` may be empty (no records).

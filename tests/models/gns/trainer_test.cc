@@ -1,5 +1,6 @@
 #include "models/gns/trainer.h"
 
+#include <algorithm>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -94,6 +95,45 @@ TEST(TrainerTest, ValidationIsRecordedEveryMEpochsAndAtTheEnd) {
     EXPECT_GT(r.one_step_loss, 0);
     EXPECT_GT(r.rollout_mse, 0);
   }
+}
+
+// The validation rollouts' mean per-frame S_eps of `model`, computed here as the evaluate
+// stage does.
+double ValidationScore(const LearnedSimulator& model, const std::vector<Trajectory>& valid, int rollouts) {
+  EvaluationOptions options;
+  options.exact_w2 = false;
+  double total = 0;
+  for (int k = 0; k < rollouts; ++k) total += EvaluateRollout(model, valid[k], options, nullptr).mean_sinkhorn;
+  return total / rollouts;
+}
+
+TEST(TrainerTest, KeepingTheBestValidationReturnsTheWeightsOfItsLowestRecord) {
+  const std::vector<Trajectory> data = FallingSand();
+  TrainConfig options;
+  options.steps = 120;
+  options.steps_per_epoch = 10;  // 12 epochs, a record every 2
+  options.learning_rate = 3e-3;
+  options.validate_every = 2;
+  options.validation_samples = 2;
+  options.validation_rollouts = 2;
+  options.keep = "best_validation";
+  LearnedSimulator model = TinyModel();
+  const TrainResult result = Train(&model, data, data, options);
+  ASSERT_EQ(result.status, "ok") << result.reason;
+  ASSERT_EQ(result.validation.size(), 6u);
+  const auto best = std::min_element(result.validation.begin(), result.validation.end(), [](const auto& a, const auto& b) {
+    return a.rollout_mean_sinkhorn < b.rollout_mean_sinkhorn;
+  });
+  EXPECT_EQ(result.kept_epoch, best->epoch);
+  // The returned model scores what its record says, recomputed from scratch.
+  EXPECT_NEAR(ValidationScore(model, data, 2), best->rollout_mean_sinkhorn, 1e-12 + 1e-9 * best->rollout_mean_sinkhorn);
+  // The same training keeping the last weights ends elsewhere unless the best was last.
+  options.keep = "last";
+  LearnedSimulator last = TinyModel();
+  const TrainResult last_result = Train(&last, data, data, options);
+  EXPECT_EQ(last_result.kept_epoch, 12);
+  if (best->epoch != 12) EXPECT_NE(last.network.decoder.weight.back(), model.network.decoder.weight.back());
+  EXPECT_LE(ValidationScore(model, data, 2), ValidationScore(last, data, 2) + 1e-15);
 }
 
 }  // namespace
