@@ -27,8 +27,9 @@ dataset:
   targets: 4
   seed: 1
 # The best recipe of studies/recipe/ so far (bench/README.md, "Training recipe"; its
-# bounds.yaml base): 16,000 steps of minibatch 2, Adam at 3e-4 held for half of them,
-# then x0.93 every 200 steps, training noise 1e-4 m/frame, rollouts clamped to the scene.
+# select.yaml base): 16,000 steps of minibatch 2, Adam at 3e-4 held for half of them,
+# then x0.93 every 200 steps, training noise 1e-4 m/frame, rollouts clamped to the scene,
+# and the weights of the best of 16 validation records (4 rollouts each) kept.
 sweep:
   mode: one_at_a_time
   base:
@@ -49,7 +50,9 @@ sweep:
       noise_std: 0.0001
       constant_epochs: 40
       decay: 0.93
-      validate_every: 10
+      validate_every: 5
+      validation_rollouts: 4
+      keep: best_validation
   axes:
     train.loss: [granular, granular_rigid]
     model.control_inputs: [true, false]
