@@ -37,6 +37,10 @@ nlohmann::ordered_json TrajectoryJson(size_t index, const RolloutEvaluation& e) 
 }
 
 nlohmann::ordered_json SplitJson(const nlohmann::ordered_json& per_trajectory) {
+  return SplitJson(per_trajectory, nlohmann::ordered_json::object());
+}
+
+nlohmann::ordered_json SplitJson(const nlohmann::ordered_json& per_trajectory, const nlohmann::ordered_json& extra) {
   std::vector<double> means, finals, w2s;
   for (const auto& t : per_trajectory) {
     if (t.value("status", "") != "ok") continue;
@@ -50,6 +54,7 @@ nlohmann::ordered_json SplitJson(const nlohmann::ordered_json& per_trajectory) {
   split["mean_sinkhorn"] = MeanOrNull(means);
   split["final_sinkhorn"] = MeanOrNull(finals);
   split["final_w2"] = MeanOrNull(w2s);
+  for (const auto& [key, value] : extra.items()) split[key] = value;
   split["per_trajectory"] = per_trajectory;
   return split;
 }

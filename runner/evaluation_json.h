@@ -19,6 +19,8 @@ nlohmann::ordered_json TrajectoryJson(size_t index, const RolloutEvaluation& eva
 // ok ones of mean_sinkhorn, final_sinkhorn and final_w2 (null when none is ok), and the
 // records themselves as per_trajectory.
 nlohmann::ordered_json SplitJson(const nlohmann::ordered_json& per_trajectory);
+// The same with `extra`'s keys (an object) after the means, before per_trajectory.
+nlohmann::ordered_json SplitJson(const nlohmann::ordered_json& per_trajectory, const nlohmann::ordered_json& extra);
 
 // The mean, or null when there is nothing to average.
 nlohmann::ordered_json MeanOrNull(const std::vector<double>& values);

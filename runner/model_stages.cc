@@ -170,16 +170,7 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
       trajectories.push_back(t);
     }
     WriteSplit((fs::path(folder) / ("rollouts_" + std::string(split) + ".h5")).string(), rollouts);
-    nlohmann::ordered_json aggregate = SplitJson(trajectories);
-    aggregate["speedup"] = MeanOrNull(speedups);
-    // speedup before the per-trajectory records, as readers of the summary expect.
-    nlohmann::ordered_json ordered;
-    for (auto& [key, value] : aggregate.items()) {
-      if (key == "per_trajectory") continue;
-      ordered[key] = value;
-    }
-    ordered["per_trajectory"] = aggregate["per_trajectory"];
-    summary["splits"][split] = ordered;
+    summary["splits"][split] = SplitJson(trajectories, {{"speedup", MeanOrNull(speedups)}});
   }
   if (failed > 0) {
     summary["status"] = "failed";

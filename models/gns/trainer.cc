@@ -46,12 +46,16 @@ std::pair<size_t, int> RandomFrame(const std::vector<Trajectory>& trajectories, 
 
 }  // namespace
 
+namespace {
+
 int StepsPerEpoch(const TrainConfig& config, int C, const std::vector<int>& trajectory_frames) {
   if (config.steps_per_epoch > 0) return config.steps_per_epoch;
   long long samples = 0;
   for (int frames : trajectory_frames) samples += std::max(0, frames - C - 1);
   return static_cast<int>(std::max<long long>(1, samples / std::max(1, config.batch)));
 }
+
+}  // namespace
 
 TrainConfig ResolvedSchedule(const TrainConfig& config, int C, const std::vector<int>& trajectory_frames) {
   TrainConfig resolved = config;

@@ -45,11 +45,9 @@ struct TrainProgress {
 };
 using TrainObserver = std::function<void(const TrainProgress&)>;
 
-// Steps per epoch: config.steps_per_epoch, or when that is 0 one pass over the training
-// samples (every frame t in [C, T - 2] of every trajectory, `batch` at a time), at least 1.
-int StepsPerEpoch(const TrainConfig& config, int C, const std::vector<int>& trajectory_frames);
-// The schedule as trained: steps_per_epoch resolved, and steps = epochs x steps_per_epoch
-// when epochs > 0.
+// The schedule as trained: steps_per_epoch resolved (when 0, one pass over the training
+// samples: every frame t in [C, T - 2] of every trajectory, `batch` at a time, at least 1),
+// and steps = epochs x steps_per_epoch when epochs > 0.
 TrainConfig ResolvedSchedule(const TrainConfig& config, int C, const std::vector<int>& trajectory_frames);
 
 // The mean one-step loss over `samples` random samples (no noise), for validation.
