@@ -45,6 +45,8 @@ struct ModelConfig {
 
 struct TrainConfig {
   std::string loss = "granular";  // granular: L_g (sand only); granular_rigid: L_g+r
+  std::string loss_norm = "l1";   // l1: mean absolute error (paper); l2: mean squared
+                                  // error (DeepMind's GNS)
   int steps = 2000;               // optimiser steps in all (unless epochs > 0)
   int epochs = 0;                 // > 0: train this many epochs instead (steps = epochs x
                                   // steps per epoch), the paper's measure
@@ -62,16 +64,23 @@ struct TrainConfig {
   int validate_every = 5;         // epochs between validation records
   int validation_samples = 16;    // one-step samples of the validation loss
   int validation_rollouts = 1;    // validation trajectories rolled out for the rollout metric
+  double weight_average = 0;      // > 0: validate and keep an exponential moving average of
+                                  // the weights with this decay per step (e.g. 0.999); 0: off
   std::string keep = "last";      // last: the weights after the last step; best_validation:
                                   // those of the validation record with the lowest mean
                                   // per-frame rollout S_eps (model selection)
   uint64_t seed = 1;              // initial weights, samples and noise
 
   bool RigidLoss() const { return loss == "granular_rigid"; }
+  bool SquaredLoss() const { return loss_norm == "l2"; }
   bool IsValid(std::string* why) const {
     if (!FieldsValid(*this, why)) return false;
     if (loss != "granular" && loss != "granular_rigid") {
       if (why) *why = "loss must be granular or granular_rigid (got '" + loss + "')";
+      return false;
+    }
+    if (loss_norm != "l1" && loss_norm != "l2") {
+      if (why) *why = "loss_norm must be l1 or l2 (got '" + loss_norm + "')";
       return false;
     }
     if (keep != "last" && keep != "best_validation") {
@@ -83,6 +92,9 @@ struct TrainConfig {
   template <class Self, class Visitor>
   static void Fields(Self& self, Visitor& v) {
     v.Field("loss", self.loss, "granular (L_g, sand only) or granular_rigid (L_g+r, sand and cup)");
+    v.Field("loss_norm", self.loss_norm,
+            "l1 (mean absolute error of the normalised accelerations, paper) or l2 (mean squared error, DeepMind's "
+            "GNS)");
     v.Field("steps", self.steps, "optimiser steps (unless epochs > 0)", Bounds::AtLeast(1));
     v.Field("epochs", self.epochs, "> 0: train this many epochs (steps = epochs x steps_per_epoch)", Bounds::AtLeast(0));
     v.Field("steps_per_epoch", self.steps_per_epoch,
@@ -100,6 +112,10 @@ struct TrainConfig {
             Bounds::AtLeast(1));
     v.Field("validation_rollouts", self.validation_rollouts, "validation trajectories rolled out (0: none)",
             Bounds::AtLeast(0));
+    v.Field("weight_average", self.weight_average,
+            "decay per step of an exponential moving average of the weights, which validation scores and training "
+            "keeps (0: off, the paper; e.g. 0.999)",
+            Bounds::Closed(0, 0.999999));
     v.Field("keep", self.keep,
             "last (the final weights) or best_validation (the weights of the validation record with the lowest mean "
             "per-frame rollout S_eps)");

@@ -47,6 +47,28 @@ T L1Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std
   return loss * scale;
 }
 
+template <class T>
+T L2Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std::vector<char>& mask,
+         MatrixRows<T>* gradient) {
+  GRAIN_CHECK(prediction.rows() == target.rows() && prediction.cols() == target.cols());
+  GRAIN_CHECK(static_cast<Eigen::Index>(mask.size()) == prediction.rows());
+  *gradient = MatrixRows<T>::Zero(prediction.rows(), prediction.cols());
+  long long count = 0;
+  for (char m : mask) count += m != 0;
+  if (count == 0) return T(0);
+  const T scale = T(1) / static_cast<T>(count * prediction.cols());
+  T loss = 0;
+  for (Eigen::Index i = 0; i < prediction.rows(); ++i) {
+    if (!mask[i]) continue;
+    for (Eigen::Index d = 0; d < prediction.cols(); ++d) {
+      const T error = prediction(i, d) - target(i, d);
+      loss += error * error;
+      (*gradient)(i, d) = 2 * error * scale;
+    }
+  }
+  return loss * scale;
+}
+
 double LearningRate(double rate, int constant_epochs, double decay, int epoch) {
   return epoch < constant_epochs ? rate : rate * std::pow(decay, epoch - constant_epochs + 1);
 }
@@ -75,7 +97,37 @@ void Adam::Step(const NetworkParameters<float>& gradient, double rate, NetworkPa
   }
 }
 
+WeightAverage::WeightAverage(const NetworkParameters<float>& like, double decay)
+    : sum_(like.ZerosLike()), decay_(decay) {
+  GRAIN_CHECK(decay >= 0 && decay < 1);
+}
+
+void WeightAverage::Update(const NetworkParameters<float>& network) {
+  ++updates_;
+  const float keep = static_cast<float>(decay_), take = static_cast<float>(1 - decay_);
+  // ForEachBlock's moment slots are unused here: the sum is both the value and its slots.
+  const auto update = [&](float* sum, const float* w, float*, float*, Eigen::Index size) {
+    for (Eigen::Index i = 0; i < size; ++i) sum[i] = keep * sum[i] + take * w[i];
+  };
+  ForEachBlock(&sum_.node_encoder, network.node_encoder, &sum_.node_encoder, &sum_.node_encoder, update);
+  ForEachBlock(&sum_.edge_encoder, network.edge_encoder, &sum_.edge_encoder, &sum_.edge_encoder, update);
+  ForEachBlock(&sum_.decoder, network.decoder, &sum_.decoder, &sum_.decoder, update);
+  for (size_t k = 0; k < sum_.edge_update.size(); ++k) {
+    ForEachBlock(&sum_.edge_update[k], network.edge_update[k], &sum_.edge_update[k], &sum_.edge_update[k], update);
+    ForEachBlock(&sum_.node_update[k], network.node_update[k], &sum_.node_update[k], &sum_.node_update[k], update);
+  }
+}
+
+NetworkParameters<float> WeightAverage::Averaged() const {
+  GRAIN_CHECK(updates_ > 0);
+  NetworkParameters<float> average = sum_;
+  average.Scale(static_cast<float>(1 / (1 - std::pow(decay_, static_cast<double>(updates_)))));
+  return average;
+}
+
 template float L1Loss(const MatrixRows<float>&, const MatrixRows<float>&, const std::vector<char>&, MatrixRows<float>*);
 template double L1Loss(const MatrixRows<double>&, const MatrixRows<double>&, const std::vector<char>&, MatrixRows<double>*);
+template float L2Loss(const MatrixRows<float>&, const MatrixRows<float>&, const std::vector<char>&, MatrixRows<float>*);
+template double L2Loss(const MatrixRows<double>&, const MatrixRows<double>&, const std::vector<char>&, MatrixRows<double>*);
 
 }  // namespace grain

@@ -16,6 +16,14 @@ template <class T>
 T L1Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std::vector<char>& mask,
          MatrixRows<T>* gradient);
 
+// Mean squared error over the same entries (torch.nn.MSELoss on the selection; DeepMind's
+// GNS trains on it), with its gradient into *gradient like L1Loss. An option beside the
+// paper's L1: it weighs the large, coherent accelerations (a cup pushing the sand, free
+// fall) above the small frame-to-frame jitter of sand at rest.
+template <class T>
+T L2Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std::vector<char>& mask,
+         MatrixRows<T>* gradient);
+
 // The learning rate of an epoch: `rate` for the first `constant_epochs`, then times `decay`
 // per epoch (paper: 1e-4 for 500 epochs, then x 0.997).
 double LearningRate(double rate, int constant_epochs, double decay, int epoch);
@@ -32,6 +40,23 @@ class Adam {
   NetworkParameters<float> first_, second_;
   double beta1_, beta2_, epsilon_;
   long long steps_ = 0;
+};
+
+// An exponential moving average of the weights along training (Polyak averaging), with
+// Adam's bias correction: after t updates Averaged() is
+// sum_s (1 - d) d^(t - s) w_s / (1 - d^t). Averaging the weights of many steps removes
+// much of the noise of steps whose gradients are dominated by the targets' jitter.
+class WeightAverage {
+ public:
+  WeightAverage(const NetworkParameters<float>& like, double decay);
+  void Update(const NetworkParameters<float>& network);
+  NetworkParameters<float> Averaged() const;
+  long long updates() const { return updates_; }
+
+ private:
+  NetworkParameters<float> sum_;
+  double decay_;
+  long long updates_ = 0;
 };
 
 }  // namespace grain

@@ -16,7 +16,7 @@ namespace {
 
 // Loss and, when `grad` is given, its gradient (added) for one sample.
 double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, int t, double noise_std, bool rigid_loss,
-                  std::mt19937_64* generator, NetworkParameters<float>* grad) {
+                  bool squared_loss, std::mt19937_64* generator, NetworkParameters<float>* grad) {
   const int C = model.features.C;
   const TrainingSample sample = MakeTrainingSample(trajectory.position, trajectory.particle_type, t, C, noise_std, generator);
   const Graph graph = BuildRadiusGraph(sample.history.back(), model.graph);
@@ -32,7 +32,8 @@ double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, i
   std::vector<char> mask(trajectory.particle_type.size());
   for (size_t i = 0; i < mask.size(); ++i) mask[i] = rigid_loss || trajectory.particle_type[i] == 0;
   MatrixRows<float> d_prediction;
-  const float loss = L1Loss(prediction, target, mask, &d_prediction);
+  const float loss = squared_loss ? L2Loss(prediction, target, mask, &d_prediction)
+                                  : L1Loss(prediction, target, mask, &d_prediction);
   if (grad) NetworkBackward(model.network, graph, tape, d_prediction, grad);
   return loss;
 }
@@ -68,12 +69,12 @@ TrainConfig ResolvedSchedule(const TrainConfig& config, int C, const std::vector
 }
 
 double OneStepLoss(const LearnedSimulator& model, const std::vector<Trajectory>& trajectories, int samples,
-                   bool rigid_loss, uint64_t seed) {
+                   bool rigid_loss, bool squared_loss, uint64_t seed) {
   std::mt19937_64 generator(seed);
   double total = 0;
   for (int s = 0; s < samples; ++s) {
     const auto [k, t] = RandomFrame(trajectories, model.features.C, &generator);
-    total += SampleLoss(model, trajectories[k], t, 0.0, rigid_loss, &generator, nullptr);
+    total += SampleLoss(model, trajectories[k], t, 0.0, rigid_loss, squared_loss, &generator, nullptr);
   }
   return total / samples;
 }
@@ -84,7 +85,8 @@ ValidationRecord Validate(const LearnedSimulator& model, const std::vector<Traje
                           int epoch) {
   ValidationRecord record;
   record.epoch = epoch;
-  record.one_step_loss = OneStepLoss(model, valid, config.validation_samples, config.RigidLoss(), config.seed + 1);
+  record.one_step_loss = OneStepLoss(model, valid, config.validation_samples, config.RigidLoss(), config.SquaredLoss(),
+                                     config.seed + 1);
   const int rollouts = std::min<int>(config.validation_rollouts, static_cast<int>(valid.size()));
   EvaluationOptions options;
   options.per_frame_sinkhorn = config.keep == "best_validation";  // the test stage's measure
@@ -121,6 +123,8 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
   double epoch_total = 0, observed_total = 0;
   double best_score = std::numeric_limits<double>::infinity();
   std::optional<NetworkParameters<float>> best;  // keep: best_validation
+  std::optional<WeightAverage> average;
+  if (config.weight_average > 0) average.emplace(model->network, config.weight_average);
   int observed_steps = 0;
   const int epochs = (config.steps + config.steps_per_epoch - 1) / config.steps_per_epoch;
   for (int step = 0; step < config.steps; ++step) {
@@ -128,7 +132,7 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
     double loss = 0;
     for (int b = 0; b < config.batch; ++b) {
       const auto [k, t] = RandomFrame(train, model->features.C, &generator);
-      loss += SampleLoss(*model, train[k], t, config.noise_std, config.RigidLoss(), &generator, &grad);
+      loss += SampleLoss(*model, train[k], t, config.noise_std, config.RigidLoss(), config.SquaredLoss(), &generator, &grad);
     }
     loss /= config.batch;
     if (!std::isfinite(loss)) {
@@ -140,6 +144,7 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
     const int epoch = step / config.steps_per_epoch;
     const double rate = LearningRate(config.learning_rate, config.constant_epochs, config.decay, epoch);
     adam.Step(grad, rate, &model->network);
+    if (average) average->Update(model->network);
     epoch_total += loss;
     result.steps = step + 1;
     observed_total += loss;
@@ -164,15 +169,19 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
     epoch_total = 0;
     const int done = epoch + 1;
     if (!valid.empty() && (done % config.validate_every == 0 || done == epochs)) {
-      result.validation.push_back(Validate(*model, valid, config, done));
+      // With weight averaging, validation scores the averaged weights (the ones kept).
+      LearnedSimulator scored = *model;
+      if (average) scored.network = average->Averaged();
+      result.validation.push_back(Validate(scored, valid, config, done));
       const double score = result.validation.back().rollout_mean_sinkhorn;
       if (config.keep == "best_validation" && std::isfinite(score) && score < best_score) {
         best_score = score;
-        best = model->network;
+        best = scored.network;
         result.kept_epoch = done;
       }
     }
   }
+  if (average && average->updates() > 0 && !best) model->network = average->Averaged();
   if (best && result.status == "ok") {
     model->network = *best;
   } else {

@@ -52,7 +52,7 @@ TrainConfig ResolvedSchedule(const TrainConfig& config, int C, const std::vector
 
 // The mean one-step loss over `samples` random samples (no noise), for validation.
 double OneStepLoss(const LearnedSimulator& model, const std::vector<Trajectory>& trajectories, int samples,
-                   bool rigid_loss, uint64_t seed);
+                   bool rigid_loss, bool squared_loss, uint64_t seed);
 
 // Trains `model` in place on `train`; every validate_every epochs (and at the end) records
 // the one-step loss on `valid` and rolls out its first validation_rollouts trajectories.

@@ -1,5 +1,6 @@
 #include "models/gns/optimizer.h"
 
+#include <cmath>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -27,6 +28,55 @@ TEST(OptimizerTest, L1LossAndItsGradientMatchFiniteDifferencesAndTheMask) {
     EXPECT_NEAR(gradient.data()[i], numeric, 1e-7) << i;
   }
   EXPECT_EQ(gradient.row(1).cwiseAbs().sum(), 0);
+}
+
+TEST(OptimizerTest, L2LossIsTheMaskedMeanSquaredErrorAndItsGradientMatchesFiniteDifferences) {
+  std::mt19937_64 generator(8);
+  std::normal_distribution<double> normal;
+  MatrixRows<double> prediction(5, 3), target(5, 3);
+  for (int i = 0; i < 15; ++i) prediction.data()[i] = normal(generator), target.data()[i] = normal(generator);
+  const std::vector<char> mask = {1, 1, 0, 1, 0};
+  MatrixRows<double> gradient;
+  const double loss = L2Loss(prediction, target, mask, &gradient);
+  double expected = 0;
+  for (int i : {0, 1, 3}) expected += (prediction.row(i) - target.row(i)).squaredNorm();
+  EXPECT_NEAR(loss, expected / 9, 1e-15);
+  const double h = 1e-6;
+  for (int i = 0; i < 15; ++i) {
+    MatrixRows<double> plus = prediction, minus = prediction, ignored;
+    plus.data()[i] += h;
+    minus.data()[i] -= h;
+    const double numeric = (L2Loss(plus, target, mask, &ignored) - L2Loss(minus, target, mask, &ignored)) / (2 * h);
+    EXPECT_NEAR(gradient.data()[i], numeric, 1e-8) << i;
+  }
+  EXPECT_EQ(gradient.row(2).cwiseAbs().sum() + gradient.row(4).cwiseAbs().sum(), 0);
+  EXPECT_EQ(L2Loss(target, target, mask, &gradient), 0);
+}
+
+TEST(OptimizerTest, TheWeightAverageIsTheBiasCorrectedExponentialMeanOfEveryBlock) {
+  NetworkShape shape;
+  shape.latent = shape.hidden = 4;
+  shape.K = 2;
+  std::mt19937_64 generator(3);
+  std::vector<NetworkParameters<float>> steps;
+  for (int s = 0; s < 4; ++s) steps.push_back(MakeNetwork(shape, &generator));
+  const double d = 0.9;
+  WeightAverage average(steps[0], d);
+  for (const auto& w : steps) average.Update(w);
+  const NetworkParameters<float> a = average.Averaged();
+  // The closed form, weight by weight, on the first and the last block.
+  const auto expected = [&](const auto& pick) {
+    double sum = 0, norm = 0;
+    for (int s = 0; s < 4; ++s) sum += (1 - d) * std::pow(d, 3 - s) * pick(steps[s]), norm += (1 - d) * std::pow(d, 3 - s);
+    return sum / norm;
+  };
+  EXPECT_NEAR(a.node_encoder.weight[0](1, 2), expected([](const auto& w) { return w.node_encoder.weight[0](1, 2); }), 1e-6);
+  EXPECT_NEAR(a.node_update[1].bias[0](0), expected([](const auto& w) { return w.node_update[1].bias[0](0); }), 1e-6);
+  EXPECT_NEAR(a.decoder.weight.back()(0, 0), expected([](const auto& w) { return w.decoder.weight.back()(0, 0); }), 1e-6);
+  // One update returns the weights themselves (the bias correction), and a constant stays.
+  WeightAverage once(steps[2], 0.999);
+  once.Update(steps[2]);
+  EXPECT_NEAR(once.Averaged().edge_update[0].weight[1](2, 3), steps[2].edge_update[0].weight[1](2, 3), 1e-5);
 }
 
 TEST(OptimizerTest, ScheduleIsConstantThenDecays) {

@@ -45,10 +45,32 @@ LearnedSimulator TinyModel() {
   return model;
 }
 
+TEST(TrainerTest, TheSquaredErrorWithWeightAveragingLowersItsOneStepLossTenfoldAndKeepsTheAverage) {
+  const std::vector<Trajectory> data = FallingSand();
+  LearnedSimulator model = TinyModel();
+  const double before = OneStepLoss(model, data, 20, false, true, 9);
+  TrainConfig options;
+  options.steps = 400;
+  options.steps_per_epoch = 50;
+  options.learning_rate = 3e-3;
+  options.noise_std = 0;
+  options.loss_norm = "l2";
+  options.weight_average = 0.9;
+  const TrainResult result = Train(&model, data, {}, options);
+  ASSERT_EQ(result.status, "ok") << result.reason;
+  const double after = OneStepLoss(model, data, 20, false, true, 9);
+  EXPECT_LT(after, before / 10) << "before " << before << " after " << after;
+  // The kept weights are the average, not the last step's: the same run without it differs.
+  LearnedSimulator raw = TinyModel();
+  options.weight_average = 0;
+  ASSERT_EQ(Train(&raw, data, {}, options).status, "ok");
+  EXPECT_NE(raw.network.decoder.weight.back(), model.network.decoder.weight.back());
+}
+
 TEST(TrainerTest, TrainingOnATinyDatasetLowersTheOneStepLossTenfold) {
   const std::vector<Trajectory> data = FallingSand();
   LearnedSimulator model = TinyModel();
-  const double before = OneStepLoss(model, data, 20, false, 9);
+  const double before = OneStepLoss(model, data, 20, false, false, 9);
   TrainConfig options;
   options.steps = 400;
   options.steps_per_epoch = 50;
@@ -56,7 +78,7 @@ TEST(TrainerTest, TrainingOnATinyDatasetLowersTheOneStepLossTenfold) {
   options.noise_std = 0;
   const TrainResult result = Train(&model, data, {}, options);
   ASSERT_EQ(result.status, "ok") << result.reason;
-  const double after = OneStepLoss(model, data, 20, false, 9);
+  const double after = OneStepLoss(model, data, 20, false, false, 9);
   EXPECT_LT(after, before / 10) << "before " << before << " after " << after;
   EXPECT_EQ(result.epoch_loss.size(), 8u);
   EXPECT_LT(result.epoch_loss.back(), result.epoch_loss.front());
@@ -132,7 +154,9 @@ TEST(TrainerTest, KeepingTheBestValidationReturnsTheWeightsOfItsLowestRecord) {
   LearnedSimulator last = TinyModel();
   const TrainResult last_result = Train(&last, data, data, options);
   EXPECT_EQ(last_result.kept_epoch, 12);
-  if (best->epoch != 12) EXPECT_NE(last.network.decoder.weight.back(), model.network.decoder.weight.back());
+  if (best->epoch != 12) {
+    EXPECT_NE(last.network.decoder.weight.back(), model.network.decoder.weight.back());
+  }
   EXPECT_LE(ValidationScore(model, data, 2), ValidationScore(last, data, 2) + 1e-15);
 }
 

@@ -1,0 +1,191 @@
+#!/usr/bin/env python3
+"""Markdown tables of a finished grain study, drawn from its run.json and stage summaries.
+
+    scripts/study_tables.py OUT/studies/NAME [--copy DEST]
+
+prints, for the README of a committed result (results/<name>/README.md):
+  - the wall time of every stage of the run (run.json),
+  - per model of the sweep: the median and quartiles over the test trajectories of the mean
+    per-frame Sinkhorn divergence and of the final one, the rollouts that finished, the
+    training time and the kept record; the baselines of the same trajectories beside them,
+  - Table I: per target case, mean and standard deviation over the planner seeds of
+    S_eps(target, initial state), of the initial and the optimal trajectory as the planning
+    dynamics predicts them and as the MPM executes them, and the rollouts per seed.
+With --copy DEST it also copies the study's record, report and every stage summary (JSON
+only: no HDF5, checkpoints or pictures) into DEST, laid out as store/<stage>/<hash>/.
+Standard library only.
+"""
+import argparse
+import json
+import os
+import shutil
+import statistics
+import sys
+
+
+def load(path):
+    with open(path) as f:
+        return json.load(f)
+
+
+def summary(folder):
+    path = os.path.join(folder, "summary.json")
+    return load(path) if os.path.exists(path) else None
+
+
+def quartiles(values):
+    """(q1, median, q3) by linear interpolation (numpy's default), or None."""
+    if not values:
+        return None
+    v = sorted(values)
+
+    def q(p):
+        x = p * (len(v) - 1)
+        lo = int(x)
+        hi = min(lo + 1, len(v) - 1)
+        return v[lo] + (v[hi] - v[lo]) * (x - lo)
+
+    return q(0.25), q(0.5), q(0.75)
+
+
+def fmt(x):
+    return "–" if x is None else "%.4g" % x
+
+
+def fmt_q(values):
+    r = quartiles(values)
+    return "–" if r is None else "%s [%s, %s]" % (fmt(r[1]), fmt(r[0]), fmt(r[2]))
+
+
+def mean_std(values):
+    if not values:
+        return "–"
+    if len(values) == 1:
+        return fmt(values[0])
+    return "%s ± %s" % (fmt(statistics.mean(values)), fmt(statistics.stdev(values)))
+
+
+def split_values(split, key):
+    return [t[key] for t in split.get("per_trajectory", []) if t.get("status") == "ok" and t.get(key) is not None]
+
+
+def stage_table(run):
+    rows = ["| stage | jobs | from the store | ok | failed | wall s |", "|---|---|---|---|---|---|"]
+    total = 0.0
+    for name, s in run["stages"].items():
+        total += s.get("seconds", 0.0)
+        rows.append("| %s | %d | %d | %d | %d | %.0f |" % (name, s["jobs"], s["skipped"], s["ok"],
+                                                          s["failed"] + s["errors"], s.get("seconds", 0.0)))
+    rows.append("| **total** | | | | | **%.0f** (%.1f min) |" % (total, total / 60))
+    return "\n".join(rows)
+
+
+def model_table(run, split_name):
+    rows = ["| model | mean per-frame S_eps: mean | median [q1, q3] | final S_eps, median [q1, q3] | rollouts ok | "
+            "sand leaked through the wall (rollout / MPM) | train s | kept step |",
+            "|---|---|---|---|---|---|---|---|"]
+    for m in run["sweep"]["models"]:
+        e = summary(m["evaluate"])
+        t = summary(m["train"])
+        if e is None or e.get("status") != "ok" or split_name not in e.get("splits", {}):
+            rows.append("| %s | (no evaluation) | | | | | | |" % m["name"])
+            continue
+        s = e["splits"][split_name]
+        leaked = sum(x.get("leaked", 0) for x in s["per_trajectory"])
+        truth = sum(x.get("truth_leaked", 0) for x in s["per_trajectory"])
+        kept = "–"
+        if t and t.get("kept_epoch") is not None:
+            kept = str(t["kept_epoch"] * t.get("steps_per_epoch", 1)) if "steps_per_epoch" in t else "epoch %s" % t["kept_epoch"]
+        rows.append("| %s | %s | %s | %s | %d/%d | %d / %d | %.0f | %s |" % (
+            m["name"], fmt(s.get("mean_sinkhorn")), fmt_q(split_values(s, "mean_sinkhorn")), fmt_q(split_values(s, "final_sinkhorn")),
+            s["ok"], s["trajectories"], leaked, truth, (t or {}).get("seconds", 0.0), kept))
+    b = summary(run["baseline"]) if run.get("baseline") else None
+    if b and b.get("status") == "ok":
+        for name, v in b["baselines"].items():
+            s = v["splits"].get(split_name)
+            if not s:
+                continue
+            rows.append("| *baseline %s* | %s | %s | %s | %d/%d | | | |" % (
+                name, fmt(s.get("mean_sinkhorn")), fmt_q(split_values(s, "mean_sinkhorn")), fmt_q(split_values(s, "final_sinkhorn")),
+                s["ok"], s["trajectories"]))
+    return "\n".join(rows)
+
+
+def table_one(run):
+    cases = {}
+    for p in run.get("planning", {}).get("plans", []):
+        plan = summary(p["plan"])
+        if plan is None or plan.get("status") != "ok":
+            continue
+        ex = summary(p["execute"]) if p.get("execute") else None
+        c = cases.setdefault(plan["case"], {})
+        for key in ("sinkhorn_initial_state", "sinkhorn_initial_trajectory", "sinkhorn_optimal", "rollouts"):
+            if isinstance(plan.get(key), (int, float)):
+                c.setdefault(key, []).append(plan[key])
+        for key in ("sinkhorn_executed_initial", "sinkhorn_executed_optimal"):
+            if ex and isinstance(ex.get(key), (int, float)):
+                c.setdefault(key, []).append(ex[key])
+    if not cases:
+        return "No plans."
+    rows = ["| case | S(target, initial state) | initial trajectory, predicted | initial trajectory, executed | "
+            "optimum, predicted | optimum, executed | predicted optimum / initial | executed optimum better | "
+            "rollouts per seed |", "|---|---|---|---|---|---|---|---|---|"]
+    for case in sorted(cases):
+        c = cases[case]
+        g = lambda k: c.get(k, [])
+        ratio = "–"
+        if g("sinkhorn_optimal") and g("sinkhorn_initial_trajectory"):
+            ratio = "%.3f" % (statistics.mean(g("sinkhorn_optimal")) / statistics.mean(g("sinkhorn_initial_trajectory")))
+        better = "–"
+        if g("sinkhorn_executed_optimal") and g("sinkhorn_executed_initial"):
+            better = "yes" if statistics.mean(g("sinkhorn_executed_optimal")) < statistics.mean(
+                g("sinkhorn_executed_initial")) else "no"
+        rollouts = "%d" % max(g("rollouts")) if g("rollouts") else "–"
+        rows.append("| %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
+            case, mean_std(g("sinkhorn_initial_state")), mean_std(g("sinkhorn_initial_trajectory")),
+            mean_std(g("sinkhorn_executed_initial")), mean_std(g("sinkhorn_optimal")),
+            mean_std(g("sinkhorn_executed_optimal")), ratio, better, rollouts))
+    return "\n".join(rows)
+
+
+def copy_evidence(study, run, dest):
+    os.makedirs(dest, exist_ok=True)
+    for name in ("run.json", "study.yaml", "overrides.txt", "report.html"):
+        if os.path.exists(os.path.join(study, name)):
+            shutil.copy2(os.path.join(study, name), os.path.join(dest, name))
+    folders = []
+    for s in run["stages"].values():
+        folders += s.get("paths", [])
+    for folder in folders:
+        src = os.path.join(folder, "summary.json")
+        if not os.path.exists(src):
+            continue
+        stage, job = os.path.basename(os.path.dirname(folder)), os.path.basename(folder)
+        os.makedirs(os.path.join(dest, "store", stage, job), exist_ok=True)
+        shutil.copy2(src, os.path.join(dest, "store", stage, job, "summary.json"))
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("study", help="OUT/studies/NAME, the folder holding run.json")
+    parser.add_argument("--copy", help="copy the record, report and stage summaries here")
+    args = parser.parse_args()
+    path = os.path.join(args.study, "run.json")
+    if not os.path.exists(path):
+        print("study_tables: %s does not exist (give OUT/studies/NAME of a finished run)" % path, file=sys.stderr)
+        return 2
+    run = load(path)
+    prov = run.get("provenance", {})
+    print("Study `%s` (config `%s`), commit %s, %s threads, seed %s.\n" % (
+        run.get("study"), run.get("config"), prov.get("commit"), prov.get("threads"), prov.get("seed")))
+    print("### Wall time per stage\n\n" + stage_table(run) + "\n")
+    for split in ("test", "valid"):
+        print("### Rollouts on the %s trajectories\n\n" % split + model_table(run, split) + "\n")
+    print("### Table I\n\n" + table_one(run) + "\n")
+    if args.copy:
+        copy_evidence(args.study, run, args.copy)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
