@@ -26,10 +26,12 @@ dataset:
   test: 4
   targets: 4
   seed: 1
-# The best recipe of studies/recipe/ so far (bench/README.md, "Training recipe"; its
-# select.yaml base): 16,000 steps of minibatch 2, Adam at 3e-4 held for half of them,
-# then x0.93 every 200 steps, training noise 1e-4 m/frame, rollouts clamped to the scene,
-# and the weights of the best of 16 validation records (4 rollouts each) kept.
+# The best recipe of studies/recipe/ (bench/README.md, "Training recipe"; l2.yaml's
+# learning_rate=0.001): 16,000 steps of minibatch 2, Adam at 1e-3 held for half of them,
+# then x0.93 every 200 steps, the mean squared error of the normalised accelerations
+# (DeepMind's GNS; the paper's L1 scored 0.0059 on test against this 0.0053), training noise
+# 1e-4 m/frame, rollouts clamped to the scene, and the weights of the best of 16 validation
+# records (4 rollouts each) kept.
 sweep:
   mode: one_at_a_time
   base:
@@ -43,10 +45,11 @@ sweep:
       clamp_to_bounds: true
     train:
       loss: granular
+      loss_norm: l2
       steps: 16000
       steps_per_epoch: 200
       batch: 2
-      learning_rate: 0.0003
+      learning_rate: 0.001
       noise_std: 0.0001
       constant_epochs: 40
       decay: 0.93
