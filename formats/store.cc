@@ -3,6 +3,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <cstdio>
 #include <filesystem>
@@ -27,6 +28,21 @@ std::string ContentHash(const std::vector<std::string>& parts) {
   char text[17];
   std::snprintf(text, sizeof(text), "%016llx", static_cast<unsigned long long>(hash));
   return text;
+}
+
+double StoredJobSeconds(const std::string& folder) {
+  std::ifstream log(fs::path(folder) / "job.log");
+  double seconds = std::nan("");
+  std::string line;
+  while (std::getline(log, line)) {
+    const size_t end = line.find(" end status ");
+    const size_t after = line.rfind(" after ");
+    if (end == std::string::npos || after == std::string::npos || after < end) continue;
+    char* stop = nullptr;
+    const double value = std::strtod(line.c_str() + after + 7, &stop);
+    if (stop != line.c_str() + after + 7 && std::string(stop) == " s") seconds = value;
+  }
+  return seconds;
 }
 
 Store::Store(std::string root) : root_(std::move(root)) {}

@@ -14,6 +14,11 @@ constexpr int kStoreSchemaVersion = 1;  // part of every hash: a new layout, new
 // 64-bit FNV-1a of the parts (each terminated), as 16 hex digits.
 std::string ContentHash(const std::vector<std::string>& parts);
 
+// The wall time in seconds the executor measured for the job whose folder this is: the
+// number of the last "<time> end status <status> after <seconds> s" line of its job.log
+// (the executor appends it when the job returns). NaN when the log has none.
+double StoredJobSeconds(const std::string& folder);
+
 class Store {
  public:
   explicit Store(std::string root);  // <out>/store

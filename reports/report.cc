@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "formats/store.h"
 #include "reports/render.h"
 #include "reports/report_files.h"
 
@@ -239,20 +240,35 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
           " build; CPU " + Escape(provenance.value("cpu", std::string())) + "; threads " +
           std::to_string(provenance.value("threads", 0)) + ".</p>\n";
   body += "<details><summary>Resolved config</summary><pre>" + Escape(Read(folder / "study.yaml")) + "</pre></details>\n";
-  body += "<table><tr><th>stage</th><th>jobs</th><th>from the store</th><th>ok</th><th>failed</th><th>errors</th><th>wall time (s)</th></tr>\n";
+  // From the stored jobs, not from this invocation (run.json says what the last run did),
+  // so that a second run which does no work writes the same report.
+  body += "<table><tr><th>stage</th><th>jobs</th><th>ok</th><th>failed</th><th>not stored</th><th>compute time "
+          "(s, the jobs' own wall times summed)</th></tr>\n";
   std::string failures;
   for (auto& [stage, report] : run["stages"].items()) {
-    body += "<tr><td>" + Escape(stage) + "</td><td>" + std::to_string(report.value("jobs", 0)) + "</td><td>" +
-            std::to_string(report.value("skipped", 0)) + "</td><td>" + std::to_string(report.value("ok", 0)) + "</td><td>" +
-            std::to_string(report.value("failed", 0)) + "</td><td>" + std::to_string(report.value("errors", 0)) +
-            "</td><td>" + Number(report["seconds"]) + "</td></tr>\n";
+    int ok = 0, failed = 0, missing = 0;
+    double seconds = 0;
+    bool timed = false;
     for (auto& path : report["paths"]) {
-      json summary = ReadJsonOrNull(fs::path(path.get<std::string>()) / "summary.json");
-      if (!summary.is_null() && summary.value("status", "") == "failed") {
-        failures += "<li>" + Escape(stage) + " <code>" + Escape(fs::path(path.get<std::string>()).filename().string()) +
+      const std::string folder = path.get<std::string>();
+      json summary = ReadJsonOrNull(fs::path(folder) / "summary.json");
+      if (summary.is_null()) {
+        ++missing;
+        continue;
+      }
+      const double job_seconds = StoredJobSeconds(folder);
+      if (std::isfinite(job_seconds)) seconds += job_seconds, timed = true;
+      if (summary.value("status", "") == "failed") {
+        ++failed;
+        failures += "<li>" + Escape(stage) + " <code>" + Escape(fs::path(folder).filename().string()) +
                     "</code>: " + Escape(summary.value("reason", std::string())) + "</li>\n";
+      } else {
+        ++ok;
       }
     }
+    body += "<tr><td>" + Escape(stage) + "</td><td>" + std::to_string(report.value("jobs", 0)) + "</td><td>" +
+            std::to_string(ok) + "</td><td>" + std::to_string(failed) + "</td><td>" + std::to_string(missing) +
+            "</td><td>" + (timed ? Number(seconds) : std::string("–")) + "</td></tr>\n";
   }
   body += "</table>\n";
   body += failures.empty() ? "<p>No job failed.</p>\n" : "<p>Failed jobs:</p><ul class=\"failures\">\n" + failures + "</ul>\n";

@@ -132,7 +132,8 @@ StageReport RunStage(const std::string& stage, const std::vector<StageJob>& jobs
         status = nlohmann::json::parse(summary).value("status", "ok");
         if (status != "ok") message = job.label + ": " + nlohmann::json::parse(summary).value("reason", "");
         {
-          // Appended: the job may have written its own progress lines in between.
+          // Appended: the job may have written its own progress lines in between. The
+          // report reads the job's wall time from this line (StoredJobSeconds).
           std::ofstream log(log_path.string(), std::ios::app);
           log << Now() << " end status " << status << " after "
               << std::chrono::duration<double>(Clock::now() - job_start).count() << " s\n";

@@ -148,6 +148,25 @@ def table_one(run):
     return "\n".join(rows)
 
 
+def timing_table(run):
+    rows = ["| model | GNS ms per rollout step (median over test rollouts) | MPM ms per frame, same trajectories | "
+            "MPM / GNS | GNS threads | MPM threads |", "|---|---|---|---|---|---|"]
+    for m in run["sweep"]["models"]:
+        e = summary(m["evaluate"])
+        if e is None or e.get("status") != "ok" or "test" not in e.get("splits", {}):
+            continue
+        s = e["splits"]["test"]
+        gns = [t["gns_seconds_per_step"] for t in s["per_trajectory"] if t.get("gns_seconds_per_step")]
+        mpm = [t["mpm_seconds_per_frame"] for t in s["per_trajectory"] if t.get("mpm_seconds_per_frame")]
+        if not gns or not mpm:
+            continue
+        g, p = statistics.median(gns), statistics.median(mpm)
+        rows.append("| %s | %.2f | %.2f | %.2f | %s | %s |" % (m["name"], 1e3 * g, 1e3 * p, p / g,
+                                                            e.get("provenance", {}).get("threads", "–"),
+                                                            e.get("mpm_threads", "–")))
+    return "\n".join(rows)
+
+
 def copy_evidence(study, run, dest):
     os.makedirs(dest, exist_ok=True)
     for name in ("run.json", "study.yaml", "overrides.txt", "report.html"):
@@ -182,6 +201,7 @@ def main():
     for split in ("test", "valid"):
         print("### Rollouts on the %s trajectories\n\n" % split + model_table(run, split) + "\n")
     print("### Table I\n\n" + table_one(run) + "\n")
+    print("### A GNS step against an MPM frame\n\n" + timing_table(run) + "\n")
     if args.copy:
         copy_evidence(args.study, run, args.copy)
     return 0

@@ -4,15 +4,17 @@
 #include <unistd.h>
 
 #include <chrono>
-#include <regex>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <thread>
 
 #include <gtest/gtest.h>
 
 #include "formats/dataset.h"
 #include "formats/npy.h"
+#include "formats/store.h"
 #include "metrics/sinkhorn.h"
 #include "models/gns/evaluate.h"
 #include "tests/test_util.h"
@@ -41,10 +43,21 @@ TEST_F(RunTest, ASecondRunOfTheSameStudyDoesNoWork) {
   testing::Outcome first = Run("--threads 1 run " + Study() + " --out " + out + kTiny);
   ASSERT_EQ(first.exit_code, 0) << first.err;
   EXPECT_NE(first.err.find("simulate: 9 jobs, 0 already in the store, 9 ok"), std::string::npos) << first.err;
+  const auto read = [](const fs::path& path) {
+    std::ifstream in(path);
+    return std::string((std::istreambuf_iterator<char>(in)), {});
+  };
+  const std::string first_report = read(fs::path(out) / "studies/smoke/report.html");
   testing::Outcome second = Run("--threads 1 run " + Study() + " --out " + out + kTiny);
   ASSERT_EQ(second.exit_code, 0) << second.err;
   EXPECT_NE(second.err.find("simulate: 9 jobs, 9 already in the store, 0 ok"), std::string::npos) << second.err;
   EXPECT_NE(second.err.find("dataset: 1 jobs, 1 already in the store, 0 ok"), std::string::npos) << second.err;
+  // The report is drawn from the stored jobs, not from the invocation: the same bytes, and
+  // each job's compute time is the wall time its executor logged.
+  EXPECT_FALSE(first_report.empty());
+  EXPECT_TRUE(read(fs::path(out) / "studies/smoke/report.html") == first_report) << "the second run's report differs";
+  const double dataset_seconds = StoredJobSeconds((fs::path(out) / "studies/smoke/dataset").string());
+  EXPECT_TRUE(std::isfinite(dataset_seconds) && dataset_seconds >= 0) << dataset_seconds;
   // The dataset the study links to holds every split and the metadata.
   for (const char* file : {"train.h5", "valid.h5", "test.h5", "targets.h5", "metadata.json", "summary.json", "job.log"}) {
     EXPECT_TRUE(fs::exists(fs::path(out) / "studies/smoke/dataset" / file)) << file;
