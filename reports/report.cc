@@ -155,11 +155,9 @@ std::string BaselineTable(const json& run, const json& baselines) {
     std::snprintf(text, sizeof(text), "<td>%.3g</td>", v.get<double>() / cheapest);
     return std::string(text);
   };
-  double coarse = -1;
   for (auto& [name, baseline] : baselines.items()) {
     const json& test = baseline["splits"]["test"];
     html += "<tr><td>baseline " + Escape(name) + "</td>" + SplitCells(test) + ratio(test["mean_sinkhorn"]) + "</tr>\n";
-    if (name == "mpm_coarse" && test["mean_sinkhorn"].is_number()) coarse = test["mean_sinkhorn"].get<double>();
   }
   std::string notes;
   if (run.contains("sweep")) {
@@ -181,11 +179,19 @@ std::string BaselineTable(const json& run, const json& baselines) {
                                        : "the learned simulator does NOT beat the cheap predictions");
           notes += text;
         }
-        if (coarse >= 0 && coarse < gns) {
+        // The coarse MPM against the base GNS on every scored split, not only the table's.
+        for (const char* split : {"test", "valid"}) {
+          if (!baselines.contains("mpm_coarse") || !baselines["mpm_coarse"]["splits"].contains(split) ||
+              !e["splits"].contains(split)) {
+            continue;
+          }
+          const json& c = baselines["mpm_coarse"]["splits"][split]["mean_sinkhorn"];
+          const json& g = e["splits"][split]["mean_sinkhorn"];
+          if (!c.is_number() || !g.is_number() || c.get<double>() >= g.get<double>()) continue;
           std::snprintf(text, sizeof(text),
                         "<p class=\"verdict\">The coarse MPM (twice the grid spacing) is better than the base GNS on "
-                        "test: %.3g against %.3g.</p>\n",
-                        coarse, gns);
+                        "the %s split: %.3g against %.3g.</p>\n",
+                        split, c.get<double>(), g.get<double>());
           notes += text;
         }
       }

@@ -11,6 +11,7 @@
 #include <thread>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "formats/dataset.h"
 #include "formats/npy.h"
@@ -56,6 +57,19 @@ TEST_F(RunTest, ASecondRunOfTheSameStudyDoesNoWork) {
   // each job's compute time is the wall time its executor logged.
   EXPECT_FALSE(first_report.empty());
   EXPECT_TRUE(read(fs::path(out) / "studies/smoke/report.html") == first_report) << "the second run's report differs";
+  // Where the coarse MPM beats the base GNS on a split, and only there, the report says so.
+  const auto run = nlohmann::json::parse(read(fs::path(out) / "studies/smoke/run.json"));
+  const auto baselines = nlohmann::json::parse(read(fs::path(run["baseline"].get<std::string>()) / "summary.json"));
+  const auto base = nlohmann::json::parse(
+      read(fs::path(run["sweep"]["models"][0]["evaluate"].get<std::string>()) / "summary.json"));
+  for (const char* split : {"test", "valid"}) {
+    const auto& coarse = baselines["baselines"]["mpm_coarse"]["splits"][split]["mean_sinkhorn"];
+    const auto& gns = base["splits"][split]["mean_sinkhorn"];
+    ASSERT_TRUE(coarse.is_number() && gns.is_number()) << split;
+    const bool said = first_report.find(std::string("better than the base GNS on the ") + split + " split") !=
+                      std::string::npos;
+    EXPECT_EQ(said, coarse.get<double>() < gns.get<double>()) << split << ": " << coarse << " against " << gns;
+  }
   const double dataset_seconds = StoredJobSeconds((fs::path(out) / "studies/smoke/dataset").string());
   EXPECT_TRUE(std::isfinite(dataset_seconds) && dataset_seconds >= 0) << dataset_seconds;
   // The dataset the study links to holds every split and the metadata.
