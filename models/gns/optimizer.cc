@@ -25,9 +25,11 @@ void ForEachBlock(MlpParameters<float>* network, const MlpParameters<float>& gra
 
 }  // namespace
 
-template <class T>
-T L1Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std::vector<char>& mask,
-         MatrixRows<T>* gradient) {
+// The mean of `term(error)` over the entries of the masked rows, with the gradient
+// `slope(error) / count` of each entry; shared by the L1 and L2 losses.
+template <class T, class Term, class Slope>
+T MaskedMeanLoss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std::vector<char>& mask,
+                 MatrixRows<T>* gradient, const Term& term, const Slope& slope) {
   GRAIN_CHECK(prediction.rows() == target.rows() && prediction.cols() == target.cols());
   GRAIN_CHECK(static_cast<Eigen::Index>(mask.size()) == prediction.rows());
   *gradient = MatrixRows<T>::Zero(prediction.rows(), prediction.cols());
@@ -40,33 +42,26 @@ T L1Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std
     if (!mask[i]) continue;
     for (Eigen::Index d = 0; d < prediction.cols(); ++d) {
       const T error = prediction(i, d) - target(i, d);
-      loss += std::abs(error);
-      (*gradient)(i, d) = error > 0 ? scale : error < 0 ? -scale : T(0);
+      loss += term(error);
+      (*gradient)(i, d) = slope(error) * scale;
     }
   }
   return loss * scale;
 }
 
 template <class T>
+T L1Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std::vector<char>& mask,
+         MatrixRows<T>* gradient) {
+  return MaskedMeanLoss(
+      prediction, target, mask, gradient, [](T e) { return std::abs(e); },
+      [](T e) { return e > 0 ? T(1) : e < 0 ? T(-1) : T(0); });
+}
+
+template <class T>
 T L2Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std::vector<char>& mask,
          MatrixRows<T>* gradient) {
-  GRAIN_CHECK(prediction.rows() == target.rows() && prediction.cols() == target.cols());
-  GRAIN_CHECK(static_cast<Eigen::Index>(mask.size()) == prediction.rows());
-  *gradient = MatrixRows<T>::Zero(prediction.rows(), prediction.cols());
-  long long count = 0;
-  for (char m : mask) count += m != 0;
-  if (count == 0) return T(0);
-  const T scale = T(1) / static_cast<T>(count * prediction.cols());
-  T loss = 0;
-  for (Eigen::Index i = 0; i < prediction.rows(); ++i) {
-    if (!mask[i]) continue;
-    for (Eigen::Index d = 0; d < prediction.cols(); ++d) {
-      const T error = prediction(i, d) - target(i, d);
-      loss += error * error;
-      (*gradient)(i, d) = 2 * error * scale;
-    }
-  }
-  return loss * scale;
+  return MaskedMeanLoss(
+      prediction, target, mask, gradient, [](T e) { return e * e; }, [](T e) { return 2 * e; });
 }
 
 double LearningRate(double rate, int constant_epochs, double decay, int epoch) {

@@ -170,8 +170,12 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
     const int done = epoch + 1;
     if (!valid.empty() && (done % config.validate_every == 0 || done == epochs)) {
       // With weight averaging, validation scores the averaged weights (the ones kept).
-      LearnedSimulator scored = *model;
-      if (average) scored.network = average->Averaged();
+      std::optional<LearnedSimulator> averaged;
+      if (average) {
+        averaged = *model;
+        averaged->network = average->Averaged();
+      }
+      const LearnedSimulator& scored = averaged ? *averaged : *model;
       result.validation.push_back(Validate(scored, valid, config, done));
       const double score = result.validation.back().rollout_mean_sinkhorn;
       if (config.keep == "best_validation" && std::isfinite(score) && score < best_score) {
