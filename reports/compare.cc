@@ -87,18 +87,6 @@ StudyMetrics Collect(const std::string& folder) {
 
 std::string Read(const std::string& path) { return ReadWholeFile(path); }
 
-double ToleranceOf(const std::string& name, const std::map<std::string, double>& tolerances) {
-  size_t best = 0;
-  double tolerance = tolerances.count("default") ? tolerances.at("default") : 0.10;
-  for (auto& [key, value] : tolerances) {
-    if (key != "default" && name.rfind(key, 0) == 0 && key.size() > best) {
-      best = key.size();
-      tolerance = value;
-    }
-  }
-  return tolerance;
-}
-
 constexpr double kAbsoluteFloor = 1e-12;
 
 std::string Escape(const std::string& text) { return EscapeHtml(text); }
@@ -110,6 +98,23 @@ std::string Format(const char* format, double value) {
 }
 
 }  // namespace
+
+double ToleranceOf(const std::string& name, const std::map<std::string, double>& tolerances) {
+  size_t best = 0;
+  double tolerance = tolerances.count("default") ? tolerances.at("default") : 0.10;
+  for (auto& [key, value] : tolerances) {
+    if (key == "default" || key.empty() || key.size() <= best) continue;
+    // Whole '/'-separated segments only: "evaluate/K=1" covers "evaluate/K=1/test/..." but
+    // not "evaluate/K=10/...".
+    const bool segments = name.compare(0, key.size(), key) == 0 &&
+                          (name.size() == key.size() || name[key.size()] == '/' || key.back() == '/');
+    if (segments) {
+      best = key.size();
+      tolerance = value;
+    }
+  }
+  return tolerance;
+}
 
 std::map<std::string, double> ReadTolerances(const std::string& path) {
   std::map<std::string, double> out;

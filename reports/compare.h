@@ -21,10 +21,15 @@ struct Comparison {
   std::vector<std::string> regressions;  // names of the metrics worse than their tolerance
 };
 
-// Per-metric relative tolerances: the longest key that is a metric's name or a prefix of it
-// ending at a '/' wins; "default" applies otherwise (10 % unless given). Read from a YAML or
+// Per-metric relative tolerances: the longest key that is a metric's name or its leading
+// '/'-separated segments wins (ToleranceOf); "default" applies otherwise (10 % unless given). Read from a YAML or
 // JSON mapping of name -> tolerance. Throws UserError for a bad file.
 std::map<std::string, double> ReadTolerances(const std::string& path);
+
+// The tolerance of metric `name`: that of the longest key equal to the name or to its first
+// '/'-separated segments ("evaluate/K=1" covers "evaluate/K=1/test/mean_sinkhorn", not
+// "evaluate/K=10/test/mean_sinkhorn"), else "default", else 10 %.
+double ToleranceOf(const std::string& name, const std::map<std::string, double>& tolerances);
 
 // Compares the studies' metrics (lower is better: Sinkhorn divergences, W2, diverged
 // rollouts; a change within 1e-12 absolute is no change) and writes
