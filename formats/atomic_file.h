@@ -1,5 +1,6 @@
 #pragma once
-// Files written whole or not at all: write to TemporaryPath(path), then CommitFile.
+// Files written whole or not at all: write to TemporaryPath(path), then CommitFile; or, for
+// text, WriteFileAtomically. And the one whole-file read.
 #include <string>
 
 namespace grain {
@@ -10,5 +11,12 @@ std::string TemporaryPath(const std::string& path);
 // Moves the fully written `temporary` onto `path`: a reader sees the old file or the new
 // one, never half of it. On failure removes `temporary` and throws UserError naming `path`.
 void CommitFile(const std::string& temporary, const std::string& path);
+
+// Writes `bytes` to `path` whole or not at all; on failure removes the temporary file and
+// throws UserError naming `path`.
+void WriteFileAtomically(const std::string& path, const std::string& bytes);
+
+// The bytes of `path`; "" when it cannot be read.
+std::string ReadWholeFile(const std::string& path);
 
 }  // namespace grain

@@ -206,24 +206,14 @@ void WriteMetadata(const std::string& path, const DatasetMetadata& metadata) {
   out["acc_std"] = ToJson(metadata.statistics.acc_std);
   const nlohmann::ordered_json extra = nlohmann::ordered_json::parse(metadata.extra_json);
   for (const auto& [key, value] : extra.items()) out[key] = value;
-  const std::string temporary = TemporaryPath(path);
-  {
-    std::ofstream file(temporary);
-    file << out.dump(1) << "\n";
-    file.close();
-    if (!file) throw UserError(path + ": cannot write the metadata");
-  }
-  CommitFile(temporary, path);
+  WriteFileAtomically(path, out.dump(1) + "\n");
 }
 
 DatasetMetadata ReadMetadata(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw UserError(path + ": no such metadata file");
-  std::stringstream text;
-  text << in.rdbuf();
+  if (!std::ifstream(path)) throw UserError(path + ": no such metadata file");
   nlohmann::json value;
   try {
-    value = nlohmann::json::parse(text.str());
+    value = nlohmann::json::parse(ReadWholeFile(path));
   } catch (const nlohmann::json::exception& e) {
     throw UserError(path + ": not valid JSON: " + e.what());
   }

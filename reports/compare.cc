@@ -9,6 +9,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "common/error.h"
+#include "formats/records.h"
 #include "reports/report_files.h"
 
 namespace grain {
@@ -26,33 +27,30 @@ struct StudyMetrics {
 };
 
 StudyMetrics Collect(const std::string& folder) {
-  json run = ReadJson(fs::path(folder) / "run.json");
-  if (run.is_null()) throw UserError(folder + ": not a study folder (no readable run.json)");
+  const StudyRecord run = ReadStudyRecord(folder);
   StudyMetrics m;
   const auto put = [&](const std::string& name, const json& v) {
     if (v.is_number()) m.values[name] = v.get<double>();
   };
-  if (run.contains("sweep")) {
-    for (auto& model : run["sweep"]["models"]) {
-      const std::string name = model.value("name", std::string());
-      json e = ReadJson(fs::path(model["evaluate"].get<std::string>()) / "summary.json");
-      if (e.is_null() || !e.contains("splits")) continue;
-      for (auto& [split, values] : e["splits"].items()) {
-        for (const char* key : {"mean_sinkhorn", "final_sinkhorn", "final_w2"}) {
-          put("evaluate/" + name + "/" + split + "/" + key, values[key]);
-        }
-        // Rollouts that diverged: lower is better too, and a mean over fewer rollouts must
-        // not pass for an improvement.
-        if (values["trajectories"].is_number() && values["ok"].is_number()) {
-          put("evaluate/" + name + "/" + split + "/diverged", values["trajectories"].get<double>() - values["ok"].get<double>());
-        }
+  for (const ModelRecord& model : run.models) {
+    const std::string& name = model.name;
+    json e = ReadJson(fs::path(model.evaluate) / "summary.json");
+    if (e.is_null() || !e.contains("splits")) continue;
+    for (auto& [split, values] : e["splits"].items()) {
+      for (const char* key : {"mean_sinkhorn", "final_sinkhorn", "final_w2"}) {
+        put("evaluate/" + name + "/" + split + "/" + key, values[key]);
+      }
+      // Rollouts that diverged: lower is better too, and a mean over fewer rollouts must
+      // not pass for an improvement.
+      if (values["trajectories"].is_number() && values["ok"].is_number()) {
+        put("evaluate/" + name + "/" + split + "/diverged", values["trajectories"].get<double>() - values["ok"].get<double>());
       }
     }
   }
   // The baselines (issue 10), compared like any metric: a change in one means the data or
   // the simulator changed under the models.
-  if (run.contains("baseline")) {
-    json b = ReadJson(fs::path(run["baseline"].get<std::string>()) / "summary.json");
+  if (!run.baseline.empty()) {
+    json b = ReadJson(fs::path(run.baseline) / "summary.json");
     if (!b.is_null() && b.contains("baselines")) {
       for (auto& [name, baseline] : b["baselines"].items()) {
         for (auto& [split, values] : baseline["splits"].items()) {
@@ -63,18 +61,15 @@ StudyMetrics Collect(const std::string& folder) {
       }
     }
   }
-  if (run.contains("planning")) {
-    for (auto& p : run["planning"]["plans"]) {
-      const std::string label = p.value("label", std::string());
-      json plan = ReadJson(fs::path(p["plan"].get<std::string>()) / "summary.json");
-      json executed = ReadJson(fs::path(p["execute"].get<std::string>()) / "summary.json");
-      if (!plan.is_null()) put("plan/" + label + "/sinkhorn_optimal", plan["sinkhorn_optimal"]);
-      if (!executed.is_null()) put("plan/" + label + "/sinkhorn_executed_optimal", executed["sinkhorn_executed_optimal"]);
-    }
+  for (const PlanEntry& p : run.plans) {
+    json plan = ReadJson(fs::path(p.plan) / "summary.json");
+    json executed = ReadJson(fs::path(p.execute) / "summary.json");
+    if (!plan.is_null()) put("plan/" + p.label + "/sinkhorn_optimal", plan["sinkhorn_optimal"]);
+    if (!executed.is_null()) put("plan/" + p.label + "/sinkhorn_executed_optimal", executed["sinkhorn_executed_optimal"]);
   }
-  if (run.contains("stages") && run["stages"].contains("render")) {
-    for (auto& path : run["stages"]["render"]["paths"]) {
-      const fs::path dir = path.get<std::string>();
+  if (const StageRecord* render = run.Stage("render")) {
+    for (const std::string& path : render->paths) {
+      const fs::path dir = path;
       json r = ReadJson(dir / "summary.json");
       if (r.is_null() || !r.contains("images")) continue;
       for (auto& [key, file] : r["images"].items()) {
@@ -197,7 +192,7 @@ Comparison CompareStudies(const std::string& base, const std::string& now, const
   html += "</body></html>\n";
   fs::create_directories(out);
   const std::string target = (fs::path(out) / "compare.html").string();
-  WriteHtml(target, html);
+  WriteFileAtomically(target, html);
 
   return comparison;
 }

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "formats/records.h"
 #include "formats/store.h"
 #include "reports/render.h"
 #include "reports/report_files.h"
@@ -137,7 +138,7 @@ std::string SplitCells(const json& split) {
 
 // Every model and every baseline on the test split, and what they say (issue 10): the
 // learned simulator is worth something where it beats the cheap predictions.
-std::string BaselineTable(const json& run, const json& baselines) {
+std::string BaselineTable(const StudyRecord& run, const json& baselines) {
   if (baselines.empty()) return "";
   std::string html =
       "<h3>Against the baselines (test split)</h3>\n<table class=\"baselines\"><tr><th>prediction</th><th>mean "
@@ -160,14 +161,14 @@ std::string BaselineTable(const json& run, const json& baselines) {
     html += "<tr><td>baseline " + Escape(name) + "</td>" + SplitCells(test) + ratio(test["mean_sinkhorn"]) + "</tr>\n";
   }
   std::string notes;
-  if (run.contains("sweep")) {
-    for (auto& model : run["sweep"]["models"]) {
-      json e = ReadJsonOrNull(fs::path(model["evaluate"].get<std::string>()) / "summary.json");
+  {
+    for (const ModelRecord& model : run.models) {
+      json e = ReadJsonOrNull(fs::path(model.evaluate) / "summary.json");
       if (e.is_null() || !e.contains("splits")) continue;
       const json& test = e["splits"]["test"];
-      const std::string name = model.value("name", std::string());
+      const std::string& name = model.name;
       html += "<tr><td>GNS " + Escape(name) + "</td>" + SplitCells(test) + ratio(test["mean_sinkhorn"]) + "</tr>\n";
-      if (model["axes"].empty() && test["mean_sinkhorn"].is_number()) {
+      if (model.axes.empty() && test["mean_sinkhorn"].is_number()) {
         const double gns = test["mean_sinkhorn"].get<double>();
         char text[400];
         if (cheapest > 0) {
@@ -222,10 +223,7 @@ void WriteStudyReport(const std::string& study_folder, const std::string& web_as
 namespace {
 void WriteReport(const std::string& study_folder, const std::string& web_assets) {
   const fs::path folder(study_folder);
-  json run = ReadJsonOrNull(folder / "run.json");
-  if (run.is_null()) {
-    throw UserError(study_folder + ": not a study folder (it has no readable run.json; grain run writes one)");
-  }
+  const StudyRecord run = ReadStudyRecord(study_folder);
   std::string scripts;
   for (const char* file : {"vega/build/vega.min.js", "vega-lite/build/vega-lite.min.js", "vega-embed/build/vega-embed.min.js"}) {
     const fs::path path = fs::path(web_assets) / file;
@@ -236,27 +234,25 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
   }
   Charts charts;
   std::string body;
-  json& provenance = run["provenance"];
+  const Provenance& provenance = run.provenance;
 
   // 1. What ran.
-  body += "<h2>1. What ran</h2>\n<p>Study <b>" + Escape(run.value("study", std::string())) + "</b>, config " +
-          Escape(run.value("config", std::string())) + ".</p>\n";
-  body += "<p>grain " + Escape(provenance.value("version", std::string())) + ", commit <code>" +
-          Escape(provenance.value("commit", std::string())) + "</code>, " + Escape(provenance.value("build_type", std::string())) +
-          " build; CPU " + Escape(provenance.value("cpu", std::string())) + "; threads " +
-          std::to_string(provenance.value("threads", 0)) + ".</p>\n";
+  body += "<h2>1. What ran</h2>\n<p>Study <b>" + Escape(run.study) + "</b>, config " + Escape(run.config) + ".</p>\n";
+  body += "<p>grain " + Escape(provenance.version) + ", commit <code>" + Escape(provenance.commit) + "</code>, " +
+          Escape(provenance.build_type) + " build; CPU " + Escape(provenance.cpu) + "; threads " +
+          std::to_string(provenance.threads) + ".</p>\n";
   body += "<details><summary>Resolved config</summary><pre>" + Escape(Read(folder / "study.yaml")) + "</pre></details>\n";
   // From the stored jobs, not from this invocation (run.json says what the last run did),
   // so that a second run which does no work writes the same report.
   body += "<table><tr><th>stage</th><th>jobs</th><th>ok</th><th>failed</th><th>not stored</th><th>compute time "
           "(s, the jobs' own wall times summed)</th></tr>\n";
   std::string failures;
-  for (auto& [stage, report] : run["stages"].items()) {
+  for (const StageRecord& report : run.stages) {
+    const std::string& stage = report.name;
     int ok = 0, failed = 0, missing = 0;
     double seconds = 0;
     bool timed = false;
-    for (auto& path : report["paths"]) {
-      const std::string folder = path.get<std::string>();
+    for (const std::string& folder : report.paths) {
       json summary = ReadJsonOrNull(fs::path(folder) / "summary.json");
       if (summary.is_null()) {
         ++missing;
@@ -272,7 +268,7 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
         ++ok;
       }
     }
-    body += "<tr><td>" + Escape(stage) + "</td><td>" + std::to_string(report.value("jobs", 0)) + "</td><td>" +
+    body += "<tr><td>" + Escape(stage) + "</td><td>" + std::to_string(report.jobs) + "</td><td>" +
             std::to_string(ok) + "</td><td>" + std::to_string(failed) + "</td><td>" + std::to_string(missing) +
             "</td><td>" + (timed ? Number(seconds) : std::string("–")) + "</td></tr>\n";
   }
@@ -285,16 +281,16 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
   std::string pictures;
   // The baselines (issue 10): name -> its summary (splits with the evaluate stage's keys).
   json baselines = json::object();
-  if (run.contains("baseline")) {
-    json b = ReadJsonOrNull(fs::path(run["baseline"].get<std::string>()) / "summary.json");
+  if (!run.baseline.empty()) {
+    json b = ReadJsonOrNull(fs::path(run.baseline) / "summary.json");
     if (!b.is_null() && b.contains("baselines")) baselines = b["baselines"];
   }
-  if (run.contains("sweep")) {
-    for (auto& model : run["sweep"]["models"]) {
-      const std::string name = model.value("name", std::string());
-      const json axes = model["axes"];
-      const std::string axis = axes.empty() ? "base" : axes.front().get<std::string>();
-      json trained = ReadJsonOrNull(fs::path(model["train"].get<std::string>()) / "summary.json");
+  {
+    for (const ModelRecord& model : run.models) {
+      const std::string& name = model.name;
+      const std::vector<std::string>& axes = model.axes;
+      const std::string axis = axes.empty() ? "base" : axes.front();
+      json trained = ReadJsonOrNull(fs::path(model.train) / "summary.json");
       if (!trained.is_null()) {
         int epoch = 0;
         for (auto& l : trained["epoch_loss"]) loss.push_back({{"model", name}, {"epoch", ++epoch}, {"loss", l}});
@@ -302,17 +298,12 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
           validation.push_back({{"model", name}, {"epoch", v["epoch"]}, {"one_step_loss", v["one_step_loss"]}});
         }
       }
-      json evaluated = ReadJsonOrNull(fs::path(model["evaluate"].get<std::string>()) / "summary.json");
+      json evaluated = ReadJsonOrNull(fs::path(model.evaluate) / "summary.json");
       if (evaluated.is_null() || !evaluated.contains("splits")) continue;
       for (auto& t : evaluated["splits"]["test"]["per_trajectory"]) {
         if (t.value("status", "") != "ok") continue;
         // The base belongs to every axis's box plot.
-        std::vector<std::string> in_axes;
-        if (axes.empty()) {
-          for (auto& a : run["sweep"]["axes"]) in_axes.push_back(a.get<std::string>());
-        } else {
-          in_axes.push_back(axis);
-        }
+        const std::vector<std::string> in_axes = axes.empty() ? run.sweep_axes : std::vector<std::string>{axis};
         for (const std::string& a : in_axes) {
           ablation.push_back({{"axis", a}, {"model", name}, {"base", axes.empty()}, {"sinkhorn", t["mean_sinkhorn"]}});
         }
@@ -333,10 +324,7 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
   }
   // Baseline reference values: the mean over the test rollouts of each one's mean S_eps,
   // drawn as a rule in every axis's group; its first test trajectory in the error charts.
-  std::vector<std::string> ablation_axes;
-  if (run.contains("sweep")) {
-    for (auto& a : run["sweep"]["axes"]) ablation_axes.push_back(a.get<std::string>());
-  }
+  std::vector<std::string> ablation_axes = run.sweep_axes;
   if (ablation_axes.empty()) ablation_axes.push_back("base");
   for (auto& [name, baseline] : baselines.items()) {
     const json& test = baseline["splits"]["test"];
@@ -389,10 +377,10 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
   std::map<std::string, std::map<std::string, std::vector<double>>> table;  // case -> column -> values
   json convergence = json::array();
   std::string plan_pictures;
-  if (run.contains("planning")) {
-    for (auto& p : run["planning"]["plans"]) {
-      json plan = ReadJsonOrNull(fs::path(p["plan"].get<std::string>()) / "summary.json");
-      json executed = ReadJsonOrNull(fs::path(p["execute"].get<std::string>()) / "summary.json");
+  {
+    for (const PlanEntry& p : run.plans) {
+      json plan = ReadJsonOrNull(fs::path(p.plan) / "summary.json");
+      json executed = ReadJsonOrNull(fs::path(p.execute) / "summary.json");
       if (plan.is_null() || plan.value("status", "") != "ok") continue;
       const std::string c = plan["case"].dump();
       for (const char* column : {"sinkhorn_initial_state", "sinkhorn_initial_trajectory", "sinkhorn_optimal"}) {
@@ -444,9 +432,9 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
 
   // 4. Qualitative figures (Fig. 4, 6): the render stage's images.
   body += "<h2>4. Final distributions (paper Fig. 4, 6)</h2>\n" + ColourLegend() + "<div class=\"figures\">\n";
-  if (run["stages"].contains("render")) {
-    for (auto& path : run["stages"]["render"]["paths"]) {
-      const fs::path dir = path.get<std::string>();
+  if (const StageRecord* render = run.Stage("render")) {
+    for (const std::string& path : render->paths) {
+      const fs::path dir = path;
       json summary = ReadJsonOrNull(dir / "summary.json");
       if (summary.is_null() || summary.value("status", "") != "ok") continue;
       const std::string what = summary.value("for", dir.filename().string());
@@ -501,7 +489,7 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
   }
 
   std::string html = "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>grain: " +
-                     Escape(run.value("study", std::string())) + "</title>\n<style>body{font-family:sans-serif;"
+                     Escape(run.study) + "</title>\n<style>body{font-family:sans-serif;"
                      "max-width:1200px;margin:auto;padding:1em}table{border-collapse:collapse}td,th{border:1px solid #ccc;"
                      "padding:3px 8px;font-size:90%}img,video{max-width:560px;border:1px solid #ddd}figure{display:inline-block;"
                      "margin:4px}.chart{margin:1em 0}</style>\n";
@@ -522,7 +510,7 @@ document.getElementById('status').textContent='charts '+charts.length+' images '
 </body></html>
 )";
   const fs::path out = folder / "report.html";
-  WriteHtml(out.string(), html);
+  WriteFileAtomically(out.string(), html);
 
 }
 

@@ -8,13 +8,6 @@
 
 namespace grain {
 
-std::string ReadWholeFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
-
 nlohmann::ordered_json ReadJsonOrNull(const std::string& path) {
   std::ifstream in(path);
   if (!in) return nullptr;
@@ -53,16 +46,6 @@ std::string EscapeHtml(const std::string& text) {
     else out += c;
   }
   return out;
-}
-
-void WriteHtml(const std::string& path, const std::string& text) {
-  const std::string temporary = TemporaryPath(path);
-  {
-    std::ofstream file(temporary, std::ios::binary);
-    file << text;
-    if (!file) throw UserError(path + ": cannot write");
-  }
-  CommitFile(temporary, path);
 }
 
 }  // namespace grain

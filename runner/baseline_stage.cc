@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "formats/atomic_file.h"
 #include "common/parallel.h"
 #include "formats/dataset.h"
 #include "models/gns/baselines.h"
@@ -117,7 +118,7 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
       std::vector<TrajectorySpec> kept;
       for (const auto& [spec, simulated] : inputs) {
         if (spec.split != split) continue;
-        const auto sim = nlohmann::json::parse(ReadText((fs::path(simulated) / "summary.json").string()));
+        const auto sim = nlohmann::json::parse(ReadWholeFile((fs::path(simulated) / "summary.json").string()));
         if (sim.value("status", "") == "ok") kept.push_back(spec);
       }
       GRAIN_CHECK(kept.size() == truths.size());

@@ -5,6 +5,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "formats/atomic_file.h"
+
 namespace grain {
 namespace config_internal {
 namespace {
@@ -91,12 +93,10 @@ YAML::Node LoadYamlWithOverrides(const std::string& path, const std::vector<std:
     if (!std::filesystem::is_regular_file(path, error)) {
       throw UserError(path + ": no such config file");
     }
-    std::ifstream in(path);
-    if (!in) throw UserError(path + ": cannot open the config file");
-    std::stringstream text;
-    text << in.rdbuf();
+    if (!std::ifstream(path)) throw UserError(path + ": cannot open the config file");
+    const std::string text = ReadWholeFile(path);
     try {
-      const std::vector<YAML::Node> documents = YAML::LoadAll(text.str());
+      const std::vector<YAML::Node> documents = YAML::LoadAll(text);
       if (documents.size() > 1) {
         throw UserError(path + ": holds " + std::to_string(documents.size()) +
                         " YAML documents (separated by ---); a config is one document");

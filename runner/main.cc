@@ -13,6 +13,7 @@
 
 #include "common/build_info.h"
 #include "common/error.h"
+#include "formats/atomic_file.h"
 #include "common/memory.h"
 #include "common/parallel.h"
 #include "runner/config.h"
@@ -237,7 +238,7 @@ int Main(int argc, char** argv) {
       }
       std::filesystem::create_directories(plan_out);
       const std::string text = RunPlan(file.study, file.planning, planner, plan_inputs, plan_out);
-      std::ofstream(std::filesystem::path(plan_out) / "summary.json") << text << "\n";
+      WriteFileAtomically((std::filesystem::path(plan_out) / "summary.json").string(), text + "\n");
       const auto summary = nlohmann::json::parse(text);
       std::cout << plan_out << "/summary.json: " << summary["status"].get<std::string>()
                 << ", S_eps(target, initial state) " << summary["sinkhorn_initial_state"]
@@ -317,10 +318,7 @@ int Main(int argc, char** argv) {
         std::cout << text << std::flush;
         if (!std::cout) throw UserError("cannot write the config to standard output");
       } else {
-        std::ofstream out(output);
-        out << text;
-        out.close();
-        if (!out) throw UserError(output + ": cannot write the config");
+        WriteFileAtomically(output, text);
       }
       return 0;
     }

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "formats/atomic_file.h"
 #include "formats/dataset.h"
 #include "models/gns/checkpoint.h"
 #include "models/gns/rollout.h"
@@ -49,10 +50,7 @@ CupConfig RequestedCup(const ModelCommandRequest& request) {
 }
 
 void WriteSummary(const std::string& folder, const std::string& text) {
-  std::ofstream out(fs::path(folder) / "summary.json");
-  out << text << "\n";
-  out.close();
-  if (!out) throw UserError(folder + "/summary.json: cannot write");
+  WriteFileAtomically((fs::path(folder) / "summary.json").string(), text + "\n");
 }
 
 // --out must be new (or an empty folder), so that no earlier result is overwritten.

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "formats/atomic_file.h"
 #include "common/parallel.h"
 #include "formats/dataset.h"
 #include "models/gns/checkpoint.h"
@@ -269,7 +270,7 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
     const std::string train_folder = store.StagePath("train", train[p].hash);
     const CupConfig cup = study.scene.cup;
     job.run = [=](const std::string& folder) {
-      const auto trained = nlohmann::json::parse(ReadText((fs::path(train_folder) / "summary.json").string()));
+      const auto trained = nlohmann::json::parse(ReadWholeFile((fs::path(train_folder) / "summary.json").string()));
       if (trained.value("status", "") != "ok") {
         nlohmann::ordered_json summary;
         summary["stage"] = "evaluate";
@@ -283,7 +284,7 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
       std::vector<double> mpm;
       int mpm_threads = 0;
       for (const std::string& s : simulated) {
-        const auto sim = nlohmann::json::parse(ReadText((fs::path(s) / "summary.json").string()));
+        const auto sim = nlohmann::json::parse(ReadWholeFile((fs::path(s) / "summary.json").string()));
         if (sim.value("status", "") == "ok") {
           mpm.push_back(sim.value("seconds", 0.0) / frames);
           mpm_threads = sim["provenance"].value("threads", 0);

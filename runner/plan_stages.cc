@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "formats/atomic_file.h"
 #include "common/parallel.h"
 #include "formats/dataset.h"
 #include "formats/npy.h"
@@ -196,7 +197,7 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
 
 std::string ExecutePlan(const StudyConfig& study, const PlanningSection& planning, const std::string& plan_folder,
                         const std::string& folder) {
-  const auto plan = nlohmann::json::parse(ReadText((fs::path(plan_folder) / "summary.json").string()));
+  const auto plan = nlohmann::json::parse(ReadWholeFile((fs::path(plan_folder) / "summary.json").string()));
   nlohmann::ordered_json summary;
   summary["stage"] = "execute";
   summary["plan"] = plan_folder;
@@ -266,7 +267,7 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
           inputs.target_case = c;
           inputs.mpm = mpm;
           if (!mpm) {
-            const auto trained = nlohmann::json::parse(ReadText((fs::path(train_folder) / "summary.json").string()));
+            const auto trained = nlohmann::json::parse(ReadWholeFile((fs::path(train_folder) / "summary.json").string()));
             if (trained.value("status", "") != "ok") {
               nlohmann::ordered_json summary;
               summary["stage"] = "plan";

@@ -26,16 +26,16 @@ std::string CpuModel() {
 
 }  // namespace
 
-std::string ProvenanceJson(int threads, unsigned long long seed) {
-  nlohmann::ordered_json out;
-  out["version"] = BuildVersion();
-  out["commit"] = BuildCommit();
-  out["build_type"] = BuildType();
-  out["cpu"] = CpuModel();
-  out["threads"] = threads;
-  out["seed"] = seed;
-  out["schema_version"] = kStoreSchemaVersion;
-  out["dependencies"] = {
+Provenance CurrentProvenance(int threads, unsigned long long seed) {
+  Provenance out;
+  out.version = BuildVersion();
+  out.commit = BuildCommit();
+  out.build_type = BuildType();
+  out.cpu = CpuModel();
+  out.threads = threads;
+  out.seed = seed;
+  out.schema_version = kStoreSchemaVersion;
+  out.dependencies = {
       {"eigen", std::to_string(EIGEN_WORLD_VERSION) + "." + std::to_string(EIGEN_MAJOR_VERSION) + "." +
                     std::to_string(EIGEN_MINOR_VERSION)},
       {"hdf5", std::to_string(H5_VERS_MAJOR) + "." + std::to_string(H5_VERS_MINOR) + "." +
@@ -44,7 +44,11 @@ std::string ProvenanceJson(int threads, unsigned long long seed) {
                             std::to_string(NLOHMANN_JSON_VERSION_MINOR) + "." +
                             std::to_string(NLOHMANN_JSON_VERSION_PATCH)},
   };
-  return out.dump();
+  return out;
+}
+
+std::string ProvenanceJson(int threads, unsigned long long seed) {
+  return ProvenanceToJson(CurrentProvenance(threads, seed));
 }
 
 }  // namespace grain

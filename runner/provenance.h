@@ -3,7 +3,12 @@
 // STYLE.md 8): version, git commit, build type, CPU, threads, dependency versions, schema.
 #include <string>
 
+#include "formats/records.h"
+
 namespace grain {
+
+// This process's provenance, with `threads` and `seed`.
+Provenance CurrentProvenance(int threads, unsigned long long seed);
 
 // A JSON object (text) with the provenance of this process, `threads` and `seed`.
 std::string ProvenanceJson(int threads, unsigned long long seed);

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "formats/atomic_file.h"
 #include "common/parallel.h"
 #include "formats/dataset.h"
 #include "formats/npy.h"
@@ -26,7 +27,7 @@ nlohmann::ordered_json Failed(const std::string& reason) {
 }
 
 std::string RenderEvaluation(const std::string& evaluate_folder, const std::string& dataset, const std::string& folder) {
-  const auto evaluated = nlohmann::json::parse(ReadText((fs::path(evaluate_folder) / "summary.json").string()));
+  const auto evaluated = nlohmann::json::parse(ReadWholeFile((fs::path(evaluate_folder) / "summary.json").string()));
   if (evaluated.is_null() || evaluated.value("status", "") != "ok") {
     return Failed("nothing to draw: the evaluation " +
                   (evaluated.is_null() ? std::string("has no summary") : "failed: " + evaluated.value("reason", std::string())))
@@ -71,7 +72,7 @@ std::string RenderEvaluation(const std::string& evaluate_folder, const std::stri
 }
 
 std::string RenderPlan(const std::string& execute_folder, const std::string& folder) {
-  const auto executed = nlohmann::json::parse(ReadText((fs::path(execute_folder) / "summary.json").string()));
+  const auto executed = nlohmann::json::parse(ReadWholeFile((fs::path(execute_folder) / "summary.json").string()));
   const std::string plan_folder = executed.value("plan", std::string());
   if (!fs::exists(fs::path(plan_folder) / "target.npy") || !fs::exists(fs::path(plan_folder) / "final_optimal.npy")) {
     return Failed("the plan has no final sand to draw").dump(1);

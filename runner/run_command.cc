@@ -44,16 +44,6 @@ void ValidateStudy(const StudyConfig& study, const std::string& path) {
   }
 }
 
-void WriteText(const fs::path& path, const std::string& text) {
-  const std::string temporary = TemporaryPath(path.string());
-  {
-    std::ofstream out(temporary);
-    out << text;
-    if (!out) throw UserError(path.string() + ": cannot write");
-  }
-  CommitFile(temporary, path.string());
-}
-
 }  // namespace
 
 namespace {
@@ -129,7 +119,7 @@ int RunStudy(const RunRequest& request) {
   const bool has_sweep = file.has_sweep;
   ValidateStudy(study, request.study_path);
 
-  // Absolute, so that run.json's paths hold from any working directory (grain report, compare).
+  // Absolute here; run.json stores them relative to the out folder (formats/records.h).
   const Store store(fs::absolute(fs::path(request.out) / "store").string());
   const std::vector<StageJob> simulate = SimulateJobs(study);
   const std::vector<StageJob> dataset = {DatasetJob(study, simulate, store)};
@@ -190,17 +180,17 @@ int RunStudy(const RunRequest& request) {
 
   const fs::path study_folder = fs::path(request.out) / "studies" / study.name;
   fs::create_directories(study_folder);
-  WriteText(study_folder / "study.yaml", StudyFileYaml(file));
+  WriteFileAtomically((study_folder / "study.yaml").string(), StudyFileYaml(file));
   std::string overrides;
   for (const std::string& set : request.sets) overrides += set + "\n";
-  WriteText(study_folder / "overrides.txt", overrides);
+  WriteFileAtomically((study_folder / "overrides.txt").string(), overrides);
 
   int exit_code = 0;
   bool forcing = false;
-  nlohmann::ordered_json record;
-  record["study"] = study.name;
-  record["config"] = fs::absolute(request.study_path).string();
-  record["provenance"] = nlohmann::json::parse(ProvenanceJson(request.threads, study.dataset.seed));
+  StudyRecord record;
+  record.study = study.name;
+  record.config = request.study_path;
+  record.provenance = CurrentProvenance(request.threads, study.dataset.seed);
   for (const auto& [stage, stage_jobs] : graph) {
     ExecutorOptions options;
     options.jobs = jobs;
@@ -213,11 +203,9 @@ int RunStudy(const RunRequest& request) {
     std::fprintf(stderr, "%s: %d jobs, %d already in the store, %d ok, %d failed, %d errors, %.1f s\n", stage.c_str(),
                  report.total, report.skipped, report.ok, report.failed, report.errors, report.seconds);
     for (const std::string& message : report.messages) std::fprintf(stderr, "  %s\n", message.c_str());
-    nlohmann::ordered_json paths = nlohmann::json::array();
-    for (const StageJob& job : *stage_jobs) paths.push_back(store.StagePath(job.stage, job.hash));
-    record["stages"][stage] = {{"jobs", report.total}, {"skipped", report.skipped}, {"ok", report.ok},
-                               {"failed", report.failed}, {"errors", report.errors},
-                               {"seconds", report.seconds}, {"paths", paths}};
+    StageRecord ran{stage, report.total, report.skipped, report.ok, report.failed, report.errors, report.seconds, {}};
+    for (const StageJob& job : *stage_jobs) ran.paths.push_back(store.StagePath(job.stage, job.hash));
+    record.stages.push_back(std::move(ran));
     if (report.errors > 0) {
       exit_code = 1;
       break;  // later stages need these outputs
@@ -238,30 +226,28 @@ int RunStudy(const RunRequest& request) {
     dataset_ok = nlohmann::json::parse(in).value("status", "") == "ok";
   }
   if (dataset_ok) {
-    fs::create_directory_symlink(fs::absolute(store.StagePath("dataset", dataset.front().hash)), link, error);
+    // Relative, so that the out folder can be moved whole.
+    fs::create_directory_symlink(fs::path("..") / ".." / "store" / "dataset" / dataset.front().hash, link, error);
   }
   // The sweep's models by name: their train and evaluate folders.
   if (has_sweep) {
-    nlohmann::ordered_json models = nlohmann::json::array();
+    record.has_sweep = true;
+    record.sweep_mode = sweep.mode;
+    record.sweep_axes = sweep.axis_keys;
     for (size_t p = 0; p < sweep.points.size(); ++p) {
-      models.push_back({{"name", sweep.points[p].name},
-                        {"axes", sweep.points[p].axes},
-                        {"train", store.StagePath("train", train[p].hash)},
-                        {"evaluate", store.StagePath("evaluate", evaluate[p].hash)}});
+      record.models.push_back({sweep.points[p].name, sweep.points[p].axes, store.StagePath("train", train[p].hash),
+                               store.StagePath("evaluate", evaluate[p].hash)});
     }
-    record["sweep"] = {{"mode", sweep.mode}, {"axes", sweep.axis_keys}, {"models", models}};
-    record["baseline"] = store.StagePath("baseline", baseline.front().hash);
+    record.baseline = store.StagePath("baseline", baseline.front().hash);
   }
   if (file.has_planning) {
-    nlohmann::ordered_json plans = nlohmann::json::array();
+    record.has_planning = true;
+    record.dynamics = file.planning.dynamics;
     for (size_t p = 0; p < plan.size(); ++p) {
-      plans.push_back({{"label", plan[p].label},
-                       {"plan", store.StagePath("plan", plan[p].hash)},
-                       {"execute", store.StagePath("execute", execute[p].hash)}});
+      record.plans.push_back({plan[p].label, store.StagePath("plan", plan[p].hash), store.StagePath("execute", execute[p].hash)});
     }
-    record["planning"] = {{"dynamics", file.planning.dynamics}, {"plans", plans}};
   }
-  WriteText(study_folder / "run.json", record.dump(1) + "\n");
+  WriteFileAtomically((study_folder / "run.json").string(), StudyRecordJson(record, request.out));
   // The report, the last stage: from the summaries just written.
   try {
     WriteStudyReport(study_folder.string(), DefaultWebAssets());

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "formats/atomic_file.h"
 #include "common/parallel.h"
 #include "formats/dataset.h"
 #include "models/mpm/simulator.h"
@@ -47,13 +48,6 @@ Trajectory ToTrajectory(const MpmRun& run, const MpmSimulator& simulator, bool c
 }
 
 }  // namespace
-
-std::string ReadText(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
 
 std::vector<TrajectorySpec> PlanTrajectories(const DatasetConfig& dataset) {
   std::vector<TrajectorySpec> specs;
@@ -150,7 +144,7 @@ StageJob DatasetJob(const StudyConfig& study, const std::vector<StageJob>& simul
     std::map<std::string, std::vector<Trajectory>> splits;
     nlohmann::ordered_json dropped = nlohmann::json::array();
     for (size_t k = 0; k < specs.size(); ++k) {
-      const auto summary = nlohmann::json::parse(ReadText((fs::path(inputs[k]) / "summary.json").string()));
+      const auto summary = nlohmann::json::parse(ReadWholeFile((fs::path(inputs[k]) / "summary.json").string()));
       if (summary["status"] != "ok") {
         dropped.push_back({{"trajectory", specs[k].split + "/" + std::to_string(specs[k].index)},
                            {"reason", summary["reason"]}});

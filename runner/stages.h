@@ -39,8 +39,6 @@ std::vector<StageJob> SimulateJobs(const StudyConfig& study);
 // Requires: the simulate jobs of the same study, in PlanTrajectories order.
 StageJob DatasetJob(const StudyConfig& study, const std::vector<StageJob>& simulate, const Store& store);
 
-// The whole text of a file ("" when it cannot be read).
-std::string ReadText(const std::string& path);
 
 // The resolved YAML of a study section, as hashed.
 std::string StageConfigText(const StudyConfig& study, const std::string& stage);

@@ -12,7 +12,8 @@ prints, for the README of a committed result (results/<name>/README.md):
     S_eps(target, initial state), of the initial and the optimal trajectory as the planning
     dynamics predicts them and as the MPM executes them, and the rollouts per seed.
 With --copy DEST it also copies the study's record, report and every stage summary (JSON
-only: no HDF5, checkpoints or pictures) into DEST, laid out as store/<stage>/<hash>/.
+only: no HDF5, checkpoints or pictures) into DEST, laid out as an out folder
+(studies/<name>/run.json, store/<stage>/<hash>/summary.json) that grain compare reads.
 Standard library only.
 """
 import argparse
@@ -26,6 +27,36 @@ import sys
 def load(path):
     with open(path) as f:
         return json.load(f)
+
+
+def resolve(path, out):
+    """A store path of run.json made absolute, as grain reads it (formats/records.h):
+    relative paths (schema 2) join the out folder; an absolute path (schema 1) that does not
+    exist is looked up from its last "store" segment under the out folder."""
+    if not path:
+        return path
+    if not os.path.isabs(path):
+        return os.path.normpath(os.path.join(out, path))
+    if os.path.exists(path):
+        return path
+    parts = path.split(os.sep)
+    if "store" in parts:
+        k = len(parts) - 1 - parts[::-1].index("store")
+        return os.path.join(out, *parts[k:])
+    return path
+
+
+def resolve_record(run, study):
+    out = os.path.normpath(os.path.join(os.path.abspath(study), "..", ".."))
+    for s in run.get("stages", {}).values():
+        s["paths"] = [resolve(p, out) for p in s.get("paths", [])]
+    for m in run.get("sweep", {}).get("models", []):
+        m["train"], m["evaluate"] = resolve(m["train"], out), resolve(m["evaluate"], out)
+    if run.get("baseline"):
+        run["baseline"] = resolve(run["baseline"], out)
+    for p in run.get("planning", {}).get("plans", []):
+        p["plan"], p["execute"] = resolve(p["plan"], out), resolve(p.get("execute", ""), out)
+    return run
 
 
 def summary(folder):
@@ -168,10 +199,13 @@ def timing_table(run):
 
 
 def copy_evidence(study, run, dest):
-    os.makedirs(dest, exist_ok=True)
+    # DEST is laid out as an out folder (studies/NAME/ and store/), so that grain report
+    # and grain compare read it as they read the study itself.
+    record = os.path.join(dest, "studies", os.path.basename(os.path.normpath(study)))
+    os.makedirs(record, exist_ok=True)
     for name in ("run.json", "study.yaml", "overrides.txt", "report.html"):
         if os.path.exists(os.path.join(study, name)):
-            shutil.copy2(os.path.join(study, name), os.path.join(dest, name))
+            shutil.copy2(os.path.join(study, name), os.path.join(record, name))
     folders = []
     for s in run["stages"].values():
         folders += s.get("paths", [])
@@ -193,7 +227,7 @@ def main():
     if not os.path.exists(path):
         print("study_tables: %s does not exist (give OUT/studies/NAME of a finished run)" % path, file=sys.stderr)
         return 2
-    run = load(path)
+    run = resolve_record(load(path), args.study)
     prov = run.get("provenance", {})
     print("Study `%s` (config `%s`), commit %s, %s threads, seed %s.\n" % (
         run.get("study"), run.get("config"), prov.get("commit"), prov.get("threads"), prov.get("seed")))

@@ -42,12 +42,15 @@ inline std::string DataPath(const std::string& relative) {
   return std::string(GRAIN_TEST_DATA_DIR) + "/" + relative;
 }
 
-inline nlohmann::json ReadJson(const std::string& path) {
-  std::ifstream in(path);
+// The bytes of a file ("" when it cannot be read).
+inline std::string ReadText(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
   std::stringstream text;
   text << in.rdbuf();
-  return nlohmann::json::parse(text.str());
+  return text.str();
 }
+
+inline nlohmann::json ReadJson(const std::string& path) { return nlohmann::json::parse(ReadText(path)); }
 
 // What a command printed and returned.
 struct Outcome {

@@ -15,6 +15,7 @@
 
 #include "formats/dataset.h"
 #include "formats/npy.h"
+#include "formats/records.h"
 #include "formats/store.h"
 #include "metrics/sinkhorn.h"
 #include "models/gns/evaluate.h"
@@ -58,10 +59,9 @@ TEST_F(RunTest, ASecondRunOfTheSameStudyDoesNoWork) {
   EXPECT_FALSE(first_report.empty());
   EXPECT_TRUE(read(fs::path(out) / "studies/smoke/report.html") == first_report) << "the second run's report differs";
   // Where the coarse MPM beats the base GNS on a split, and only there, the report says so.
-  const auto run = nlohmann::json::parse(read(fs::path(out) / "studies/smoke/run.json"));
-  const auto baselines = nlohmann::json::parse(read(fs::path(run["baseline"].get<std::string>()) / "summary.json"));
-  const auto base = nlohmann::json::parse(
-      read(fs::path(run["sweep"]["models"][0]["evaluate"].get<std::string>()) / "summary.json"));
+  const StudyRecord run = ReadStudyRecord((fs::path(out) / "studies/smoke").string());
+  const auto baselines = nlohmann::json::parse(read(fs::path(run.baseline) / "summary.json"));
+  const auto base = nlohmann::json::parse(read(fs::path(run.models[0].evaluate) / "summary.json"));
   for (const char* split : {"test", "valid"}) {
     const auto& coarse = baselines["baselines"]["mpm_coarse"]["splits"][split]["mean_sinkhorn"];
     const auto& gns = base["splits"][split]["mean_sinkhorn"];
@@ -205,27 +205,27 @@ TEST_F(RunTest, ASweepTrainsAndEvaluatesEachPointAndAChangedAxisRetrainsOnlyItsM
   ASSERT_EQ(first.exit_code, 0) << first.err;
   EXPECT_NE(first.err.find("train: 3 jobs, 0 already in the store, 3 ok"), std::string::npos) << first.err;
   EXPECT_NE(first.err.find("evaluate: 3 jobs, 0 already in the store, 3 ok"), std::string::npos) << first.err;
-  const nlohmann::json run = testing::ReadJson((fs::path(out) / "studies/smoke/run.json").string());
-  ASSERT_EQ(run["sweep"]["models"].size(), 3u);
-  EXPECT_EQ(run["sweep"]["models"][2]["name"], "K=1");
-  const fs::path evaluate = run["sweep"]["models"][2]["evaluate"].get<std::string>();
+  const StudyRecord run = ReadStudyRecord((fs::path(out) / "studies/smoke").string());
+  ASSERT_EQ(run.models.size(), 3u);
+  EXPECT_EQ(run.models[2].name, "K=1");
+  const fs::path evaluate = run.models[2].evaluate;
   const nlohmann::json summary = testing::ReadJson((evaluate / "summary.json").string());
   EXPECT_EQ(summary["status"], "ok");
   EXPECT_EQ(summary["name"], "K=1");
   EXPECT_GT(summary["splits"]["test"]["mean_sinkhorn"].get<double>(), 0);
-  EXPECT_TRUE(fs::exists(fs::path(run["sweep"]["models"][2]["train"].get<std::string>()) / "model.safetensors"));
+  EXPECT_TRUE(fs::exists(fs::path(run.models[2].train) / "model.safetensors"));
   // Planning through the base model, then the plan executed in the MPM: Table I's columns.
   EXPECT_NE(first.err.find("plan: 1 jobs, 0 already in the store, 1 ok"), std::string::npos) << first.err;
   EXPECT_NE(first.err.find("execute: 1 jobs, 0 already in the store, 1 ok"), std::string::npos) << first.err;
   const nlohmann::json plan =
-      testing::ReadJson((fs::path(run["planning"]["plans"][0]["plan"].get<std::string>()) / "summary.json").string());
+      testing::ReadJson((fs::path(run.plans[0].plan) / "summary.json").string());
   for (const char* column : {"sinkhorn_initial_state", "sinkhorn_initial_trajectory", "sinkhorn_optimal"}) {
     EXPECT_TRUE(plan[column].is_number()) << column;
   }
   EXPECT_LE(plan["J_optimal"].get<double>(), plan["J_initial"].get<double>());  // never worse than the start
   EXPECT_EQ(plan["dense"].size(), 7u);  // frames 0..6 of the tiny horizon
   const nlohmann::json executed =
-      testing::ReadJson((fs::path(run["planning"]["plans"][0]["execute"].get<std::string>()) / "summary.json").string());
+      testing::ReadJson((fs::path(run.plans[0].execute) / "summary.json").string());
   EXPECT_TRUE(executed["sinkhorn_executed_optimal"].is_number());
   // One more K value: only that model is trained and evaluated.
   const testing::Outcome second = Run("--threads 1 run " + Study() + " --out " + out + kTiny +
@@ -240,8 +240,8 @@ TEST_F(RunTest, TheBaselinesAreScoredOncePerDatasetAsTheirDefinitionsSay) {
   const testing::Outcome first = Run("--threads 1 run " + Study() + " --out " + out + kTiny);
   ASSERT_EQ(first.exit_code, 0) << first.err;
   EXPECT_NE(first.err.find("baseline: 1 jobs, 0 already in the store, 1 ok"), std::string::npos) << first.err;
-  const nlohmann::json run = testing::ReadJson((fs::path(out) / "studies/smoke/run.json").string());
-  const nlohmann::json summary = testing::ReadJson((fs::path(run["baseline"].get<std::string>()) / "summary.json").string());
+  const StudyRecord run = ReadStudyRecord((fs::path(out) / "studies/smoke").string());
+  const nlohmann::json summary = testing::ReadJson((fs::path(run.baseline) / "summary.json").string());
   ASSERT_EQ(summary["status"], "ok");
   const int C = summary["start_frame"].get<int>();
   EXPECT_EQ(C, 2);  // the smoke base's C
@@ -277,8 +277,8 @@ TEST_F(RunTest, ATrainJobLogsStepLossRateSpeedAndEta) {
   const std::string out = Path("out");
   const testing::Outcome outcome = Run("--threads 1 run " + Study() + " --out " + out + kTiny + " --log-every 5");
   ASSERT_EQ(outcome.exit_code, 0) << outcome.err;
-  const nlohmann::json run = testing::ReadJson((fs::path(out) / "studies/smoke/run.json").string());
-  std::ifstream log(fs::path(run["sweep"]["models"][0]["train"].get<std::string>()) / "job.log");
+  const StudyRecord run = ReadStudyRecord((fs::path(out) / "studies/smoke").string());
+  std::ifstream log(fs::path(run.models[0].train) / "job.log");
   const std::string text((std::istreambuf_iterator<char>(log)), {});
   const std::regex line(R"(step (\d+)/20 loss [0-9.e+-]+ lr [0-9.e+-]+ [0-9.]+ steps/s ETA \d+ s)");
   std::vector<int> steps;
@@ -297,9 +297,8 @@ TEST_F(RunTest, AModelWhoseTrainingDivergesIsRecordedFailedAndTheSweepGoesOn) {
   EXPECT_NE(outcome.err.find("train: 4 jobs, 0 already in the store, 3 ok, 1 failed"), std::string::npos) << outcome.err;
   EXPECT_NE(outcome.err.find("evaluate: 4 jobs, 0 already in the store, 3 ok, 1 failed"), std::string::npos)
       << outcome.err;
-  const nlohmann::json run = testing::ReadJson((fs::path(out) / "studies/smoke/run.json").string());
-  const nlohmann::json summary =
-      testing::ReadJson((fs::path(run["sweep"]["models"][3]["evaluate"].get<std::string>()) / "summary.json").string());
+  const StudyRecord run = ReadStudyRecord((fs::path(out) / "studies/smoke").string());
+  const nlohmann::json summary = testing::ReadJson((fs::path(run.models[3].evaluate) / "summary.json").string());
   EXPECT_EQ(summary["status"], "failed");
   EXPECT_NE(summary["reason"].get<std::string>().find("training failed: the training loss became"), std::string::npos)
       << summary["reason"];
@@ -451,7 +450,7 @@ TEST_F(RunTest, CompareFindsNoChangeBetweenIdenticalStudiesAndNamesAMetricThatGo
   const fs::path worse = fs::path(out) / "studies/worse";
   fs::copy(study, worse, fs::copy_options::recursive | fs::copy_options::copy_symlinks);
   nlohmann::json run = testing::ReadJson((worse / "run.json").string());
-  const fs::path evaluated = run["sweep"]["models"][0]["evaluate"].get<std::string>();
+  const fs::path evaluated = ReadStudyRecord(worse.string()).models[0].evaluate;
   const fs::path copy = Path("worse_evaluate");
   fs::copy(evaluated, copy, fs::copy_options::recursive);
   nlohmann::json summary = testing::ReadJson((copy / "summary.json").string());
@@ -472,6 +471,30 @@ TEST_F(RunTest, CompareFindsNoChangeBetweenIdenticalStudiesAndNamesAMetricThatGo
   EXPECT_EQ(Run("compare " + study.string() + " " + worse.string() + " --tolerance " + Path("bad.yaml") + " --out " +
                 Path("c4")).exit_code,
             2);
+}
+
+TEST_F(RunTest, AStudyMovedWholeIsReportedAndComparedFromItsRecordsRelativePaths) {
+  const std::string out = Path("out");
+  ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + out + kTiny).exit_code, 0);
+  const std::string text = testing::ReadText((fs::path(out) / "studies/smoke/run.json").string());
+  EXPECT_EQ(text.find(out), std::string::npos) << "run.json names the out folder: " << text.substr(0, 400);
+  EXPECT_NE(text.find("\"schema\": 2"), std::string::npos);
+  const std::string report = testing::ReadText((fs::path(out) / "studies/smoke/report.html").string());
+  // Moved whole: the record's paths, the dataset link and the report still hold.
+  const std::string moved = Path("moved");
+  fs::rename(out, moved);
+  const fs::path study = fs::path(moved) / "studies/smoke";
+  EXPECT_TRUE(fs::exists(study / "dataset/metadata.json"));
+  const StudyRecord record = ReadStudyRecord(study.string());
+  ASSERT_FALSE(record.models.empty());
+  EXPECT_TRUE(fs::exists(fs::path(record.models[0].evaluate) / "summary.json")) << record.models[0].evaluate;
+  fs::remove(study / "report.html");
+  const testing::Outcome reported = Run("report " + study.string());
+  ASSERT_EQ(reported.exit_code, 0) << reported.err;
+  EXPECT_TRUE(testing::ReadText((study / "report.html").string()) == report) << "the moved study's report differs";
+  const testing::Outcome compared = Run("compare " + study.string() + " " + study.string() + " --out " + Path("c"));
+  EXPECT_EQ(compared.exit_code, 0) << compared.out << compared.err;
+  EXPECT_NE(compared.out.find(" 0 changed, 0 worse"), std::string::npos) << compared.out;
 }
 
 TEST_F(RunTest, ForcingAStageRedoesItAndTheStagesAfterIt) {
