@@ -73,7 +73,9 @@ StudyMetrics Collect(const std::string& folder) {
       json r = ReadJson(dir / "summary.json");
       if (r.is_null() || !r.contains("images")) continue;
       for (auto& [key, file] : r["images"].items()) {
-        m.images[r.value("for", dir.filename().string()) + ": " + key] = (dir / file.get<std::string>()).string();
+        // A committed study (results/) keeps its summaries, not its pictures.
+        const fs::path image = dir / file.get<std::string>();
+        if (fs::is_regular_file(image)) m.images[r.value("for", dir.filename().string()) + ": " + key] = image.string();
       }
     }
   }
