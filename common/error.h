@@ -1,5 +1,5 @@
 #pragma once
-// The three kinds of failure (DESIGN.md, "Errors"):
+// The three kinds of failure (docs/architecture.md, "Errors"):
 //  1. bad user input: throw UserError with a message a person can act on (CLI exit 2);
 //  2. numerical failure: recorded in a stage summary, never thrown past a stage;
 //  3. broken internal invariant: GRAIN_CHECK aborts with file and line.

@@ -1,7 +1,7 @@
 #pragma once
 // How option structs describe their fields, once, for every reader, writer and check.
 //
-// An options struct (STYLE.md 2) has in-class defaults, `bool IsValid(std::string* why)`
+// An options struct (CONTRIBUTING.md, habit 2) has in-class defaults, `bool IsValid(std::string* why)`
 // and a static member template listing its fields:
 //
 //   template <class Self, class Visitor>

@@ -1,5 +1,5 @@
 #pragma once
-// Particle positions, one particle a row (DESIGN.md, "Core types").
+// Particle positions, one particle a row (docs/architecture.md, "Core types").
 #include <Eigen/Core>
 
 namespace grain {

@@ -1,5 +1,5 @@
 #pragma once
-// Datasets of trajectories, laid out as LagrangeBench reads them (DESIGN.md, "Files"): one
+// Datasets of trajectories, laid out as LagrangeBench reads them (docs/architecture.md, "The store and the records"): one
 // HDF5 file per split with a group per trajectory, "/00000/position" float32 [T,N,3],
 // "/00000/particle_type" int32 [N] (0 sand, 1 rigid) and "/00000/cup_pose" float32 [T,2],
 // plus a metadata.json in the DeepMind/GNS schema.
@@ -13,7 +13,7 @@
 
 namespace grain {
 
-// T frames of all particles (DESIGN.md, "Core types").
+// T frames of all particles (docs/architecture.md, "Core types").
 struct Trajectory {
   std::vector<Positionsf> position;          // [T] of [N,3] m
   std::vector<int> particle_type;            // [N] 0 sand, 1 rigid

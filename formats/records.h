@@ -18,7 +18,7 @@ namespace grain {
 
 constexpr int kStudyRecordSchema = 2;
 
-// Where a summary's numbers came from (STYLE.md 8): build, machine, threads, seed.
+// Where a summary's numbers came from (CONTRIBUTING.md, habit 8): build, machine, threads, seed.
 struct Provenance {
   std::string version, commit, build_type, cpu;
   int threads = 0;

@@ -1,5 +1,5 @@
 #pragma once
-// safetensors checkpoints (DESIGN.md, "Files"): an 8-byte little-endian header length, a
+// safetensors checkpoints (docs/architecture.md, "The store and the records"): an 8-byte little-endian header length, a
 // JSON header naming each tensor's dtype, shape and byte range, then the raw data; string
 // metadata under "__metadata__". Loadable from PyTorch (safetensors.torch.load_file, or
 // json + numpy).

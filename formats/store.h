@@ -1,5 +1,5 @@
 #pragma once
-// The content-addressed store of stage outputs (DESIGN.md, "Store"):
+// The content-addressed store of stage outputs (docs/architecture.md, "The store and the records"):
 // <out>/store/<stage>/<hash>/, complete when it holds summary.json. A stage writes into a
 // temporary folder beside it and renames it when done, so a killed stage never looks
 // complete; the next run removes what it left and does the work again.

@@ -1,6 +1,6 @@
 #pragma once
 // Debiased Sinkhorn divergence between point clouds, with GeomLoss's
-// SamplesLoss("sinkhorn", backend="tensorized") semantics (REFERENCE.md, "Metrics";
+// SamplesLoss("sinkhorn", backend="tensorized") semantics (docs/reference.md, "Metrics";
 // Feydy et al. 2019). The paper's planning cost (Sec. III-C, Eq. (8)) and its ablation and
 // Table I figures are this divergence with p = 2, blur = 0.05, scaling = 0.5.
 #include <string>

@@ -1,6 +1,6 @@
 #pragma once
 // CMA-ES (Hansen & Ostermeier 2001; the defaults of Hansen's 2016 tutorial, as pycma and
-// libcmaes use them, REFERENCE.md "Planning"): (mu/mu_w, lambda) recombination with active
+// libcmaes use them, docs/reference.md, "Planning"): (mu/mu_w, lambda) recombination with active
 // (negative) weights, cumulative step-size adaptation, rank-one and rank-mu updates.
 //
 // Bounds, when given, are handled by a transform: the search runs in an unbounded space

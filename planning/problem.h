@@ -1,5 +1,5 @@
 #pragma once
-// The planning problem (issue 5; paper Sec. III-C, Eq. 7; REFERENCE.md "Planning"):
+// The planning problem (issue 5; paper Sec. III-C, Eq. 7; docs/reference.md, "Planning"):
 // Q via-points per channel (rotation about X, translation along Y) after the fixed start
 // pose, knots every H / Q frames, PCHIP to every frame; cost
 //   J = alpha S_eps(target, final sand) + beta sum_t |u_t - 2 u_{t-1} + u_{t-2}|^2.

@@ -1,5 +1,5 @@
 #pragma once
-// Strict YAML configuration bound to option structs (common/fields.h; DESIGN.md "Config").
+// Strict YAML configuration bound to option structs (common/fields.h; docs/architecture.md, "Core types").
 //
 // An unknown key, a value of the wrong type or out of its bounds is a UserError naming the
 // file and line (or the --set that gave it), the key, and the valid keys or range.

@@ -1,5 +1,5 @@
 #pragma once
-// The local executor (DESIGN.md, "Executors"): a stage's jobs, `jobs` at a time, each with
+// The local executor (docs/architecture.md, "Executors"): a stage's jobs, `jobs` at a time, each with
 // its share of the threads, skipping what the store holds complete.
 #include <string>
 #include <vector>

@@ -1,5 +1,5 @@
 // The `grain` command line (CLI11). Bad input of any kind ends with a message on stderr
-// and exit code 2 (DESIGN.md, "Errors").
+// and exit code 2 (docs/architecture.md, "Errors").
 #include <cstdio>
 #include <filesystem>
 #include <fstream>

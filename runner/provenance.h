@@ -1,6 +1,7 @@
 #pragma once
-// What every summary records about where its numbers came from (DESIGN.md, "Files";
-// STYLE.md 8): version, git commit, build type, CPU, threads, dependency versions, schema.
+// What every summary records about where its numbers came from (docs/architecture.md,
+// "The store and the records"; CONTRIBUTING.md, habit 8): version, git commit, build type,
+// CPU, threads, dependency versions, schema.
 #include <string>
 
 #include "formats/records.h"

@@ -1,5 +1,5 @@
 #pragma once
-// The stages of a study and their jobs (DESIGN.md, "Data flow"): simulate, one job per
+// The stages of a study and their jobs (docs/architecture.md, "Data flow"): simulate, one job per
 // trajectory; dataset, one job assembling the splits and their metadata.
 #include <functional>
 #include <string>

@@ -14,7 +14,7 @@ cost matrix where the tool needs one. grain's time is the `seconds` its CLI repo
 Peers:
 - GeomLoss SamplesLoss("sinkhorn", p=2, blur=0.05, scaling=0.5, debias=True), tensorized
   backend. GeomLoss is not packaged for Debian; `geomloss_tensorized` below re-states its
-  tensorized algorithm in torch (REFERENCE.md lists it step by step), so it runs the same
+  tensorized algorithm in torch (docs/reference.md, "Metrics", lists it step by step), so it runs the same
   tensor operations GeomLoss runs. Its value is printed next to grain's to show they agree.
 - POT ot.sinkhorn2(a, b, M, reg=0.0025), M = squared Euclidean (no epsilon scaling, not
   debiased; returns <P, M>). grain's comparable run is its non-debiased Sinkhorn with cost

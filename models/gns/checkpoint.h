@@ -1,5 +1,5 @@
 #pragma once
-// GNS checkpoints (DESIGN.md, "Files"): safetensors with one F32 tensor per parameter,
+// GNS checkpoints (docs/architecture.md, "The store and the records"): safetensors with one F32 tensor per parameter,
 // named "<mlp>.linear<l>.weight|bias" and "<mlp>.norm.weight|bias" for the MLPs
 // node_encoder, edge_encoder, processor.<k>.edge, processor.<k>.node and decoder (the
 // names tests/oracle/gns_torch.py maps onto PyTorch modules), and in the metadata:

@@ -1,5 +1,5 @@
 #pragma once
-// Node and edge features of the GNS (paper Sec. III-B; REFERENCE.md, "GNS features").
+// Node and edge features of the GNS (paper Sec. III-B; docs/reference.md, "Graph and features").
 #include <array>
 #include <vector>
 

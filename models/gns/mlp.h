@@ -1,5 +1,5 @@
 #pragma once
-// The GNS's multilayer perceptrons (REFERENCE.md, "MLPs"): Linear layers with ReLU between
+// The GNS's multilayer perceptrons (docs/reference.md, "Network"): Linear layers with ReLU between
 // them and an optional LayerNorm at the end, over a batch of rows, with a hand-written
 // backward pass. Templated on the scalar: float for training, double for gradient checks.
 //

@@ -1,6 +1,6 @@
 #pragma once
 // The encoder-processor-decoder graph network of the GNS (Sanchez-Gonzalez et al. 2020;
-// paper Sec. III-B; REFERENCE.md "MLPs"): node and edge encoders, K interaction-network
+// paper Sec. III-B; docs/reference.md, "Network"): node and edge encoders, K interaction-network
 // blocks with their own weights and residuals on nodes and edges, sum aggregation at the
 // receiver with message input [edge, receiver, sender], and a decoder to a 3-D
 // acceleration. Every MLP has LayerNorm except the decoder. Hand-written backward pass.

@@ -1,5 +1,5 @@
 #pragma once
-// Training pieces of the GNS (REFERENCE.md, "Loss"; paper Sec. IV-B): the L1 loss on
+// Training pieces of the GNS (docs/reference.md, "Training"; paper Sec. IV-B): the L1 loss on
 // normalised accelerations and Adam with the paper's learning-rate schedule.
 #include <vector>
 

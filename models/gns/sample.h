@@ -1,5 +1,5 @@
 #pragma once
-// One training sample of the GNS (REFERENCE.md, "Noise"; Sanchez-Gonzalez et al. 2020): C + 1
+// One training sample of the GNS (docs/reference.md, "Training"; Sanchez-Gonzalez et al. 2020): C + 1
 // input frames with random-walk noise on the sand and the acceleration target corrected for
 // the noise of the last input position.
 #include <random>

@@ -1,5 +1,5 @@
 #pragma once
-// One-step supervised training of the GNS (paper Sec. IV-B; REFERENCE.md): random
+// One-step supervised training of the GNS (paper Sec. IV-B; docs/reference.md, "Training"): random
 // (trajectory, frame) samples with random-walk noise, the L1 loss on normalised
 // accelerations (sand only for L_g, all particles for L_g+r), Adam with a constant then
 // exponentially decaying learning rate, minibatches of graphs, and validation records.

@@ -1,5 +1,5 @@
 #pragma once
-// Options of the MLS-MPM sand simulator (REFERENCE.md, "Ground-truth simulation").
+// Options of the MLS-MPM sand simulator (docs/reference.md, "Ground-truth simulation").
 #include <cstdint>
 #include <string>
 

@@ -27,7 +27,7 @@ struct MpmScene {
   bool container_present = true;  // false: only the floor z = 0 and the domain's edges
 };
 
-// Changes every substep (STYLE.md 1): particles and the grid's scratch arrays.
+// Changes every substep (CONTRIBUTING.md, habit 1): particles and the grid's scratch arrays.
 struct MpmState {
   Positionsd x;                          // [N,3] m
   Positionsd v;                          // [N,3] m/s

@@ -68,7 +68,7 @@ TEST(SinkhornTest, MatchesGeomLossOnReferenceCloudsAtBlur005And001) {
 }
 
 TEST(SinkhornTest, ScheduleMatchesGeomLossListForDiameter028) {
-  // REFERENCE.md: diameter 0.28, blur 0.05, scaling 0.5 gives 5 values, diameter^p twice.
+  // docs/reference.md, "Metrics": diameter 0.28, blur 0.05, scaling 0.5 gives 5 values, diameter^p twice.
   const std::vector<double> schedule = EpsilonSchedule(2, 0.28, 0.05, 0.5);
   ASSERT_EQ(schedule.size(), 5u);
   EXPECT_DOUBLE_EQ(schedule[0], 0.28 * 0.28);
