@@ -6,7 +6,7 @@
 #include "common/parallel.h"
 #include "planning/cmaes.h"
 #include "planning/planner.h"
-#include "runner/run_command.h"
+#include "runner/study_file.h"
 
 namespace grain {
 namespace {

@@ -2,7 +2,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <iostream>
+#include <memory>
 
+#include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include "common/build_info.h"
@@ -11,6 +14,8 @@
 #include "formats/npy.h"
 #include "metrics/chamfer.h"
 #include "metrics/wasserstein.h"
+#include "runner/commands.h"
+#include "runner/config.h"
 
 namespace grain {
 
@@ -96,6 +101,40 @@ std::string RunMetric(const MetricRequest& request) {
   }
   out["provenance"] = {{"version", BuildVersion()}, {"commit", BuildCommit()}, {"build_type", BuildType()}};
   return out.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace);
+}
+
+Command AddMetricCommand(CLI::App* app) {
+  struct Flags {
+    MetricRequest request;
+    ConfigFlags config;
+    std::string blur, scaling, p;
+    bool no_debias = false;
+  };
+  auto f = std::make_shared<Flags>();
+  CLI::App* metric = app->add_subcommand("metric", "distance between two point clouds (.npy [N,3])");
+  metric->add_option("metric", f->request.metric, "sinkhorn, w2 or chamfer")->required();
+  metric->add_option("a", f->request.path_a, "first cloud, .npy float32/float64 [N,3]")->required();
+  metric->add_option("b", f->request.path_b, "second cloud, .npy float32/float64 [M,3]")->required();
+  metric->add_option("--blur", f->blur, "sinkhorn: final blur in metres (default 0.05)");
+  metric->add_option("--scaling", f->scaling, "sinkhorn: epsilon-scaling ratio in (0,1) (default 0.5)");
+  metric->add_option("--p", f->p, "sinkhorn: ground cost exponent, 1 or 2 (default 2)");
+  metric->add_flag("--no-debias", f->no_debias, "sinkhorn: entropic OT cost without debiasing");
+  metric->add_option("--gradient", f->request.gradient_path, "sinkhorn: write d value / d a as .npy [N,3] to this file");
+  metric->add_option("--weights-a", f->request.weights_a_path, "sinkhorn, chamfer: weights of a, .npy [N] (default uniform)");
+  metric->add_option("--weights-b", f->request.weights_b_path, "sinkhorn, chamfer: weights of b, .npy [M] (default uniform)");
+  AddConfigFlags(metric, &f->config);
+  return {metric, [f, metric] {
+            // Flags are overrides like --set, so they are checked and reported the same way.
+            std::vector<std::string> sets = f->config.sets;
+            if (metric->count("--blur") > 0) sets.push_back("sinkhorn.blur=" + f->blur);
+            if (metric->count("--scaling") > 0) sets.push_back("sinkhorn.scaling=" + f->scaling);
+            if (metric->count("--p") > 0) sets.push_back("sinkhorn.p=" + f->p);
+            if (f->no_debias) sets.push_back("sinkhorn.debias=false");
+            f->request.config = LoadConfig<MetricConfig>(f->config.file, sets);
+            std::cout << RunMetric(f->request) << std::endl;
+            if (!std::cout) throw UserError("cannot write the result to standard output");
+            return 0;
+          }};
 }
 
 }  // namespace grain

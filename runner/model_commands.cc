@@ -13,7 +13,10 @@
 #include "models/gns/rollout.h"
 #include "runner/config.h"
 #include "runner/model_stages.h"
-#include "runner/run_command.h"
+#include "runner/study_file.h"
+#include <CLI/CLI.hpp>
+#include "runner/commands.h"
+#include <memory>
 
 namespace grain {
 namespace {
@@ -138,6 +141,45 @@ int RunEvaluateCommand(const ModelCommandRequest& request) {
                 values["final_w2"].get<double>());
   }
   return summary["status"] == "ok" ? 0 : 1;
+}
+
+Command AddTrainCommand(CLI::App* app) {
+  auto request = std::make_shared<ModelCommandRequest>();
+  CLI::App* train = app->add_subcommand("train", "train one GNS on a dataset folder (outside the store)");
+  train->add_option("dataset", request->dataset, "dataset folder (train.h5, valid.h5, metadata.json)")->required();
+  train->add_option("--config", request->config, "model point YAML with model: and train: sections");
+  train->add_option("--set", request->sets, "override a key of --config: --set model.K=4")
+      ->type_name("KEY=VALUE")
+      ->take_all();
+  train->add_option("--study", request->study, "take the model from this study's sweep (with --point)");
+  train->add_option("--point", request->point, "the sweep point's name, e.g. base or K=4");
+  train->add_option("--out", request->out, "folder for model.safetensors and summary.json")->required();
+  train->add_option("--log-every", request->log_every, "a progress line on stderr every N steps (default 100)")
+      ->check(CLI::Range(1, 1 << 30));
+  return {train, [request] { return RunTrainCommand(*request); }};
+}
+
+Command AddRolloutCommand(CLI::App* app) {
+  auto request = std::make_shared<ModelCommandRequest>();
+  CLI::App* rollout = app->add_subcommand("rollout", "roll a checkpoint out along one dataset trajectory");
+  rollout->add_option("checkpoint", request->checkpoint, "model.safetensors")->required();
+  rollout->add_option("dataset", request->dataset, "dataset folder")->required();
+  rollout->add_option("--split", request->split, "train, valid, test or targets (default test)");
+  rollout->add_option("--index", request->index, "trajectory of the split (default 0)");
+  rollout->add_option("--config", request->config, "check the checkpoint is this model point");
+  rollout->add_option("--out", request->out, "the rollout as a one-trajectory .h5 split")->required();
+  return {rollout, [request] { return RunRolloutCommand(*request); }};
+}
+
+Command AddEvaluateCommand(CLI::App* app) {
+  auto request = std::make_shared<ModelCommandRequest>();
+  CLI::App* evaluate = app->add_subcommand("evaluate", "evaluate a checkpoint on a dataset's valid and test splits");
+  evaluate->add_option("checkpoint", request->checkpoint, "model.safetensors")->required();
+  evaluate->add_option("dataset", request->dataset, "dataset folder")->required();
+  evaluate->add_option("--config", request->config, "check the checkpoint is this model point");
+  evaluate->add_option("--study", request->study, "the study whose cup counts leakage (default: the paper's)");
+  evaluate->add_option("--out", request->out, "folder for summary.json and the rollouts")->required();
+  return {evaluate, [request] { return RunEvaluateCommand(*request); }};
 }
 
 }  // namespace grain

@@ -24,6 +24,10 @@
 #include "runner/provenance.h"
 #include "runner/stages.h"
 #include "runner/study_config.h"
+#include <CLI/CLI.hpp>
+#include "runner/commands.h"
+#include "common/parallel.h"
+#include <memory>
 
 namespace grain {
 namespace {
@@ -45,67 +49,6 @@ void ValidateStudy(const StudyConfig& study, const std::string& path) {
 }
 
 }  // namespace
-
-namespace {
-struct PlanningFile {
-  PlanningSection planning;
-  bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
-  template <class Self, class Visitor>
-  static void Fields(Self& self, Visitor& v) {
-    v.Section("planning", self.planning, "planning");
-  }
-};
-}  // namespace
-
-StudyFile LoadStudy(const std::string& path, const std::vector<std::string>& sets) {
-  // The sweep is read apart from the rest (its axes are key paths, not fixed fields).
-  ConfigOrigin origin;
-  YAML::Node root = LoadYamlWithOverrides(path, sets, &origin);
-  StudyFile file;
-  file.has_sweep = root["sweep"].IsDefined();
-  if (file.has_sweep) file.sweep_node = YAML::Clone(root["sweep"]);
-  root.remove("sweep");
-  // The planning section needs the planning module's structs; read it apart too.
-  file.has_planning = root["planning"].IsDefined();
-  if (file.has_planning) {
-    // Bound under its own key, so that messages name planning.<key>.
-    YAML::Node only(YAML::NodeType::Map);
-    only["planning"] = root["planning"];
-    file.planning = BindConfig<PlanningFile>(only, origin).planning;
-    root.remove("planning");
-  }
-  file.study = BindConfig<StudyConfig>(root, origin);
-  file.sweep = ExpandSweep(file.sweep_node, origin);
-  if (file.has_planning && file.planning.dynamics == "gns" && !file.has_sweep) {
-    throw UserError(path + ": planning.dynamics gns plans with the sweep's base model, and the study has no sweep "
-                           "(add one, or plan with dynamics: mpm)");
-  }
-  if (file.has_planning && file.planning.problem.horizon > file.study.simulator.frames &&
-      file.planning.dynamics == "gns") {
-    // The GNS can roll out longer than it was trained on, but the paper plans over the
-    // training horizon; say so rather than guess.
-    throw UserError(path + ": planning.problem.horizon " + std::to_string(file.planning.problem.horizon) +
-                    " is longer than simulator.frames " + std::to_string(file.study.simulator.frames));
-  }
-  return file;
-}
-
-std::string StudyFileYaml(const StudyFile& file) {
-  std::string text = ConfigToYaml(file.study);
-  if (file.has_sweep) {
-    YAML::Emitter out;
-    out << YAML::BeginMap << YAML::Key << "sweep" << YAML::Value << file.sweep_node << YAML::EndMap;
-    text += std::string(out.c_str()) + "\n# sweep points (" + file.sweep.mode + "):";
-    for (const SweepPoint& point : file.sweep.points) text += " " + point.name;
-    text += "\n";
-  }
-  if (file.has_planning) {
-    text += "planning:\n";
-    std::stringstream planning(ConfigToYaml(file.planning));
-    for (std::string line; std::getline(planning, line);) text += "  " + line + "\n";
-  }
-  return text;
-}
 
 int RunStudy(const RunRequest& request) {
   for (const std::string& stage : request.force) {
@@ -258,6 +201,29 @@ int RunStudy(const RunRequest& request) {
   }
   std::printf("%s\n", (study_folder / "run.json").string().c_str());
   return exit_code;
+}
+
+Command AddRunCommand(CLI::App* app) {
+  auto request = std::make_shared<RunRequest>();
+  CLI::App* run = app->add_subcommand(
+      "run", "run a study: simulate, dataset, baseline, train, evaluate, plan, execute, render (cached stages)");
+  run->add_option("study", request->study_path, "the study YAML, e.g. configs/smoke.yaml")->required();
+  run->add_option("--out", request->out, "output folder holding store/ and studies/ (default out)");
+  run->add_option("--jobs", request->jobs, "jobs at once (default: the number of cores)")->check(CLI::Range(1, 1024));
+  run->add_option("--set", request->sets, "override a study key: --set simulator.dx=0.01")
+      ->type_name("KEY=VALUE")
+      ->take_all();
+  run->add_flag("--dry-run", request->dry_run, "print the stage graph, what is stored and an estimate");
+  run->add_option("--force", request->force,
+                  "redo the jobs of this stage and the stages after it (simulate, dataset, baseline, train, evaluate, "
+                  "plan, execute, render)");
+  run->add_option("--log-every", request->log_every,
+                  "train jobs write step, loss, rate, steps/s and ETA to job.log every N steps (default 100)")
+      ->check(CLI::Range(1, 1 << 30));
+  return {run, [request] {
+            request->threads = ThreadCount();
+            return RunStudy(*request);
+          }};
 }
 
 }  // namespace grain

@@ -3,11 +3,7 @@
 #include <string>
 #include <vector>
 
-#include <yaml-cpp/yaml.h>
-
-#include "runner/plan_stages.h"
-#include "runner/study_config.h"
-#include "runner/sweep.h"
+#include "runner/study_file.h"
 
 namespace grain {
 
@@ -21,21 +17,6 @@ struct RunRequest {
   std::vector<std::string> force;    // stages to redo, with the stages after them
   int log_every = 100;               // train jobs log their progress every this many steps
 };
-
-// A study file: the fixed sections, and the sweep (when the file has one) expanded.
-struct StudyFile {
-  StudyConfig study;
-  bool has_sweep = false;
-  YAML::Node sweep_node;  // as written (with --set overrides applied)
-  Sweep sweep;
-  bool has_planning = false;
-  PlanningSection planning;
-};
-// Throws UserError for a bad file, key or value (runner/config.h).
-StudyFile LoadStudy(const std::string& path, const std::vector<std::string>& sets);
-// The study as YAML: the fixed sections, the sweep as written and a comment naming its
-// points, the planning section (what study.yaml holds and `grain config study` prints).
-std::string StudyFileYaml(const StudyFile& file);
 
 // Returns the process exit code: 0 when every stage completed (numerical failures of
 // single trajectories are recorded and reported, not fatal), 1 when a job could not be

@@ -2,7 +2,7 @@
 #include <gtest/gtest.h>
 
 #include "planning/planner.h"
-#include "runner/run_command.h"
+#include "runner/study_file.h"
 #include "scene/trajectory.h"
 
 namespace grain {
