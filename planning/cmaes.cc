@@ -164,7 +164,7 @@ CmaesResult CmaesMinimize(const PopulationObjective& objective, const Eigen::Vec
     search.Tell(penalised);
     std::vector<double> sorted = penalised;
     std::sort(sorted.begin(), sorted.end());
-    CmaesIteration record;
+    SearchRecord record;
     record.iteration = iteration;
     record.best = sorted.front();
     record.median = lambda % 2 ? sorted[lambda / 2] : 0.5 * (sorted[lambda / 2 - 1] + sorted[lambda / 2]);

@@ -33,14 +33,16 @@ struct CmaesOptions {
   Eigen::VectorXd lower, upper;  // box (both empty: none); lower < upper per coordinate
 };
 
-struct CmaesIteration {
+// One step of a search: a CMA-ES population, and in the planners also a Ceres iteration or
+// one NLopt evaluation (planning/planner.h records them the same way).
+struct SearchRecord {
   int iteration = 0;
-  double best = 0;           // best value of this population
+  double best = 0;           // best value of this population (Ceres, NLopt: of this step)
   double median = 0;         // median value of this population
   double best_so_far = 0;    // best feasible value so far
-  double sigma = 0;
-  double condition = 0;      // condition number of C (max / min eigenvalue)
-  long long evaluations = 0; // in all, so far
+  double sigma = 0;          // CMA-ES only
+  double condition = 0;      // CMA-ES only: condition number of C (max / min eigenvalue)
+  long long evaluations = 0; // in all, so far (the planners: rollouts, the start included)
   double seconds = 0;        // since the start
 };
 
@@ -51,7 +53,7 @@ struct CmaesResult {
   long long evaluations = 0;
   int iterations = 0;
   std::string stop;          // "iterations", "evaluations", "target", "tol_fun", "tol_x"
-  std::vector<CmaesIteration> history;
+  std::vector<SearchRecord> history;
 };
 
 // One evaluated candidate: its value, a penalty the search adds (constraint violation

@@ -43,28 +43,52 @@ std::vector<std::string> NloptAlgorithms() {
   return names;
 }
 
+PlannerMethod PlannerMethodFromString(const std::string& method, std::string* algorithm) {
+  if (method == "cmaes") return PlannerMethod::kCmaes;
+  if (method == "ceres") return PlannerMethod::kCeres;
+  if (method.rfind("nlopt:", 0) == 0) {
+    const std::string name = method.substr(6);
+    const std::vector<std::string> valid = NloptAlgorithms();
+    if (std::find(valid.begin(), valid.end(), name) == valid.end()) {
+      std::string list;
+      for (const std::string& v : valid) list += (list.empty() ? "" : ", ") + v;
+      throw UserError("method nlopt:" + name + " is not a derivative-free NLopt algorithm; valid: " + list);
+    }
+    if (algorithm) *algorithm = name;
+    return PlannerMethod::kNlopt;
+  }
+  throw UserError("method must be cmaes, ceres or nlopt:<ALGORITHM> (got '" + method + "')");
+}
+
+std::string ToString(PlannerMethod method) {
+  switch (method) {
+    case PlannerMethod::kCmaes:
+      return "cmaes";
+    case PlannerMethod::kCeres:
+      return "ceres";
+    case PlannerMethod::kNlopt:
+      return "nlopt";
+  }
+  return "?";
+}
+
 bool PlannerConfig::IsValid(std::string* why) const {
   if (!FieldsValid(*this, why)) return false;
+  try {
+    PlannerMethodFromString(method);
+  } catch (const UserError& e) {
+    if (why) *why = e.what();
+    return false;
+  }
   if (method == "cmaes" && budget < population + 1) {
     if (why) *why = "budget " + std::to_string(budget) + " is less than the start and one CMA-ES population (" +
                     std::to_string(population + 1) + " rollouts)";
     return false;
   }
-  if (method == "cmaes" || method == "ceres") return true;
-  if (method.rfind("nlopt:", 0) == 0) {
-    const std::string name = method.substr(6);
-    const std::vector<std::string> valid = NloptAlgorithms();
-    if (std::find(valid.begin(), valid.end(), name) != valid.end()) return true;
-    if (why) {
-      std::string list;
-      for (const std::string& v : valid) list += (list.empty() ? "" : ", ") + v;
-      *why = "method nlopt:" + name + " is not a derivative-free NLopt algorithm; valid: " + list;
-    }
-    return false;
-  }
-  if (why) *why = "method must be cmaes, ceres or nlopt:<ALGORITHM> (got '" + method + "')";
-  return false;
+  return true;
 }
+
+namespace {
 
 // The Ceres planner's residuals (issue 5): for each final sand particle sqrt(alpha / N)
 // (x_i - T_i), T_i its barycentric target under the entropic transport plan of
@@ -182,11 +206,11 @@ class RecordIterations : public ceres::IterationCallback {
   RecordIterations(PlanResult* result, std::chrono::steady_clock::time_point start, long long budget, int dimension)
       : result_(result), start_(start), budget_(budget), dimension_(dimension) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& summary) override {
-    PlanRecord record;
+    SearchRecord record;
     record.iteration = summary.iteration;
     record.best = record.median = 2 * summary.cost;  // ~J
     record.best_so_far = result_->cost.J;
-    record.rollouts = result_->rollouts;
+    record.evaluations = result_->rollouts;
     record.seconds = Since(start_);
     result_->history.push_back(record);
     // The next iteration (a step, a Jacobian of n rollouts) and the final feasible rollout
@@ -201,177 +225,211 @@ class RecordIterations : public ceres::IterationCallback {
   int dimension_;
 };
 
-PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const PlannerConfig& config,
-                const PlanCost* start_cost) {
-  std::string why;
-  GRAIN_CHECK(config.IsValid(&why));
-  const auto start = std::chrono::steady_clock::now();
-  const PlanningConfig& pc = problem.config();
-  const Eigen::VectorXd lower = problem.Lower(), upper = problem.Upper();
+// What every planner works on: the problem within its bounds, the feasible start, the
+// rollout budget, and the best feasible plan seen so far (the result).
+struct Search {
+  const PlanningProblem& problem;
+  const PlannerConfig& config;
+  std::chrono::steady_clock::time_point start;
+  Eigen::VectorXd lower, upper;
+  Eigen::VectorXd start_z;  // the start, made feasible (the first rollout)
+  double start_J = 0;
   PlanResult result;
-  result.cost.J = std::numeric_limits<double>::infinity();
-  // Keeps the best feasible point seen.
-  const auto consider = [&](const Eigen::VectorXd& z, const PlanCost& cost) {
+
+  // Keeps `z` when it is feasible and better than the best so far.
+  void Consider(const Eigen::VectorXd& z, const PlanCost& cost) {
     if (cost.ok && problem.MeetsRateLimits(z) && (z.array() >= lower.array()).all() &&
         (z.array() <= upper.array()).all() && cost.J < result.cost.J) {
       result.z = z;
       result.cost = cost;
       result.feasible = true;
     }
-  };
-  const long long budget = config.budget;
-  // The start, made feasible: a plan is always returned, and never worse than it.
-  const Eigen::VectorXd start_z = problem.ProjectFeasible(z0);
-  consider(start_z, start_cost ? *start_cost : problem.Evaluate(start_z));
-  result.rollouts = 1;
-  const double start_J = result.cost.J;
+  }
+};
 
-  if (config.method == "cmaes") {
-    CmaesOptions options;
-    options.population = config.population;
-    options.sigma0 = config.sigma0;
-    options.max_iterations = config.iterations;
-    options.max_evaluations = budget - 1;
-    options.tol_fun = config.tolerance;
-    options.tol_x = 1e-12;
-    options.seed = config.seed;
-    options.lower = lower;
-    options.upper = upper;
-    options.resample = pc.rate_limits == "resample" ? 20 : 0;
-    std::vector<PlanCost> costs;
-    std::vector<Eigen::VectorXd> rolled;
-    const bool repair = pc.rate_limits == "repair";
-    const PopulationObjective objective = [&](const std::vector<Eigen::VectorXd>& zs, std::vector<Evaluation>* out) {
-      costs.assign(zs.size(), PlanCost{});
-      // repair: the nearest feasible plan is rolled out, the distance to it penalised.
-      rolled.assign(zs.begin(), zs.end());
-      if (repair) {
-        for (auto& z : rolled) z = problem.ProjectFeasible(z);
-      }
+// CMA-ES (paper Sec. III-C, Alg. 1): populations rolled out in parallel; the rate limits
+// repaired (the nearest feasible plan rolled out, the distance penalised), penalised or
+// resampled as the problem says.
+void PlanWithCmaes(Search& s) {
+  const PlanningConfig& pc = s.problem.config();
+  CmaesOptions options;
+  options.population = s.config.population;
+  options.sigma0 = s.config.sigma0;
+  options.max_iterations = s.config.iterations;
+  options.max_evaluations = s.config.budget - 1;
+  options.tol_fun = s.config.tolerance;
+  options.tol_x = 1e-12;
+  options.seed = s.config.seed;
+  options.lower = s.lower;
+  options.upper = s.upper;
+  options.resample = pc.rate_limits == "resample" ? 20 : 0;
+  std::vector<PlanCost> costs;
+  std::vector<Eigen::VectorXd> rolled;
+  const bool repair = pc.rate_limits == "repair";
+  const PopulationObjective objective = [&](const std::vector<Eigen::VectorXd>& zs, std::vector<Evaluation>* out) {
+    costs.assign(zs.size(), PlanCost{});
+    rolled.assign(zs.begin(), zs.end());
+    if (repair) {
+      for (auto& z : rolled) z = s.problem.ProjectFeasible(z);
+    }
 #pragma omp parallel for schedule(dynamic)
-      for (size_t k = 0; k < zs.size(); ++k) costs[k] = problem.Evaluate(rolled[k]);
-      for (size_t k = 0; k < zs.size(); ++k) {
-        const double violation = repair ? (zs[k] - rolled[k]).squaredNorm() : problem.RateViolation(zs[k]);
-        (*out)[k] = {costs[k].J, pc.rate_penalty * violation, (repair || violation == 0) && costs[k].ok};
-        consider(rolled[k], costs[k]);
-      }
-    };
-    const CmaesResult cmaes = CmaesMinimize(objective, start_z, options,
-                                            [&](const Eigen::VectorXd& z) { return problem.MeetsRateLimits(z); });
-    result.rollouts += cmaes.evaluations;
-    result.stop = cmaes.stop;
-    for (const CmaesIteration& it : cmaes.history) {
-      result.history.push_back({it.iteration, it.best, it.median, std::min(it.best_so_far, start_J), it.sigma,
-                                it.condition, it.evaluations + 1, it.seconds});
+    for (size_t k = 0; k < zs.size(); ++k) costs[k] = s.problem.Evaluate(rolled[k]);
+    for (size_t k = 0; k < zs.size(); ++k) {
+      const double violation = repair ? (zs[k] - rolled[k]).squaredNorm() : s.problem.RateViolation(zs[k]);
+      (*out)[k] = {costs[k].J, pc.rate_penalty * violation, (repair || violation == 0) && costs[k].ok};
+      s.Consider(rolled[k], costs[k]);
     }
-  } else if (config.method == "ceres") {
-    if (budget < problem.dimension() + 3) {
-      throw UserError("budget " + std::to_string(budget) + ": the Ceres planner needs at least " +
-                      std::to_string(problem.dimension() + 3) + " rollouts (the start, one Jacobian, the result)");
+  };
+  const CmaesResult cmaes = CmaesMinimize(objective, s.start_z, options,
+                                          [&](const Eigen::VectorXd& z) { return s.problem.MeetsRateLimits(z); });
+  s.result.rollouts += cmaes.evaluations;
+  s.result.stop = cmaes.stop;
+  for (SearchRecord record : cmaes.history) {
+    record.best_so_far = std::min(record.best_so_far, s.start_J);
+    record.evaluations += 1;  // the start
+    s.result.history.push_back(record);
+  }
+}
+
+// Ceres (issue 5): Levenberg-Marquardt on the transport residuals, Jacobians by forward
+// differences; the result projected onto the rate limits the penalty nearly meets.
+void PlanWithCeres(Search& s) {
+  const long long budget = s.config.budget;
+  const int n = s.problem.dimension();
+  if (budget < n + 3) {
+    throw UserError("budget " + std::to_string(budget) + ": the Ceres planner needs at least " + std::to_string(n + 3) +
+                    " rollouts (the start, one Jacobian, the result)");
+  }
+  Eigen::VectorXd z = s.start_z;
+  const int sand = static_cast<int>(s.problem.target().rows());
+  ceres::Problem ceres_problem;
+  ceres_problem.AddResidualBlock(new TransportResiduals(s.problem, sand, &s.result.rollouts, budget - 1), nullptr,
+                                 z.data());
+  for (int i = 0; i < n; ++i) {
+    ceres_problem.SetParameterLowerBound(z.data(), i, s.lower(i));
+    ceres_problem.SetParameterUpperBound(z.data(), i, s.upper(i));
+  }
+  ceres::Solver::Options options;
+  options.linear_solver_type = ceres::DENSE_QR;
+  options.max_num_iterations = static_cast<int>(std::max<long long>(0, (budget - 2) / (n + 1)));
+  options.num_threads = 1;
+  RecordIterations callback(&s.result, s.start, budget, n);
+  options.callbacks.push_back(&callback);
+  ceres::Solver::Summary summary;
+  ceres::Solve(options, &ceres_problem, &summary);
+  s.result.stop = ceres::TerminationTypeToString(summary.termination_type);
+  const Eigen::VectorXd feasible = s.problem.ProjectFeasible(z);
+  s.Consider(feasible, s.problem.Evaluate(feasible));
+  ++s.result.rollouts;
+}
+
+// One rate limit of NLopt's constrained algorithms: |z_index - z_previous| - limit <= 0.
+struct RateConstraint {
+  int index, previous;  // previous = -1: the start pose (0)
+  double limit;
+};
+
+// NLopt's objective: rolls out the plan asked for (repaired or penalised unless the
+// algorithm takes the rate limits as constraints) and records the evaluation.
+double NloptObjective(const std::vector<double>& x, std::vector<double>&, void* data) {
+  auto& s = *static_cast<Search*>(data);
+  const bool constrained = TakesConstraints(s.config.method.substr(6));
+  const Eigen::VectorXd asked = Eigen::Map<const Eigen::VectorXd>(x.data(), static_cast<Eigen::Index>(x.size()));
+  const bool repair = !constrained && s.problem.config().rate_limits == "repair";
+  const Eigen::VectorXd z = repair ? s.problem.ProjectFeasible(asked) : asked;
+  const PlanCost cost = s.problem.Evaluate(z);
+  s.Consider(z, cost);
+  ++s.result.rollouts;
+  const double rate = s.problem.config().rate_penalty;
+  const double penalty = constrained ? 0.0 : repair ? rate * (asked - z).squaredNorm() : rate * s.problem.RateViolation(z);
+  const double value = cost.ok ? cost.J + penalty : std::numeric_limits<double>::max();
+  SearchRecord record;
+  record.iteration = static_cast<int>(s.result.rollouts - 1);
+  record.best = record.median = value;
+  record.best_so_far = s.result.cost.J;
+  record.evaluations = s.result.rollouts;
+  record.seconds = Since(s.start);
+  s.result.history.push_back(record);
+  return value;
+}
+
+// Any derivative-free NLopt algorithm within the bounds; the rate limits as inequality
+// constraints where the algorithm takes them.
+void PlanWithNlopt(Search& s) {
+  const PlanningConfig& pc = s.problem.config();
+  const std::string name = s.config.method.substr(6);
+  nlopt::opt opt(static_cast<nlopt::algorithm>(nlopt_algorithm_from_string(name.c_str())),
+                 static_cast<unsigned>(s.problem.dimension()));
+  opt.set_lower_bounds(std::vector<double>(s.lower.data(), s.lower.data() + s.lower.size()));
+  opt.set_upper_bounds(std::vector<double>(s.upper.data(), s.upper.data() + s.upper.size()));
+  opt.set_maxeval(static_cast<int>(std::max<long long>(1, s.config.budget - 1)));
+  opt.set_population(static_cast<unsigned>(s.config.population));
+  nlopt::srand(s.config.seed);
+  opt.set_min_objective(NloptObjective, &s);
+  std::vector<RateConstraint> limits;  // outlives opt.optimize below
+  if (TakesConstraints(name)) {
+    const int q = pc.via_points;
+    for (int channel = 0; channel < 2; ++channel) {
+      const double limit =
+          channel == 0 ? pc.max_rotation_step / pc.rotation_scale : pc.max_translation_step / pc.translation_scale;
+      for (int k = 0; k < q; ++k) limits.push_back({channel * q + k, k == 0 ? -1 : channel * q + k - 1, limit});
     }
-    Eigen::VectorXd z = start_z;
-    const int sand = static_cast<int>(problem.target().rows());
-    ceres::Problem ceres_problem;
-    ceres_problem.AddResidualBlock(new TransportResiduals(problem, sand, &result.rollouts, budget - 1), nullptr, z.data());
-    for (int i = 0; i < problem.dimension(); ++i) {
-      ceres_problem.SetParameterLowerBound(z.data(), i, lower(i));
-      ceres_problem.SetParameterUpperBound(z.data(), i, upper(i));
-    }
-    ceres::Solver::Options options;
-    options.linear_solver_type = ceres::DENSE_QR;
-    options.max_num_iterations = static_cast<int>(std::max<long long>(0, (budget - 2) / (problem.dimension() + 1)));
-    options.num_threads = 1;
-    RecordIterations callback(&result, start, budget, problem.dimension());
-    options.callbacks.push_back(&callback);
-    ceres::Solver::Summary summary;
-    ceres::Solve(options, &ceres_problem, &summary);
-    result.stop = ceres::TerminationTypeToString(summary.termination_type);
-    // The penalty leaves the rate limits nearly met; the returned plan meets them exactly.
-    const Eigen::VectorXd feasible = problem.ProjectFeasible(z);
-    consider(feasible, problem.Evaluate(feasible));
-    ++result.rollouts;
-  } else {
-    const std::string name = config.method.substr(6);
-    nlopt::opt opt(static_cast<nlopt::algorithm>(nlopt_algorithm_from_string(name.c_str())),
-                   static_cast<unsigned>(problem.dimension()));
-    opt.set_lower_bounds(std::vector<double>(lower.data(), lower.data() + lower.size()));
-    opt.set_upper_bounds(std::vector<double>(upper.data(), upper.data() + upper.size()));
-    opt.set_maxeval(static_cast<int>(std::max<long long>(1, budget - 1)));
-    opt.set_population(static_cast<unsigned>(config.population));
-    nlopt::srand(config.seed);
-    const bool constrained = TakesConstraints(name);
-    struct Context {
-      const PlanningProblem* problem;
-      PlanResult* result;
-      const std::function<void(const Eigen::VectorXd&, const PlanCost&)>* consider;
-      bool constrained;
-      std::chrono::steady_clock::time_point start;
-    };
-    const std::function<void(const Eigen::VectorXd&, const PlanCost&)> consider_fn = consider;
-    Context context{&problem, &result, &consider_fn, constrained, start};
-    opt.set_min_objective(
-        [](const std::vector<double>& x, std::vector<double>&, void* data) {
-          auto* c = static_cast<Context*>(data);
-          const Eigen::VectorXd asked = Eigen::Map<const Eigen::VectorXd>(x.data(), static_cast<Eigen::Index>(x.size()));
-          const bool repair = !c->constrained && c->problem->config().rate_limits == "repair";
-          const Eigen::VectorXd z = repair ? c->problem->ProjectFeasible(asked) : asked;
-          const PlanCost cost = c->problem->Evaluate(z);
-          (*c->consider)(z, cost);
-          ++c->result->rollouts;
-          const double rate = c->problem->config().rate_penalty;
-          const double penalty = c->constrained ? 0.0
-                                 : repair       ? rate * (asked - z).squaredNorm()
-                                                : rate * c->problem->RateViolation(z);
-          const double value = cost.ok ? cost.J + penalty : std::numeric_limits<double>::max();
-          PlanRecord record;
-          record.iteration = static_cast<int>(c->result->rollouts - 1);
-          record.best = record.median = value;
-          record.best_so_far = c->result->cost.J;
-          record.rollouts = c->result->rollouts;
-          record.seconds = Since(c->start);
-          c->result->history.push_back(record);
-          return value;
-        },
-        &context);
-    if (constrained) {
-      // One constraint per consecutive pair and channel: |z_k - z_{k-1}| - limit <= 0.
-      const int q = pc.via_points;
-      struct Limit {
-        int index, previous;  // previous = -1: the start pose (0)
-        double limit;
-      };
-      static thread_local std::vector<Limit> limits;
-      limits.clear();
-      for (int channel = 0; channel < 2; ++channel) {
-        const double limit = channel == 0 ? pc.max_rotation_step / pc.rotation_scale
-                                          : pc.max_translation_step / pc.translation_scale;
-        for (int k = 0; k < q; ++k) limits.push_back({channel * q + k, k == 0 ? -1 : channel * q + k - 1, limit});
-      }
-      for (Limit& l : limits) {
-        opt.add_inequality_constraint(
-            [](const std::vector<double>& x, std::vector<double>&, void* data) {
-              const Limit* l = static_cast<const Limit*>(data);
-              return std::abs(x[l->index] - (l->previous < 0 ? 0.0 : x[l->previous])) - l->limit;
-            },
-            &l, 0.0);
-      }
-    }
-    std::vector<double> x(start_z.data(), start_z.data() + start_z.size());
-    double value = 0;
-    try {
-      const nlopt::result r = opt.optimize(x, value);
-      result.stop = r == nlopt::MAXEVAL_REACHED ? "evaluations" : "converged (" + std::to_string(static_cast<int>(r)) + ")";
-    } catch (const nlopt::roundoff_limited&) {
-      result.stop = "roundoff limited";  // NLopt's own stop: the best so far stands
-    } catch (const std::invalid_argument& e) {
-      throw UserError("nlopt:" + name + " cannot run this problem (" + e.what() + ")");
-    } catch (const std::exception& e) {
-      result.stop = "nlopt failed";
-      result.error = "nlopt:" + name + " failed: " + e.what();
+    for (RateConstraint& l : limits) {
+      opt.add_inequality_constraint(
+          [](const std::vector<double>& x, std::vector<double>&, void* data) {
+            const auto* l = static_cast<const RateConstraint*>(data);
+            return std::abs(x[l->index] - (l->previous < 0 ? 0.0 : x[l->previous])) - l->limit;
+          },
+          &l, 0.0);
     }
   }
-  result.seconds = Since(start);
-  return result;
+  std::vector<double> x(s.start_z.data(), s.start_z.data() + s.start_z.size());
+  double value = 0;
+  try {
+    const nlopt::result r = opt.optimize(x, value);
+    s.result.stop = r == nlopt::MAXEVAL_REACHED ? "evaluations" : "converged (" + std::to_string(static_cast<int>(r)) + ")";
+  } catch (const nlopt::roundoff_limited&) {
+    s.result.stop = "roundoff limited";  // NLopt's own stop: the best so far stands
+  } catch (const std::invalid_argument& e) {
+    throw UserError("nlopt:" + name + " cannot run this problem (" + e.what() + ")");
+  } catch (const std::exception& e) {
+    s.result.stop = "nlopt failed";
+    s.result.error = "nlopt:" + name + " failed: " + e.what();
+  }
+}
+
+using Planner = void (*)(Search&);
+
+// The planner of a method (the factory every method goes through).
+Planner PlannerFor(PlannerMethod method) {
+  switch (method) {
+    case PlannerMethod::kCmaes:
+      return PlanWithCmaes;
+    case PlannerMethod::kCeres:
+      return PlanWithCeres;
+    case PlannerMethod::kNlopt:
+      return PlanWithNlopt;
+  }
+  GRAIN_CHECK(false);
+  return nullptr;
+}
+
+}  // namespace
+
+PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const PlannerConfig& config,
+                const PlanCost* start_cost) {
+  std::string why;
+  GRAIN_CHECK(config.IsValid(&why));
+  Search s{problem, config, std::chrono::steady_clock::now(), problem.Lower(), problem.Upper(), {}, 0, {}};
+  s.result.cost.J = std::numeric_limits<double>::infinity();
+  // The start, made feasible: a plan is always returned, and never worse than it.
+  s.start_z = problem.ProjectFeasible(z0);
+  s.Consider(s.start_z, start_cost ? *start_cost : problem.Evaluate(s.start_z));
+  s.result.rollouts = 1;
+  s.start_J = s.result.cost.J;
+  PlannerFor(PlannerMethodFromString(config.method))(s);
+  s.result.seconds = Since(s.start);
+  return s.result;
 }
 
 namespace {

@@ -1,6 +1,6 @@
 #pragma once
-// Planners of a PlanningProblem (issue 5): CMA-ES (the paper's), any derivative-free NLopt
-// algorithm, on the same rollout budget, and the via-point fit that starts them from a
+// Planners of a PlanningProblem (issue 5): CMA-ES (the paper's), Ceres and any
+// derivative-free NLopt algorithm, on the same rollout budget, and the via-point fit that starts them from a
 // dense trajectory.
 #include <string>
 #include <vector>
@@ -40,14 +40,12 @@ struct PlannerConfig {
 // Derivative-free NLopt algorithms by name ("LN_BOBYQA", ...).
 std::vector<std::string> NloptAlgorithms();
 
-struct PlanRecord {            // one iteration (CMA-ES) or one evaluation (NLopt)
-  int iteration = 0;
-  double best = 0, median = 0;  // of this population (NLopt: of this evaluation)
-  double best_so_far = 0;
-  double sigma = 0, condition = 0;  // CMA-ES only
-  long long rollouts = 0;
-  double seconds = 0;
-};
+// The planners by family; PlannerConfig::method names one ("nlopt:<ALGORITHM>" for NLopt).
+enum class PlannerMethod { kCmaes, kCeres, kNlopt };
+// Throws UserError naming the valid methods. `algorithm` (may be null) gets the NLopt
+// algorithm's name.
+PlannerMethod PlannerMethodFromString(const std::string& method, std::string* algorithm = nullptr);
+std::string ToString(PlannerMethod method);
 
 struct PlanResult {
   Eigen::VectorXd z;            // the best feasible decision vector
@@ -57,7 +55,7 @@ struct PlanResult {
   double seconds = 0;
   std::string stop;
   std::string error;            // the planner could not run (an NLopt failure): the plan failed
-  std::vector<PlanRecord> history;
+  std::vector<SearchRecord> history;  // evaluations = rollouts, the start included
 };
 
 // Plans from z0, first projected onto the feasible set (ProjectFeasible; it counts as the

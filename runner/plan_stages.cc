@@ -184,9 +184,9 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   summary["dense"] = result.feasible ? PosesJson(problem.Dense(result.z)) : nlohmann::ordered_json::array();
   summary["dense_initial"] = PosesJson(problem.Dense(z0));
   nlohmann::ordered_json history = nlohmann::json::array();
-  for (const PlanRecord& r : result.history) {
+  for (const SearchRecord& r : result.history) {
     history.push_back({{"iteration", r.iteration}, {"best", r.best}, {"median", r.median}, {"best_so_far", r.best_so_far},
-                       {"sigma", r.sigma}, {"condition", r.condition}, {"rollouts", r.rollouts}, {"seconds", r.seconds}});
+                       {"sigma", r.sigma}, {"condition", r.condition}, {"rollouts", r.evaluations}, {"seconds", r.seconds}});
   }
   summary["history"] = history;
   summary["problem"] = ConfigToYaml(planning.problem);
