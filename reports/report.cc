@@ -208,22 +208,11 @@ std::string DefaultWebAssets() {
   return GRAIN_DEFAULT_WEB_ASSETS;
 }
 
-namespace {
-void WriteReport(const std::string& study_folder, const std::string& web_assets);
-}  // namespace
-
-void WriteStudyReport(const std::string& study_folder, const std::string& web_assets) {
-  try {
-    WriteReport(study_folder, web_assets);
-  } catch (const json::exception& e) {
-    throw UserError(study_folder + ": a summary of the study is not as grain writes it (" + e.what() + ")");
-  }
-}
 
 namespace {
-void WriteReport(const std::string& study_folder, const std::string& web_assets) {
-  const fs::path folder(study_folder);
-  const StudyRecord run = ReadStudyRecord(study_folder);
+
+// The chart library (Vega, Vega-Lite, vega-embed), inlined so that the report opens offline.
+std::string ChartScripts(const std::string& web_assets) {
   std::string scripts;
   for (const char* file : {"vega/build/vega.min.js", "vega-lite/build/vega-lite.min.js", "vega-embed/build/vega-embed.min.js"}) {
     const fs::path path = fs::path(web_assets) / file;
@@ -232,19 +221,21 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
     }
     scripts += "<script>" + Read(path) + "</script>\n";
   }
-  Charts charts;
-  std::string body;
-  const Provenance& provenance = run.provenance;
+  return scripts;
+}
 
-  // 1. What ran.
-  body += "<h2>1. What ran</h2>\n<p>Study <b>" + Escape(run.study) + "</b>, config " + Escape(run.config) + ".</p>\n";
-  body += "<p>grain " + Escape(provenance.version) + ", commit <code>" + Escape(provenance.commit) + "</code>, " +
+// 1. What ran: the study, its provenance and config, and per stage the stored jobs'
+// statuses and their own wall times (from the store, not the invocation: run.json says
+// what the last run did), so that a second run which does no work writes the same report.
+std::string WhatRanSection(const StudyRecord& run, const fs::path& folder) {
+  const Provenance& provenance = run.provenance;
+  std::string html;
+  html += "<h2>1. What ran</h2>\n<p>Study <b>" + Escape(run.study) + "</b>, config " + Escape(run.config) + ".</p>\n";
+  html += "<p>grain " + Escape(provenance.version) + ", commit <code>" + Escape(provenance.commit) + "</code>, " +
           Escape(provenance.build_type) + " build; CPU " + Escape(provenance.cpu) + "; threads " +
           std::to_string(provenance.threads) + ".</p>\n";
-  body += "<details><summary>Resolved config</summary><pre>" + Escape(Read(folder / "study.yaml")) + "</pre></details>\n";
-  // From the stored jobs, not from this invocation (run.json says what the last run did),
-  // so that a second run which does no work writes the same report.
-  body += "<table><tr><th>stage</th><th>jobs</th><th>ok</th><th>failed</th><th>not stored</th><th>compute time "
+  html += "<details><summary>Resolved config</summary><pre>" + Escape(Read(folder / "study.yaml")) + "</pre></details>\n";
+  html += "<table><tr><th>stage</th><th>jobs</th><th>ok</th><th>failed</th><th>not stored</th><th>compute time "
           "(s, the jobs' own wall times summed)</th></tr>\n";
   std::string failures;
   for (const StageRecord& report : run.stages) {
@@ -252,35 +243,49 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
     int ok = 0, failed = 0, missing = 0;
     double seconds = 0;
     bool timed = false;
-    for (const std::string& folder : report.paths) {
-      json summary = ReadJsonOrNull(fs::path(folder) / "summary.json");
+    for (const std::string& job : report.paths) {
+      json summary = ReadJsonOrNull(fs::path(job) / "summary.json");
       if (summary.is_null()) {
         ++missing;
         continue;
       }
-      const double job_seconds = StoredJobSeconds(folder);
+      const double job_seconds = StoredJobSeconds(job);
       if (std::isfinite(job_seconds)) seconds += job_seconds, timed = true;
       if (summary.value("status", "") == "failed") {
         ++failed;
-        failures += "<li>" + Escape(stage) + " <code>" + Escape(fs::path(folder).filename().string()) +
+        failures += "<li>" + Escape(stage) + " <code>" + Escape(fs::path(job).filename().string()) +
                     "</code>: " + Escape(summary.value("reason", std::string())) + "</li>\n";
       } else {
         ++ok;
       }
     }
-    body += "<tr><td>" + Escape(stage) + "</td><td>" + std::to_string(report.jobs) + "</td><td>" +
+    html += "<tr><td>" + Escape(stage) + "</td><td>" + std::to_string(report.jobs) + "</td><td>" +
             std::to_string(ok) + "</td><td>" + std::to_string(failed) + "</td><td>" + std::to_string(missing) +
             "</td><td>" + (timed ? Number(seconds) : std::string("–")) + "</td></tr>\n";
   }
-  body += "</table>\n";
-  body += failures.empty() ? "<p>No job failed.</p>\n" : "<p>Failed jobs:</p><ul class=\"failures\">\n" + failures + "</ul>\n";
+  html += "</table>\n";
+  html += failures.empty() ? "<p>No job failed.</p>\n" : "<p>Failed jobs:</p><ul class=\"failures\">\n" + failures + "</ul>\n";
+  return html;
+}
 
-  // 2. The ablation (Fig. 5), 5. training curves and rollout error, 6. timings.
-  json ablation = json::array(), loss = json::array(), validation = json::array(), error = json::array();
-  json timing = json::array(), error_sinkhorn = json::array();
-  std::string pictures;
-  // The baselines (issue 10): name -> its summary (splits with the evaluate stage's keys).
-  json baselines = json::object();
+// What sections 2, 5 and 6 draw, from the models' and the baselines' summaries.
+struct SweepData {
+  json baselines = json::object();  // name -> its summary (splits with the evaluate stage's keys)
+  json ablation = json::array();    // per test rollout and axis: mean S_eps; and the baselines' rules
+  json loss = json::array(), validation = json::array();               // training curves
+  json error = json::array(), error_sinkhorn = json::array();         // test trajectory 0 against step
+  json timing = json::array();                                        // GNS step against MPM frame
+};
+
+SweepData GatherSweep(const StudyRecord& run) {
+  SweepData d;
+  json& ablation = d.ablation;
+  json& loss = d.loss;
+  json& validation = d.validation;
+  json& error = d.error;
+  json& timing = d.timing;
+  json& error_sinkhorn = d.error_sinkhorn;
+  json& baselines = d.baselines;
   if (!run.baseline.empty()) {
     json b = ReadJsonOrNull(fs::path(run.baseline) / "summary.json");
     if (!b.is_null() && b.contains("baselines")) baselines = b["baselines"];
@@ -341,16 +346,22 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
       for (auto& v : t["sinkhorn"]) error_sinkhorn.push_back({{"model", "baseline " + name}, {"step", ++step}, {"sinkhorn", v}});
     }
   }
-  body += "<h2>2. Ablation (paper Fig. 5)</h2>\n";
-  body += BaselineTable(run, baselines);
-  if (ablation.empty()) {
-    body += "<p>No evaluated models.</p>\n";
+  return d;
+}
+
+// 2. The ablation (paper Fig. 5): the models against the baselines, and the box plots.
+std::string AblationSection(const StudyRecord& run, const SweepData& d, Charts* charts) {
+  std::string html;
+  html += "<h2>2. Ablation (paper Fig. 5)</h2>\n";
+  html += BaselineTable(run, d.baselines);
+  if (d.ablation.empty()) {
+    html += "<p>No evaluated models.</p>\n";
   } else {
-    body += "<p>Mean Sinkhorn divergence over each test rollout, per model, grouped by the axis it varies; the "
+    html += "<p>Mean Sinkhorn divergence over each test rollout, per model, grouped by the axis it varies; the "
             "base model (filled) is in every group. Ticks: median (box) and mean (diamond). Dashed rules: the "
             "baselines' mean over the same test trajectories.</p>\n";
-    body += charts.Add("Rollout S_eps per sweep axis",
-                       {{"data", {{"values", ablation}}},
+    html += charts->Add("Rollout S_eps per sweep axis",
+                       {{"data", {{"values", d.ablation}}},
                         {"facet", {{"column", {{"field", "axis"}, {"type", "nominal"}}}}},
                         {"resolve", {{"scale", {{"x", "independent"}}}}},
                         {"spec",
@@ -371,12 +382,15 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
                                                        {"stroke", {{"field", "reference"}, {"type", "nominal"},
                                                                    {"title", "baseline"}}}}}}})}}}});
   }
+  return html;
+}
 
-  // 3. Table I and 4. the pictures of the plans.
-  body += "<h2>3. Planning (paper Table I)</h2>\n";
+// 3. Table I (paper Sec. IV-E) per target case, with the MPM-executed columns; the
+// planners' convergence goes to `convergence` for section 5.
+std::string PlanningSection(const StudyRecord& run, json* convergence) {
+  std::string html;
+  html += "<h2>3. Planning (paper Table I)</h2>\n";
   std::map<std::string, std::map<std::string, std::vector<double>>> table;  // case -> column -> values
-  json convergence = json::array();
-  std::string plan_pictures;
   {
     for (const PlanEntry& p : run.plans) {
       json plan = ReadJsonOrNull(fs::path(p.plan) / "summary.json");
@@ -394,15 +408,15 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
       }
       if (plan["rollouts"].is_number()) table[c]["rollouts"].push_back(plan["rollouts"].get<double>());
       for (auto& h : plan["history"]) {
-        convergence.push_back({{"run", plan.value("planner", std::string()) + " case " + c + " seed " + plan["seed"].dump()},
+        convergence->push_back({{"run", plan.value("planner", std::string()) + " case " + c + " seed " + plan["seed"].dump()},
                                {"planner", plan["planner"]}, {"rollouts", h["rollouts"]}, {"best_J", h["best_so_far"]}});
       }
     }
   }
   if (table.empty()) {
-    body += "<p>No plans.</p>\n";
+    html += "<p>No plans.</p>\n";
   } else {
-    body += "<table class=\"table1\"><tr><th>case</th><th>S(target, initial state)</th><th>S(target, initial "
+    html += "<table class=\"table1\"><tr><th>case</th><th>S(target, initial state)</th><th>S(target, initial "
             "trajectory), predicted</th><th>S(target, initial trajectory), executed in the MPM</th>"
             "<th>S(target, optimal), predicted</th><th>S(target, optimal), executed in the MPM</th>"
             "<th>rollouts per seed (paper: 3,000)</th>"
@@ -419,19 +433,22 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
       }
       const std::vector<double> rollouts = get("rollouts");
       const std::string budget = rollouts.empty() ? "–" : Number(*std::max_element(rollouts.begin(), rollouts.end()));
-      body += "<tr><td>" + Escape(c) + "</td><td>" + MeanStd(get("sinkhorn_initial_state")) + "</td><td>" +
+      html += "<tr><td>" + Escape(c) + "</td><td>" + MeanStd(get("sinkhorn_initial_state")) + "</td><td>" +
               MeanStd(get("sinkhorn_initial_trajectory")) + "</td><td>" + MeanStd(get("executed_initial")) + "</td><td>" +
               MeanStd(get("sinkhorn_optimal")) + "</td><td>" + MeanStd(get("executed")) + "</td><td>" + budget + "</td>" +
               paper + "</tr>\n";
     }
-    body += "</table>\n<p>Mean ± standard deviation over seeds. \"Predicted\" is the planning dynamics' final sand, "
+    html += "</table>\n<p>Mean ± standard deviation over seeds. \"Predicted\" is the planning dynamics' final sand, "
             "\"executed\" the MPM's when it runs the same cup trajectory (the sim-to-\"real\" gap of a plan made "
             "through the learned model). grain's cases are its targets split, not the paper's four scenes, so the "
             "paper's values are for reference, not comparison.</p>\n";
   }
+  return html;
+}
 
-  // 4. Qualitative figures (Fig. 4, 6): the render stage's images.
-  body += "<h2>4. Final distributions (paper Fig. 4, 6)</h2>\n" + ColourLegend() + "<div class=\"figures\">\n";
+// 4. Qualitative figures (paper Fig. 4, 6): the render stage's images and videos.
+std::string FiguresSection(const StudyRecord& run) {
+  std::string html = "<h2>4. Final distributions (paper Fig. 4, 6)</h2>\n" + ColourLegend() + "<div class=\"figures\">\n";
   if (const StageRecord* render = run.Stage("render")) {
     for (const std::string& path : render->paths) {
       const fs::path dir = path;
@@ -443,43 +460,49 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
         return captions.contains(key) ? captions[key].get<std::string>() : otherwise;
       };
       for (auto& [key, file] : summary["images"].items()) {
-        body += Image(dir / file.get<std::string>(), caption(key, what + ": " + key));
+        html += Image(dir / file.get<std::string>(), caption(key, what + ": " + key));
       }
       if (summary.contains("video")) {
-        body += Video(dir / summary["video"].get<std::string>(), caption("video", what + ": test rollout, front view"));
+        html += Video(dir / summary["video"].get<std::string>(), caption("video", what + ": test rollout, front view"));
       }
     }
   }
-  body += "</div>\n";
+  html += "</div>\n";
+  return html;
+}
 
-  // 5. Curves.
-  body += "<h2>5. Training, rollout error, planner convergence</h2>\n";
+// 5. Training curves, the rollout error against step, the planners' convergence.
+std::string CurvesSection(const SweepData& d, const json& convergence, Charts* charts) {
+  std::string html = "<h2>5. Training, rollout error, planner convergence</h2>\n";
   const auto line = [&](const std::string& title, const json& values, const char* x, const char* y, const char* color,
                         bool log) {
     if (values.empty()) return std::string("<p>No data for " + title + ".</p>\n");
     json yenc = {{"field", y}, {"type", "quantitative"}};
     if (log) yenc["scale"] = {{"type", "log"}};
-    return charts.Add(title, {{"data", {{"values", values}}}, {"mark", "line"}, {"width", 520},
+    return charts->Add(title, {{"data", {{"values", values}}}, {"mark", "line"}, {"width", 520},
                               {"encoding", {{"x", {{"field", x}, {"type", "quantitative"}}}, {"y", yenc},
                                             {"color", {{"field", color}, {"type", "nominal"}}}}}});
   };
-  body += line("Training loss per epoch", loss, "epoch", "loss", "model", true);
-  body += line("Validation one-step loss", validation, "epoch", "one_step_loss", "model", true);
-  body += line("Rollout S_eps against step (test trajectory 0; baselines included)", error_sinkhorn, "step", "sinkhorn",
+  html += line("Training loss per epoch", d.loss, "epoch", "loss", "model", true);
+  html += line("Validation one-step loss", d.validation, "epoch", "one_step_loss", "model", true);
+  html += line("Rollout S_eps against step (test trajectory 0; baselines included)", d.error_sinkhorn, "step", "sinkhorn",
                "model", true);
-  body += line("Rollout position MSE against step (test trajectory 0; mpm_coarse has no MSE: its particles are not the "
-               "simulator's)", error, "step", "mse", "model", true);
-  body += line("Planner convergence: best J against rollouts", convergence, "rollouts", "best_J", "run", true);
+  html += line("Rollout position MSE against step (test trajectory 0; mpm_coarse has no MSE: its particles are not the "
+               "simulator's)", d.error, "step", "mse", "model", true);
+  html += line("Planner convergence: best J against rollouts", convergence, "rollouts", "best_J", "run", true);
+  return html;
+}
 
-  // 6. Timings.
-  body += "<h2>6. GNS rollout against the MPM</h2>\n";
-  if (timing.empty()) {
-    body += "<p>No timings.</p>\n";
+// 6. One GNS step against one MPM frame of the same trajectories (the paper: 20x).
+std::string TimingSection(const SweepData& d, Charts* charts) {
+  std::string html = "<h2>6. GNS rollout against the MPM</h2>\n";
+  if (d.timing.empty()) {
+    html += "<p>No timings.</p>\n";
   } else {
-    body += "<p>Wall time of one learned step and of one simulated frame (settling included) of the same test "
+    html += "<p>Wall time of one learned step and of one simulated frame (settling included) of the same test "
             "trajectories, so the same particles (sand and cup); the paper reports its GNS 20× faster than its "
-            "simulator.</p>\n" + TimingTable(timing, baselines);
-    body += charts.Add("ms per frame", {{"data", {{"values", timing}}},
+            "simulator.</p>\n" + TimingTable(d.timing, d.baselines);
+    html += charts->Add("ms per frame", {{"data", {{"values", d.timing}}},
                                          {"transform", json::array({{{"fold", json::array({"gns_ms_per_step", "mpm_ms_per_frame"})}}})},
                                          {"mark", "bar"}, {"width", 400},
                                          {"encoding", {{"x", {{"field", "model"}, {"type", "nominal"}}},
@@ -487,7 +510,12 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
                                                        {"y", {{"aggregate", "mean"}, {"field", "value"}, {"type", "quantitative"}}},
                                                        {"color", {{"field", "key"}, {"type", "nominal"}}}}}});
   }
+  return html;
+}
 
+// The page: styles, the chart library, the sections, and the script that embeds the charts
+// and reports in #status what loaded (the report's test reads it).
+std::string Page(const StudyRecord& run, const std::string& scripts, const std::string& body, const Charts& charts) {
   std::string html = "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>grain: " +
                      Escape(run.study) + "</title>\n<style>body{font-family:sans-serif;"
                      "max-width:1200px;margin:auto;padding:1em}table{border-collapse:collapse}td,th{border:1px solid #ccc;"
@@ -509,11 +537,33 @@ document.getElementById('status').textContent='charts '+charts.length+' images '
 </script>
 </body></html>
 )";
-  const fs::path out = folder / "report.html";
-  WriteFileAtomically(out.string(), html);
+  return html;
+}
 
+void WriteReport(const std::string& study_folder, const std::string& web_assets) {
+  const fs::path folder(study_folder);
+  const StudyRecord run = ReadStudyRecord(study_folder);
+  const std::string scripts = ChartScripts(web_assets);
+  const SweepData sweep = GatherSweep(run);
+  Charts charts;
+  json convergence = json::array();
+  std::string body = WhatRanSection(run, folder);
+  body += AblationSection(run, sweep, &charts);
+  body += PlanningSection(run, &convergence);
+  body += FiguresSection(run);
+  body += CurvesSection(sweep, convergence, &charts);
+  body += TimingSection(sweep, &charts);
+  WriteFileAtomically((folder / "report.html").string(), Page(run, scripts, body, charts));
 }
 
 }  // namespace
+
+void WriteStudyReport(const std::string& study_folder, const std::string& web_assets) {
+  try {
+    WriteReport(study_folder, web_assets);
+  } catch (const json::exception& e) {
+    throw UserError(study_folder + ": a summary of the study is not as grain writes it (" + e.what() + ")");
+  }
+}
 
 }  // namespace grain

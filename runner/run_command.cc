@@ -7,8 +7,10 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <memory>
 #include <thread>
 
+#include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
@@ -24,10 +26,8 @@
 #include "runner/provenance.h"
 #include "runner/stages.h"
 #include "runner/study_config.h"
-#include <CLI/CLI.hpp>
 #include "runner/commands.h"
 #include "common/parallel.h"
-#include <memory>
 
 namespace grain {
 namespace {
@@ -48,98 +48,81 @@ void ValidateStudy(const StudyConfig& study, const std::string& path) {
   }
 }
 
-}  // namespace
+// The stage graph of a study: every job of every stage, known before anything runs (each
+// job's hash follows from its config and its inputs' hashes).
+struct StageGraph {
+  std::vector<StageJob> simulate, dataset, baseline, train, evaluate, plan, execute, render;
+  std::vector<std::pair<std::string, const std::vector<StageJob>*>> stages;  // in order, the present ones
+};
 
-int RunStudy(const RunRequest& request) {
-  for (const std::string& stage : request.force) {
-    if (std::find(kStages.begin(), kStages.end(), stage) == kStages.end()) {
-      throw UserError("--force " + stage + ": unknown stage; valid stages: simulate, dataset, baseline, train, evaluate, plan, execute, render");
-    }
-  }
-  const StudyFile file = LoadStudy(request.study_path, request.sets);
+// Builds the graph into `graph` (whose vectors `stages` points at).
+void BuildStageGraph(const StudyFile& file, const Store& store, int log_every, StageGraph* graph) {
   const StudyConfig& study = file.study;
   const Sweep& sweep = file.sweep;
-  const bool has_sweep = file.has_sweep;
-  ValidateStudy(study, request.study_path);
-
-  // Absolute here; run.json stores them relative to the out folder (formats/records.h).
-  const Store store(fs::absolute(fs::path(request.out) / "store").string());
-  const std::vector<StageJob> simulate = SimulateJobs(study);
-  const std::vector<StageJob> dataset = {DatasetJob(study, simulate, store)};
-  // The baselines every model is measured against: once per dataset, from the base's C.
-  const std::vector<StageJob> baseline =
-      has_sweep ? std::vector<StageJob>{BaselineJob(study, sweep.points.front().config.model.C, dataset.front(), simulate, store)}
-                : std::vector<StageJob>{};
-  const std::vector<StageJob> train = has_sweep ? TrainJobs(study, sweep, dataset.front(), store, request.log_every) : std::vector<StageJob>{};
-  const std::vector<StageJob> evaluate =
-      has_sweep ? EvaluateJobs(study, sweep, train, dataset.front(), simulate, store) : std::vector<StageJob>{};
-  std::vector<std::pair<std::string, const std::vector<StageJob>*>> graph = {{"simulate", &simulate},
-                                                                             {"dataset", &dataset}};
-  if (has_sweep) {
-    graph.emplace_back("baseline", &baseline);
-    graph.emplace_back("train", &train);
-    graph.emplace_back("evaluate", &evaluate);
+  StageGraph& g = *graph;
+  g.simulate = SimulateJobs(study);
+  g.dataset = {DatasetJob(study, g.simulate, store)};
+  g.stages = {{"simulate", &g.simulate}, {"dataset", &g.dataset}};
+  if (file.has_sweep) {
+    // The baselines every model is measured against: once per dataset, from the base's C.
+    g.baseline = {BaselineJob(study, sweep.points.front().config.model.C, g.dataset.front(), g.simulate, store)};
+    g.train = TrainJobs(study, sweep, g.dataset.front(), store, log_every);
+    g.evaluate = EvaluateJobs(study, sweep, g.train, g.dataset.front(), g.simulate, store);
+    g.stages.emplace_back("baseline", &g.baseline);
+    g.stages.emplace_back("train", &g.train);
+    g.stages.emplace_back("evaluate", &g.evaluate);
   }
-  const std::vector<StageJob> plan = file.has_planning
-                                         ? PlanJobs(study, file.planning, sweep, train, dataset.front(), store)
-                                         : std::vector<StageJob>{};
-  const std::vector<StageJob> execute =
-      file.has_planning ? ExecuteJobs(study, file.planning, plan, store) : std::vector<StageJob>{};
   if (file.has_planning) {
-    graph.emplace_back("plan", &plan);
-    graph.emplace_back("execute", &execute);
+    g.plan = PlanJobs(study, file.planning, sweep, g.train, g.dataset.front(), store);
+    g.execute = ExecuteJobs(study, file.planning, g.plan, store);
+    g.stages.emplace_back("plan", &g.plan);
+    g.stages.emplace_back("execute", &g.execute);
   }
-  const std::vector<StageJob> render =
-      RenderJobs(evaluate, execute, store.StagePath("dataset", dataset.front().hash), store);
-  if (!render.empty()) graph.emplace_back("render", &render);
+  g.render = RenderJobs(g.evaluate, g.execute, store.StagePath("dataset", g.dataset.front().hash), store);
+  if (!g.render.empty()) g.stages.emplace_back("render", &g.render);
+}
 
-  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  const int jobs = request.jobs > 0 ? request.jobs : cores;
-  if (request.dry_run) {
-    std::printf("study %s: %s\n", study.name.c_str(), request.study_path.c_str());
-    double wall = 0, core_seconds = 0;
-    for (const auto& [stage, stage_jobs] : graph) {
-      int complete = 0;
-      double remaining = 0;
-      for (const StageJob& job : *stage_jobs) {
-        const bool forced = std::find(request.force.begin(), request.force.end(), stage) != request.force.end();
-        if (store.IsComplete(job.stage, job.hash) && !forced) {
-          ++complete;
-        } else {
-          remaining += job.estimate_seconds;
-        }
+bool Forced(const RunRequest& request, const std::string& stage) {
+  return std::find(request.force.begin(), request.force.end(), stage) != request.force.end();
+}
+
+// --dry-run: per stage, its jobs, how many the store holds, and the work left.
+void PrintDryRun(const RunRequest& request, const StudyConfig& study, const StageGraph& graph, const Store& store,
+                 int jobs) {
+  std::printf("study %s: %s\n", study.name.c_str(), request.study_path.c_str());
+  double wall = 0, core_seconds = 0;
+  for (const auto& [stage, stage_jobs] : graph.stages) {
+    int complete = 0;
+    double remaining = 0;
+    for (const StageJob& job : *stage_jobs) {
+      if (store.IsComplete(job.stage, job.hash) && !Forced(request, stage)) {
+        ++complete;
+      } else {
+        remaining += job.estimate_seconds;
       }
-      const double stage_wall = remaining / std::max<size_t>(1, std::min<size_t>(jobs, stage_jobs->size()));
-      std::printf("  %-9s %3zu jobs, %3d in the store, about %.0f s of work left on %d jobs at once\n",
-                  stage.c_str(), stage_jobs->size(), complete, stage_wall, jobs);
-      wall += stage_wall;
-      core_seconds += remaining;
     }
-    // Estimates are seconds on one core per job; a stage's jobs share the cores evenly.
-    std::printf("  total     about %.2f hours of wall time on %d jobs at once, %.2f core-hours of work\n", wall / 3600,
-                jobs, core_seconds / 3600);
-    return 0;
+    const double stage_wall = remaining / std::max<size_t>(1, std::min<size_t>(jobs, stage_jobs->size()));
+    std::printf("  %-9s %3zu jobs, %3d in the store, about %.0f s of work left on %d jobs at once\n", stage.c_str(),
+                stage_jobs->size(), complete, stage_wall, jobs);
+    wall += stage_wall;
+    core_seconds += remaining;
   }
+  // Estimates are seconds on one core per job; a stage's jobs share the cores evenly.
+  std::printf("  total     about %.2f hours of wall time on %d jobs at once, %.2f core-hours of work\n", wall / 3600,
+              jobs, core_seconds / 3600);
+}
 
-  const fs::path study_folder = fs::path(request.out) / "studies" / study.name;
-  fs::create_directories(study_folder);
-  WriteFileAtomically((study_folder / "study.yaml").string(), StudyFileYaml(file));
-  std::string overrides;
-  for (const std::string& set : request.sets) overrides += set + "\n";
-  WriteFileAtomically((study_folder / "overrides.txt").string(), overrides);
-
-  int exit_code = 0;
+// Runs the stages in order into the store and records what each did in `record`. Returns
+// the exit code: 1 when a job could not be done (the stages after it are not run) or no
+// usable dataset came out.
+int RunStages(const RunRequest& request, const StageGraph& graph, const Store& store, int jobs, StudyRecord* record) {
   bool forcing = false;
-  StudyRecord record;
-  record.study = study.name;
-  record.config = request.study_path;
-  record.provenance = CurrentProvenance(request.threads, study.dataset.seed);
-  for (const auto& [stage, stage_jobs] : graph) {
+  for (const auto& [stage, stage_jobs] : graph.stages) {
     ExecutorOptions options;
     options.jobs = jobs;
     options.threads = request.threads;
     // Forcing a stage forces the stages after it, which read its outputs.
-    forcing = forcing || std::find(request.force.begin(), request.force.end(), stage) != request.force.end();
+    forcing = forcing || Forced(request, stage);
     options.force = forcing;
     options.progress_bar = isatty(fileno(stderr));
     const StageReport report = RunStage(stage, *stage_jobs, store, options);
@@ -148,48 +131,85 @@ int RunStudy(const RunRequest& request) {
     for (const std::string& message : report.messages) std::fprintf(stderr, "  %s\n", message.c_str());
     StageRecord ran{stage, report.total, report.skipped, report.ok, report.failed, report.errors, report.seconds, {}};
     for (const StageJob& job : *stage_jobs) ran.paths.push_back(store.StagePath(job.stage, job.hash));
-    record.stages.push_back(std::move(ran));
-    if (report.errors > 0) {
-      exit_code = 1;
-      break;  // later stages need these outputs
-    }
-    if (stage == "dataset" && report.failed > 0) {
-      exit_code = 1;  // no usable dataset
-      break;
-    }
+    record->stages.push_back(std::move(ran));
+    if (report.errors > 0) return 1;                         // later stages need these outputs
+    if (stage == "dataset" && report.failed > 0) return 1;  // no usable dataset
   }
-  // The dataset the study used, linked from its folder when there is one.
+  return 0;
+}
+
+// The study folder's link to the dataset it used, when the dataset is usable; relative, so
+// that the out folder can be moved whole.
+void LinkDataset(const fs::path& study_folder, const Store& store, const StageJob& dataset) {
   const fs::path link = study_folder / "dataset";
   std::error_code error;
   fs::remove(link, error);
-  const fs::path dataset_summary = fs::path(store.StagePath("dataset", dataset.front().hash)) / "summary.json";
-  bool dataset_ok = false;
-  if (fs::is_regular_file(dataset_summary)) {
-    std::ifstream in(dataset_summary);
-    dataset_ok = nlohmann::json::parse(in).value("status", "") == "ok";
+  const fs::path summary = fs::path(store.StagePath("dataset", dataset.hash)) / "summary.json";
+  if (fs::is_regular_file(summary) && ReadSummaryHeader(summary.string()).ok()) {
+    fs::create_directory_symlink(fs::path("..") / ".." / "store" / "dataset" / dataset.hash, link, error);
   }
-  if (dataset_ok) {
-    // Relative, so that the out folder can be moved whole.
-    fs::create_directory_symlink(fs::path("..") / ".." / "store" / "dataset" / dataset.front().hash, link, error);
-  }
-  // The sweep's models by name: their train and evaluate folders.
-  if (has_sweep) {
-    record.has_sweep = true;
-    record.sweep_mode = sweep.mode;
-    record.sweep_axes = sweep.axis_keys;
-    for (size_t p = 0; p < sweep.points.size(); ++p) {
-      record.models.push_back({sweep.points[p].name, sweep.points[p].axes, store.StagePath("train", train[p].hash),
-                               store.StagePath("evaluate", evaluate[p].hash)});
+}
+
+// The record's sweep and planning parts: the models by name with their train and evaluate
+// folders, the baseline, the plans with their executions.
+void RecordResults(const StudyFile& file, const StageGraph& graph, const Store& store, StudyRecord* record) {
+  if (file.has_sweep) {
+    record->has_sweep = true;
+    record->sweep_mode = file.sweep.mode;
+    record->sweep_axes = file.sweep.axis_keys;
+    for (size_t p = 0; p < file.sweep.points.size(); ++p) {
+      record->models.push_back({file.sweep.points[p].name, file.sweep.points[p].axes,
+                                store.StagePath("train", graph.train[p].hash),
+                                store.StagePath("evaluate", graph.evaluate[p].hash)});
     }
-    record.baseline = store.StagePath("baseline", baseline.front().hash);
+    record->baseline = store.StagePath("baseline", graph.baseline.front().hash);
   }
   if (file.has_planning) {
-    record.has_planning = true;
-    record.dynamics = file.planning.dynamics;
-    for (size_t p = 0; p < plan.size(); ++p) {
-      record.plans.push_back({plan[p].label, store.StagePath("plan", plan[p].hash), store.StagePath("execute", execute[p].hash)});
+    record->has_planning = true;
+    record->dynamics = file.planning.dynamics;
+    for (size_t p = 0; p < graph.plan.size(); ++p) {
+      record->plans.push_back({graph.plan[p].label, store.StagePath("plan", graph.plan[p].hash),
+                               store.StagePath("execute", graph.execute[p].hash)});
     }
   }
+}
+
+}  // namespace
+
+int RunStudy(const RunRequest& request) {
+  for (const std::string& stage : request.force) {
+    if (std::find(kStages.begin(), kStages.end(), stage) == kStages.end()) {
+      throw UserError("--force " + stage +
+                      ": unknown stage; valid stages: simulate, dataset, baseline, train, evaluate, plan, execute, render");
+    }
+  }
+  const StudyFile file = LoadStudy(request.study_path, request.sets);
+  ValidateStudy(file.study, request.study_path);
+  // Absolute here; run.json stores them relative to the out folder (formats/records.h).
+  const Store store(fs::absolute(fs::path(request.out) / "store").string());
+  StageGraph graph;
+  BuildStageGraph(file, store, request.log_every, &graph);
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int jobs = request.jobs > 0 ? request.jobs : cores;
+  if (request.dry_run) {
+    PrintDryRun(request, file.study, graph, store, jobs);
+    return 0;
+  }
+
+  const fs::path study_folder = fs::path(request.out) / "studies" / file.study.name;
+  fs::create_directories(study_folder);
+  WriteFileAtomically((study_folder / "study.yaml").string(), StudyFileYaml(file));
+  std::string overrides;
+  for (const std::string& set : request.sets) overrides += set + "\n";
+  WriteFileAtomically((study_folder / "overrides.txt").string(), overrides);
+
+  StudyRecord record;
+  record.study = file.study.name;
+  record.config = request.study_path;
+  record.provenance = CurrentProvenance(request.threads, file.study.dataset.seed);
+  int exit_code = RunStages(request, graph, store, jobs, &record);
+  LinkDataset(study_folder, store, graph.dataset.front());
+  RecordResults(file, graph, store, &record);
   WriteFileAtomically((study_folder / "run.json").string(), StudyRecordJson(record, request.out));
   // The report, the last stage: from the summaries just written.
   try {
