@@ -6,6 +6,7 @@
 #include "common/parallel.h"
 #include "planning/cmaes.h"
 #include "planning/planner.h"
+#include "runner/estimates.h"
 #include "runner/study_file.h"
 
 namespace grain {
@@ -34,9 +35,7 @@ void BM_MpmPopulation(benchmark::State& state) {
   SetThreadCount(static_cast<int>(state.range(0)));
   const StudyFile file = LoadStudy(std::string(GRAIN_SOURCE_DIR) + "/configs/smoke.yaml",
                                    {"simulator.frames=60", "planning.problem.horizon=60"});
-  MpmScene scene;
-  scene.scene = file.study.scene;
-  const std::unique_ptr<Dynamics> mpm = MakeMpmDynamics(file.study.simulator, scene);
+  const std::unique_ptr<Dynamics> mpm = MakeMpmDynamics(file.study.simulator, StudyScene(file.study));
   const PlanningProblem problem(file.planning.problem, mpm->InitialSand(), mpm.get());
   CmaesOptions options;
   options.population = 20;

@@ -1,3 +1,4 @@
+#include "runner/estimates.h"
 #include "runner/baseline_stage.h"
 
 #include <cmath>
@@ -37,11 +38,8 @@ MpmConfig CoarseSimulator(const MpmConfig& fine) {
 // start + 1 .. frames - 1, or a failed evaluation.
 RolloutEvaluation ScoreCoarse(const StudyConfig& study, const TrajectorySpec& spec, const Trajectory& truth, int start,
                               const EvaluationOptions& options, double* seconds_per_frame, int* particles) {
-  MpmScene scene;
-  scene.scene = study.scene;
-  scene.cup_present = spec.family != TrajectoryFamily::kNoCup;
   const MpmConfig coarse = CoarseSimulator(study.simulator);
-  const MpmSimulator simulator(coarse, scene);
+  const MpmSimulator simulator(coarse, StudyScene(study, spec.family != TrajectoryFamily::kNoCup));
   const CupTrajectory trajectory = MakeTrajectory(spec.family, study.simulator.frames, spec.seed, study.scene.limits);
   const MpmRun run = simulator.Run(trajectory);
   *seconds_per_frame = run.seconds / std::max(1, coarse.settle_frames + coarse.frames);
@@ -85,16 +83,13 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
                           ConfigToYaml(study.simulator), std::to_string(kStoreSchemaVersion),
                           "baseline " + std::to_string(kBaselineVersion), "simulator " + std::to_string(kSimulatorVersion)});
   job.label = "at_rest, rigid, mpm_coarse";
-  // Sinkhorn per frame for each baseline (26 ms at 1,360 points, growing as N^2) and one
-  // coarse simulation per scored trajectory (an eighth of the particles, half the substeps).
-  MpmScene probe_scene;
-  probe_scene.scene = study.scene;
-  const MpmSimulator probe(study.simulator, probe_scene);
-  const double sand = static_cast<double>(probe.SampleSand().rows());
+  // Sinkhorn per frame for each of the three baselines and one coarse simulation per scored
+  // trajectory (an eighth of the particles, half the substeps).
+  const StudySize size = SizeOf(study);
   const double scored = study.dataset.valid + study.dataset.test;
   const double frames = study.simulator.settle_frames + study.simulator.frames;
-  job.estimate_seconds = scored * (3 * study.simulator.frames * 0.026 * std::pow(sand / 1360.0, 2) +
-                                   sand / 8 * probe.substeps_per_frame() / 2 * frames / 3e6);
+  job.estimate_seconds = scored * (3 * study.simulator.frames * SinkhornSeconds(size.sand) +
+                                   MpmSeconds(size.sand / 8, size.substeps_per_frame / 2, frames));
   // The dataset's valid and test trajectories are the simulate jobs of those splits that
   // completed, in order.
   std::vector<std::pair<TrajectorySpec, std::string>> inputs;

@@ -1,3 +1,4 @@
+#include "runner/estimates.h"
 #include "runner/model_stages.h"
 
 #include <cmath>
@@ -181,36 +182,9 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
   return summary.dump(1);
 }
 
-// Particles of one trajectory of the study (sand and cup), for cost estimates.
-double StudyParticles(const StudyConfig& study) {
-  MpmScene scene;
-  scene.scene = study.scene;
-  const MpmSimulator simulator(study.simulator, scene);
-  return static_cast<double>(simulator.SampleSand().rows() +
-                             simulator.cup().SurfaceParticles(study.scene.cup.particle_spacing).rows());
-}
-
-namespace {
-
-double CupParticles(const StudyConfig& study) {
-  const Cup cup(study.scene.cup);
-  return static_cast<double>(cup.SurfaceParticles(study.scene.cup.particle_spacing).rows());
-}
-
-// Seconds of one forward pass on one core: edges from the neighbour cap (else ~30 per
-// particle, what R = 0.015 m gives at the smoke grid), at 70 GFLOP/s: a training step of
-// configs/small.yaml's base model runs at that rate on this machine, graph and features
-// included (bench/README.md).
-}  // namespace
-
-double ForwardSeconds(const ModelConfig& model, double particles) {
-  const double per_particle = model.graph.max_neighbours > 0 ? model.graph.max_neighbours : 30;
-  return NetworkForwardFlops(ShapeOf(model), particles, per_particle * particles) / 7e10;
-}
-
 std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, const StageJob& dataset,
                                 const Store& store, int log_every) {
-  const double particles = StudyParticles(study);
+  const double particles = SizeOf(study).particles();
   size_t training_trajectories = 0;
   for (const TrajectorySpec& spec : PlanTrajectories(study.dataset)) training_trajectories += spec.split == "train";
   std::vector<StageJob> jobs;
@@ -252,7 +226,7 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
   }
   const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
   const int frames = study.simulator.settle_frames + study.simulator.frames;
-  const double particles = StudyParticles(study);
+  const StudySize size = SizeOf(study);
   std::vector<StageJob> jobs;
   for (size_t p = 0; p < train.size(); ++p) {
     StageJob job;
@@ -261,12 +235,10 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
                             std::to_string(kStoreSchemaVersion), "trainer " + std::to_string(kTrainerVersion)});
     job.label = sweep.points[p].name;
     // A rollout over every frame of each valid and test trajectory, and a Sinkhorn
-    // divergence per frame (26 ms at 1,360 points, bench/README.md, growing as N^2).
+    // divergence per frame.
     const double rollouts = study.dataset.valid + study.dataset.test;
-    const double sand = particles - CupParticles(study);
-    const double sinkhorn = 0.026 * std::pow(sand / 1360.0, 2);
-    job.estimate_seconds =
-        rollouts * study.simulator.frames * (ForwardSeconds(sweep.points[p].config.model, particles) + sinkhorn);
+    job.estimate_seconds = rollouts * study.simulator.frames *
+                           (ForwardSeconds(sweep.points[p].config.model, size.particles()) + SinkhornSeconds(size.sand));
     const std::string train_folder = store.StagePath("train", train[p].hash);
     const CupConfig cup = study.scene.cup;
     job.run = [=](const std::string& folder) {

@@ -35,11 +35,6 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
                           const std::vector<double>& simulator_seconds_per_frame, const EvaluationOptions& options,
                           const std::string& folder);
 
-// Cost-estimate helpers: the particles (sand and cup) of one of the study's trajectories,
-// and the seconds of one GNS forward pass over them on one core.
-double StudyParticles(const StudyConfig& study);
-double ForwardSeconds(const ModelConfig& model, double particles);
-
 // Each job logs its progress to its job.log every `log_every` steps.
 std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, const StageJob& dataset,
                                 const Store& store, int log_every = 100);

@@ -1,3 +1,4 @@
+#include "runner/estimates.h"
 #include "runner/plan_stages.h"
 
 #include <filesystem>
@@ -43,12 +44,6 @@ std::vector<CupPose> InitialTrajectory(const StudyConfig& study, int horizon) {
     }
   }
   return MakeTrajectory(TrajectoryFamily::kSinusoidal, horizon + 1, study.dataset.seed, study.scene.limits).poses;
-}
-
-MpmScene SceneOf(const StudyConfig& study) {
-  MpmScene scene;
-  scene.scene = study.scene;
-  return scene;
 }
 
 }  // namespace
@@ -111,7 +106,7 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   const Positionsf& start = reference.position.front();
   std::unique_ptr<Dynamics> dynamics;
   if (inputs.mpm) {
-    dynamics = MakeMpmDynamics(study.simulator, SceneOf(study));
+    dynamics = MakeMpmDynamics(study.simulator, StudyScene(study));
   } else {
     if (!fs::is_regular_file(inputs.checkpoint)) throw UserError(inputs.checkpoint + ": no such checkpoint");
     const LoadedCheckpoint loaded = LoadCheckpoint(inputs.checkpoint);
@@ -207,7 +202,7 @@ std::string ExecutePlan(const StudyConfig& study, const PlanningSection& plannin
     return summary.dump(1);
   }
   const Positionsd target = ReadPositions((fs::path(plan_folder) / "target.npy").string());
-  const std::unique_ptr<Dynamics> mpm = MakeMpmDynamics(study.simulator, SceneOf(study));
+  const std::unique_ptr<Dynamics> mpm = MakeMpmDynamics(study.simulator, StudyScene(study));
   const auto start = std::chrono::steady_clock::now();
   const Positionsd optimal = mpm->FinalSand(PosesFromJson(plan["dense"]));
   const Positionsd initial = mpm->FinalSand(PosesFromJson(plan["dense_initial"]));
@@ -237,18 +232,11 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
       mpm ? "mpm " + ConfigToYaml(study.scene) + ConfigToYaml(study.simulator) : "gns " + train.front().hash;
   const std::string train_folder = mpm ? "" : store.StagePath("train", train.front().hash);
   const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
-  // One rollout on one core: the base GNS per frame, or the MPM's particle-substeps at the
-  // ~3 M per second bench/README.md measures (settling included).
-  double rollout_seconds = 0;
-  if (mpm) {
-    MpmScene scene;
-    scene.scene = study.scene;
-    const MpmSimulator simulator(study.simulator, scene);
-    rollout_seconds = static_cast<double>(simulator.SampleSand().rows()) * simulator.substeps_per_frame() *
-                      (study.simulator.settle_frames + planning.problem.horizon + 1) / 3e6;
-  } else {
-    rollout_seconds = (planning.problem.horizon + 1) * ForwardSeconds(sweep.points.front().config.model, StudyParticles(study));
-  }
+  // One rollout on one core: the base GNS per frame, or the MPM (settling included).
+  const StudySize size = SizeOf(study);
+  const double rollout_seconds =
+      mpm ? MpmSeconds(size.sand, size.substeps_per_frame, study.simulator.settle_frames + planning.problem.horizon + 1)
+          : (planning.problem.horizon + 1) * ForwardSeconds(sweep.points.front().config.model, size.particles());
   for (int c = 0; c < cases; ++c) {
     for (const std::string& method : planning.Planners()) {
       for (int seed = 1; seed <= planning.seeds; ++seed) {
@@ -289,12 +277,10 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
 std::vector<StageJob> ExecuteJobs(const StudyConfig& study, const PlanningSection& planning,
                                   const std::vector<StageJob>& plan, const Store& store) {
   std::vector<StageJob> jobs;
-  MpmScene scene;
-  scene.scene = study.scene;
-  const MpmSimulator simulator(study.simulator, scene);
-  // Two MPM runs (the optimal and the initial trajectory) at ~3 M particle-substeps/s.
-  const double estimate = 2.0 * static_cast<double>(simulator.SampleSand().rows()) * simulator.substeps_per_frame() *
-                          (study.simulator.settle_frames + planning.problem.horizon + 1) / 3e6;
+  // Two MPM runs (the optimal and the initial trajectory).
+  const StudySize size = SizeOf(study);
+  const double estimate =
+      2.0 * MpmSeconds(size.sand, size.substeps_per_frame, study.simulator.settle_frames + planning.problem.horizon + 1);
   for (const StageJob& p : plan) {
     StageJob job;
     job.stage = "execute";

@@ -1,3 +1,4 @@
+#include "runner/estimates.h"
 #include "runner/run_command.h"
 
 #include <unistd.h>
@@ -38,9 +39,7 @@ const std::vector<std::string> kStages = {"simulate", "dataset", "baseline", "tr
 
 // Checks that need the simulator: a scene the sand can start in.
 void ValidateStudy(const StudyConfig& study, const std::string& path) {
-  MpmScene scene;
-  scene.scene = study.scene;
-  const MpmSimulator simulator(study.simulator, scene);
+  const MpmSimulator simulator(study.simulator, StudyScene(study));
   if (simulator.SampleSand().rows() == 0) {
     throw UserError(path + ": simulator.fill_height " + FormatNumber(study.simulator.fill_height) + " at dx " +
                     FormatNumber(study.simulator.dx) +

@@ -1,3 +1,4 @@
+#include "runner/estimates.h"
 #include "runner/stages.h"
 
 #include <filesystem>
@@ -76,13 +77,9 @@ std::string StageConfigText(const StudyConfig& study, const std::string& stage) 
 std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
   std::vector<StageJob> jobs;
   const std::string config_text = StageConfigText(study, "simulate");
-  // Expected cost: particle-substeps at a measured ~3 million per second per core.
-  MpmScene probe_scene;
-  probe_scene.scene = study.scene;
-  const MpmSimulator probe(study.simulator, probe_scene);
-  const double particles = static_cast<double>(probe.SampleSand().rows());
-  const double estimate = particles * probe.substeps_per_frame() *
-                          (study.simulator.settle_frames + study.simulator.frames) / 3e6;
+  const StudySize size = SizeOf(study);
+  const double estimate =
+      MpmSeconds(size.sand, size.substeps_per_frame, study.simulator.settle_frames + study.simulator.frames);
   for (const TrajectorySpec& spec : PlanTrajectories(study.dataset)) {
     StageJob job;
     job.stage = "simulate";
@@ -93,13 +90,11 @@ std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
     job.label = spec.split + "/" + index + " " + FamilyName(spec.family);
     job.estimate_seconds = estimate;
     job.run = [study, spec](const std::string& folder) {
-      MpmScene scene;
-      scene.scene = study.scene;
-      scene.cup_present = spec.family != TrajectoryFamily::kNoCup;
-      const MpmSimulator simulator(study.simulator, scene);
+      const bool cup_present = spec.family != TrajectoryFamily::kNoCup;
+      const MpmSimulator simulator(study.simulator, StudyScene(study, cup_present));
       const CupTrajectory trajectory = MakeTrajectory(spec.family, study.simulator.frames, spec.seed, study.scene.limits);
       const MpmRun run = simulator.Run(trajectory);
-      const Trajectory data = ToTrajectory(run, simulator, scene.cup_present, study.scene.cup.particle_spacing);
+      const Trajectory data = ToTrajectory(run, simulator, cup_present, study.scene.cup.particle_spacing);
       WriteSplit((fs::path(folder) / "trajectory.h5").string(), {data});
       nlohmann::ordered_json summary;
       summary["stage"] = "simulate";
@@ -161,9 +156,7 @@ StageJob DatasetJob(const StudyConfig& study, const std::vector<StageJob>& simul
     DatasetMetadata metadata;
     // Scene bounds for the boundary feature: the container's walls and floor, up to the
     // simulation domain's top.
-    MpmScene scene;
-    scene.scene = study.scene;
-    const MpmSimulator simulator(study.simulator, scene);
+    const MpmSimulator simulator(study.simulator, StudyScene(study));
     metadata.bounds = {{{0, study.scene.container.size_x},
                         {0, study.scene.container.size_y},
                         {0, simulator.domain_upper().z()}}};

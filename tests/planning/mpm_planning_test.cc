@@ -1,19 +1,26 @@
-// Planning with the MPM itself as the dynamics (the oracle planner), on the smoke scene.
+// Planning with the MPM itself as the dynamics (the oracle planner), on the smoke study's
+// scene (configs/smoke.yaml: dx 1/64 m, 20 settling frames, the cup's particles 12.4 mm
+// apart) over a horizon of 60 frames. Needs the planning and MPM libraries only.
 #include <gtest/gtest.h>
 
+#include "models/mpm/simulator.h"
+#include "planning/dynamics.h"
 #include "planning/planner.h"
-#include "runner/study_file.h"
 #include "scene/trajectory.h"
 
 namespace grain {
 namespace {
 
 TEST(MpmPlanningTest, CmaesThroughTheSimulatorLowersTheSinkhornToAPouredTargetTenfold) {
-  const StudyFile file = LoadStudy(std::string(GRAIN_SOURCE_DIR) + "/configs/smoke.yaml", {});
+  MpmConfig simulator;
+  simulator.dx = 0.015625;
+  simulator.settle_frames = 20;
+  simulator.frames = 60;
   MpmScene scene;
-  scene.scene = file.study.scene;
-  const std::unique_ptr<Dynamics> mpm = MakeMpmDynamics(file.study.simulator, scene);
-  PlanningConfig config = file.planning.problem;  // horizon 60, 6 via-points
+  scene.scene.cup.particle_spacing = 0.0124;
+  const std::unique_ptr<Dynamics> mpm = MakeMpmDynamics(simulator, scene);
+  PlanningConfig config;  // the paper's problem: 6 via-points, its bounds and rate limits
+  config.horizon = 60;
   // The target: where the sand lands when the cup tips over the container's far side.
   Eigen::VectorXd known(12);
   known << 0.3, 0.6, 0.75, 0.75, 0.75, 0.75, 0.15, 0.3, 0.45, 0.45, 0.45, 0.45;
@@ -22,7 +29,7 @@ TEST(MpmPlanningTest, CmaesThroughTheSimulatorLowersTheSinkhornToAPouredTargetTe
   const Positionsd target = mpm->FinalSand(made.Dense(known));
   const PlanningProblem problem(config, target, mpm.get());
   // The paper's start: a sinusoidal trajectory fitted by via-points.
-  const CupTrajectory sinusoid = MakeTrajectory(TrajectoryFamily::kSinusoidal, config.horizon + 1, 3, file.study.scene.limits);
+  const CupTrajectory sinusoid = MakeTrajectory(TrajectoryFamily::kSinusoidal, config.horizon + 1, 3, scene.scene.limits);
   const Eigen::VectorXd z0 = problem.ProjectFeasible(FitViaPoints(problem, sinusoid.poses));
   const PlanCost initial = problem.Evaluate(z0);
   ASSERT_TRUE(initial.ok);
