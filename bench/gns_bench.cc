@@ -56,7 +56,8 @@ void WriteGnsProblems(const std::string& dir) {
     write("edges", problem.edge_features);
     const Eigen::Index e = static_cast<Eigen::Index>(problem.graph.edges());
     Eigen::MatrixXi index(e, 2);
-    for (Eigen::Index k = 0; k < e; ++k) index(k, 0) = problem.graph.senders[k], index(k, 1) = problem.graph.receivers[k];
+    for (Eigen::Index k = 0; k < e; ++k)
+      index(k, 0) = problem.graph.senders[k], index(k, 1) = problem.graph.receivers[k];
     write("senders_receivers", index);
   }
 }
@@ -86,7 +87,7 @@ void BM_GnsForward(benchmark::State& state) {
   const NetworkParameters<float> network = MakeNetwork(shape, &generator);
   for (auto _ : state) {
     const MatrixRows<float> out = NetworkForward(network, problem.graph, problem.node_features, problem.edge_features,
-                                                    static_cast<NetworkTape<float>*>(nullptr));
+                                                 static_cast<NetworkTape<float>*>(nullptr));
     benchmark::DoNotOptimize(out.data());
     benchmark::ClobberMemory();
   }
@@ -104,7 +105,8 @@ void BM_GnsTrainStep(benchmark::State& state) {
   NetworkParameters<float> grad = network.ZerosLike();
   NetworkTape<float> tape;
   for (auto _ : state) {
-    const MatrixRows<float> out = NetworkForward(network, problem.graph, problem.node_features, problem.edge_features, &tape);
+    const MatrixRows<float> out =
+        NetworkForward(network, problem.graph, problem.node_features, problem.edge_features, &tape);
     // d(sum |out|)/d out, as the L1 loss gives.
     const MatrixRows<float> d_out = out.array().sign();
     NetworkBackward(network, problem.graph, tape, d_out, &grad);

@@ -9,8 +9,8 @@
 namespace grain {
 
 struct GnsProblem {
-  Positionsf positions;  // [N, 3] uniform in the unit cube
-  Graph graph;           // R for 15 neighbours on average, self edges included
+  Positionsf positions;                            // [N, 3] uniform in the unit cube
+  Graph graph;                                     // R for 15 neighbours on average, self edges included
   MatrixRows<float> node_features, edge_features;  // standard normal, widths 25 and 4
 };
 

@@ -8,9 +8,9 @@
 
 #include <benchmark/benchmark.h>
 
+#include "bench/gns_problems.h"
 #include "common/memory.h"
 #include "common/parallel.h"
-#include "bench/gns_problems.h"
 #include "formats/npy.h"
 #include "metrics/chamfer.h"
 #include "metrics/sinkhorn.h"

@@ -20,7 +20,7 @@ class UserError : public std::runtime_error {
 }  // namespace grain
 
 // Aborts when an internal invariant does not hold; never used for user input.
-#define GRAIN_CHECK(condition)                                          \
-  do {                                                                  \
+#define GRAIN_CHECK(condition)                                              \
+  do {                                                                      \
     if (!(condition)) ::grain::CheckFailed(#condition, __FILE__, __LINE__); \
   } while (false)

@@ -27,8 +27,8 @@ std::string Bounds::Describe() const {
   const bool has_min = std::isfinite(min);
   const bool has_max = std::isfinite(max);
   if (has_min && has_max) {
-    return std::string("in ") + (min_open ? "(" : "[") + FormatNumber(min) + ", " +
-           FormatNumber(max) + (max_open ? ")" : "]");
+    return std::string("in ") + (min_open ? "(" : "[") + FormatNumber(min) + ", " + FormatNumber(max) +
+           (max_open ? ")" : "]");
   }
   if (has_min) return std::string(min_open ? "> " : ">= ") + FormatNumber(min);
   if (has_max) return std::string(max_open ? "< " : "<= ") + FormatNumber(max);

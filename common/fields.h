@@ -61,13 +61,12 @@ namespace fields_internal {
 class BoundsChecker {
  public:
   template <class T>
-  void Field(const char* key, const T& value, const char* /*doc*/,
-             const Bounds& bounds = Bounds::Any()) {
+  void Field(const char* key, const T& value, const char* /*doc*/, const Bounds& bounds = Bounds::Any()) {
     if constexpr (std::is_arithmetic_v<T> && !std::is_same_v<T, bool>) {
       if (!ok_ || bounds.Contains(static_cast<double>(value))) return;
       ok_ = false;
-      why_ = std::string(key) + " must be " + bounds.Describe() + " (got " +
-             FormatNumber(static_cast<double>(value)) + ")";
+      why_ = std::string(key) + " must be " + bounds.Describe() + " (got " + FormatNumber(static_cast<double>(value)) +
+             ")";
     }
   }
   template <class S>

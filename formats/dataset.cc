@@ -1,13 +1,12 @@
 #include "formats/dataset.h"
 
-#include <hdf5.h>
-
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
+#include <hdf5.h>
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
@@ -45,8 +44,8 @@ std::string GroupName(size_t index) {
   return name;
 }
 
-void WriteArray(hid_t group, const char* name, hid_t type, const std::vector<hsize_t>& dims,
-                const void* data, const std::string& path) {
+void WriteArray(hid_t group, const char* name, hid_t type, const std::vector<hsize_t>& dims, const void* data,
+                const std::string& path) {
   Handle space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose);
   // No modification times in the object headers: the same data give the same bytes.
   Handle properties(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
@@ -59,8 +58,8 @@ void WriteArray(hid_t group, const char* name, hid_t type, const std::vector<hsi
 
 // Reads a dataset of `rank` dimensions as `type`; returns its dims.
 template <class T>
-std::vector<hsize_t> ReadArray(hid_t group, const std::string& name, hid_t type, int rank,
-                               std::vector<T>* out, const std::string& where) {
+std::vector<hsize_t> ReadArray(hid_t group, const std::string& name, hid_t type, int rank, std::vector<T>* out,
+                               const std::string& where) {
   if (H5Lexists(group, name.c_str(), H5P_DEFAULT) <= 0) throw UserError(where + ": no dataset '" + name + "'");
   Handle dataset(H5Dopen2(group, name.c_str(), H5P_DEFAULT), H5Dclose);
   Handle space(H5Dget_space(dataset.get()), H5Sclose);

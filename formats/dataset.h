@@ -1,6 +1,6 @@
 #pragma once
-// Datasets of trajectories, laid out as LagrangeBench reads them (docs/architecture.md, "The store and the records"): one
-// HDF5 file per split with a group per trajectory, "/00000/position" float32 [T,N,3],
+// Datasets of trajectories, laid out as LagrangeBench reads them (docs/architecture.md, "The store and the records"):
+// one HDF5 file per split with a group per trajectory, "/00000/position" float32 [T,N,3],
 // "/00000/particle_type" int32 [N] (0 sand, 1 rigid) and "/00000/cup_pose" float32 [T,2],
 // plus a metadata.json in the DeepMind/GNS schema.
 #include <array>
@@ -15,8 +15,8 @@ namespace grain {
 
 // T frames of all particles (docs/architecture.md, "Core types").
 struct Trajectory {
-  std::vector<Positionsf> position;          // [T] of [N,3] m
-  std::vector<int> particle_type;            // [N] 0 sand, 1 rigid
+  std::vector<Positionsf> position;            // [T] of [N,3] m
+  std::vector<int> particle_type;              // [N] 0 sand, 1 rigid
   std::vector<std::array<float, 2>> cup_pose;  // [T] (rotation rad, translation m)
 };
 
@@ -43,9 +43,9 @@ struct DatasetMetadata {
   int sequence_length = 0;                        // frames per trajectory
   double default_connectivity_radius = 0.015;     // m (paper Sec. IV-B)
   int dim = 3;
-  double dt = 0.01;                               // s between frames
-  MotionStatistics statistics;                    // of the training split, in frames
-  std::string extra_json = "{}";                  // more keys (provenance, counts), a JSON object
+  double dt = 0.01;               // s between frames
+  MotionStatistics statistics;    // of the training split, in frames
+  std::string extra_json = "{}";  // more keys (provenance, counts), a JSON object
 };
 // Written atomically; throws UserError when it cannot be written.
 void WriteMetadata(const std::string& path, const DatasetMetadata& metadata);

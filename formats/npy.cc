@@ -1,15 +1,15 @@
 #include "formats/npy.h"
 
+#include <bit>
+#include <cctype>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
-#include <cctype>
 #include <cstring>
-#include <limits>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
-#include <bit>
 
 #include "common/error.h"
 #include "formats/atomic_file.h"
@@ -20,9 +20,7 @@ namespace {
 constexpr char kMagic[] = "\x93NUMPY";
 constexpr size_t kMagicSize = 6;
 
-[[noreturn]] void Fail(const std::string& path, const std::string& problem) {
-  throw UserError(path + ": " + problem);
-}
+[[noreturn]] void Fail(const std::string& path, const std::string& problem) { throw UserError(path + ": " + problem); }
 
 // Returns the text after `'key':` in the header dictionary, trimmed of leading blanks.
 std::string ValueOf(const std::string& header, const std::string& key, const std::string& path) {
@@ -115,8 +113,7 @@ NpyArray ReadNpy(const std::string& path) {
     in.read(reinterpret_cast<char*>(bytes), 4);
     header_size = bytes[0] | (bytes[1] << 8) | (bytes[2] << 16) | (size_t{bytes[3]} << 24);
   } else {
-    Fail(path, "unsupported .npy format version " + std::to_string(major) +
-                   " (grain reads versions 1, 2 and 3)");
+    Fail(path, "unsupported .npy format version " + std::to_string(major) + " (grain reads versions 1, 2 and 3)");
   }
   if (header_size > file_size) Fail(path, "truncated .npy header");
   std::string header(header_size, '\0');
@@ -134,8 +131,7 @@ NpyArray ReadNpy(const std::string& path) {
                    "' is big-endian; grain reads little-endian '<f4' or '<f8' "
                    "(convert with a.astype('<f8'))");
   } else {
-    Fail(path, "unsupported dtype '" + descr +
-                   "'; grain reads float32 ('<f4') or float64 ('<f8')");
+    Fail(path, "unsupported dtype '" + descr + "'; grain reads float32 ('<f4') or float64 ('<f8')");
   }
   if (ParseFortranOrder(header, path)) {
     Fail(path, "Fortran-order array; grain reads C order (save np.ascontiguousarray(a))");
@@ -152,8 +148,7 @@ NpyArray ReadNpy(const std::string& path) {
   const size_t needed = count * item_size;
   if (overflow || needed > file_size - data_offset) {
     Fail(path, "truncated data: shape " + ShapeText(array.shape) + " of '" + descr + "' needs " +
-                   std::to_string(needed) + " bytes, the file has " +
-                   std::to_string(file_size - data_offset));
+                   std::to_string(needed) + " bytes, the file has " + std::to_string(file_size - data_offset));
   }
   array.data.resize(count);
   if (item_size == 8) {
@@ -171,8 +166,7 @@ NpyArray ReadNpy(const std::string& path) {
 Positionsd ReadPositions(const std::string& path) {
   NpyArray array = ReadNpy(path);
   if (array.shape.size() != 2 || array.shape[1] != 3) {
-    Fail(path, "expected a point cloud of shape [N,3], got an array of shape " +
-                   ShapeText(array.shape));
+    Fail(path, "expected a point cloud of shape [N,3], got an array of shape " + ShapeText(array.shape));
   }
   const size_t n = array.shape[0];
   if (n == 0) Fail(path, "empty point cloud (shape [0,3]); it needs at least one point");
@@ -181,8 +175,7 @@ Positionsd ReadPositions(const std::string& path) {
     if (!positions.row(i).allFinite()) {
       std::ostringstream row;
       row << positions.row(i);
-      Fail(path, "point " + std::to_string(i) + " has a NaN or infinite coordinate (" + row.str() +
-                     ")");
+      Fail(path, "point " + std::to_string(i) + " has a NaN or infinite coordinate (" + row.str() + ")");
     }
   }
   return positions;
@@ -191,8 +184,8 @@ Positionsd ReadPositions(const std::string& path) {
 Eigen::VectorXd ReadWeights(const std::string& path, size_t count) {
   NpyArray array = ReadNpy(path);
   if (array.shape.size() != 1 || array.shape[0] != count) {
-    Fail(path, "expected weights of shape [" + std::to_string(count) +
-                   "] (one per point), got an array of shape " + ShapeText(array.shape));
+    Fail(path, "expected weights of shape [" + std::to_string(count) + "] (one per point), got an array of shape " +
+                   ShapeText(array.shape));
   }
   Eigen::VectorXd weights = Eigen::Map<const Eigen::VectorXd>(array.data.data(), static_cast<Eigen::Index>(count));
   for (Eigen::Index i = 0; i < weights.size(); ++i) {

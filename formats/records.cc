@@ -17,12 +17,14 @@ using json = nlohmann::ordered_json;
 // Typed access to a record's keys: every failure names the file and the key path.
 class Reader {
  public:
-  Reader(const json& value, std::string file, std::string path) : value_(value), file_(std::move(file)), path_(std::move(path)) {}
+  Reader(const json& value, std::string file, std::string path)
+      : value_(value), file_(std::move(file)), path_(std::move(path)) {}
 
   Reader At(const std::string& key) const {
     if (!value_.is_object()) Fail("an object");
     if (!value_.contains(key)) {
-      throw UserError(file_ + ": key '" + Join(key) + "' is missing (the file is not a record grain writes, or an older one)");
+      throw UserError(file_ + ": key '" + Join(key) +
+                      "' is missing (the file is not a record grain writes, or an older one)");
     }
     return Reader(value_.at(key), file_, Join(key));
   }
@@ -46,7 +48,8 @@ class Reader {
   std::vector<Reader> Items() const {
     if (!value_.is_array()) Fail("an array");
     std::vector<Reader> out;
-    for (size_t k = 0; k < value_.size(); ++k) out.emplace_back(value_[k], file_, path_ + "[" + std::to_string(k) + "]");
+    for (size_t k = 0; k < value_.size(); ++k)
+      out.emplace_back(value_[k], file_, path_ + "[" + std::to_string(k) + "]");
     return out;
   }
   std::vector<std::string> Strings() const {
@@ -170,7 +173,9 @@ std::string StudyRecordJson(const StudyRecord& record, const std::string& out_fo
   if (record.has_sweep) {
     json models = json::array();
     for (const ModelRecord& m : record.models) {
-      models.push_back({{"name", m.name}, {"axes", m.axes}, {"train", Relative(m.train, out)},
+      models.push_back({{"name", m.name},
+                        {"axes", m.axes},
+                        {"train", Relative(m.train, out)},
                         {"evaluate", Relative(m.evaluate, out)}});
     }
     run["sweep"] = {{"mode", record.sweep_mode}, {"axes", record.sweep_axes}, {"models", models}};

@@ -19,7 +19,8 @@ void WriteSafetensors(const std::string& path, const Checkpoint& checkpoint) {
     long long count = 1;
     for (long long extent : tensor.shape) count *= extent;
     GRAIN_CHECK(count == static_cast<long long>(tensor.data.size()));
-    header[name] = {{"dtype", "F32"}, {"shape", tensor.shape}, {"data_offsets", {offset, offset + 4 * tensor.data.size()}}};
+    header[name] = {
+        {"dtype", "F32"}, {"shape", tensor.shape}, {"data_offsets", {offset, offset + 4 * tensor.data.size()}}};
     offset += 4 * tensor.data.size();
   }
   std::string text = header.dump();
@@ -33,7 +34,8 @@ void WriteSafetensors(const std::string& path, const Checkpoint& checkpoint) {
     out.write(reinterpret_cast<const char*>(bytes), 8);
     out.write(text.data(), static_cast<std::streamsize>(text.size()));
     for (const auto& [name, tensor] : checkpoint.tensors) {
-      out.write(reinterpret_cast<const char*>(tensor.data.data()), static_cast<std::streamsize>(4 * tensor.data.size()));
+      out.write(reinterpret_cast<const char*>(tensor.data.data()),
+                static_cast<std::streamsize>(4 * tensor.data.size()));
     }
     out.close();
     if (!out) {

@@ -15,8 +15,8 @@ struct Tensor {
 };
 
 struct Checkpoint {
-  std::map<std::string, Tensor> tensors;          // written in name order
-  std::map<std::string, std::string> metadata;    // e.g. the model config as YAML or JSON
+  std::map<std::string, Tensor> tensors;        // written in name order
+  std::map<std::string, std::string> metadata;  // e.g. the model config as YAML or JSON
 };
 
 // Writes atomically (temporary file renamed). Throws UserError when it cannot be written.

@@ -33,8 +33,7 @@ class MatrixCosts {
 // over a row read only y (which stays in cache) instead of a matrix row from memory.
 class SquaredDistanceCosts {
  public:
-  SquaredDistanceCosts(const Positionsd& x, const Positionsd& y)
-      : x_(x), y0_(y.col(0)), y1_(y.col(1)), y2_(y.col(2)) {}
+  SquaredDistanceCosts(const Positionsd& x, const Positionsd& y) : x_(x), y0_(y.col(0)), y1_(y.col(1)), y2_(y.col(2)) {}
   int size() const { return static_cast<int>(x_.rows()); }
   auto Row(int row) const {
     const double x0 = x_(row, 0), x1 = x_(row, 1), x2 = x_(row, 2);
@@ -63,9 +62,15 @@ template <class Costs>
 class AssignmentSolver {
  public:
   explicit AssignmentSolver(const Costs& costs)
-      : costs_(costs), n_(costs.size()), blocks_((n_ + kBlock - 1) / kBlock),
-        row_to_column_(n_, -1), column_to_row_(n_, -1), price_(n_), values_(n_),
-        block_minimum_(blocks_), predecessor_(n_) {}
+      : costs_(costs),
+        n_(costs.size()),
+        blocks_((n_ + kBlock - 1) / kBlock),
+        row_to_column_(n_, -1),
+        column_to_row_(n_, -1),
+        price_(n_),
+        values_(n_),
+        block_minimum_(blocks_),
+        predecessor_(n_) {}
 
   std::vector<int> Solve(const double* prices, const WarmPrices& warm_prices) {
     std::vector<int> free_rows = Reduce(prices);
@@ -303,10 +308,10 @@ class AssignmentSolver {
   std::vector<int> row_to_column_;
   std::vector<int> column_to_row_;
   std::vector<double> price_;
-  std::vector<double> values_;         // [n] reduced costs of a row, or Dijkstra labels
-                                       // (NaN once settled)
-  std::vector<double> block_minimum_;  // minimum of values_ in each block of columns
-  std::vector<int> predecessor_;       // [n] the row through which a column was reached
+  std::vector<double> values_;                   // [n] reduced costs of a row, or Dijkstra labels
+                                                 // (NaN once settled)
+  std::vector<double> block_minimum_;            // minimum of values_ in each block of columns
+  std::vector<int> predecessor_;                 // [n] the row through which a column was reached
   std::vector<std::pair<int, double>> settled_;  // columns settled by a search, with labels
 };
 

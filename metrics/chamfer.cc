@@ -21,12 +21,11 @@ struct CloudAdaptor {
   }
 };
 
-using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, CloudAdaptor>,
-                                                 CloudAdaptor, 3, uint32_t>;
+using Tree =
+    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, CloudAdaptor>, CloudAdaptor, 3, uint32_t>;
 
 // Weighted mean over `queries` of the squared distance to the nearest point of `targets`.
-double MeanNearestSquared(const Positionsd& queries, const Eigen::VectorXd& weights,
-                          const Positionsd& targets) {
+double MeanNearestSquared(const Positionsd& queries, const Eigen::VectorXd& weights, const Positionsd& targets) {
   const CloudAdaptor adaptor{targets};
   const Tree tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(10));
   Eigen::VectorXd squared(queries.rows());
@@ -42,8 +41,8 @@ double MeanNearestSquared(const Positionsd& queries, const Eigen::VectorXd& weig
 
 }  // namespace
 
-ChamferResult ChamferDistance(const Positionsd& a, const Eigen::VectorXd& a_weights,
-                              const Positionsd& b, const Eigen::VectorXd& b_weights) {
+ChamferResult ChamferDistance(const Positionsd& a, const Eigen::VectorXd& a_weights, const Positionsd& b,
+                              const Eigen::VectorXd& b_weights) {
   RequireCloud("Chamfer distance", "a", a, &a_weights);
   RequireCloud("Chamfer distance", "b", b, &b_weights);
   ChamferResult result;

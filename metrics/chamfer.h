@@ -17,7 +17,7 @@ ChamferResult ChamferDistance(const Positionsd& a, const Positionsd& b);
 
 // The same with weighted means: a_to_b = sum_i wa_i d_i / sum_i wa_i, likewise b_to_a.
 // Requires: as above, and weights of sizes N and M, finite, non-negative, not all zero.
-ChamferResult ChamferDistance(const Positionsd& a, const Eigen::VectorXd& a_weights,
-                              const Positionsd& b, const Eigen::VectorXd& b_weights);
+ChamferResult ChamferDistance(const Positionsd& a, const Eigen::VectorXd& a_weights, const Positionsd& b,
+                              const Eigen::VectorXd& b_weights);
 
 }  // namespace grain

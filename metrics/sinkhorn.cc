@@ -14,8 +14,8 @@ constexpr int kMaxEpsilonSteps = 100000;  // a schedule longer than this is a mi
 
 // L1 distance between the weights w and the marginal of a plan whose potential moves from
 // `before` to `after` in one softmin update: that marginal is w exp((before - after)/eps).
-double MarginalError(const Eigen::VectorXd& weights, const Eigen::VectorXd& before,
-                     const Eigen::VectorXd& after, double eps) {
+double MarginalError(const Eigen::VectorXd& weights, const Eigen::VectorXd& before, const Eigen::VectorXd& after,
+                     double eps) {
   return (weights.array() * (1.0 - ((before - after).array() / eps).exp()).abs()).sum();
 }
 
@@ -29,12 +29,10 @@ double MarginalError(const Eigen::VectorXd& weights, const Eigen::VectorXd& befo
 // then omega = 2 / (1 + sqrt(1 - kappa)), the optimal relaxation of a linear iteration
 // with that rate. The fixed point, hence the result, is the same; only the count changes.
 void ConvergeAtFinalEpsilon(const SinkhornOptions& options, double eps, const Positionsd& x,
-                            const ColumnPoints& x_columns, const Eigen::VectorXd& a,
-                            const Eigen::VectorXd& a_log, const Positionsd& y,
-                            const ColumnPoints& y_columns, const Eigen::VectorXd& b,
-                            const Eigen::VectorXd& b_log, Eigen::VectorXd* f_ba,
-                            Eigen::VectorXd* g_ab, Eigen::VectorXd* f_aa, Eigen::VectorXd* g_bb,
-                            SinkhornResult* result) {
+                            const ColumnPoints& x_columns, const Eigen::VectorXd& a, const Eigen::VectorXd& a_log,
+                            const Positionsd& y, const ColumnPoints& y_columns, const Eigen::VectorXd& b,
+                            const Eigen::VectorXd& b_log, Eigen::VectorXd* f_ba, Eigen::VectorXd* g_ab,
+                            Eigen::VectorXd* f_aa, Eigen::VectorXd* g_bb, SinkhornResult* result) {
   const int p = options.p;
   const bool debias = options.debias;
   Eigen::VectorXd updated_f(x.rows()), updated_g(y.rows());
@@ -61,8 +59,8 @@ void ConvergeAtFinalEpsilon(const SinkhornOptions& options, double eps, const Po
     if (!self_converged) {
       Softmin(p, eps, x, x_columns, a_log + *f_aa / eps, &updated_f);
       Softmin(p, eps, y, y_columns, b_log + *g_bb / eps, &updated_g);
-      const double self_error = std::max(MarginalError(a, *f_aa, updated_f, eps),
-                                         MarginalError(b, *g_bb, updated_g, eps));
+      const double self_error =
+          std::max(MarginalError(a, *f_aa, updated_f, eps), MarginalError(b, *g_bb, updated_g, eps));
       *f_aa = 0.5 * (*f_aa + updated_f);
       *g_bb = 0.5 * (*g_bb + updated_g);
       // The symmetric problems converge much faster; once settled they are left alone.
@@ -101,23 +99,21 @@ std::vector<double> EpsilonSchedule(int p, double diameter, double blur, double 
   return schedule;
 }
 
-SinkhornResult SinkhornDivergence(const Positionsd& x_input, const Eigen::VectorXd& a,
-                                  const Positionsd& y_input, const Eigen::VectorXd& b,
-                                  const SinkhornOptions& options, bool gradient) {
+SinkhornResult SinkhornDivergence(const Positionsd& x_input, const Eigen::VectorXd& a, const Positionsd& y_input,
+                                  const Eigen::VectorXd& b, const SinkhornOptions& options, bool gradient) {
   std::string why;
   if (!options.IsValid(&why)) throw UserError("Sinkhorn divergence: " + why);
   RequireCloud("Sinkhorn divergence", "x", x_input, &a);
   RequireCloud("Sinkhorn divergence", "y", y_input, &b);
   // Costs, values and gradients do not change under a common translation; centring both
   // clouds keeps the p = 2 expansion (|y|^2 / (2 eps) terms) exact far from the origin.
-  const Eigen::RowVector3d center =
-      0.5 * (x_input.colwise().minCoeff().cwiseMin(y_input.colwise().minCoeff()) +
-             x_input.colwise().maxCoeff().cwiseMax(y_input.colwise().maxCoeff()));
+  const Eigen::RowVector3d center = 0.5 * (x_input.colwise().minCoeff().cwiseMin(y_input.colwise().minCoeff()) +
+                                           x_input.colwise().maxCoeff().cwiseMax(y_input.colwise().maxCoeff()));
   const Positionsd x = x_input.rowwise() - center;
   const Positionsd y = y_input.rowwise() - center;
   if (std::abs(a.sum() - b.sum()) > 1e-9 * std::max(a.sum(), b.sum())) {
-    throw UserError("Sinkhorn divergence: the clouds' weights sum to " + FormatNumber(a.sum()) +
-                    " and " + FormatNumber(b.sum()) + "; balanced transport needs equal sums");
+    throw UserError("Sinkhorn divergence: the clouds' weights sum to " + FormatNumber(a.sum()) + " and " +
+                    FormatNumber(b.sum()) + "; balanced transport needs equal sums");
   }
   const int p = options.p;
   const bool debias = options.debias;
@@ -177,8 +173,8 @@ SinkhornResult SinkhornDivergence(const Positionsd& x_input, const Eigen::Vector
     }
   }
   if (options.marginal_tolerance > 0) {
-    ConvergeAtFinalEpsilon(options, eps, x, x_columns, a, a_log, y, y_columns, b, b_log,
-                           &f_ba, &g_ab, &f_aa, &g_bb, &result);
+    ConvergeAtFinalEpsilon(options, eps, x, x_columns, a, a_log, y, y_columns, b, b_log, &f_ba, &g_ab, &f_aa, &g_bb,
+                           &result);
   }
 
   // Last extrapolation at eps = blur^p: one plain simultaneous update. The gradient comes
@@ -190,8 +186,7 @@ SinkhornResult SinkhornDivergence(const Positionsd& x_input, const Eigen::Vector
   result.transport_cost = a.dot(row_cost);
   Softmin(p, eps, y, x_columns, a_log + f_ba / eps, &gt_ab);
   if (debias) {
-    Softmin(p, eps, x, x_columns, a_log + f_aa / eps, &ft_aa,
-            {.gradient = gradient ? &grad_aa : nullptr});
+    Softmin(p, eps, x, x_columns, a_log + f_aa / eps, &ft_aa, {.gradient = gradient ? &grad_aa : nullptr});
     Softmin(p, eps, y, y_columns, b_log + g_bb / eps, &gt_bb);
   }
 
@@ -211,8 +206,8 @@ SinkhornResult SinkhornDivergence(const Positionsd& x_input, const Eigen::Vector
   return result;
 }
 
-SinkhornResult SinkhornDivergence(const Positionsd& x, const Positionsd& y,
-                                  const SinkhornOptions& options, bool gradient) {
+SinkhornResult SinkhornDivergence(const Positionsd& x, const Positionsd& y, const SinkhornOptions& options,
+                                  bool gradient) {
   const Eigen::VectorXd a = Eigen::VectorXd::Constant(x.rows(), 1.0 / std::max<Eigen::Index>(x.rows(), 1));
   const Eigen::VectorXd b = Eigen::VectorXd::Constant(y.rows(), 1.0 / std::max<Eigen::Index>(y.rows(), 1));
   return SinkhornDivergence(x, a, y, b, options, gradient);

@@ -34,13 +34,12 @@ Prepared Prepare(int p, double eps, const ColumnPoints& columns, const Eigen::Ve
   if (p == 1) return {h.array(), columns.x, columns.y, columns.z};
   const double inv_eps = 1.0 / eps;
   const Eigen::ArrayXd squared = columns.x.square() + columns.y.square() + columns.z.square();
-  return {h.array() - squared * (0.5 * inv_eps), columns.x * inv_eps, columns.y * inv_eps,
-          columns.z * inv_eps};
+  return {h.array() - squared * (0.5 * inv_eps), columns.x * inv_eps, columns.y * inv_eps, columns.z * inv_eps};
 }
 
 template <int P>
-void SoftminRows(double eps, const Positionsd& rows, const ColumnPoints& columns,
-                 const Eigen::VectorXd& h, Eigen::VectorXd* out, const PlanOutputs& plan) {
+void SoftminRows(double eps, const Positionsd& rows, const ColumnPoints& columns, const Eigen::VectorXd& h,
+                 Eigen::VectorXd* out, const PlanOutputs& plan) {
   const bool with_plan = plan.gradient != nullptr || plan.cost != nullptr;
   const Eigen::Index n = rows.rows();
   const Eigen::Index m = columns.size();
@@ -128,8 +127,8 @@ void SoftminRows(double eps, const Positionsd& rows, const ColumnPoints& columns
 ColumnPoints::ColumnPoints(const Positionsd& points)
     : x(points.col(0).array()), y(points.col(1).array()), z(points.col(2).array()) {}
 
-void Softmin(int p, double eps, const Positionsd& rows, const ColumnPoints& columns,
-             const Eigen::VectorXd& h, Eigen::VectorXd* out, const PlanOutputs& plan) {
+void Softmin(int p, double eps, const Positionsd& rows, const ColumnPoints& columns, const Eigen::VectorXd& h,
+             Eigen::VectorXd* out, const PlanOutputs& plan) {
   GRAIN_CHECK(p == 1 || p == 2);
   GRAIN_CHECK(eps > 0);
   GRAIN_CHECK(h.size() == columns.size());

@@ -15,7 +15,7 @@ struct ColumnPoints {
 
 // What the plan of a softmin gives besides the softmin itself.
 struct PlanOutputs {
-  Positionsd* gradient = nullptr;  // [N,3] row i: sum_j P_ij grad_x C(row_i, column_j)
+  Positionsd* gradient = nullptr;   // [N,3] row i: sum_j P_ij grad_x C(row_i, column_j)
   Eigen::VectorXd* cost = nullptr;  // [N] row i: sum_j P_ij C(row_i, column_j)
 };
 
@@ -24,7 +24,7 @@ struct PlanOutputs {
 // averages under P_ij = exp(h_j - C_ij/eps) / sum_k exp(h_k - C_ik/eps), the row-normalised
 // transport plan.
 // Requires: p in {1, 2}, eps > 0, h.size() == columns.size(), out sized rows.rows().
-void Softmin(int p, double eps, const Positionsd& rows, const ColumnPoints& columns,
-             const Eigen::VectorXd& h, Eigen::VectorXd* out, const PlanOutputs& plan = {});
+void Softmin(int p, double eps, const Positionsd& rows, const ColumnPoints& columns, const Eigen::VectorXd& h,
+             Eigen::VectorXd* out, const PlanOutputs& plan = {});
 
 }  // namespace grain

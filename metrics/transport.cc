@@ -26,13 +26,25 @@ class TransportSolver {
   using Shipments = std::vector<std::pair<int, int64_t>>;  // (row, units > 0) into a column
 
   TransportSolver(const Positionsd& rows, const Positionsd& columns, int64_t supply, int64_t demand)
-      : rows_(rows), column0_(columns.col(0)), column1_(columns.col(1)), column2_(columns.col(2)),
-        row_count_(static_cast<int>(rows.rows())), column_count_(static_cast<int>(columns.rows())),
-        excess_(row_count_, supply), deficit_(column_count_, demand), u_(row_count_),
-        v_(column_count_), shipments_(column_count_), label_(column_count_),
-        candidates_(column_count_), blocks_((column_count_ + kBlock - 1) / kBlock),
-        block_minimum_(blocks_), predecessor_(column_count_), row_search_(row_count_, -1),
-        reach_(static_cast<size_t>(column_count_) * column_count_), reach_shift_(column_count_),
+      : rows_(rows),
+        column0_(columns.col(0)),
+        column1_(columns.col(1)),
+        column2_(columns.col(2)),
+        row_count_(static_cast<int>(rows.rows())),
+        column_count_(static_cast<int>(columns.rows())),
+        excess_(row_count_, supply),
+        deficit_(column_count_, demand),
+        u_(row_count_),
+        v_(column_count_),
+        shipments_(column_count_),
+        label_(column_count_),
+        candidates_(column_count_),
+        blocks_((column_count_ + kBlock - 1) / kBlock),
+        block_minimum_(blocks_),
+        predecessor_(column_count_),
+        row_search_(row_count_, -1),
+        reach_(static_cast<size_t>(column_count_) * column_count_),
+        reach_shift_(column_count_),
         reach_current_(column_count_, false) {}
 
   // Returns, for each column, the rows shipping to it and how much.
@@ -229,20 +241,20 @@ class TransportSolver {
   const Positionsd& rows_;
   Eigen::VectorXd column0_, column1_, column2_;  // columns' coordinates, contiguous
   int row_count_, column_count_;
-  std::vector<int64_t> excess_;   // [rows] supply not yet shipped
-  std::vector<int64_t> deficit_;  // [columns] demand not yet received
-  std::vector<double> u_, v_;     // duals of rows and columns, m^2
-  std::vector<Shipments> shipments_;    // [columns]
-  std::vector<double> label_;           // [columns] Dijkstra labels, NaN once settled
-  std::vector<double> candidates_;      // [columns] scratch: one row's costs
+  std::vector<int64_t> excess_;       // [rows] supply not yet shipped
+  std::vector<int64_t> deficit_;      // [columns] demand not yet received
+  std::vector<double> u_, v_;         // duals of rows and columns, m^2
+  std::vector<Shipments> shipments_;  // [columns]
+  std::vector<double> label_;         // [columns] Dijkstra labels, NaN once settled
+  std::vector<double> candidates_;    // [columns] scratch: one row's costs
   int blocks_;
-  std::vector<double> block_minimum_;   // [blocks] least label in each block of kBlock columns
-  std::vector<int> predecessor_;        // [columns] the column a label came through, or -1
-  std::vector<int> row_search_;         // [rows] the last search that moved the row's dual
+  std::vector<double> block_minimum_;  // [blocks] least label in each block of kBlock columns
+  std::vector<int> predecessor_;       // [columns] the column a label came through, or -1
+  std::vector<int> row_search_;        // [rows] the last search that moved the row's dual
   int search_ = 0;
-  std::vector<double> reach_;           // [columns, columns] see Reach()
-  std::vector<double> reach_shift_;     // [columns]
-  std::vector<bool> reach_current_;     // [columns] false: reach_ to be recomputed
+  std::vector<double> reach_;                            // [columns, columns] see Reach()
+  std::vector<double> reach_shift_;                      // [columns]
+  std::vector<bool> reach_current_;                      // [columns] false: reach_ to be recomputed
   std::vector<std::pair<int, double>> settled_columns_;  // in order, with distances
   std::vector<std::pair<int, int>> path_;                // (row, column) from the end back
 };

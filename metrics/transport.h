@@ -9,9 +9,9 @@ namespace grain {
 
 // `units` of mass move from point `source` of x to point `target` of y.
 struct TransportArc {
-  int source = 0;      // index into x
-  int target = 0;      // index into y
-  int64_t units = 0;   // > 0; mass in units of 1 / lcm(n, m)
+  int source = 0;     // index into x
+  int target = 0;     // index into y
+  int64_t units = 0;  // > 0; mass in units of 1 / lcm(n, m)
 };
 
 // Returns an optimal plan for the transportation problem with supply m/g at each of the n

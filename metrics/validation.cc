@@ -7,8 +7,7 @@
 
 namespace grain {
 
-void RequireCloud(const char* metric, const char* cloud, const Positionsd& points,
-                  const Eigen::VectorXd* weights) {
+void RequireCloud(const char* metric, const char* cloud, const Positionsd& points, const Eigen::VectorXd* weights) {
   const std::string prefix = std::string(metric) + ": cloud " + cloud;
   if (points.rows() == 0) throw UserError(prefix + " is empty");
   if (!points.allFinite()) throw UserError(prefix + " has NaN or infinite coordinates");

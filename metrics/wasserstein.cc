@@ -57,8 +57,8 @@ ExactW2Result ExactW2(const Positionsd& x, const Positionsd& y) {
   RequireCloud("exact W2", "x", x);
   RequireCloud("exact W2", "y", y);
   if (std::max(x.rows(), y.rows()) > std::numeric_limits<int>::max() / 2) {
-    throw UserError("exact W2: too many points (" + std::to_string(x.rows()) + " and " +
-                    std::to_string(y.rows()) + ")");
+    throw UserError("exact W2: too many points (" + std::to_string(x.rows()) + " and " + std::to_string(y.rows()) +
+                    ")");
   }
   return x.rows() == y.rows() ? EqualSizeW2(x, y) : DifferentSizeW2(x, y);
 }

@@ -105,8 +105,7 @@ void Cmaes::Tell(const std::vector<double>& values) {
   p_sigma_ = (1 - c_sigma_) * p_sigma_ + std::sqrt(c_sigma_ * (2 - c_sigma_) * mu_eff_) * inverse_sqrt(y_w);
   const double norm_sigma = p_sigma_.norm();
   const double h_sigma_bound = (1.4 + 2 / (n + 1)) * chi_n_;
-  const bool h_sigma =
-      norm_sigma / std::sqrt(1 - std::pow(1 - c_sigma_, 2.0 * generation_)) < h_sigma_bound;
+  const bool h_sigma = norm_sigma / std::sqrt(1 - std::pow(1 - c_sigma_, 2.0 * generation_)) < h_sigma_bound;
   p_c_ = (1 - c_c_) * p_c_ + (h_sigma ? std::sqrt(c_c_ * (2 - c_c_) * mu_eff_) : 0.0) * y_w;
   // Rank-one and rank-mu updates with active weights (the negative ones rescaled so that
   // their vectors have the length n in the C^(-1/2) metric).

@@ -20,15 +20,15 @@
 namespace grain {
 
 struct CmaesOptions {
-  int population = 0;          // lambda; 0: 4 + floor(3 ln n)
-  double sigma0 = 1.5;         // initial step size (in the variables' units)
+  int population = 0;   // lambda; 0: 4 + floor(3 ln n)
+  double sigma0 = 1.5;  // initial step size (in the variables' units)
   int max_iterations = 150;
-  long long max_evaluations = 0;  // 0: no budget beyond the iterations
+  long long max_evaluations = 0;                             // 0: no budget beyond the iterations
   double target = -std::numeric_limits<double>::infinity();  // stop when best <= target
-  double tol_fun = 1e-12;      // stop when the best values of recent iterations and the
-                               // current population all lie within this range
-  double tol_x = 1e-12;        // stop when sigma * every axis of C is below this
-  int resample = 0;            // redraws of a candidate `acceptable` rejects (0: none)
+  double tol_fun = 1e-12;                                    // stop when the best values of recent iterations and the
+                                                             // current population all lie within this range
+  double tol_x = 1e-12;                                      // stop when sigma * every axis of C is below this
+  int resample = 0;                                          // redraws of a candidate `acceptable` rejects (0: none)
   uint64_t seed = 1;
   Eigen::VectorXd lower, upper;  // box (both empty: none); lower < upper per coordinate
 };
@@ -37,22 +37,22 @@ struct CmaesOptions {
 // one NLopt evaluation (planning/planner.h records them the same way).
 struct SearchRecord {
   int iteration = 0;
-  double best = 0;           // best value of this population (Ceres, NLopt: of this step)
-  double median = 0;         // median value of this population
-  double best_so_far = 0;    // best feasible value so far
-  double sigma = 0;          // CMA-ES only
-  double condition = 0;      // CMA-ES only: condition number of C (max / min eigenvalue)
-  long long evaluations = 0; // in all, so far (the planners: rollouts, the start included)
-  double seconds = 0;        // since the start
+  double best = 0;            // best value of this population (Ceres, NLopt: of this step)
+  double median = 0;          // median value of this population
+  double best_so_far = 0;     // best feasible value so far
+  double sigma = 0;           // CMA-ES only
+  double condition = 0;       // CMA-ES only: condition number of C (max / min eigenvalue)
+  long long evaluations = 0;  // in all, so far (the planners: rollouts, the start included)
+  double seconds = 0;         // since the start
 };
 
 struct CmaesResult {
-  Eigen::VectorXd x;         // the best feasible point evaluated (within the bounds)
-  double value = 0;          // its value (without penalty)
-  bool feasible = false;     // false when no evaluated point was feasible
+  Eigen::VectorXd x;      // the best feasible point evaluated (within the bounds)
+  double value = 0;       // its value (without penalty)
+  bool feasible = false;  // false when no evaluated point was feasible
   long long evaluations = 0;
   int iterations = 0;
-  std::string stop;          // "iterations", "evaluations", "target", "tol_fun", "tol_x"
+  std::string stop;  // "iterations", "evaluations", "target", "tol_fun", "tol_x"
   std::vector<SearchRecord> history;
 };
 
@@ -89,7 +89,7 @@ class Cmaes {
   Eigen::VectorXd weights_;  // [lambda], positive for the mu best, negative after
   double mu_eff_, c_sigma_, d_sigma_, c_c_, c_1_, c_mu_, chi_n_;
   Eigen::VectorXd mean_, p_sigma_, p_c_, eigenvalues_;
-  Eigen::MatrixXd C_, B_;    // C = B diag(eigenvalues) B^T
+  Eigen::MatrixXd C_, B_;  // C = B diag(eigenvalues) B^T
   double sigma_;
   long long generation_ = 0;
   Eigen::VectorXd lower_, upper_;

@@ -30,7 +30,8 @@ class GnsDynamics : public Dynamics {
     std::vector<Positionsf> frames(poses.size(), start_);
     for (size_t t = 0; t < poses.size(); ++t) {
       const PosedCup posed = cup_.At(poses[t]);
-      for (size_t k = 0; k < rigid_.size(); ++k) frames[t].row(rigid_[k]) = posed.ToWorld(local_[k]).transpose().cast<float>();
+      for (size_t k = 0; k < rigid_.size(); ++k)
+        frames[t].row(rigid_[k]) = posed.ToWorld(local_[k]).transpose().cast<float>();
     }
     const std::vector<Positionsf> rollout = Rollout(model_, frames, type_);
     if (rollout.size() < frames.size()) return Positionsd(0, 3);  // diverged
@@ -51,7 +52,8 @@ class GnsDynamics : public Dynamics {
 
 class MpmDynamics : public Dynamics {
  public:
-  MpmDynamics(const MpmConfig& config, const MpmScene& scene) : config_(config), scene_(scene), simulator_(config, scene) {}
+  MpmDynamics(const MpmConfig& config, const MpmScene& scene)
+      : config_(config), scene_(scene), simulator_(config, scene) {}
 
   Positionsd FinalSand(const std::vector<CupPose>& poses) const override {
     CupTrajectory trajectory;

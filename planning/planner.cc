@@ -81,8 +81,9 @@ bool PlannerConfig::IsValid(std::string* why) const {
     return false;
   }
   if (method == "cmaes" && budget < population + 1) {
-    if (why) *why = "budget " + std::to_string(budget) + " is less than the start and one CMA-ES population (" +
-                    std::to_string(population + 1) + " rollouts)";
+    if (why)
+      *why = "budget " + std::to_string(budget) + " is less than the start and one CMA-ES population (" +
+             std::to_string(population + 1) + " rollouts)";
     return false;
   }
   return true;
@@ -138,7 +139,8 @@ class TransportResiduals : public ceres::CostFunction {
     }
     *rollouts_ += n;
     if (!ok) return false;
-    Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(jacobians[0], num_residuals(), n) = J;
+    Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(jacobians[0], num_residuals(),
+                                                                                       n) = J;
     return true;
   }
 
@@ -341,7 +343,9 @@ double NloptObjective(const std::vector<double>& x, std::vector<double>&, void* 
   s.Consider(z, cost);
   ++s.result.rollouts;
   const double rate = s.problem.config().rate_penalty;
-  const double penalty = constrained ? 0.0 : repair ? rate * (asked - z).squaredNorm() : rate * s.problem.RateViolation(z);
+  const double penalty = constrained ? 0.0
+                         : repair    ? rate * (asked - z).squaredNorm()
+                                     : rate * s.problem.RateViolation(z);
   const double value = cost.ok ? cost.J + penalty : std::numeric_limits<double>::max();
   SearchRecord record;
   record.iteration = static_cast<int>(s.result.rollouts - 1);
@@ -387,7 +391,8 @@ void PlanWithNlopt(Search& s) {
   double value = 0;
   try {
     const nlopt::result r = opt.optimize(x, value);
-    s.result.stop = r == nlopt::MAXEVAL_REACHED ? "evaluations" : "converged (" + std::to_string(static_cast<int>(r)) + ")";
+    s.result.stop =
+        r == nlopt::MAXEVAL_REACHED ? "evaluations" : "converged (" + std::to_string(static_cast<int>(r)) + ")";
   } catch (const nlopt::roundoff_limited&) {
     s.result.stop = "roundoff limited";  // NLopt's own stop: the best so far stands
   } catch (const std::invalid_argument& e) {
@@ -461,7 +466,8 @@ Eigen::VectorXd FitViaPoints(const PlanningProblem& problem, const std::vector<C
   for (int k = 0; k < q; ++k) knots[k] = dense[(k + 1) * (H / q)];
   Eigen::VectorXd z = ReflectIntoBox(start ? *start : problem.FromViaPoints(knots), problem.Lower(), problem.Upper());
   ceres::Problem fit;
-  auto* cost = new ceres::DynamicNumericDiffCostFunction<ViaPointFit, ceres::CENTRAL>(new ViaPointFit{&problem, &dense});
+  auto* cost =
+      new ceres::DynamicNumericDiffCostFunction<ViaPointFit, ceres::CENTRAL>(new ViaPointFit{&problem, &dense});
   cost->AddParameterBlock(n);
   cost->SetNumResiduals(2 * (H + 1));
   fit.AddResidualBlock(cost, nullptr, z.data());

@@ -48,13 +48,13 @@ PlannerMethod PlannerMethodFromString(const std::string& method, std::string* al
 std::string ToString(PlannerMethod method);
 
 struct PlanResult {
-  Eigen::VectorXd z;            // the best feasible decision vector
-  PlanCost cost;                // its cost
-  bool feasible = false;        // within the bounds and rate limits
+  Eigen::VectorXd z;      // the best feasible decision vector
+  PlanCost cost;          // its cost
+  bool feasible = false;  // within the bounds and rate limits
   long long rollouts = 0;
   double seconds = 0;
   std::string stop;
-  std::string error;            // the planner could not run (an NLopt failure): the plan failed
+  std::string error;                  // the planner could not run (an NLopt failure): the plan failed
   std::vector<SearchRecord> history;  // evaluations = rollouts, the start included
 };
 

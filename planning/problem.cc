@@ -12,8 +12,9 @@ namespace grain {
 bool PlanningConfig::IsValid(std::string* why) const {
   if (!FieldsValid(*this, why)) return false;
   if (horizon % via_points != 0) {
-    if (why) *why = "horizon (" + std::to_string(horizon) + ") must be a multiple of via_points (" +
-                    std::to_string(via_points) + ")";
+    if (why)
+      *why = "horizon (" + std::to_string(horizon) + ") must be a multiple of via_points (" +
+             std::to_string(via_points) + ")";
     return false;
   }
   if (rate_limits != "repair" && rate_limits != "penalty" && rate_limits != "resample") {

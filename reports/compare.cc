@@ -43,7 +43,8 @@ StudyMetrics Collect(const std::string& folder) {
       // Rollouts that diverged: lower is better too, and a mean over fewer rollouts must
       // not pass for an improvement.
       if (values["trajectories"].is_number() && values["ok"].is_number()) {
-        put("evaluate/" + name + "/" + split + "/diverged", values["trajectories"].get<double>() - values["ok"].get<double>());
+        put("evaluate/" + name + "/" + split + "/diverged",
+            values["trajectories"].get<double>() - values["ok"].get<double>());
       }
     }
   }
@@ -65,7 +66,8 @@ StudyMetrics Collect(const std::string& folder) {
     json plan = ReadJson(fs::path(p.plan) / "summary.json");
     json executed = ReadJson(fs::path(p.execute) / "summary.json");
     if (!plan.is_null()) put("plan/" + p.label + "/sinkhorn_optimal", plan["sinkhorn_optimal"]);
-    if (!executed.is_null()) put("plan/" + p.label + "/sinkhorn_executed_optimal", executed["sinkhorn_executed_optimal"]);
+    if (!executed.is_null())
+      put("plan/" + p.label + "/sinkhorn_executed_optimal", executed["sinkhorn_executed_optimal"]);
   }
   if (const StageRecord* render = run.Stage("render")) {
     for (const std::string& path : render->paths) {
@@ -121,7 +123,8 @@ std::map<std::string, double> ReadTolerances(const std::string& path) {
   } catch (const YAML::Exception& e) {
     throw UserError(path + ": cannot read the tolerances: " + e.msg);
   }
-  if (!root.IsMap()) throw UserError(path + ": tolerances must be a mapping of metric name (or prefix) -> relative tolerance");
+  if (!root.IsMap())
+    throw UserError(path + ": tolerances must be a mapping of metric name (or prefix) -> relative tolerance");
   for (const auto& entry : root) {
     const std::string key = entry.first.as<std::string>();
     double value = 0;
@@ -133,8 +136,8 @@ std::map<std::string, double> ReadTolerances(const std::string& path) {
   return out;
 }
 
-Comparison CompareStudies(const std::string& base, const std::string& now, const std::map<std::string, double>& tolerances,
-                          const std::string& out) {
+Comparison CompareStudies(const std::string& base, const std::string& now,
+                          const std::map<std::string, double>& tolerances, const std::string& out) {
   StudyMetrics a, b;
   try {
     a = Collect(base);
@@ -171,19 +174,25 @@ Comparison CompareStudies(const std::string& base, const std::string& now, const
     comparison.metrics.push_back(change);
   }
   // The page.
-  std::string html = "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>grain compare</title><style>"
-                     "body{font-family:sans-serif;max-width:1300px;margin:auto}table{border-collapse:collapse}"
-                     "td,th{border:1px solid #ccc;padding:3px 8px;font-size:90%}.worse{background:#fdd}.better{background:#dfd}"
-                     "img{max-width:600px;border:1px solid #ddd}</style></head><body>\n<h1>grain: comparison</h1>\n";
-  html += "<p>base: " + Escape(base) + "<br>new: " + Escape(now) + "</p>\n<p>" + std::to_string(comparison.regressions.size()) +
+  std::string html =
+      "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>grain compare</title><style>"
+      "body{font-family:sans-serif;max-width:1300px;margin:auto}table{border-collapse:collapse}"
+      "td,th{border:1px solid #ccc;padding:3px 8px;font-size:90%}.worse{background:#fdd}.better{background:#dfd}"
+      "img{max-width:600px;border:1px solid #ddd}</style></head><body>\n<h1>grain: comparison</h1>\n";
+  html += "<p>base: " + Escape(base) + "<br>new: " + Escape(now) + "</p>\n<p>" +
+          std::to_string(comparison.regressions.size()) +
           " regression(s). Lower is better for every metric.</p>\n<table><tr><th>metric</th><th>base</th><th>new</th>"
           "<th>change</th><th>direction</th><th>tolerance</th><th>verdict</th></tr>\n";
   for (const MetricChange& c : comparison.metrics) {
     html += std::string("<tr class=\"") + (c.worse ? "worse" : (c.relative < 0 ? "better" : "")) + "\"><td>" +
             Escape(c.name) + "</td><td>" + Format("%.4g", c.base) + "</td><td>" + Format("%.4g", c.now) + "</td><td>" +
             Format("%+.1f %%", 100 * c.relative) + "</td><td>" +
-            (c.missing ? "missing" : c.relative > 0 ? "worse" : c.relative < 0 ? "better" : "same") + "</td><td>" +
-            Format("%.0f %%", 100 * c.tolerance) + "</td><td>" + (c.worse ? "REGRESSION" : "ok") + "</td></tr>\n";
+            (c.missing        ? "missing"
+             : c.relative > 0 ? "worse"
+             : c.relative < 0 ? "better"
+                              : "same") +
+            "</td><td>" + Format("%.0f %%", 100 * c.tolerance) + "</td><td>" + (c.worse ? "REGRESSION" : "ok") +
+            "</td></tr>\n";
   }
   html += "</table>\n<h2>Images</h2>\n";
   for (auto& [key, path] : a.images) {

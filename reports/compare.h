@@ -8,12 +8,12 @@
 namespace grain {
 
 struct MetricChange {
-  std::string name;     // e.g. "evaluate/base/test/mean_sinkhorn"
+  std::string name;  // e.g. "evaluate/base/test/mean_sinkhorn"
   double base = 0, now = 0;
   double relative = 0;  // (now - base) / |base| (lower is better for every metric here)
   double tolerance = 0;
-  bool worse = false;   // worse than the tolerance allows
-  bool missing = false; // in one study only
+  bool worse = false;    // worse than the tolerance allows
+  bool missing = false;  // in one study only
 };
 
 struct Comparison {
@@ -34,7 +34,7 @@ double ToleranceOf(const std::string& name, const std::map<std::string, double>&
 // Compares the studies' metrics (lower is better: Sinkhorn divergences, W2, diverged
 // rollouts; a change within 1e-12 absolute is no change) and writes
 // `out`/compare.html. Throws UserError for a folder that is not a study.
-Comparison CompareStudies(const std::string& base, const std::string& now, const std::map<std::string, double>& tolerances,
-                          const std::string& out);
+Comparison CompareStudies(const std::string& base, const std::string& now,
+                          const std::map<std::string, double>& tolerances, const std::string& out);
 
 }  // namespace grain

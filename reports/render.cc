@@ -1,13 +1,12 @@
 #include "reports/render.h"
 
 #define GL_GLEXT_PROTOTYPES
-#include <GL/osmesa.h>
-#include <GL/gl.h>
-#include <GL/glext.h>
-
 #include <algorithm>
 #include <cmath>
 
+#include <GL/gl.h>
+#include <GL/glext.h>
+#include <GL/osmesa.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
@@ -33,8 +32,12 @@ Window Frame(View view, const RenderOptions& o) {
   const double scale = std::min(o.width / (hi.x() - lo.x()), o.height / (hi.y() - lo.y()));  // px per m
   const double uc = 0.5 * (lo.x() + hi.x()), vc = 0.5 * (lo.y() + hi.y());
   // glOrtho's near and far are distances along -z_eye.
-  return {uc - 0.5 * o.width / scale, uc + 0.5 * o.width / scale, vc - 0.5 * o.height / scale,
-          vc + 0.5 * o.height / scale, -hi.z() - 1.0, -lo.z() + 1.0};
+  return {uc - 0.5 * o.width / scale,
+          uc + 0.5 * o.width / scale,
+          vc - 0.5 * o.height / scale,
+          vc + 0.5 * o.height / scale,
+          -hi.z() - 1.0,
+          -lo.z() + 1.0};
 }
 
 const char* kVertex = R"(#version 120
@@ -187,7 +190,8 @@ Image Render(const std::vector<Cloud>& clouds, View view, const RenderOptions& o
   for (int row = 0; row < options.height; ++row) {
     const uint8_t* source = buffer.data() + 4 * static_cast<size_t>(options.height - 1 - row) * options.width;
     for (int column = 0; column < options.width; ++column) {
-      std::copy(source + 4 * column, source + 4 * column + 3, image.rgb.data() + 3 * (static_cast<size_t>(row) * options.width + column));
+      std::copy(source + 4 * column, source + 4 * column + 3,
+                image.rgb.data() + 3 * (static_cast<size_t>(row) * options.width + column));
     }
   }
   return image;

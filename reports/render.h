@@ -22,10 +22,10 @@ enum class View { kFront, kTop };
 struct RenderOptions {
   int width = 800;
   int height = 600;
-  double radius = 0.0025;                     // m, sphere radius of a particle
-  Eigen::Vector3d lower{-0.05, -0.05, 0.0};   // m, the world box the camera frames
+  double radius = 0.0025;                    // m, sphere radius of a particle
+  Eigen::Vector3d lower{-0.05, -0.05, 0.0};  // m, the world box the camera frames
   Eigen::Vector3d upper{0.15, 0.30, 0.35};
-  Eigen::Vector3d container{0.1, 0.2, 0.2};   // m, the container's size (edges drawn); zero: none
+  Eigen::Vector3d container{0.1, 0.2, 0.2};  // m, the container's size (edges drawn); zero: none
 };
 
 struct Cloud {

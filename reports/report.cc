@@ -87,8 +87,9 @@ std::string TimingTable(const json& timing, const json& baselines) {
     if (!by_model.count(model)) order.push_back(model);
     by_model[model].push_back(&t);
   }
-  std::string html = "<table class=\"timing\"><tr><th>model</th><th>GNS ms per step</th><th>threads</th><th>MPM ms per "
-                     "frame</th><th>threads</th><th>MPM ÷ GNS</th></tr>\n";
+  std::string html =
+      "<table class=\"timing\"><tr><th>model</th><th>GNS ms per step</th><th>threads</th><th>MPM ms per "
+      "frame</th><th>threads</th><th>MPM ÷ GNS</th></tr>\n";
   for (const std::string& model : order) {
     double gns = 0, mpm = 0;
     for (const json* t : by_model[model]) {
@@ -97,7 +98,8 @@ std::string TimingTable(const json& timing, const json& baselines) {
     }
     const json& first = *by_model[model].front();
     char row[400];
-    std::snprintf(row, sizeof(row), "<tr><td>%s</td><td>%.3g</td><td>%d</td><td>%.3g</td><td>%d</td><td>%.3g×%s</td></tr>\n",
+    std::snprintf(row, sizeof(row),
+                  "<tr><td>%s</td><td>%.3g</td><td>%d</td><td>%.3g</td><td>%d</td><td>%.3g×%s</td></tr>\n",
                   Escape(model).c_str(), gns, first.value("gns_threads", 0), mpm, first.value("mpm_threads", 0),
                   gns > 0 ? mpm / gns : 0.0,
                   first.value("gns_threads", 0) != first.value("mpm_threads", 0) ? " (different thread counts)" : "");
@@ -106,7 +108,8 @@ std::string TimingTable(const json& timing, const json& baselines) {
   html += "</table>\n";
   if (baselines.contains("mpm_coarse") && baselines["mpm_coarse"]["seconds_per_frame"].is_number()) {
     char text[200];
-    std::snprintf(text, sizeof(text), "<p>The coarse MPM (twice the grid spacing, %s sand particles) takes %.3g ms per frame.</p>\n",
+    std::snprintf(text, sizeof(text),
+                  "<p>The coarse MPM (twice the grid spacing, %s sand particles) takes %.3g ms per frame.</p>\n",
                   Number(baselines["mpm_coarse"]["sand_particles"]).c_str(),
                   1e3 * baselines["mpm_coarse"]["seconds_per_frame"].get<double>());
     html += text;
@@ -120,11 +123,13 @@ std::string ColourLegend() {
     char colour[32];
     std::snprintf(colour, sizeof(colour), "#%02x%02x%02x", static_cast<int>(255 * c[0]), static_cast<int>(255 * c[1]),
                   static_cast<int>(255 * c[2]));
-    return "<span class=\"swatch\" style=\"display:inline-block;width:1em;height:1em;background:" + std::string(colour) +
-           "\"></span> " + what + " &nbsp; ";
+    return "<span class=\"swatch\" style=\"display:inline-block;width:1em;height:1em;background:" +
+           std::string(colour) + "\"></span> " + what + " &nbsp; ";
   };
-  return "<p class=\"legend\">" + swatch(kPredictedColor, "orange: a prediction (the GNS rollout, the planned or the "
-                                                           "executed final sand)") +
+  return "<p class=\"legend\">" +
+         swatch(kPredictedColor,
+                "orange: a prediction (the GNS rollout, the planned or the "
+                "executed final sand)") +
          swatch(kTargetColor, "blue: the truth it is compared with (the MPM's sand, or the plan's target)") +
          swatch(kSandColor, "sand") + swatch(kCupColor, "cup (side-by-side images and videos)") + "</p>\n";
 }
@@ -133,7 +138,8 @@ std::string ColourLegend() {
 // how many rollouts of how many were scored.
 std::string SplitCells(const json& split) {
   return "<td>" + Number(split["mean_sinkhorn"]) + "</td><td>" + Number(split["final_sinkhorn"]) + "</td><td>" +
-         Number(split["final_w2"]) + "</td><td>" + Number(split["ok"]) + " / " + Number(split["trajectories"]) + "</td>";
+         Number(split["final_w2"]) + "</td><td>" + Number(split["ok"]) + " / " + Number(split["trajectories"]) +
+         "</td>";
 }
 
 // Every model and every baseline on the test split, and what they say (issue 10): the
@@ -208,13 +214,13 @@ std::string DefaultWebAssets() {
   return GRAIN_DEFAULT_WEB_ASSETS;
 }
 
-
 namespace {
 
 // The chart library (Vega, Vega-Lite, vega-embed), inlined so that the report opens offline.
 std::string ChartScripts(const std::string& web_assets) {
   std::string scripts;
-  for (const char* file : {"vega/build/vega.min.js", "vega-lite/build/vega-lite.min.js", "vega-embed/build/vega-embed.min.js"}) {
+  for (const char* file :
+       {"vega/build/vega.min.js", "vega-lite/build/vega-lite.min.js", "vega-embed/build/vega-embed.min.js"}) {
     const fs::path path = fs::path(web_assets) / file;
     if (!fs::is_regular_file(path)) {
       throw UserError(path.string() + ": the report's chart library is missing; run scripts/setup.sh");
@@ -234,9 +240,11 @@ std::string WhatRanSection(const StudyRecord& run, const fs::path& folder) {
   html += "<p>grain " + Escape(provenance.version) + ", commit <code>" + Escape(provenance.commit) + "</code>, " +
           Escape(provenance.build_type) + " build; CPU " + Escape(provenance.cpu) + "; threads " +
           std::to_string(provenance.threads) + ".</p>\n";
-  html += "<details><summary>Resolved config</summary><pre>" + Escape(Read(folder / "study.yaml")) + "</pre></details>\n";
-  html += "<table><tr><th>stage</th><th>jobs</th><th>ok</th><th>failed</th><th>not stored</th><th>compute time "
-          "(s, the jobs' own wall times summed)</th></tr>\n";
+  html +=
+      "<details><summary>Resolved config</summary><pre>" + Escape(Read(folder / "study.yaml")) + "</pre></details>\n";
+  html +=
+      "<table><tr><th>stage</th><th>jobs</th><th>ok</th><th>failed</th><th>not stored</th><th>compute time "
+      "(s, the jobs' own wall times summed)</th></tr>\n";
   std::string failures;
   for (const StageRecord& report : run.stages) {
     const std::string& stage = report.name;
@@ -259,12 +267,13 @@ std::string WhatRanSection(const StudyRecord& run, const fs::path& folder) {
         ++ok;
       }
     }
-    html += "<tr><td>" + Escape(stage) + "</td><td>" + std::to_string(report.jobs) + "</td><td>" +
-            std::to_string(ok) + "</td><td>" + std::to_string(failed) + "</td><td>" + std::to_string(missing) +
-            "</td><td>" + (timed ? Number(seconds) : std::string("–")) + "</td></tr>\n";
+    html += "<tr><td>" + Escape(stage) + "</td><td>" + std::to_string(report.jobs) + "</td><td>" + std::to_string(ok) +
+            "</td><td>" + std::to_string(failed) + "</td><td>" + std::to_string(missing) + "</td><td>" +
+            (timed ? Number(seconds) : std::string("–")) + "</td></tr>\n";
   }
   html += "</table>\n";
-  html += failures.empty() ? "<p>No job failed.</p>\n" : "<p>Failed jobs:</p><ul class=\"failures\">\n" + failures + "</ul>\n";
+  html += failures.empty() ? "<p>No job failed.</p>\n"
+                           : "<p>Failed jobs:</p><ul class=\"failures\">\n" + failures + "</ul>\n";
   return html;
 }
 
@@ -272,9 +281,9 @@ std::string WhatRanSection(const StudyRecord& run, const fs::path& folder) {
 struct SweepData {
   json baselines = json::object();  // name -> its summary (splits with the evaluate stage's keys)
   json ablation = json::array();    // per test rollout and axis: mean S_eps; and the baselines' rules
-  json loss = json::array(), validation = json::array();               // training curves
-  json error = json::array(), error_sinkhorn = json::array();         // test trajectory 0 against step
-  json timing = json::array();                                        // GNS step against MPM frame
+  json loss = json::array(), validation = json::array();       // training curves
+  json error = json::array(), error_sinkhorn = json::array();  // test trajectory 0 against step
+  json timing = json::array();                                 // GNS step against MPM frame
 };
 
 SweepData GatherSweep(const StudyRecord& run) {
@@ -319,7 +328,8 @@ SweepData GatherSweep(const StudyRecord& run) {
           for (auto& v : t["sinkhorn"]) error_sinkhorn.push_back({{"model", name}, {"step", ++step}, {"sinkhorn", v}});
         }
         if (t.contains("mpm_seconds_per_frame")) {
-          timing.push_back({{"model", name}, {"gns_ms_per_step", 1e3 * t["gns_seconds_per_step"].get<double>()},
+          timing.push_back({{"model", name},
+                            {"gns_ms_per_step", 1e3 * t["gns_seconds_per_step"].get<double>()},
                             {"mpm_ms_per_frame", 1e3 * t["mpm_seconds_per_frame"].get<double>()},
                             {"gns_threads", evaluated["provenance"].value("threads", 0)},
                             {"mpm_threads", evaluated.value("mpm_threads", 0)}});
@@ -343,7 +353,8 @@ SweepData GatherSweep(const StudyRecord& run) {
       int step = 0;
       for (auto& m : t["mse"]) error.push_back({{"model", "baseline " + name}, {"step", ++step}, {"mse", m}});
       step = 0;
-      for (auto& v : t["sinkhorn"]) error_sinkhorn.push_back({{"model", "baseline " + name}, {"step", ++step}, {"sinkhorn", v}});
+      for (auto& v : t["sinkhorn"])
+        error_sinkhorn.push_back({{"model", "baseline " + name}, {"step", ++step}, {"sinkhorn", v}});
     }
   }
   return d;
@@ -357,30 +368,34 @@ std::string AblationSection(const StudyRecord& run, const SweepData& d, Charts* 
   if (d.ablation.empty()) {
     html += "<p>No evaluated models.</p>\n";
   } else {
-    html += "<p>Mean Sinkhorn divergence over each test rollout, per model, grouped by the axis it varies; the "
-            "base model (filled) is in every group. Ticks: median (box) and mean (diamond). Dashed rules: the "
-            "baselines' mean over the same test trajectories.</p>\n";
-    html += charts->Add("Rollout S_eps per sweep axis",
-                       {{"data", {{"values", d.ablation}}},
-                        {"facet", {{"column", {{"field", "axis"}, {"type", "nominal"}}}}},
-                        {"resolve", {{"scale", {{"x", "independent"}}}}},
-                        {"spec",
-                         {{"width", 160},
-                          {"layer",
-                           json::array({{{"transform", json::array({{{"filter", "isValid(datum.sinkhorn)"}}})},
-                                         {"mark", {{"type", "boxplot"}, {"extent", "min-max"}}},
-                                         {"encoding", {{"x", {{"field", "model"}, {"type", "nominal"}}},
-                                                       {"y", {{"field", "sinkhorn"}, {"type", "quantitative"}, {"scale", {{"type", "log"}}}}},
-                                                       {"color", {{"field", "base"}, {"type", "nominal"}}}}}},
-                                        {{"transform", json::array({{{"filter", "isValid(datum.sinkhorn)"}}})},
-                                         {"mark", {{"type", "point"}, {"shape", "diamond"}, {"filled", true}, {"color", "black"}}},
-                                         {"encoding", {{"x", {{"field", "model"}, {"type", "nominal"}}},
-                                                       {"y", {{"aggregate", "mean"}, {"field", "sinkhorn"}, {"type", "quantitative"}}}}}},
-                                        {{"transform", json::array({{{"filter", "isValid(datum.reference)"}}})},
-                                         {"mark", {{"type", "rule"}, {"strokeDash", json::array({6, 4})}}},
-                                         {"encoding", {{"y", {{"field", "reference_sinkhorn"}, {"type", "quantitative"}}},
-                                                       {"stroke", {{"field", "reference"}, {"type", "nominal"},
-                                                                   {"title", "baseline"}}}}}}})}}}});
+    html +=
+        "<p>Mean Sinkhorn divergence over each test rollout, per model, grouped by the axis it varies; the "
+        "base model (filled) is in every group. Ticks: median (box) and mean (diamond). Dashed rules: the "
+        "baselines' mean over the same test trajectories.</p>\n";
+    html += charts->Add(
+        "Rollout S_eps per sweep axis",
+        {{"data", {{"values", d.ablation}}},
+         {"facet", {{"column", {{"field", "axis"}, {"type", "nominal"}}}}},
+         {"resolve", {{"scale", {{"x", "independent"}}}}},
+         {"spec",
+          {{"width", 160},
+           {"layer",
+            json::array({{{"transform", json::array({{{"filter", "isValid(datum.sinkhorn)"}}})},
+                          {"mark", {{"type", "boxplot"}, {"extent", "min-max"}}},
+                          {"encoding",
+                           {{"x", {{"field", "model"}, {"type", "nominal"}}},
+                            {"y", {{"field", "sinkhorn"}, {"type", "quantitative"}, {"scale", {{"type", "log"}}}}},
+                            {"color", {{"field", "base"}, {"type", "nominal"}}}}}},
+                         {{"transform", json::array({{{"filter", "isValid(datum.sinkhorn)"}}})},
+                          {"mark", {{"type", "point"}, {"shape", "diamond"}, {"filled", true}, {"color", "black"}}},
+                          {"encoding",
+                           {{"x", {{"field", "model"}, {"type", "nominal"}}},
+                            {"y", {{"aggregate", "mean"}, {"field", "sinkhorn"}, {"type", "quantitative"}}}}}},
+                         {{"transform", json::array({{{"filter", "isValid(datum.reference)"}}})},
+                          {"mark", {{"type", "rule"}, {"strokeDash", json::array({6, 4})}}},
+                          {"encoding",
+                           {{"y", {{"field", "reference_sinkhorn"}, {"type", "quantitative"}}},
+                            {"stroke", {{"field", "reference"}, {"type", "nominal"}, {"title", "baseline"}}}}}}})}}}});
   }
   return html;
 }
@@ -408,20 +423,26 @@ std::string PlanningSection(const StudyRecord& run, json* convergence) {
       }
       if (plan["rollouts"].is_number()) table[c]["rollouts"].push_back(plan["rollouts"].get<double>());
       for (auto& h : plan["history"]) {
-        convergence->push_back({{"run", plan.value("planner", std::string()) + " case " + c + " seed " + plan["seed"].dump()},
-                               {"planner", plan["planner"]}, {"rollouts", h["rollouts"]}, {"best_J", h["best_so_far"]}});
+        convergence->push_back(
+            {{"run", plan.value("planner", std::string()) + " case " + c + " seed " + plan["seed"].dump()},
+             {"planner", plan["planner"]},
+             {"rollouts", h["rollouts"]},
+             {"best_J", h["best_so_far"]}});
       }
     }
   }
   if (table.empty()) {
     html += "<p>No plans.</p>\n";
   } else {
-    html += "<table class=\"table1\"><tr><th>case</th><th>S(target, initial state)</th><th>S(target, initial "
-            "trajectory), predicted</th><th>S(target, initial trajectory), executed in the MPM</th>"
-            "<th>S(target, optimal), predicted</th><th>S(target, optimal), executed in the MPM</th>"
-            "<th>rollouts per seed (paper: 3,000)</th>"
-            "<th>paper: initial state</th><th>paper: initial trajectory</th><th>paper: optimal</th></tr>\n";
-    for (auto& [c, columns] : table) {
+    html +=
+        "<table class=\"table1\"><tr><th>case</th><th>S(target, initial state)</th><th>S(target, initial "
+        "trajectory), predicted</th><th>S(target, initial trajectory), executed in the MPM</th>"
+        "<th>S(target, optimal), predicted</th><th>S(target, optimal), executed in the MPM</th>"
+        "<th>rollouts per seed (paper: 3,000)</th>"
+        "<th>paper: initial state</th><th>paper: initial trajectory</th><th>paper: optimal</th></tr>\n";
+    for (const auto& entry : table) {
+      const std::string& c = entry.first;
+      const auto& columns = entry.second;  // a lambda may not capture a structured binding in C++17 tools
       const auto get = [&](const char* k) { return columns.count(k) ? columns.at(k) : std::vector<double>{}; };
       const int k = std::atoi(c.c_str());
       std::string paper = "<td>–</td><td>–</td><td>–</td>";
@@ -434,21 +455,23 @@ std::string PlanningSection(const StudyRecord& run, json* convergence) {
       const std::vector<double> rollouts = get("rollouts");
       const std::string budget = rollouts.empty() ? "–" : Number(*std::max_element(rollouts.begin(), rollouts.end()));
       html += "<tr><td>" + Escape(c) + "</td><td>" + MeanStd(get("sinkhorn_initial_state")) + "</td><td>" +
-              MeanStd(get("sinkhorn_initial_trajectory")) + "</td><td>" + MeanStd(get("executed_initial")) + "</td><td>" +
-              MeanStd(get("sinkhorn_optimal")) + "</td><td>" + MeanStd(get("executed")) + "</td><td>" + budget + "</td>" +
-              paper + "</tr>\n";
+              MeanStd(get("sinkhorn_initial_trajectory")) + "</td><td>" + MeanStd(get("executed_initial")) +
+              "</td><td>" + MeanStd(get("sinkhorn_optimal")) + "</td><td>" + MeanStd(get("executed")) + "</td><td>" +
+              budget + "</td>" + paper + "</tr>\n";
     }
-    html += "</table>\n<p>Mean ± standard deviation over seeds. \"Predicted\" is the planning dynamics' final sand, "
-            "\"executed\" the MPM's when it runs the same cup trajectory (the sim-to-\"real\" gap of a plan made "
-            "through the learned model). grain's cases are its targets split, not the paper's four scenes, so the "
-            "paper's values are for reference, not comparison.</p>\n";
+    html +=
+        "</table>\n<p>Mean ± standard deviation over seeds. \"Predicted\" is the planning dynamics' final sand, "
+        "\"executed\" the MPM's when it runs the same cup trajectory (the sim-to-\"real\" gap of a plan made "
+        "through the learned model). grain's cases are its targets split, not the paper's four scenes, so the "
+        "paper's values are for reference, not comparison.</p>\n";
   }
   return html;
 }
 
 // 4. Qualitative figures (paper Fig. 4, 6): the render stage's images and videos.
 std::string FiguresSection(const StudyRecord& run) {
-  std::string html = "<h2>4. Final distributions (paper Fig. 4, 6)</h2>\n" + ColourLegend() + "<div class=\"figures\">\n";
+  std::string html =
+      "<h2>4. Final distributions (paper Fig. 4, 6)</h2>\n" + ColourLegend() + "<div class=\"figures\">\n";
   if (const StageRecord* render = run.Stage("render")) {
     for (const std::string& path : render->paths) {
       const fs::path dir = path;
@@ -479,16 +502,22 @@ std::string CurvesSection(const SweepData& d, const json& convergence, Charts* c
     if (values.empty()) return std::string("<p>No data for " + title + ".</p>\n");
     json yenc = {{"field", y}, {"type", "quantitative"}};
     if (log) yenc["scale"] = {{"type", "log"}};
-    return charts->Add(title, {{"data", {{"values", values}}}, {"mark", "line"}, {"width", 520},
-                              {"encoding", {{"x", {{"field", x}, {"type", "quantitative"}}}, {"y", yenc},
-                                            {"color", {{"field", color}, {"type", "nominal"}}}}}});
+    return charts->Add(title, {{"data", {{"values", values}}},
+                               {"mark", "line"},
+                               {"width", 520},
+                               {"encoding",
+                                {{"x", {{"field", x}, {"type", "quantitative"}}},
+                                 {"y", yenc},
+                                 {"color", {{"field", color}, {"type", "nominal"}}}}}});
   };
   html += line("Training loss per epoch", d.loss, "epoch", "loss", "model", true);
   html += line("Validation one-step loss", d.validation, "epoch", "one_step_loss", "model", true);
-  html += line("Rollout S_eps against step (test trajectory 0; baselines included)", d.error_sinkhorn, "step", "sinkhorn",
-               "model", true);
-  html += line("Rollout position MSE against step (test trajectory 0; mpm_coarse has no MSE: its particles are not the "
-               "simulator's)", d.error, "step", "mse", "model", true);
+  html += line("Rollout S_eps against step (test trajectory 0; baselines included)", d.error_sinkhorn, "step",
+               "sinkhorn", "model", true);
+  html += line(
+      "Rollout position MSE against step (test trajectory 0; mpm_coarse has no MSE: its particles are not the "
+      "simulator's)",
+      d.error, "step", "mse", "model", true);
   html += line("Planner convergence: best J against rollouts", convergence, "rollouts", "best_J", "run", true);
   return html;
 }
@@ -499,16 +528,21 @@ std::string TimingSection(const SweepData& d, Charts* charts) {
   if (d.timing.empty()) {
     html += "<p>No timings.</p>\n";
   } else {
-    html += "<p>Wall time of one learned step and of one simulated frame (settling included) of the same test "
-            "trajectories, so the same particles (sand and cup); the paper reports its GNS 20× faster than its "
-            "simulator.</p>\n" + TimingTable(d.timing, d.baselines);
-    html += charts->Add("ms per frame", {{"data", {{"values", d.timing}}},
-                                         {"transform", json::array({{{"fold", json::array({"gns_ms_per_step", "mpm_ms_per_frame"})}}})},
-                                         {"mark", "bar"}, {"width", 400},
-                                         {"encoding", {{"x", {{"field", "model"}, {"type", "nominal"}}},
-                                                       {"xOffset", {{"field", "key"}}},
-                                                       {"y", {{"aggregate", "mean"}, {"field", "value"}, {"type", "quantitative"}}},
-                                                       {"color", {{"field", "key"}, {"type", "nominal"}}}}}});
+    html +=
+        "<p>Wall time of one learned step and of one simulated frame (settling included) of the same test "
+        "trajectories, so the same particles (sand and cup); the paper reports its GNS 20× faster than its "
+        "simulator.</p>\n" +
+        TimingTable(d.timing, d.baselines);
+    html += charts->Add("ms per frame",
+                        {{"data", {{"values", d.timing}}},
+                         {"transform", json::array({{{"fold", json::array({"gns_ms_per_step", "mpm_ms_per_frame"})}}})},
+                         {"mark", "bar"},
+                         {"width", 400},
+                         {"encoding",
+                          {{"x", {{"field", "model"}, {"type", "nominal"}}},
+                           {"xOffset", {{"field", "key"}}},
+                           {"y", {{"aggregate", "mean"}, {"field", "value"}, {"type", "quantitative"}}},
+                           {"color", {{"field", "key"}, {"type", "nominal"}}}}}});
   }
   return html;
 }
@@ -516,18 +550,23 @@ std::string TimingSection(const SweepData& d, Charts* charts) {
 // The page: styles, the chart library, the sections, and the script that embeds the charts
 // and reports in #status what loaded (the report's test reads it).
 std::string Page(const StudyRecord& run, const std::string& scripts, const std::string& body, const Charts& charts) {
-  std::string html = "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>grain: " +
-                     Escape(run.study) + "</title>\n<style>body{font-family:sans-serif;"
-                     "max-width:1200px;margin:auto;padding:1em}table{border-collapse:collapse}td,th{border:1px solid #ccc;"
-                     "padding:3px 8px;font-size:90%}img,video{max-width:560px;border:1px solid #ddd}figure{display:inline-block;"
-                     "margin:4px}.chart{margin:1em 0}</style>\n";
-  html += "<script>window.grainErrors=[];window.addEventListener('error',function(e){window.grainErrors.push(String(e.message))});</script>\n";
+  std::string html =
+      "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>grain: " + Escape(run.study) +
+      "</title>\n<style>body{font-family:sans-serif;"
+      "max-width:1200px;margin:auto;padding:1em}table{border-collapse:collapse}td,th{border:1px solid #ccc;"
+      "padding:3px 8px;font-size:90%}img,video{max-width:560px;border:1px solid #ddd}figure{display:inline-block;"
+      "margin:4px}.chart{margin:1em 0}</style>\n";
+  html +=
+      "<script>window.grainErrors=[];window.addEventListener('error',function(e){window.grainErrors.push(String(e."
+      "message))});</script>\n";
   html += scripts + "</head><body>\n<h1>grain study report</h1>\n" + body;
   // The specs hold names from the summaries: no "<" may reach the script's text as such.
   std::string specs = charts.specs.dump(-1, ' ', false, json::error_handler_t::replace);
-  for (size_t at = specs.find('<'); at != std::string::npos; at = specs.find('<', at + 6)) specs.replace(at, 1, "\\u003c");
+  for (size_t at = specs.find('<'); at != std::string::npos; at = specs.find('<', at + 6))
+    specs.replace(at, 1, "\\u003c");
   html += "<pre id=\"status\"></pre>\n<script>\nconst charts=" + specs + ";\n";
-  html += R"(Promise.all(charts.map(c=>vegaEmbed('#'+c.id,c.spec,{actions:false,renderer:'svg'}).catch(e=>{window.grainErrors.push(String(e));})))
+  html +=
+      R"(Promise.all(charts.map(c=>vegaEmbed('#'+c.id,c.spec,{actions:false,renderer:'svg'}).catch(e=>{window.grainErrors.push(String(e));})))
 .then(()=>Promise.all([...document.querySelectorAll('video')].map(v=>new Promise(ok=>{
   if(v.readyState>=1){ok(true);return;}
   v.addEventListener('loadedmetadata',()=>ok(true));v.addEventListener('error',()=>ok(false));setTimeout(()=>ok(false),8000);}))))

@@ -1,4 +1,3 @@
-#include "runner/estimates.h"
 #include "runner/baseline_stage.h"
 
 #include <cmath>
@@ -7,12 +6,13 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
-#include "formats/atomic_file.h"
 #include "common/parallel.h"
+#include "formats/atomic_file.h"
 #include "formats/dataset.h"
 #include "models/gns/baselines.h"
 #include "models/mpm/simulator.h"
 #include "runner/config.h"
+#include "runner/estimates.h"
 #include "runner/evaluation_json.h"
 #include "runner/provenance.h"
 
@@ -79,9 +79,10 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
   GRAIN_CHECK(specs.size() == simulate.size());
   StageJob job;
   job.stage = "baseline";
-  job.hash = ContentHash({"baseline", dataset.hash, std::to_string(C), ConfigToYaml(study.scene),
-                          ConfigToYaml(study.simulator), std::to_string(kStoreSchemaVersion),
-                          "baseline " + std::to_string(kBaselineVersion), "simulator " + std::to_string(kSimulatorVersion)});
+  job.hash =
+      ContentHash({"baseline", dataset.hash, std::to_string(C), ConfigToYaml(study.scene),
+                   ConfigToYaml(study.simulator), std::to_string(kStoreSchemaVersion),
+                   "baseline " + std::to_string(kBaselineVersion), "simulator " + std::to_string(kSimulatorVersion)});
   job.label = "at_rest, rigid, mpm_coarse";
   // Sinkhorn per frame for each of the three baselines and one coarse simulation per scored
   // trajectory (an eighth of the particles, half the substeps).
@@ -93,7 +94,8 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
   // The dataset's valid and test trajectories are the simulate jobs of those splits that
   // completed, in order.
   std::vector<std::pair<TrajectorySpec, std::string>> inputs;
-  for (size_t k = 0; k < specs.size(); ++k) inputs.emplace_back(specs[k], store.StagePath("simulate", simulate[k].hash));
+  for (size_t k = 0; k < specs.size(); ++k)
+    inputs.emplace_back(specs[k], store.StagePath("simulate", simulate[k].hash));
   const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
   job.run = [study, C, inputs, dataset_folder](const std::string& folder) {
     (void)folder;
@@ -109,7 +111,8 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
     std::vector<double> coarse_seconds;
     int coarse_particles = 0;
     for (const char* split : kScoredSplits) {
-      const std::vector<Trajectory> truths = ReadSplit((fs::path(dataset_folder) / (std::string(split) + ".h5")).string());
+      const std::vector<Trajectory> truths =
+          ReadSplit((fs::path(dataset_folder) / (std::string(split) + ".h5")).string());
       std::vector<TrajectorySpec> kept;
       for (const auto& [spec, simulated] : inputs) {
         if (spec.split != split) continue;
@@ -122,11 +125,15 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
       for (size_t k = 0; k < truths.size(); ++k) {
         const Trajectory& truth = truths[k];
         const int start = std::min<int>(C, static_cast<int>(truth.position.size()) - 2);
-        if (start < 0) throw UserError(dataset_folder + ": a " + std::string(split) + " trajectory has fewer than 2 frames");
+        if (start < 0)
+          throw UserError(dataset_folder + ": a " + std::string(split) + " trajectory has fewer than 2 frames");
         std::vector<Positionsd> actual;
-        for (size_t t = start + 1; t < truth.position.size(); ++t) actual.push_back(SandOf(truth.position[t], truth.particle_type));
-        records["at_rest"].push_back(TrajectoryJson(k, ScoreSandFrames(AtRestSand(truth, start), actual, options, true)));
-        records["rigid"].push_back(TrajectoryJson(k, ScoreSandFrames(RigidSand(truth, start, cup), actual, options, true)));
+        for (size_t t = start + 1; t < truth.position.size(); ++t)
+          actual.push_back(SandOf(truth.position[t], truth.particle_type));
+        records["at_rest"].push_back(
+            TrajectoryJson(k, ScoreSandFrames(AtRestSand(truth, start), actual, options, true)));
+        records["rigid"].push_back(
+            TrajectoryJson(k, ScoreSandFrames(RigidSand(truth, start, cup), actual, options, true)));
         double seconds = 0;
         RolloutEvaluation coarse = ScoreCoarse(study, kept[k], truth, start, options, &seconds, &coarse_particles);
         coarse_seconds.push_back(seconds);

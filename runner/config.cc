@@ -41,8 +41,7 @@ std::string Where(const YAML::Node& node, const std::string& key, const ConfigOr
   return file + ":" + std::to_string(mark.line + 1) + ": ";
 }
 
-void Fail(const YAML::Node& node, const std::string& key, const ConfigOrigin& origin,
-          const std::string& problem) {
+void Fail(const YAML::Node& node, const std::string& key, const ConfigOrigin& origin, const std::string& problem) {
   throw UserError(Where(node, key, origin) + problem);
 }
 
@@ -52,8 +51,8 @@ std::string NodeText(const YAML::Node& node) {
   return out.c_str();
 }
 
-void RejectUnknownKeys(const YAML::Node& node, const std::string& prefix,
-                       const std::vector<std::string>& known, const ConfigOrigin& origin) {
+void RejectUnknownKeys(const YAML::Node& node, const std::string& prefix, const std::vector<std::string>& known,
+                       const ConfigOrigin& origin) {
   std::vector<std::string> seen;
   for (const auto& entry : node) {
     if (!entry.first.IsScalar()) {
@@ -74,7 +73,8 @@ void RejectUnknownKeys(const YAML::Node& node, const std::string& prefix,
       const size_t distance = EditDistance(key, candidate);
       if (distance < closest_distance) closest_distance = distance, closest = candidate;
     }
-    const std::string where = prefix.empty() ? "at the top level" : "under '" + prefix.substr(0, prefix.size() - 1) + "'";
+    const std::string where =
+        prefix.empty() ? "at the top level" : "under '" + prefix.substr(0, prefix.size() - 1) + "'";
     std::string message = "unknown key '" + prefix + key + "'";
     if (!closest.empty()) message += " (did you mean '" + prefix + closest + "'?)";
     message += "; valid keys " + where + ": " + (valid.empty() ? "none" : valid);

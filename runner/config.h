@@ -3,8 +3,8 @@
 //
 // An unknown key, a value of the wrong type or out of its bounds is a UserError naming the
 // file and line (or the --set that gave it), the key, and the valid keys or range.
-#include <utility>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <yaml-cpp/yaml.h>
@@ -16,7 +16,7 @@ namespace grain {
 
 // Where the values being read came from, for messages.
 struct ConfigOrigin {
-  std::string file;                              // the YAML file, or "" for defaults only
+  std::string file;                                            // the YAML file, or "" for defaults only
   std::vector<std::pair<std::string, std::string>> overrides;  // (key path, --set text), in
                                                                // the order applied
 };
@@ -34,16 +34,20 @@ std::string Where(const YAML::Node& node, const std::string& key, const ConfigOr
 [[noreturn]] void Fail(const YAML::Node& node, const std::string& key, const ConfigOrigin& origin,
                        const std::string& problem);
 // Throws for any key of the mapping `node` not in `known`, listing the valid keys.
-void RejectUnknownKeys(const YAML::Node& node, const std::string& prefix,
-                       const std::vector<std::string>& known, const ConfigOrigin& origin);
+void RejectUnknownKeys(const YAML::Node& node, const std::string& prefix, const std::vector<std::string>& known,
+                       const ConfigOrigin& origin);
 std::string NodeText(const YAML::Node& node);
 
 template <class T>
 const char* TypeName() {
-  if constexpr (std::is_same_v<T, bool>) return "a boolean (true or false)";
-  else if constexpr (std::is_integral_v<T>) return "an integer";
-  else if constexpr (std::is_floating_point_v<T>) return "a number";
-  else return "a string";
+  if constexpr (std::is_same_v<T, bool>)
+    return "a boolean (true or false)";
+  else if constexpr (std::is_integral_v<T>)
+    return "an integer";
+  else if constexpr (std::is_floating_point_v<T>)
+    return "a number";
+  else
+    return "a string";
 }
 
 class Reader {
@@ -58,18 +62,17 @@ class Reader {
     if (!child) return;  // absent: the struct's default stands
     const std::string path = prefix_ + key;
     if (!child.IsScalar()) {
-      Fail(child, path, origin_, "key '" + path + "' expects " + TypeName<T>() + ", got " +
-                                     (child.IsNull() ? "nothing" : "a " + Kind(child)));
+      Fail(
+          child, path, origin_,
+          "key '" + path + "' expects " + TypeName<T>() + ", got " + (child.IsNull() ? "nothing" : "a " + Kind(child)));
     }
     T parsed{};
     if (!YAML::convert<T>::decode(child, parsed)) {
-      Fail(child, path, origin_,
-           "key '" + path + "' expects " + TypeName<T>() + ", got '" + child.Scalar() + "'");
+      Fail(child, path, origin_, "key '" + path + "' expects " + TypeName<T>() + ", got '" + child.Scalar() + "'");
     }
     if constexpr (std::is_arithmetic_v<T> && !std::is_same_v<T, bool>) {
       if (!bounds.Contains(static_cast<double>(parsed))) {
-        Fail(child, path, origin_,
-             "key '" + path + "' must be " + bounds.Describe() + " (got " + child.Scalar() + ")");
+        Fail(child, path, origin_, "key '" + path + "' must be " + bounds.Describe() + " (got " + child.Scalar() + ")");
       }
     }
     value = parsed;
@@ -82,8 +85,8 @@ class Reader {
     if (!child) return;
     const std::string path = prefix_ + key;
     if (!child.IsMap()) {
-      Fail(child, path, origin_, "key '" + path + "' expects a mapping of keys, got " +
-                                     (child.IsNull() ? "nothing" : "a " + Kind(child)));
+      Fail(child, path, origin_,
+           "key '" + path + "' expects a mapping of keys, got " + (child.IsNull() ? "nothing" : "a " + Kind(child)));
     }
     Reader inner(child, path + ".", origin_);
     S::Fields(section, inner);

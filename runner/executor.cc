@@ -67,12 +67,12 @@ StageReport RunStage(const std::string& stage, const std::vector<StageJob>& jobs
     if (options.progress_bar) {
       const int width = 30, filled = static_cast<int>(width * done / std::max<size_t>(pending.size(), 1));
       std::fprintf(stderr, "\r%-9s [%s%s] %d/%zu  %.2f jobs/s  ETA %.0f s   ", stage.c_str(),
-                   std::string(filled, '#').c_str(), std::string(width - filled, '.').c_str(), done,
-                   pending.size(), rate, eta);
+                   std::string(filled, '#').c_str(), std::string(width - filled, '.').c_str(), done, pending.size(),
+                   rate, eta);
       if (done == static_cast<int>(pending.size())) std::fprintf(stderr, "\n");
     } else {
-      std::fprintf(stderr, "%s %s: %d/%zu %s %s (%.1f s elapsed, ETA %.0f s)\n", Now().c_str(), stage.c_str(),
-                   done, pending.size(), job.label.c_str(), status.c_str(), elapsed, eta);
+      std::fprintf(stderr, "%s %s: %d/%zu %s %s (%.1f s elapsed, ETA %.0f s)\n", Now().c_str(), stage.c_str(), done,
+                   pending.size(), job.label.c_str(), status.c_str(), elapsed, eta);
     }
     std::fflush(stderr);
   };

@@ -10,10 +10,10 @@
 namespace grain {
 
 struct ExecutorOptions {
-  int jobs = 1;           // jobs at once
-  int threads = 1;        // threads in all; each job gets threads / jobs (at least 1)
-  bool force = false;     // redo complete jobs of this stage
-  bool progress_bar = false;  // a redrawn bar (a terminal) rather than a line per job
+  int jobs = 1;                  // jobs at once
+  int threads = 1;               // threads in all; each job gets threads / jobs (at least 1)
+  bool force = false;            // redo complete jobs of this stage
+  bool progress_bar = false;     // a redrawn bar (a terminal) rather than a line per job
   double progress_seconds = 30;  // how often the last line of each running job's job.log
                                  // is shown, when it changed (0: never)
 };

@@ -53,10 +53,10 @@ int Main(int argc, char** argv) {
   int threads = 0;
   app.add_option("--threads", threads, "threads for parallel kernels (default: OMP_NUM_THREADS, else all cores)")
       ->check(CLI::Range(1, 1024));
-  const std::vector<Command> commands = {
-      AddRunCommand(&app),    AddTrainCommand(&app),  AddRolloutCommand(&app), AddEvaluateCommand(&app),
-      AddPlanCommand(&app),   AddRenderCommand(&app), AddReportCommand(&app),  AddCompareCommand(&app),
-      AddMetricCommand(&app), AddConfigCommand(&app)};
+  const std::vector<Command> commands = {AddRunCommand(&app),      AddTrainCommand(&app),   AddRolloutCommand(&app),
+                                         AddEvaluateCommand(&app), AddPlanCommand(&app),    AddRenderCommand(&app),
+                                         AddReportCommand(&app),   AddCompareCommand(&app), AddMetricCommand(&app),
+                                         AddConfigCommand(&app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {

@@ -43,8 +43,8 @@ std::string RunMetric(const MetricRequest& request) {
   const Positionsd b = ReadPositions(request.path_b);
   // Uniform unless given, then normalised to sum 1.
   const auto weights_of = [](const std::string& path, const Positionsd& points) {
-    Eigen::VectorXd weights = path.empty() ? Eigen::VectorXd::Ones(points.rows())
-                                           : ReadWeights(path, static_cast<size_t>(points.rows()));
+    Eigen::VectorXd weights =
+        path.empty() ? Eigen::VectorXd::Ones(points.rows()) : ReadWeights(path, static_cast<size_t>(points.rows()));
     return Eigen::VectorXd(weights / weights.sum());
   };
   const Eigen::VectorXd a_weights = weights_of(request.weights_a_path, a);
@@ -119,9 +119,12 @@ Command AddMetricCommand(CLI::App* app) {
   metric->add_option("--scaling", f->scaling, "sinkhorn: epsilon-scaling ratio in (0,1) (default 0.5)");
   metric->add_option("--p", f->p, "sinkhorn: ground cost exponent, 1 or 2 (default 2)");
   metric->add_flag("--no-debias", f->no_debias, "sinkhorn: entropic OT cost without debiasing");
-  metric->add_option("--gradient", f->request.gradient_path, "sinkhorn: write d value / d a as .npy [N,3] to this file");
-  metric->add_option("--weights-a", f->request.weights_a_path, "sinkhorn, chamfer: weights of a, .npy [N] (default uniform)");
-  metric->add_option("--weights-b", f->request.weights_b_path, "sinkhorn, chamfer: weights of b, .npy [M] (default uniform)");
+  metric->add_option("--gradient", f->request.gradient_path,
+                     "sinkhorn: write d value / d a as .npy [N,3] to this file");
+  metric->add_option("--weights-a", f->request.weights_a_path,
+                     "sinkhorn, chamfer: weights of a, .npy [N] (default uniform)");
+  metric->add_option("--weights-b", f->request.weights_b_path,
+                     "sinkhorn, chamfer: weights of b, .npy [M] (default uniform)");
   AddConfigFlags(metric, &f->config);
   return {metric, [f, metric] {
             // Flags are overrides like --set, so they are checked and reported the same way.

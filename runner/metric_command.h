@@ -21,11 +21,11 @@ struct MetricConfig {
 };
 
 struct MetricRequest {
-  std::string metric;         // sinkhorn, w2 or chamfer
-  std::string path_a;         // .npy [N,3]
-  std::string path_b;         // .npy [M,3]
+  std::string metric;  // sinkhorn, w2 or chamfer
+  std::string path_a;  // .npy [N,3]
+  std::string path_b;  // .npy [M,3]
   MetricConfig config;
-  std::string gradient_path;  // sinkhorn only: write d value / d A as .npy [N,3] here
+  std::string gradient_path;   // sinkhorn only: write d value / d A as .npy [N,3] here
   std::string weights_a_path;  // optional .npy [N] weights of A (sinkhorn, chamfer)
   std::string weights_b_path;  // optional .npy [M] weights of B
 };

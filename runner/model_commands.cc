@@ -3,7 +3,9 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 
+#include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
@@ -11,12 +13,10 @@
 #include "formats/dataset.h"
 #include "models/gns/checkpoint.h"
 #include "models/gns/rollout.h"
+#include "runner/commands.h"
 #include "runner/config.h"
 #include "runner/model_stages.h"
 #include "runner/study_file.h"
-#include <CLI/CLI.hpp>
-#include "runner/commands.h"
-#include <memory>
 
 namespace grain {
 namespace {
@@ -28,8 +28,9 @@ SweepPoint RequestedPoint(const ModelCommandRequest& request, bool required) {
   if (!request.point.empty()) {
     if (request.study.empty()) throw UserError("--point " + request.point + " needs --study, the study it is from");
     if (!request.sets.empty()) {
-      throw UserError("--set changes --config; a sweep point is as its study defines it (give the changed model as "
-                      "--config, or change the study)");
+      throw UserError(
+          "--set changes --config; a sweep point is as its study defines it (give the changed model as "
+          "--config, or change the study)");
     }
     const StudyFile file = LoadStudy(request.study, {});
     std::string names;
@@ -100,12 +101,14 @@ int RunRolloutCommand(const ModelCommandRequest& request) {
   if (!fs::is_regular_file(fs::path(request.dataset) / "metadata.json")) {
     throw UserError(request.dataset + ": not a dataset folder: it has no metadata.json");
   }
-  if (!fs::is_regular_file(path)) throw UserError(request.dataset + ": the dataset has no split '" + request.split + "'");
+  if (!fs::is_regular_file(path))
+    throw UserError(request.dataset + ": the dataset has no split '" + request.split + "'");
   const std::vector<Trajectory> split = ReadSplit(path.string());
   if (split.empty()) throw UserError(path.string() + ": the " + request.split + " split has no trajectories");
   if (request.index < 0 || request.index >= static_cast<int>(split.size())) {
     throw UserError("--index " + std::to_string(request.index) + ": the " + request.split + " split has " +
-                    std::to_string(split.size()) + " trajectories (valid: 0.." + std::to_string(split.size() - 1) + ")");
+                    std::to_string(split.size()) + " trajectories (valid: 0.." + std::to_string(split.size() - 1) +
+                    ")");
   }
   Trajectory rollout = split[request.index];
   if (static_cast<int>(rollout.position.size()) <= loaded.config.C + 1) {
@@ -125,8 +128,8 @@ int RunEvaluateCommand(const ModelCommandRequest& request) {
   RequireNewOut(request, true);
   CheckedCheckpoint(request);
   fs::create_directories(request.out);
-  const std::string text = EvaluateModel(request.checkpoint, request.dataset, RequestedCup(request), {},
-                                         EvaluationOptions{}, request.out);
+  const std::string text =
+      EvaluateModel(request.checkpoint, request.dataset, RequestedCup(request), {}, EvaluationOptions{}, request.out);
   WriteSummary(request.out, text);
   const auto summary = nlohmann::json::parse(text);
   for (const auto& [split, values] : summary["splits"].items()) {

@@ -1,4 +1,3 @@
-#include "runner/estimates.h"
 #include "runner/model_stages.h"
 
 #include <cmath>
@@ -9,13 +8,14 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
-#include "formats/atomic_file.h"
 #include "common/parallel.h"
+#include "formats/atomic_file.h"
 #include "formats/dataset.h"
 #include "models/gns/checkpoint.h"
 #include "models/gns/trainer.h"
 #include "models/mpm/simulator.h"
 #include "runner/config.h"
+#include "runner/estimates.h"
 #include "runner/evaluation_json.h"
 #include "runner/provenance.h"
 
@@ -29,8 +29,9 @@ const char* const kEvaluatedSplits[] = {"valid", "test"};
 DatasetMetadata ReadDatasetMetadata(const std::string& dataset) {
   const fs::path path = fs::path(dataset) / "metadata.json";
   if (!fs::is_regular_file(path)) {
-    throw UserError(dataset + ": not a dataset folder: it has no metadata.json (a dataset holds train.h5, "
-                              "valid.h5, test.h5 and metadata.json, as `grain run` writes them)");
+    throw UserError(dataset +
+                    ": not a dataset folder: it has no metadata.json (a dataset holds train.h5, "
+                    "valid.h5, test.h5 and metadata.json, as `grain run` writes them)");
   }
   return ReadMetadata(path.string());
 }
@@ -73,9 +74,8 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& point, cons
   for (const std::vector<Trajectory>* split : {&train, &valid}) {
     for (const Trajectory& t : *split) {
       if (static_cast<int>(t.position.size()) < needed) {
-        throw UserError(dataset + ": a trajectory has " + std::to_string(t.position.size()) +
-                        " frames; model.C = " + std::to_string(point.config.model.C) + " needs at least " +
-                        std::to_string(needed));
+        throw UserError(dataset + ": a trajectory has " + std::to_string(t.position.size()) + " frames; model.C = " +
+                        std::to_string(point.config.model.C) + " needs at least " + std::to_string(needed));
       }
     }
   }
@@ -200,9 +200,11 @@ std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, co
     const std::vector<int> frames(training_trajectories, study.simulator.frames);
     const TrainConfig train = ResolvedSchedule(point.config.train, point.config.model.C, frames);
     const double forward = ForwardSeconds(point.config.model, particles);
-    const double validations = std::ceil(static_cast<double>(train.steps) / train.steps_per_epoch / train.validate_every);
-    job.estimate_seconds = forward * (3.0 * train.steps * train.batch +
-                                      validations * (train.validation_samples + train.validation_rollouts * study.simulator.frames));
+    const double validations =
+        std::ceil(static_cast<double>(train.steps) / train.steps_per_epoch / train.validate_every);
+    job.estimate_seconds =
+        forward * (3.0 * train.steps * train.batch +
+                   validations * (train.validation_samples + train.validation_rollouts * study.simulator.frames));
     job.run = [point, dataset_folder, log_every](const std::string& folder) {
       return TrainModel(
           dataset_folder, point, folder, [&folder](const std::string& line) { AppendJobLog(folder, line); }, log_every);
@@ -237,8 +239,9 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
     // A rollout over every frame of each valid and test trajectory, and a Sinkhorn
     // divergence per frame.
     const double rollouts = study.dataset.valid + study.dataset.test;
-    job.estimate_seconds = rollouts * study.simulator.frames *
-                           (ForwardSeconds(sweep.points[p].config.model, size.particles()) + SinkhornSeconds(size.sand));
+    job.estimate_seconds =
+        rollouts * study.simulator.frames *
+        (ForwardSeconds(sweep.points[p].config.model, size.particles()) + SinkhornSeconds(size.sand));
     const std::string train_folder = store.StagePath("train", train[p].hash);
     const CupConfig cup = study.scene.cup;
     job.run = [=](const std::string& folder) {

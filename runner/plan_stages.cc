@@ -1,4 +1,3 @@
-#include "runner/estimates.h"
 #include "runner/plan_stages.h"
 
 #include <filesystem>
@@ -7,13 +6,14 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
-#include "formats/atomic_file.h"
 #include "common/parallel.h"
+#include "formats/atomic_file.h"
 #include "formats/dataset.h"
 #include "formats/npy.h"
 #include "models/gns/checkpoint.h"
 #include "models/gns/evaluate.h"
 #include "runner/config.h"
+#include "runner/estimates.h"
 #include "runner/model_stages.h"
 #include "runner/provenance.h"
 #include "scene/trajectory.h"
@@ -89,7 +89,8 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   }
   const std::vector<Trajectory> targets = ReadSplit((dataset / "targets.h5").string());
   if (targets.empty() && inputs.target_file.empty()) throw UserError(inputs.dataset + ": the targets split is empty");
-  if (inputs.target_file.empty() && (inputs.target_case < 0 || inputs.target_case >= static_cast<int>(targets.size()))) {
+  if (inputs.target_file.empty() &&
+      (inputs.target_case < 0 || inputs.target_case >= static_cast<int>(targets.size()))) {
     throw UserError("case " + std::to_string(inputs.target_case) + ": the targets split has " +
                     std::to_string(targets.size()) + " trajectories");
   }
@@ -131,7 +132,8 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   } else {
     if (static_cast<int>(inputs.start.size()) != problem.dimension()) {
       throw UserError("--start has " + std::to_string(inputs.start.size()) + " values; the problem has " +
-                      std::to_string(problem.dimension()) + " (via_points rotations / rotation_scale, then translations"
+                      std::to_string(problem.dimension()) +
+                      " (via_points rotations / rotation_scale, then translations"
                       " / translation_scale)");
     }
     fitted = Eigen::Map<const Eigen::VectorXd>(inputs.start.data(), problem.dimension());
@@ -155,7 +157,8 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   summary["reason"] = !result.error.empty() ? result.error
                       : result.feasible     ? (optimal_cost.ok ? "" : "the optimal trajectory's rollout failed")
                                             : "no rollout succeeded";
-  summary["case"] = inputs.target_file.empty() ? nlohmann::ordered_json(inputs.target_case) : nlohmann::ordered_json(inputs.target_file);
+  summary["case"] = inputs.target_file.empty() ? nlohmann::ordered_json(inputs.target_case)
+                                               : nlohmann::ordered_json(inputs.target_file);
   summary["seed"] = planner.seed;
   summary["planner"] = planner.method;
   summary["dynamics"] = dynamics->Name();
@@ -180,8 +183,14 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   summary["dense_initial"] = PosesJson(problem.Dense(z0));
   nlohmann::ordered_json history = nlohmann::json::array();
   for (const SearchRecord& r : result.history) {
-    history.push_back({{"iteration", r.iteration}, {"best", r.best}, {"median", r.median}, {"best_so_far", r.best_so_far},
-                       {"sigma", r.sigma}, {"condition", r.condition}, {"rollouts", r.evaluations}, {"seconds", r.seconds}});
+    history.push_back({{"iteration", r.iteration},
+                       {"best", r.best},
+                       {"median", r.median},
+                       {"best_so_far", r.best_so_far},
+                       {"sigma", r.sigma},
+                       {"condition", r.condition},
+                       {"rollouts", r.evaluations},
+                       {"seconds", r.seconds}});
   }
   summary["history"] = history;
   summary["problem"] = ConfigToYaml(planning.problem);
@@ -255,7 +264,8 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
           inputs.target_case = c;
           inputs.mpm = mpm;
           if (!mpm) {
-            const auto trained = nlohmann::json::parse(ReadWholeFile((fs::path(train_folder) / "summary.json").string()));
+            const auto trained =
+                nlohmann::json::parse(ReadWholeFile((fs::path(train_folder) / "summary.json").string()));
             if (trained.value("status", "") != "ok") {
               nlohmann::ordered_json summary;
               summary["stage"] = "plan";
@@ -279,8 +289,8 @@ std::vector<StageJob> ExecuteJobs(const StudyConfig& study, const PlanningSectio
   std::vector<StageJob> jobs;
   // Two MPM runs (the optimal and the initial trajectory).
   const StudySize size = SizeOf(study);
-  const double estimate =
-      2.0 * MpmSeconds(size.sand, size.substeps_per_frame, study.simulator.settle_frames + planning.problem.horizon + 1);
+  const double estimate = 2.0 * MpmSeconds(size.sand, size.substeps_per_frame,
+                                           study.simulator.settle_frames + planning.problem.horizon + 1);
   for (const StageJob& p : plan) {
     StageJob job;
     job.stage = "execute";

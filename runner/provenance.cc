@@ -1,10 +1,9 @@
 #include "runner/provenance.h"
 
-#include <hdf5.h>
-
 #include <fstream>
 
 #include <Eigen/Core>
+#include <hdf5.h>
 #include <nlohmann/json.hpp>
 
 #include "common/build_info.h"
@@ -38,8 +37,8 @@ Provenance CurrentProvenance(int threads, unsigned long long seed) {
   out.dependencies = {
       {"eigen", std::to_string(EIGEN_WORLD_VERSION) + "." + std::to_string(EIGEN_MAJOR_VERSION) + "." +
                     std::to_string(EIGEN_MINOR_VERSION)},
-      {"hdf5", std::to_string(H5_VERS_MAJOR) + "." + std::to_string(H5_VERS_MINOR) + "." +
-                   std::to_string(H5_VERS_RELEASE)},
+      {"hdf5",
+       std::to_string(H5_VERS_MAJOR) + "." + std::to_string(H5_VERS_MINOR) + "." + std::to_string(H5_VERS_RELEASE)},
       {"nlohmann_json", std::to_string(NLOHMANN_JSON_VERSION_MAJOR) + "." +
                             std::to_string(NLOHMANN_JSON_VERSION_MINOR) + "." +
                             std::to_string(NLOHMANN_JSON_VERSION_PATCH)},

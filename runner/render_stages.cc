@@ -1,14 +1,14 @@
 #include "runner/render_stages.h"
 
 #include <chrono>
-#include <functional>
 #include <filesystem>
+#include <functional>
 
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
-#include "formats/atomic_file.h"
 #include "common/parallel.h"
+#include "formats/atomic_file.h"
 #include "formats/dataset.h"
 #include "formats/npy.h"
 #include "models/gns/evaluate.h"
@@ -26,11 +26,13 @@ nlohmann::ordered_json Failed(const std::string& reason) {
   return {{"stage", "render"}, {"status", "failed"}, {"reason", reason}};
 }
 
-std::string RenderEvaluation(const std::string& evaluate_folder, const std::string& dataset, const std::string& folder) {
+std::string RenderEvaluation(const std::string& evaluate_folder, const std::string& dataset,
+                             const std::string& folder) {
   const auto evaluated = nlohmann::json::parse(ReadWholeFile((fs::path(evaluate_folder) / "summary.json").string()));
   if (evaluated.is_null() || evaluated.value("status", "") != "ok") {
-    return Failed("nothing to draw: the evaluation " +
-                  (evaluated.is_null() ? std::string("has no summary") : "failed: " + evaluated.value("reason", std::string())))
+    return Failed("nothing to draw: the evaluation " + (evaluated.is_null()
+                                                            ? std::string("has no summary")
+                                                            : "failed: " + evaluated.value("reason", std::string())))
         .dump(1);
   }
   const auto start = std::chrono::steady_clock::now();
@@ -56,8 +58,9 @@ std::string RenderEvaluation(const std::string& evaluate_folder, const std::stri
     WritePng((fs::path(folder) / file).string(), RenderOverlay(predicted, actual, view, options));
     summary["images"][std::string("overlay_") + name] = file;
   }
-  WritePng((fs::path(folder) / "test0_side_by_side_front.png").string(),
-           SideBySide(RenderFrame(rollout, last, View::kFront, options), RenderFrame(truth, last, View::kFront, options)));
+  WritePng(
+      (fs::path(folder) / "test0_side_by_side_front.png").string(),
+      SideBySide(RenderFrame(rollout, last, View::kFront, options), RenderFrame(truth, last, View::kFront, options)));
   summary["images"]["side_by_side_front"] = "test0_side_by_side_front.png";
   try {
     WriteVideo((fs::path(folder) / "test0_rollout_front.mp4").string(), rollout, View::kFront, options);
@@ -108,21 +111,24 @@ namespace {
 
 // What each image shows, as a sentence with its colours named (reports/render.h: the
 // target in blue, a prediction in orange).
-nlohmann::ordered_json Captions(const std::string& kind, const std::string& name, const nlohmann::ordered_json& summary) {
+nlohmann::ordered_json Captions(const std::string& kind, const std::string& name,
+                                const nlohmann::ordered_json& summary) {
   nlohmann::ordered_json captions;
   if (kind == "evaluate") {
     const std::string frame = summary.contains("frame") ? std::to_string(summary["frame"].get<int>()) : "last";
     for (const char* view : {"front", "top"}) {
-      captions[std::string("overlay_") + view] = name + ": frame " + frame + " (the last) of test trajectory 0, " + view +
-                                                 " view; orange: the GNS rollout, blue: the MPM's sand.";
+      captions[std::string("overlay_") + view] = name + ": frame " + frame + " (the last) of test trajectory 0, " +
+                                                 view + " view; orange: the GNS rollout, blue: the MPM's sand.";
     }
     captions["side_by_side_front"] =
-        name + ": frame " + frame + " of test trajectory 0, front view; left the GNS rollout, right the MPM (sand and cup).";
+        name + ": frame " + frame +
+        " of test trajectory 0, front view; left the GNS rollout, right the MPM (sand and cup).";
     captions["video"] = name + ": the GNS rollout of test trajectory 0, front view.";
   } else {
     for (const char* view : {"front", "top"}) {
       captions[std::string("predicted_") + view] =
-          name + ": final sand, " + view + " view; orange: as the planning dynamics predict it under the optimal "
+          name + ": final sand, " + view +
+          " view; orange: as the planning dynamics predict it under the optimal "
           "trajectory, blue: the target.";
       captions[std::string("executed_") + view] =
           name + ": final sand, " + view + " view; orange: the MPM executing the optimal trajectory, blue: the target.";
@@ -136,7 +142,8 @@ StageJob RenderJob(const std::string& kind, const StageJob& from, double seconds
                    std::function<std::string(const std::string&)> draw) {
   StageJob job;
   job.stage = "render";
-  job.hash = ContentHash({"render " + kind, from.hash, std::to_string(kStoreSchemaVersion), std::to_string(kRenderVersion)});
+  job.hash =
+      ContentHash({"render " + kind, from.hash, std::to_string(kStoreSchemaVersion), std::to_string(kRenderVersion)});
   job.label = (kind == "evaluate" ? "model " : "plan ") + from.label;
   job.estimate_seconds = seconds;
   const std::string label = job.label;
@@ -157,9 +164,8 @@ std::vector<StageJob> RenderJobs(const std::vector<StageJob>& evaluate, const st
   std::vector<StageJob> jobs;
   for (const StageJob& e : evaluate) {
     const std::string input = store.StagePath("evaluate", e.hash);
-    jobs.push_back(RenderJob("evaluate", e, 3, [=](const std::string& folder) {
-      return RenderEvaluation(input, dataset_folder, folder);
-    }));
+    jobs.push_back(RenderJob(
+        "evaluate", e, 3, [=](const std::string& folder) { return RenderEvaluation(input, dataset_folder, folder); }));
   }
   for (const StageJob& x : execute) {
     const std::string input = store.StagePath("execute", x.hash);

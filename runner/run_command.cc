@@ -1,4 +1,3 @@
-#include "runner/estimates.h"
 #include "runner/run_command.h"
 
 #include <unistd.h>
@@ -7,35 +6,37 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <memory>
+#include <sstream>
 #include <thread>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "common/parallel.h"
 #include "formats/atomic_file.h"
 #include "formats/store.h"
 #include "models/mpm/simulator.h"
-#include "runner/config.h"
+#include "reports/report.h"
 #include "runner/baseline_stage.h"
+#include "runner/commands.h"
+#include "runner/config.h"
+#include "runner/estimates.h"
 #include "runner/executor.h"
 #include "runner/model_stages.h"
-#include "reports/report.h"
-#include "runner/render_stages.h"
 #include "runner/provenance.h"
+#include "runner/render_stages.h"
 #include "runner/stages.h"
 #include "runner/study_config.h"
-#include "runner/commands.h"
-#include "common/parallel.h"
 
 namespace grain {
 namespace {
 
 namespace fs = std::filesystem;
 
-const std::vector<std::string> kStages = {"simulate", "dataset", "baseline", "train", "evaluate", "plan", "execute", "render"};
+const std::vector<std::string> kStages = {"simulate", "dataset", "baseline", "train",
+                                          "evaluate", "plan",    "execute",  "render"};
 
 // Checks that need the simulator: a scene the sand can start in.
 void ValidateStudy(const StudyConfig& study, const std::string& path) {
@@ -131,7 +132,7 @@ int RunStages(const RunRequest& request, const StageGraph& graph, const Store& s
     StageRecord ran{stage, report.total, report.skipped, report.ok, report.failed, report.errors, report.seconds, {}};
     for (const StageJob& job : *stage_jobs) ran.paths.push_back(store.StagePath(job.stage, job.hash));
     record->stages.push_back(std::move(ran));
-    if (report.errors > 0) return 1;                         // later stages need these outputs
+    if (report.errors > 0) return 1;                        // later stages need these outputs
     if (stage == "dataset" && report.failed > 0) return 1;  // no usable dataset
   }
   return 0;
@@ -178,8 +179,9 @@ void RecordResults(const StudyFile& file, const StageGraph& graph, const Store& 
 int RunStudy(const RunRequest& request) {
   for (const std::string& stage : request.force) {
     if (std::find(kStages.begin(), kStages.end(), stage) == kStages.end()) {
-      throw UserError("--force " + stage +
-                      ": unknown stage; valid stages: simulate, dataset, baseline, train, evaluate, plan, execute, render");
+      throw UserError(
+          "--force " + stage +
+          ": unknown stage; valid stages: simulate, dataset, baseline, train, evaluate, plan, execute, render");
     }
   }
   const StudyFile file = LoadStudy(request.study_path, request.sets);

@@ -8,14 +8,14 @@
 namespace grain {
 
 struct RunRequest {
-  std::string study_path;            // the study YAML
-  std::string out = "out";           // <out>/store and <out>/studies
-  int jobs = 0;                      // jobs at once; 0 = the number of cores
-  int threads = 1;                   // threads in all
-  std::vector<std::string> sets;     // --set overrides
-  bool dry_run = false;              // print the graph and estimates, do nothing
-  std::vector<std::string> force;    // stages to redo, with the stages after them
-  int log_every = 100;               // train jobs log their progress every this many steps
+  std::string study_path;          // the study YAML
+  std::string out = "out";         // <out>/store and <out>/studies
+  int jobs = 0;                    // jobs at once; 0 = the number of cores
+  int threads = 1;                 // threads in all
+  std::vector<std::string> sets;   // --set overrides
+  bool dry_run = false;            // print the graph and estimates, do nothing
+  std::vector<std::string> force;  // stages to redo, with the stages after them
+  int log_every = 100;             // train jobs log their progress every this many steps
 };
 
 // Returns the process exit code: 0 when every stage completed (numerical failures of

@@ -1,4 +1,3 @@
-#include "runner/estimates.h"
 #include "runner/stages.h"
 
 #include <filesystem>
@@ -8,11 +7,12 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
-#include "formats/atomic_file.h"
 #include "common/parallel.h"
+#include "formats/atomic_file.h"
 #include "formats/dataset.h"
 #include "models/mpm/simulator.h"
 #include "runner/config.h"
+#include "runner/estimates.h"
 #include "runner/provenance.h"
 
 namespace grain {
@@ -43,7 +43,8 @@ Trajectory ToTrajectory(const MpmRun& run, const MpmSimulator& simulator, bool c
       frame.row(sand + i) = posed.ToWorld(cup_local.row(i).transpose()).transpose().cast<float>();
     }
     trajectory.position.push_back(std::move(frame));
-    trajectory.cup_pose.push_back({static_cast<float>(run.poses[t].rotation), static_cast<float>(run.poses[t].translation)});
+    trajectory.cup_pose.push_back(
+        {static_cast<float>(run.poses[t].rotation), static_cast<float>(run.poses[t].translation)});
   }
   return trajectory;
 }
@@ -53,8 +54,8 @@ Trajectory ToTrajectory(const MpmRun& run, const MpmSimulator& simulator, bool c
 std::vector<TrajectorySpec> PlanTrajectories(const DatasetConfig& dataset) {
   std::vector<TrajectorySpec> specs;
   const auto add = [&](const std::string& split, TrajectoryFamily family) {
-    const int index = static_cast<int>(std::count_if(specs.begin(), specs.end(),
-                                                     [&](const TrajectorySpec& s) { return s.split == split; }));
+    const int index = static_cast<int>(
+        std::count_if(specs.begin(), specs.end(), [&](const TrajectorySpec& s) { return s.split == split; }));
     specs.push_back({split, index, family, DeriveSeed(dataset.seed, split, index)});
   };
   for (TrajectoryFamily family : kPouringFamilies) {
@@ -62,8 +63,8 @@ std::vector<TrajectorySpec> PlanTrajectories(const DatasetConfig& dataset) {
   }
   for (int k = 0; k < dataset.noise_only; ++k) add("train", TrajectoryFamily::kNoiseOnly);
   for (int k = 0; k < dataset.no_cup; ++k) add("train", TrajectoryFamily::kNoCup);
-  for (const auto& [split, count] : {std::pair<std::string, int>{"valid", dataset.valid},
-                                     {"test", dataset.test}, {"targets", dataset.targets}}) {
+  for (const auto& [split, count] :
+       {std::pair<std::string, int>{"valid", dataset.valid}, {"test", dataset.test}, {"targets", dataset.targets}}) {
     for (int k = 0; k < count; ++k) add(split, kPouringFamilies[k % 4]);
   }
   return specs;
@@ -92,7 +93,8 @@ std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
     job.run = [study, spec](const std::string& folder) {
       const bool cup_present = spec.family != TrajectoryFamily::kNoCup;
       const MpmSimulator simulator(study.simulator, StudyScene(study, cup_present));
-      const CupTrajectory trajectory = MakeTrajectory(spec.family, study.simulator.frames, spec.seed, study.scene.limits);
+      const CupTrajectory trajectory =
+          MakeTrajectory(spec.family, study.simulator.frames, spec.seed, study.scene.limits);
       const MpmRun run = simulator.Run(trajectory);
       const Trajectory data = ToTrajectory(run, simulator, cup_present, study.scene.cup.particle_spacing);
       WriteSplit((fs::path(folder) / "trajectory.h5").string(), {data});
@@ -112,8 +114,10 @@ std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
       summary["dt"] = run.dt;
       summary["substeps_per_frame"] = run.substeps_per_frame;
       summary["seconds"] = run.seconds;
-      summary["timings"] = {{"p2g", run.timings.p2g}, {"grid", run.timings.grid},
-                            {"g2p", run.timings.g2p}, {"collider", run.timings.collider}};
+      summary["timings"] = {{"p2g", run.timings.p2g},
+                            {"grid", run.timings.grid},
+                            {"g2p", run.timings.g2p},
+                            {"collider", run.timings.collider}};
       summary["particle_substeps_per_second"] = run.seconds > 0 ? run.particle_substeps / run.seconds : 0.0;
       summary["provenance"] = nlohmann::json::parse(ProvenanceJson(ThreadCount(), spec.seed));
       return summary.dump(1);
@@ -141,8 +145,8 @@ StageJob DatasetJob(const StudyConfig& study, const std::vector<StageJob>& simul
     for (size_t k = 0; k < specs.size(); ++k) {
       const auto summary = nlohmann::json::parse(ReadWholeFile((fs::path(inputs[k]) / "summary.json").string()));
       if (summary["status"] != "ok") {
-        dropped.push_back({{"trajectory", specs[k].split + "/" + std::to_string(specs[k].index)},
-                           {"reason", summary["reason"]}});
+        dropped.push_back(
+            {{"trajectory", specs[k].split + "/" + std::to_string(specs[k].index)}, {"reason", summary["reason"]}});
         continue;
       }
       std::vector<Trajectory> one = ReadSplit((fs::path(inputs[k]) / "trajectory.h5").string());
@@ -157,9 +161,8 @@ StageJob DatasetJob(const StudyConfig& study, const std::vector<StageJob>& simul
     // Scene bounds for the boundary feature: the container's walls and floor, up to the
     // simulation domain's top.
     const MpmSimulator simulator(study.simulator, StudyScene(study));
-    metadata.bounds = {{{0, study.scene.container.size_x},
-                        {0, study.scene.container.size_y},
-                        {0, simulator.domain_upper().z()}}};
+    metadata.bounds = {
+        {{0, study.scene.container.size_x}, {0, study.scene.container.size_y}, {0, simulator.domain_upper().z()}}};
     metadata.sequence_length = study.simulator.frames;
     metadata.dt = 1.0 / study.simulator.frame_rate;
     metadata.statistics = ComputeMotionStatistics(splits["train"]);

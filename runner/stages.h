@@ -13,10 +13,10 @@ namespace grain {
 
 // One unit of work, addressed in the store by (stage, hash).
 struct StageJob {
-  std::string stage;              // "simulate" or "dataset"
-  std::string hash;               // of its resolved config, its inputs and the schema
-  std::string label;              // for progress and logs, e.g. "train/00003 sinusoidal"
-  double estimate_seconds = 0;    // expected run time on one core
+  std::string stage;            // "simulate" or "dataset"
+  std::string hash;             // of its resolved config, its inputs and the schema
+  std::string label;            // for progress and logs, e.g. "train/00003 sinusoidal"
+  double estimate_seconds = 0;  // expected run time on one core
   // Writes the job's artefacts into `folder` and returns its summary (a JSON object).
   // A numerical failure is a summary with status "failed"; a thrown exception means the
   // job could not be done (it is not stored and is tried again next run).
@@ -24,8 +24,8 @@ struct StageJob {
 };
 
 struct TrajectorySpec {
-  std::string split;   // train, valid, test or targets
-  int index = 0;       // within the split
+  std::string split;  // train, valid, test or targets
+  int index = 0;      // within the split
   TrajectoryFamily family = TrajectoryFamily::kCosineHold;
   uint64_t seed = 0;
 };
@@ -38,7 +38,6 @@ std::vector<TrajectorySpec> PlanTrajectories(const DatasetConfig& dataset);
 std::vector<StageJob> SimulateJobs(const StudyConfig& study);
 // Requires: the simulate jobs of the same study, in PlanTrajectories order.
 StageJob DatasetJob(const StudyConfig& study, const std::vector<StageJob>& simulate, const Store& store);
-
 
 // The resolved YAML of a study section, as hashed.
 std::string StageConfigText(const StudyConfig& study, const std::string& stage);

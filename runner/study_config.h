@@ -12,13 +12,13 @@ namespace grain {
 
 // Which trajectories are simulated for the dataset (paper Sec. IV-B, Appendix).
 struct DatasetConfig {
-  int per_family = 5;   // training trajectories of each of the four pouring families
-  int noise_only = 1;   // training trajectories with only small noise on the pose
-  int no_cup = 1;       // training trajectories of sand falling with no cup
-  int valid = 4;        // validation trajectories, the four families in turn
-  int test = 4;         // test trajectories, likewise
-  int targets = 4;      // planning test cases: trajectories kept out of training
-  uint64_t seed = 1;    // every trajectory's seed derives from this one
+  int per_family = 5;  // training trajectories of each of the four pouring families
+  int noise_only = 1;  // training trajectories with only small noise on the pose
+  int no_cup = 1;      // training trajectories of sand falling with no cup
+  int valid = 4;       // validation trajectories, the four families in turn
+  int test = 4;        // test trajectories, likewise
+  int targets = 4;     // planning test cases: trajectories kept out of training
+  uint64_t seed = 1;   // every trajectory's seed derives from this one
 
   bool IsValid(std::string* why) const;
   template <class Self, class Visitor>

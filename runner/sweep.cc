@@ -50,8 +50,9 @@ Sweep ExpandSweep(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
   } catch (const YAML::Exception& e) {
     // A value of the wrong shape (a list for mode, a key under a value, ...).
     const std::string file = origin.file.empty() ? std::string("config") : origin.file;
-    throw UserError(file + ": malformed sweep (" + e.msg +
-                    "); sweep has mode: one_at_a_time|grid, base: {model: .., train: ..} and axes: {key.path: [values]}");
+    throw UserError(
+        file + ": malformed sweep (" + e.msg +
+        "); sweep has mode: one_at_a_time|grid, base: {model: .., train: ..} and axes: {key.path: [values]}");
   }
 }
 
@@ -74,11 +75,12 @@ Sweep Expand(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
     }
     if (sweep_node["base"] && !sweep_node["base"].IsNull()) base = YAML::Clone(sweep_node["base"]);
     if (const YAML::Node axes_node = sweep_node["axes"]; axes_node && !axes_node.IsNull()) {
-      if (!axes_node.IsMap()) Fail(axes_node, "sweep.axes", origin, "key 'sweep.axes' expects a mapping of key: [values]");
+      if (!axes_node.IsMap())
+        Fail(axes_node, "sweep.axes", origin, "key 'sweep.axes' expects a mapping of key: [values]");
       // Keys are paths ("model.K"), or nested mappings down to the list, as --set writes
       // them (sweep.axes.model.K=[1,2]).
       std::function<void(const YAML::Node&, const std::string&)> flatten = [&](const YAML::Node& node,
-                                                                                const std::string& prefix) {
+                                                                               const std::string& prefix) {
         for (const auto& entry : node) {
           const std::string key = prefix + entry.first.as<std::string>();
           if (entry.second.IsMap()) {

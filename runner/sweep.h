@@ -37,15 +37,15 @@ struct ModelPoint {
 };
 
 struct SweepPoint {
-  std::string name;                  // "base", "K=4", "K=4,loss=granular_rigid"
+  std::string name;  // "base", "K=4", "K=4,loss=granular_rigid"
   ModelPoint config;
-  std::vector<std::string> axes;     // the axes this point varies (empty for the base)
+  std::vector<std::string> axes;  // the axes this point varies (empty for the base)
 };
 
 struct Sweep {
-  std::string mode;                  // one_at_a_time or grid
+  std::string mode;  // one_at_a_time or grid
   std::vector<std::string> axis_keys;
-  std::vector<SweepPoint> points;    // the base first
+  std::vector<SweepPoint> points;  // the base first
 };
 
 // Expands the `sweep` node of a study (absent or null: one point, the defaults).

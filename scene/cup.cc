@@ -9,8 +9,8 @@ namespace {
 
 // Signed distance to the rectangle [low_a, high_a] x [low_b, high_b] in the (a, b) plane,
 // and its gradient.
-double RectangleDistance(double a, double b, double low_a, double high_a, double low_b,
-                         double high_b, double* grad_a = nullptr, double* grad_b = nullptr) {
+double RectangleDistance(double a, double b, double low_a, double high_a, double low_b, double high_b,
+                         double* grad_a = nullptr, double* grad_b = nullptr) {
   const double center_a = 0.5 * (low_a + high_a), center_b = 0.5 * (low_b + high_b);
   const double sign_a = a >= center_a ? 1 : -1, sign_b = b >= center_b ? 1 : -1;
   const double da = std::abs(a - center_a) - 0.5 * (high_a - low_a);
@@ -47,8 +47,7 @@ Cup::Cup(const CupConfig& config)
 
 Eigen::Vector3d Cup::ToWorld(const CupPose& pose, const Eigen::Vector3d& local) const {
   const Eigen::Vector3d at_rest = rest_origin_ + local;
-  return RotationX(pose.rotation) * (at_rest - rest_pivot_) + rest_pivot_ +
-         Eigen::Vector3d(0, pose.translation, 0);
+  return RotationX(pose.rotation) * (at_rest - rest_pivot_) + rest_pivot_ + Eigen::Vector3d(0, pose.translation, 0);
 }
 
 Eigen::Vector3d Cup::ToLocal(const CupPose& pose, const Eigen::Vector3d& world) const {
@@ -57,8 +56,7 @@ Eigen::Vector3d Cup::ToLocal(const CupPose& pose, const Eigen::Vector3d& world) 
   return at_rest - rest_origin_;
 }
 
-Eigen::Vector3d Cup::Velocity(const CupPose& pose, const CupPose& rate,
-                              const Eigen::Vector3d& world) const {
+Eigen::Vector3d Cup::Velocity(const CupPose& pose, const CupPose& rate, const Eigen::Vector3d& world) const {
   const Eigen::Vector3d pivot = rest_pivot_ + Eigen::Vector3d(0, pose.translation, 0);
   const Eigen::Vector3d omega(rate.rotation, 0, 0);
   return omega.cross(world - pivot) + Eigen::Vector3d(0, rate.translation, 0);
@@ -77,8 +75,8 @@ double Cup::SignedDistanceAndNormalLocal(const Eigen::Vector3d& local, Eigen::Ve
   const double rho = std::hypot(local.x(), local.y());
   double wall_a, wall_b, bottom_a, bottom_b;
   const double wall = RectangleDistance(rho, local.z(), inner_radius_, outer_radius_, 0, height_, &wall_a, &wall_b);
-  const double bottom = RectangleDistance(rho, local.z(), -outer_radius_, outer_radius_, 0, thickness_,
-                                          &bottom_a, &bottom_b);
+  const double bottom =
+      RectangleDistance(rho, local.z(), -outer_radius_, outer_radius_, 0, thickness_, &bottom_a, &bottom_b);
   const double cos_phi = rho > 0 ? local.x() / rho : 1, sin_phi = rho > 0 ? local.y() / rho : 0;
   if (wall < 0 && bottom < 0) {
     // In the corner where wall and bottom overlap, the exposed faces are the outer wall,
@@ -109,8 +107,7 @@ double Cup::SignedDistanceLocal(const Eigen::Vector3d& local) const {
 }
 
 bool Cup::InCavityLocal(const Eigen::Vector3d& local) const {
-  return std::hypot(local.x(), local.y()) < inner_radius_ && local.z() > thickness_ &&
-         local.z() < height_;
+  return std::hypot(local.x(), local.y()) < inner_radius_ && local.z() > thickness_ && local.z() < height_;
 }
 
 void Cup::TrackLeak(const Eigen::Vector3d& local, char* in_cavity, char* leaked) const {

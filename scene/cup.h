@@ -18,9 +18,7 @@ struct PosedCup {
   Eigen::Matrix3d rotation;  // cup frame to world
   Eigen::Vector3d origin;    // m, world position of the cup frame's origin
   Eigen::Vector3d pivot;     // m, world position of the rotation pivot
-  Eigen::Vector3d ToLocal(const Eigen::Vector3d& world) const {
-    return rotation.transpose() * (world - origin);
-  }
+  Eigen::Vector3d ToLocal(const Eigen::Vector3d& world) const { return rotation.transpose() * (world - origin); }
   Eigen::Vector3d ToWorld(const Eigen::Vector3d& local) const { return origin + rotation * local; }
   // Velocity of the cup's material at `world` when the pose moves at `rate` (per second).
   Eigen::Vector3d Velocity(const CupPose& rate, const Eigen::Vector3d& world) const {
@@ -41,8 +39,7 @@ class Cup {
   Eigen::Vector3d ToWorld(const CupPose& pose, const Eigen::Vector3d& local) const;
   Eigen::Vector3d ToLocal(const CupPose& pose, const Eigen::Vector3d& world) const;
   // Velocity of the cup's material at `world` when the pose moves at (d theta/dt, dy/dt).
-  Eigen::Vector3d Velocity(const CupPose& pose, const CupPose& rate,
-                           const Eigen::Vector3d& world) const;
+  Eigen::Vector3d Velocity(const CupPose& pose, const CupPose& rate, const Eigen::Vector3d& world) const;
 
   PosedCup At(const CupPose& pose) const;
 

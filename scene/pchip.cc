@@ -20,8 +20,7 @@ double EndSlope(double h0, double h1, double delta0, double delta1) {
 
 }  // namespace
 
-std::vector<double> PchipSlopes(const std::vector<double>& knots_x,
-                                const std::vector<double>& knots_y) {
+std::vector<double> PchipSlopes(const std::vector<double>& knots_x, const std::vector<double>& knots_y) {
   const size_t n = knots_x.size();
   GRAIN_CHECK(n >= 2 && knots_y.size() == n);
   std::vector<double> h(n - 1), delta(n - 1);
@@ -47,8 +46,7 @@ std::vector<double> PchipSlopes(const std::vector<double>& knots_x,
   return slope;
 }
 
-std::vector<double> PchipInterpolate(const std::vector<double>& knots_x,
-                                     const std::vector<double>& knots_y,
+std::vector<double> PchipInterpolate(const std::vector<double>& knots_x, const std::vector<double>& knots_y,
                                      const std::vector<double>& x) {
   const std::vector<double> slope = PchipSlopes(knots_x, knots_y);
   std::vector<double> values(x.size());

@@ -8,13 +8,11 @@
 namespace grain {
 
 // Slopes at the knots. Requires: knots_x strictly increasing, sizes equal and >= 2.
-std::vector<double> PchipSlopes(const std::vector<double>& knots_x,
-                                const std::vector<double>& knots_y);
+std::vector<double> PchipSlopes(const std::vector<double>& knots_x, const std::vector<double>& knots_y);
 
 // Values at `x` (each inside [knots_x.front(), knots_x.back()]; outside, the end cubic is
 // extended, as scipy does). Requires as PchipSlopes.
-std::vector<double> PchipInterpolate(const std::vector<double>& knots_x,
-                                     const std::vector<double>& knots_y,
+std::vector<double> PchipInterpolate(const std::vector<double>& knots_x, const std::vector<double>& knots_y,
                                      const std::vector<double>& x);
 
 }  // namespace grain

@@ -10,9 +10,9 @@
 namespace grain {
 
 struct ContainerConfig {
-  double size_x = 0.10;  // m, inner width
-  double size_y = 0.20;  // m, inner length (the pouring direction)
-  double size_z = 0.20;  // m, inner height of the walls
+  double size_x = 0.10;   // m, inner width
+  double size_y = 0.20;   // m, inner length (the pouring direction)
+  double size_z = 0.20;   // m, inner height of the walls
   double friction = 0.2;  // Coulomb friction of walls and floor with sand
 
   bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
@@ -26,19 +26,19 @@ struct ContainerConfig {
 };
 
 struct CupConfig {
-  double outer_diameter = 0.07;  // m (paper: a 7 x 10 cm glass)
-  double height = 0.10;          // m, outer height, bottom to rim
-  double wall_thickness = 0.008;  // m, wall and bottom; at least two grid cells of the
-                                  // simulator so that no sand crosses it
-  double start_x = 0.05;         // m, cup axis at rest (default: over the container's middle)
-  double start_y = 0.10;         // m
-  double start_z = 0.21;         // m, outer bottom at rest (1 cm above the container's rim)
-  double pivot_height = 0.10;    // m above the outer bottom on the axis; default the rim's
-                                 // centre
-  double friction = 0.2;         // Coulomb friction with sand (taichi_mpm "slip with
-                                 // friction 0.2")
+  double outer_diameter = 0.07;      // m (paper: a 7 x 10 cm glass)
+  double height = 0.10;              // m, outer height, bottom to rim
+  double wall_thickness = 0.008;     // m, wall and bottom; at least two grid cells of the
+                                     // simulator so that no sand crosses it
+  double start_x = 0.05;             // m, cup axis at rest (default: over the container's middle)
+  double start_y = 0.10;             // m
+  double start_z = 0.21;             // m, outer bottom at rest (1 cm above the container's rim)
+  double pivot_height = 0.10;        // m above the outer bottom on the axis; default the rim's
+                                     // centre
+  double friction = 0.2;             // Coulomb friction with sand (taichi_mpm "slip with
+                                     // friction 0.2")
   double particle_spacing = 0.0062;  // m, spacing of the cup's particles for the learned
-                                    // model (one layer on the wall and bottom mid-surfaces)
+                                     // model (one layer on the wall and bottom mid-surfaces)
 
   bool IsValid(std::string* why) const;
   template <class Self, class Visitor>
@@ -57,9 +57,9 @@ struct CupConfig {
 
 // Limits on the cup pose u = (rotation about X, translation along Y) relative to rest.
 struct PoseLimits {
-  double max_rotation = 2.8973;     // rad, |theta| bound
-  double max_translation = 0.1;     // m, |y| bound
-  double max_rotation_rate = 0.05;  // rad per frame (5 rad/s at 100 Hz)
+  double max_rotation = 2.8973;         // rad, |theta| bound
+  double max_translation = 0.1;         // m, |y| bound
+  double max_rotation_rate = 0.05;      // rad per frame (5 rad/s at 100 Hz)
   double max_translation_rate = 0.002;  // m per frame (0.2 m/s at 100 Hz)
 
   bool IsValid(std::string* why) const { return FieldsValid(*this, why); }

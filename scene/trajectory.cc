@@ -16,12 +16,8 @@ constexpr double kPourAngle = 1.6;  // rad; a cup filled to 40 % pours past abou
 double Uniform(std::mt19937_64& generator, double low, double high) {
   return std::uniform_real_distribution<double>(low, high)(generator);
 }
-double Normal(std::mt19937_64& generator, double std) {
-  return std::normal_distribution<double>(0.0, std)(generator);
-}
-double RandomSign(std::mt19937_64& generator) {
-  return std::bernoulli_distribution(0.5)(generator) ? 1.0 : -1.0;
-}
+double Normal(std::mt19937_64& generator, double std) { return std::normal_distribution<double>(0.0, std)(generator); }
+double RandomSign(std::mt19937_64& generator) { return std::bernoulli_distribution(0.5)(generator) ? 1.0 : -1.0; }
 
 // 0 -> +a -> -a -> 0, piecewise linear over [0, 1].
 double TiltOnceEachWay(double a, double s) {
@@ -73,10 +69,10 @@ std::vector<CupPose> Generate(TrajectoryFamily family, int frames, std::mt19937_
       break;
     }
     case TrajectoryFamily::kLinearTilt: {
-      const double angle = RandomSign(generator) *
-                           std::min(Uniform(generator, 0.025, 0.04) * frames / 4, 0.8 * limits.max_rotation);
-      const double shift = RandomSign(generator) *
-                           std::min(Uniform(generator, 1e-4, 5e-4) * frames / 4, 0.8 * limits.max_translation);
+      const double angle =
+          RandomSign(generator) * std::min(Uniform(generator, 0.025, 0.04) * frames / 4, 0.8 * limits.max_rotation);
+      const double shift =
+          RandomSign(generator) * std::min(Uniform(generator, 1e-4, 5e-4) * frames / 4, 0.8 * limits.max_translation);
       for (int t = 0; t < frames; ++t) {
         const double s = t / last;
         poses[t] = {TiltOnceEachWay(angle, s), TiltOnceEachWay(shift, s)};
@@ -86,7 +82,7 @@ std::vector<CupPose> Generate(TrajectoryFamily family, int frames, std::mt19937_
     case TrajectoryFamily::kLinearNoiseThirds: {
       const int third = frames / 3;
       const double velocity = RandomSign(generator) * Uniform(generator, 1e-4, 6e-4);  // m/frame
-      const double rate = RandomSign(generator) * Uniform(generator, 0.018, 0.028);   // rad/frame
+      const double rate = RandomSign(generator) * Uniform(generator, 0.018, 0.028);    // rad/frame
       CupPose pose;
       for (int t = 1; t < frames; ++t) {
         if (t <= third) {
@@ -121,14 +117,12 @@ std::vector<CupPose> Generate(TrajectoryFamily family, int frames, std::mt19937_
 }  // namespace
 
 const std::vector<std::string>& TrajectoryFamilyNames() {
-  static const std::vector<std::string> names = {
-      "cosine_hold", "sinusoidal", "linear_tilt", "linear_noise_thirds", "noise_only", "no_cup"};
+  static const std::vector<std::string> names = {"cosine_hold",         "sinusoidal", "linear_tilt",
+                                                 "linear_noise_thirds", "noise_only", "no_cup"};
   return names;
 }
 
-std::string FamilyName(TrajectoryFamily family) {
-  return TrajectoryFamilyNames()[static_cast<size_t>(family)];
-}
+std::string FamilyName(TrajectoryFamily family) { return TrajectoryFamilyNames()[static_cast<size_t>(family)]; }
 
 TrajectoryFamily ParseFamily(const std::string& name) {
   const auto& names = TrajectoryFamilyNames();
@@ -148,18 +142,16 @@ void ApplyLimits(const PoseLimits& limits, std::vector<CupPose>* poses) {
   for (size_t t = 1; t < poses->size(); ++t) {
     const CupPose& previous = (*poses)[t - 1];
     CupPose& pose = (*poses)[t];
-    pose.rotation = previous.rotation + std::clamp(pose.rotation - previous.rotation,
-                                                   -limits.max_rotation_rate, limits.max_rotation_rate);
-    pose.translation = previous.translation +
-                       std::clamp(pose.translation - previous.translation,
-                                  -limits.max_translation_rate, limits.max_translation_rate);
+    pose.rotation = previous.rotation +
+                    std::clamp(pose.rotation - previous.rotation, -limits.max_rotation_rate, limits.max_rotation_rate);
+    pose.translation = previous.translation + std::clamp(pose.translation - previous.translation,
+                                                         -limits.max_translation_rate, limits.max_translation_rate);
     pose.rotation = std::clamp(pose.rotation, -limits.max_rotation, limits.max_rotation);
     pose.translation = std::clamp(pose.translation, -limits.max_translation, limits.max_translation);
   }
 }
 
-CupTrajectory MakeTrajectory(TrajectoryFamily family, int frames, uint64_t seed,
-                             const PoseLimits& limits) {
+CupTrajectory MakeTrajectory(TrajectoryFamily family, int frames, uint64_t seed, const PoseLimits& limits) {
   GRAIN_CHECK(frames >= 1);
   std::mt19937_64 generator(seed);
   CupTrajectory trajectory;

@@ -32,8 +32,7 @@ struct CupTrajectory {
 
 // A random member of `family`: `frames` poses from rest, random direction, amplitude,
 // frequency and speed drawn from `seed`, then held within `limits` (ApplyLimits).
-CupTrajectory MakeTrajectory(TrajectoryFamily family, int frames, uint64_t seed,
-                             const PoseLimits& limits);
+CupTrajectory MakeTrajectory(TrajectoryFamily family, int frames, uint64_t seed, const PoseLimits& limits);
 
 // Holds a pose sequence within the bounds and rate limits: each step is clamped to the
 // rate limits, each pose to the bounds, frame by frame from the first (taken as given).

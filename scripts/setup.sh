@@ -8,6 +8,8 @@ set -euo pipefail
 packages=(
   # toolchain
   build-essential cmake pkg-config git ccache
+  # formatting and static checks (scripts/format.sh, scripts/tidy.sh)
+  clang-format clang-tidy
   # numerics, optimisation
   libeigen3-dev libceres-dev libgoogle-glog-dev libnlopt-cxx-dev libnlopt-dev
   # images, video, off-screen rendering

@@ -1,6 +1,5 @@
 #pragma once
 // Helpers shared by the tests: seeded random clouds and the reference data folder.
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -12,6 +11,7 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <sys/wait.h>
 
 #include "common/positions.h"
 
@@ -38,9 +38,7 @@ Matrix RandomNormal(int rows, int cols, std::mt19937_64* generator) {
   return m;
 }
 
-inline std::string DataPath(const std::string& relative) {
-  return std::string(GRAIN_TEST_DATA_DIR) + "/" + relative;
-}
+inline std::string DataPath(const std::string& relative) { return std::string(GRAIN_TEST_DATA_DIR) + "/" + relative; }
 
 // The bytes of a file ("" when it cannot be read).
 inline std::string ReadText(const std::string& path) {
@@ -77,9 +75,9 @@ inline Outcome RunGrain(const std::string& arguments, const std::string& err_pat
 class TempDirTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    directory_ = std::filesystem::temp_directory_path() /
-                 ("grain_test_" + std::to_string(::getpid()) + "_" +
-                  ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    directory_ =
+        std::filesystem::temp_directory_path() / ("grain_test_" + std::to_string(::getpid()) + "_" +
+                                                  ::testing::UnitTest::GetInstance()->current_test_info()->name());
     std::filesystem::create_directories(directory_);
   }
   void TearDown() override { std::filesystem::remove_all(directory_); }

@@ -84,7 +84,9 @@ void ForEachMlp(NetworkParameters<float>& network, Fn&& fn) {
 }
 
 nlohmann::ordered_json Vector3Json(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
-Eigen::Vector3d Vector3FromJson(const nlohmann::json& j) { return {j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>()}; }
+Eigen::Vector3d Vector3FromJson(const nlohmann::json& j) {
+  return {j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>()};
+}
 
 template <class Matrix>
 Tensor ToTensor(const Matrix& m, bool vector) {
@@ -180,15 +182,19 @@ void SaveCheckpoint(const std::string& path, const LearnedSimulator& model, cons
   checkpoint.metadata["grain.format"] = kFormat;
   checkpoint.metadata["grain.model"] = ModelConfigJson(config);
   const NetworkShape shape = ShapeOf(config);
-  checkpoint.metadata["grain.network"] =
-      nlohmann::ordered_json{{"node_in", shape.node_in}, {"edge_in", shape.edge_in}, {"latent", shape.latent},
-                             {"hidden", shape.hidden},   {"hidden_layers", shape.hidden_layers},
-                             {"K", shape.K},             {"out", shape.out}}
-          .dump();
+  checkpoint.metadata["grain.network"] = nlohmann::ordered_json{
+      {"node_in", shape.node_in},
+      {"edge_in", shape.edge_in},
+      {"latent", shape.latent},
+      {"hidden", shape.hidden},
+      {"hidden_layers", shape.hidden_layers},
+      {"K", shape.K},
+      {"out", shape.out}}.dump();
   checkpoint.metadata["grain.normalisation"] =
-      nlohmann::ordered_json{{"lower", Vector3Json(model.features.lower)},     {"upper", Vector3Json(model.features.upper)},
-                             {"vel_mean", Vector3Json(model.features.vel_mean)}, {"vel_std", Vector3Json(model.features.vel_std)},
-                             {"acc_mean", Vector3Json(model.acc_mean)},        {"acc_std", Vector3Json(model.acc_std)}}
+      nlohmann::ordered_json{
+          {"lower", Vector3Json(model.features.lower)},       {"upper", Vector3Json(model.features.upper)},
+          {"vel_mean", Vector3Json(model.features.vel_mean)}, {"vel_std", Vector3Json(model.features.vel_std)},
+          {"acc_mean", Vector3Json(model.acc_mean)},          {"acc_std", Vector3Json(model.acc_std)}}
           .dump();
   WriteSafetensors(path, checkpoint);
 }

@@ -10,7 +10,9 @@
 namespace grain {
 namespace {
 
-double SandMse(const Positionsd& a, const Positionsd& b) { return (a - b).squaredNorm() / static_cast<double>(a.size()); }
+double SandMse(const Positionsd& a, const Positionsd& b) {
+  return (a - b).squaredNorm() / static_cast<double>(a.size());
+}
 
 // Sand particles that went through the cup wall over `frames`, given the cup pose of each.
 int CountLeaks(const std::vector<Positionsf>& frames, const Trajectory& truth, const Cup& cup) {
@@ -19,7 +21,8 @@ int CountLeaks(const std::vector<Positionsf>& frames, const Trajectory& truth, c
     const PosedCup posed = cup.At({truth.cup_pose[t][0], truth.cup_pose[t][1]});
     for (size_t i = 0; i < truth.particle_type.size(); ++i) {
       if (truth.particle_type[i] != 0) continue;
-      const Eigen::Vector3d local = posed.ToLocal(frames[t].row(static_cast<Eigen::Index>(i)).cast<double>().transpose());
+      const Eigen::Vector3d local =
+          posed.ToLocal(frames[t].row(static_cast<Eigen::Index>(i)).cast<double>().transpose());
       cup.TrackLeak(local, &in_cavity[i], &leaked[i]);
     }
   }
@@ -97,7 +100,8 @@ RolloutEvaluation EvaluateRollout(const LearnedSimulator& model, const Trajector
   result = ScoreSandFrames(predicted, actual, options, true);
   result.steps = steps;
   result.seconds_per_step = seconds_per_step;
-  const bool has_cup = std::find(truth.particle_type.begin(), truth.particle_type.end(), 1) != truth.particle_type.end();
+  const bool has_cup =
+      std::find(truth.particle_type.begin(), truth.particle_type.end(), 1) != truth.particle_type.end();
   if (cup != nullptr && has_cup && !truth.cup_pose.empty()) {
     result.leaked = CountLeaks(rollout, truth, *cup);
     result.truth_leaked = CountLeaks(truth.position, truth, *cup);

@@ -14,25 +14,25 @@
 namespace grain {
 
 struct EvaluationOptions {
-  SinkhornOptions sinkhorn;          // the paper's settings by default (p 2, blur 0.05)
-  bool per_frame_sinkhorn = true;    // S_eps of every predicted frame (else the last only)
-  bool exact_w2 = true;              // exact W2 of the final frame
+  SinkhornOptions sinkhorn;                             // the paper's settings by default (p 2, blur 0.05)
+  bool per_frame_sinkhorn = true;                       // S_eps of every predicted frame (else the last only)
+  bool exact_w2 = true;                                 // exact W2 of the final frame
   std::vector<int> horizons = {1, 5, 10, 20, 50, 100};  // position-MSE horizons (LagrangeBench)
 };
 
 struct RolloutEvaluation {
-  std::string status = "ok";            // "failed" when the rollout became non-finite
+  std::string status = "ok";  // "failed" when the rollout became non-finite
   std::string reason;
-  int steps = 0;                        // predicted frames
-  std::vector<double> sinkhorn;         // S_eps(truth, rollout) of predicted frame 1, 2, ..
-  double mean_sinkhorn = 0;             // their mean: the paper's ablation measure
-  std::vector<double> mse;              // m^2, mean over sand and axes, of each predicted frame
+  int steps = 0;                               // predicted frames
+  std::vector<double> sinkhorn;                // S_eps(truth, rollout) of predicted frame 1, 2, ..
+  double mean_sinkhorn = 0;                    // their mean: the paper's ablation measure
+  std::vector<double> mse;                     // m^2, mean over sand and axes, of each predicted frame
   std::vector<std::pair<int, double>> mse_at;  // (horizon, MSE) for the horizons reached
-  double final_sinkhorn = 0;            // S_eps of the last frame
-  double final_w2 = 0;                  // m, exact W2 of the last frame (0 when not computed)
-  int leaked = 0;                       // sand particles the rollout moved through the cup wall
-  int truth_leaked = 0;                 // the same count on the simulator's frames
-  double seconds_per_step = 0;          // wall time of one learned step
+  double final_sinkhorn = 0;                   // S_eps of the last frame
+  double final_w2 = 0;                         // m, exact W2 of the last frame (0 when not computed)
+  int leaked = 0;                              // sand particles the rollout moved through the cup wall
+  int truth_leaked = 0;                        // the same count on the simulator's frames
+  double seconds_per_step = 0;                 // wall time of one learned step
 };
 
 // The sand rows (type 0) of `positions`, in double.

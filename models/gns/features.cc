@@ -12,7 +12,8 @@ Features BuildFeatures(const std::vector<Positionsf>& history, const Positionsf&
   const Eigen::Index n = history.back().rows();
   GRAIN_CHECK(static_cast<Eigen::Index>(particle_type.size()) == n && next.rows() == n);
   const Positionsf& current = history.back();
-  const Eigen::Array3f mean = spec.vel_mean.cast<float>().array(), inverse_std = spec.vel_std.cast<float>().array().inverse();
+  const Eigen::Array3f mean = spec.vel_mean.cast<float>().array(),
+                       inverse_std = spec.vel_std.cast<float>().array().inverse();
   const float inverse_radius = static_cast<float>(1.0 / spec.radius);
   const float inverse_range = static_cast<float>(1.0 / (spec.boundary_range > 0 ? spec.boundary_range : spec.radius));
   Features features;
@@ -25,8 +26,10 @@ Features BuildFeatures(const std::vector<Positionsf>& history, const Positionsf&
       column += 3;
     }
     for (int d = 0; d < 3; ++d) {
-      features.node(i, column + d) = std::clamp((current(i, d) - static_cast<float>(spec.lower(d))) * inverse_range, -1.0f, 1.0f);
-      features.node(i, column + 3 + d) = std::clamp((static_cast<float>(spec.upper(d)) - current(i, d)) * inverse_range, -1.0f, 1.0f);
+      features.node(i, column + d) =
+          std::clamp((current(i, d) - static_cast<float>(spec.lower(d))) * inverse_range, -1.0f, 1.0f);
+      features.node(i, column + 3 + d) =
+          std::clamp((static_cast<float>(spec.upper(d)) - current(i, d)) * inverse_range, -1.0f, 1.0f);
     }
     column += 6;
     features.node(i, column++) = static_cast<float>(particle_type[i]);

@@ -12,10 +12,10 @@
 namespace grain {
 
 struct FeatureSpec {
-  int C = 5;                    // velocities in the history
-  bool control_inputs = true;   // rigid particles' control input (sand: zeros)
-  double radius = 0.015;        // m, R: scales displacements (and boundary distances)
-  double boundary_range = 0;    // m, scales boundary distances; 0: radius
+  int C = 5;                                        // velocities in the history
+  bool control_inputs = true;                       // rigid particles' control input (sand: zeros)
+  double radius = 0.015;                            // m, R: scales displacements (and boundary distances)
+  double boundary_range = 0;                        // m, scales boundary distances; 0: radius
   Eigen::Vector3d lower = Eigen::Vector3d::Zero();  // m, scene bounds (metadata "bounds")
   Eigen::Vector3d upper = Eigen::Vector3d::Ones();
   Eigen::Vector3d vel_mean = Eigen::Vector3d::Zero(), vel_std = Eigen::Vector3d::Ones();  // per frame

@@ -59,7 +59,8 @@ Graph BuildRadiusGraph(const Positionsf& positions, const GraphOptions& options)
           for (int slot = start[k]; slot < start[k + 1]; ++slot) {
             const int sender = order[slot];
             if (sender == receiver && !options.self_edges) continue;
-            const double squared = (positions.row(sender).cast<double>() - positions.row(receiver).cast<double>()).squaredNorm();
+            const double squared =
+                (positions.row(sender).cast<double>() - positions.row(receiver).cast<double>()).squaredNorm();
             if (squared < r2) candidates.emplace_back(squared, sender);
           }
         }

@@ -78,7 +78,8 @@ MlpParameters<float> MakeMlp(const std::vector<int>& sizes, bool layer_norm, std
 }
 
 template <class T>
-void MlpTileForward(const MlpParameters<T>& mlp, Eigen::Index row, Eigen::Index n, MlpTape<T>* tape, std::type_identity_t<RowsRef<T>> out) {
+void MlpTileForward(const MlpParameters<T>& mlp, Eigen::Index row, Eigen::Index n, MlpTape<T>* tape,
+                    std::type_identity_t<RowsRef<T>> out) {
   const size_t layers = mlp.weight.size();
   {
     auto h = tape->hidden[0].middleRows(row, n);
@@ -178,10 +179,11 @@ template MatrixRows<float> MlpForward(const MlpParameters<float>&, const MatrixR
 template MatrixRows<double> MlpForward(const MlpParameters<double>&, const MatrixRows<double>&, MlpTape<double>*);
 template MatrixRows<float> MlpBackward(const MlpParameters<float>&, const MlpTape<float>&, const MatrixRows<float>&,
                                        MlpParameters<float>*);
-template MatrixRows<double> MlpBackward(const MlpParameters<double>&, const MlpTape<double>&,
-                                        const MatrixRows<double>&, MlpParameters<double>*);
+template MatrixRows<double> MlpBackward(const MlpParameters<double>&, const MlpTape<double>&, const MatrixRows<double>&,
+                                        MlpParameters<double>*);
 template void MlpTileForward(const MlpParameters<float>&, Eigen::Index, Eigen::Index, MlpTape<float>*, RowsRef<float>);
-template void MlpTileForward(const MlpParameters<double>&, Eigen::Index, Eigen::Index, MlpTape<double>*, RowsRef<double>);
+template void MlpTileForward(const MlpParameters<double>&, Eigen::Index, Eigen::Index, MlpTape<double>*,
+                             RowsRef<double>);
 template void MlpTileBackward(const MlpParameters<float>&, const MlpTape<float>&, Eigen::Index, Eigen::Index,
                               ConstRowsRef<float>, MlpParameters<float>*, RowsRef<float>);
 template void MlpTileBackward(const MlpParameters<double>&, const MlpTape<double>&, Eigen::Index, Eigen::Index,

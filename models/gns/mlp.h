@@ -26,10 +26,10 @@ constexpr Eigen::Index kTileRows = 128;
 
 template <class T>
 struct MlpParameters {
-  std::vector<MatrixRows<T>> weight;                  // per layer [out, in]
+  std::vector<MatrixRows<T>> weight;                      // per layer [out, in]
   std::vector<Eigen::Matrix<T, Eigen::Dynamic, 1>> bias;  // per layer [out]
-  Eigen::Matrix<T, Eigen::Dynamic, 1> norm_scale;     // [out] LayerNorm gamma (empty: no norm)
-  Eigen::Matrix<T, Eigen::Dynamic, 1> norm_shift;     // [out] LayerNorm beta
+  Eigen::Matrix<T, Eigen::Dynamic, 1> norm_scale;         // [out] LayerNorm gamma (empty: no norm)
+  Eigen::Matrix<T, Eigen::Dynamic, 1> norm_shift;         // [out] LayerNorm beta
 
   // Same shapes, all zero (for gradients).
   MlpParameters ZerosLike() const;
@@ -44,9 +44,9 @@ struct MlpParameters {
 // What the forward pass keeps for the backward pass, one row per input row.
 template <class T>
 struct MlpTape {
-  MatrixRows<T> input;                // the MLP's input (MlpForward only)
-  std::vector<MatrixRows<T>> hidden;  // each hidden layer's output after its ReLU
-  MatrixRows<T> normalized;           // LayerNorm's (x - mean) / std
+  MatrixRows<T> input;                              // the MLP's input (MlpForward only)
+  std::vector<MatrixRows<T>> hidden;                // each hidden layer's output after its ReLU
+  MatrixRows<T> normalized;                         // LayerNorm's (x - mean) / std
   Eigen::Matrix<T, Eigen::Dynamic, 1> inverse_std;  // [rows]
   // Sizes every matrix for `rows` rows of `mlp` (keeps the storage when it fits).
   void Resize(const MlpParameters<T>& mlp, Eigen::Index rows);
@@ -69,7 +69,8 @@ MatrixRows<T> MlpBackward(const MlpParameters<T>& mlp, const MlpTape<T>& tape, c
 // One tile: on entry tape->hidden[0] rows [row, row + n) hold x W0^T (no bias); runs the
 // bias, the ReLU, the later layers and the norm, writing the tape's rows and out (n rows).
 template <class T>
-void MlpTileForward(const MlpParameters<T>& mlp, Eigen::Index row, Eigen::Index n, MlpTape<T>* tape, std::type_identity_t<RowsRef<T>> out);
+void MlpTileForward(const MlpParameters<T>& mlp, Eigen::Index row, Eigen::Index n, MlpTape<T>* tape,
+                    std::type_identity_t<RowsRef<T>> out);
 
 // One tile's backward: given dL/dy for tape rows [row, row + n), adds the gradients of every
 // parameter except the first weight to *grad and writes dL/d(x W0^T) into d_first (n rows).

@@ -10,17 +10,17 @@
 namespace grain {
 
 struct ModelConfig {
-  int K = 10;                  // message-passing steps (paper ablation: 1..10)
-  int C = 5;                   // velocities in the history (paper ablation: 1..5)
-  bool control_inputs = true;  // the rigid particles' next displacement as a node input
-  int latent = 128;            // latent size of nodes and edges
-  int hidden = 128;            // MLP hidden width
-  int hidden_layers = 2;       // hidden layers per MLP
-  GraphOptions graph;          // connectivity radius, self edges, neighbour cap
-  double boundary_range = 0;   // m: the boundary features see the scene's walls and floor
-                               // this far, [p - lower, upper - p] / range clipped to
-                               // [-1, 1]; 0: R (paper). Sand falls about 0.02 m a frame
-                               // when it reaches the floor, more than R = 0.015 m.
+  int K = 10;                    // message-passing steps (paper ablation: 1..10)
+  int C = 5;                     // velocities in the history (paper ablation: 1..5)
+  bool control_inputs = true;    // the rigid particles' next displacement as a node input
+  int latent = 128;              // latent size of nodes and edges
+  int hidden = 128;              // MLP hidden width
+  int hidden_layers = 2;         // hidden layers per MLP
+  GraphOptions graph;            // connectivity radius, self edges, neighbour cap
+  double boundary_range = 0;     // m: the boundary features see the scene's walls and floor
+                                 // this far, [p - lower, upper - p] / range clipped to
+                                 // [-1, 1]; 0: R (paper). Sand falls about 0.02 m a frame
+                                 // when it reaches the floor, more than R = 0.015 m.
   bool clamp_to_bounds = false;  // rollout: hold predicted sand within the scene bounds
                                  // (the container's walls and floor), as the simulator's
                                  // boundaries hold it; false: the paper's Eq. (4) alone
@@ -55,21 +55,21 @@ struct TrainConfig {
                                   // paper's epoch
   int batch = 2;                  // graphs per minibatch
   double learning_rate = 1e-4;
-  int constant_epochs = 500;      // epochs at the initial rate, then x decay per epoch
+  int constant_epochs = 500;  // epochs at the initial rate, then x decay per epoch
   double decay = 0.997;
-  double noise_std = 3e-4;        // random-walk noise: std of the last input velocity (m/frame)
+  double noise_std = 3e-4;            // random-walk noise: std of the last input velocity (m/frame)
   bool normalize_with_noise = false;  // velocity and acceleration statistics widened by the
                                       // noise, sqrt(std^2 + noise_std^2) per axis, as
                                       // DeepMind's GNS does; false: the dataset's (paper)
-  int validate_every = 5;         // epochs between validation records
-  int validation_samples = 16;    // one-step samples of the validation loss
-  int validation_rollouts = 1;    // validation trajectories rolled out for the rollout metric
-  double weight_average = 0;      // > 0: validate and keep an exponential moving average of
-                                  // the weights with this decay per step (e.g. 0.999); 0: off
-  std::string keep = "last";      // last: the weights after the last step; best_validation:
-                                  // those of the validation record with the lowest mean
-                                  // per-frame rollout S_eps (model selection)
-  uint64_t seed = 1;              // initial weights, samples and noise
+  int validate_every = 5;             // epochs between validation records
+  int validation_samples = 16;        // one-step samples of the validation loss
+  int validation_rollouts = 1;        // validation trajectories rolled out for the rollout metric
+  double weight_average = 0;          // > 0: validate and keep an exponential moving average of
+                                      // the weights with this decay per step (e.g. 0.999); 0: off
+  std::string keep = "last";          // last: the weights after the last step; best_validation:
+                                      // those of the validation record with the lowest mean
+                                      // per-frame rollout S_eps (model selection)
+  uint64_t seed = 1;                  // initial weights, samples and noise
 
   bool RigidLoss() const { return loss == "granular_rigid"; }
   bool SquaredLoss() const { return loss_norm == "l2"; }
@@ -96,7 +96,8 @@ struct TrainConfig {
             "l1 (mean absolute error of the normalised accelerations, paper) or l2 (mean squared error, DeepMind's "
             "GNS)");
     v.Field("steps", self.steps, "optimiser steps (unless epochs > 0)", Bounds::AtLeast(1));
-    v.Field("epochs", self.epochs, "> 0: train this many epochs (steps = epochs x steps_per_epoch)", Bounds::AtLeast(0));
+    v.Field("epochs", self.epochs, "> 0: train this many epochs (steps = epochs x steps_per_epoch)",
+            Bounds::AtLeast(0));
     v.Field("steps_per_epoch", self.steps_per_epoch,
             "steps per epoch (0: one pass over the training samples, frames / batch)", Bounds::AtLeast(0));
     v.Field("batch", self.batch, "graphs per minibatch", Bounds::AtLeast(1));

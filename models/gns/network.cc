@@ -60,7 +60,9 @@ NetworkParameters<float> MakeNetwork(const NetworkShape& shape, std::mt19937_64*
 }
 
 GraphIndex::GraphIndex(const Graph& graph)
-    : receiver_start(graph.nodes + 1, 0), sender_start(graph.nodes + 1, 0), by_receiver(graph.edges()),
+    : receiver_start(graph.nodes + 1, 0),
+      sender_start(graph.nodes + 1, 0),
+      by_receiver(graph.edges()),
       by_sender(graph.edges()) {
   for (size_t e = 0; e < graph.edges(); ++e) {
     ++receiver_start[graph.receivers[e] + 1];
@@ -80,15 +82,18 @@ GraphIndex::GraphIndex(const Graph& graph)
 
 double NetworkForwardFlops(const NetworkShape& s, double n, double e) {
   const double h = s.hidden, l = s.latent;
-  const auto mlp = [&](double rows, double in, double out) { return rows * (in * h + (s.hidden_layers - 1) * h * h + h * out); };
+  const auto mlp = [&](double rows, double in, double out) {
+    return rows * (in * h + (s.hidden_layers - 1) * h * h + h * out);
+  };
   double macs = mlp(n, s.node_in, l) + mlp(e, s.edge_in, l) + mlp(n, l, s.out);
   macs += s.K * (mlp(e, l, l) + 2 * n * l * h + mlp(n, 2 * l, l));
   return 2 * macs;
 }
 
 template <class T>
-MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& graph, const MatrixRows<T>& node_features,
-                             const MatrixRows<T>& edge_features, NetworkTape<T>* tape) {
+MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& graph,
+                             const MatrixRows<T>& node_features, const MatrixRows<T>& edge_features,
+                             NetworkTape<T>* tape) {
   GRAIN_CHECK(node_features.rows() == graph.nodes && edge_features.rows() == static_cast<Eigen::Index>(graph.edges()));
   NetworkTape<T> local;
   const bool keep = tape != nullptr;
@@ -119,8 +124,10 @@ MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& g
     const Eigen::Index hidden = edge_mlp.weight[0].rows();
     MatrixRows<T> from_receiver(N, hidden), from_sender(N, hidden);
     ForEachTile(N, [&](Eigen::Index row, Eigen::Index n, int) {
-      from_receiver.middleRows(row, n).noalias() = v.middleRows(row, n) * edge_mlp.weight[0].middleCols(latent, latent).transpose();
-      from_sender.middleRows(row, n).noalias() = v.middleRows(row, n) * edge_mlp.weight[0].rightCols(latent).transpose();
+      from_receiver.middleRows(row, n).noalias() =
+          v.middleRows(row, n) * edge_mlp.weight[0].middleCols(latent, latent).transpose();
+      from_sender.middleRows(row, n).noalias() =
+          v.middleRows(row, n) * edge_mlp.weight[0].rightCols(latent).transpose();
     });
     MatrixRows<T> e_next(E, latent);
     ForEachTile(E, [&](Eigen::Index row, Eigen::Index n, int) {
@@ -174,7 +181,8 @@ void NetworkBackward(const NetworkParameters<T>& network, const Graph& graph, co
     const MlpParameters<T>& node_mlp = network.node_update[k];
     const MatrixRows<T>& v = tape.nodes[k];
     const MatrixRows<T>& e = tape.edges[k];
-    std::vector<MlpParameters<T>> node_partials = PartialGradients(node_mlp), edge_partials = PartialGradients(edge_mlp);
+    std::vector<MlpParameters<T>> node_partials = PartialGradients(node_mlp),
+                                  edge_partials = PartialGradients(edge_mlp);
     MatrixRows<T> d_v(N, latent), d_aggregate(N, latent);
     ForEachTile(N, [&](Eigen::Index row, Eigen::Index n, int thread) {
       MatrixRows<T> d_first(n, node_mlp.weight[0].rows());

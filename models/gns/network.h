@@ -13,12 +13,12 @@
 namespace grain {
 
 struct NetworkShape {
-  int node_in = 25;      // node feature width (C = 5 with control inputs)
-  int edge_in = 4;       // edge feature width
-  int latent = 128;      // latent size of nodes and edges
-  int hidden = 128;      // MLP hidden width
+  int node_in = 25;  // node feature width (C = 5 with control inputs)
+  int edge_in = 4;   // edge feature width
+  int latent = 128;  // latent size of nodes and edges
+  int hidden = 128;  // MLP hidden width
   int hidden_layers = 2;
-  int K = 10;            // message-passing steps
+  int K = 10;  // message-passing steps
   int out = 3;
 };
 
@@ -48,8 +48,8 @@ template <class T>
 struct NetworkTape {
   MlpTape<T> node_encoder, edge_encoder, decoder;
   std::vector<MlpTape<T>> edge_update, node_update;  // [K]
-  std::vector<MatrixRows<T>> nodes, edges;  // latents entering each block (K + 1 of each)
-  std::vector<MatrixRows<T>> aggregate;     // [K] the summed messages at each receiver
+  std::vector<MatrixRows<T>> nodes, edges;           // latents entering each block (K + 1 of each)
+  std::vector<MatrixRows<T>> aggregate;              // [K] the summed messages at each receiver
   GraphIndex index;
 };
 
@@ -59,8 +59,9 @@ struct NetworkTape {
 // e W_e^T + (v W_r^T)[receiver] + (v W_s^T)[sender] + b: the node projections once per
 // node rather than once per edge (the same sum; network_test checks it).
 template <class T>
-MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& graph, const MatrixRows<T>& node_features,
-                             const MatrixRows<T>& edge_features, NetworkTape<T>* tape);
+MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& graph,
+                             const MatrixRows<T>& node_features, const MatrixRows<T>& edge_features,
+                             NetworkTape<T>* tape);
 
 // Floating-point operations (2 per multiply-add) of one NetworkForward on `nodes` nodes and
 // `edges` edges, the edge update's first layer counted as computed (edge part per edge,

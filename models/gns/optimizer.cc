@@ -54,7 +54,9 @@ T L1Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std
          MatrixRows<T>* gradient) {
   return MaskedMeanLoss(
       prediction, target, mask, gradient, [](T e) { return std::abs(e); },
-      [](T e) { return e > 0 ? T(1) : e < 0 ? T(-1) : T(0); });
+      [](T e) { return e > 0   ? T(1)
+                       : e < 0 ? T(-1)
+                               : T(0); });
 }
 
 template <class T>
@@ -87,8 +89,10 @@ void Adam::Step(const NetworkParameters<float>& gradient, double rate, NetworkPa
   ForEachBlock(&network->edge_encoder, gradient.edge_encoder, &first_.edge_encoder, &second_.edge_encoder, update);
   ForEachBlock(&network->decoder, gradient.decoder, &first_.decoder, &second_.decoder, update);
   for (size_t k = 0; k < network->edge_update.size(); ++k) {
-    ForEachBlock(&network->edge_update[k], gradient.edge_update[k], &first_.edge_update[k], &second_.edge_update[k], update);
-    ForEachBlock(&network->node_update[k], gradient.node_update[k], &first_.node_update[k], &second_.node_update[k], update);
+    ForEachBlock(&network->edge_update[k], gradient.edge_update[k], &first_.edge_update[k], &second_.edge_update[k],
+                 update);
+    ForEachBlock(&network->node_update[k], gradient.node_update[k], &first_.node_update[k], &second_.node_update[k],
+                 update);
   }
 }
 
@@ -121,8 +125,10 @@ NetworkParameters<float> WeightAverage::Averaged() const {
 }
 
 template float L1Loss(const MatrixRows<float>&, const MatrixRows<float>&, const std::vector<char>&, MatrixRows<float>*);
-template double L1Loss(const MatrixRows<double>&, const MatrixRows<double>&, const std::vector<char>&, MatrixRows<double>*);
+template double L1Loss(const MatrixRows<double>&, const MatrixRows<double>&, const std::vector<char>&,
+                       MatrixRows<double>*);
 template float L2Loss(const MatrixRows<float>&, const MatrixRows<float>&, const std::vector<char>&, MatrixRows<float>*);
-template double L2Loss(const MatrixRows<double>&, const MatrixRows<double>&, const std::vector<char>&, MatrixRows<double>*);
+template double L2Loss(const MatrixRows<double>&, const MatrixRows<double>&, const std::vector<char>&,
+                       MatrixRows<double>*);
 
 }  // namespace grain

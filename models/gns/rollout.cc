@@ -13,7 +13,8 @@ bool Diverged(const LearnedSimulator& model, const Positionsf& frame) {
   if (!frame.allFinite()) return true;
   const Eigen::RowVector3f low = model.features.lower.cast<float>().transpose().array() - kDivergenceMargin;
   const Eigen::RowVector3f high = model.features.upper.cast<float>().transpose().array() + kDivergenceMargin;
-  return ((frame.colwise().minCoeff().array() < low.array()) || (frame.colwise().maxCoeff().array() > high.array())).any();
+  return ((frame.colwise().minCoeff().array() < low.array()) || (frame.colwise().maxCoeff().array() > high.array()))
+      .any();
 }
 
 }  // namespace

@@ -15,7 +15,7 @@ namespace grain {
 
 struct LearnedSimulator {
   NetworkParameters<float> network;
-  FeatureSpec features;   // C, control inputs, R, bounds, velocity statistics
+  FeatureSpec features;  // C, control inputs, R, bounds, velocity statistics
   GraphOptions graph;
   Eigen::Vector3d acc_mean = Eigen::Vector3d::Zero(), acc_std = Eigen::Vector3d::Ones();  // per frame^2
   bool clamp_to_bounds = false;  // predicted sand held within features.lower .. upper

@@ -2,10 +2,10 @@
 // Row tiles shared among the OpenMP threads (internal to models/gns). The schedule is
 // static, so a given thread count always gives each thread the same tiles and the
 // per-thread partial gradients sum to the same bits.
+#include <omp.h>
+
 #include <algorithm>
 #include <vector>
-
-#include <omp.h>
 
 #include "models/gns/mlp.h"
 

@@ -18,7 +18,8 @@ namespace {
 double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, int t, double noise_std, bool rigid_loss,
                   bool squared_loss, std::mt19937_64* generator, NetworkParameters<float>* grad) {
   const int C = model.features.C;
-  const TrainingSample sample = MakeTrainingSample(trajectory.position, trajectory.particle_type, t, C, noise_std, generator);
+  const TrainingSample sample =
+      MakeTrainingSample(trajectory.position, trajectory.particle_type, t, C, noise_std, generator);
   const Graph graph = BuildRadiusGraph(sample.history.back(), model.graph);
   const Features features = BuildFeatures(sample.history, sample.next, trajectory.particle_type, graph, model.features);
   NetworkTape<float> tape;
@@ -32,8 +33,8 @@ double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, i
   std::vector<char> mask(trajectory.particle_type.size());
   for (size_t i = 0; i < mask.size(); ++i) mask[i] = rigid_loss || trajectory.particle_type[i] == 0;
   MatrixRows<float> d_prediction;
-  const float loss = squared_loss ? L2Loss(prediction, target, mask, &d_prediction)
-                                  : L1Loss(prediction, target, mask, &d_prediction);
+  const float loss =
+      squared_loss ? L2Loss(prediction, target, mask, &d_prediction) : L1Loss(prediction, target, mask, &d_prediction);
   if (grad) NetworkBackward(model.network, graph, tape, d_prediction, grad);
   return loss;
 }
@@ -81,12 +82,12 @@ double OneStepLoss(const LearnedSimulator& model, const std::vector<Trajectory>&
 
 namespace {
 
-ValidationRecord Validate(const LearnedSimulator& model, const std::vector<Trajectory>& valid, const TrainConfig& config,
-                          int epoch) {
+ValidationRecord Validate(const LearnedSimulator& model, const std::vector<Trajectory>& valid,
+                          const TrainConfig& config, int epoch) {
   ValidationRecord record;
   record.epoch = epoch;
-  record.one_step_loss = OneStepLoss(model, valid, config.validation_samples, config.RigidLoss(), config.SquaredLoss(),
-                                     config.seed + 1);
+  record.one_step_loss =
+      OneStepLoss(model, valid, config.validation_samples, config.RigidLoss(), config.SquaredLoss(), config.seed + 1);
   const int rollouts = std::min<int>(config.validation_rollouts, static_cast<int>(valid.size()));
   EvaluationOptions options;
   options.per_frame_sinkhorn = config.keep == "best_validation";  // the test stage's measure
@@ -132,7 +133,8 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
     double loss = 0;
     for (int b = 0; b < config.batch; ++b) {
       const auto [k, t] = RandomFrame(train, model->features.C, &generator);
-      loss += SampleLoss(*model, train[k], t, config.noise_std, config.RigidLoss(), config.SquaredLoss(), &generator, &grad);
+      loss += SampleLoss(*model, train[k], t, config.noise_std, config.RigidLoss(), config.SquaredLoss(), &generator,
+                         &grad);
     }
     loss /= config.batch;
     if (!std::isfinite(loss)) {

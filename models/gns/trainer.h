@@ -16,21 +16,21 @@
 namespace grain {
 
 struct ValidationRecord {
-  int epoch = 0;                 // epochs done when recorded
-  double one_step_loss = 0;      // on validation samples, no noise
-  double rollout_sinkhorn = 0;   // mean final-frame S_eps of the validation rollouts (0: none)
+  int epoch = 0;                     // epochs done when recorded
+  double one_step_loss = 0;          // on validation samples, no noise
+  double rollout_sinkhorn = 0;       // mean final-frame S_eps of the validation rollouts (0: none)
   double rollout_mean_sinkhorn = 0;  // their mean per-frame S_eps (keep: best_validation only)
-  double rollout_mse = 0;        // m^2, mean position MSE over those rollouts' frames
+  double rollout_mse = 0;            // m^2, mean position MSE over those rollouts' frames
 };
 
 struct TrainResult {
-  std::string status = "ok";        // "failed" when the loss became non-finite
+  std::string status = "ok";  // "failed" when the loss became non-finite
   std::string reason;
-  std::vector<double> epoch_loss;   // mean training loss of each epoch
+  std::vector<double> epoch_loss;  // mean training loss of each epoch
   std::vector<ValidationRecord> validation;
-  int steps = 0;                    // optimiser steps taken
-  int steps_per_epoch = 0;          // as used (config.steps_per_epoch resolved)
-  int kept_epoch = 0;               // the epoch whose weights the model holds
+  int steps = 0;            // optimiser steps taken
+  int steps_per_epoch = 0;  // as used (config.steps_per_epoch resolved)
+  int kept_epoch = 0;       // the epoch whose weights the model holds
   double seconds = 0;
 };
 

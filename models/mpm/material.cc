@@ -25,8 +25,8 @@ void Svd3(const Eigen::Matrix3d& F, Eigen::Matrix3d* U, Eigen::Vector3d* sigma, 
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen;
   eigen.computeDirect(F.transpose() * F);
   const Eigen::Vector3d squared = eigen.eigenvalues();
-  bool good = eigen.info() == Eigen::Success && squared.minCoeff() > 1e-8 * squared.maxCoeff() &&
-              squared.minCoeff() > 0;
+  bool good =
+      eigen.info() == Eigen::Success && squared.minCoeff() > 1e-8 * squared.maxCoeff() && squared.minCoeff() > 0;
   if (good) {
     *V = eigen.eigenvectors();
     if (V->determinant() < 0) V->col(0) = -V->col(0);
@@ -92,15 +92,14 @@ void Svd3Warm(const Eigen::Matrix3d& F, Eigen::Matrix3d* U, Eigen::Vector3d* sig
   Svd3(F, U, sigma, V);
 }
 
-Eigen::Matrix3d KirchhoffStress(const SandMaterial& material, const Eigen::Matrix3d& U,
-                                const Eigen::Vector3d& sigma) {
+Eigen::Matrix3d KirchhoffStress(const SandMaterial& material, const Eigen::Matrix3d& U, const Eigen::Vector3d& sigma) {
   const Eigen::Vector3d eps = sigma.array().abs().log().matrix();
   const Eigen::Vector3d principal = 2 * material.mu * eps + Eigen::Vector3d::Constant(material.lambda * eps.sum());
   return U * principal.asDiagonal() * U.transpose();
 }
 
-void ProjectDruckerPrager(const SandMaterial& material, Eigen::Matrix3d* F, double* log_volume_gain,
-                          Eigen::Matrix3d* U, Eigen::Vector3d* sigma, Eigen::Matrix3d* V_inout) {
+void ProjectDruckerPrager(const SandMaterial& material, Eigen::Matrix3d* F, double* log_volume_gain, Eigen::Matrix3d* U,
+                          Eigen::Vector3d* sigma, Eigen::Matrix3d* V_inout) {
   Eigen::Matrix3d& V = *V_inout;
   Svd3Warm(*F, U, sigma, &V);
   const Eigen::Vector3d eps = sigma->array().abs().max(1e-12).log().matrix();

@@ -26,16 +26,15 @@ void Svd3(const Eigen::Matrix3d& F, Eigen::Matrix3d* U, Eigen::Vector3d* sigma, 
 void Svd3Warm(const Eigen::Matrix3d& F, Eigen::Matrix3d* U, Eigen::Vector3d* sigma, Eigen::Matrix3d* V);
 
 // Kirchhoff stress tau = U (2 mu eps + lambda tr(eps) I) U^T, eps = log sigma.
-Eigen::Matrix3d KirchhoffStress(const SandMaterial& material, const Eigen::Matrix3d& U,
-                                const Eigen::Vector3d& sigma);
+Eigen::Matrix3d KirchhoffStress(const SandMaterial& material, const Eigen::Matrix3d& U, const Eigen::Vector3d& sigma);
 
 // Projects the elastic deformation gradient onto the yield surface (cohesionless cone),
 // in place. `log_volume_gain` (Tampubolon's volume correction) is added to the trace and
 // accumulates the volume the projection removes. Returns the singular values and their
 // rotations of the projected F, for the stress. `V` is the previous right singular vectors
 // (a warm start for Svd3Warm) on entry, the current ones on exit.
-void ProjectDruckerPrager(const SandMaterial& material, Eigen::Matrix3d* F, double* log_volume_gain,
-                          Eigen::Matrix3d* U, Eigen::Vector3d* sigma, Eigen::Matrix3d* V);
+void ProjectDruckerPrager(const SandMaterial& material, Eigen::Matrix3d* F, double* log_volume_gain, Eigen::Matrix3d* U,
+                          Eigen::Vector3d* sigma, Eigen::Matrix3d* V);
 
 // One particle's plasticity and stress after a substep: projects F as ProjectDruckerPrager
 // and returns the Kirchhoff stress of the result. For a small strain from a rotation

@@ -10,8 +10,8 @@ namespace grain {
 struct SandConfig {
   double youngs_modulus = 3.537e5;  // Pa (taichi_mpm's sand)
   double poisson_ratio = 0.3;
-  double density = 400;             // kg/m^3
-  double friction_angle = 20;       // degrees, Drucker-Prager; cohesion 0
+  double density = 400;        // kg/m^3
+  double friction_angle = 20;  // degrees, Drucker-Prager; cohesion 0
 
   bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
   template <class Self, class Visitor>
@@ -19,8 +19,7 @@ struct SandConfig {
     v.Field("youngs_modulus", self.youngs_modulus, "Young's modulus in Pa", Bounds::Positive());
     v.Field("poisson_ratio", self.poisson_ratio, "Poisson's ratio", Bounds::Open(-1, 0.5));
     v.Field("density", self.density, "kg/m^3", Bounds::Positive());
-    v.Field("friction_angle", self.friction_angle, "Drucker-Prager friction angle in degrees",
-            Bounds::Open(0, 90));
+    v.Field("friction_angle", self.friction_angle, "Drucker-Prager friction angle in degrees", Bounds::Open(0, 90));
   }
 };
 

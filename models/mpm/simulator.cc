@@ -13,15 +13,12 @@ namespace {
 constexpr double kGravity = 9.81;  // m/s^2, along -z
 
 using Clock = std::chrono::steady_clock;
-double Since(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
+double Since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
 // Removes the part of `relative` moving into a surface of outward normal `normal` and
 // applies Coulomb friction, in proportion to the removed speed, to the tangential part.
 // Motion away from the surface is kept.
-Eigen::Vector3d SeparateWithFriction(const Eigen::Vector3d& relative, const Eigen::Vector3d& normal,
-                                     double friction) {
+Eigen::Vector3d SeparateWithFriction(const Eigen::Vector3d& relative, const Eigen::Vector3d& normal, double friction) {
   const double normal_speed = relative.dot(normal);
   if (normal_speed >= 0) return relative;
   const Eigen::Vector3d tangential = relative - normal_speed * normal;
@@ -34,8 +31,8 @@ Eigen::Vector3d SeparateWithFriction(const Eigen::Vector3d& relative, const Eige
 // Quadratic B-spline weights and base node of a particle (Hu et al. 2018).
 struct Stencil {
   Eigen::Vector3i base;
-  Eigen::Vector3d fx;      // position in cells relative to base
-  double w[3][3];          // [axis][offset]
+  Eigen::Vector3d fx;  // position in cells relative to base
+  double w[3][3];      // [axis][offset]
 };
 
 inline Stencil MakeStencil(const Eigen::Vector3d& x, const Eigen::Vector3d& lower, double inv_dx) {
@@ -69,8 +66,8 @@ MpmSimulator::MpmSimulator(const MpmConfig& config, const MpmScene& scene)
   const SceneConfig& s = scene.scene;
   const double radius = s.cup.outer_diameter / 2;
   // The cup's farthest point from its pivot: a corner of the bottom or of the rim.
-  const double reach = std::hypot(radius, std::max(std::abs(s.cup.pivot_height),
-                                                   std::abs(s.cup.height - s.cup.pivot_height)));
+  const double reach =
+      std::hypot(radius, std::max(std::abs(s.cup.pivot_height), std::abs(s.cup.height - s.cup.pivot_height)));
   const Eigen::Vector3d pivot = cup_.rest_pivot();
   const double margin = 4 * dx_;
   const double spill = 0.06;  // m, room beyond the cup's reach for sand poured off its rim
@@ -167,8 +164,8 @@ void MpmSimulator::ParticlesToGrid(MpmState* state) const {
   }
 }
 
-void MpmSimulator::CollideNode(const Eigen::Vector3d& position, const PosedCup& posed,
-                               const CupPose& rate, Eigen::Vector3d* velocity) const {
+void MpmSimulator::CollideNode(const Eigen::Vector3d& position, const PosedCup& posed, const CupPose& rate,
+                               Eigen::Vector3d* velocity) const {
   const ContainerConfig& box = scene_.scene.container;
   const double band = dx_;
   // The floor z = 0 under the whole domain.
@@ -257,8 +254,8 @@ void MpmSimulator::GridToParticles(MpmState* state) const {
   }
 }
 
-std::string MpmSimulator::CollideParticles(const CupPose& pose, const CupPose& rate,
-                                           const Positionsd& previous, MpmState* state) const {
+std::string MpmSimulator::CollideParticles(const CupPose& pose, const CupPose& rate, const Positionsd& previous,
+                                           MpmState* state) const {
   const ContainerConfig& box = scene_.scene.container;
   const Eigen::Vector3d upper = domain_upper();
   const PosedCup posed = cup_.At(pose);
@@ -267,8 +264,8 @@ std::string MpmSimulator::CollideParticles(const CupPose& pose, const CupPose& r
     Eigen::Vector3d v = state->v.row(p).transpose();
     if (!x.allFinite() || !v.allFinite()) return "particle " + std::to_string(p) + " has a NaN position or velocity";
     if (v.norm() > config_.max_speed) {
-      return "particle " + std::to_string(p) + " moves at " + FormatNumber(v.norm()) +
-             " m/s, above max_speed " + FormatNumber(config_.max_speed);
+      return "particle " + std::to_string(p) + " moves at " + FormatNumber(v.norm()) + " m/s, above max_speed " +
+             FormatNumber(config_.max_speed);
     }
     if (x.z() < -dx_) return "particle " + std::to_string(p) + " went through the floor";
     // Floor and container walls: a particle stays on the side it came from.
@@ -302,8 +299,8 @@ std::string MpmSimulator::CollideParticles(const CupPose& pose, const CupPose& r
         local += (-distance + 1e-7) * normal_local;
         x = posed.ToWorld(local);
         const Eigen::Vector3d cup_velocity = posed.Velocity(rate, x);
-        v = cup_velocity + SeparateWithFriction(v - cup_velocity, posed.rotation * normal_local,
-                                                scene_.scene.cup.friction);
+        v = cup_velocity +
+            SeparateWithFriction(v - cup_velocity, posed.rotation * normal_local, scene_.scene.cup.friction);
       }
       cup_.TrackLeak(local, &state->in_cavity[p], &state->leaked[p]);
     }

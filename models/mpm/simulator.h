@@ -29,23 +29,23 @@ struct MpmScene {
 
 // Changes every substep (CONTRIBUTING.md, habit 1): particles and the grid's scratch arrays.
 struct MpmState {
-  Positionsd x;                          // [N,3] m
-  Positionsd v;                          // [N,3] m/s
-  std::vector<Eigen::Matrix3d> C;        // [N] APIC affine velocity, 1/s
-  std::vector<Eigen::Matrix3d> F;        // [N] elastic deformation gradient
-  std::vector<Eigen::Matrix3d> stress;   // [N] Kirchhoff stress of F, Pa
-  std::vector<Eigen::Matrix3d> V;        // [N] right singular vectors of F (SVD warm start)
-  Eigen::VectorXd log_volume_gain;       // [N] volume correction (Tampubolon et al. 2017)
-  std::vector<char> in_cavity;           // [N] inside the cup's cavity after the last substep
-  std::vector<char> leaked;              // [N] crossed the cup wall below the rim
-  std::vector<char> held;                // [N] reached the domain's edge and was held there
-  double particle_volume = 0;            // m^3, at rest
-  double particle_mass = 0;              // kg
-  double time = 0;                       // s
+  Positionsd x;                         // [N,3] m
+  Positionsd v;                         // [N,3] m/s
+  std::vector<Eigen::Matrix3d> C;       // [N] APIC affine velocity, 1/s
+  std::vector<Eigen::Matrix3d> F;       // [N] elastic deformation gradient
+  std::vector<Eigen::Matrix3d> stress;  // [N] Kirchhoff stress of F, Pa
+  std::vector<Eigen::Matrix3d> V;       // [N] right singular vectors of F (SVD warm start)
+  Eigen::VectorXd log_volume_gain;      // [N] volume correction (Tampubolon et al. 2017)
+  std::vector<char> in_cavity;          // [N] inside the cup's cavity after the last substep
+  std::vector<char> leaked;             // [N] crossed the cup wall below the rim
+  std::vector<char> held;               // [N] reached the domain's edge and was held there
+  double particle_volume = 0;           // m^3, at rest
+  double particle_mass = 0;             // kg
+  double time = 0;                      // s
   // Grid scratch, sized to the simulation domain; only active nodes are touched.
   std::vector<double> grid_mass;
   std::vector<Eigen::Vector3d> grid_velocity;
-  std::vector<int> active;               // nodes with mass this substep
+  std::vector<int> active;  // nodes with mass this substep
 };
 
 struct MpmTimings {
@@ -53,18 +53,18 @@ struct MpmTimings {
 };
 
 struct MpmRun {
-  std::string status = "ok";           // "ok" or "failed"
-  std::string reason;                  // why it failed
-  std::vector<Positionsd> sand;        // [H] sand positions per recorded frame
-  std::vector<CupPose> poses;          // [H] cup pose per recorded frame
+  std::string status = "ok";     // "ok" or "failed"
+  std::string reason;            // why it failed
+  std::vector<Positionsd> sand;  // [H] sand positions per recorded frame
+  std::vector<CupPose> poses;    // [H] cup pose per recorded frame
   int particles = 0;
-  int leaked = 0;                      // sand particles that crossed the cup wall below its rim
-  int held_at_domain_edge = 0;         // sand particles flung to the domain's edge and held
+  int leaked = 0;               // sand particles that crossed the cup wall below its rim
+  int held_at_domain_edge = 0;  // sand particles flung to the domain's edge and held
   int substeps_per_frame = 0;
-  double dt = 0;                       // s
+  double dt = 0;  // s
   long long particle_substeps = 0;
   MpmTimings timings;
-  double seconds = 0;                  // wall time of the run
+  double seconds = 0;  // wall time of the run
 };
 
 class MpmSimulator {
@@ -82,8 +82,7 @@ class MpmSimulator {
   // One substep of length dt() with the cup at `pose` moving at `rate` (per second).
   // Returns "" or the reason of a numerical failure (NaN, a particle faster than
   // max_speed, a particle through the floor).
-  std::string Substep(const CupPose& pose, const CupPose& rate, MpmState* state,
-                      MpmTimings* timings) const;
+  std::string Substep(const CupPose& pose, const CupPose& rate, MpmState* state, MpmTimings* timings) const;
 
   // Settles at rest for settle_frames, then follows the trajectory for H frames,
   // recording each frame. A numerical failure ends the run with status "failed".
@@ -112,8 +111,8 @@ class MpmSimulator {
   Cup cup_;
   double dx_, dt_;
   int substeps_;
-  Eigen::Vector3d lower_;    // m, world position of node (0, 0, 0)
-  Eigen::Vector3i size_;     // nodes per axis
+  Eigen::Vector3d lower_;  // m, world position of node (0, 0, 0)
+  Eigen::Vector3i size_;   // nodes per axis
 };
 
 }  // namespace grain

@@ -17,8 +17,7 @@ namespace fs = std::filesystem;
 class NpyTest : public testing::TempDirTest {
  protected:
   // Writes an .npy file with the given header dictionary and raw data bytes.
-  std::string WriteRaw(const std::string& name, const std::string& dict, const std::string& data,
-                       int major = 1) {
+  std::string WriteRaw(const std::string& name, const std::string& dict, const std::string& data, int major = 1) {
     const std::string path = (directory_ / name).string();
     std::ofstream out(path, std::ios::binary);
     out.write("\x93NUMPY", 6);
@@ -93,14 +92,12 @@ TEST_F(NpyTest, EachBadFileGivesAMessageNamingFileAndProblem) {
        "unsupported dtype '<i8'"},
       {WriteRaw("be.npy", "{'descr': '>f8', 'fortran_order': False, 'shape': (2, 3), }", data),
        "unsupported byte order"},
-      {WriteRaw("fortran.npy", "{'descr': '<f8', 'fortran_order': True, 'shape': (2, 3), }", data),
-       "Fortran-order"},
+      {WriteRaw("fortran.npy", "{'descr': '<f8', 'fortran_order': True, 'shape': (2, 3), }", data), "Fortran-order"},
       {WriteRaw("rank3.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (1, 2, 3), }", data),
        "shape [N,3], got an array of shape [1,2,3]"},
       {WriteRaw("dim2.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (3, 2), }", data),
        "got an array of shape [3,2]"},
-      {WriteRaw("empty.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (0, 3), }", ""),
-       "empty point cloud"},
+      {WriteRaw("empty.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (0, 3), }", ""), "empty point cloud"},
       {WriteRaw("nan.npy", good, Bytes({0, 1, 2, 3, NAN, 5})), "point 1 has a NaN"},
       {WriteRaw("inf.npy", good, Bytes({INFINITY, 1, 2, 3, 4, 5})), "point 0 has a NaN or infinite"},
       {WriteRaw("short.npy", good, Bytes({0, 1, 2})), "truncated data"},

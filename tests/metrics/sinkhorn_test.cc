@@ -60,8 +60,7 @@ TEST(SinkhornTest, MatchesGeomLossOnReferenceCloudsAtBlur005And001) {
     const SinkhornResult result = SinkhornDivergence(x, y, options);
     const double expected = reference["sinkhorn_divergence"][key].get<double>();
     EXPECT_NEAR(result.value, expected, 1e-6 * std::abs(expected)) << key;
-    RecordProperty(std::string("relative_error_") + key,
-                   FormatNumber(std::abs(result.value - expected) / expected));
+    RecordProperty(std::string("relative_error_") + key, FormatNumber(std::abs(result.value - expected) / expected));
     EXPECT_EQ(result.epsilons.size(),
               reference["sinkhorn_divergence"][std::string("epsilon_steps_") + key].get<size_t>());
   }
@@ -188,8 +187,8 @@ TEST(SinkhornTest, GradientMatchesFiniteDifferences) {
         Positionsd plus = x, minus = x;
         plus(i, d) += step;
         minus(i, d) -= step;
-        const double numeric = (SinkhornDivergence(plus, y, options).value -
-                                SinkhornDivergence(minus, y, options).value) / (2 * step);
+        const double numeric =
+            (SinkhornDivergence(plus, y, options).value - SinkhornDivergence(minus, y, options).value) / (2 * step);
         worst = std::max(worst, std::abs(numeric - result.gradient(i, d)));
       }
     }
@@ -201,9 +200,9 @@ TEST(SinkhornTest, ExplicitUniformWeightsEqualDefaultWeights) {
   const Positionsd x = RandomCloud(50, 12), y = RandomCloud(70, 13);
   const SinkhornOptions options;
   const double implicit = SinkhornDivergence(x, y, options).value;
-  const double explicit_weights =
-      SinkhornDivergence(x, Eigen::VectorXd::Constant(50, 1.0 / 50), y,
-                         Eigen::VectorXd::Constant(70, 1.0 / 70), options).value;
+  const double explicit_weights = SinkhornDivergence(x, Eigen::VectorXd::Constant(50, 1.0 / 50), y,
+                                                     Eigen::VectorXd::Constant(70, 1.0 / 70), options)
+                                      .value;
   EXPECT_NEAR(implicit, explicit_weights, 1e-14);
 }
 
@@ -229,9 +228,9 @@ TEST(SinkhornTest, BadInputThrowsUserError) {
   options.blur = -1;
   EXPECT_THROW(SinkhornDivergence(x, x, options), UserError);
   options = SinkhornOptions{};
-  EXPECT_THROW(SinkhornDivergence(x, Eigen::VectorXd::Constant(10, 0.1), x,
-                                  Eigen::VectorXd::Constant(10, 0.2), options),
-               UserError);
+  EXPECT_THROW(
+      SinkhornDivergence(x, Eigen::VectorXd::Constant(10, 0.1), x, Eigen::VectorXd::Constant(10, 0.2), options),
+      UserError);
 }
 
 TEST(SinkhornTest, ValueAndGradientDoNotDependOnThreadCount) {

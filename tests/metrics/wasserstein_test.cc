@@ -193,7 +193,7 @@ TEST(ExactW2Test, DifferentSizesPlanHasTheUniformMarginalsAndTheReportedCost) {
   EXPECT_LT((to_y.array() - 1.0 / m).abs().maxCoeff(), 1e-15);
   EXPECT_NEAR(cost, result.w2_squared, 1e-14 * cost);
   EXPECT_NEAR(result.cost_sum, 630 * result.w2_squared, 1e-12 * result.cost_sum);  // lcm 630
-  EXPECT_LE(result.plan.size(), static_cast<size_t>(n + m - 1));  // a vertex of the polytope
+  EXPECT_LE(result.plan.size(), static_cast<size_t>(n + m - 1));                   // a vertex of the polytope
 }
 
 TEST(ExactW2Test, WhenOneSizeDividesTheOtherW2EqualsTheAssignmentToTheReplicatedCloud) {
@@ -201,7 +201,8 @@ TEST(ExactW2Test, WhenOneSizeDividesTheOtherW2EqualsTheAssignmentToTheReplicated
   // assignment between x and the replicated y is the brute-force truth.
   for (const auto& [m, copies, seed] : {std::tuple{10, 3, 51}, std::tuple{16, 8, 52}, std::tuple{57, 5, 53},
                                         std::tuple{1, 6, 54}, std::tuple{171, 8, 55}}) {
-    const Positionsd x = RandomCloud(m * copies, seed), y = RandomCloud(m, seed + 100, {0.1, 0.2, 0.05}, {0.01, 0.02, 0});
+    const Positionsd x = RandomCloud(m * copies, seed),
+                     y = RandomCloud(m, seed + 100, {0.1, 0.2, 0.05}, {0.01, 0.02, 0});
     const ExactW2Result truth = ExactW2(x, Replicate(y, copies));
     const ExactW2Result result = ExactW2(x, y);
     EXPECT_NEAR(result.w2_squared, truth.w2_squared, 1e-12 * truth.w2_squared) << m << " x " << copies;

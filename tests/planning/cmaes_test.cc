@@ -77,7 +77,7 @@ TEST(CmaesTest, ReflectionIsTheIdentityInsideAndFoldsOutsideIntoTheBox) {
   const Eigen::VectorXd lower = Eigen::VectorXd::Constant(1, -1), upper = Eigen::VectorXd::Constant(1, 2);
   const auto reflect = [&](double y) { return ReflectIntoBox(Eigen::VectorXd::Constant(1, y), lower, upper)(0); };
   EXPECT_EQ(reflect(0.5), 0.5);
-  EXPECT_DOUBLE_EQ(reflect(2.5), 1.5);   // 0.5 past the upper face
+  EXPECT_DOUBLE_EQ(reflect(2.5), 1.5);  // 0.5 past the upper face
   EXPECT_DOUBLE_EQ(reflect(-1.25), -0.75);
   EXPECT_DOUBLE_EQ(reflect(5.5), -0.5);  // past upper by 3.5: one width back, then 0.5
   for (double y = -20; y < 20; y += 0.37) {

@@ -29,7 +29,8 @@ TEST(MpmPlanningTest, CmaesThroughTheSimulatorLowersTheSinkhornToAPouredTargetTe
   const Positionsd target = mpm->FinalSand(made.Dense(known));
   const PlanningProblem problem(config, target, mpm.get());
   // The paper's start: a sinusoidal trajectory fitted by via-points.
-  const CupTrajectory sinusoid = MakeTrajectory(TrajectoryFamily::kSinusoidal, config.horizon + 1, 3, scene.scene.limits);
+  const CupTrajectory sinusoid =
+      MakeTrajectory(TrajectoryFamily::kSinusoidal, config.horizon + 1, 3, scene.scene.limits);
   const Eigen::VectorXd z0 = problem.ProjectFeasible(FitViaPoints(problem, sinusoid.poses));
   const PlanCost initial = problem.Evaluate(z0);
   ASSERT_TRUE(initial.ok);

@@ -116,7 +116,9 @@ void ExpectRecovers(const std::string& method, long long budget, double toleranc
 TEST(PlannerTest, CmaesRecoversKnownViaPointsOnASmoothSyntheticDynamics) { ExpectRecovers("cmaes", 6000, 1e-3); }
 TEST(PlannerTest, CeresOnTransportResidualsRecoversKnownViaPoints) { ExpectRecovers("ceres", 400, 1e-3); }
 TEST(PlannerTest, NloptBobyqaRecoversKnownViaPoints) { ExpectRecovers("nlopt:LN_BOBYQA", 3000, 1e-3); }
-TEST(PlannerTest, NloptCobylaWithRateConstraintsRecoversKnownViaPoints) { ExpectRecovers("nlopt:LN_COBYLA", 4000, 1e-3); }
+TEST(PlannerTest, NloptCobylaWithRateConstraintsRecoversKnownViaPoints) {
+  ExpectRecovers("nlopt:LN_COBYLA", 4000, 1e-3);
+}
 
 TEST(PlannerTest, EveryEvaluatedAndReturnedPlanIsWithinBoundsAndTheReturnedMeetsTheRateLimits) {
   std::mt19937_64 generator(3);
@@ -146,7 +148,8 @@ TEST(PlannerTest, EveryEvaluatedAndReturnedPlanIsWithinBoundsAndTheReturnedMeets
     ASSERT_EQ(dynamics.outside_.load(), 0) << "trial " << trial;
     returned += result.feasible;
     if (!result.feasible) continue;  // no feasible point among the rollouts: nothing returned
-    ASSERT_TRUE((result.z.array() >= problem.Lower().array()).all() && (result.z.array() <= problem.Upper().array()).all());
+    ASSERT_TRUE((result.z.array() >= problem.Lower().array()).all() &&
+                (result.z.array() <= problem.Upper().array()).all());
     ASSERT_TRUE(problem.MeetsRateLimits(result.z)) << "trial " << trial;
     ASSERT_LE(result.rollouts, 19);
   }

@@ -20,7 +20,8 @@ TEST(ToleranceOfTest, AStageKeyDoesNotCoverAModelWhoseNameItBegins) {
 }
 
 TEST(ToleranceOfTest, TheLongestMatchingKeyWinsAndATrailingSlashIsASegmentBoundary) {
-  const std::map<std::string, double> tolerances = {{"evaluate/", 0.2}, {"evaluate/base", 0.4}, {"evaluate/base/test", 0.01}};
+  const std::map<std::string, double> tolerances = {
+      {"evaluate/", 0.2}, {"evaluate/base", 0.4}, {"evaluate/base/test", 0.01}};
   EXPECT_DOUBLE_EQ(ToleranceOf("evaluate/base/test/final_w2", tolerances), 0.01);
   EXPECT_DOUBLE_EQ(ToleranceOf("evaluate/base/valid/final_w2", tolerances), 0.4);
   EXPECT_DOUBLE_EQ(ToleranceOf("evaluate/base2/valid/final_w2", tolerances), 0.2);

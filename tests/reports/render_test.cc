@@ -80,7 +80,9 @@ TEST(RenderTest, FrontAndTopDifferAsTheirAxesSay) {
             ProjectToPixel(two.row(1).transpose(), View::kFront, options));
   EXPECT_EQ(in_top, 2);
   EXPECT_GT((ProjectToPixel(two.row(0).transpose(), View::kTop, options) -
-             ProjectToPixel(two.row(1).transpose(), View::kTop, options)).norm(), 200);
+             ProjectToPixel(two.row(1).transpose(), View::kTop, options))
+                .norm(),
+            200);
   EXPECT_NE(front.rgb, top.rgb);
 }
 
@@ -133,7 +135,8 @@ TEST(RenderTest, AnOverlayShowsBothCloudsInTheirColoursAndSideBySideKeepsEach) {
   const Image right = Render({{&target, kTargetColor}}, View::kFront, options);
   const Image both = SideBySide(left, right);
   EXPECT_EQ(both.width, 2 * 800 + 4);
-  EXPECT_EQ(both.At(static_cast<int>(p.x()), static_cast<int>(p.y())), left.At(static_cast<int>(p.x()), static_cast<int>(p.y())));
+  EXPECT_EQ(both.At(static_cast<int>(p.x()), static_cast<int>(p.y())),
+            left.At(static_cast<int>(p.x()), static_cast<int>(p.y())));
   EXPECT_EQ(both.At(804 + static_cast<int>(t.x()), static_cast<int>(t.y())),
             right.At(static_cast<int>(t.x()), static_cast<int>(t.y())));
 }

@@ -32,8 +32,7 @@ class CliTest : public testing::TempDirTest {
   void ExpectUserError(const std::string& arguments, const std::string& expected) const {
     const Outcome outcome = Run(arguments);
     EXPECT_EQ(outcome.exit_code, 2) << arguments << "\n" << outcome.err;
-    EXPECT_NE(outcome.err.find(expected), std::string::npos)
-        << arguments << "\nstderr: " << outcome.err;
+    EXPECT_NE(outcome.err.find(expected), std::string::npos) << arguments << "\nstderr: " << outcome.err;
     EXPECT_EQ(outcome.out, "") << arguments;
   }
   std::string a_, b_;
@@ -43,8 +42,8 @@ TEST_F(CliTest, SinkhornPrintsOneJsonObjectWithTheDocumentedKeys) {
   const Outcome outcome = Run("metric sinkhorn " + a_ + " " + b_ + " --threads 1");
   ASSERT_EQ(outcome.exit_code, 0) << outcome.err;
   const auto json = nlohmann::json::parse(outcome.out);
-  for (const char* key : {"metric", "value", "n_a", "n_b", "dim", "seconds", "threads",
-                          "epsilon_steps", "blur", "scaling", "p", "debias"}) {
+  for (const char* key : {"metric", "value", "n_a", "n_b", "dim", "seconds", "threads", "epsilon_steps", "blur",
+                          "scaling", "p", "debias"}) {
     EXPECT_TRUE(json.contains(key)) << key;
   }
   EXPECT_EQ(json["metric"], "sinkhorn");
@@ -138,18 +137,22 @@ TEST_F(CliTest, BadInputsExitTwoWithAMessageNamingTheProblem) {
     out << header << std::string(72, '\0');
     return Path(name);
   };
-  ExpectUserError("metric sinkhorn " + write_header("i4.npy", "{'descr': '<i4', 'fortran_order': False, 'shape': (3, 3), }") + " " + b_,
+  ExpectUserError("metric sinkhorn " +
+                      write_header("i4.npy", "{'descr': '<i4', 'fortran_order': False, 'shape': (3, 3), }") + " " + b_,
                   "i4.npy: unsupported dtype '<i4'");
-  ExpectUserError("metric sinkhorn " + write_header("be.npy", "{'descr': '>f8', 'fortran_order': False, 'shape': (3, 3), }") + " " + b_,
+  ExpectUserError("metric sinkhorn " +
+                      write_header("be.npy", "{'descr': '>f8', 'fortran_order': False, 'shape': (3, 3), }") + " " + b_,
                   "be.npy: unsupported byte order");
-  ExpectUserError("metric sinkhorn " + write_header("f.npy", "{'descr': '<f8', 'fortran_order': True, 'shape': (3, 3), }") + " " + b_,
+  ExpectUserError("metric sinkhorn " +
+                      write_header("f.npy", "{'descr': '<f8', 'fortran_order': True, 'shape': (3, 3), }") + " " + b_,
                   "f.npy: Fortran-order array");
   std::vector<double> weights(60, 1.0);
   weights[7] = -1;
   WriteNpy(Path("negative.npy"), weights.data(), {60});
   WriteNpy(Path("short_weights.npy"), weights.data(), {59});
   ExpectUserError("metric sinkhorn " + ab + " --weights-a " + Path("negative.npy"), "negative.npy: weight 7 is -1");
-  ExpectUserError("metric chamfer " + ab + " --weights-b " + Path("short_weights.npy"), "expected weights of shape [60]");
+  ExpectUserError("metric chamfer " + ab + " --weights-b " + Path("short_weights.npy"),
+                  "expected weights of shape [60]");
   ExpectUserError("metric w2 " + ab + " --weights-b " + Path("short_weights.npy"), "exact W2 takes uniform weights");
 }
 
@@ -172,8 +175,8 @@ TEST_F(CliTest, UniformWeightFilesGiveTheUnweightedValue) {
   WriteNpy(Path("wb.npy"), twos.data(), {60});
   for (const char* metric : {"sinkhorn", "chamfer"}) {
     const Outcome plain = Run(std::string("metric ") + metric + " " + a_ + " " + b_);
-    const Outcome weighted = Run(std::string("metric ") + metric + " " + a_ + " " + b_ +
-                                 " --weights-a " + Path("wa.npy") + " --weights-b " + Path("wb.npy"));
+    const Outcome weighted = Run(std::string("metric ") + metric + " " + a_ + " " + b_ + " --weights-a " +
+                                 Path("wa.npy") + " --weights-b " + Path("wb.npy"));
     ASSERT_EQ(weighted.exit_code, 0) << weighted.err;
     EXPECT_NEAR(nlohmann::json::parse(weighted.out)["value"].get<double>(),
                 nlohmann::json::parse(plain.out)["value"].get<double>(), 1e-15)

@@ -41,8 +41,8 @@ TEST_F(ConfigTest, DefaultsAreValidAndAnEmptyFileGivesThem) {
 }
 
 TEST_F(ConfigTest, ReadsEveryField) {
-  const MetricConfig config = LoadConfig<MetricConfig>(
-      Write("sinkhorn:\n  p: 1\n  blur: 0.01\n  scaling: 0.9\n  debias: false\n"), {});
+  const MetricConfig config =
+      LoadConfig<MetricConfig>(Write("sinkhorn:\n  p: 1\n  blur: 0.01\n  scaling: 0.9\n  debias: false\n"), {});
   EXPECT_EQ(config.sinkhorn.p, 1);
   EXPECT_EQ(config.sinkhorn.blur, 0.01);
   EXPECT_EQ(config.sinkhorn.scaling, 0.9);
@@ -86,8 +86,7 @@ TEST_F(ConfigTest, SetOverridesFileValuesAndIsNamedInErrors) {
   EXPECT_EQ(config.sinkhorn.blur, 0.01);
   EXPECT_EQ(config.sinkhorn.p, 1);
   std::string message = ErrorOf("", {"sinkhorn.blur=0"});
-  EXPECT_NE(message.find("--set sinkhorn.blur=0: key 'sinkhorn.blur' must be > 0"), std::string::npos)
-      << message;
+  EXPECT_NE(message.find("--set sinkhorn.blur=0: key 'sinkhorn.blur' must be > 0"), std::string::npos) << message;
   message = ErrorOf("", {"sinkhorn.blurr=0.1"});
   EXPECT_NE(message.find("--set sinkhorn.blurr=0.1: unknown key"), std::string::npos) << message;
   EXPECT_NE(ErrorOf("", {"sinkhorn.blur"}).find("expected key=value"), std::string::npos);

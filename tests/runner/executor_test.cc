@@ -43,8 +43,8 @@ TEST_F(ExecutorTest, RunningJobsShowTheLastLineOfTheirLogWhileTheyRun) {
   const StageReport report = RunStage("work", {SlowJob("first", "a1"), SlowJob("second", "b2")}, store, options);
   const std::string err = ::testing::internal::GetCapturedStderr();
   EXPECT_EQ(report.ok, 2);
-  for (const char* line : {"running first: first step 1/3", "running first: first step 3/3",
-                           "running second: second step 2/3"}) {
+  for (const char* line :
+       {"running first: first step 1/3", "running first: first step 3/3", "running second: second step 2/3"}) {
     EXPECT_NE(err.find(line), std::string::npos) << line << "\n" << err;
   }
   // The executor's own lines and the job's are all in the stored log, in order.

@@ -34,9 +34,7 @@ const char* kTiny =
 
 class RunTest : public testing::TempDirTest {
  protected:
-  testing::Outcome Run(const std::string& arguments) const {
-    return testing::RunGrain(arguments, Path("stderr.txt"));
-  }
+  testing::Outcome Run(const std::string& arguments) const { return testing::RunGrain(arguments, Path("stderr.txt")); }
   std::string Study() const { return std::string(GRAIN_SOURCE_DIR) + "/configs/smoke.yaml"; }
 };
 
@@ -66,14 +64,15 @@ TEST_F(RunTest, ASecondRunOfTheSameStudyDoesNoWork) {
     const auto& coarse = baselines["baselines"]["mpm_coarse"]["splits"][split]["mean_sinkhorn"];
     const auto& gns = base["splits"][split]["mean_sinkhorn"];
     ASSERT_TRUE(coarse.is_number() && gns.is_number()) << split;
-    const bool said = first_report.find(std::string("better than the base GNS on the ") + split + " split") !=
-                      std::string::npos;
+    const bool said =
+        first_report.find(std::string("better than the base GNS on the ") + split + " split") != std::string::npos;
     EXPECT_EQ(said, coarse.get<double>() < gns.get<double>()) << split << ": " << coarse << " against " << gns;
   }
   const double dataset_seconds = StoredJobSeconds((fs::path(out) / "studies/smoke/dataset").string());
   EXPECT_TRUE(std::isfinite(dataset_seconds) && dataset_seconds >= 0) << dataset_seconds;
   // The dataset the study links to holds every split and the metadata.
-  for (const char* file : {"train.h5", "valid.h5", "test.h5", "targets.h5", "metadata.json", "summary.json", "job.log"}) {
+  for (const char* file :
+       {"train.h5", "valid.h5", "test.h5", "targets.h5", "metadata.json", "summary.json", "job.log"}) {
     EXPECT_TRUE(fs::exists(fs::path(out) / "studies/smoke/dataset" / file)) << file;
   }
   EXPECT_EQ(ReadSplit((fs::path(out) / "studies/smoke/dataset/train.h5").string()).size(), 6u);
@@ -167,7 +166,8 @@ TEST_F(RunTest, BadStudyFilesStopBeforeAnyWorkNamingTheKey) {
   }
   const testing::Outcome unknown_stage = Run("run " + Study() + " --out " + Path("out") + " --force report");
   EXPECT_EQ(unknown_stage.exit_code, 2);
-  EXPECT_NE(unknown_stage.err.find("valid stages: simulate, dataset, baseline, train, evaluate, plan, execute, render"), std::string::npos)
+  EXPECT_NE(unknown_stage.err.find("valid stages: simulate, dataset, baseline, train, evaluate, plan, execute, render"),
+            std::string::npos)
       << unknown_stage.err;
   // A sweep axis naming a key the model does not have.
   const testing::Outcome axis = Run("run " + Study() + " --out " + Path("out") + " --set sweep.axes.model.Kx=[1]");
@@ -217,19 +217,17 @@ TEST_F(RunTest, ASweepTrainsAndEvaluatesEachPointAndAChangedAxisRetrainsOnlyItsM
   // Planning through the base model, then the plan executed in the MPM: Table I's columns.
   EXPECT_NE(first.err.find("plan: 1 jobs, 0 already in the store, 1 ok"), std::string::npos) << first.err;
   EXPECT_NE(first.err.find("execute: 1 jobs, 0 already in the store, 1 ok"), std::string::npos) << first.err;
-  const nlohmann::json plan =
-      testing::ReadJson((fs::path(run.plans[0].plan) / "summary.json").string());
+  const nlohmann::json plan = testing::ReadJson((fs::path(run.plans[0].plan) / "summary.json").string());
   for (const char* column : {"sinkhorn_initial_state", "sinkhorn_initial_trajectory", "sinkhorn_optimal"}) {
     EXPECT_TRUE(plan[column].is_number()) << column;
   }
   EXPECT_LE(plan["J_optimal"].get<double>(), plan["J_initial"].get<double>());  // never worse than the start
-  EXPECT_EQ(plan["dense"].size(), 7u);  // frames 0..6 of the tiny horizon
-  const nlohmann::json executed =
-      testing::ReadJson((fs::path(run.plans[0].execute) / "summary.json").string());
+  EXPECT_EQ(plan["dense"].size(), 7u);                                          // frames 0..6 of the tiny horizon
+  const nlohmann::json executed = testing::ReadJson((fs::path(run.plans[0].execute) / "summary.json").string());
   EXPECT_TRUE(executed["sinkhorn_executed_optimal"].is_number());
   // One more K value: only that model is trained and evaluated.
-  const testing::Outcome second = Run("--threads 1 run " + Study() + " --out " + out + kTiny +
-                                      " --set sweep.axes.model.K=[1,2,3]");
+  const testing::Outcome second =
+      Run("--threads 1 run " + Study() + " --out " + out + kTiny + " --set sweep.axes.model.K=[1,2,3]");
   ASSERT_EQ(second.exit_code, 0) << second.err;
   EXPECT_NE(second.err.find("train: 4 jobs, 3 already in the store, 1 ok"), std::string::npos) << second.err;
   EXPECT_NE(second.err.find("evaluate: 4 jobs, 3 already in the store, 1 ok"), std::string::npos) << second.err;
@@ -252,7 +250,8 @@ TEST_F(RunTest, TheBaselinesAreScoredOncePerDatasetAsTheirDefinitionsSay) {
   const nlohmann::json at_rest = summary["baselines"]["at_rest"]["splits"]["test"]["per_trajectory"][0];
   ASSERT_EQ(at_rest["sinkhorn"].size(), test[0].position.size() - C - 1);
   for (size_t k = 0; k < at_rest["sinkhorn"].size(); ++k) {
-    EXPECT_NEAR(at_rest["sinkhorn"][k].get<double>(), SinkhornDivergence(sand(C + 1 + k), sand(C), {}).value, 1e-12) << k;
+    EXPECT_NEAR(at_rest["sinkhorn"][k].get<double>(), SinkhornDivergence(sand(C + 1 + k), sand(C), {}).value, 1e-12)
+        << k;
   }
   EXPECT_TRUE(at_rest["mse_at"].contains("1"));
   // mpm_coarse: its own, coarser sampling (an eighth of the particles at twice the grid
@@ -267,8 +266,8 @@ TEST_F(RunTest, TheBaselinesAreScoredOncePerDatasetAsTheirDefinitionsSay) {
   EXPECT_TRUE(coarse_test["mse"].empty());
   EXPECT_GT(coarse_test["final_w2"].get<double>(), 0);
   // A sweep axis changes no baseline: the stored one is reused.
-  const testing::Outcome second = Run("--threads 1 run " + Study() + " --out " + out + kTiny +
-                                      " --set sweep.axes.model.K=[1,2,3]");
+  const testing::Outcome second =
+      Run("--threads 1 run " + Study() + " --out " + out + kTiny + " --set sweep.axes.model.K=[1,2,3]");
   ASSERT_EQ(second.exit_code, 0) << second.err;
   EXPECT_NE(second.err.find("baseline: 1 jobs, 1 already in the store, 0 ok"), std::string::npos) << second.err;
 }
@@ -282,7 +281,8 @@ TEST_F(RunTest, ATrainJobLogsStepLossRateSpeedAndEta) {
   const std::string text((std::istreambuf_iterator<char>(log)), {});
   const std::regex line(R"(step (\d+)/20 loss [0-9.e+-]+ lr [0-9.e+-]+ [0-9.]+ steps/s ETA \d+ s)");
   std::vector<int> steps;
-  for (std::sregex_iterator it(text.begin(), text.end(), line), end; it != end; ++it) steps.push_back(std::stoi((*it)[1]));
+  for (std::sregex_iterator it(text.begin(), text.end(), line), end; it != end; ++it)
+    steps.push_back(std::stoi((*it)[1]));
   EXPECT_EQ(steps, (std::vector<int>{5, 10, 15, 20})) << text;
   EXPECT_LT(text.find("start train"), text.find("step 5/20"));
   EXPECT_LT(text.find("step 20/20"), text.find("end status ok"));
@@ -291,10 +291,11 @@ TEST_F(RunTest, ATrainJobLogsStepLossRateSpeedAndEta) {
 TEST_F(RunTest, AModelWhoseTrainingDivergesIsRecordedFailedAndTheSweepGoesOn) {
   const std::string out = Path("out");
   // Adam's steps are about the learning rate in size: 1e30 overflows the weights at once.
-  const testing::Outcome outcome = Run("--threads 1 run " + Study() + " --out " + out + kTiny +
-                                       " --set sweep.axes.train.learning_rate=[1e30]");
+  const testing::Outcome outcome =
+      Run("--threads 1 run " + Study() + " --out " + out + kTiny + " --set sweep.axes.train.learning_rate=[1e30]");
   EXPECT_EQ(outcome.exit_code, 0) << outcome.err;
-  EXPECT_NE(outcome.err.find("train: 4 jobs, 0 already in the store, 3 ok, 1 failed"), std::string::npos) << outcome.err;
+  EXPECT_NE(outcome.err.find("train: 4 jobs, 0 already in the store, 3 ok, 1 failed"), std::string::npos)
+      << outcome.err;
   EXPECT_NE(outcome.err.find("evaluate: 4 jobs, 0 already in the store, 3 ok, 1 failed"), std::string::npos)
       << outcome.err;
   const StudyRecord run = ReadStudyRecord((fs::path(out) / "studies/smoke").string());
@@ -310,30 +311,33 @@ TEST_F(RunTest, TrainRolloutAndEvaluateRunByHandAndRejectBadInputs) {
   const std::string dataset = (fs::path(out) / "studies/smoke/dataset").string();
   const std::string model = Path("model");
   std::ofstream(Path("point.yaml")) << "model: {K: 1, C: 2, latent: 8, hidden: 8}\ntrain: {steps: 10}\n";
-  const testing::Outcome train = Run("--threads 1 train " + dataset + " --config " + Path("point.yaml") + " --out " + model);
+  const testing::Outcome train =
+      Run("--threads 1 train " + dataset + " --config " + Path("point.yaml") + " --out " + model);
   ASSERT_EQ(train.exit_code, 0) << train.err;
   const std::string checkpoint = model + "/model.safetensors";
   EXPECT_TRUE(fs::exists(checkpoint));
-  const testing::Outcome rollout = Run("rollout " + checkpoint + " " + dataset + " --split valid --out " + Path("r.h5"));
+  const testing::Outcome rollout =
+      Run("rollout " + checkpoint + " " + dataset + " --split valid --out " + Path("r.h5"));
   ASSERT_EQ(rollout.exit_code, 0) << rollout.err;
   const std::vector<Trajectory> rolled = ReadSplit(Path("r.h5"));
   ASSERT_EQ(rolled.size(), 1u);
   EXPECT_EQ(rolled[0].position.size(), 10u);
-  const testing::Outcome evaluate = Run("evaluate " + checkpoint + " " + dataset + " --config " + Path("point.yaml") +
-                                        " --out " + Path("eval"));
+  const testing::Outcome evaluate =
+      Run("evaluate " + checkpoint + " " + dataset + " --config " + Path("point.yaml") + " --out " + Path("eval"));
   ASSERT_EQ(evaluate.exit_code, 0) << evaluate.err;
   EXPECT_EQ(testing::ReadJson(Path("eval/summary.json"))["splits"]["test"]["trajectories"], 1);
 
   // A dataset folder without its metadata.
   fs::create_directories(Path("bare"));
   fs::copy_file(fs::path(dataset) / "train.h5", Path("bare/train.h5"));
-  const testing::Outcome bare = Run("train " + Path("bare") + " --config " + Path("point.yaml") + " --out " + Path("m2"));
+  const testing::Outcome bare =
+      Run("train " + Path("bare") + " --config " + Path("point.yaml") + " --out " + Path("m2"));
   EXPECT_EQ(bare.exit_code, 2);
   EXPECT_NE(bare.err.find("it has no metadata.json"), std::string::npos) << bare.err;
   // A checkpoint of another model config.
   std::ofstream(Path("other.yaml")) << "model: {K: 4, C: 2, latent: 8, hidden: 8}\n";
-  const testing::Outcome other = Run("evaluate " + checkpoint + " " + dataset + " --config " + Path("other.yaml") +
-                                     " --out " + Path("eval2"));
+  const testing::Outcome other =
+      Run("evaluate " + checkpoint + " " + dataset + " --config " + Path("other.yaml") + " --out " + Path("eval2"));
   EXPECT_EQ(other.exit_code, 2);
   EXPECT_NE(other.err.find("model.K is 1 in the checkpoint but 4 in the config"), std::string::npos) << other.err;
   EXPECT_FALSE(fs::exists(Path("eval2")));
@@ -372,10 +376,11 @@ TEST_F(RunTest, PlanByHandRejectsABadTargetPlannerOrBudgetWithExit2) {
 
 // The report in headless Chromium: the DOM after its scripts ran.
 std::string ReportDom(const std::string& report, const std::string& profile) {
-  const std::string command = "chromium --headless --no-sandbox --disable-gpu --no-first-run "
-                              "--disable-background-networking --disable-component-update --disable-sync "
-                              "--user-data-dir=" + profile + " --virtual-time-budget=15000 --dump-dom file://" + report +
-                              " 2>/dev/null";
+  const std::string command =
+      "chromium --headless --no-sandbox --disable-gpu --no-first-run "
+      "--disable-background-networking --disable-component-update --disable-sync "
+      "--user-data-dir=" +
+      profile + " --virtual-time-budget=15000 --dump-dom file://" + report + " 2>/dev/null";
   FILE* pipe = popen(command.c_str(), "r");
   if (pipe == nullptr) return "";
   std::string dom;
@@ -428,8 +433,8 @@ TEST_F(RunTest, TheReportRendersEveryChartAndImageInHeadlessChromiumWithoutError
 
 TEST_F(RunTest, AStudyWithAFailedJobStillGetsAReportThatListsTheFailure) {
   const std::string out = Path("out");
-  const testing::Outcome run = Run("--threads 1 run " + Study() + " --out " + out + kTiny +
-                                   " --set sweep.axes.train.learning_rate=[1e30]");
+  const testing::Outcome run =
+      Run("--threads 1 run " + Study() + " --out " + out + kTiny + " --set sweep.axes.train.learning_rate=[1e30]");
   ASSERT_EQ(run.exit_code, 0) << run.err;
   std::ifstream in(fs::path(out) / "studies/smoke/report.html");
   const std::string html((std::istreambuf_iterator<char>(in)), {});
@@ -469,7 +474,8 @@ TEST_F(RunTest, CompareFindsNoChangeBetweenIdenticalStudiesAndNamesAMetricThatGo
   // A bad tolerance file is an input error.
   std::ofstream(Path("bad.yaml")) << "default: lots\n";
   EXPECT_EQ(Run("compare " + study.string() + " " + worse.string() + " --tolerance " + Path("bad.yaml") + " --out " +
-                Path("c4")).exit_code,
+                Path("c4"))
+                .exit_code,
             2);
 }
 

@@ -55,9 +55,9 @@ sweep:
 )");
   // 3 x 2 combinations; K=2,loss=granular is the base.
   ASSERT_EQ(sweep.points.size(), 6u);
-  EXPECT_EQ(Names(sweep), (std::vector<std::string>{"base", "K=1,loss=granular", "K=3,loss=granular",
-                                                    "K=1,loss=granular_rigid", "K=2,loss=granular_rigid",
-                                                    "K=3,loss=granular_rigid"}));
+  EXPECT_EQ(Names(sweep),
+            (std::vector<std::string>{"base", "K=1,loss=granular", "K=3,loss=granular", "K=1,loss=granular_rigid",
+                                      "K=2,loss=granular_rigid", "K=3,loss=granular_rigid"}));
 }
 
 TEST(SweepTest, NoSweepIsOnePointOfDefaults) {

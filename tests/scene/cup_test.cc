@@ -120,7 +120,8 @@ TEST(CupTest, ClosedFormNormalMatchesTheDistanceGradientAndPosedMatchesPose) {
   EXPECT_LT((posed.ToWorld(local) - cup.ToWorld(pose, local)).norm(), 1e-15);
   EXPECT_LT((posed.ToLocal(cup.ToWorld(pose, local)) - local).norm(), 1e-15);
   const CupPose rate{0.6, 0.3};
-  EXPECT_LT((posed.Velocity(rate, posed.ToWorld(local)) - cup.Velocity(pose, rate, posed.ToWorld(local))).norm(), 1e-15);
+  EXPECT_LT((posed.Velocity(rate, posed.ToWorld(local)) - cup.Velocity(pose, rate, posed.ToWorld(local))).norm(),
+            1e-15);
 }
 
 }  // namespace

@@ -26,8 +26,7 @@ TEST(TrajectoryTest, EveryFamilyRespectsBoundsAndRateLimitsFor1000Seeds) {
         const CupPose& previous = trajectory.poses[t - 1];
         ASSERT_LE(std::abs(pose.rotation - previous.rotation), limits.max_rotation_rate * (1 + 1e-12))
             << name << " seed " << seed << " frame " << t;
-        ASSERT_LE(std::abs(pose.translation - previous.translation),
-                  limits.max_translation_rate * (1 + 1e-12))
+        ASSERT_LE(std::abs(pose.translation - previous.translation), limits.max_translation_rate * (1 + 1e-12))
             << name << " seed " << seed << " frame " << t;
       }
     }
@@ -36,9 +35,9 @@ TEST(TrajectoryTest, EveryFamilyRespectsBoundsAndRateLimitsFor1000Seeds) {
 
 TEST(TrajectoryTest, SameSeedSameTrajectoryOtherSeedAnother) {
   const PoseLimits limits;
-  for (TrajectoryFamily family : {TrajectoryFamily::kCosineHold, TrajectoryFamily::kSinusoidal,
-                                  TrajectoryFamily::kLinearTilt, TrajectoryFamily::kLinearNoiseThirds,
-                                  TrajectoryFamily::kNoiseOnly}) {
+  for (TrajectoryFamily family :
+       {TrajectoryFamily::kCosineHold, TrajectoryFamily::kSinusoidal, TrajectoryFamily::kLinearTilt,
+        TrajectoryFamily::kLinearNoiseThirds, TrajectoryFamily::kNoiseOnly}) {
     const auto a = MakeTrajectory(family, 300, 7, limits), b = MakeTrajectory(family, 300, 7, limits);
     const auto c = MakeTrajectory(family, 300, 8, limits);
     double same = 0, different = 0;

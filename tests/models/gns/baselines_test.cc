@@ -17,7 +17,8 @@ Eigen::Vector3d MoveWithCup(const CupConfig& cup, double rotation, double transl
   const Eigen::Vector3d pivot(cup.start_x, cup.start_y, cup.start_z + cup.pivot_height);
   const double c = std::cos(rotation), s = std::sin(rotation);
   const Eigen::Vector3d r = p - pivot;
-  return pivot + Eigen::Vector3d(r.x(), c * r.y() - s * r.z(), s * r.y() + c * r.z()) + Eigen::Vector3d(0, translation, 0);
+  return pivot + Eigen::Vector3d(r.x(), c * r.y() - s * r.z(), s * r.y() + c * r.z()) +
+         Eigen::Vector3d(0, translation, 0);
 }
 
 // Sand glued inside a cup that tilts and slides, and three cup particles.
@@ -26,14 +27,16 @@ Trajectory GluedSand(const CupConfig& config, int frames) {
   std::uniform_real_distribution<double> jitter(-0.01, 0.01);
   const Eigen::Vector3d centre(config.start_x, config.start_y, config.start_z + 0.03);
   std::vector<Eigen::Vector3d> rest;
-  for (int i = 0; i < 40; ++i) rest.push_back(centre + Eigen::Vector3d(jitter(generator), jitter(generator), jitter(generator)));
+  for (int i = 0; i < 40; ++i)
+    rest.push_back(centre + Eigen::Vector3d(jitter(generator), jitter(generator), jitter(generator)));
   Trajectory truth;
   truth.particle_type.assign(40, 0);
   for (int k = 0; k < 3; ++k) truth.particle_type.push_back(1);
   for (int t = 0; t < frames; ++t) {
     const double rotation = 1.2 * std::sin(0.05 * t), translation = 0.02 * std::sin(0.03 * t);
     Positionsf p(43, 3);
-    for (int i = 0; i < 40; ++i) p.row(i) = MoveWithCup(config, rotation, translation, rest[i]).cast<float>().transpose();
+    for (int i = 0; i < 40; ++i)
+      p.row(i) = MoveWithCup(config, rotation, translation, rest[i]).cast<float>().transpose();
     for (int k = 0; k < 3; ++k) p.row(40 + k) = Eigen::RowVector3f(0.05f, 0.1f + 0.01f * k, 0.2f);
     truth.position.push_back(p);
     truth.cup_pose.push_back({static_cast<float>(rotation), static_cast<float>(translation)});

@@ -19,7 +19,7 @@ TEST(FeaturesTest, ThreeParticleSceneGivesTheHandComputedFeatures) {
   for (int k = 0; k < 3; ++k) {
     history[k].row(0) = Eigen::RowVector3f(0.005f, 0.1f, 0.05f) + k * v0;  // near the x = 0 wall
     history[k].row(1) = Eigen::RowVector3f(0.012f, 0.1f, 0.05f) + k * v0;
-    history[k].row(2) = Eigen::RowVector3f(0.05f, 0.19f, 0.1f);              // the cup, at rest so far
+    history[k].row(2) = Eigen::RowVector3f(0.05f, 0.19f, 0.1f);  // the cup, at rest so far
   }
   Positionsf next = history.back();
   next.row(2) += Eigen::RowVector3f(0, 0.003f, 0);  // the cup moves 3 mm in y over the next step
@@ -77,15 +77,16 @@ TEST(FeaturesTest, ABoundaryRangeScalesTheBoundaryDistancesOnly) {
   const std::vector<int> type = {0, 0};
   const Graph graph = BuildRadiusGraph(history.back(), GraphOptions{});
   const Features f = BuildFeatures(history, history.back(), type, graph, spec);
-  const int column = 3;  // after one velocity
-  EXPECT_NEAR(f.node(0, column + 2), 0.03f / 0.05f, 1e-6);   // z - 0, over the range
-  EXPECT_NEAR(f.node(0, column + 0), 1.0f, 1e-6);            // x: 0.05 / 0.05
-  EXPECT_NEAR(f.node(0, column + 4), 1.0f, 1e-6);            // 0.2 - y = 0.1: clipped
-  spec.boundary_range = 0;                                    // R: the floor is out of sight
+  const int column = 3;                                     // after one velocity
+  EXPECT_NEAR(f.node(0, column + 2), 0.03f / 0.05f, 1e-6);  // z - 0, over the range
+  EXPECT_NEAR(f.node(0, column + 0), 1.0f, 1e-6);           // x: 0.05 / 0.05
+  EXPECT_NEAR(f.node(0, column + 4), 1.0f, 1e-6);           // 0.2 - y = 0.1: clipped
+  spec.boundary_range = 0;                                  // R: the floor is out of sight
   EXPECT_EQ(BuildFeatures(history, history.back(), type, graph, spec).node(0, column + 2), 1.0f);
   // The edge 1 -> 0 is 0.01 m along y: / R, whatever the boundary range.
   for (size_t e = 0; e < graph.edges(); ++e) {
-    if (graph.senders[e] == 1 && graph.receivers[e] == 0) EXPECT_NEAR(f.edge(static_cast<Eigen::Index>(e), 1), 0.01f / 0.015f, 1e-5);
+    if (graph.senders[e] == 1 && graph.receivers[e] == 0)
+      EXPECT_NEAR(f.edge(static_cast<Eigen::Index>(e), 1), 0.01f / 0.015f, 1e-5);
   }
 }
 

@@ -68,7 +68,7 @@ TEST(GraphTest, WithoutACapTheGraphIsSymmetric) {
 
 TEST(GraphTest, ThreeParticlesByHand) {
   Positionsf p(3, 3);
-  p << 0, 0, 0,  0.01f, 0, 0,  0.03f, 0, 0;  // 0-1 within R = 0.015, 2 alone
+  p << 0, 0, 0, 0.01f, 0, 0, 0.03f, 0, 0;  // 0-1 within R = 0.015, 2 alone
   const Graph graph = BuildRadiusGraph(p, GraphOptions{});
   const std::vector<int> senders = {0, 1, 1, 0, 2}, receivers = {0, 0, 1, 1, 2};
   EXPECT_EQ(graph.senders, senders);

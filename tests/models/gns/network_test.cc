@@ -24,7 +24,8 @@ struct Problem {
 
 double Loss(const NetworkParameters<double>& network, const Problem& problem) {
   NetworkTape<double> tape;
-  return (NetworkForward(network, problem.graph, problem.nodes, problem.edges, &tape).array() * problem.weights.array()).sum();
+  return (NetworkForward(network, problem.graph, problem.nodes, problem.edges, &tape).array() * problem.weights.array())
+      .sum();
 }
 
 // Largest relative difference between central differences and `analytic` over every
@@ -46,8 +47,8 @@ double WorstError(NetworkParameters<double>* network, Block* block, const Block&
   return worst;
 }
 
-double WorstErrorOfMlp(NetworkParameters<double>* network, MlpParameters<double>* mlp, const MlpParameters<double>& grad,
-                       const Problem& problem) {
+double WorstErrorOfMlp(NetworkParameters<double>* network, MlpParameters<double>* mlp,
+                       const MlpParameters<double>& grad, const Problem& problem) {
   double worst = 0;
   for (size_t layer = 0; layer < mlp->weight.size(); ++layer) {
     worst = std::max(worst, WorstError(network, &mlp->weight[layer], grad.weight[layer], problem));
@@ -81,8 +82,10 @@ TEST(NetworkTest, EveryBlockOfTheFullNetworkMatchesFiniteDifferences) {
   EXPECT_LT(WorstErrorOfMlp(&network, &network.node_encoder, grad.node_encoder, problem), 1e-6) << "node encoder";
   EXPECT_LT(WorstErrorOfMlp(&network, &network.edge_encoder, grad.edge_encoder, problem), 1e-6) << "edge encoder";
   for (int k = 0; k < shape.K; ++k) {
-    EXPECT_LT(WorstErrorOfMlp(&network, &network.edge_update[k], grad.edge_update[k], problem), 1e-6) << "edge block " << k;
-    EXPECT_LT(WorstErrorOfMlp(&network, &network.node_update[k], grad.node_update[k], problem), 1e-6) << "node block " << k;
+    EXPECT_LT(WorstErrorOfMlp(&network, &network.edge_update[k], grad.edge_update[k], problem), 1e-6)
+        << "edge block " << k;
+    EXPECT_LT(WorstErrorOfMlp(&network, &network.node_update[k], grad.node_update[k], problem), 1e-6)
+        << "node block " << k;
   }
   EXPECT_LT(WorstErrorOfMlp(&network, &network.decoder, grad.decoder, problem), 1e-6) << "decoder";
 }
@@ -134,7 +137,8 @@ TEST(NetworkTest, TheFullMaskedL1LossMatchesFiniteDifferencesForEveryBlock) {
   };
   check_mlp(&network.node_encoder, grad.node_encoder);
   check_mlp(&network.edge_encoder, grad.edge_encoder);
-  for (int k = 0; k < shape.K; ++k) check_mlp(&network.edge_update[k], grad.edge_update[k]), check_mlp(&network.node_update[k], grad.node_update[k]);
+  for (int k = 0; k < shape.K; ++k)
+    check_mlp(&network.edge_update[k], grad.edge_update[k]), check_mlp(&network.node_update[k], grad.node_update[k]);
   check_mlp(&network.decoder, grad.decoder);
   EXPECT_LT(worst, 1e-6);
 }
@@ -214,7 +218,9 @@ TEST(NetworkTest, TwoThreadsGiveTheSameForwardAsOneAndTheSameGradientToRounding)
     NetworkBackward(network, graph, tape, d_out, &grad[threads - 1]);
   }
   SetThreadCount(1);
-  const auto relative = [](const MatrixRows<float>& a, const MatrixRows<float>& b) { return (a - b).norm() / b.norm(); };
+  const auto relative = [](const MatrixRows<float>& a, const MatrixRows<float>& b) {
+    return (a - b).norm() / b.norm();
+  };
   EXPECT_LT(relative(grad[1].edge_update[0].weight[0], grad[0].edge_update[0].weight[0]), 1e-5);
   EXPECT_LT(relative(grad[1].node_update[1].weight[0], grad[0].node_update[1].weight[0]), 1e-5);
   EXPECT_LT(relative(grad[1].edge_encoder.weight[1], grad[0].edge_encoder.weight[1]), 1e-5);
@@ -226,7 +232,7 @@ TEST(NetworkTest, DefaultShapeTakesThePapersNodeInputOf25) {
   const NetworkParameters<float> network = MakeNetwork(NetworkShape{}, &generator);
   EXPECT_EQ(network.node_encoder.weight.front().cols(), 25);
   EXPECT_EQ(network.edge_update.size(), 10u);
-  EXPECT_EQ(network.decoder.norm_scale.size(), 0);  // no LayerNorm on the decoder
+  EXPECT_EQ(network.decoder.norm_scale.size(), 0);                   // no LayerNorm on the decoder
   EXPECT_EQ(network.edge_update[0].weight.front().cols(), 3 * 128);  // [edge, receiver, sender]
 }
 

@@ -67,12 +67,15 @@ TEST(OptimizerTest, TheWeightAverageIsTheBiasCorrectedExponentialMeanOfEveryBloc
   // The closed form, weight by weight, on the first and the last block.
   const auto expected = [&](const auto& pick) {
     double sum = 0, norm = 0;
-    for (int s = 0; s < 4; ++s) sum += (1 - d) * std::pow(d, 3 - s) * pick(steps[s]), norm += (1 - d) * std::pow(d, 3 - s);
+    for (int s = 0; s < 4; ++s)
+      sum += (1 - d) * std::pow(d, 3 - s) * pick(steps[s]), norm += (1 - d) * std::pow(d, 3 - s);
     return sum / norm;
   };
-  EXPECT_NEAR(a.node_encoder.weight[0](1, 2), expected([](const auto& w) { return w.node_encoder.weight[0](1, 2); }), 1e-6);
+  EXPECT_NEAR(a.node_encoder.weight[0](1, 2), expected([](const auto& w) { return w.node_encoder.weight[0](1, 2); }),
+              1e-6);
   EXPECT_NEAR(a.node_update[1].bias[0](0), expected([](const auto& w) { return w.node_update[1].bias[0](0); }), 1e-6);
-  EXPECT_NEAR(a.decoder.weight.back()(0, 0), expected([](const auto& w) { return w.decoder.weight.back()(0, 0); }), 1e-6);
+  EXPECT_NEAR(a.decoder.weight.back()(0, 0), expected([](const auto& w) { return w.decoder.weight.back()(0, 0); }),
+              1e-6);
   // One update returns the weights themselves (the bias correction), and a constant stays.
   WeightAverage once(steps[2], 0.999);
   once.Update(steps[2]);

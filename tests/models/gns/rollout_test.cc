@@ -27,7 +27,8 @@ std::vector<Positionsf> Frames(int count, std::vector<int>* type) {
   std::vector<Positionsf> frames;
   for (int t = 0; t < count; ++t) {
     Positionsf p(sand + cup, 3);
-    for (int i = 0; i < sand; ++i) p.row(i) = Eigen::RowVector3f(0.04f + 0.004f * (i % 5), 0.1f + 0.004f * (i / 5 % 4), 0.05f + 0.004f * (i / 20));
+    for (int i = 0; i < sand; ++i)
+      p.row(i) = Eigen::RowVector3f(0.04f + 0.004f * (i % 5), 0.1f + 0.004f * (i / 5 % 4), 0.05f + 0.004f * (i / 20));
     for (int i = 0; i < cup; ++i) p.row(sand + i) = Eigen::RowVector3f(0.05f, 0.08f + 0.001f * t, 0.04f + 0.004f * i);
     frames.push_back(p);
   }

@@ -22,7 +22,7 @@ TEST(SampleTest, TheLastVelocityNoiseHasTheRequestedStdAndPositionsItsIntegral) 
   long long count = 0;
   for (int repeat = 0; repeat < 5; ++repeat) {
     const TrainingSample sample = MakeTrainingSample(frames, type, 5, C, sigma, &generator);
-    EXPECT_EQ(sample.history.front().cwiseAbs().maxCoeff(), 0.0f);  // the oldest frame is exact
+    EXPECT_EQ(sample.history.front().cwiseAbs().maxCoeff(), 0.0f);        // the oldest frame is exact
     EXPECT_EQ(sample.history.back().row(0).cwiseAbs().maxCoeff(), 0.0f);  // rigid: exact
     for (Eigen::Index i = 1; i < n; ++i) {
       velocity_squares += (sample.history[C].row(i) - sample.history[C - 1].row(i)).cast<double>().squaredNorm();

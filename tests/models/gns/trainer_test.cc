@@ -21,7 +21,8 @@ std::vector<Trajectory> FallingSand() {
     for (int t = 0; t < 20; ++t) {
       Positionsf p(sand + cup, 3);
       for (int i = 0; i < sand; ++i) {
-        p.row(i) = Eigen::RowVector3f(0.03f + 0.005f * (i % 4) + 0.01f * k, 0.1f + 0.005f * (i / 4), 0.15f - 0.5e-4f * t * t);
+        p.row(i) =
+            Eigen::RowVector3f(0.03f + 0.005f * (i % 4) + 0.01f * k, 0.1f + 0.005f * (i / 4), 0.15f - 0.5e-4f * t * t);
       }
       for (int i = 0; i < cup; ++i) p.row(sand + i) = Eigen::RowVector3f(0.05f, 0.08f, 0.1f + 0.005f * i);
       trajectory.position.push_back(p);
@@ -143,9 +144,9 @@ TEST(TrainerTest, KeepingTheBestValidationReturnsTheWeightsOfItsLowestRecord) {
   const TrainResult result = Train(&model, data, data, options);
   ASSERT_EQ(result.status, "ok") << result.reason;
   ASSERT_EQ(result.validation.size(), 6u);
-  const auto best = std::min_element(result.validation.begin(), result.validation.end(), [](const auto& a, const auto& b) {
-    return a.rollout_mean_sinkhorn < b.rollout_mean_sinkhorn;
-  });
+  const auto best =
+      std::min_element(result.validation.begin(), result.validation.end(),
+                       [](const auto& a, const auto& b) { return a.rollout_mean_sinkhorn < b.rollout_mean_sinkhorn; });
   EXPECT_EQ(result.kept_epoch, best->epoch);
   // The returned model scores what its record says, recomputed from scratch.
   EXPECT_NEAR(ValidationScore(model, data, 2), best->rollout_mean_sinkhorn, 1e-12 + 1e-9 * best->rollout_mean_sinkhorn);

@@ -69,7 +69,8 @@ TEST(MaterialTest, ReturnMappingEndsOnOrInsideTheConeAndExpansionAtTheTip) {
   std::mt19937_64 generator(2);
   std::uniform_real_distribution<double> stretch(0.9, 1.05);
   for (int trial = 0; trial < 300; ++trial) {
-    Eigen::Matrix3d F = Rotation(generator) * Eigen::Vector3d(stretch(generator), stretch(generator), stretch(generator)).asDiagonal() *
+    Eigen::Matrix3d F = Rotation(generator) *
+                        Eigen::Vector3d(stretch(generator), stretch(generator), stretch(generator)).asDiagonal() *
                         Rotation(generator).transpose();
     double gain = 0;
     Eigen::Matrix3d U, V = Eigen::Matrix3d::Identity();
@@ -83,8 +84,9 @@ TEST(MaterialTest, ReturnMappingEndsOnOrInsideTheConeAndExpansionAtTheTip) {
       EXPECT_LT(eps.norm(), 1e-12);  // expansion: stress free
     } else {
       // Yield function of Klar et al.: |dev| + (3 lambda + 2 mu)/(2 mu) tr alpha <= 0.
-      EXPECT_LE(deviatoric.norm() + (3 * material.lambda + 2 * material.mu) / (2 * material.mu) * trace * material.alpha,
-                1e-12);
+      EXPECT_LE(
+          deviatoric.norm() + (3 * material.lambda + 2 * material.mu) / (2 * material.mu) * trace * material.alpha,
+          1e-12);
     }
     // The volume the projection took away is what the correction holds.
     EXPECT_NEAR(gain, volume_before - std::log(F.determinant()), 1e-12);

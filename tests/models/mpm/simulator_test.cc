@@ -37,7 +37,8 @@ TEST(MpmTest, FreeFallFollowsHalfGTSquaredAndMomentumGrowsByMassTimesGT) {
   const MpmConfig config = CoarseConfig();
   const MpmSimulator simulator(config, scene);
   const double spacing = config.dx / 2;
-  MpmState state = simulator.MakeState(Block({0.03, 0.08, 0.25}, {0.07, 0.12, 0.29}, spacing), spacing * spacing * spacing);
+  MpmState state =
+      simulator.MakeState(Block({0.03, 0.08, 0.25}, {0.07, 0.12, 0.29}, spacing), spacing * spacing * spacing);
   const double z0 = state.x.col(2).mean();
   const double mass = state.particle_mass * state.x.rows();
   MpmTimings timings;
@@ -76,7 +77,8 @@ TEST(MpmTest, UprightCupHeldStillForTwoSecondsKeepsEverySandParticle) {
   }
   EXPECT_EQ(inside, run.particles);
   // At rest: the sand has settled, no particle still moving fast.
-  const double settled = (run.sand.back() - run.sand[run.sand.size() - 2]).rowwise().norm().maxCoeff() * config.frame_rate;
+  const double settled =
+      (run.sand.back() - run.sand[run.sand.size() - 2]).rowwise().norm().maxCoeff() * config.frame_rate;
   EXPECT_LT(settled, 0.05);
 }
 
@@ -132,7 +134,8 @@ double ReposeAngle(double friction_angle) {
     const std::string failure = simulator.Substep({}, {}, &state, &timings);
     if (!failure.empty()) ADD_FAILURE() << failure;
   }
-  const Eigen::VectorXd r = ((state.x.col(0).array() - 0.15).square() + (state.x.col(1).array() - 0.15).square()).sqrt();
+  const Eigen::VectorXd r =
+      ((state.x.col(0).array() - 0.15).square() + (state.x.col(1).array() - 0.15).square()).sqrt();
   const double extent = r.maxCoeff();
   constexpr int kBins = 40;
   std::vector<double> top(kBins, 0);
