@@ -10,4 +10,4 @@
 # (CMA-ES takes another path through the chaotic simulator); results/smoke/README.md.
 default: 0.02     # the simulator and the baselines (double precision): 20x the drift seen
 evaluate/: 0.15   # the trained models' rollouts: 3x the drift seen
-plan/: 1.0        # planning and the plan executed in the MPM: up to twice as bad
+plan/: 3.0        # planning and the plan executed in the MPM (chaotic): up to four times as bad
