@@ -47,7 +47,7 @@ void BM_MpmPopulation(benchmark::State& state) {
   std::vector<PlanCost> costs(20);
   for (auto _ : state) {
 #pragma omp parallel for schedule(dynamic)
-    for (int k = 0; k < 20; ++k) costs[k] = problem.Evaluate(problem.ProjectFeasible(search.candidates()[k]));
+    for (int k = 0; k < 20; ++k) costs[k] = problem.Evaluate(problem.RepairRateLimits(search.candidates()[k]));
     benchmark::DoNotOptimize(costs.data());
   }
   SetThreadCount(1);

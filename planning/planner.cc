@@ -1,6 +1,7 @@
 #include "planning/planner.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -178,14 +179,13 @@ class TransportResiduals : public ceres::CostFunction {
     for (Eigen::Index i = 0; i < sand.rows(); ++i) {
       for (int d = 0; d < 3; ++d) r(row++) = scale * (sand(i, d) - targets(i, d));
     }
-    const std::vector<CupPose> poses = problem_.Dense(z);
     const double smooth = std::sqrt(2 * c.beta);
-    for (size_t t = 2; t < poses.size(); ++t) {
-      r(row++) = smooth * (poses[t].rotation - 2 * poses[t - 1].rotation + poses[t - 2].rotation);
-      r(row++) = smooth * (poses[t].translation - 2 * poses[t - 1].translation + poses[t - 2].translation);
+    for (const CupPose& d : PlanningProblem::SecondDifferences(problem_.Dense(z))) {
+      r(row++) = smooth * d.rotation;
+      r(row++) = smooth * d.translation;
     }
     const double rate = std::sqrt(2 * c.rate_penalty);
-    const double limits[2] = {c.max_rotation_step / c.rotation_scale, c.max_translation_step / c.translation_scale};
+    const std::array<double, 2> limits = problem_.ScaledRateLimits();
     for (int channel = 0; channel < 2; ++channel) {
       double previous = 0;
       for (int k = 0; k < c.via_points; ++k) {
@@ -272,7 +272,7 @@ void PlanWithCmaes(Search& s) {
     costs.assign(zs.size(), PlanCost{});
     rolled.assign(zs.begin(), zs.end());
     if (repair) {
-      for (auto& z : rolled) z = s.problem.ProjectFeasible(z);
+      for (auto& z : rolled) z = s.problem.RepairRateLimits(z);
     }
 #pragma omp parallel for schedule(dynamic)
     for (size_t k = 0; k < zs.size(); ++k) costs[k] = s.problem.Evaluate(rolled[k]);
@@ -320,7 +320,7 @@ void PlanWithCeres(Search& s) {
   ceres::Solver::Summary summary;
   ceres::Solve(options, &ceres_problem, &summary);
   s.result.stop = ceres::TerminationTypeToString(summary.termination_type);
-  const Eigen::VectorXd feasible = s.problem.ProjectFeasible(z);
+  const Eigen::VectorXd feasible = s.problem.RepairRateLimits(z);
   s.Consider(feasible, s.problem.Evaluate(feasible));
   ++s.result.rollouts;
 }
@@ -338,7 +338,7 @@ double NloptObjective(const std::vector<double>& x, std::vector<double>&, void* 
   const bool constrained = TakesConstraints(s.config.method.substr(6));
   const Eigen::VectorXd asked = Eigen::Map<const Eigen::VectorXd>(x.data(), static_cast<Eigen::Index>(x.size()));
   const bool repair = !constrained && s.problem.config().rate_limits == "repair";
-  const Eigen::VectorXd z = repair ? s.problem.ProjectFeasible(asked) : asked;
+  const Eigen::VectorXd z = repair ? s.problem.RepairRateLimits(asked) : asked;
   const PlanCost cost = s.problem.Evaluate(z);
   s.Consider(z, cost);
   ++s.result.rollouts;
@@ -373,10 +373,10 @@ void PlanWithNlopt(Search& s) {
   std::vector<RateConstraint> limits;  // outlives opt.optimize below
   if (TakesConstraints(name)) {
     const int q = pc.via_points;
+    const std::array<double, 2> limit = s.problem.ScaledRateLimits();
     for (int channel = 0; channel < 2; ++channel) {
-      const double limit =
-          channel == 0 ? pc.max_rotation_step / pc.rotation_scale : pc.max_translation_step / pc.translation_scale;
-      for (int k = 0; k < q; ++k) limits.push_back({channel * q + k, k == 0 ? -1 : channel * q + k - 1, limit});
+      for (int k = 0; k < q; ++k)
+        limits.push_back({channel * q + k, k == 0 ? -1 : channel * q + k - 1, limit[channel]});
     }
     for (RateConstraint& l : limits) {
       opt.add_inequality_constraint(
@@ -428,7 +428,7 @@ PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const
   Search s{problem, config, std::chrono::steady_clock::now(), problem.Lower(), problem.Upper(), {}, 0, {}};
   s.result.cost.J = std::numeric_limits<double>::infinity();
   // The start, made feasible: a plan is always returned, and never worse than it.
-  s.start_z = problem.ProjectFeasible(z0);
+  s.start_z = problem.RepairRateLimits(z0);
   s.Consider(s.start_z, start_cost ? *start_cost : problem.Evaluate(s.start_z));
   s.result.rollouts = 1;
   s.start_J = s.result.cost.J;

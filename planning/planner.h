@@ -58,10 +58,10 @@ struct PlanResult {
   std::vector<SearchRecord> history;  // evaluations = rollouts, the start included
 };
 
-// Plans from z0, first projected onto the feasible set (ProjectFeasible; it counts as the
+// Plans from z0, first projected onto the feasible set (RepairRateLimits; it counts as the
 // first rollout), so the result is feasible unless every rollout failed. Populations are evaluated
 // in parallel over the threads.
-// `start_cost` (may be null): the cost of ProjectFeasible(z0), when the caller has it.
+// `start_cost` (may be null): the cost of RepairRateLimits(z0), when the caller has it.
 PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const PlannerConfig& config,
                 const PlanCost* start_cost = nullptr);
 

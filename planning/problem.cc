@@ -65,14 +65,13 @@ std::vector<CupPose> PlanningProblem::Dense(const Eigen::VectorXd& z) const {
 
 double PlanningProblem::RateViolation(const Eigen::VectorXd& z) const {
   const int q = config_.via_points;
-  const double limits[2] = {config_.max_rotation_step / config_.rotation_scale,
-                            config_.max_translation_step / config_.translation_scale};
+  const std::array<double, 2> limits = ScaledRateLimits();
   double violation = 0;
   for (int channel = 0; channel < 2; ++channel) {
     double previous = 0;  // the start pose
     for (int k = 0; k < q; ++k) {
       const double value = z(channel * q + k);
-      // A step at the limit, up to rounding, meets it (ProjectFeasible's clamps land there).
+      // A step at the limit, up to rounding, meets it (RepairRateLimits's clamps land there).
       const double excess = std::abs(value - previous) - limits[channel];
       if (excess > 1e-12) violation += excess * excess;
       previous = value;
@@ -81,10 +80,9 @@ double PlanningProblem::RateViolation(const Eigen::VectorXd& z) const {
   return violation;
 }
 
-Eigen::VectorXd PlanningProblem::ProjectFeasible(const Eigen::VectorXd& z) const {
+Eigen::VectorXd PlanningProblem::RepairRateLimits(const Eigen::VectorXd& z) const {
   const int q = config_.via_points;
-  const double limits[2] = {config_.max_rotation_step / config_.rotation_scale,
-                            config_.max_translation_step / config_.translation_scale};
+  const std::array<double, 2> limits = ScaledRateLimits();
   const Eigen::VectorXd upper = Upper();
   Eigen::VectorXd out = z;
   for (int channel = 0; channel < 2; ++channel) {
@@ -99,13 +97,22 @@ Eigen::VectorXd PlanningProblem::ProjectFeasible(const Eigen::VectorXd& z) const
   return out;
 }
 
+std::array<double, 2> PlanningProblem::ScaledRateLimits() const {
+  return {config_.max_rotation_step / config_.rotation_scale, config_.max_translation_step / config_.translation_scale};
+}
+
+std::vector<CupPose> PlanningProblem::SecondDifferences(const std::vector<CupPose>& poses) {
+  std::vector<CupPose> out;
+  for (size_t t = 2; t < poses.size(); ++t) {
+    out.push_back({poses[t].rotation - 2 * poses[t - 1].rotation + poses[t - 2].rotation,
+                   poses[t].translation - 2 * poses[t - 1].translation + poses[t - 2].translation});
+  }
+  return out;
+}
+
 double PlanningProblem::Smoothness(const std::vector<CupPose>& poses) {
   double total = 0;
-  for (size_t t = 2; t < poses.size(); ++t) {
-    const double r = poses[t].rotation - 2 * poses[t - 1].rotation + poses[t - 2].rotation;
-    const double y = poses[t].translation - 2 * poses[t - 1].translation + poses[t - 2].translation;
-    total += r * r + y * y;
-  }
+  for (const CupPose& d : SecondDifferences(poses)) total += d.rotation * d.rotation + d.translation * d.translation;
   return total;
 }
 

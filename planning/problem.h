@@ -5,6 +5,7 @@
 //   J = alpha S_eps(target, final sand) + beta sum_t |u_t - 2 u_{t-1} + u_{t-2}|^2.
 // The decision vector is scaled: [theta_1 .. theta_Q] / rotation_scale, then
 // [y_1 .. y_Q] / translation_scale.
+#include <array>
 #include <limits>
 #include <string>
 #include <vector>
@@ -88,13 +89,18 @@ class PlanningProblem {
   // sum over consecutive knots (the start pose first) of the squared excess over the rate
   // limits, in scaled units; 0 when the limits hold.
   double RateViolation(const Eigen::VectorXd& z) const;
+  // The rate limits in the decision vector's units: {rotation, translation} per step
+  // between consecutive via-points (the start pose first).
+  std::array<double, 2> ScaledRateLimits() const;
   bool MeetsRateLimits(const Eigen::VectorXd& z) const { return RateViolation(z) == 0; }
-  // A feasible point near z: each knot clamped to within the rate limit of the one before
-  // (the start pose first), then to the bounds (which contain the start pose, so the
-  // steps stay within the limits).
-  Eigen::VectorXd ProjectFeasible(const Eigen::VectorXd& z) const;
+  // Repairs z's rate limits: a feasible point near z, each knot clamped to within the rate
+  // limit of the one before (the start pose first), then to the bounds (which contain the
+  // start pose, so the steps stay within the limits).
+  Eigen::VectorXd RepairRateLimits(const Eigen::VectorXd& z) const;
   // Second differences of the dense poses, sum of squares (rad^2 + m^2).
   static double Smoothness(const std::vector<CupPose>& poses);
+  // The poses' second differences u_t - 2 u_{t-1} + u_{t-2}, t = 2..H (Eq. 8's beta term).
+  static std::vector<CupPose> SecondDifferences(const std::vector<CupPose>& poses);
   // One rollout of the dynamics and the cost.
   PlanCost Evaluate(const Eigen::VectorXd& z, Positionsd* final_sand = nullptr) const;
   // S_eps(target, sand) for any sand.

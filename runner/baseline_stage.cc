@@ -75,7 +75,7 @@ const std::vector<std::string>& BaselineNames() {
 
 StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, const std::vector<StageJob>& simulate,
                      const Store& store) {
-  const std::vector<TrajectorySpec> specs = PlanTrajectories(study.dataset);
+  const std::vector<TrajectorySpec> specs = AssignTrajectories(study.dataset);
   GRAIN_CHECK(specs.size() == simulate.size());
   StageJob job;
   job.stage = "baseline";

@@ -19,7 +19,7 @@ namespace grain {
 // The names of the baselines, in the order the summary and the report list them.
 const std::vector<std::string>& BaselineNames();
 
-// Requires: `simulate` the study's simulate jobs (PlanTrajectories order) and `dataset`
+// Requires: `simulate` the study's simulate jobs (AssignTrajectories order) and `dataset`
 // their dataset job. `C` is the frame the predictions start from (the sweep base's C).
 StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, const std::vector<StageJob>& simulate,
                      const Store& store);

@@ -5,6 +5,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "common/error.h"
 #include "formats/atomic_file.h"
 
 namespace grain {
@@ -123,28 +124,40 @@ YAML::Node LoadYamlWithOverrides(const std::string& path, const std::vector<std:
     } catch (const YAML::Exception& e) {
       throw UserError("--set " + text + ": the value is not valid YAML: " + e.msg);
     }
-    std::vector<std::string> parts;
-    std::stringstream keys(key);
-    for (std::string part; std::getline(keys, part, '.');) {
+    const std::vector<std::string> parts = SplitKeyPath(key);
+    for (const std::string& part : parts) {
       if (part.empty()) throw UserError("--set " + text + ": empty key part in '" + key + "'");
-      parts.push_back(part);
     }
-    YAML::Node node;
-    node.reset(root);
-    for (size_t i = 0; i + 1 < parts.size(); ++i) {
-      YAML::Node child = node[parts[i]];
-      if (!child.IsDefined() || child.IsNull()) {
-        node[parts[i]] = YAML::Node(YAML::NodeType::Map);
-        child.reset(node[parts[i]]);
-      } else if (!child.IsMap()) {
-        throw UserError("--set " + text + ": '" + parts[i] + "' is a value, not a section");
-      }
-      node.reset(child);
-    }
-    node[parts.back()] = value;
+    SetAtKeyPath(root, parts, value, "--set " + text);
     origin->overrides.emplace_back(key, text);
   }
   return root;
+}
+
+std::vector<std::string> SplitKeyPath(const std::string& key) {
+  std::vector<std::string> parts;
+  std::stringstream in(key);
+  for (std::string part; std::getline(in, part, '.');) parts.push_back(part);
+  if (!key.empty() && key.back() == '.') parts.emplace_back();  // "a." has an empty last part
+  return parts;
+}
+
+void SetAtKeyPath(YAML::Node root, const std::vector<std::string>& parts, const YAML::Node& value,
+                  const std::string& context) {
+  GRAIN_CHECK(!parts.empty());
+  YAML::Node node;
+  node.reset(root);
+  for (size_t i = 0; i + 1 < parts.size(); ++i) {
+    YAML::Node child = node[parts[i]];
+    if (!child.IsDefined() || child.IsNull()) {
+      node[parts[i]] = YAML::Node(YAML::NodeType::Map);
+      child.reset(node[parts[i]]);
+    } else if (!child.IsMap()) {
+      throw UserError(context + ": '" + parts[i] + "' is a value, not a section");
+    }
+    node.reset(child);
+  }
+  node[parts.back()] = value;
 }
 
 }  // namespace grain

@@ -27,6 +27,14 @@ struct ConfigOrigin {
 YAML::Node LoadYamlWithOverrides(const std::string& path, const std::vector<std::string>& overrides,
                                  ConfigOrigin* origin);
 
+// The parts of a dotted key path ("train.learning_rate" -> train, learning_rate).
+std::vector<std::string> SplitKeyPath(const std::string& key);
+// Sets `value` at the key path `parts` under the mapping `root`, in place, making the
+// sections on the way. Throws UserError, its message after `context`, when a part on the
+// way is a value rather than a section.
+void SetAtKeyPath(YAML::Node root, const std::vector<std::string>& parts, const YAML::Node& value,
+                  const std::string& context);
+
 namespace config_internal {
 
 // "file:line: " or "--set a.b=1: " for the node at key path `key`.

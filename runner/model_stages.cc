@@ -186,7 +186,7 @@ std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, co
                                 const Store& store, int log_every) {
   const double particles = SizeOf(study).particles();
   size_t training_trajectories = 0;
-  for (const TrajectorySpec& spec : PlanTrajectories(study.dataset)) training_trajectories += spec.split == "train";
+  for (const TrajectorySpec& spec : AssignTrajectories(study.dataset)) training_trajectories += spec.split == "train";
   std::vector<StageJob> jobs;
   const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
   for (const SweepPoint& point : sweep.points) {
@@ -217,7 +217,7 @@ std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, co
 std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep, const std::vector<StageJob>& train,
                                    const StageJob& dataset, const std::vector<StageJob>& simulate, const Store& store) {
   GRAIN_CHECK(train.size() == sweep.points.size());
-  const std::vector<TrajectorySpec> specs = PlanTrajectories(study.dataset);
+  const std::vector<TrajectorySpec> specs = AssignTrajectories(study.dataset);
   GRAIN_CHECK(specs.size() == simulate.size());
   // The simulate folders of the evaluated splits, valid then test, in dataset order.
   std::vector<std::string> simulated;

@@ -38,7 +38,7 @@ std::vector<CupPose> PosesFromJson(const nlohmann::json& j) {
 // The paper's start (Sec. IV-C): one of the sinusoidal training trajectories, here the
 // first of the study's, regenerated from its seed over the planning horizon.
 std::vector<CupPose> InitialTrajectory(const StudyConfig& study, int horizon) {
-  for (const TrajectorySpec& spec : PlanTrajectories(study.dataset)) {
+  for (const TrajectorySpec& spec : AssignTrajectories(study.dataset)) {
     if (spec.split == "train" && spec.family == TrajectoryFamily::kSinusoidal) {
       return MakeTrajectory(spec.family, horizon + 1, spec.seed, study.scene.limits).poses;
     }
@@ -138,7 +138,7 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
     }
     fitted = Eigen::Map<const Eigen::VectorXd>(inputs.start.data(), problem.dimension());
   }
-  const Eigen::VectorXd z0 = problem.ProjectFeasible(fitted);
+  const Eigen::VectorXd z0 = problem.RepairRateLimits(fitted);
   Positionsd initial_final, optimal_final;
   const PlanCost initial_cost = problem.Evaluate(z0, &initial_final);
   const PlanResult result = Plan(problem, z0, planner, &initial_cost);

@@ -51,7 +51,7 @@ Trajectory ToTrajectory(const MpmRun& run, const MpmSimulator& simulator, bool c
 
 }  // namespace
 
-std::vector<TrajectorySpec> PlanTrajectories(const DatasetConfig& dataset) {
+std::vector<TrajectorySpec> AssignTrajectories(const DatasetConfig& dataset) {
   std::vector<TrajectorySpec> specs;
   const auto add = [&](const std::string& split, TrajectoryFamily family) {
     const int index = static_cast<int>(
@@ -81,7 +81,7 @@ std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
   const StudySize size = SizeOf(study);
   const double estimate =
       MpmSeconds(size.sand, size.substeps_per_frame, study.simulator.settle_frames + study.simulator.frames);
-  for (const TrajectorySpec& spec : PlanTrajectories(study.dataset)) {
+  for (const TrajectorySpec& spec : AssignTrajectories(study.dataset)) {
     StageJob job;
     job.stage = "simulate";
     job.hash = ContentHash({"simulate", config_text, FamilyName(spec.family), std::to_string(spec.seed),
@@ -128,7 +128,7 @@ std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
 }
 
 StageJob DatasetJob(const StudyConfig& study, const std::vector<StageJob>& simulate, const Store& store) {
-  const std::vector<TrajectorySpec> specs = PlanTrajectories(study.dataset);
+  const std::vector<TrajectorySpec> specs = AssignTrajectories(study.dataset);
   GRAIN_CHECK(specs.size() == simulate.size());
   std::vector<std::string> parts = {"dataset", StageConfigText(study, "dataset"), std::to_string(kStoreSchemaVersion)};
   for (const StageJob& job : simulate) parts.push_back(job.hash);

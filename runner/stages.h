@@ -13,7 +13,7 @@ namespace grain {
 
 // One unit of work, addressed in the store by (stage, hash).
 struct StageJob {
-  std::string stage;            // "simulate" or "dataset"
+  std::string stage;            // simulate, dataset, baseline, train, evaluate, plan, execute or render
   std::string hash;             // of its resolved config, its inputs and the schema
   std::string label;            // for progress and logs, e.g. "train/00003 sinusoidal"
   double estimate_seconds = 0;  // expected run time on one core
@@ -33,10 +33,10 @@ struct TrajectorySpec {
 // The trajectories of every split: training = per_family of each pouring family, then the
 // noise-only and no-cup ones; valid, test and targets cycle through the pouring families
 // with their own seeds (never a training trajectory).
-std::vector<TrajectorySpec> PlanTrajectories(const DatasetConfig& dataset);
+std::vector<TrajectorySpec> AssignTrajectories(const DatasetConfig& dataset);
 
 std::vector<StageJob> SimulateJobs(const StudyConfig& study);
-// Requires: the simulate jobs of the same study, in PlanTrajectories order.
+// Requires: the simulate jobs of the same study, in AssignTrajectories order.
 StageJob DatasetJob(const StudyConfig& study, const std::vector<StageJob>& simulate, const Store& store);
 
 // The resolved YAML of a study section, as hashed.

@@ -1,6 +1,7 @@
 #pragma once
-// A study: one YAML file with the sections scene, simulator and dataset (later also model,
-// train, sweep, planning and report), read strictly by runner/config.h.
+// The fixed sections of a study file: scene, simulator and dataset, read strictly by
+// runner/config.h. The file's sweep and planning sections are read beside them
+// (runner/study_file.h).
 #include <cstdint>
 #include <string>
 

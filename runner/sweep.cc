@@ -9,27 +9,18 @@ namespace {
 
 using config_internal::Fail;
 
-std::vector<std::string> SplitKey(const std::string& key) {
-  std::vector<std::string> parts;
-  std::stringstream in(key);
-  for (std::string part; std::getline(in, part, '.');) parts.push_back(part);
-  return parts;
-}
-
-// A copy of `base` with the value at `key` replaced.
-YAML::Node WithValue(const YAML::Node& base, const std::vector<std::string>& parts, const YAML::Node& value) {
+// A copy of `base` with the value at key path `parts` replaced; `file` names the study in
+// the error when a part on the way is a value.
+YAML::Node WithValue(const YAML::Node& base, const std::vector<std::string>& parts, const YAML::Node& value,
+                     const std::string& file) {
   YAML::Node root = YAML::Clone(base);
-  YAML::Node node;
-  node.reset(root);
-  for (size_t i = 0; i + 1 < parts.size(); ++i) {
-    YAML::Node child = node[parts[i]];
-    if (!child.IsDefined() || child.IsNull()) node[parts[i]] = YAML::Node(YAML::NodeType::Map);
-    YAML::Node next = node[parts[i]];
-    node.reset(next);
-  }
-  node[parts.back()] = value;
+  std::string key;
+  for (const std::string& part : parts) key += (key.empty() ? "" : ".") + part;
+  SetAtKeyPath(root, parts, value, file + ": malformed sweep (axis " + key + ")");
   return root;
 }
+
+std::string StudyName(const ConfigOrigin& origin) { return origin.file.empty() ? std::string("config") : origin.file; }
 
 std::string ValueText(const YAML::Node& value) {
   if (value.IsScalar()) return value.Scalar();
@@ -49,7 +40,7 @@ Sweep ExpandSweep(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
     return Expand(sweep_node, origin);
   } catch (const YAML::Exception& e) {
     // A value of the wrong shape (a list for mode, a key under a value, ...).
-    const std::string file = origin.file.empty() ? std::string("config") : origin.file;
+    const std::string file = StudyName(origin);
     throw UserError(
         file + ": malformed sweep (" + e.msg +
         "); sweep has mode: one_at_a_time|grid, base: {model: .., train: ..} and axes: {key.path: [values]}");
@@ -119,12 +110,12 @@ Sweep Expand(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
     sweep.points.push_back(std::move(point));
   };
   add(base, "base", {}, "sweep.base");
-  const auto short_name = [](const std::string& key) { return SplitKey(key).back(); };
+  const auto short_name = [](const std::string& key) { return SplitKeyPath(key).back(); };
   if (sweep.mode == "one_at_a_time") {
     for (const auto& [key, values] : axes) {
-      const std::vector<std::string> parts = SplitKey(key);
+      const std::vector<std::string> parts = SplitKeyPath(key);
       for (const YAML::Node& value : values) {
-        add(WithValue(base, parts, value), short_name(key) + "=" + ValueText(value), {key},
+        add(WithValue(base, parts, value, StudyName(origin)), short_name(key) + "=" + ValueText(value), {key},
             "sweep.axes." + key + " value " + ValueText(value));
       }
     }
@@ -136,7 +127,7 @@ Sweep Expand(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
       std::vector<std::string> varied;
       for (size_t a = 0; a < axes.size(); ++a) {
         const YAML::Node value = axes[a].second[index[a]];
-        node = WithValue(node, SplitKey(axes[a].first), value);
+        node = WithValue(node, SplitKeyPath(axes[a].first), value, StudyName(origin));
         name += (a ? "," : "") + short_name(axes[a].first) + "=" + ValueText(value);
         varied.push_back(axes[a].first);
       }

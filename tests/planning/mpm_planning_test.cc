@@ -31,7 +31,7 @@ TEST(MpmPlanningTest, CmaesThroughTheSimulatorLowersTheSinkhornToAPouredTargetTe
   // The paper's start: a sinusoidal trajectory fitted by via-points.
   const CupTrajectory sinusoid =
       MakeTrajectory(TrajectoryFamily::kSinusoidal, config.horizon + 1, 3, scene.scene.limits);
-  const Eigen::VectorXd z0 = problem.ProjectFeasible(FitViaPoints(problem, sinusoid.poses));
+  const Eigen::VectorXd z0 = problem.RepairRateLimits(FitViaPoints(problem, sinusoid.poses));
   const PlanCost initial = problem.Evaluate(z0);
   ASSERT_TRUE(initial.ok);
   PlannerConfig planner;
