@@ -40,7 +40,7 @@ Prepared Prepare(int p, double eps, const ColumnPoints& columns, const Eigen::Ve
 template <int P>
 void SoftminRows(double eps, const Positionsd& rows, const ColumnPoints& columns, const Eigen::VectorXd& h,
                  Eigen::VectorXd* out, const PlanOutputs& plan) {
-  const bool with_plan = plan.gradient != nullptr || plan.cost != nullptr;
+  const bool with_plan = plan.gradient != nullptr || plan.cost != nullptr || plan.barycenter != nullptr;
   const Eigen::Index n = rows.rows();
   const Eigen::Index m = columns.size();
   const double inv_eps = 1.0 / eps;
@@ -79,6 +79,7 @@ void SoftminRows(double eps, const Positionsd& rows, const ColumnPoints& columns
         (*out)(i) = std::numeric_limits<double>::infinity();  // no mass at all
         if (plan.gradient) plan.gradient->row(i).setZero();
         if (plan.cost) (*plan.cost)(i) = 0;
+        if (plan.barycenter) plan.barycenter->row(i) = rows.row(i);
         continue;
       }
       double sum = 0;
@@ -91,11 +92,12 @@ void SoftminRows(double eps, const Positionsd& rows, const ColumnPoints& columns
       // With the plan's weights kept: sum_j P_ij grad_x C(x_i, y_j), which is
       // x_i - sum_j P_ij y_j for p = 2 and sum_j P_ij (x_i - y_j)/|x_i - y_j| for p = 1,
       // and sum_j P_ij C(x_i, y_j).
-      double g0 = 0, g1 = 0, g2 = 0, cost = 0;
+      // For p = 2 the barycentre is x_i minus the gradient; for p = 1 it is summed apart.
+      double g0 = 0, g1 = 0, g2 = 0, cost = 0, b0 = 0, b1 = 0, b2 = 0;
       const double* yx = columns.x.data();
       const double* yy = columns.y.data();
       const double* yz = columns.z.data();
-#pragma omp simd reduction(+ : sum, g0, g1, g2, cost)
+#pragma omp simd reduction(+ : sum, g0, g1, g2, cost, b0, b1, b2)
       for (Eigen::Index j = 0; j < m; ++j) {
         const double w = ExpNonPositive(e[j] - peak);
         sum += w;
@@ -105,6 +107,9 @@ void SoftminRows(double eps, const Positionsd& rows, const ColumnPoints& columns
         if constexpr (P == 1) {
           // Below the clamp the cost is constant, so its gradient is zero.
           scale = squared > kMinSquaredDistance ? w / std::sqrt(squared) : 0.0;
+          b0 += w * yx[j];
+          b1 += w * yy[j];
+          b2 += w * yz[j];
         }
         g0 += scale * d0;
         g1 += scale * d1;
@@ -118,6 +123,13 @@ void SoftminRows(double eps, const Positionsd& rows, const ColumnPoints& columns
         (*plan.gradient)(i, 2) = g2 / sum;
       }
       if (plan.cost) (*plan.cost)(i) = cost / sum;
+      if (plan.barycenter) {
+        if constexpr (P == 2) {
+          plan.barycenter->row(i) << x0 - g0 / sum, x1 - g1 / sum, x2 - g2 / sum;
+        } else {
+          plan.barycenter->row(i) << b0 / sum, b1 / sum, b2 / sum;
+        }
+      }
     }
   }
 }
@@ -135,6 +147,7 @@ void Softmin(int p, double eps, const Positionsd& rows, const ColumnPoints& colu
   GRAIN_CHECK(out != nullptr && out->size() == rows.rows());
   if (plan.gradient) plan.gradient->resize(rows.rows(), 3);
   if (plan.cost) plan.cost->resize(rows.rows());
+  if (plan.barycenter) plan.barycenter->resize(rows.rows(), 3);
   if (p == 1) {
     SoftminRows<1>(eps, rows, columns, h, out, plan);
   } else {

@@ -15,8 +15,9 @@ struct ColumnPoints {
 
 // What the plan of a softmin gives besides the softmin itself.
 struct PlanOutputs {
-  Positionsd* gradient = nullptr;   // [N,3] row i: sum_j P_ij grad_x C(row_i, column_j)
-  Eigen::VectorXd* cost = nullptr;  // [N] row i: sum_j P_ij C(row_i, column_j)
+  Positionsd* gradient = nullptr;    // [N,3] row i: sum_j P_ij grad_x C(row_i, column_j)
+  Eigen::VectorXd* cost = nullptr;   // [N] row i: sum_j P_ij C(row_i, column_j)
+  Positionsd* barycenter = nullptr;  // [N,3] row i: sum_j P_ij column_j, where the plan takes row i
 };
 
 // out_i = -eps * log sum_j exp(h_j - C(row_i, column_j) / eps)   (GeomLoss's softmin),

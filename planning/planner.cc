@@ -11,6 +11,7 @@
 #include <nlopt.hpp>
 
 #include "common/error.h"
+#include "metrics/softmin.h"
 
 namespace grain {
 namespace {
@@ -148,26 +149,17 @@ class TransportResiduals : public ceres::CostFunction {
  private:
   static constexpr double kStep = 1e-2;  // scaled units: 0.03 rad, 1.1 mm
 
+  // Each sand particle's target: the barycentre of the target cloud under the entropic plan
+  // of S_eps(sand, target), rows weighted b_j exp((g_j - C_ij) / eps).
   Positionsd BarycentricTargets(const Positionsd& sand) const {
     const SinkhornOptions& options = problem_.config().sinkhorn;
     const Positionsd& target = problem_.target();
     const SinkhornResult result = SinkhornDivergence(sand, target, options);
     const double epsilon = std::pow(options.blur, options.p);
-    const double log_b = -std::log(static_cast<double>(target.rows()));
-    Positionsd out(sand.rows(), 3);
-#pragma omp parallel for schedule(static)
-    for (Eigen::Index i = 0; i < sand.rows(); ++i) {
-      // pi_ij is proportional to b_j exp((g_j - C_ij) / eps) along row i.
-      Eigen::VectorXd logits(target.rows());
-      for (Eigen::Index j = 0; j < target.rows(); ++j) {
-        const double d2 = (sand.row(i) - target.row(j)).squaredNorm();
-        const double cost = options.p == 2 ? 0.5 * d2 : std::sqrt(d2);
-        logits(j) = log_b + (result.g_ab(j) - cost) / epsilon;
-      }
-      const double top = logits.maxCoeff();
-      const Eigen::VectorXd w = (logits.array() - top).exp();
-      out.row(i) = (w.transpose() * target) / w.sum();
-    }
+    const Eigen::VectorXd h = (result.g_ab.array() / epsilon - std::log(static_cast<double>(target.rows()))).matrix();
+    Eigen::VectorXd softmin(sand.rows());
+    Positionsd out;
+    Softmin(options.p, epsilon, sand, ColumnPoints(target), h, &softmin, {.barycenter = &out});
     return out;
   }
 

@@ -22,6 +22,7 @@ grain_test(formats_records_test formats/records_test.cc grain_formats)
 # The metrics tests read their reference clouds (tests/data/ot/*.npy) with the formats library.
 grain_test(metrics_sinkhorn_test metrics/sinkhorn_test.cc grain_metrics grain_formats)
 grain_test(metrics_fast_exp_test metrics/fast_exp_test.cc grain_metrics)
+grain_test(metrics_softmin_test metrics/softmin_test.cc grain_metrics)
 grain_test(metrics_wasserstein_test metrics/wasserstein_test.cc grain_metrics grain_formats)
 grain_test(metrics_chamfer_test metrics/chamfer_test.cc grain_metrics)
 grain_test(scene_pchip_test scene/pchip_test.cc grain_scene)
