@@ -1,5 +1,6 @@
 // Runs the built `grain` executable as a user would.
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 
@@ -93,6 +94,25 @@ TEST_F(CliTest, VersionAndHelpExitZero) {
   EXPECT_NE(version.out.find("commit"), std::string::npos) << version.out;
   EXPECT_EQ(Run("metric --help").exit_code, 0);
   EXPECT_EQ(Run("config --help").exit_code, 0);
+}
+
+// The renderer (OSMesa, OpenCV's video stack: 200-odd libraries) is a module loaded on the
+// first picture, so that a command drawing nothing starts without it (bench/README.md,
+// "Start-up").
+TEST_F(CliTest, TheGrainExecutableLoadsNoRendererLibraryUntilItDraws) {
+  const std::string maps = Path("maps.txt");
+  // The libraries mapped by a `grain` that has parsed its command line and is about to exit.
+  const int code = std::system(
+      ("LD_DEBUG=libs LD_DEBUG_OUTPUT=" + maps + " " + GRAIN_EXECUTABLE + " --version > /dev/null 2>&1").c_str());
+  ASSERT_EQ(code, 0);
+  std::string loaded;
+  for (const auto& entry : fs::directory_iterator(fs::path(maps).parent_path())) {
+    if (entry.path().filename().string().rfind("maps.txt", 0) == 0) loaded += testing::ReadText(entry.path().string());
+  }
+  ASSERT_NE(loaded.find("libstdc++"), std::string::npos) << "LD_DEBUG wrote nothing";
+  for (const char* library : {"libOSMesa", "libopencv", "libLLVM", "libavcodec"}) {
+    EXPECT_EQ(loaded.find(library), std::string::npos) << library << " is loaded by grain --version";
+  }
 }
 
 TEST_F(CliTest, BadInputsExitTwoWithAMessageNamingTheProblem) {
