@@ -19,7 +19,6 @@
 namespace grain {
 namespace {
 
-using camera::Eye;
 using camera::Frame;
 using camera::Window;
 
