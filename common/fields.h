@@ -12,13 +12,60 @@
 //
 // The YAML reader and writer (runner/config.h) and FieldsValid below are visitors, so the
 // schema, its documentation and its ranges live in one place: the struct.
+//
+// A closed vocabulary is an enum, bound by name. Its names are declared once, beside it:
+//
+//   enum class Loss { kGranular, kGranularRigid };
+//   template <>
+//   struct EnumNames<Loss> {
+//     static constexpr std::pair<Loss, const char*> kNames[] = {{Loss::kGranular, "granular"}, ...};
+//   };
+//
+// and a field of that type reads and writes those names; a name not in the list is an
+// error that lists the valid ones (EnumChoices).
 #include <cmath>
 #include <limits>
 #include <string>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 namespace grain {
+
+template <class E>
+struct EnumNames;  // specialised for each enum bound as a field: kNames, (value, name) pairs
+
+// The name of `value` ("?" for a value without one).
+template <class E>
+std::string ToString(E value) {
+  for (const auto& [v, name] : EnumNames<E>::kNames) {
+    if (v == value) return name;
+  }
+  return "?";
+}
+
+// The value named `text`; false (and *value unchanged) when no value has that name.
+template <class E>
+bool EnumFromString(const std::string& text, E* value) {
+  for (const auto& [v, name] : EnumNames<E>::kNames) {
+    if (text == name) {
+      *value = v;
+      return true;
+    }
+  }
+  return false;
+}
+
+// The valid names as a phrase: "a or b", "a, b or c".
+template <class E>
+std::string EnumChoices() {
+  std::string out;
+  const size_t n = std::size(EnumNames<E>::kNames);
+  for (size_t i = 0; i < n; ++i) {
+    out += (i == 0 ? "" : i + 1 == n ? " or " : ", ") + std::string(EnumNames<E>::kNames[i].second);
+  }
+  return out;
+}
 
 // The valid values of a numeric field.
 struct Bounds {

@@ -264,9 +264,9 @@ SummaryHeader ReadSummaryHeader(const std::string& summary_path) {
   const Reader r(value, summary_path, "");
   SummaryHeader header;
   header.stage = r.At("stage").String();
-  header.status = r.At("status").String();
-  if (header.status != "ok" && header.status != "failed") {
-    throw UserError(summary_path + ": key 'status' is '" + header.status + "'; valid: ok, failed");
+  const std::string status = r.At("status").String();
+  if (!EnumFromString(status, &header.status)) {
+    throw UserError(summary_path + ": key 'status' is '" + status + "'; valid: " + EnumChoices<JobStatus>());
   }
   header.reason = r.StringOr("reason", "");
   return header;

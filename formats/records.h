@@ -14,6 +14,8 @@
 #include <string>
 #include <vector>
 
+#include "common/fields.h"
+
 namespace grain {
 
 constexpr int kStudyRecordSchema = 2;
@@ -27,12 +29,20 @@ struct Provenance {
   std::map<std::string, std::string> dependencies;
 };
 
+// A stored job's outcome: ok, or failed numerically (recorded, the batch goes on).
+enum class JobStatus { kOk, kFailed };
+template <>
+struct EnumNames<JobStatus> {
+  static constexpr std::pair<JobStatus, const char*> kNames[] = {{JobStatus::kOk, "ok"},
+                                                                 {JobStatus::kFailed, "failed"}};
+};
+
 // The head of every stage's summary.json.
 struct SummaryHeader {
   std::string stage;
-  std::string status;  // "ok" or "failed"
+  JobStatus status = JobStatus::kOk;
   std::string reason;  // why it failed; "" when ok
-  bool ok() const { return status == "ok"; }
+  bool ok() const { return status == JobStatus::kOk; }
 };
 
 // One stage of the last `grain run`: what the executor did, and every job's store folder.

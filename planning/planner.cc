@@ -256,10 +256,10 @@ void PlanWithCmaes(Search& s) {
   options.seed = s.config.seed;
   options.lower = s.lower;
   options.upper = s.upper;
-  options.resample = pc.rate_limits == "resample" ? 20 : 0;
+  options.resample = pc.rate_limits == RateLimitMode::kResample ? 20 : 0;
   std::vector<PlanCost> costs;
   std::vector<Eigen::VectorXd> rolled;
-  const bool repair = pc.rate_limits == "repair";
+  const bool repair = pc.rate_limits == RateLimitMode::kRepair;
   const PopulationObjective objective = [&](const std::vector<Eigen::VectorXd>& zs, std::vector<Evaluation>* out) {
     costs.assign(zs.size(), PlanCost{});
     rolled.assign(zs.begin(), zs.end());
@@ -329,7 +329,7 @@ double NloptObjective(const std::vector<double>& x, std::vector<double>&, void* 
   auto& s = *static_cast<Search*>(data);
   const bool constrained = TakesConstraints(s.config.method.substr(6));
   const Eigen::VectorXd asked = Eigen::Map<const Eigen::VectorXd>(x.data(), static_cast<Eigen::Index>(x.size()));
-  const bool repair = !constrained && s.problem.config().rate_limits == "repair";
+  const bool repair = !constrained && s.problem.config().rate_limits == RateLimitMode::kRepair;
   const Eigen::VectorXd z = repair ? s.problem.RepairRateLimits(asked) : asked;
   const PlanCost cost = s.problem.Evaluate(z);
   s.Consider(z, cost);

@@ -17,10 +17,6 @@ bool PlanningConfig::IsValid(std::string* why) const {
              std::to_string(via_points) + ")";
     return false;
   }
-  if (rate_limits != "repair" && rate_limits != "penalty" && rate_limits != "resample") {
-    if (why) *why = "rate_limits must be repair, penalty or resample (got '" + rate_limits + "')";
-    return false;
-  }
   return true;
 }
 

@@ -20,21 +20,31 @@
 
 namespace grain {
 
+// How a planner meets the rate limits between via-points: repair (roll out the nearest
+// feasible plan, penalise the distance to it), penalty (penalise the excess), resample
+// (CMA-ES draws again, then penalty).
+enum class RateLimitMode { kRepair, kPenalty, kResample };
+template <>
+struct EnumNames<RateLimitMode> {
+  static constexpr std::pair<RateLimitMode, const char*> kNames[] = {
+      {RateLimitMode::kRepair, "repair"}, {RateLimitMode::kPenalty, "penalty"}, {RateLimitMode::kResample, "resample"}};
+};
+
 struct PlanningConfig {
-  int via_points = 6;                         // Q
-  int horizon = 300;                          // H frames (a multiple of Q)
-  double rotation_scale = 3.141592653589793;  // rad per unit of the decision vector
-  double translation_scale = 0.11;            // m per unit
-  double alpha = 1000;                        // weight of S_eps
-  double beta = 0.001;                        // weight of the second differences
-  double max_rotation = 2.8973;               // rad, |theta| bound
-  double max_translation = 0.1;               // m, |y| bound
-  double max_rotation_step = 2.1973;          // rad between consecutive knots
-  double max_translation_step = 0.02;         // m between consecutive knots
-  std::string rate_limits = "repair";         // repair, penalty or resample (then penalty)
-  double rate_penalty = 10;                   // J per squared scaled unit: repair's distance to the
-                                              // repaired point, or penalty's excess over the limits
-  SinkhornOptions sinkhorn;                   // the paper's settings
+  int via_points = 6;                                  // Q
+  int horizon = 300;                                   // H frames (a multiple of Q)
+  double rotation_scale = 3.141592653589793;           // rad per unit of the decision vector
+  double translation_scale = 0.11;                     // m per unit
+  double alpha = 1000;                                 // weight of S_eps
+  double beta = 0.001;                                 // weight of the second differences
+  double max_rotation = 2.8973;                        // rad, |theta| bound
+  double max_translation = 0.1;                        // m, |y| bound
+  double max_rotation_step = 2.1973;                   // rad between consecutive knots
+  double max_translation_step = 0.02;                  // m between consecutive knots
+  RateLimitMode rate_limits = RateLimitMode::kRepair;  // repair, penalty or resample (then penalty)
+  double rate_penalty = 10;                            // J per squared scaled unit: repair's distance to the
+                                                       // repaired point, or penalty's excess over the limits
+  SinkhornOptions sinkhorn;                            // the paper's settings
 
   bool IsValid(std::string* why) const;
   template <class Self, class Visitor>

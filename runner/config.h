@@ -50,6 +50,8 @@ template <class T>
 const char* TypeName() {
   if constexpr (std::is_same_v<T, bool>)
     return "a boolean (true or false)";
+  else if constexpr (std::is_enum_v<T>)
+    return "a name";
   else if constexpr (std::is_integral_v<T>)
     return "an integer";
   else if constexpr (std::is_floating_point_v<T>)
@@ -74,16 +76,24 @@ class Reader {
           child, path, origin_,
           "key '" + path + "' expects " + TypeName<T>() + ", got " + (child.IsNull() ? "nothing" : "a " + Kind(child)));
     }
-    T parsed{};
-    if (!YAML::convert<T>::decode(child, parsed)) {
-      Fail(child, path, origin_, "key '" + path + "' expects " + TypeName<T>() + ", got '" + child.Scalar() + "'");
-    }
-    if constexpr (std::is_arithmetic_v<T> && !std::is_same_v<T, bool>) {
-      if (!bounds.Contains(static_cast<double>(parsed))) {
-        Fail(child, path, origin_, "key '" + path + "' must be " + bounds.Describe() + " (got " + child.Scalar() + ")");
+    if constexpr (std::is_enum_v<T>) {
+      if (!EnumFromString(child.Scalar(), &value)) {
+        Fail(child, path, origin_,
+             "key '" + path + "' must be " + EnumChoices<T>() + " (got '" + child.Scalar() + "')");
       }
+    } else {
+      T parsed{};
+      if (!YAML::convert<T>::decode(child, parsed)) {
+        Fail(child, path, origin_, "key '" + path + "' expects " + TypeName<T>() + ", got '" + child.Scalar() + "'");
+      }
+      if constexpr (std::is_arithmetic_v<T> && !std::is_same_v<T, bool>) {
+        if (!bounds.Contains(static_cast<double>(parsed))) {
+          Fail(child, path, origin_,
+               "key '" + path + "' must be " + bounds.Describe() + " (got " + child.Scalar() + ")");
+        }
+      }
+      value = parsed;
     }
-    value = parsed;
   }
 
   template <class S>
@@ -124,6 +134,8 @@ class Writer {
       out_ << YAML::TrueFalseBool << value;
     } else if constexpr (std::is_floating_point_v<T>) {
       out_ << FormatNumber(static_cast<double>(value));
+    } else if constexpr (std::is_enum_v<T>) {
+      out_ << ToString(value);
     } else {
       out_ << value;
     }

@@ -50,10 +50,6 @@ std::vector<CupPose> InitialTrajectory(const StudyConfig& study, int horizon) {
 
 bool PlanningSection::IsValid(std::string* why) const {
   if (!FieldsValid(*this, why)) return false;
-  if (dynamics != "gns" && dynamics != "mpm") {
-    if (why) *why = "dynamics must be gns or mpm (got '" + dynamics + "')";
-    return false;
-  }
   for (const std::string& method : Planners()) {
     PlannerConfig p = planner;
     p.method = method;
@@ -234,7 +230,7 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
                                const std::vector<StageJob>& train, const StageJob& dataset, const Store& store) {
   std::vector<StageJob> jobs;
   const int cases = planning.cases > 0 ? std::min(planning.cases, study.dataset.targets) : study.dataset.targets;
-  const bool mpm = planning.dynamics == "mpm";
+  const bool mpm = planning.dynamics == PlanningDynamics::kMpm;
   GRAIN_CHECK(mpm || !train.empty());
   // The dynamics: the sweep's base model, or the simulator's config.
   const std::string dynamics_key =

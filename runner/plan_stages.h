@@ -13,14 +13,22 @@
 
 namespace grain {
 
+// What the plan stage plans through: the sweep's base GNS, or the simulator itself.
+enum class PlanningDynamics { kGns, kMpm };
+template <>
+struct EnumNames<PlanningDynamics> {
+  static constexpr std::pair<PlanningDynamics, const char*> kNames[] = {{PlanningDynamics::kGns, "gns"},
+                                                                        {PlanningDynamics::kMpm, "mpm"}};
+};
+
 struct PlanningSection {
-  int cases = 0;                   // the first N trajectories of the targets split (0: all)
-  int seeds = 5;                   // planner seeds 1..seeds
-  std::string planners = "cmaes";  // comma-separated methods (cmaes, ceres, nlopt:LN_BOBYQA)
-  std::string dynamics = "gns";    // gns: the sweep's base model; mpm: the simulator (oracle)
-  PlanningConfig problem;          // via-points, bounds, rate limits, alpha, beta, S_eps
-  PlannerConfig planner;           // population, sigma0, iterations, budget (method and seed
-                                   // come from planners and seeds)
+  int cases = 0;                                       // the first N trajectories of the targets split (0: all)
+  int seeds = 5;                                       // planner seeds 1..seeds
+  std::string planners = "cmaes";                      // comma-separated methods (cmaes, ceres, nlopt:LN_BOBYQA)
+  PlanningDynamics dynamics = PlanningDynamics::kGns;  // gns: the sweep's base model; mpm: the simulator
+  PlanningConfig problem;                              // via-points, bounds, rate limits, alpha, beta, S_eps
+  PlannerConfig planner;                               // population, sigma0, iterations, budget (method and seed
+                                                       // come from planners and seeds)
 
   bool IsValid(std::string* why) const;
   template <class Self, class Visitor>

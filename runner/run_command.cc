@@ -166,7 +166,7 @@ void RecordResults(const StudyFile& file, const StageGraph& graph, const Store& 
   }
   if (file.has_planning) {
     record->has_planning = true;
-    record->dynamics = file.planning.dynamics;
+    record->dynamics = ToString(file.planning.dynamics);
     for (size_t p = 0; p < graph.plan.size(); ++p) {
       record->plans.push_back({graph.plan[p].label, store.StagePath("plan", graph.plan[p].hash),
                                store.StagePath("execute", graph.execute[p].hash)});

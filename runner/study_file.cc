@@ -37,13 +37,13 @@ StudyFile LoadStudy(const std::string& path, const std::vector<std::string>& set
   }
   file.study = BindConfig<StudyConfig>(root, origin);
   file.sweep = ExpandSweep(file.sweep_node, origin);
-  if (file.has_planning && file.planning.dynamics == "gns" && !file.has_sweep) {
+  if (file.has_planning && file.planning.dynamics == PlanningDynamics::kGns && !file.has_sweep) {
     throw UserError(path +
                     ": planning.dynamics gns plans with the sweep's base model, and the study has no sweep "
                     "(add one, or plan with dynamics: mpm)");
   }
   if (file.has_planning && file.planning.problem.horizon > file.study.simulator.frames &&
-      file.planning.dynamics == "gns") {
+      file.planning.dynamics == PlanningDynamics::kGns) {
     // The GNS can roll out longer than it was trained on, but the paper plans over the
     // training horizon; say so rather than guess.
     throw UserError(path + ": planning.problem.horizon " + std::to_string(file.planning.problem.horizon) +

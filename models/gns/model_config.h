@@ -43,52 +43,58 @@ struct ModelConfig {
   }
 };
 
+// The training loss (paper Sec. IV-B): L_g over the sand, L_g+r over sand and cup.
+enum class Loss { kGranular, kGranularRigid };
+template <>
+struct EnumNames<Loss> {
+  static constexpr std::pair<Loss, const char*> kNames[] = {{Loss::kGranular, "granular"},
+                                                            {Loss::kGranularRigid, "granular_rigid"}};
+};
+// The norm of the loss: l1 (the paper's), l2 (the mean squared error of DeepMind's GNS).
+enum class LossNorm { kL1, kL2 };
+template <>
+struct EnumNames<LossNorm> {
+  static constexpr std::pair<LossNorm, const char*> kNames[] = {{LossNorm::kL1, "l1"}, {LossNorm::kL2, "l2"}};
+};
+// Which weights a training keeps.
+enum class KeepWeights { kLast, kBestValidation };
+template <>
+struct EnumNames<KeepWeights> {
+  static constexpr std::pair<KeepWeights, const char*> kNames[] = {{KeepWeights::kLast, "last"},
+                                                                   {KeepWeights::kBestValidation, "best_validation"}};
+};
+
 struct TrainConfig {
-  std::string loss = "granular";  // granular: L_g (sand only); granular_rigid: L_g+r
-  std::string loss_norm = "l1";   // l1: mean absolute error (paper); l2: mean squared
-                                  // error (DeepMind's GNS)
-  int steps = 2000;               // optimiser steps in all (unless epochs > 0)
-  int epochs = 0;                 // > 0: train this many epochs instead (steps = epochs x
-                                  // steps per epoch), the paper's measure
-  int steps_per_epoch = 100;      // steps between learning-rate updates and records; 0: one
-                                  // pass over the training samples (frames / batch), the
-                                  // paper's epoch
-  int batch = 2;                  // graphs per minibatch
+  Loss loss = Loss::kGranular;         // granular: L_g (sand only); granular_rigid: L_g+r
+  LossNorm loss_norm = LossNorm::kL1;  // l1: mean absolute error (paper); l2: mean squared
+                                       // error (DeepMind's GNS)
+  int steps = 2000;                    // optimiser steps in all (unless epochs > 0)
+  int epochs = 0;                      // > 0: train this many epochs instead (steps = epochs x
+                                       // steps per epoch), the paper's measure
+  int steps_per_epoch = 100;           // steps between learning-rate updates and records; 0: one
+                                       // pass over the training samples (frames / batch), the
+                                       // paper's epoch
+  int batch = 2;                       // graphs per minibatch
   double learning_rate = 1e-4;
   int constant_epochs = 500;  // epochs at the initial rate, then x decay per epoch
   double decay = 0.997;
-  double noise_std = 3e-4;            // random-walk noise: std of the last input velocity (m/frame)
-  bool normalize_with_noise = false;  // velocity and acceleration statistics widened by the
-                                      // noise, sqrt(std^2 + noise_std^2) per axis, as
-                                      // DeepMind's GNS does; false: the dataset's (paper)
-  int validate_every = 5;             // epochs between validation records
-  int validation_samples = 16;        // one-step samples of the validation loss
-  int validation_rollouts = 1;        // validation trajectories rolled out for the rollout metric
-  double weight_average = 0;          // > 0: validate and keep an exponential moving average of
-                                      // the weights with this decay per step (e.g. 0.999); 0: off
-  std::string keep = "last";          // last: the weights after the last step; best_validation:
-                                      // those of the validation record with the lowest mean
-                                      // per-frame rollout S_eps (model selection)
-  uint64_t seed = 1;                  // initial weights, samples and noise
+  double noise_std = 3e-4;                // random-walk noise: std of the last input velocity (m/frame)
+  bool normalize_with_noise = false;      // velocity and acceleration statistics widened by the
+                                          // noise, sqrt(std^2 + noise_std^2) per axis, as
+                                          // DeepMind's GNS does; false: the dataset's (paper)
+  int validate_every = 5;                 // epochs between validation records
+  int validation_samples = 16;            // one-step samples of the validation loss
+  int validation_rollouts = 1;            // validation trajectories rolled out for the rollout metric
+  double weight_average = 0;              // > 0: validate and keep an exponential moving average of
+                                          // the weights with this decay per step (e.g. 0.999); 0: off
+  KeepWeights keep = KeepWeights::kLast;  // last: the weights after the last step; best_validation:
+                                          // those of the validation record with the lowest mean
+                                          // per-frame rollout S_eps (model selection)
+  uint64_t seed = 1;                      // initial weights, samples and noise
 
-  bool RigidLoss() const { return loss == "granular_rigid"; }
-  bool SquaredLoss() const { return loss_norm == "l2"; }
-  bool IsValid(std::string* why) const {
-    if (!FieldsValid(*this, why)) return false;
-    if (loss != "granular" && loss != "granular_rigid") {
-      if (why) *why = "loss must be granular or granular_rigid (got '" + loss + "')";
-      return false;
-    }
-    if (loss_norm != "l1" && loss_norm != "l2") {
-      if (why) *why = "loss_norm must be l1 or l2 (got '" + loss_norm + "')";
-      return false;
-    }
-    if (keep != "last" && keep != "best_validation") {
-      if (why) *why = "keep must be last or best_validation (got '" + keep + "')";
-      return false;
-    }
-    return true;
-  }
+  bool RigidLoss() const { return loss == Loss::kGranularRigid; }
+  bool SquaredLoss() const { return loss_norm == LossNorm::kL2; }
+  bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
   template <class Self, class Visitor>
   static void Fields(Self& self, Visitor& v) {
     v.Field("loss", self.loss, "granular (L_g, sand only) or granular_rigid (L_g+r, sand and cup)");

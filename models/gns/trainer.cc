@@ -90,7 +90,7 @@ ValidationRecord Validate(const LearnedSimulator& model, const std::vector<Traje
       OneStepLoss(model, valid, config.validation_samples, config.RigidLoss(), config.SquaredLoss(), config.seed + 1);
   const int rollouts = std::min<int>(config.validation_rollouts, static_cast<int>(valid.size()));
   EvaluationOptions options;
-  options.per_frame_sinkhorn = config.keep == "best_validation";  // the test stage's measure
+  options.per_frame_sinkhorn = config.keep == KeepWeights::kBestValidation;  // the test stage's measure
   options.exact_w2 = false;
   for (int k = 0; k < rollouts; ++k) {
     const RolloutEvaluation evaluation = EvaluateRollout(model, valid[k], options, nullptr);
@@ -180,7 +180,7 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
       const LearnedSimulator& scored = averaged ? *averaged : *model;
       result.validation.push_back(Validate(scored, valid, config, done));
       const double score = result.validation.back().rollout_mean_sinkhorn;
-      if (config.keep == "best_validation" && std::isfinite(score) && score < best_score) {
+      if (config.keep == KeepWeights::kBestValidation && std::isfinite(score) && score < best_score) {
         best_score = score;
         best = scored.network;
         result.kept_epoch = done;

@@ -129,7 +129,7 @@ TEST_F(RecordsTest, ASummaryHeaderNeedsStageAndAStatusOfOkOrFailed) {
   EXPECT_FALSE(header.ok());
   EXPECT_EQ(header.reason, "diverged");
   std::ofstream(path) << R"({"stage": "train", "status": "done"})";
-  EXPECT_NE(ErrorOf([&] { ReadSummaryHeader(path); }).find("valid: ok, failed"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { ReadSummaryHeader(path); }).find("valid: ok or failed"), std::string::npos);
   std::ofstream(path) << R"({"status": "ok"})";
   EXPECT_NE(ErrorOf([&] { ReadSummaryHeader(path); }).find("'stage' is missing"), std::string::npos);
 }

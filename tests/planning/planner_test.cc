@@ -131,7 +131,9 @@ TEST(PlannerTest, EveryEvaluatedAndReturnedPlanIsWithinBoundsAndTheReturnedMeets
     config.max_translation = 0.01 + 0.1 * unit(generator);
     config.max_rotation_step = 0.05 + unit(generator);
     config.max_translation_step = 0.002 + 0.02 * unit(generator);
-    config.rate_limits = trial % 3 == 0 ? "penalty" : trial % 3 == 1 ? "resample" : "repair";
+    config.rate_limits = trial % 3 == 0   ? RateLimitMode::kPenalty
+                         : trial % 3 == 1 ? RateLimitMode::kResample
+                                          : RateLimitMode::kRepair;
     SyntheticDynamics dynamics(config.horizon, config.max_rotation, config.max_translation);
     Positionsd target = dynamics.InitialSand();
     target.col(1).array() += 0.05;

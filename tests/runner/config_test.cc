@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include "models/gns/model_config.h"
+#include "planning/problem.h"
 #include "runner/metric_command.h"
 #include "tests/test_util.h"
 
@@ -124,6 +126,36 @@ TEST_F(ConfigTest, MissingFileAndSyntaxErrorsNameTheFile) {
   const std::string message = ErrorOf("sinkhorn:\n  blur: [0.1\n");
   EXPECT_NE(message.find("config.yaml:"), std::string::npos) << message;
   EXPECT_NE(message.find("YAML syntax error"), std::string::npos) << message;
+}
+
+}  // namespace
+}  // namespace grain
+
+namespace grain {
+namespace {
+
+TEST(ConfigEnumTest, AnEnumFieldBindsItsNamesWritesThemBackAndAnUnknownNameListsTheValidOnes) {
+  const TrainConfig read = LoadConfig<TrainConfig>("", {"loss=granular_rigid", "loss_norm=l2", "keep=best_validation"});
+  EXPECT_EQ(read.loss, Loss::kGranularRigid);
+  EXPECT_EQ(read.loss_norm, LossNorm::kL2);
+  EXPECT_EQ(read.keep, KeepWeights::kBestValidation);
+  // Written by name, so that the store's hashes of configs written as strings still hold.
+  const std::string yaml = ConfigToYaml(read);
+  EXPECT_NE(yaml.find("loss: granular_rigid"), std::string::npos) << yaml;
+  EXPECT_NE(yaml.find("keep: best_validation"), std::string::npos) << yaml;
+  EXPECT_EQ(ConfigToYaml(LoadConfig<TrainConfig>("", {"loss=granular_rigid", "loss_norm=l2", "keep=best_validation"})),
+            yaml);
+  try {
+    LoadConfig<TrainConfig>("", {"loss_norm=l3"});
+    FAIL() << "l3 accepted";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("key 'loss_norm' must be l1 or l2 (got 'l3')"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(EnumChoices<RateLimitMode>(), "repair, penalty or resample");
+  RateLimitMode mode = RateLimitMode::kRepair;
+  EXPECT_FALSE(EnumFromString("Repair", &mode));
+  EXPECT_TRUE(EnumFromString("resample", &mode));
+  EXPECT_EQ(ToString(mode), "resample");
 }
 
 }  // namespace

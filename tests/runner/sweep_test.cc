@@ -37,7 +37,7 @@ sweep:
     if (point.name == "K=4") {
       EXPECT_EQ(point.config.model.K, 4);
       EXPECT_EQ(point.config.model.C, 5);  // the others at the base
-      EXPECT_EQ(point.config.train.loss, "granular");
+      EXPECT_EQ(point.config.train.loss, Loss::kGranular);
       EXPECT_EQ(point.axes, std::vector<std::string>{"model.K"});
     }
     if (point.name == "loss=granular_rigid") EXPECT_TRUE(point.config.train.RigidLoss());

@@ -55,7 +55,7 @@ TEST(TrainerTest, TheSquaredErrorWithWeightAveragingLowersItsOneStepLossTenfoldA
   options.steps_per_epoch = 50;
   options.learning_rate = 3e-3;
   options.noise_std = 0;
-  options.loss_norm = "l2";
+  options.loss_norm = LossNorm::kL2;
   options.weight_average = 0.9;
   const TrainResult result = Train(&model, data, {}, options);
   ASSERT_EQ(result.status, "ok") << result.reason;
@@ -139,7 +139,7 @@ TEST(TrainerTest, KeepingTheBestValidationReturnsTheWeightsOfItsLowestRecord) {
   options.validate_every = 2;
   options.validation_samples = 2;
   options.validation_rollouts = 2;
-  options.keep = "best_validation";
+  options.keep = KeepWeights::kBestValidation;
   LearnedSimulator model = TinyModel();
   const TrainResult result = Train(&model, data, data, options);
   ASSERT_EQ(result.status, "ok") << result.reason;
@@ -151,7 +151,7 @@ TEST(TrainerTest, KeepingTheBestValidationReturnsTheWeightsOfItsLowestRecord) {
   // The returned model scores what its record says, recomputed from scratch.
   EXPECT_NEAR(ValidationScore(model, data, 2), best->rollout_mean_sinkhorn, 1e-12 + 1e-9 * best->rollout_mean_sinkhorn);
   // The same training keeping the last weights ends elsewhere unless the best was last.
-  options.keep = "last";
+  options.keep = KeepWeights::kLast;
   LearnedSimulator last = TinyModel();
   const TrainResult last_result = Train(&last, data, data, options);
   EXPECT_EQ(last_result.kept_epoch, 12);
