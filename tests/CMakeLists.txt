@@ -19,6 +19,7 @@ grain_test(formats_npy_test formats/npy_test.cc grain_formats)
 grain_test(formats_dataset_test formats/dataset_test.cc grain_formats)
 grain_test(formats_safetensors_test formats/safetensors_test.cc grain_formats)
 grain_test(formats_records_test formats/records_test.cc grain_formats)
+grain_test(formats_store_test formats/store_test.cc grain_formats)
 # The metrics tests read their reference clouds (tests/data/ot/*.npy) with the formats library.
 grain_test(metrics_sinkhorn_test metrics/sinkhorn_test.cc grain_metrics grain_formats)
 grain_test(metrics_fast_exp_test metrics/fast_exp_test.cc grain_metrics)
@@ -57,6 +58,7 @@ add_test(NAME GnsTorchOracle.AccelerationsAndLossGradientsMatchPyTorch
 
 grain_test(planning_cmaes_test planning/cmaes_test.cc grain_planning)
 grain_test(planning_planner_test planning/planner_test.cc grain_planning)
+grain_test(planning_problem_test planning/problem_test.cc grain_planning)
 grain_test(planning_mpm_planning_test planning/mpm_planning_test.cc grain_planning)
 grain_test(reports_render_test reports/render_test.cc grain_reports)
 grain_test(reports_report_files_test reports/report_files_test.cc grain_reports)

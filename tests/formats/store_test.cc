@@ -1,0 +1,93 @@
+#include "formats/store.h"
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "tests/test_util.h"
+
+namespace grain {
+namespace {
+
+namespace fs = std::filesystem;
+
+class StoreTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    root_ = fs::temp_directory_path() / ("grain_store_" + std::to_string(getpid()) + "_" +
+                                         ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(root_);
+  }
+  void TearDown() override { fs::remove_all(root_); }
+  fs::path root_;
+};
+
+TEST(ContentHashTest, IsFnv1aOfThePartsEachEndedByAZeroByte) {
+  // FNV-1a 64 of the empty input is its offset basis; of "a" followed by a zero byte,
+  // ((basis ^ 'a') * prime ^ 0) * prime, computed here by hand.
+  EXPECT_EQ(ContentHash({}), "cbf29ce484222325");
+  const uint64_t prime = 1099511628211ull;
+  const uint64_t expected = ((14695981039346656037ull ^ 'a') * prime ^ 0) * prime;
+  char text[17];
+  std::snprintf(text, sizeof(text), "%016llx", static_cast<unsigned long long>(expected));
+  EXPECT_EQ(ContentHash({"a"}), text);
+  // The terminator keeps the parts apart: ("ab", "") and ("a", "b") differ.
+  EXPECT_NE(ContentHash({"ab", ""}), ContentHash({"a", "b"}));
+  EXPECT_EQ(ContentHash({"x", "y"}), ContentHash({"x", "y"}));
+}
+
+TEST_F(StoreTest, AStageIsCompleteOnlyOnceItsFolderIsRenamedIntoPlaceWithItsSummary) {
+  const Store store(root_.string());
+  EXPECT_FALSE(store.IsComplete("train", "abc"));
+  const std::string temporary = store.BeginStage("train", "abc");
+  std::ofstream(fs::path(temporary) / "model.bin") << "weights";
+  EXPECT_FALSE(store.IsComplete("train", "abc"));  // written, not yet complete
+  store.CompleteStage("train", "abc", temporary, R"({"status": "ok"})");
+  EXPECT_TRUE(store.IsComplete("train", "abc"));
+  EXPECT_FALSE(fs::exists(temporary));
+  EXPECT_EQ(testing::ReadText(store.StagePath("train", "abc") + "/model.bin"), "weights");
+  // A forced rerun replaces the folder whole: the old artefacts do not survive.
+  const std::string again = store.BeginStage("train", "abc");
+  store.CompleteStage("train", "abc", again, R"({"status": "failed"})");
+  EXPECT_FALSE(fs::exists(store.StagePath("train", "abc") + "/model.bin"));
+  EXPECT_NE(testing::ReadText(store.StagePath("train", "abc") + "/summary.json").find("failed"), std::string::npos);
+  store.Remove("train", "abc");
+  EXPECT_FALSE(store.IsComplete("train", "abc"));
+}
+
+TEST_F(StoreTest, BeginStageRemovesTheFoldersOfKilledRunsAndKeepsThoseOfLiveOnes) {
+  const Store store(root_.string());
+  fs::create_directories(root_ / "plan");
+  // A dead process: a child that has exited and been reaped.
+  const pid_t child = fork();
+  if (child == 0) _exit(0);
+  waitpid(child, nullptr, 0);
+  const fs::path dead = root_ / "plan" / (".tmp-h-" + std::to_string(child));
+  // A live process: this test's parent.
+  const fs::path live = root_ / "plan" / (".tmp-h-" + std::to_string(getppid()));
+  const fs::path other_job = root_ / "plan" / (".tmp-g-" + std::to_string(child));
+  for (const fs::path& p : {dead, live, other_job}) fs::create_directories(p);
+  const std::string mine = store.BeginStage("plan", "h");
+  EXPECT_FALSE(fs::exists(dead));
+  EXPECT_TRUE(fs::exists(live));
+  EXPECT_TRUE(fs::exists(other_job));  // another job's folder is not this job's to clean
+  EXPECT_TRUE(fs::is_directory(mine));
+}
+
+TEST_F(StoreTest, AJobsSecondsAreTheLastEndLineOfItsLog) {
+  fs::create_directories(root_);
+  EXPECT_TRUE(std::isnan(StoredJobSeconds(root_.string())));  // no log
+  std::ofstream(root_ / "job.log") << "12:00 start\n12:01 end status failed after 3.5 s\n"
+                                   << "12:02 step 1 loss 0.3 after 2 steps\n12:03 end status ok after 61.25 s\n";
+  EXPECT_DOUBLE_EQ(StoredJobSeconds(root_.string()), 61.25);
+  std::ofstream(root_ / "job.log") << "12:00 end status ok after soon s\n";
+  EXPECT_TRUE(std::isnan(StoredJobSeconds(root_.string())));
+}
+
+}  // namespace
+}  // namespace grain
