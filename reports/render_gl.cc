@@ -83,6 +83,9 @@ class Context {
   OSMesaContext context_;
 };
 
+// One OpenGL pass in order: context, camera, shaders, the clouds, the container's edges,
+// the read-back. It stays one function (over 80 lines) because every step works on the GL
+// state the one before it set; split, each piece would depend on hidden state.
 Image RenderGl(const std::vector<Cloud>& clouds, View view, const RenderOptions& options) {
   const Context context(options.width, options.height);
   const std::vector<uint8_t>& buffer = context.buffer();

@@ -49,6 +49,10 @@ Sweep ExpandSweep(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
 
 namespace {
 
+// Reads mode, base and axes (flattening nested axis keys), then expands the points (one at a
+// time around the base, or the grid), binding each strictly. Over 80 lines: the reading and
+// the expansion share the error context of one sweep (origin, the axis being read), and the
+// two loops are short.
 Sweep Expand(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
   Sweep sweep;
   sweep.mode = "one_at_a_time";
