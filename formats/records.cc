@@ -259,6 +259,17 @@ Provenance ProvenanceFromJson(const std::string& text, const std::string& file) 
   return ProvenanceOf(Reader(value, file, "provenance"));
 }
 
+void WriteSummaryHeader(const SummaryHeader& header, json* summary) {
+  (*summary)["stage"] = header.stage;
+  (*summary)["status"] = ToString(header.status);
+  (*summary)["reason"] = header.reason;
+}
+
+void WriteProvenance(const Provenance& provenance, json* summary) {
+  // Keys in alphabetical order, as the summaries have always had them.
+  (*summary)["provenance"] = nlohmann::json::parse(ProvenanceToJson(provenance));
+}
+
 SummaryHeader ReadSummaryHeader(const std::string& summary_path) {
   const json value = ParseFile(summary_path, "a stage summary");
   const Reader r(value, summary_path, "");

@@ -14,6 +14,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json_fwd.hpp>
+
 #include "common/fields.h"
 
 namespace grain {
@@ -100,5 +102,10 @@ std::string OutFolderOf(const std::string& study_folder);
 std::string ProvenanceToJson(const Provenance& provenance);
 Provenance ProvenanceFromJson(const std::string& json, const std::string& file);
 SummaryHeader ReadSummaryHeader(const std::string& summary_path);
+
+// Writers of a summary's common parts, so that every stage writes them alike: the header's
+// keys (stage, status, reason; first when the summary is new) and "provenance".
+void WriteSummaryHeader(const SummaryHeader& header, nlohmann::ordered_json* summary);
+void WriteProvenance(const Provenance& provenance, nlohmann::ordered_json* summary);
 
 }  // namespace grain

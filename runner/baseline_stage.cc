@@ -102,9 +102,7 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
     const Cup cup(study.scene.cup);
     const EvaluationOptions options;
     nlohmann::ordered_json summary;
-    summary["stage"] = "baseline";
-    summary["status"] = "ok";
-    summary["reason"] = "";
+    WriteSummaryHeader({"baseline", JobStatus::kOk, ""}, &summary);
     summary["start_frame"] = C;
     summary["coarse_dx"] = CoarseSimulator(study.simulator).dx;
     nlohmann::ordered_json splits;
@@ -148,7 +146,7 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
     baselines["mpm_coarse"]["sand_particles"] = coarse_particles;
     baselines["mpm_coarse"]["seconds_per_frame"] = MeanOrNull(coarse_seconds);
     summary["baselines"] = baselines;
-    summary["provenance"] = nlohmann::json::parse(ProvenanceJson(ThreadCount(), study.dataset.seed));
+    WriteProvenance(CurrentProvenance(ThreadCount(), study.dataset.seed), &summary);
     return summary.dump(1);
   };
   return job;

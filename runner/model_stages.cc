@@ -94,9 +94,7 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& point, cons
   if (log) observer = [&log](const TrainProgress& progress) { log(ProgressLine(progress)); };
   const TrainResult result = Train(&model, train, valid, point.config.train, observer, log_every);
   nlohmann::ordered_json summary;
-  summary["stage"] = "train";
-  summary["status"] = result.status;
-  summary["reason"] = result.reason;
+  WriteSummaryHeader({"train", result.status == "ok" ? JobStatus::kOk : JobStatus::kFailed, result.reason}, &summary);
   summary["name"] = point.name;
   summary["axes"] = point.axes;
   summary["config"] = ConfigToYaml(point.config);
@@ -114,7 +112,7 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& point, cons
                           {"rollout_mse", r.rollout_mse}});
   }
   summary["validation"] = validation;
-  summary["provenance"] = nlohmann::json::parse(ProvenanceJson(ThreadCount(), point.config.train.seed));
+  WriteProvenance(CurrentProvenance(ThreadCount(), point.config.train.seed), &summary);
   if (result.status == "ok") {
     SaveCheckpoint((fs::path(folder) / "model.safetensors").string(), model, point.config.model,
                    {{"grain.train", ConfigToYaml(point.config.train)},
@@ -132,9 +130,7 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
   ReadDatasetMetadata(dataset);  // a dataset folder, or a clear error
   const Cup cup(cup_config);
   nlohmann::ordered_json summary;
-  summary["stage"] = "evaluate";
-  summary["status"] = "ok";
-  summary["reason"] = "";
+  WriteSummaryHeader({"evaluate", JobStatus::kOk, ""}, &summary);
   summary["checkpoint"] = fs::absolute(checkpoint).string();
   summary["name"] = loaded.metadata.count("grain.name") ? loaded.metadata.at("grain.name") : "";
   size_t simulated = 0;
@@ -175,10 +171,10 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
     summary["splits"][split] = SplitJson(trajectories, {{"speedup", MeanOrNull(speedups)}});
   }
   if (failed > 0) {
-    summary["status"] = "failed";
-    summary["reason"] = std::to_string(failed) + " rollout(s) became non-finite";
+    WriteSummaryHeader({"evaluate", JobStatus::kFailed, std::to_string(failed) + " rollout(s) became non-finite"},
+                       &summary);
   }
-  summary["provenance"] = nlohmann::json::parse(ProvenanceJson(ThreadCount(), 0));
+  WriteProvenance(CurrentProvenance(ThreadCount(), 0), &summary);
   return summary.dump(1);
 }
 
@@ -248,9 +244,8 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
       const auto trained = nlohmann::json::parse(ReadWholeFile((fs::path(train_folder) / "summary.json").string()));
       if (trained.value("status", "") != "ok") {
         nlohmann::ordered_json summary;
-        summary["stage"] = "evaluate";
-        summary["status"] = "failed";
-        summary["reason"] = "training failed: " + trained.value("reason", std::string());
+        WriteSummaryHeader(
+            {"evaluate", JobStatus::kFailed, "training failed: " + trained.value("reason", std::string())}, &summary);
         summary["name"] = trained.value("name", std::string());
         return summary.dump(1);
       }

@@ -148,11 +148,12 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   if (initial_final.rows() > 0) WritePositions((fs::path(folder) / "final_initial.npy").string(), initial_final);
   if (optimal_final.rows() > 0) WritePositions((fs::path(folder) / "final_optimal.npy").string(), optimal_final);
   nlohmann::ordered_json summary;
-  summary["stage"] = "plan";
-  summary["status"] = result.feasible && optimal_cost.ok && result.error.empty() ? "ok" : "failed";
-  summary["reason"] = !result.error.empty() ? result.error
-                      : result.feasible     ? (optimal_cost.ok ? "" : "the optimal trajectory's rollout failed")
-                                            : "no rollout succeeded";
+  WriteSummaryHeader(
+      {"plan", result.feasible && optimal_cost.ok && result.error.empty() ? JobStatus::kOk : JobStatus::kFailed,
+       !result.error.empty() ? result.error
+       : result.feasible     ? (optimal_cost.ok ? "" : "the optimal trajectory's rollout failed")
+                             : "no rollout succeeded"},
+      &summary);
   summary["case"] = inputs.target_file.empty() ? nlohmann::ordered_json(inputs.target_case)
                                                : nlohmann::ordered_json(inputs.target_file);
   summary["seed"] = planner.seed;
@@ -191,7 +192,7 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   summary["history"] = history;
   summary["problem"] = ConfigToYaml(planning.problem);
   summary["planner_config"] = ConfigToYaml(planner);
-  summary["provenance"] = nlohmann::json::parse(ProvenanceJson(ThreadCount(), planner.seed));
+  WriteProvenance(CurrentProvenance(ThreadCount(), planner.seed), &summary);
   return summary.dump(1);
 }
 
@@ -202,8 +203,8 @@ std::string ExecutePlan(const StudyConfig& study, const PlanningSection& plannin
   summary["stage"] = "execute";
   summary["plan"] = plan_folder;
   if (plan.value("status", "") != "ok") {
-    summary["status"] = "failed";
-    summary["reason"] = "planning failed: " + plan.value("reason", std::string());
+    WriteSummaryHeader({"execute", JobStatus::kFailed, "planning failed: " + plan.value("reason", std::string())},
+                       &summary);
     return summary.dump(1);
   }
   const Positionsd target = ReadPositions((fs::path(plan_folder) / "target.npy").string());
@@ -212,8 +213,9 @@ std::string ExecutePlan(const StudyConfig& study, const PlanningSection& plannin
   const Positionsd optimal = mpm->FinalSand(PosesFromJson(plan["dense"]));
   const Positionsd initial = mpm->FinalSand(PosesFromJson(plan["dense_initial"]));
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  summary["status"] = optimal.rows() > 0 ? "ok" : "failed";
-  summary["reason"] = optimal.rows() > 0 ? "" : "the simulator failed on the optimal trajectory";
+  WriteSummaryHeader({"execute", optimal.rows() > 0 ? JobStatus::kOk : JobStatus::kFailed,
+                      optimal.rows() > 0 ? "" : "the simulator failed on the optimal trajectory"},
+                     &summary);
   const SinkhornOptions& options = planning.problem.sinkhorn;
   summary["sinkhorn_executed_optimal"] =
       optimal.rows() > 0 ? nlohmann::ordered_json(SinkhornDivergence(target, optimal, options).value) : nullptr;
@@ -222,7 +224,7 @@ std::string ExecutePlan(const StudyConfig& study, const PlanningSection& plannin
   summary["sinkhorn_predicted_optimal"] = plan["sinkhorn_optimal"];
   summary["seconds"] = seconds;
   if (optimal.rows() > 0) WritePositions((fs::path(folder) / "final_executed.npy").string(), optimal);
-  summary["provenance"] = nlohmann::json::parse(ProvenanceJson(ThreadCount(), 0));
+  WriteProvenance(CurrentProvenance(ThreadCount(), 0), &summary);
   return summary.dump(1);
 }
 
@@ -264,9 +266,9 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
                 nlohmann::json::parse(ReadWholeFile((fs::path(train_folder) / "summary.json").string()));
             if (trained.value("status", "") != "ok") {
               nlohmann::ordered_json summary;
-              summary["stage"] = "plan";
-              summary["status"] = "failed";
-              summary["reason"] = "the dynamics' training failed: " + trained.value("reason", std::string());
+              WriteSummaryHeader({"plan", JobStatus::kFailed,
+                                  "the dynamics' training failed: " + trained.value("reason", std::string())},
+                                 &summary);
               return summary.dump(1);
             }
             inputs.checkpoint = (fs::path(train_folder) / "model.safetensors").string();

@@ -23,7 +23,9 @@ namespace fs = std::filesystem;
 constexpr int kRenderVersion = 3;
 
 nlohmann::ordered_json Failed(const std::string& reason) {
-  return {{"stage", "render"}, {"status", "failed"}, {"reason", reason}};
+  nlohmann::ordered_json summary;
+  WriteSummaryHeader({"render", JobStatus::kFailed, reason}, &summary);
+  return summary;
 }
 
 std::string RenderEvaluation(const std::string& evaluate_folder, const std::string& dataset,
@@ -39,9 +41,7 @@ std::string RenderEvaluation(const std::string& evaluate_folder, const std::stri
   const std::vector<Trajectory> rollouts = ReadSplit((fs::path(evaluate_folder) / "rollouts_test.h5").string());
   const std::vector<Trajectory> truths = ReadSplit((fs::path(dataset) / "test.h5").string());
   nlohmann::ordered_json summary;
-  summary["stage"] = "render";
-  summary["status"] = "ok";
-  summary["reason"] = "";
+  WriteSummaryHeader({"render", JobStatus::kOk, ""}, &summary);
   summary["images"] = nlohmann::json::object();
   if (rollouts.empty() || truths.empty()) return Failed("the test split is empty").dump(1);
   const Trajectory& rollout = rollouts.front();
@@ -70,7 +70,7 @@ std::string RenderEvaluation(const std::string& evaluate_folder, const std::stri
   }
   summary["frame"] = last;
   summary["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  summary["provenance"] = nlohmann::json::parse(ProvenanceJson(ThreadCount(), 0));
+  WriteProvenance(CurrentProvenance(ThreadCount(), 0), &summary);
   return summary.dump(1);
 }
 
@@ -83,9 +83,7 @@ std::string RenderPlan(const std::string& execute_folder, const std::string& fol
   const Positionsd target = ReadPositions((fs::path(plan_folder) / "target.npy").string());
   const Positionsd planned = ReadPositions((fs::path(plan_folder) / "final_optimal.npy").string());
   nlohmann::ordered_json summary;
-  summary["stage"] = "render";
-  summary["status"] = "ok";
-  summary["reason"] = "";
+  WriteSummaryHeader({"render", JobStatus::kOk, ""}, &summary);
   summary["images"] = nlohmann::json::object();
   const RenderOptions options;
   for (const auto& [name, view] : {std::pair{"front", View::kFront}, std::pair{"top", View::kTop}}) {
@@ -101,7 +99,7 @@ std::string RenderPlan(const std::string& execute_folder, const std::string& fol
       summary["images"][std::string("executed_") + name] = file;
     }
   }
-  summary["provenance"] = nlohmann::json::parse(ProvenanceJson(ThreadCount(), 0));
+  WriteProvenance(CurrentProvenance(ThreadCount(), 0), &summary);
   return summary.dump(1);
 }
 

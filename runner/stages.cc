@@ -99,9 +99,7 @@ std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
       const Trajectory data = ToTrajectory(run, simulator, cup_present, study.scene.cup.particle_spacing);
       WriteSplit((fs::path(folder) / "trajectory.h5").string(), {data});
       nlohmann::ordered_json summary;
-      summary["stage"] = "simulate";
-      summary["status"] = run.status;
-      summary["reason"] = run.reason;
+      WriteSummaryHeader({"simulate", run.status == "ok" ? JobStatus::kOk : JobStatus::kFailed, run.reason}, &summary);
       summary["split"] = spec.split;
       summary["index"] = spec.index;
       summary["family"] = FamilyName(spec.family);
@@ -119,7 +117,7 @@ std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
                             {"g2p", run.timings.g2p},
                             {"collider", run.timings.collider}};
       summary["particle_substeps_per_second"] = run.seconds > 0 ? run.particle_substeps / run.seconds : 0.0;
-      summary["provenance"] = nlohmann::json::parse(ProvenanceJson(ThreadCount(), spec.seed));
+      WriteProvenance(CurrentProvenance(ThreadCount(), spec.seed), &summary);
       return summary.dump(1);
     };
     jobs.push_back(std::move(job));
@@ -172,9 +170,10 @@ StageJob DatasetJob(const StudyConfig& study, const std::vector<StageJob>& simul
     metadata.extra_json = extra.dump();
     WriteMetadata((fs::path(folder) / "metadata.json").string(), metadata);
     nlohmann::ordered_json summary;
-    summary["stage"] = "dataset";
-    summary["status"] = counts["train"].get<size_t>() > 0 ? "ok" : "failed";
-    summary["reason"] = counts["train"].get<size_t>() > 0 ? "" : "every training trajectory failed";
+    const bool trained = counts["train"].get<size_t>() > 0;
+    WriteSummaryHeader(
+        {"dataset", trained ? JobStatus::kOk : JobStatus::kFailed, trained ? "" : "every training trajectory failed"},
+        &summary);
     summary["trajectories"] = counts;
     summary["dropped"] = dropped;
     summary["provenance"] = extra["provenance"];

@@ -70,7 +70,8 @@ TEST(PlanningProblemTest, RepairingTheRateLimitsLeavesAFeasiblePlanAloneAndMakes
     for (int i = 0; i < 12; ++i) z(i) = wide(generator);
     const Eigen::VectorXd repaired = problem.RepairRateLimits(z);
     EXPECT_TRUE(problem.MeetsRateLimits(repaired)) << trial;
-    EXPECT_TRUE((repaired.array() >= problem.Lower().array()).all() && (repaired.array() <= problem.Upper().array()).all());
+    EXPECT_TRUE((repaired.array() >= problem.Lower().array()).all() &&
+                (repaired.array() <= problem.Upper().array()).all());
     EXPECT_EQ(problem.RepairRateLimits(repaired), repaired) << "not idempotent at trial " << trial;
     // The violation is the sum of squared excesses, by hand.
     double violation = 0;
