@@ -270,9 +270,9 @@ void WriteProvenance(const Provenance& provenance, json* summary) {
   (*summary)["provenance"] = nlohmann::json::parse(ProvenanceToJson(provenance));
 }
 
-SummaryHeader ReadSummaryHeader(const std::string& summary_path) {
-  const json value = ParseFile(summary_path, "a stage summary");
-  const Reader r(value, summary_path, "");
+namespace {
+
+SummaryHeader HeaderOf(const Reader& r, const std::string& summary_path) {
   SummaryHeader header;
   header.stage = r.At("stage").String();
   const std::string status = r.At("status").String();
@@ -281,6 +281,112 @@ SummaryHeader ReadSummaryHeader(const std::string& summary_path) {
   }
   header.reason = r.StringOr("reason", "");
   return header;
+}
+
+std::optional<double> NumberOr(const Reader& r, const std::string& key) {
+  if (!r.Has(key) || r.At(key).value().is_null()) return std::nullopt;
+  return r.At(key).Number();
+}
+
+SplitScores ScoresOf(const Reader& r) {
+  SplitScores s;
+  s.trajectories = r.IntOr("trajectories", 0);
+  s.ok = r.IntOr("ok", 0);
+  s.mean_sinkhorn = NumberOr(r, "mean_sinkhorn");
+  s.final_sinkhorn = NumberOr(r, "final_sinkhorn");
+  s.final_w2 = NumberOr(r, "final_w2");
+  return s;
+}
+
+std::map<std::string, SplitScores> SplitsOf(const Reader& r) {
+  std::map<std::string, SplitScores> splits;
+  if (!r.Has("splits")) return splits;
+  const Reader all = r.At("splits");
+  if (!all.value().is_object()) all.Int();  // names the key
+  for (const auto& [split, unused] : all.value().items()) splits[split] = ScoresOf(all.At(split));
+  return splits;
+}
+
+// The parsed summary of `folder`, or null when the job is not stored.
+std::optional<json> StoredSummary(const std::string& folder) {
+  const std::string file = (fs::path(folder) / "summary.json").string();
+  if (!fs::is_regular_file(file)) return std::nullopt;
+  return ParseFile(file, "a stage summary");
+}
+
+}  // namespace
+
+SummaryHeader ReadSummaryHeader(const std::string& summary_path) {
+  const json value = ParseFile(summary_path, "a stage summary");
+  return HeaderOf(Reader(value, summary_path, ""), summary_path);
+}
+
+std::optional<EvaluateSummary> ReadEvaluateSummary(const std::string& folder) {
+  const std::optional<json> value = StoredSummary(folder);
+  if (!value) return std::nullopt;
+  const std::string file = (fs::path(folder) / "summary.json").string();
+  const Reader r(*value, file, "");
+  EvaluateSummary s;
+  s.header = HeaderOf(r, file);
+  s.name = r.StringOr("name", "");
+  s.splits = SplitsOf(r);
+  return s;
+}
+
+std::optional<BaselineSummary> ReadBaselineSummary(const std::string& folder) {
+  const std::optional<json> value = StoredSummary(folder);
+  if (!value) return std::nullopt;
+  const std::string file = (fs::path(folder) / "summary.json").string();
+  const Reader r(*value, file, "");
+  BaselineSummary s;
+  s.header = HeaderOf(r, file);
+  if (r.Has("baselines")) {
+    const Reader all = r.At("baselines");
+    if (!all.value().is_object()) all.Int();  // names the key
+    for (const auto& [name, unused] : all.value().items()) s.baselines[name] = SplitsOf(all.At(name));
+  }
+  return s;
+}
+
+std::optional<PlanSummary> ReadPlanSummary(const std::string& folder) {
+  const std::optional<json> value = StoredSummary(folder);
+  if (!value) return std::nullopt;
+  const std::string file = (fs::path(folder) / "summary.json").string();
+  const Reader r(*value, file, "");
+  PlanSummary s;
+  s.header = HeaderOf(r, file);
+  s.target_case = r.Has("case") ? r.At("case").value().dump() : "";
+  if (r.Has("seed")) {
+    if (!r.At("seed").value().is_number_integer()) r.At("seed").Int();  // names the key
+    s.seed = r.At("seed").value().get<uint64_t>();
+  }
+  s.planner = r.StringOr("planner", "");
+  s.sinkhorn_initial_state = NumberOr(r, "sinkhorn_initial_state");
+  s.sinkhorn_initial_trajectory = NumberOr(r, "sinkhorn_initial_trajectory");
+  s.sinkhorn_optimal = NumberOr(r, "sinkhorn_optimal");
+  s.rollouts = r.Has("rollouts") ? static_cast<long long>(r.At("rollouts").Number()) : 0;
+  return s;
+}
+
+std::optional<ExecuteSummary> ReadExecuteSummary(const std::string& folder) {
+  const std::optional<json> value = StoredSummary(folder);
+  if (!value) return std::nullopt;
+  const std::string file = (fs::path(folder) / "summary.json").string();
+  const Reader r(*value, file, "");
+  ExecuteSummary s;
+  s.header = HeaderOf(r, file);
+  s.sinkhorn_executed_optimal = NumberOr(r, "sinkhorn_executed_optimal");
+  s.sinkhorn_executed_initial = NumberOr(r, "sinkhorn_executed_initial");
+  return s;
+}
+
+void WriteSplitScores(const SplitScores& scores, json* split) {
+  const auto number = [](const std::optional<double>& v) { return v ? json(*v) : json(nullptr); };
+  (*split)["trajectories"] = scores.trajectories;
+  (*split)["ok"] = scores.ok;
+  (*split)["mean_sinkhorn"] = number(scores.mean_sinkhorn);
+  (*split)["final_sinkhorn"] = number(scores.final_sinkhorn);
+  (*split)["final_w2"] = number(scores.final_w2);
 }
 
 }  // namespace grain

@@ -10,7 +10,9 @@
 //      and studies/), so a study can be moved, committed (results/) and re-reported.
 // Readers take both; a path of schema 1 that no longer exists is looked up under the out
 // folder's store/ (a study moved whole).
+#include <cstdint>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -102,6 +104,46 @@ std::string OutFolderOf(const std::string& study_folder);
 std::string ProvenanceToJson(const Provenance& provenance);
 Provenance ProvenanceFromJson(const std::string& json, const std::string& file);
 SummaryHeader ReadSummaryHeader(const std::string& summary_path);
+
+// The scores of one split (valid, test) of an evaluate or a baseline summary: how many
+// rollouts, how many finished, and the means over those of their mean per-frame S_eps,
+// final S_eps and final W2 (absent when none finished).
+struct SplitScores {
+  int trajectories = 0, ok = 0;
+  std::optional<double> mean_sinkhorn, final_sinkhorn, final_w2;
+};
+
+// What the readers of the stores' summaries (grain compare, the report's tables) take from
+// each stage's summary.json. Each Read...Summary(folder) gives nothing when the job is not
+// stored, and throws UserError naming the file and the key when the summary is malformed.
+struct EvaluateSummary {
+  SummaryHeader header;
+  std::string name;                           // the sweep point
+  std::map<std::string, SplitScores> splits;  // empty when training failed
+};
+struct BaselineSummary {
+  SummaryHeader header;
+  std::map<std::string, std::map<std::string, SplitScores>> baselines;  // name -> split -> scores
+};
+struct PlanSummary {
+  SummaryHeader header;
+  std::string target_case;  // the targets split's index, or the target file, as JSON text
+  uint64_t seed = 0;
+  std::string planner;
+  std::optional<double> sinkhorn_initial_state, sinkhorn_initial_trajectory, sinkhorn_optimal;
+  long long rollouts = 0;
+};
+struct ExecuteSummary {
+  SummaryHeader header;
+  std::optional<double> sinkhorn_executed_optimal, sinkhorn_executed_initial;
+};
+std::optional<EvaluateSummary> ReadEvaluateSummary(const std::string& folder);
+std::optional<BaselineSummary> ReadBaselineSummary(const std::string& folder);
+std::optional<PlanSummary> ReadPlanSummary(const std::string& folder);
+std::optional<ExecuteSummary> ReadExecuteSummary(const std::string& folder);
+
+// Writes the split's counts and means into `split` (the evaluate and baseline stages).
+void WriteSplitScores(const SplitScores& scores, nlohmann::ordered_json* split);
 
 // Writers of a summary's common parts, so that every stage writes them alike: the header's
 // keys (stage, status, reason; first when the summary is new) and "provenance".

@@ -29,45 +29,35 @@ struct StudyMetrics {
 StudyMetrics Collect(const std::string& folder) {
   const StudyRecord run = ReadStudyRecord(folder);
   StudyMetrics m;
-  const auto put = [&](const std::string& name, const json& v) {
-    if (v.is_number()) m.values[name] = v.get<double>();
+  const auto put_scores = [&](const std::string& prefix, const SplitScores& scores, bool diverged) {
+    if (scores.mean_sinkhorn) m.values[prefix + "/mean_sinkhorn"] = *scores.mean_sinkhorn;
+    if (scores.final_sinkhorn) m.values[prefix + "/final_sinkhorn"] = *scores.final_sinkhorn;
+    if (scores.final_w2) m.values[prefix + "/final_w2"] = *scores.final_w2;
+    // Rollouts that diverged: lower is better too, and a mean over fewer rollouts must not
+    // pass for an improvement.
+    if (diverged) m.values[prefix + "/diverged"] = scores.trajectories - scores.ok;
   };
   for (const ModelRecord& model : run.models) {
-    const std::string& name = model.name;
-    json e = ReadJson(fs::path(model.evaluate) / "summary.json");
-    if (e.is_null() || !e.contains("splits")) continue;
-    for (auto& [split, values] : e["splits"].items()) {
-      for (const char* key : {"mean_sinkhorn", "final_sinkhorn", "final_w2"}) {
-        put("evaluate/" + name + "/" + split + "/" + key, values[key]);
-      }
-      // Rollouts that diverged: lower is better too, and a mean over fewer rollouts must
-      // not pass for an improvement.
-      if (values["trajectories"].is_number() && values["ok"].is_number()) {
-        put("evaluate/" + name + "/" + split + "/diverged",
-            values["trajectories"].get<double>() - values["ok"].get<double>());
-      }
-    }
+    const std::optional<EvaluateSummary> e = ReadEvaluateSummary(model.evaluate);
+    if (!e) continue;
+    for (const auto& [split, scores] : e->splits) put_scores("evaluate/" + model.name + "/" + split, scores, true);
   }
   // The baselines (issue 10), compared like any metric: a change in one means the data or
   // the simulator changed under the models.
   if (!run.baseline.empty()) {
-    json b = ReadJson(fs::path(run.baseline) / "summary.json");
-    if (!b.is_null() && b.contains("baselines")) {
-      for (auto& [name, baseline] : b["baselines"].items()) {
-        for (auto& [split, values] : baseline["splits"].items()) {
-          for (const char* key : {"mean_sinkhorn", "final_sinkhorn", "final_w2"}) {
-            put("baseline/" + name + "/" + split + "/" + key, values[key]);
-          }
-        }
+    if (const std::optional<BaselineSummary> b = ReadBaselineSummary(run.baseline)) {
+      for (const auto& [name, splits] : b->baselines) {
+        for (const auto& [split, scores] : splits) put_scores("baseline/" + name + "/" + split, scores, false);
       }
     }
   }
   for (const PlanEntry& p : run.plans) {
-    json plan = ReadJson(fs::path(p.plan) / "summary.json");
-    json executed = ReadJson(fs::path(p.execute) / "summary.json");
-    if (!plan.is_null()) put("plan/" + p.label + "/sinkhorn_optimal", plan["sinkhorn_optimal"]);
-    if (!executed.is_null())
-      put("plan/" + p.label + "/sinkhorn_executed_optimal", executed["sinkhorn_executed_optimal"]);
+    const std::optional<PlanSummary> plan = ReadPlanSummary(p.plan);
+    const std::optional<ExecuteSummary> executed = ReadExecuteSummary(p.execute);
+    if (plan && plan->sinkhorn_optimal) m.values["plan/" + p.label + "/sinkhorn_optimal"] = *plan->sinkhorn_optimal;
+    if (executed && executed->sinkhorn_executed_optimal) {
+      m.values["plan/" + p.label + "/sinkhorn_executed_optimal"] = *executed->sinkhorn_executed_optimal;
+    }
   }
   if (const StageRecord* render = run.Stage("render")) {
     for (const std::string& path : render->paths) {

@@ -4,6 +4,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "formats/records.h"
+
 namespace grain {
 
 nlohmann::ordered_json MeanOrNull(const std::vector<double>& values) {
@@ -48,12 +50,19 @@ nlohmann::ordered_json SplitJson(const nlohmann::ordered_json& per_trajectory, c
     finals.push_back(t["final_sinkhorn"].get<double>());
     w2s.push_back(t["final_w2"].get<double>());
   }
+  const auto mean = [](const std::vector<double>& values) -> std::optional<double> {
+    const nlohmann::ordered_json m = MeanOrNull(values);
+    if (m.is_null()) return std::nullopt;
+    return m.get<double>();
+  };
+  SplitScores scores;
+  scores.trajectories = static_cast<int>(per_trajectory.size());
+  scores.ok = static_cast<int>(means.size());
+  scores.mean_sinkhorn = mean(means);
+  scores.final_sinkhorn = mean(finals);
+  scores.final_w2 = mean(w2s);
   nlohmann::ordered_json split;
-  split["trajectories"] = per_trajectory.size();
-  split["ok"] = means.size();
-  split["mean_sinkhorn"] = MeanOrNull(means);
-  split["final_sinkhorn"] = MeanOrNull(finals);
-  split["final_w2"] = MeanOrNull(w2s);
+  WriteSplitScores(scores, &split);
   for (const auto& [key, value] : extra.items()) split[key] = value;
   split["per_trajectory"] = per_trajectory;
   return split;

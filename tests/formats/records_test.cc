@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "common/error.h"
 
@@ -132,6 +133,37 @@ TEST_F(RecordsTest, ASummaryHeaderNeedsStageAndAStatusOfOkOrFailed) {
   EXPECT_NE(ErrorOf([&] { ReadSummaryHeader(path); }).find("valid: ok or failed"), std::string::npos);
   std::ofstream(path) << R"({"status": "ok"})";
   EXPECT_NE(ErrorOf([&] { ReadSummaryHeader(path); }).find("'stage' is missing"), std::string::npos);
+}
+
+TEST_F(RecordsTest, StageSummariesReadBackTheScoresTheirWritersWriteAndNameAMistypedKey) {
+  const fs::path folder = root_ / "out/store/evaluate/bb";
+  nlohmann::ordered_json summary, split;
+  WriteSummaryHeader({"evaluate", JobStatus::kOk, ""}, &summary);
+  SplitScores written;
+  written.trajectories = 4;
+  written.ok = 3;
+  written.mean_sinkhorn = 0.0053;
+  written.final_w2 = 0.25;  // final_sinkhorn absent: null
+  WriteSplitScores(written, &split);
+  summary["name"] = "base";
+  summary["splits"]["test"] = split;
+  std::ofstream(folder / "summary.json") << summary.dump(1);
+  const std::optional<EvaluateSummary> read = ReadEvaluateSummary(folder.string());
+  ASSERT_TRUE(read.has_value());
+  EXPECT_TRUE(read->header.ok());
+  EXPECT_EQ(read->name, "base");
+  const SplitScores& test = read->splits.at("test");
+  EXPECT_EQ(test.trajectories, 4);
+  EXPECT_EQ(test.ok, 3);
+  EXPECT_EQ(test.mean_sinkhorn, 0.0053);
+  EXPECT_FALSE(test.final_sinkhorn.has_value());
+  EXPECT_EQ(test.final_w2, 0.25);
+  EXPECT_FALSE(ReadEvaluateSummary((root_ / "out/store/evaluate/none").string()).has_value());  // not stored
+  summary["splits"]["test"]["mean_sinkhorn"] = "small";
+  std::ofstream(folder / "summary.json") << summary.dump(1);
+  const std::string message = ErrorOf([&] { ReadEvaluateSummary(folder.string()); });
+  EXPECT_NE(message.find("summary.json"), std::string::npos) << message;
+  EXPECT_NE(message.find("'splits.test.mean_sinkhorn' must be a number"), std::string::npos) << message;
 }
 
 }  // namespace
