@@ -408,26 +408,28 @@ std::string PlanningSection(const StudyRecord& run, json* convergence) {
   std::map<std::string, std::map<std::string, std::vector<double>>> table;  // case -> column -> values
   {
     for (const PlanEntry& p : run.plans) {
-      json plan = ReadJsonOrNull(fs::path(p.plan) / "summary.json");
-      json executed = ReadJsonOrNull(fs::path(p.execute) / "summary.json");
-      if (plan.is_null() || plan.value("status", "") != "ok") continue;
-      const std::string c = plan["case"].dump();
-      for (const char* column : {"sinkhorn_initial_state", "sinkhorn_initial_trajectory", "sinkhorn_optimal"}) {
-        if (plan[column].is_number()) table[c][column].push_back(plan[column].get<double>());
+      const std::optional<PlanSummary> plan = ReadPlanSummary(p.plan);
+      if (!plan || !plan->header.ok()) continue;
+      const std::optional<ExecuteSummary> executed = ReadExecuteSummary(p.execute);
+      const std::string& c = plan->target_case;
+      const auto add = [&](const char* column, const std::optional<double>& value) {
+        if (value) table[c][column].push_back(*value);
+      };
+      add("sinkhorn_initial_state", plan->sinkhorn_initial_state);
+      add("sinkhorn_initial_trajectory", plan->sinkhorn_initial_trajectory);
+      add("sinkhorn_optimal", plan->sinkhorn_optimal);
+      if (executed) {
+        add("executed", executed->sinkhorn_executed_optimal);
+        add("executed_initial", executed->sinkhorn_executed_initial);
       }
-      if (!executed.is_null() && executed["sinkhorn_executed_optimal"].is_number()) {
-        table[c]["executed"].push_back(executed["sinkhorn_executed_optimal"].get<double>());
-      }
-      if (!executed.is_null() && executed["sinkhorn_executed_initial"].is_number()) {
-        table[c]["executed_initial"].push_back(executed["sinkhorn_executed_initial"].get<double>());
-      }
-      if (plan["rollouts"].is_number()) table[c]["rollouts"].push_back(plan["rollouts"].get<double>());
-      for (auto& h : plan["history"]) {
-        convergence->push_back(
-            {{"run", plan.value("planner", std::string()) + " case " + c + " seed " + plan["seed"].dump()},
-             {"planner", plan["planner"]},
-             {"rollouts", h["rollouts"]},
-             {"best_J", h["best_so_far"]}});
+      table[c]["rollouts"].push_back(static_cast<double>(plan->rollouts));
+      // The convergence curve: the planner's history, as the plan stage wrote it.
+      const json history = ReadJsonOrNull(fs::path(p.plan) / "summary.json").value("history", json::array());
+      for (const auto& h : history) {
+        convergence->push_back({{"run", plan->planner + " case " + c + " seed " + std::to_string(plan->seed)},
+                                {"planner", plan->planner},
+                                {"rollouts", h["rollouts"]},
+                                {"best_J", h["best_so_far"]}});
       }
     }
   }
