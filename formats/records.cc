@@ -321,6 +321,59 @@ SummaryHeader ReadSummaryHeader(const std::string& summary_path) {
   return HeaderOf(Reader(value, summary_path, ""), summary_path);
 }
 
+std::optional<SimulateSummary> ReadSimulateSummary(const std::string& folder) {
+  const std::optional<json> value = StoredSummary(folder);
+  if (!value) return std::nullopt;
+  const std::string file = (fs::path(folder) / "summary.json").string();
+  const Reader r(*value, file, "");
+  SimulateSummary s;
+  s.header = HeaderOf(r, file);
+  s.seconds = NumberOr(r, "seconds").value_or(0.0);
+  if (r.Has("provenance")) s.threads = r.At("provenance").IntOr("threads", 0);
+  return s;
+}
+
+std::optional<TrainSummary> ReadTrainSummary(const std::string& folder) {
+  const std::optional<json> value = StoredSummary(folder);
+  if (!value) return std::nullopt;
+  const std::string file = (fs::path(folder) / "summary.json").string();
+  const Reader r(*value, file, "");
+  TrainSummary s;
+  s.header = HeaderOf(r, file);
+  s.name = r.StringOr("name", "");
+  if (r.Has("axes")) s.axes = r.At("axes").Strings();
+  if (r.Has("epoch_loss")) {
+    for (const Reader& loss : r.At("epoch_loss").Items()) {
+      s.epoch_loss.push_back(loss.value().is_null() ? std::nullopt : std::optional<double>(loss.Number()));
+    }
+  }
+  if (r.Has("validation")) {
+    for (const Reader& v : r.At("validation").Items())
+      s.validation.push_back({v.IntOr("epoch", 0), NumberOr(v, "one_step_loss")});
+  }
+  return s;
+}
+
+std::optional<RenderSummary> ReadRenderSummary(const std::string& folder) {
+  const std::optional<json> value = StoredSummary(folder);
+  if (!value) return std::nullopt;
+  const std::string file = (fs::path(folder) / "summary.json").string();
+  const Reader r(*value, file, "");
+  RenderSummary s;
+  s.header = HeaderOf(r, file);
+  s.subject = r.StringOr("for", fs::path(folder).filename().string());
+  const auto strings = [&](const char* key, const auto& put) {
+    if (!r.Has(key)) return;
+    const Reader map = r.At(key);
+    if (!map.value().is_object()) map.Int();  // names the key
+    for (const auto& [name, unused] : map.value().items()) put(name, map.At(name).String());
+  };
+  strings("images", [&](const std::string& k, const std::string& v) { s.images.emplace_back(k, v); });
+  strings("captions", [&](const std::string& k, const std::string& v) { s.captions[k] = v; });
+  s.video = r.StringOr("video", "");
+  return s;
+}
+
 std::optional<EvaluateSummary> ReadEvaluateSummary(const std::string& folder) {
   const std::optional<json> value = StoredSummary(folder);
   if (!value) return std::nullopt;

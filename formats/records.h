@@ -137,6 +137,32 @@ struct ExecuteSummary {
   SummaryHeader header;
   std::optional<double> sinkhorn_executed_optimal, sinkhorn_executed_initial;
 };
+struct SimulateSummary {
+  SummaryHeader header;
+  double seconds = 0;  // the simulation's wall time
+  int threads = 0;     // its threads (provenance)
+};
+struct TrainSummary {
+  SummaryHeader header;
+  std::string name;                               // the sweep point
+  std::vector<std::string> axes;                  // the axes it moves off the base
+  std::vector<std::optional<double>> epoch_loss;  // per epoch; absent where non-finite
+  struct Validation {
+    int epoch = 0;
+    std::optional<double> one_step_loss;
+  };
+  std::vector<Validation> validation;
+};
+struct RenderSummary {
+  SummaryHeader header;
+  std::string subject;                                      // "for": what was drawn
+  std::vector<std::pair<std::string, std::string>> images;  // key -> file in the folder, in order
+  std::map<std::string, std::string> captions;              // key (an image's, or "video") -> sentence
+  std::string video;                                        // file in the folder; "" without one
+};
+std::optional<SimulateSummary> ReadSimulateSummary(const std::string& folder);
+std::optional<TrainSummary> ReadTrainSummary(const std::string& folder);
+std::optional<RenderSummary> ReadRenderSummary(const std::string& folder);
 std::optional<EvaluateSummary> ReadEvaluateSummary(const std::string& folder);
 std::optional<BaselineSummary> ReadBaselineSummary(const std::string& folder);
 std::optional<PlanSummary> ReadPlanSummary(const std::string& folder);

@@ -61,13 +61,12 @@ StudyMetrics Collect(const std::string& folder) {
   }
   if (const StageRecord* render = run.Stage("render")) {
     for (const std::string& path : render->paths) {
-      const fs::path dir = path;
-      json r = ReadJson(dir / "summary.json");
-      if (r.is_null() || !r.contains("images")) continue;
-      for (auto& [key, file] : r["images"].items()) {
+      const std::optional<RenderSummary> r = ReadRenderSummary(path);
+      if (!r) continue;
+      for (const auto& [key, file] : r->images) {
         // A committed study (results/) keeps its summaries, not its pictures.
-        const fs::path image = dir / file.get<std::string>();
-        if (fs::is_regular_file(image)) m.images[r.value("for", dir.filename().string()) + ": " + key] = image.string();
+        const fs::path image = fs::path(path) / file;
+        if (fs::is_regular_file(image)) m.images[r->subject + ": " + key] = image.string();
       }
     }
   }

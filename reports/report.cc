@@ -304,12 +304,13 @@ SweepData GatherSweep(const StudyRecord& run) {
       const std::string& name = model.name;
       const std::vector<std::string>& axes = model.axes;
       const std::string axis = axes.empty() ? "base" : axes.front();
-      json trained = ReadJsonOrNull(fs::path(model.train) / "summary.json");
-      if (!trained.is_null()) {
+      const auto number = [](const std::optional<double>& v) { return v ? json(*v) : json(nullptr); };
+      if (const std::optional<TrainSummary> trained = ReadTrainSummary(model.train)) {
         int epoch = 0;
-        for (auto& l : trained["epoch_loss"]) loss.push_back({{"model", name}, {"epoch", ++epoch}, {"loss", l}});
-        for (auto& v : trained["validation"]) {
-          validation.push_back({{"model", name}, {"epoch", v["epoch"]}, {"one_step_loss", v["one_step_loss"]}});
+        for (const auto& l : trained->epoch_loss)
+          loss.push_back({{"model", name}, {"epoch", ++epoch}, {"loss", number(l)}});
+        for (const auto& v : trained->validation) {
+          validation.push_back({{"model", name}, {"epoch", v.epoch}, {"one_step_loss", number(v.one_step_loss)}});
         }
       }
       json evaluated = ReadJsonOrNull(fs::path(model.evaluate) / "summary.json");
@@ -477,18 +478,16 @@ std::string FiguresSection(const StudyRecord& run) {
   if (const StageRecord* render = run.Stage("render")) {
     for (const std::string& path : render->paths) {
       const fs::path dir = path;
-      json summary = ReadJsonOrNull(dir / "summary.json");
-      if (summary.is_null() || summary.value("status", "") != "ok") continue;
-      const std::string what = summary.value("for", dir.filename().string());
-      const json captions = summary.value("captions", json::object());
+      const std::optional<RenderSummary> summary = ReadRenderSummary(path);
+      if (!summary || !summary->header.ok()) continue;
+      const std::string& what = summary->subject;
       const auto caption = [&](const std::string& key, const std::string& otherwise) {
-        return captions.contains(key) ? captions[key].get<std::string>() : otherwise;
+        const auto found = summary->captions.find(key);
+        return found != summary->captions.end() ? found->second : otherwise;
       };
-      for (auto& [key, file] : summary["images"].items()) {
-        html += Image(dir / file.get<std::string>(), caption(key, what + ": " + key));
-      }
-      if (summary.contains("video")) {
-        html += Video(dir / summary["video"].get<std::string>(), caption("video", what + ": test rollout, front view"));
+      for (const auto& [key, file] : summary->images) html += Image(dir / file, caption(key, what + ": " + key));
+      if (!summary->video.empty()) {
+        html += Video(dir / summary->video, caption("video", what + ": test rollout, front view"));
       }
     }
   }

@@ -114,8 +114,8 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
       std::vector<TrajectorySpec> kept;
       for (const auto& [spec, simulated] : inputs) {
         if (spec.split != split) continue;
-        const auto sim = nlohmann::json::parse(ReadWholeFile((fs::path(simulated) / "summary.json").string()));
-        if (sim.value("status", "") == "ok") kept.push_back(spec);
+        const std::optional<SimulateSummary> sim = ReadSimulateSummary(simulated);
+        if (sim && sim->header.ok()) kept.push_back(spec);
       }
       GRAIN_CHECK(kept.size() == truths.size());
       std::map<std::string, nlohmann::ordered_json> records;

@@ -241,12 +241,12 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
     const std::string train_folder = store.StagePath("train", train[p].hash);
     const CupConfig cup = study.scene.cup;
     job.run = [=](const std::string& folder) {
-      const auto trained = nlohmann::json::parse(ReadWholeFile((fs::path(train_folder) / "summary.json").string()));
-      if (trained.value("status", "") != "ok") {
+      const std::optional<TrainSummary> trained = ReadTrainSummary(train_folder);
+      if (!trained) throw UserError(train_folder + ": the training this job reads is not stored");
+      if (!trained->header.ok()) {
         nlohmann::ordered_json summary;
-        WriteSummaryHeader(
-            {"evaluate", JobStatus::kFailed, "training failed: " + trained.value("reason", std::string())}, &summary);
-        summary["name"] = trained.value("name", std::string());
+        WriteSummaryHeader({"evaluate", JobStatus::kFailed, "training failed: " + trained->header.reason}, &summary);
+        summary["name"] = trained->name;
         return summary.dump(1);
       }
       // MPM time per frame of the same trajectories (settling included), from the
@@ -254,17 +254,17 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
       std::vector<double> mpm;
       int mpm_threads = 0;
       for (const std::string& s : simulated) {
-        const auto sim = nlohmann::json::parse(ReadWholeFile((fs::path(s) / "summary.json").string()));
-        if (sim.value("status", "") == "ok") {
-          mpm.push_back(sim.value("seconds", 0.0) / frames);
-          mpm_threads = sim["provenance"].value("threads", 0);
+        const std::optional<SimulateSummary> sim = ReadSimulateSummary(s);
+        if (sim && sim->header.ok()) {
+          mpm.push_back(sim->seconds / frames);
+          mpm_threads = sim->threads;
         }
       }
       std::string text = EvaluateModel((fs::path(train_folder) / "model.safetensors").string(), dataset_folder, cup,
                                        mpm, EvaluationOptions{}, folder);
       auto summary = nlohmann::ordered_json::parse(text);
-      summary["name"] = trained.value("name", std::string());
-      summary["axes"] = trained["axes"];
+      summary["name"] = trained->name;
+      summary["axes"] = trained->axes;
       summary["train"] = train_folder;
       // The speed-up compares times on these thread counts (the GNS's: provenance.threads).
       summary["mpm_threads"] = mpm_threads;

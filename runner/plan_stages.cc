@@ -262,13 +262,12 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
           inputs.target_case = c;
           inputs.mpm = mpm;
           if (!mpm) {
-            const auto trained =
-                nlohmann::json::parse(ReadWholeFile((fs::path(train_folder) / "summary.json").string()));
-            if (trained.value("status", "") != "ok") {
+            const std::optional<TrainSummary> trained = ReadTrainSummary(train_folder);
+            if (!trained) throw UserError(train_folder + ": the training this job reads is not stored");
+            if (!trained->header.ok()) {
               nlohmann::ordered_json summary;
-              WriteSummaryHeader({"plan", JobStatus::kFailed,
-                                  "the dynamics' training failed: " + trained.value("reason", std::string())},
-                                 &summary);
+              WriteSummaryHeader(
+                  {"plan", JobStatus::kFailed, "the dynamics' training failed: " + trained->header.reason}, &summary);
               return summary.dump(1);
             }
             inputs.checkpoint = (fs::path(train_folder) / "model.safetensors").string();

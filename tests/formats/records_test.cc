@@ -166,5 +166,32 @@ TEST_F(RecordsTest, StageSummariesReadBackTheScoresTheirWritersWriteAndNameAMist
   EXPECT_NE(message.find("'splits.test.mean_sinkhorn' must be a number"), std::string::npos) << message;
 }
 
+TEST_F(RecordsTest, ATrainSummaryKeepsANonFiniteLossAsAbsentAndARenderSummaryItsImagesInOrder) {
+  const fs::path train = root_ / "out/store/train/aa";
+  std::ofstream(train / "summary.json") << R"({"stage": "train", "status": "failed", "reason": "loss NaN",
+    "name": "K=1", "axes": ["model.K"], "epoch_loss": [0.5, null],
+    "validation": [{"epoch": 5, "one_step_loss": 0.4}, {"epoch": 10, "one_step_loss": null}]})";
+  const std::optional<TrainSummary> t = ReadTrainSummary(train.string());
+  ASSERT_TRUE(t.has_value());
+  EXPECT_FALSE(t->header.ok());
+  EXPECT_EQ(t->axes, std::vector<std::string>{"model.K"});
+  ASSERT_EQ(t->epoch_loss.size(), 2u);
+  EXPECT_EQ(t->epoch_loss[0], 0.5);
+  EXPECT_FALSE(t->epoch_loss[1].has_value());
+  ASSERT_EQ(t->validation.size(), 2u);
+  EXPECT_EQ(t->validation[1].epoch, 10);
+  EXPECT_FALSE(t->validation[1].one_step_loss.has_value());
+  const fs::path render = root_ / "out/store/plan/dd";
+  std::ofstream(render / "summary.json") << R"({"stage": "render", "status": "ok", "reason": "", "for": "model base",
+    "images": {"top": "t.png", "front": "f.png"}, "captions": {"front": "Front."}, "video": "v.mp4"})";
+  const std::optional<RenderSummary> r = ReadRenderSummary(render.string());
+  ASSERT_TRUE(r.has_value());
+  EXPECT_EQ(r->subject, "model base");
+  ASSERT_EQ(r->images.size(), 2u);
+  EXPECT_EQ(r->images[0].first, "top");  // the file's order, not sorted
+  EXPECT_EQ(r->captions.at("front"), "Front.");
+  EXPECT_EQ(r->video, "v.mp4");
+}
+
 }  // namespace
 }  // namespace grain
