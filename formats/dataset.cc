@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "common/fields.h"
 #include "formats/atomic_file.h"
 
 namespace grain {
@@ -128,6 +129,10 @@ std::vector<Trajectory> ReadSplit(const std::string& path) {
     std::vector<float> position, pose;
     const auto dims = ReadArray(group.get(), "position", H5T_NATIVE_FLOAT, 3, &position, where);
     if (dims[2] != 3) throw UserError(where + ": position must be [T,N,3]");
+    if (dims[0] == 0 || dims[1] == 0) {
+      throw UserError(where + ": position is empty (" + std::to_string(dims[0]) + " frames of " +
+                      std::to_string(dims[1]) + " particles); a trajectory needs at least one of each");
+    }
     const auto types = ReadArray(group.get(), "particle_type", H5T_NATIVE_INT, 1, &trajectory.particle_type, where);
     if (types[0] != dims[1]) throw UserError(where + ": particle_type has a different N than position");
     // cup_pose is grain's own; files of other tools in this layout have none.
@@ -138,6 +143,15 @@ std::vector<Trajectory> ReadSplit(const std::string& path) {
       pose.assign(2 * dims[0], 0.0f);
     }
     const auto frames = static_cast<Eigen::Index>(dims[0]), particles = static_cast<Eigen::Index>(dims[1]);
+    // User data enters here: a non-finite coordinate is the file's fault, not a broken
+    // invariant further on (the graph, the metrics).
+    for (size_t k = 0; k < position.size(); ++k) {
+      if (!std::isfinite(position[k])) {
+        const size_t per_frame = static_cast<size_t>(particles) * 3;
+        throw UserError(where + ": position holds a non-finite value (" + FormatNumber(position[k]) + ") at frame " +
+                        std::to_string(k / per_frame) + ", particle " + std::to_string(k % per_frame / 3));
+      }
+    }
     for (Eigen::Index t = 0; t < frames; ++t) {
       trajectory.position.push_back(Eigen::Map<const Positionsf>(position.data() + t * particles * 3, particles, 3));
       trajectory.cup_pose.push_back({pose[2 * t], pose[2 * t + 1]});
@@ -187,7 +201,13 @@ Eigen::Vector3d VectorFrom(const nlohmann::json& value, const std::string& key, 
   if (!value.contains(key) || !value[key].is_array() || value[key].size() != 3) {
     throw UserError(path + ": key '" + key + "' must be a list of 3 numbers");
   }
-  return Eigen::Vector3d(value[key][0].get<double>(), value[key][1].get<double>(), value[key][2].get<double>());
+  Eigen::Vector3d out;
+  for (int d = 0; d < 3; ++d) {
+    if (!value[key][d].is_number()) throw UserError(path + ": key '" + key + "' must be a list of 3 numbers");
+    out(d) = value[key][d].get<double>();
+    if (!std::isfinite(out(d))) throw UserError(path + ": key '" + key + "' holds a non-finite value");
+  }
+  return out;
 }
 
 }  // namespace
@@ -230,6 +250,15 @@ DatasetMetadata ReadMetadata(const std::string& path) {
   metadata.statistics.vel_std = VectorFrom(value, "vel_std", path);
   metadata.statistics.acc_mean = VectorFrom(value, "acc_mean", path);
   metadata.statistics.acc_std = VectorFrom(value, "acc_std", path);
+  // The statistics normalise the GNS's inputs and targets: a std of 0 or less would divide
+  // by it (a loss of 1e8 that trains "ok").
+  for (const auto& [key, std] :
+       {std::pair{"vel_std", metadata.statistics.vel_std}, std::pair{"acc_std", metadata.statistics.acc_std}}) {
+    if (!(std.minCoeff() > 0)) {
+      throw UserError(path + ": key '" + key + "' must hold standard deviations > 0 (got " + FormatNumber(std(0)) +
+                      ", " + FormatNumber(std(1)) + ", " + FormatNumber(std(2)) + ")");
+    }
+  }
   return metadata;
 }
 

@@ -1,6 +1,7 @@
 // The `grain` command line (CLI11): builds the app from the subcommands of
 // runner/commands.h, dispatches, and maps errors to exit codes: bad input of any kind ends
 // with a message on stderr and exit code 2 (docs/architecture.md, "Errors").
+#include <cstdlib>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -17,6 +18,7 @@ namespace grain {
 namespace {
 
 constexpr int kUserErrorExit = 2;
+constexpr int kMaxThreads = 1024;  // --threads's range, and OMP_NUM_THREADS's
 
 std::string VersionText() {
   return std::string("grain ") + BuildVersion() + " (commit " + BuildCommit() + ", " + BuildType() + " build)";
@@ -52,7 +54,7 @@ int Main(int argc, char** argv) {
   app.fallthrough();
   int threads = 0;
   app.add_option("--threads", threads, "threads for parallel kernels (default: OMP_NUM_THREADS, else all cores)")
-      ->check(CLI::Range(1, 1024));
+      ->check(CLI::Range(1, kMaxThreads));
   const std::vector<Command> commands = {AddRunCommand(&app),      AddTrainCommand(&app),   AddRolloutCommand(&app),
                                          AddEvaluateCommand(&app), AddPlanCommand(&app),    AddRenderCommand(&app),
                                          AddReportCommand(&app),   AddCompareCommand(&app), AddMetricCommand(&app),
@@ -65,6 +67,16 @@ int Main(int argc, char** argv) {
     return ParseErrorExit(app, e, commands, argc, argv);
   }
   try {
+    // The OpenMP runtime takes OMP_NUM_THREADS as it is and crashes on a huge one: hold it
+    // to the range --threads has.
+    if (const char* env = std::getenv("OMP_NUM_THREADS"); env != nullptr && threads == 0) {
+      char* end = nullptr;
+      const long n = std::strtol(env, &end, 10);
+      if (end == env || (*end != '\0' && *end != ',') || n < 1 || n > kMaxThreads) {
+        throw UserError(std::string("OMP_NUM_THREADS=") + env + ": give a thread count from 1 to " +
+                        std::to_string(kMaxThreads) + " (or --threads N)");
+      }
+    }
     if (threads > 0) SetThreadCount(threads);
     for (const Command& command : commands) {
       if (command.app->parsed()) return command.run();

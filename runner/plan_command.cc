@@ -1,4 +1,5 @@
 // `grain plan`: one plan by hand, outside the store (the plan stage's RunPlan).
+#include <cmath>
 #include <cstdint>
 #include <filesystem>
 #include <iostream>
@@ -8,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "common/fields.h"
 #include "formats/atomic_file.h"
 #include "runner/commands.h"
 #include "runner/plan_stages.h"
@@ -20,7 +22,7 @@ struct PlanFlags {
   PlanInputs inputs;
   std::string study, out, method = "cmaes", dynamics;
   std::vector<std::string> sets;
-  uint64_t seed = 1;
+  long long seed = 1;  // read signed, so that -1 is refused rather than wrapped to 2^64 - 1
 };
 
 int RunPlanCommand(PlanFlags& f) {
@@ -31,10 +33,15 @@ int RunPlanCommand(PlanFlags& f) {
     throw UserError("--dynamics " + f.dynamics + ": valid: mpm (or give --checkpoint for a GNS)");
   }
   f.inputs.mpm = f.dynamics == "mpm";
+  for (double value : f.inputs.start) {
+    if (!std::isfinite(value))
+      throw UserError("--start: every via-point must be a finite number (got " + FormatNumber(value) + ")");
+  }
   const StudyFile file = LoadStudy(f.study, f.sets);
   PlannerConfig planner = file.planning.planner;
   planner.method = f.method;
-  planner.seed = f.seed;
+  if (f.seed < 0) throw UserError("--seed " + std::to_string(f.seed) + ": give a seed >= 0");
+  planner.seed = static_cast<uint64_t>(f.seed);
   std::string why;
   if (!planner.IsValid(&why)) throw UserError("--planner: " + why);
   std::error_code error;

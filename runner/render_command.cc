@@ -1,6 +1,7 @@
 // `grain render`: one frame of a dataset split or rollout file as a PNG.
 #include <filesystem>
 #include <iostream>
+#include <limits>
 #include <memory>
 
 #include <CLI/CLI.hpp>
@@ -13,9 +14,11 @@
 namespace grain {
 namespace {
 
+constexpr int kLastFrame = std::numeric_limits<int>::min();  // --frame not given
+
 struct RenderFlags {
   std::string input, view = "front", out;
-  int index = 0, frame = -1, width = 800, height = 600;
+  int index = 0, frame = kLastFrame, width = 800, height = 600;
 };
 
 int RunRenderCommand(RenderFlags f) {
@@ -31,8 +34,8 @@ int RunRenderCommand(RenderFlags f) {
   const Trajectory& t = split[f.index];
   const int frames = static_cast<int>(t.position.size());
   if (frames == 0) throw UserError(f.input + ": trajectory " + std::to_string(f.index) + " has no frames");
-  const int frame = f.frame < 0 ? frames - 1 : f.frame;
-  if (frame >= frames) {
+  const int frame = f.frame == kLastFrame ? frames - 1 : f.frame;
+  if (frame < 0 || frame >= frames) {
     throw UserError("--frame " + std::to_string(frame) + ": the trajectory has " + std::to_string(frames) +
                     " frames (valid: 0.." + std::to_string(frames - 1) + ")");
   }

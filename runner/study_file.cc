@@ -22,6 +22,12 @@ StudyFile LoadStudy(const std::string& path, const std::vector<std::string>& set
   // The sweep is read apart from the rest (its axes are key paths, not fixed fields).
   ConfigOrigin origin;
   YAML::Node root = LoadYamlWithOverrides(path, sets, &origin);
+  if (!path.empty() && root.size() == 0) {
+    // Every default is a study nobody asked for (hours of work): say so instead.
+    throw UserError(path +
+                    ": the study file is empty; a study names at least its name and sections (see "
+                    "configs/smoke.yaml, or `grain config study` for every key)");
+  }
   StudyFile file;
   file.has_sweep = root["sweep"].IsDefined();
   if (file.has_sweep) file.sweep_node = YAML::Clone(root["sweep"]);

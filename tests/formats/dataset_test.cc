@@ -97,6 +97,7 @@ TEST_F(DatasetTest, MetadataRoundTripsAndBadFilesNameTheProblem) {
   metadata.bounds = {{{0, 0.1}, {0, 0.2}, {0, 0.4}}};
   metadata.sequence_length = 300;
   metadata.statistics.vel_std = {1e-3, 2e-3, 3e-3};
+  metadata.statistics.acc_std = {1e-4, 2e-4, 3e-4};
   metadata.extra_json = R"({"particles": 1930})";
   WriteMetadata(Path("metadata.json"), metadata);
   const DatasetMetadata back = ReadMetadata(Path("metadata.json"));
@@ -108,6 +109,38 @@ TEST_F(DatasetTest, MetadataRoundTripsAndBadFilesNameTheProblem) {
   std::ofstream(Path("text.h5")) << "not hdf5";
   EXPECT_THROW(ReadSplit(Path("text.h5")), UserError);
   EXPECT_THROW(ReadSplit(Path("missing.h5")), UserError);
+}
+
+// What a user's file can hold that the model cannot take is refused where it is read.
+TEST_F(DatasetTest, AZeroStdANonFiniteCoordinateOrAnEmptyTrajectoryIsAnErrorNamingTheFile) {
+  DatasetMetadata metadata;
+  metadata.statistics.vel_std = {1e-3, 0, 3e-3};  // would divide by zero
+  metadata.statistics.acc_std = {1e-4, 2e-4, 3e-4};
+  WriteMetadata(Path("zero.json"), metadata);
+  try {
+    ReadMetadata(Path("zero.json"));
+    FAIL() << "a zero std was accepted";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("'vel_std' must hold standard deviations > 0"), std::string::npos) << e.what();
+  }
+  Trajectory t;
+  t.particle_type = {0, 1};
+  for (int frame = 0; frame < 3; ++frame) {
+    t.position.push_back(Positionsf::Zero(2, 3));
+    t.cup_pose.push_back({0, 0});
+  }
+  t.position[2](1, 2) = std::nanf("");
+  WriteSplit(Path("nan.h5"), {t});
+  try {
+    ReadSplit(Path("nan.h5"));
+    FAIL() << "a NaN coordinate was accepted";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("non-finite value (nan) at frame 2, particle 1"), std::string::npos)
+        << e.what();
+  }
+  Trajectory empty;
+  WriteSplit(Path("empty.h5"), {empty});
+  EXPECT_THROW(ReadSplit(Path("empty.h5")), UserError);
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <sys/wait.h>
 
 #include "formats/npy.h"
 #include "tests/test_util.h"
@@ -113,6 +114,21 @@ TEST_F(CliTest, TheGrainExecutableLoadsNoRendererLibraryUntilItDraws) {
   for (const char* library : {"libOSMesa", "libopencv", "libLLVM", "libavcodec"}) {
     EXPECT_EQ(loaded.find(library), std::string::npos) << library << " is loaded by grain --version";
   }
+}
+
+TEST_F(CliTest, AHugeOmpNumThreadsOrAnEmptyStudyIsAnErrorNotACrashOrHoursOfDefaults) {
+  const int code = std::system(("OMP_NUM_THREADS=100000 " + std::string(GRAIN_EXECUTABLE) +
+                                " metric sinkhorn x.npy y.npy 2>" + Path("omp.txt") + " >/dev/null")
+                                   .c_str());
+  ASSERT_TRUE(WIFEXITED(code));
+  EXPECT_EQ(WEXITSTATUS(code), 2);
+  EXPECT_NE(testing::ReadText(Path("omp.txt")).find("OMP_NUM_THREADS=100000: give a thread count from 1 to 1024"),
+            std::string::npos)
+      << testing::ReadText(Path("omp.txt"));
+  std::ofstream(Path("empty.yaml")) << "# nothing\n";
+  const Outcome empty = Run("run " + Path("empty.yaml") + " --out " + Path("out") + " --dry-run");
+  EXPECT_EQ(empty.exit_code, 2);
+  EXPECT_NE(empty.err.find("the study file is empty"), std::string::npos) << empty.err;
 }
 
 TEST_F(CliTest, BadInputsExitTwoWithAMessageNamingTheProblem) {

@@ -368,6 +368,17 @@ TEST_F(RunTest, PlanByHandRejectsABadTargetPlannerOrBudgetWithExit2) {
   const testing::Outcome budget = Run(base + " --set planning.planner.budget=0 --out " + Path("p3"));
   EXPECT_EQ(budget.exit_code, 2);
   EXPECT_NE(budget.err.find("planning.planner.budget' must be >= 1"), std::string::npos) << budget.err;
+  // A seed that would wrap to 2^64 - 1, and a via-point that is not a number.
+  const testing::Outcome seed = Run(base + " --seed -1 --out " + Path("p5"));
+  EXPECT_EQ(seed.exit_code, 2);
+  EXPECT_NE(seed.err.find("--seed -1: give a seed >= 0"), std::string::npos) << seed.err;
+  const testing::Outcome start = Run(base + " --start nan,0,0,0,0,0,0,0,0,0,0,0 --out " + Path("p6"));
+  EXPECT_EQ(start.exit_code, 2);
+  EXPECT_NE(start.err.find("--start: every via-point must be a finite number"), std::string::npos) << start.err;
+  // A frame before the first is not the last one.
+  const testing::Outcome frame = Run("render " + dataset + " --frame -5 --out " + Path("f.png"));
+  EXPECT_EQ(frame.exit_code, 2);
+  EXPECT_NE(frame.err.find("--frame -5"), std::string::npos) << frame.err;
   // And a good one: the oracle planner through the MPM on the tiny horizon.
   const testing::Outcome good = Run(base + " --out " + Path("p4"));
   EXPECT_EQ(good.exit_code, 0) << good.err;
