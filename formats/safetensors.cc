@@ -80,8 +80,10 @@ Checkpoint ReadSafetensors(const std::string& path) {
     const auto offsets = entry.at("data_offsets").get<std::vector<uint64_t>>();
     long long count = 1;
     for (long long extent : tensor.shape) count *= extent;
-    if (offsets.size() != 2 || offsets[1] - offsets[0] != 4 * static_cast<uint64_t>(count) ||
-        data_start + offsets[1] > file_size) {
+    // Every comparison in the file's range, so that no sum wraps past 2^64 (an offset of
+    // 2^64 - 64 would otherwise pass).
+    if (offsets.size() != 2 || count < 0 || offsets[0] > offsets[1] || offsets[1] > file_size - data_start ||
+        offsets[1] - offsets[0] != 4 * static_cast<uint64_t>(count)) {
       throw UserError(path + ": tensor '" + name + "' has a byte range that does not fit its shape or the file");
     }
     tensor.data.resize(static_cast<size_t>(count));

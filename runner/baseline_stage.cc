@@ -88,7 +88,7 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
   // trajectory (an eighth of the particles, half the substeps).
   const StudySize size = SizeOf(study);
   const double scored = study.dataset.valid + study.dataset.test;
-  const double frames = study.simulator.settle_frames + study.simulator.frames;
+  const double frames = static_cast<double>(study.simulator.settle_frames) + study.simulator.frames;
   job.estimate_seconds = scored * (3 * study.simulator.frames * SinkhornSeconds(size.sand) +
                                    MpmSeconds(size.sand / 8, size.substeps_per_frame / 2, frames));
   // The dataset's valid and test trajectories are the simulate jobs of those splits that

@@ -242,7 +242,8 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
   // One rollout on one core: the base GNS per frame, or the MPM (settling included).
   const StudySize size = SizeOf(study);
   const double rollout_seconds =
-      mpm ? MpmSeconds(size.sand, size.substeps_per_frame, study.simulator.settle_frames + planning.problem.horizon + 1)
+      mpm ? MpmSeconds(size.sand, size.substeps_per_frame,
+                       static_cast<double>(study.simulator.settle_frames) + planning.problem.horizon + 1)
           : (planning.problem.horizon + 1) * ForwardSeconds(sweep.points.front().config.model, size.particles());
   for (int c = 0; c < cases; ++c) {
     for (const std::string& method : planning.Planners()) {
@@ -286,8 +287,9 @@ std::vector<StageJob> ExecuteJobs(const StudyConfig& study, const PlanningSectio
   std::vector<StageJob> jobs;
   // Two MPM runs (the optimal and the initial trajectory).
   const StudySize size = SizeOf(study);
-  const double estimate = 2.0 * MpmSeconds(size.sand, size.substeps_per_frame,
-                                           study.simulator.settle_frames + planning.problem.horizon + 1);
+  const double estimate =
+      2.0 * MpmSeconds(size.sand, size.substeps_per_frame,
+                       static_cast<double>(study.simulator.settle_frames) + planning.problem.horizon + 1);
   for (const StageJob& p : plan) {
     StageJob job;
     job.stage = "execute";

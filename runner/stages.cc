@@ -79,8 +79,8 @@ std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
   std::vector<StageJob> jobs;
   const std::string config_text = StageConfigText(study, "simulate");
   const StudySize size = SizeOf(study);
-  const double estimate =
-      MpmSeconds(size.sand, size.substeps_per_frame, study.simulator.settle_frames + study.simulator.frames);
+  const double estimate = MpmSeconds(size.sand, size.substeps_per_frame,
+                                     static_cast<double>(study.simulator.settle_frames) + study.simulator.frames);
   for (const TrajectorySpec& spec : AssignTrajectories(study.dataset)) {
     StageJob job;
     job.stage = "simulate";

@@ -1,5 +1,9 @@
 #include "runner/study_config.h"
 
+#include <algorithm>
+#include <cctype>
+#include <cstdio>
+
 namespace grain {
 
 bool DatasetConfig::IsValid(std::string* why) const {
@@ -13,8 +17,18 @@ bool DatasetConfig::IsValid(std::string* why) const {
 
 bool StudyConfig::IsValid(std::string* why) const {
   if (!FieldsValid(*this, why)) return false;
-  if (name.empty() || name.find('/') != std::string::npos || name == "." || name == "..") {
-    if (why) *why = "name must be a plain folder name (got '" + name + "')";
+  // A folder name that every shell, filesystem and report shows as it is.
+  const bool plain = std::all_of(name.begin(), name.end(),
+                                 [](unsigned char c) { return std::isalnum(c) || c == '_' || c == '-' || c == '.'; });
+  if (name.empty() || !plain || name == "." || name == "..") {
+    std::string shown;
+    for (unsigned char c : name)
+      shown += std::isprint(c) ? std::string(1, static_cast<char>(c)) : "\\x" + [&] {
+        char hex[3];
+        std::snprintf(hex, sizeof(hex), "%02x", c);
+        return std::string(hex);
+      }();
+    if (why) *why = "name must be a plain folder name of letters, digits, '_', '-' and '.' (got '" + shown + "')";
     return false;
   }
   return true;

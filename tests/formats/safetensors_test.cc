@@ -64,5 +64,21 @@ TEST_F(SafetensorsTest, BadFilesNameTheProblem) {
   EXPECT_THROW(ReadSafetensors(Path("text.safetensors")), UserError);
 }
 
+// A header whose byte range wraps past 2^64: end - begin is 64 bytes (16 floats), but the
+// range starts 64 bytes before 2^64.
+TEST_F(SafetensorsTest, AByteRangeThatWrapsPastTwoToTheSixtyFourIsRefused) {
+  const std::string header = R"({"w": {"dtype": "F32", "shape": [16], "data_offsets": [18446744073709551552, 0]}})";
+  std::string bytes(8, '\0');
+  for (int i = 0; i < 8; ++i) bytes[i] = static_cast<char>((header.size() >> (8 * i)) & 0xff);
+  bytes += header + std::string(64, '\0');
+  std::ofstream(Path("wrap.safetensors"), std::ios::binary) << bytes;
+  try {
+    ReadSafetensors(Path("wrap.safetensors"));
+    FAIL() << "the wrapped range was read";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("byte range that does not fit"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace grain

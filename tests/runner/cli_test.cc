@@ -129,6 +129,12 @@ TEST_F(CliTest, AHugeOmpNumThreadsOrAnEmptyStudyIsAnErrorNotACrashOrHoursOfDefau
   const Outcome empty = Run("run " + Path("empty.yaml") + " --out " + Path("out") + " --dry-run");
   EXPECT_EQ(empty.exit_code, 2);
   EXPECT_NE(empty.err.find("the study file is empty"), std::string::npos) << empty.err;
+  // A name that would make a folder with a newline in it.
+  std::ofstream(Path("newline.yaml")) << "name: \"a\\nb\"\n";
+  const Outcome newline = Run("run " + Path("newline.yaml") + " --out " + Path("out") + " --dry-run");
+  EXPECT_EQ(newline.exit_code, 2);
+  EXPECT_NE(newline.err.find("plain folder name"), std::string::npos) << newline.err;
+  EXPECT_NE(newline.err.find("a\\x0ab"), std::string::npos) << newline.err;
 }
 
 TEST_F(CliTest, BadInputsExitTwoWithAMessageNamingTheProblem) {
