@@ -150,6 +150,12 @@ NpyArray ReadNpy(const std::string& path) {
     Fail(path, "truncated data: shape " + ShapeText(array.shape) + " of '" + descr + "' needs " +
                    std::to_string(needed) + " bytes, the file has " + std::to_string(file_size - data_offset));
   }
+  // Bytes after the array are not an array numpy wrote: another file appended, or a shape
+  // that says less than the data holds.
+  if (needed < file_size - data_offset) {
+    Fail(path, "trailing data: shape " + ShapeText(array.shape) + " of '" + descr + "' is " + std::to_string(needed) +
+                   " bytes, the file holds " + std::to_string(file_size - data_offset) + " after its header");
+  }
   array.data.resize(count);
   if (item_size == 8) {
     in.read(reinterpret_cast<char*>(array.data.data()), static_cast<std::streamsize>(needed));

@@ -3,6 +3,7 @@
 #include <dlfcn.h>
 
 #include <cstdlib>
+#include <filesystem>
 #include <mutex>
 
 #include "common/error.h"
@@ -106,6 +107,13 @@ void WriteVideo(const std::string& path, const Trajectory& trajectory, View view
     throw;
   }
   plugin.close_video(video);
+  // OpenCV's writer reports no failed write: a video that did not reach the disk must not be
+  // stored (and cached) as if it had.
+  std::error_code error;
+  if (!std::filesystem::is_regular_file(path, error) || std::filesystem::file_size(path, error) == 0) {
+    std::filesystem::remove(path, error);
+    throw UserError(path + ": the video was not written (disk full, or no MP4 encoder)");
+  }
 }
 
 }  // namespace grain

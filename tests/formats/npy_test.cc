@@ -101,6 +101,7 @@ TEST_F(NpyTest, EachBadFileGivesAMessageNamingFileAndProblem) {
       {WriteRaw("nan.npy", good, Bytes({0, 1, 2, 3, NAN, 5})), "point 1 has a NaN"},
       {WriteRaw("inf.npy", good, Bytes({INFINITY, 1, 2, 3, 4, 5})), "point 0 has a NaN or infinite"},
       {WriteRaw("short.npy", good, Bytes({0, 1, 2})), "truncated data"},
+      {WriteRaw("trailing.npy", good, Bytes({0, 1, 2, 3, 4, 5, 6, 7})), "trailing data"},
       {WriteRaw("negative.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (-1, 3), }", data),
        "non-integer dimension"},
       {WriteRaw("huge.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (6148914691236517206, 3), }", data),
