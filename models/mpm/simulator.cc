@@ -59,7 +59,17 @@ MpmSimulator::MpmSimulator(const MpmConfig& config, const MpmScene& scene)
   const double frame = 1.0 / config.frame_rate;
   const double stable = config.cfl * dx_ / material_.WaveSpeed();
   const double wanted = config.dt > 0 ? config.dt : stable;
-  substeps_ = std::max(1, static_cast<int>(std::ceil(frame / wanted - 1e-9)));
+  // Counted in double: a substep of 1e-300 s would overflow an int to a negative count (and
+  // become one substep of a whole frame). More substeps than this are a typo, not a study.
+  constexpr double kMaxSubstepsPerFrame = 1e5;
+  const double substeps = std::ceil(frame / wanted - 1e-9);
+  if (!(substeps <= kMaxSubstepsPerFrame)) {
+    throw UserError(std::string(config.dt > 0 ? "simulator.dt " + FormatNumber(config.dt) + " s"
+                                              : "simulator.dx " + FormatNumber(dx_) + " m (its stable substep)") +
+                    " needs " + FormatNumber(substeps) + " substeps per frame; at most " +
+                    std::to_string(static_cast<int>(kMaxSubstepsPerFrame)) + " (raise dt or dx)");
+  }
+  substeps_ = std::max(1, static_cast<int>(substeps));
   dt_ = frame / substeps_;
 
   // The domain: the container and everywhere the cup can reach, plus a margin.

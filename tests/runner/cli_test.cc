@@ -129,6 +129,12 @@ TEST_F(CliTest, AHugeOmpNumThreadsOrAnEmptyStudyIsAnErrorNotACrashOrHoursOfDefau
   const Outcome empty = Run("run " + Path("empty.yaml") + " --out " + Path("out") + " --dry-run");
   EXPECT_EQ(empty.exit_code, 2);
   EXPECT_NE(empty.err.find("the study file is empty"), std::string::npos) << empty.err;
+  // A substep so small that its count would overflow (it became one substep of 0.01 s).
+  const Outcome dt = Run("run " + std::string(GRAIN_SOURCE_DIR) + "/configs/smoke.yaml --out " + Path("out") +
+                         " --dry-run --set simulator.dt=1e-300");
+  EXPECT_EQ(dt.exit_code, 2);
+  EXPECT_NE(dt.err.find("simulator.dt 1e-300 s needs 1e+298 substeps per frame; at most 100000"), std::string::npos)
+      << dt.err;
   // A name that would make a folder with a newline in it.
   std::ofstream(Path("newline.yaml")) << "name: \"a\\nb\"\n";
   const Outcome newline = Run("run " + Path("newline.yaml") + " --out " + Path("out") + " --dry-run");
