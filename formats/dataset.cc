@@ -246,6 +246,19 @@ DatasetMetadata ReadMetadata(const std::string& path) {
   } catch (const nlohmann::json::exception& e) {
     throw UserError(path + ": " + e.what());
   }
+  // The scene bounds feed the boundary features ([p - lower, upper - p] / R): reversed or
+  // empty bounds put every particle outside the scene.
+  for (int d = 0; d < 3; ++d) {
+    const auto& [lower, upper] = metadata.bounds[d];
+    if (!(std::isfinite(lower) && std::isfinite(upper) && lower < upper)) {
+      throw UserError(path + ": key 'bounds' axis " + std::to_string(d) + " is [" + FormatNumber(lower) + ", " +
+                      FormatNumber(upper) + "]; each axis must be [lower, upper] with lower < upper");
+    }
+  }
+  if (!(metadata.default_connectivity_radius > 0)) {
+    throw UserError(path + ": key 'default_connectivity_radius' must be > 0 (got " +
+                    FormatNumber(metadata.default_connectivity_radius) + ")");
+  }
   metadata.statistics.vel_mean = VectorFrom(value, "vel_mean", path);
   metadata.statistics.vel_std = VectorFrom(value, "vel_std", path);
   metadata.statistics.acc_mean = VectorFrom(value, "acc_mean", path);

@@ -114,6 +114,7 @@ TEST_F(DatasetTest, MetadataRoundTripsAndBadFilesNameTheProblem) {
 // What a user's file can hold that the model cannot take is refused where it is read.
 TEST_F(DatasetTest, AZeroStdANonFiniteCoordinateOrAnEmptyTrajectoryIsAnErrorNamingTheFile) {
   DatasetMetadata metadata;
+  metadata.bounds = {{{0, 0.1}, {0, 0.2}, {0, 0.4}}};
   metadata.statistics.vel_std = {1e-3, 0, 3e-3};  // would divide by zero
   metadata.statistics.acc_std = {1e-4, 2e-4, 3e-4};
   WriteMetadata(Path("zero.json"), metadata);
@@ -122,6 +123,17 @@ TEST_F(DatasetTest, AZeroStdANonFiniteCoordinateOrAnEmptyTrajectoryIsAnErrorNami
     FAIL() << "a zero std was accepted";
   } catch (const UserError& e) {
     EXPECT_NE(std::string(e.what()).find("'vel_std' must hold standard deviations > 0"), std::string::npos) << e.what();
+  }
+  DatasetMetadata reversed;
+  reversed.bounds = {{{0, 0.1}, {0.2, 0}, {0, 0.4}}};
+  reversed.default_connectivity_radius = 0.015;
+  reversed.statistics.vel_std = reversed.statistics.acc_std = {1, 1, 1};
+  WriteMetadata(Path("reversed.json"), reversed);
+  try {
+    ReadMetadata(Path("reversed.json"));
+    FAIL() << "reversed bounds were accepted";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("'bounds' axis 1 is [0.2, 0]"), std::string::npos) << e.what();
   }
   Trajectory t;
   t.particle_type = {0, 1};
