@@ -249,16 +249,6 @@ StudyRecord ReadStudyRecord(const std::string& study_folder) {
 
 std::string ProvenanceToJson(const Provenance& provenance) { return ProvenanceObject(provenance).dump(); }
 
-Provenance ProvenanceFromJson(const std::string& text, const std::string& file) {
-  json value;
-  try {
-    value = json::parse(text);
-  } catch (const json::exception& e) {
-    throw UserError(file + ": provenance is not valid JSON: " + e.what());
-  }
-  return ProvenanceOf(Reader(value, file, "provenance"));
-}
-
 void WriteSummaryHeader(const SummaryHeader& header, json* summary) {
   (*summary)["stage"] = header.stage;
   (*summary)["status"] = ToString(header.status);
@@ -307,11 +297,18 @@ std::map<std::string, SplitScores> SplitsOf(const Reader& r) {
   return splits;
 }
 
-// The parsed summary of `folder`, or null when the job is not stored.
-std::optional<json> StoredSummary(const std::string& folder) {
+// The summary of `folder` read as S: its header, then `fill(reader, &summary)` for the
+// stage's own keys; nothing when the job is not stored.
+template <class S, class Fill>
+std::optional<S> ReadStored(const std::string& folder, Fill fill) {
   const std::string file = (fs::path(folder) / "summary.json").string();
   if (!fs::is_regular_file(file)) return std::nullopt;
-  return ParseFile(file, "a stage summary");
+  const json value = ParseFile(file, "a stage summary");
+  const Reader r(value, file, "");
+  S s;
+  s.header = HeaderOf(r, file);
+  fill(r, &s);
+  return s;
 }
 
 }  // namespace
@@ -322,115 +319,85 @@ SummaryHeader ReadSummaryHeader(const std::string& summary_path) {
 }
 
 std::optional<SimulateSummary> ReadSimulateSummary(const std::string& folder) {
-  const std::optional<json> value = StoredSummary(folder);
-  if (!value) return std::nullopt;
-  const std::string file = (fs::path(folder) / "summary.json").string();
-  const Reader r(*value, file, "");
-  SimulateSummary s;
-  s.header = HeaderOf(r, file);
-  s.seconds = NumberOr(r, "seconds").value_or(0.0);
-  if (r.Has("provenance")) s.threads = r.At("provenance").IntOr("threads", 0);
-  return s;
+  return ReadStored<SimulateSummary>(folder, [&](const Reader& r, SimulateSummary* s) {
+    s->seconds = NumberOr(r, "seconds").value_or(0.0);
+    if (r.Has("provenance")) s->threads = r.At("provenance").IntOr("threads", 0);
+  });
 }
 
 std::optional<TrainSummary> ReadTrainSummary(const std::string& folder) {
-  const std::optional<json> value = StoredSummary(folder);
-  if (!value) return std::nullopt;
-  const std::string file = (fs::path(folder) / "summary.json").string();
-  const Reader r(*value, file, "");
-  TrainSummary s;
-  s.header = HeaderOf(r, file);
-  s.name = r.StringOr("name", "");
-  if (r.Has("axes")) s.axes = r.At("axes").Strings();
-  if (r.Has("epoch_loss")) {
-    for (const Reader& loss : r.At("epoch_loss").Items()) {
-      s.epoch_loss.push_back(loss.value().is_null() ? std::nullopt : std::optional<double>(loss.Number()));
+  return ReadStored<TrainSummary>(folder, [&](const Reader& r, TrainSummary* s) {
+    s->name = r.StringOr("name", "");
+    if (r.Has("axes")) s->axes = r.At("axes").Strings();
+    if (r.Has("epoch_loss")) {
+      for (const Reader& loss : r.At("epoch_loss").Items()) {
+        s->epoch_loss.push_back(loss.value().is_null() ? std::nullopt : std::optional<double>(loss.Number()));
+      }
     }
-  }
-  if (r.Has("validation")) {
-    for (const Reader& v : r.At("validation").Items())
-      s.validation.push_back({v.IntOr("epoch", 0), NumberOr(v, "one_step_loss")});
-  }
-  return s;
+    if (r.Has("validation")) {
+      for (const Reader& v : r.At("validation").Items())
+        s->validation.push_back({v.IntOr("epoch", 0), NumberOr(v, "one_step_loss")});
+    }
+  });
 }
 
 std::optional<RenderSummary> ReadRenderSummary(const std::string& folder) {
-  const std::optional<json> value = StoredSummary(folder);
-  if (!value) return std::nullopt;
-  const std::string file = (fs::path(folder) / "summary.json").string();
-  const Reader r(*value, file, "");
-  RenderSummary s;
-  s.header = HeaderOf(r, file);
-  s.subject = r.StringOr("for", fs::path(folder).filename().string());
-  const auto strings = [&](const char* key, const auto& put) {
-    if (!r.Has(key)) return;
-    const Reader map = r.At(key);
-    if (!map.value().is_object()) map.Int();  // names the key
-    for (const auto& [name, unused] : map.value().items()) put(name, map.At(name).String());
-  };
-  strings("images", [&](const std::string& k, const std::string& v) { s.images.emplace_back(k, v); });
-  strings("captions", [&](const std::string& k, const std::string& v) { s.captions[k] = v; });
-  s.video = r.StringOr("video", "");
-  return s;
+  return ReadStored<RenderSummary>(folder, [&](const Reader& r, RenderSummary* s) {
+    s->subject = r.StringOr("for", fs::path(folder).filename().string());
+    const auto strings = [&](const char* key, const auto& put) {
+      if (!r.Has(key)) return;
+      const Reader map = r.At(key);
+      if (!map.value().is_object()) map.Int();  // names the key
+      for (const auto& [name, unused] : map.value().items()) put(name, map.At(name).String());
+    };
+    strings("images", [&](const std::string& k, const std::string& v) { s->images.emplace_back(k, v); });
+    strings("captions", [&](const std::string& k, const std::string& v) { s->captions[k] = v; });
+    s->video = r.StringOr("video", "");
+  });
 }
 
 std::optional<EvaluateSummary> ReadEvaluateSummary(const std::string& folder) {
-  const std::optional<json> value = StoredSummary(folder);
-  if (!value) return std::nullopt;
-  const std::string file = (fs::path(folder) / "summary.json").string();
-  const Reader r(*value, file, "");
-  EvaluateSummary s;
-  s.header = HeaderOf(r, file);
-  s.name = r.StringOr("name", "");
-  s.splits = SplitsOf(r);
-  return s;
+  return ReadStored<EvaluateSummary>(folder, [&](const Reader& r, EvaluateSummary* s) {
+    s->name = r.StringOr("name", "");
+    s->splits = SplitsOf(r);
+  });
 }
 
 std::optional<BaselineSummary> ReadBaselineSummary(const std::string& folder) {
-  const std::optional<json> value = StoredSummary(folder);
-  if (!value) return std::nullopt;
-  const std::string file = (fs::path(folder) / "summary.json").string();
-  const Reader r(*value, file, "");
-  BaselineSummary s;
-  s.header = HeaderOf(r, file);
-  if (r.Has("baselines")) {
-    const Reader all = r.At("baselines");
-    if (!all.value().is_object()) all.Int();  // names the key
-    for (const auto& [name, unused] : all.value().items()) s.baselines[name] = SplitsOf(all.At(name));
-  }
-  return s;
+  return ReadStored<BaselineSummary>(folder, [&](const Reader& r, BaselineSummary* s) {
+    if (r.Has("baselines")) {
+      const Reader all = r.At("baselines");
+      if (!all.value().is_object()) all.Int();  // names the key
+      for (const auto& [name, unused] : all.value().items()) s->baselines[name] = SplitsOf(all.At(name));
+    }
+  });
 }
 
 std::optional<PlanSummary> ReadPlanSummary(const std::string& folder) {
-  const std::optional<json> value = StoredSummary(folder);
-  if (!value) return std::nullopt;
-  const std::string file = (fs::path(folder) / "summary.json").string();
-  const Reader r(*value, file, "");
-  PlanSummary s;
-  s.header = HeaderOf(r, file);
-  s.target_case = r.Has("case") ? r.At("case").value().dump() : "";
-  if (r.Has("seed")) {
-    if (!r.At("seed").value().is_number_integer()) r.At("seed").Int();  // names the key
-    s.seed = r.At("seed").value().get<uint64_t>();
-  }
-  s.planner = r.StringOr("planner", "");
-  s.sinkhorn_initial_state = NumberOr(r, "sinkhorn_initial_state");
-  s.sinkhorn_initial_trajectory = NumberOr(r, "sinkhorn_initial_trajectory");
-  s.sinkhorn_optimal = NumberOr(r, "sinkhorn_optimal");
-  s.rollouts = r.Has("rollouts") ? static_cast<long long>(r.At("rollouts").Number()) : 0;
-  return s;
+  return ReadStored<PlanSummary>(folder, [&](const Reader& r, PlanSummary* s) {
+    s->target_case = r.Has("case") ? r.At("case").value().dump() : "";
+    if (r.Has("seed")) {
+      if (!r.At("seed").value().is_number_integer()) r.At("seed").Int();  // names the key
+      s->seed = r.At("seed").value().get<uint64_t>();
+    }
+    s->planner = r.StringOr("planner", "");
+    s->sinkhorn_initial_state = NumberOr(r, "sinkhorn_initial_state");
+    s->sinkhorn_initial_trajectory = NumberOr(r, "sinkhorn_initial_trajectory");
+    s->sinkhorn_optimal = NumberOr(r, "sinkhorn_optimal");
+    s->rollouts = r.Has("rollouts") ? static_cast<long long>(r.At("rollouts").Number()) : 0;
+    if (r.Has("history")) {
+      for (const Reader& h : r.At("history").Items()) {
+        s->history.push_back({static_cast<long long>(h.At("rollouts").Number()), NumberOr(h, "best_so_far")});
+      }
+    }
+  });
 }
 
 std::optional<ExecuteSummary> ReadExecuteSummary(const std::string& folder) {
-  const std::optional<json> value = StoredSummary(folder);
-  if (!value) return std::nullopt;
-  const std::string file = (fs::path(folder) / "summary.json").string();
-  const Reader r(*value, file, "");
-  ExecuteSummary s;
-  s.header = HeaderOf(r, file);
-  s.sinkhorn_executed_optimal = NumberOr(r, "sinkhorn_executed_optimal");
-  s.sinkhorn_executed_initial = NumberOr(r, "sinkhorn_executed_initial");
-  return s;
+  return ReadStored<ExecuteSummary>(folder, [&](const Reader& r, ExecuteSummary* s) {
+    s->sinkhorn_executed_optimal = NumberOr(r, "sinkhorn_executed_optimal");
+    s->sinkhorn_executed_initial = NumberOr(r, "sinkhorn_executed_initial");
+  });
 }
 
 void WriteSplitScores(const SplitScores& scores, json* split) {

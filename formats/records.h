@@ -99,10 +99,9 @@ StudyRecord ReadStudyRecord(const std::string& study_folder);
 // The out folder of a study folder (<out>/studies/<name>).
 std::string OutFolderOf(const std::string& study_folder);
 
-// Provenance and header to and from the JSON text of a summary (an object). The readers
-// throw UserError naming `file` and the key when one is missing or of the wrong type.
+// Provenance as JSON text, and the header of a summary file (the reader throws UserError
+// naming the file and the key when one is missing or of the wrong type).
 std::string ProvenanceToJson(const Provenance& provenance);
-Provenance ProvenanceFromJson(const std::string& json, const std::string& file);
 SummaryHeader ReadSummaryHeader(const std::string& summary_path);
 
 // The scores of one split (valid, test) of an evaluate or a baseline summary: how many
@@ -132,6 +131,11 @@ struct PlanSummary {
   std::string planner;
   std::optional<double> sinkhorn_initial_state, sinkhorn_initial_trajectory, sinkhorn_optimal;
   long long rollouts = 0;
+  struct Step {                         // one record of the planner's history
+    long long rollouts = 0;             // rollouts so far
+    std::optional<double> best_so_far;  // best J so far; absent while none is feasible
+  };
+  std::vector<Step> history;
 };
 struct ExecuteSummary {
   SummaryHeader header;

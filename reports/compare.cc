@@ -16,9 +16,6 @@ namespace grain {
 namespace {
 
 namespace fs = std::filesystem;
-using json = nlohmann::ordered_json;
-
-json ReadJson(const fs::path& path) { return ReadJsonOrNull(path.string()); }
 
 // name -> value of every metric a study's summaries hold, and name -> image path.
 struct StudyMetrics {

@@ -424,13 +424,11 @@ std::string PlanningSection(const StudyRecord& run, json* convergence) {
         add("executed_initial", executed->sinkhorn_executed_initial);
       }
       table[c]["rollouts"].push_back(static_cast<double>(plan->rollouts));
-      // The convergence curve: the planner's history, as the plan stage wrote it.
-      const json history = ReadJsonOrNull(fs::path(p.plan) / "summary.json").value("history", json::array());
-      for (const auto& h : history) {
+      for (const PlanSummary::Step& h : plan->history) {
         convergence->push_back({{"run", plan->planner + " case " + c + " seed " + std::to_string(plan->seed)},
                                 {"planner", plan->planner},
-                                {"rollouts", h["rollouts"]},
-                                {"best_J", h["best_so_far"]}});
+                                {"rollouts", h.rollouts},
+                                {"best_J", h.best_so_far ? json(*h.best_so_far) : json(nullptr)}});
       }
     }
   }
