@@ -1,6 +1,10 @@
 #include "formats/atomic_file.h"
 
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -9,7 +13,12 @@
 
 namespace grain {
 
-std::string TemporaryPath(const std::string& path) { return path + ".tmp"; }
+// One name per process: two processes writing the same file do not write into one temporary.
+std::string TemporaryPath(const std::string& path) { return path + ".tmp." + std::to_string(getpid()); }
+
+std::string WriteFailure(const std::string& path) {
+  return path + ": cannot write" + (errno != 0 ? std::string(" (") + std::strerror(errno) + ")" : "");
+}
 
 void CommitFile(const std::string& temporary, const std::string& path) {
   std::error_code error;
@@ -23,12 +32,14 @@ void CommitFile(const std::string& temporary, const std::string& path) {
 void WriteFileAtomically(const std::string& path, const std::string& bytes) {
   const std::string temporary = TemporaryPath(path);
   {
+    errno = 0;
     std::ofstream file(temporary, std::ios::binary);
     file << bytes;
     file.close();
     if (!file) {
+      const std::string message = WriteFailure(path);
       std::remove(temporary.c_str());
-      throw UserError(path + ": cannot write");
+      throw UserError(message);
     }
   }
   CommitFile(temporary, path);

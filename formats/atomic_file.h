@@ -5,8 +5,11 @@
 
 namespace grain {
 
-// Where to write the new content of `path` before committing it.
+// Where to write the new content of `path` before committing it: `path`.tmp.<pid>.
 std::string TemporaryPath(const std::string& path);
+
+// "<path>: cannot write (<the reason errno gives>)", for a write that failed.
+std::string WriteFailure(const std::string& path);
 
 // Moves the fully written `temporary` onto `path`: a reader sees the old file or the new
 // one, never half of it. On failure removes `temporary` and throws UserError naming `path`.

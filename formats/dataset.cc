@@ -11,6 +11,7 @@
 
 #include "common/error.h"
 #include "common/fields.h"
+#include "common/memory.h"
 #include "formats/atomic_file.h"
 
 namespace grain {
@@ -39,6 +40,27 @@ class Handle {
   herr_t (*close_)(hid_t);
 };
 
+// HDF5 prints its whole error stack to stderr on every failure (14 lines for a truncated
+// file); grain reports one line naming the file, with the library's innermost reason.
+void SilenceHdf5() {
+  static const bool silenced = [] { return H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr) >= 0; }();
+  (void)silenced;
+}
+
+// The innermost description on HDF5's error stack (what it found wrong), or "" when none.
+std::string Hdf5Reason() {
+  std::string reason;
+  H5Ewalk2(
+      H5E_DEFAULT, H5E_WALK_UPWARD,
+      [](unsigned n, const H5E_error2_t* error, void* data) -> herr_t {
+        if (n == 0 && error->desc != nullptr) *static_cast<std::string*>(data) = error->desc;
+        return 0;
+      },
+      &reason);
+  H5Eclear2(H5E_DEFAULT);
+  return reason.empty() ? "" : " (HDF5: " + reason + ")";
+}
+
 std::string GroupName(size_t index) {
   char name[24];
   std::snprintf(name, sizeof(name), "%05zu", index);
@@ -53,7 +75,7 @@ void WriteArray(hid_t group, const char* name, hid_t type, const std::vector<hsi
   H5Pset_obj_track_times(properties.get(), 0);
   Handle dataset(H5Dcreate2(group, name, type, space.get(), H5P_DEFAULT, properties.get(), H5P_DEFAULT), H5Dclose);
   if (!dataset.ok() || H5Dwrite(dataset.get(), type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0) {
-    throw UserError(path + ": cannot write dataset " + name);
+    throw UserError(path + ": cannot write dataset " + name + Hdf5Reason());
   }
 }
 
@@ -63,17 +85,32 @@ std::vector<hsize_t> ReadArray(hid_t group, const std::string& name, hid_t type,
                                const std::string& where) {
   if (H5Lexists(group, name.c_str(), H5P_DEFAULT) <= 0) throw UserError(where + ": no dataset '" + name + "'");
   Handle dataset(H5Dopen2(group, name.c_str(), H5P_DEFAULT), H5Dclose);
+  if (!dataset.ok()) throw UserError(where + ": cannot open dataset '" + name + "'" + Hdf5Reason());
   Handle space(H5Dget_space(dataset.get()), H5Sclose);
-  if (H5Sget_simple_extent_ndims(space.get()) != rank) {
+  if (!space.ok() || H5Sget_simple_extent_ndims(space.get()) != rank) {
     throw UserError(where + ": dataset '" + name + "' should have " + std::to_string(rank) + " dimensions");
   }
   std::vector<hsize_t> dims(rank);
   H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr);
-  size_t count = 1;
-  for (hsize_t d : dims) count *= d;
-  out->resize(count);
+  // The element count, checked before anything is allocated: the shape is the file's word.
+  double count = 1;
+  for (hsize_t d : dims) count *= static_cast<double>(d);
+  const double bytes = count * sizeof(T);
+  CheckFitsInMemory(bytes, where + ": dataset '" + name + "' (" + FormatNumber(count) + " values)");
+  // A dataset stored without filters holds its bytes in the file: fewer means it was cut
+  // short or never written (HDF5 would fill the rest in silently).
+  Handle creation(H5Dget_create_plist(dataset.get()), H5Pclose);
+  Handle stored_type(H5Dget_type(dataset.get()), H5Tclose);
+  if (!creation.ok() || !stored_type.ok()) {
+    throw UserError(where + ": dataset '" + name + "' is unreadable" + Hdf5Reason());
+  }
+  if (H5Pget_nfilters(creation.get()) == 0 && static_cast<double>(H5Dget_storage_size(dataset.get())) <
+                                                  count * static_cast<double>(H5Tget_size(stored_type.get()))) {
+    throw UserError(where + ": dataset '" + name + "' holds fewer bytes than its shape needs (cut short or unwritten)");
+  }
+  out->resize(static_cast<size_t>(count));
   if (count > 0 && H5Dread(dataset.get(), type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out->data()) < 0) {
-    throw UserError(where + ": cannot read dataset '" + name + "'");
+    throw UserError(where + ": cannot read dataset '" + name + "'" + Hdf5Reason());
   }
   return dims;
 }
@@ -82,9 +119,18 @@ std::vector<hsize_t> ReadArray(hid_t group, const std::string& name, hid_t type,
 
 void WriteSplit(const std::string& path, const std::vector<Trajectory>& trajectories) {
   const std::string temporary = TemporaryPath(path);
+  SilenceHdf5();
+  // A write that fails half-way leaves no temporary file behind.
+  struct RemoveUnlessCommitted {
+    const std::string& file;
+    bool committed = false;
+    ~RemoveUnlessCommitted() {
+      if (!committed) std::remove(file.c_str());
+    }
+  } cleanup{temporary};
   {
     Handle file(H5Fcreate(temporary.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
-    if (!file.ok()) throw UserError(path + ": cannot create the HDF5 file");
+    if (!file.ok()) throw UserError(path + ": cannot create the HDF5 file" + Hdf5Reason());
     for (size_t index = 0; index < trajectories.size(); ++index) {
       const Trajectory& trajectory = trajectories[index];
       const size_t frames = trajectory.position.size();
@@ -106,25 +152,25 @@ void WriteSplit(const std::string& path, const std::vector<Trajectory>& trajecto
     }
     // The final flush happens at close: a failure there (a full disk) must not be renamed
     // into place as if complete.
-    if (file.Close() < 0) {
-      std::remove(temporary.c_str());
-      throw UserError(path + ": cannot finish writing the HDF5 file");
-    }
+    if (file.Close() < 0) throw UserError(path + ": cannot finish writing the HDF5 file" + Hdf5Reason());
   }
   CommitFile(temporary, path);
+  cleanup.committed = true;
 }
 
 std::vector<Trajectory> ReadSplit(const std::string& path) {
   if (!std::filesystem::is_regular_file(path)) throw UserError(path + ": no such dataset file");
-  if (H5Fis_hdf5(path.c_str()) <= 0) throw UserError(path + ": not an HDF5 file");
+  SilenceHdf5();
+  if (H5Fis_hdf5(path.c_str()) <= 0) throw UserError(path + ": not an HDF5 file" + Hdf5Reason());
   Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
-  if (!file.ok()) throw UserError(path + ": cannot open the HDF5 file");
+  if (!file.ok()) throw UserError(path + ": cannot open the HDF5 file" + Hdf5Reason());
   std::vector<Trajectory> trajectories;
   for (size_t index = 0;; ++index) {
     const std::string name = GroupName(index);
     if (H5Lexists(file.get(), name.c_str(), H5P_DEFAULT) <= 0) break;
     Handle group(H5Gopen2(file.get(), name.c_str(), H5P_DEFAULT), H5Gclose);
     const std::string where = path + ":/" + name;
+    if (!group.ok()) throw UserError(where + ": not a readable group" + Hdf5Reason());
     Trajectory trajectory;
     std::vector<float> position, pose;
     const auto dims = ReadArray(group.get(), "position", H5T_NATIVE_FLOAT, 3, &position, where);

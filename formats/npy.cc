@@ -22,59 +22,121 @@ constexpr size_t kMagicSize = 6;
 
 [[noreturn]] void Fail(const std::string& path, const std::string& problem) { throw UserError(path + ": " + problem); }
 
-// Returns the text after `'key':` in the header dictionary, trimmed of leading blanks.
-std::string ValueOf(const std::string& header, const std::string& key, const std::string& path) {
-  const std::string quoted = "'" + key + "'";
-  size_t at = header.find(quoted);
-  if (at == std::string::npos) Fail(path, "npy header has no '" + key + "' entry");
-  at = header.find(':', at + quoted.size());
-  if (at == std::string::npos) Fail(path, "npy header entry '" + key + "' has no value");
-  ++at;
-  while (at < header.size() && header[at] == ' ') ++at;
-  return header.substr(at);
-}
-
-std::string ParseDescr(const std::string& header, const std::string& path) {
-  const std::string rest = ValueOf(header, "descr", path);
-  if (rest.empty() || (rest[0] != '\'' && rest[0] != '"')) {
-    Fail(path, "unsupported dtype (a structured array); grain reads float32 or float64");
-  }
-  const size_t end = rest.find(rest[0], 1);
-  if (end == std::string::npos) Fail(path, "npy header has an unterminated 'descr'");
-  return rest.substr(1, end - 1);
-}
-
-bool ParseFortranOrder(const std::string& header, const std::string& path) {
-  const std::string rest = ValueOf(header, "fortran_order", path);
-  if (rest.rfind("True", 0) == 0) return true;
-  if (rest.rfind("False", 0) == 0) return false;
-  Fail(path, "npy header has an unreadable 'fortran_order'");
-}
-
-std::vector<size_t> ParseShape(const std::string& header, const std::string& path) {
-  const std::string rest = ValueOf(header, "shape", path);
-  if (rest.empty() || rest[0] != '(') Fail(path, "npy header has an unreadable 'shape'");
-  const size_t end = rest.find(')');
-  if (end == std::string::npos) Fail(path, "npy header has an unterminated 'shape'");
+// The header dictionary, parsed as the Python literal numpy writes and nothing looser:
+// {'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), } padded with blanks and a
+// newline; each key once, no other key, a shape of non-negative integers (a 1-tuple with its
+// comma).
+struct NpyHeader {
+  std::string descr;
+  bool fortran_order = false;
   std::vector<size_t> shape;
-  std::stringstream items(rest.substr(1, end - 1));
-  std::string item;
-  while (std::getline(items, item, ',')) {
-    const size_t first = item.find_first_not_of(' ');
-    if (first == std::string::npos) continue;  // trailing comma of a 1-tuple
-    size_t value = 0;
-    try {
-      size_t used = 0;
-      if (!std::isdigit(static_cast<unsigned char>(item[first]))) throw 0;  // no sign
-      value = std::stoull(item.substr(first), &used);
-      if (item.find_first_not_of(' ', first + used) != std::string::npos) throw 0;
-    } catch (...) {
-      Fail(path, "npy header has a non-integer dimension in 'shape': '" + item + "'");
+};
+
+class HeaderParser {
+ public:
+  HeaderParser(const std::string& text, const std::string& path) : text_(text), path_(path) {}
+
+  NpyHeader Parse() {
+    NpyHeader header;
+    bool seen_descr = false, seen_order = false, seen_shape = false;
+    Expect('{');
+    while (Skip(), Peek() != '}') {
+      const std::string key = String("a key");
+      Skip();
+      Expect(':');
+      Skip();
+      if (key == "descr") {
+        if (Peek() == '[') Fail(path_, "unsupported dtype (a structured array); grain reads float32 or float64");
+        header.descr = String("the 'descr' value");
+        Once(&seen_descr, key);
+      } else if (key == "fortran_order") {
+        header.fortran_order = Boolean();
+        Once(&seen_order, key);
+      } else if (key == "shape") {
+        header.shape = Shape();
+        Once(&seen_shape, key);
+      } else {
+        Fail(path_, "npy header has an unknown key '" + key + "' (numpy writes descr, fortran_order, shape)");
+      }
+      Skip();
+      if (Peek() != ',') break;
+      ++at_;
     }
-    shape.push_back(value);
+    Skip();
+    Expect('}');
+    Skip();
+    if (at_ != text_.size()) Problem("text after the dictionary");
+    for (const auto& [seen, key] :
+         {std::pair{seen_descr, "descr"}, std::pair{seen_order, "fortran_order"}, std::pair{seen_shape, "shape"}}) {
+      if (!seen) Fail(path_, std::string("npy header has no '") + key + "' entry");
+    }
+    return header;
   }
-  return shape;
-}
+
+ private:
+  char Peek() const { return at_ < text_.size() ? text_[at_] : '\0'; }
+  void Skip() {
+    while (at_ < text_.size() && (text_[at_] == ' ' || text_[at_] == '\n' || text_[at_] == '\t')) ++at_;
+  }
+  [[noreturn]] void Problem(const std::string& what) const {
+    Fail(path_, "npy header is not the Python literal numpy writes: " + what + " at byte " + std::to_string(at_) +
+                    " of its dictionary");
+  }
+  void Expect(char c) {
+    if (Peek() != c) Problem(std::string("expected '") + c + "'");
+    ++at_;
+  }
+  void Once(bool* seen, const std::string& key) const {
+    if (*seen) Fail(path_, "npy header has the key '" + key + "' twice");
+    *seen = true;
+  }
+  std::string String(const std::string& what) {
+    const char quote = Peek();
+    if (quote != '\'' && quote != '"') Problem("expected a quoted string as " + what);
+    const size_t end = text_.find(quote, at_ + 1);
+    if (end == std::string::npos) Problem("unterminated string");
+    std::string value = text_.substr(at_ + 1, end - at_ - 1);
+    at_ = end + 1;
+    return value;
+  }
+  bool Boolean() {
+    for (const auto& [word, value] : {std::pair{"True", true}, std::pair{"False", false}}) {
+      if (text_.compare(at_, std::strlen(word), word) == 0) {
+        at_ += std::strlen(word);
+        return value;
+      }
+    }
+    Problem("'fortran_order' must be True or False");
+  }
+  std::vector<size_t> Shape() {
+    Expect('(');
+    std::vector<size_t> shape;
+    bool trailing_comma = false;
+    while (Skip(), Peek() != ')') {
+      if (!std::isdigit(static_cast<unsigned char>(Peek()))) Problem("a 'shape' dimension is not an integer >= 0");
+      size_t value = 0;
+      while (std::isdigit(static_cast<unsigned char>(Peek()))) {
+        const auto digit = static_cast<size_t>(Peek() - '0');
+        if (value > (std::numeric_limits<size_t>::max() - digit) / 10) Problem("a 'shape' dimension overflows");
+        value = value * 10 + digit;
+        ++at_;
+      }
+      shape.push_back(value);
+      Skip();
+      trailing_comma = Peek() == ',';
+      if (!trailing_comma) break;
+      ++at_;
+    }
+    Expect(')');
+    // (3) is the integer 3 in Python, not a tuple.
+    if (shape.size() == 1 && !trailing_comma) Problem("a 1-dimensional 'shape' needs its comma, as in (3,)");
+    return shape;
+  }
+
+  const std::string& text_;
+  const std::string& path_;
+  size_t at_ = 0;
+};
 
 std::string ShapeText(const std::vector<size_t>& shape) {
   std::string text = "[";
@@ -120,8 +182,9 @@ NpyArray ReadNpy(const std::string& path) {
   in.read(header.data(), static_cast<std::streamsize>(header_size));
   if (!in) Fail(path, "truncated .npy header");
 
+  const NpyHeader parsed = HeaderParser(header, path).Parse();
   NpyArray array;
-  array.dtype = ParseDescr(header, path);
+  array.dtype = parsed.descr;
   const std::string& descr = array.dtype;
   size_t item_size = 0;
   if (descr == "<f8" || descr == "<f4") {
@@ -133,10 +196,10 @@ NpyArray ReadNpy(const std::string& path) {
   } else {
     Fail(path, "unsupported dtype '" + descr + "'; grain reads float32 ('<f4') or float64 ('<f8')");
   }
-  if (ParseFortranOrder(header, path)) {
+  if (parsed.fortran_order) {
     Fail(path, "Fortran-order array; grain reads C order (save np.ascontiguousarray(a))");
   }
-  array.shape = ParseShape(header, path);
+  array.shape = parsed.shape;
 
   size_t count = 1;
   bool overflow = false;
@@ -233,8 +296,9 @@ void WriteNpy(const std::string& path, const double* data, const std::vector<siz
     out.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(count * 8));
     out.flush();
     if (!out) {
+      const std::string message = WriteFailure(path);
       std::remove(temporary.c_str());
-      throw UserError(path + ": write failed");
+      throw UserError(message);
     }
   }
   CommitFile(temporary, path);

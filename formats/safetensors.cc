@@ -1,5 +1,6 @@
 #include "formats/safetensors.h"
 
+#include <algorithm>
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
@@ -39,8 +40,9 @@ void WriteSafetensors(const std::string& path, const Checkpoint& checkpoint) {
     }
     out.close();
     if (!out) {
+      const std::string message = WriteFailure(path);
       std::remove(temporary.c_str());
-      throw UserError(path + ": cannot write the checkpoint");
+      throw UserError(message);
     }
   }
   CommitFile(temporary, path);
@@ -65,30 +67,60 @@ Checkpoint ReadSafetensors(const std::string& path) {
   } catch (const nlohmann::json::exception& e) {
     throw UserError(path + ": not a safetensors file (header is not JSON: " + e.what() + ")");
   }
+  if (!header.is_object()) throw UserError(path + ": not a safetensors file (header is not a JSON object)");
   const uint64_t data_start = 8 + length;
   Checkpoint checkpoint;
   for (const auto& [name, entry] : header.items()) {
+    // Every entry's shape is checked before it is read: a header written by another tool
+    // may hold anything (nlohmann's own messages would name neither the file nor the key).
+    if (!entry.is_object()) throw UserError(path + ": header entry '" + name + "' is not a JSON object");
     if (name == "__metadata__") {
-      for (const auto& [key, value] : entry.items()) checkpoint.metadata[key] = value.get<std::string>();
+      for (const auto& [key, value] : entry.items()) {
+        if (!value.is_string()) throw UserError(path + ": __metadata__ key '" + key + "' is not a string");
+        checkpoint.metadata[key] = value.get<std::string>();
+      }
       continue;
     }
-    if (entry.value("dtype", "") != "F32") {
-      throw UserError(path + ": tensor '" + name + "' has dtype " + entry.value("dtype", "?") + "; grain reads F32");
+    const auto dtype = entry.find("dtype");
+    if (dtype == entry.end() || !dtype->is_string() || *dtype != "F32") {
+      throw UserError(path + ": tensor '" + name + "' has dtype " + (dtype == entry.end() ? "(none)" : dtype->dump()) +
+                      "; grain reads F32");
+    }
+    const auto shape = entry.find("shape");
+    const auto range = entry.find("data_offsets");
+    const auto is_unsigned_list = [](const nlohmann::json& list) {
+      return list.is_array() && std::all_of(list.begin(), list.end(), [](const nlohmann::json& v) {
+               return v.is_number_unsigned() || (v.is_number_integer() && v.get<long long>() >= 0);
+             });
+    };
+    if (shape == entry.end() || !is_unsigned_list(*shape)) {
+      throw UserError(path + ": tensor '" + name + "' has no 'shape' list of sizes 0 or more");
+    }
+    if (range == entry.end() || !is_unsigned_list(*range) || range->size() != 2) {
+      throw UserError(path + ": tensor '" + name + "' has no 'data_offsets' pair of byte offsets");
     }
     Tensor tensor;
-    tensor.shape = entry.at("shape").get<std::vector<long long>>();
-    const auto offsets = entry.at("data_offsets").get<std::vector<uint64_t>>();
-    long long count = 1;
-    for (long long extent : tensor.shape) count *= extent;
+    const auto offsets = range->get<std::vector<uint64_t>>();
+    // The element count, refused as soon as it passes the file's size (no product wraps).
+    uint64_t count = 1;
+    for (const auto& extent : *shape) {
+      const auto value = extent.get<uint64_t>();
+      if (value != 0 && count > file_size / value)
+        count = file_size + 1;  // too big for the file either way
+      else
+        count *= value;
+      tensor.shape.push_back(static_cast<long long>(std::min<uint64_t>(value, file_size + 1)));
+    }
     // Every comparison in the file's range, so that no sum wraps past 2^64 (an offset of
     // 2^64 - 64 would otherwise pass).
-    if (offsets.size() != 2 || count < 0 || offsets[0] > offsets[1] || offsets[1] > file_size - data_start ||
-        offsets[1] - offsets[0] != 4 * static_cast<uint64_t>(count)) {
+    if (count > file_size || offsets[0] > offsets[1] || offsets[1] > file_size - data_start ||
+        offsets[1] - offsets[0] != 4 * count) {
       throw UserError(path + ": tensor '" + name + "' has a byte range that does not fit its shape or the file");
     }
     tensor.data.resize(static_cast<size_t>(count));
     in.seekg(static_cast<std::streamoff>(data_start + offsets[0]));
     in.read(reinterpret_cast<char*>(tensor.data.data()), static_cast<std::streamsize>(4 * count));
+    if (!in) throw UserError(path + ": tensor '" + name + "' could not be read whole");
     checkpoint.tensors[name] = std::move(tensor);
   }
   return checkpoint;

@@ -2,6 +2,9 @@
 
 #include <cmath>
 
+#include "common/error.h"
+#include "common/fields.h"
+#include "common/memory.h"
 #include "models/gns/checkpoint.h"
 #include "models/gns/network.h"
 
@@ -21,6 +24,28 @@ StudySize SizeOf(const StudyConfig& study) {
   size.cup = static_cast<double>(simulator.cup().SurfaceParticles(study.scene.cup.particle_spacing).rows());
   size.substeps_per_frame = simulator.substeps_per_frame();
   return size;
+}
+
+void CheckStudyFits(const StudyConfig& study, const std::string& path) {
+  try {
+    const MpmSimulator simulator(study.simulator, StudyScene(study));  // checks the grid
+    const double sand = simulator.SandCountEstimate();
+    const double cup = simulator.cup().SurfaceParticleCount(study.scene.cup.particle_spacing);
+    const double frames = study.simulator.frames;
+    // One simulate job: its state and recorded frames (SampleSand checks them).
+    const double per_particle_state = 2 * 3 * 8 + 4 * 9 * 8;
+    CheckFitsInMemory(sand * (per_particle_state + 3 * 8 * frames),
+                      "a simulate job of about " + FormatNumber(std::round(sand)) + " sand particles over " +
+                          FormatNumber(frames) + " frames");
+    const DatasetConfig& d = study.dataset;
+    const double trajectories = 4.0 * d.per_family + d.noise_only + d.no_cup;
+    CheckFitsInMemory(trajectories * frames * (sand + cup) * 3 * sizeof(float),
+                      "the training split (dataset.per_family " + std::to_string(d.per_family) + ": " +
+                          FormatNumber(trajectories) + " trajectories of " + FormatNumber(frames) + " frames of " +
+                          FormatNumber(std::round(sand + cup)) + " particles)");
+  } catch (const UserError& e) {
+    throw UserError(path + ": " + e.what());
+  }
 }
 
 double MpmSeconds(double sand, double substeps_per_frame, double frames) {

@@ -18,7 +18,15 @@ struct StudySize {
   double substeps_per_frame = 0;  // MPM substeps per recorded frame
   double particles() const { return sand + cup; }
 };
+// Requires CheckStudyFits(study) to have passed (it samples the sand and the cup).
 StudySize SizeOf(const StudyConfig& study);
+
+// Throws UserError naming `path`, the keys and the estimate when one simulate job (its grid,
+// sand and recorded frames) or the training split (every trajectory's particles over every
+// frame, which the dataset and train jobs hold) needs more memory than there is. Counts
+// without sampling: a typo (dataset.per_family: 1e8, a cup particle_spacing of 1e-7) is an
+// error at once, even under --dry-run.
+void CheckStudyFits(const StudyConfig& study, const std::string& path);
 
 // Rates measured on this machine's cores (bench/README.md).
 constexpr double kMpmParticleSubstepsPerSecond = 3e6;  // BM_MpmSubstep

@@ -40,6 +40,7 @@ const std::vector<std::string> kStages = {"simulate", "dataset", "baseline", "tr
 
 // Checks that need the simulator: a scene the sand can start in.
 void ValidateStudy(const StudyConfig& study, const std::string& path) {
+  CheckStudyFits(study, path);
   const MpmSimulator simulator(study.simulator, StudyScene(study));
   if (simulator.SampleSand().rows() == 0) {
     throw UserError(path + ": simulator.fill_height " + FormatNumber(study.simulator.fill_height) + " at dx " +

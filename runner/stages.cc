@@ -2,6 +2,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -53,9 +54,9 @@ Trajectory ToTrajectory(const MpmRun& run, const MpmSimulator& simulator, bool c
 
 std::vector<TrajectorySpec> AssignTrajectories(const DatasetConfig& dataset) {
   std::vector<TrajectorySpec> specs;
+  std::map<std::string, int> counts;  // per split, the trajectories so far
   const auto add = [&](const std::string& split, TrajectoryFamily family) {
-    const int index = static_cast<int>(
-        std::count_if(specs.begin(), specs.end(), [&](const TrajectorySpec& s) { return s.split == split; }));
+    const int index = counts[split]++;
     specs.push_back({split, index, family, DeriveSeed(dataset.seed, split, index)});
   };
   for (TrajectoryFamily family : kPouringFamilies) {

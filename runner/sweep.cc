@@ -4,6 +4,8 @@
 #include <set>
 #include <sstream>
 
+#include "common/fields.h"
+
 namespace grain {
 namespace {
 
@@ -16,7 +18,10 @@ YAML::Node WithValue(const YAML::Node& base, const std::vector<std::string>& par
   YAML::Node root = YAML::Clone(base);
   std::string key;
   for (const std::string& part : parts) key += (key.empty() ? "" : ".") + part;
-  SetAtKeyPath(root, parts, value, file + ": malformed sweep (axis " + key + ")");
+  // The value cloned too: a node of the sweep's own document would tie the copy's memory
+  // to that whole document (yaml-cpp merges the two), and every point after it would carry
+  // the merged memory of all before it, making the expansion quadratic in the points.
+  SetAtKeyPath(root, parts, YAML::Clone(value), file + ": malformed sweep (axis " + key + ")");
   return root;
 }
 
@@ -124,6 +129,18 @@ Sweep Expand(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
       }
     }
   } else {
+    // The grid's size is known before it is expanded: a typo (an axis of 1e4 values, or
+    // four of 100) is refused at once instead of running for hours or out of memory.
+    double points = 1;
+    std::string sizes;
+    for (const auto& [key, values] : axes) {
+      points *= static_cast<double>(values.size());
+      sizes += (sizes.empty() ? "" : " x ") + std::to_string(values.size()) + " (" + key + ")";
+    }
+    if (points > kMaxSweepPoints) {
+      throw UserError(StudyName(origin) + ": sweep.axes: a grid of " + sizes + " is " + FormatNumber(points) +
+                      " points; at most 100,000 (split the study, or sweep one axis at a time)");
+    }
     std::vector<size_t> index(axes.size(), 0);
     while (!axes.empty()) {
       YAML::Node node = base;

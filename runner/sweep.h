@@ -48,7 +48,11 @@ struct Sweep {
   std::vector<SweepPoint> points;  // the base first
 };
 
-// Expands the `sweep` node of a study (absent or null: one point, the defaults).
+// The most points a grid sweep may have (each is a model to train, evaluate and render).
+inline constexpr double kMaxSweepPoints = 100000;
+
+// Expands the `sweep` node of a study (absent or null: one point, the defaults), in time
+// linear in the points.
 // Throws UserError naming the file, key and what is valid.
 Sweep ExpandSweep(const YAML::Node& sweep, const ConfigOrigin& origin);
 

@@ -4,6 +4,9 @@
 
 #include <Eigen/Geometry>
 
+#include "common/fields.h"
+#include "common/memory.h"
+
 namespace grain {
 namespace {
 
@@ -121,7 +124,26 @@ void Cup::TrackLeak(const Eigen::Vector3d& local, char* in_cavity, char* leaked)
   }
 }
 
+double Cup::SurfaceParticleCount(double spacing) const {
+  // SurfaceParticles' rings counted in double (a tiny spacing would overflow its ints).
+  const double wall_radius = 0.5 * (inner_radius_ + outer_radius_);
+  const double bottom_z = 0.5 * thickness_;
+  const double rings = std::max(1.0, std::round((height_ - bottom_z) / spacing));
+  const double around = std::max(3.0, std::round(2 * M_PI * wall_radius / spacing));
+  const double discs = std::max(1.0, std::round(wall_radius / spacing));
+  if (!(discs < 1e6)) return (rings + 1) * around + M_PI * discs * discs;  // more than any memory holds
+  double count = (rings + 1) * around + 1;
+  for (int ring = 1; ring < static_cast<int>(discs); ++ring) {
+    count += std::max(3.0, std::round(2 * M_PI * (wall_radius * ring / discs) / spacing));
+  }
+  return count;
+}
+
 Positionsd Cup::SurfaceParticles(double spacing) const {
+  // Each point twice while they are gathered: in the list and in the result.
+  CheckFitsInMemory(SurfaceParticleCount(spacing) * 2 * sizeof(Eigen::Vector3d),
+                    "scene.cup.particle_spacing " + FormatNumber(spacing) + " m: its " +
+                        FormatNumber(SurfaceParticleCount(spacing)) + " cup particles");
   std::vector<Eigen::Vector3d> points;
   const double wall_radius = 0.5 * (inner_radius_ + outer_radius_);
   const double bottom_z = 0.5 * thickness_;

@@ -61,7 +61,10 @@ class Cup {
 
   // Particles on the mid-surfaces of the wall and the bottom, about `spacing` apart, in the
   // cup frame: the cup as the learned model sees it.
+  // Throws UserError when `spacing` gives more particles than memory holds.
   Positionsd SurfaceParticles(double spacing) const;
+  // How many particles SurfaceParticles(spacing) gives, counted without placing them.
+  double SurfaceParticleCount(double spacing) const;
 
   double outer_radius() const { return outer_radius_; }
   double inner_radius() const { return inner_radius_; }

@@ -6,6 +6,8 @@
 #include <random>
 
 #include "common/error.h"
+#include "common/fields.h"
+#include "common/memory.h"
 
 namespace grain {
 namespace {
@@ -89,10 +91,30 @@ MpmSimulator::MpmSimulator(const MpmConfig& config, const MpmScene& scene)
   low -= Eigen::Vector3d::Constant(margin);
   high += Eigen::Vector3d::Constant(margin);
   lower_ = low;
-  size_ = ((high - low) / dx_).array().ceil().cast<int>() + 1;
+  // The grid's size in double first: a tiny dx (with a dt that makes its substeps few)
+  // would overflow the int extents, or ask for more memory than there is.
+  const Eigen::Array3d extent = ((high - low) / dx_).array().ceil() + 1;
+  constexpr double kBytesPerNode = sizeof(double) + sizeof(Eigen::Vector3d) + sizeof(int);
+  CheckFitsInMemory(extent.prod() * kBytesPerNode,
+                    "simulator.dx " + FormatNumber(dx_) + " m: its grid of " + FormatNumber(extent.prod()) + " nodes");
+  size_ = extent.cast<int>();
+}
+
+double MpmSimulator::SandCountEstimate() const {
+  // The sampled cylinder's volume over each particle's share (SampleSand's lattice).
+  const double spacing = dx_ / std::cbrt(static_cast<double>(config_.particles_per_cell));
+  const double radius = cup_.inner_radius();
+  return M_PI * radius * radius * config_.fill_height / (spacing * spacing * spacing);
 }
 
 Positionsd MpmSimulator::SampleSand() const {
+  // Per particle: its state (x, v, C, F, stress, V) and a recorded frame per frame.
+  const double bytes_per_particle = 2 * 3 * 8 + 4 * 9 * 8 + 3 * 8.0 * config_.frames;
+  CheckFitsInMemory(SandCountEstimate() * bytes_per_particle,
+                    "simulator: about " + FormatNumber(std::round(SandCountEstimate())) +
+                        " sand particles (simulator.dx " + FormatNumber(dx_) + " m, particles_per_cell " +
+                        std::to_string(config_.particles_per_cell) + ", fill_height " +
+                        FormatNumber(config_.fill_height) + " m) over " + std::to_string(config_.frames) + " frames");
   const double spacing = dx_ / std::cbrt(static_cast<double>(config_.particles_per_cell));
   const double radius = cup_.inner_radius() - 0.5 * spacing;
   const double bottom = cup_.bottom_thickness() + 0.5 * spacing;

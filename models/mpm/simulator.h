@@ -75,6 +75,8 @@ class MpmSimulator {
   // Sand on a jittered lattice in the cup's cavity up to config.fill_height (with no cup,
   // in the same place), at rest, in world coordinates.
   Positionsd SampleSand() const;
+  // About how many particles SampleSand gives, without sampling (sizes are checked first).
+  double SandCountEstimate() const;
   // A state at rest for `positions`, each particle holding `volume` m^3 (default: the
   // lattice volume (dx^3 / particles_per_cell)).
   MpmState MakeState(const Positionsd& positions, double volume = 0) const;

@@ -2,6 +2,7 @@
 
 #include <cstdlib>
 #include <fstream>
+#include <iterator>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -153,6 +154,47 @@ TEST_F(DatasetTest, AZeroStdANonFiniteCoordinateOrAnEmptyTrajectoryIsAnErrorNami
   Trajectory empty;
   WriteSplit(Path("empty.h5"), {empty});
   EXPECT_THROW(ReadSplit(Path("empty.h5")), UserError);
+}
+
+// HDF5 files cut short or whose shapes say more than they hold: one line naming the file,
+// nothing of HDF5's own error stack on stderr, and no allocation of what the shape claims.
+TEST_F(DatasetTest, ASplitCutShortOrClaimingMoreThanItHoldsIsOneNamedErrorBeforeAnyAllocation) {
+  WriteSplit(Path("whole.h5"), {RandomTrajectory(40, 50, 4)});
+  const std::string whole = [&] {
+    std::ifstream in(Path("whole.h5"), std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  }();
+  std::ofstream(Path("cut.h5"), std::ios::binary) << whole.substr(0, whole.size() / 2);
+  // Written by h5py without data: a shape of 6e12 values, no storage allocated.
+  const std::string script = Path("claim.py");
+  std::ofstream(script) << "import h5py, sys\n"
+                           "f = h5py.File(sys.argv[1], 'w')\n"
+                           "g = f.create_group('00000')\n"
+                           "g.create_dataset('position', shape=(1000000, 2000000, 3), dtype='float32')\n"
+                           "g.create_dataset('particle_type', shape=(2000000,), dtype='int32')\n";
+  ASSERT_EQ(std::system(("/usr/bin/python3 " + script + " " + Path("claim.h5")).c_str()), 0)
+      << "python3-h5py is missing: run scripts/setup.sh";
+  std::ofstream(script) << "import h5py, sys\n"
+                           "f = h5py.File(sys.argv[1], 'w')\n"
+                           "g = f.create_group('00000')\n"
+                           "g.create_dataset('position', shape=(2, 3, 3), dtype='float32')\n"
+                           "g.create_dataset('particle_type', shape=(3,), dtype='int32')\n";
+  ASSERT_EQ(std::system(("/usr/bin/python3 " + script + " " + Path("unwritten.h5")).c_str()), 0);
+  for (const auto& [name, expected] :
+       {std::pair{"cut.h5", "cannot"}, std::pair{"claim.h5", "needs"}, std::pair{"unwritten.h5", "fewer bytes"}}) {
+    ::testing::internal::CaptureStderr();
+    std::string message;
+    try {
+      ReadSplit(Path(name));
+    } catch (const UserError& e) {
+      message = e.what();
+    }
+    const std::string printed = ::testing::internal::GetCapturedStderr();
+    EXPECT_NE(message.find(Path(name)), std::string::npos) << name << ": " << message;
+    EXPECT_NE(message.find(expected), std::string::npos) << name << ": " << message;
+    EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+    EXPECT_EQ(printed, "") << name;
+  }
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 
 #include <gtest/gtest.h>
 
@@ -58,7 +59,8 @@ TEST_F(NpyTest, WriteThenReadGivesTheSameValues) {
   const std::string path = (directory_ / "cloud.npy").string();
   WritePositions(path, points);
   EXPECT_EQ(ReadPositions(path), points);
-  EXPECT_FALSE(fs::exists(path + ".tmp"));
+  // Only the file: no temporary left beside it.
+  EXPECT_EQ(std::distance(fs::directory_iterator(directory_), fs::directory_iterator()), 1);
 }
 
 TEST_F(NpyTest, ReadsFloat32AndVersion2Headers) {
@@ -103,7 +105,7 @@ TEST_F(NpyTest, EachBadFileGivesAMessageNamingFileAndProblem) {
       {WriteRaw("short.npy", good, Bytes({0, 1, 2})), "truncated data"},
       {WriteRaw("trailing.npy", good, Bytes({0, 1, 2, 3, 4, 5, 6, 7})), "trailing data"},
       {WriteRaw("negative.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (-1, 3), }", data),
-       "non-integer dimension"},
+       "dimension is not an integer"},
       {WriteRaw("huge.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (6148914691236517206, 3), }", data),
        "truncated data"},
   };
@@ -111,6 +113,47 @@ TEST_F(NpyTest, EachBadFileGivesAMessageNamingFileAndProblem) {
     const std::string message = ErrorOf(c.path);
     EXPECT_NE(message.find(c.path), std::string::npos) << message;
     EXPECT_NE(message.find(c.expected), std::string::npos) << c.path << ": " << message;
+  }
+}
+
+// The header is the Python literal numpy writes; numpy itself (Debian's, as the independent
+// judge) refuses every one of these, and so must grain, naming the file.
+TEST_F(NpyTest, AHeaderThatIsNotThePythonLiteralNumpyWritesIsRefusedAsNumpyRefusesIt) {
+  const std::string data = Bytes({0, 1, 2, 3, 4, 5});
+  const std::vector<std::string> paths = {
+      WriteRaw("junk_after.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), } junk", data),
+      WriteRaw("junk_before.npy", "x {'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), }", data),
+      WriteRaw("no_brace.npy", "'descr': '<f8', 'fortran_order': False, 'shape': (2, 3)", data),
+      WriteRaw("int_shape.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (6), }", data),
+      WriteRaw("extra_key.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), 'x': 1}", data),
+      WriteRaw("no_colon.npy", "{'descr' '<f8', 'fortran_order': False, 'shape': (2, 3), }", data),
+      WriteRaw("bad_bool.npy", "{'descr': '<f8', 'fortran_order': Nope, 'shape': (2, 3), }", data),
+      WriteRaw("open_tuple.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3, }", data),
+  };
+  const std::string good = WriteRaw("good.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), }", data);
+  EXPECT_EQ(ErrorOf(good), "");
+  const std::string script = Path("verdict.py");
+  std::ofstream(script) << "import numpy, sys\n"
+                           "for path in sys.argv[1:]:\n"
+                           "    try:\n"
+                           "        numpy.load(path)\n"
+                           "        print('accepted', path)\n"
+                           "    except Exception:\n"
+                           "        print('refused', path)\n";
+  std::string command = "/usr/bin/python3 " + script + " " + good;
+  for (const std::string& path : paths) command += " " + path;
+  FILE* pipe = popen(command.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  char line[512];
+  std::string verdicts;
+  while (fgets(line, sizeof(line), pipe) != nullptr) verdicts += line;
+  ASSERT_EQ(pclose(pipe), 0) << "python3-numpy is missing: run scripts/setup.sh";
+  EXPECT_NE(verdicts.find("accepted " + good), std::string::npos) << verdicts;
+  for (const std::string& path : paths) {
+    EXPECT_NE(verdicts.find("refused " + path), std::string::npos) << verdicts;
+    const std::string message = ErrorOf(path);
+    EXPECT_NE(message.find(path), std::string::npos) << "accepted: " << path;
+    EXPECT_NE(message.find("npy header"), std::string::npos) << message;
   }
 }
 

@@ -3,6 +3,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <random>
+#include <typeinfo>
 
 #include <gtest/gtest.h>
 
@@ -62,6 +63,41 @@ TEST_F(SafetensorsTest, BadFilesNameTheProblem) {
   EXPECT_THROW(ReadSafetensors(Path("missing.safetensors")), UserError);
   std::ofstream(Path("text.safetensors")) << "hello, this is not a checkpoint";
   EXPECT_THROW(ReadSafetensors(Path("text.safetensors")), UserError);
+}
+
+// Header entries of every wrong shape another tool might write: each is a UserError naming
+// the file (not the JSON library's own exception), and nothing is allocated for a shape the
+// file cannot hold.
+TEST_F(SafetensorsTest, MalformedHeaderEntriesAreErrorsNamingTheFile) {
+  const std::vector<std::string> headers = {
+      R"([1, 2])",
+      R"({"w": 5})",
+      R"({"w": {"shape": [1], "data_offsets": [0, 4]}})",
+      R"({"w": {"dtype": 7, "shape": [1], "data_offsets": [0, 4]}})",
+      R"({"w": {"dtype": "F32", "shape": "one", "data_offsets": [0, 4]}})",
+      R"({"w": {"dtype": "F32", "shape": [-1], "data_offsets": [0, 4]}})",
+      R"({"w": {"dtype": "F32", "shape": [1.5], "data_offsets": [0, 4]}})",
+      R"({"w": {"dtype": "F32", "shape": [1], "data_offsets": [0]}})",
+      R"({"w": {"dtype": "F32", "shape": [1], "data_offsets": ["0", "4"]}})",
+      R"({"w": {"dtype": "F32", "shape": [1099511627776, 1099511627776, 16], "data_offsets": [0, 0]}})",
+      R"({"__metadata__": {"config": 5}})",
+      R"({"__metadata__": [1]})",
+  };
+  for (size_t k = 0; k < headers.size(); ++k) {
+    std::string bytes(8, '\0');
+    for (int i = 0; i < 8; ++i) bytes[i] = static_cast<char>((headers[k].size() >> (8 * i)) & 0xff);
+    bytes += headers[k] + std::string(4, '\0');
+    const std::string path = Path("bad" + std::to_string(k) + ".safetensors");
+    std::ofstream(path, std::ios::binary) << bytes;
+    try {
+      ReadSafetensors(path);
+      ADD_FAILURE() << "accepted: " << headers[k];
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << headers[k] << " threw " << typeid(e).name() << ": " << e.what();
+    }
+  }
 }
 
 // A header whose byte range wraps past 2^64: end - begin is 64 bytes (16 floats), but the

@@ -1,4 +1,5 @@
 // Runs the built `grain` executable as a user would.
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -135,6 +136,21 @@ TEST_F(CliTest, AHugeOmpNumThreadsOrAnEmptyStudyIsAnErrorNotACrashOrHoursOfDefau
   EXPECT_EQ(dt.exit_code, 2);
   EXPECT_NE(dt.err.find("simulator.dt 1e-300 s needs 1e+298 substeps per frame; at most 100000"), std::string::npos)
       << dt.err;
+  // Sizes no memory holds, refused at once even under --dry-run (they hung, or allocated
+  // until killed): counted, not sampled.
+  for (const auto& [set, expected] :
+       {std::pair{"dataset.per_family=100000000", "the training split (dataset.per_family 100000000: 400000002"},
+        std::pair{"scene.cup.particle_spacing=1e-7", "the training split"},
+        std::pair{"simulator.frames=2147483647", "a simulate job of about 190 sand particles over 2147483647"},
+        std::pair{"simulator.dx=1e-6 --set simulator.dt=0.001", "simulator.dx 1e-06 m: its grid of"}}) {
+    const auto start = std::chrono::steady_clock::now();
+    const Outcome big = Run("run " + std::string(GRAIN_SOURCE_DIR) + "/configs/smoke.yaml --out " + Path("out") +
+                            " --dry-run --set " + set);
+    EXPECT_EQ(big.exit_code, 2) << set;
+    EXPECT_NE(big.err.find(expected), std::string::npos) << big.err;
+    EXPECT_NE(big.err.find("more than this machine's memory"), std::string::npos) << big.err;
+    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 10.0) << set;
+  }
   // A name that would make a folder with a newline in it.
   std::ofstream(Path("newline.yaml")) << "name: \"a\\nb\"\n";
   const Outcome newline = Run("run " + Path("newline.yaml") + " --out " + Path("out") + " --dry-run");

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include "common/error.h"
+
 namespace grain {
 namespace {
 
@@ -66,6 +68,18 @@ TEST(CupTest, SurfaceParticlesLieOnTheWallsMidSurfaceAtTheRequestedSpacing) {
   const double area = 2 * M_PI * radius * (config.height - config.wall_thickness / 2) + M_PI * radius * radius;
   const double expected = area / (config.particle_spacing * config.particle_spacing);
   EXPECT_NEAR(particles.rows(), expected, 0.15 * expected);
+}
+
+// The count that sizes are checked with is the count placed, at every spacing; a spacing
+// whose particles no memory holds is refused before any is placed.
+TEST(CupTest, TheCountedSurfaceParticlesAreThePlacedOnesAndATinySpacingIsRefusedAtOnce) {
+  CupConfig config;
+  const Cup cup(config);
+  for (double spacing : {0.02, 0.0124, 0.0062, 0.003, 0.0011}) {
+    EXPECT_EQ(cup.SurfaceParticleCount(spacing), static_cast<double>(cup.SurfaceParticles(spacing).rows())) << spacing;
+  }
+  EXPECT_THROW(cup.SurfaceParticles(1e-7), UserError);
+  EXPECT_GT(cup.SurfaceParticleCount(1e-12), 1e20);
 }
 
 }  // namespace
