@@ -45,6 +45,29 @@ void WriteFileAtomically(const std::string& path, const std::string& bytes) {
   CommitFile(temporary, path);
 }
 
+void WriteFolderAtomically(const std::string& folder, const std::function<void(const std::string&)>& fill) {
+  namespace fs = std::filesystem;
+  const fs::path target = fs::path(folder).lexically_normal();
+  const fs::path temporary = TemporaryPath((target.has_filename() ? target : target.parent_path()).string());
+  std::error_code error;
+  fs::remove_all(temporary, error);
+  if (!target.parent_path().empty()) fs::create_directories(target.parent_path(), error);
+  if (!fs::create_directory(temporary, error)) {
+    throw UserError(folder + ": cannot create a folder beside it: " + error.message());
+  }
+  try {
+    fill(temporary.string());
+  } catch (...) {
+    fs::remove_all(temporary, error);
+    throw;
+  }
+  fs::rename(temporary, target, error);  // onto a new path, or an empty folder
+  if (error) {
+    fs::remove_all(temporary, error);
+    throw UserError(folder + ": cannot move the written folder into place: " + error.message());
+  }
+}
+
 std::string ReadWholeFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   std::stringstream text;

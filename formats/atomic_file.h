@@ -1,6 +1,7 @@
 #pragma once
 // Files written whole or not at all: write to TemporaryPath(path), then CommitFile; or, for
 // text, WriteFileAtomically. And the one whole-file read.
+#include <functional>
 #include <string>
 
 namespace grain {
@@ -18,6 +19,11 @@ void CommitFile(const std::string& temporary, const std::string& path);
 // Writes `bytes` to `path` whole or not at all; on failure removes the temporary file and
 // throws UserError naming `path`.
 void WriteFileAtomically(const std::string& path, const std::string& bytes);
+
+// Runs `fill` on a fresh temporary folder beside `folder` and renames it onto `folder` (new,
+// or an empty folder) when `fill` returns: a command that fails half-way leaves nothing
+// under its --out. On an exception the temporary folder is removed and the exception goes on.
+void WriteFolderAtomically(const std::string& folder, const std::function<void(const std::string&)>& fill);
 
 // The bytes of `path`; "" when it cannot be read.
 std::string ReadWholeFile(const std::string& path);

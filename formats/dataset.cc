@@ -1,5 +1,6 @@
 #include "formats/dataset.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -42,10 +43,9 @@ class Handle {
 
 // HDF5 prints its whole error stack to stderr on every failure (14 lines for a truncated
 // file); grain reports one line naming the file, with the library's innermost reason.
-void SilenceHdf5() {
-  static const bool silenced = [] { return H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr) >= 0; }();
-  (void)silenced;
-}
+// Called on every read and write: a thread-safe HDF5 keeps this setting per thread, and
+// the executor's jobs run on threads of their own.
+void SilenceHdf5() { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); }
 
 // The innermost description on HDF5's error stack (what it found wrong), or "" when none.
 std::string Hdf5Reason() {
@@ -58,6 +58,12 @@ std::string Hdf5Reason() {
       },
       &reason);
   H5Eclear2(H5E_DEFAULT);
+  // A failed system call's description lists its arguments; its message is what counts.
+  const size_t message = reason.find("error message = '");
+  if (message != std::string::npos) {
+    const size_t start = message + 17, end = reason.find('\'', start);
+    reason = reason.substr(start, end == std::string::npos ? std::string::npos : end - start);
+  }
   return reason.empty() ? "" : " (HDF5: " + reason + ")";
 }
 
@@ -282,16 +288,33 @@ DatasetMetadata ReadMetadata(const std::string& path) {
   } catch (const nlohmann::json::exception& e) {
     throw UserError(path + ": not valid JSON: " + e.what());
   }
+  if (!value.is_object()) throw UserError(path + ": must be a JSON object of keys (bounds, dt, vel_mean, ...)");
+  // Each key checked for its kind, so that the message names it (the JSON library's own
+  // exceptions name neither the file nor the key).
+  const auto number = [&](const char* key, bool integer) {
+    const auto found = value.find(key);
+    if (found == value.end()) throw UserError(path + ": key '" + key + "' is missing");
+    if (!found->is_number() || (integer && !found->is_number_integer())) {
+      throw UserError(path + ": key '" + key + "' must be " + (integer ? "an integer" : "a number") + " (got " +
+                      found->dump() + ")");
+    }
+    return found->get<double>();
+  };
   DatasetMetadata metadata;
-  try {
-    metadata.bounds = value.at("bounds").get<std::array<std::array<double, 2>, 3>>();
-    metadata.sequence_length = value.at("sequence_length").get<int>();
-    metadata.default_connectivity_radius = value.at("default_connectivity_radius").get<double>();
-    metadata.dim = value.at("dim").get<int>();
-    metadata.dt = value.at("dt").get<double>();
-  } catch (const nlohmann::json::exception& e) {
-    throw UserError(path + ": " + e.what());
+  const auto bounds = value.find("bounds");
+  if (bounds == value.end()) throw UserError(path + ": key 'bounds' is missing");
+  if (!bounds->is_array() || bounds->size() != 3 ||
+      !std::all_of(bounds->begin(), bounds->end(), [](const nlohmann::json& axis) {
+        return axis.is_array() && axis.size() == 2 && axis[0].is_number() && axis[1].is_number();
+      })) {
+    throw UserError(path + ": key 'bounds' must be three [lower, upper] pairs of numbers (got " +
+                    bounds->dump().substr(0, 80) + ")");
   }
+  for (int d = 0; d < 3; ++d) metadata.bounds[d] = {(*bounds)[d][0].get<double>(), (*bounds)[d][1].get<double>()};
+  metadata.sequence_length = static_cast<int>(number("sequence_length", true));
+  metadata.default_connectivity_radius = number("default_connectivity_radius", false);
+  metadata.dim = static_cast<int>(number("dim", true));
+  metadata.dt = number("dt", false);
   // The scene bounds feed the boundary features ([p - lower, upper - p] / R): reversed or
   // empty bounds put every particle outside the scene.
   for (int d = 0; d < 3; ++d) {

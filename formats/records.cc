@@ -161,6 +161,7 @@ std::string StudyRecordJson(const StudyRecord& record, const std::string& out_fo
   run["schema"] = kStudyRecordSchema;
   run["study"] = record.study;
   run["config"] = record.config;
+  if (!record.study_yaml_hash.empty()) run["study_yaml_hash"] = record.study_yaml_hash;
   run["provenance"] = ProvenanceObject(record.provenance);
   run["stages"] = json::object();
   for (const StageRecord& stage : record.stages) {
@@ -208,6 +209,7 @@ StudyRecord ReadStudyRecord(const std::string& study_folder) {
   const fs::path out = OutFolderOf(study_folder);
   record.study = r.At("study").String();
   record.config = r.StringOr("config", "");
+  record.study_yaml_hash = r.StringOr("study_yaml_hash", "");
   if (r.Has("provenance")) record.provenance = ProvenanceOf(r.At("provenance"));
   const Reader stages = r.At("stages");
   if (!stages.value().is_object()) stages.Int();  // names the key

@@ -75,6 +75,9 @@ struct StudyRecord {
   int schema = kStudyRecordSchema;
   std::string study;
   std::string config;  // the study file as the user named it
+  // ContentHash of the study.yaml written beside run.json by the same run ("" in records of
+  // older grains): a report refuses a study.yaml that another run wrote.
+  std::string study_yaml_hash;
   Provenance provenance;
   std::vector<StageRecord> stages;  // in the order they ran
   bool has_sweep = false;

@@ -1,13 +1,18 @@
 #include "formats/store.h"
 
+#include <fcntl.h>
 #include <signal.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+
+#include <sys/file.h>
 
 #include "common/error.h"
 
@@ -45,7 +50,30 @@ double StoredJobSeconds(const std::string& folder) {
   return seconds;
 }
 
+JobClaim::~JobClaim() { close(fd_); }  // closing the descriptor releases the flock
+
 Store::Store(std::string root) : root_(std::move(root)) {}
+
+std::unique_ptr<JobClaim> Store::Claim(const std::string& stage, const std::string& hash, bool wait) const {
+  const fs::path folder = fs::path(root_) / stage;
+  std::error_code error;
+  fs::create_directories(folder, error);
+  // The lock file stays: removing it could let a waiter lock a file no longer in the folder.
+  const fs::path path = folder / (".lock-" + hash);
+  const int fd = open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0) throw UserError(path.string() + ": cannot create the job's lock file: " + std::strerror(errno));
+  int result;
+  do {
+    result = flock(fd, LOCK_EX | (wait ? 0 : LOCK_NB));
+  } while (result != 0 && errno == EINTR);
+  if (result != 0) {
+    const int reason = errno;
+    close(fd);
+    if (reason == EWOULDBLOCK) return nullptr;
+    throw UserError(path.string() + ": cannot lock the job: " + std::strerror(reason));
+  }
+  return std::make_unique<JobClaim>(fd);
+}
 
 std::string Store::StagePath(const std::string& stage, const std::string& hash) const {
   return (fs::path(root_) / stage / hash).string();

@@ -4,6 +4,7 @@
 // temporary folder beside it and renames it when done, so a killed stage never looks
 // complete; the next run removes what it left and does the work again.
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -19,12 +20,30 @@ std::string ContentHash(const std::vector<std::string>& parts);
 // (the executor appends it when the job returns). NaN when the log has none.
 double StoredJobSeconds(const std::string& folder);
 
+// A process's exclusive claim on one job (an flock on <stage>/.lock-<hash>), so that two
+// runs on the same store never do the same job at once. Released when destroyed, and by the
+// kernel when the process dies (kill -9 leaves no stale claim).
+class JobClaim {
+ public:
+  explicit JobClaim(int fd) : fd_(fd) {}
+  ~JobClaim();
+  JobClaim(const JobClaim&) = delete;
+  JobClaim& operator=(const JobClaim&) = delete;
+
+ private:
+  int fd_;
+};
+
 class Store {
  public:
   explicit Store(std::string root);  // <out>/store
 
   std::string StagePath(const std::string& stage, const std::string& hash) const;
   bool IsComplete(const std::string& stage, const std::string& hash) const;
+
+  // Claims the job: at once (nullptr when another process holds it), or with `wait`, once
+  // the other process lets go. Check IsComplete after claiming: the other may have done it.
+  std::unique_ptr<JobClaim> Claim(const std::string& stage, const std::string& hash, bool wait) const;
 
   // A fresh temporary folder for the stage's output, named for this process; folders of
   // killed runs of the same job are removed, those of live processes kept.

@@ -581,6 +581,12 @@ document.getElementById('status').textContent='charts '+charts.length+' images '
 void WriteReport(const std::string& study_folder, const std::string& web_assets) {
   const fs::path folder(study_folder);
   const StudyRecord run = ReadStudyRecord(study_folder);
+  // The config shown must be the one whose results these are.
+  if (!run.study_yaml_hash.empty() && ContentHash({Read(folder / "study.yaml")}) != run.study_yaml_hash) {
+    throw UserError((folder / "study.yaml").string() +
+                    ": is not the config run.json's results came from (two runs wrote them); run `grain run` on "
+                    "the study again to finish it and write both");
+  }
   const std::string scripts = ChartScripts(web_assets);
   const SweepData sweep = GatherSweep(run);
   Charts charts;

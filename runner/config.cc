@@ -85,6 +85,44 @@ void RejectUnknownKeys(const YAML::Node& node, const std::string& prefix, const 
 
 }  // namespace config_internal
 
+namespace {
+// The documents of a YAML text, counted from their markers: a line "---" after content
+// starts another, content after a line "..." is another. yaml-cpp 0.7's LoadAll never
+// returns on some malformed text (a stray ',' at the top level yields empty documents
+// without end, allocating until the machine runs out), so it is not used.
+int CountYamlDocuments(const std::string& text) {
+  int documents = 0;
+  bool content = false, ended = false;
+  std::istringstream lines(text);
+  std::string line;
+  const auto marker = [](const std::string& l, const char* m) {
+    return l.rfind(m, 0) == 0 && (l.size() == 3 || l[3] == ' ' || l[3] == '\t' || l[3] == '\r');
+  };
+  while (std::getline(lines, line)) {
+    if (marker(line, "---")) {
+      if (content || documents == 0) ++documents;
+      content = false;
+      ended = false;
+      const size_t rest = line.find_first_not_of(" \t\r", 3);
+      if (rest != std::string::npos && line[rest] != '#') content = true;
+      continue;
+    }
+    if (marker(line, "...")) {
+      ended = content || ended;
+      content = false;
+      continue;
+    }
+    const size_t first = line.find_first_not_of(" \t\r");
+    if (first == std::string::npos || line[first] == '#' || (line[0] == '%' && !content)) continue;
+    if (!content && (documents == 0 || ended)) ++documents;
+    content = true;
+    ended = false;
+  }
+  return documents;
+}
+
+}  // namespace
+
 YAML::Node LoadYamlWithOverrides(const std::string& path, const std::vector<std::string>& overrides,
                                  ConfigOrigin* origin) {
   origin->file = path;
@@ -96,13 +134,26 @@ YAML::Node LoadYamlWithOverrides(const std::string& path, const std::vector<std:
     }
     if (!std::ifstream(path)) throw UserError(path + ": cannot open the config file");
     const std::string text = ReadWholeFile(path);
+    const int documents = CountYamlDocuments(text);
+    if (documents > 1) {
+      throw UserError(path + ": holds " + std::to_string(documents) +
+                      " YAML documents (separated by ---); a config is one document");
+    }
     try {
-      const std::vector<YAML::Node> documents = YAML::LoadAll(text);
-      if (documents.size() > 1) {
-        throw UserError(path + ": holds " + std::to_string(documents.size()) +
-                        " YAML documents (separated by ---); a config is one document");
+      root = YAML::Load(text);
+      // yaml-cpp reads some text that is not YAML (a stray ',' first) as nothing at all.
+      if ((!root || root.IsNull()) && documents > 0) {
+        std::istringstream lines(text);
+        std::string line;
+        int number = 0;
+        while (std::getline(lines, line)) {
+          ++number;
+          const size_t first = line.find_first_not_of(" \t\r");
+          if (first != std::string::npos && line[first] != '#' && line.rfind("---", 0) != 0 && line[0] != '%') break;
+        }
+        throw UserError(path + ":" + std::to_string(number) + ": YAML syntax error: '" + line.substr(0, 40) +
+                        "' is not the start of a mapping of keys");
       }
-      if (!documents.empty()) root = documents.front();
     } catch (const YAML::Exception& e) {
       throw UserError(path + ":" + std::to_string(e.mark.line + 1) + ": YAML syntax error: " + e.msg);
     }

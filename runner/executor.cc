@@ -15,6 +15,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "common/error.h"
+
 namespace grain {
 namespace {
 
@@ -97,63 +99,97 @@ StageReport RunStage(const std::string& stage, const std::vector<StageJob>& jobs
       std::fflush(stderr);
     }
   };
+  // Jobs another process held when first tried (a second run on the same store): taken up
+  // again once this run's other jobs are done, waiting for that process to let go.
+  std::vector<size_t> deferred;
+  const auto run = [&](size_t index, std::unique_ptr<JobClaim> claim) {
+    const StageJob& job = *pending[index];
+    std::string status, message;
+    try {
+      if (!claim) claim = store.Claim(job.stage, job.hash, /*wait=*/true);
+      if (!options.force && store.IsComplete(job.stage, job.hash)) {
+        std::lock_guard<std::mutex> lock(mutex);
+        ++report.skipped;
+        show(job, "done by another run");
+        return;
+      }
+      const std::string folder = store.BeginStage(job.stage, job.hash);
+      const std::filesystem::path log_path = std::filesystem::path(folder) / "job.log";
+      {
+        std::ofstream log(log_path.string());
+        log << Now() << " start " << job.stage << " " << job.hash << " " << job.label << " threads " << threads_per_job
+            << "\n";
+      }
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        running[index] = {job.label, folder};
+      }
+      const auto job_start = Clock::now();
+      std::string summary;
+      try {
+        summary = job.run(folder);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mutex);
+        running.erase(index);
+        throw;
+      }
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        running.erase(index);
+      }
+      status = nlohmann::json::parse(summary).value("status", "ok");
+      if (status != "ok") message = job.label + ": " + nlohmann::json::parse(summary).value("reason", "");
+      {
+        // Appended: the job may have written its own progress lines in between. The
+        // report reads the job's wall time from this line (StoredJobSeconds).
+        std::ofstream log(log_path.string(), std::ios::app);
+        log << Now() << " end status " << status << " after "
+            << std::chrono::duration<double>(Clock::now() - job_start).count() << " s\n";
+      }
+      store.CompleteStage(job.stage, job.hash, folder, summary);
+    } catch (const std::exception& e) {
+      status = "error";
+      message = job.label + ": " + e.what();
+    }
+    std::lock_guard<std::mutex> lock(mutex);
+    if (status == "ok") {
+      ++report.ok;
+    } else if (status == "error") {
+      ++report.errors;
+      report.messages.push_back("error (not stored, retried next run): " + message);
+    } else {
+      ++report.failed;
+      report.messages.push_back("failed (recorded): " + message);
+    }
+    show(job, status);
+  };
   const auto work = [&]() {
     omp_set_num_threads(threads_per_job);
     while (true) {
       const size_t index = next++;
-      if (index >= pending.size()) return;
-      const StageJob& job = *pending[index];
-      std::string status, message;
-      try {
-        const std::string folder = store.BeginStage(job.stage, job.hash);
-        const std::filesystem::path log_path = std::filesystem::path(folder) / "job.log";
-        {
-          std::ofstream log(log_path.string());
-          log << Now() << " start " << job.stage << " " << job.hash << " " << job.label << " threads "
-              << threads_per_job << "\n";
-        }
-        {
-          std::lock_guard<std::mutex> lock(mutex);
-          running[index] = {job.label, folder};
-        }
-        const auto job_start = Clock::now();
-        std::string summary;
+      if (index < pending.size()) {
+        std::unique_ptr<JobClaim> claim;
         try {
-          summary = job.run(folder);
-        } catch (...) {
+          claim = store.Claim(pending[index]->stage, pending[index]->hash, /*wait=*/false);
+        } catch (const UserError&) {
+          // run() claims again and records the error.
+        }
+        if (claim == nullptr) {
           std::lock_guard<std::mutex> lock(mutex);
-          running.erase(index);
-          throw;
+          deferred.push_back(index);
+          continue;
         }
-        {
-          std::lock_guard<std::mutex> lock(mutex);
-          running.erase(index);
-        }
-        status = nlohmann::json::parse(summary).value("status", "ok");
-        if (status != "ok") message = job.label + ": " + nlohmann::json::parse(summary).value("reason", "");
-        {
-          // Appended: the job may have written its own progress lines in between. The
-          // report reads the job's wall time from this line (StoredJobSeconds).
-          std::ofstream log(log_path.string(), std::ios::app);
-          log << Now() << " end status " << status << " after "
-              << std::chrono::duration<double>(Clock::now() - job_start).count() << " s\n";
-        }
-        store.CompleteStage(job.stage, job.hash, folder, summary);
-      } catch (const std::exception& e) {
-        status = "error";
-        message = job.label + ": " + e.what();
+        run(index, std::move(claim));
+        continue;
       }
-      std::lock_guard<std::mutex> lock(mutex);
-      if (status == "ok") {
-        ++report.ok;
-      } else if (status == "error") {
-        ++report.errors;
-        report.messages.push_back("error (not stored, retried next run): " + message);
-      } else {
-        ++report.failed;
-        report.messages.push_back("failed (recorded): " + message);
+      size_t waiting = 0;
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (deferred.empty()) return;
+        waiting = deferred.back();
+        deferred.pop_back();
       }
-      show(job, status);
+      run(waiting, nullptr);
     }
   };
   std::thread display;

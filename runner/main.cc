@@ -2,6 +2,7 @@
 // runner/commands.h, dispatches, and maps errors to exit codes: bad input of any kind ends
 // with a message on stderr and exit code 2 (docs/architecture.md, "Errors").
 #include <cstdlib>
+#include <filesystem>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -83,6 +84,11 @@ int Main(int argc, char** argv) {
     }
   } catch (const UserError& e) {
     std::cerr << "grain: error: " << e.what() << std::endl;
+    return kUserErrorExit;
+  } catch (const std::filesystem::filesystem_error& e) {
+    // A path the user gave that cannot be made or written (a file where a folder goes, a
+    // read-only or full filesystem): name the path and the reason, not the library's call.
+    std::cerr << "grain: error: " << e.path1().string() << ": " << e.code().message() << std::endl;
     return kUserErrorExit;
   } catch (const std::exception& e) {
     // Not the user's input: a resource or library failure. Say so, without a stack trace.

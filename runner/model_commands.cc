@@ -81,11 +81,13 @@ LoadedCheckpoint CheckedCheckpoint(const ModelCommandRequest& request) {
 int RunTrainCommand(const ModelCommandRequest& request) {
   RequireNewOut(request, true);
   const SweepPoint point = RequestedPoint(request, true);
-  fs::create_directories(request.out);
-  const std::string text = TrainModel(
-      request.dataset, point, request.out,
-      [](const std::string& line) { std::fprintf(stderr, "train: %s\n", line.c_str()); }, request.log_every);
-  WriteSummary(request.out, text);
+  std::string text;
+  WriteFolderAtomically(request.out, [&](const std::string& folder) {
+    text = TrainModel(
+        request.dataset, point, folder,
+        [](const std::string& line) { std::fprintf(stderr, "train: %s\n", line.c_str()); }, request.log_every);
+    WriteSummary(folder, text);
+  });
   const auto summary = nlohmann::json::parse(text);
   std::printf("%s: %s, %d steps in %.1f s%s\n", (fs::path(request.out) / "model.safetensors").string().c_str(),
               summary["status"].get<std::string>().c_str(), summary["steps"].get<int>(),
@@ -127,10 +129,11 @@ int RunRolloutCommand(const ModelCommandRequest& request) {
 int RunEvaluateCommand(const ModelCommandRequest& request) {
   RequireNewOut(request, true);
   CheckedCheckpoint(request);
-  fs::create_directories(request.out);
-  const std::string text =
-      EvaluateModel(request.checkpoint, request.dataset, RequestedCup(request), {}, EvaluationOptions{}, request.out);
-  WriteSummary(request.out, text);
+  std::string text;
+  WriteFolderAtomically(request.out, [&](const std::string& folder) {
+    text = EvaluateModel(request.checkpoint, request.dataset, RequestedCup(request), {}, EvaluationOptions{}, folder);
+    WriteSummary(folder, text);
+  });
   const auto summary = nlohmann::json::parse(text);
   for (const auto& [split, values] : summary["splits"].items()) {
     if (values["mean_sinkhorn"].is_null()) {

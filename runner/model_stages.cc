@@ -170,6 +170,11 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
     WriteSplit((fs::path(folder) / ("rollouts_" + std::string(split) + ".h5")).string(), rollouts);
     summary["splits"][split] = SplitJson(trajectories, {{"speedup", MeanOrNull(speedups)}});
   }
+  if (simulated == 0) {
+    throw UserError(dataset +
+                    ": its valid and test splits hold no trajectories: nothing to evaluate (a study needs "
+                    "dataset.valid or dataset.test of at least 1)");
+  }
   if (failed > 0) {
     WriteSummaryHeader({"evaluate", JobStatus::kFailed, std::to_string(failed) + " rollout(s) became non-finite"},
                        &summary);

@@ -48,9 +48,11 @@ int RunPlanCommand(PlanFlags& f) {
   if (std::filesystem::exists(f.out, error) && !std::filesystem::is_empty(f.out, error)) {
     throw UserError("--out " + f.out + ": already exists; give a new folder");
   }
-  std::filesystem::create_directories(f.out);
-  const std::string text = RunPlan(file.study, file.planning, planner, f.inputs, f.out);
-  WriteFileAtomically((std::filesystem::path(f.out) / "summary.json").string(), text + "\n");
+  std::string text;
+  WriteFolderAtomically(f.out, [&](const std::string& folder) {
+    text = RunPlan(file.study, file.planning, planner, f.inputs, folder);
+    WriteFileAtomically((std::filesystem::path(folder) / "summary.json").string(), text + "\n");
+  });
   const auto summary = nlohmann::json::parse(text);
   std::cout << f.out << "/summary.json: " << summary["status"].get<std::string>() << ", S_eps(target, initial state) "
             << summary["sinkhorn_initial_state"] << ", initial trajectory " << summary["sinkhorn_initial_trajectory"]

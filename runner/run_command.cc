@@ -3,7 +3,9 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -38,8 +40,15 @@ namespace fs = std::filesystem;
 const std::vector<std::string> kStages = {"simulate", "dataset", "baseline", "train",
                                           "evaluate", "plan",    "execute",  "render"};
 
-// Checks that need the simulator: a scene the sand can start in.
-void ValidateStudy(const StudyConfig& study, const std::string& path) {
+// Checks across sections, and those that need the simulator: sizes that fit, a scene the sand
+// can start in.
+void ValidateStudy(const StudyFile& file, const std::string& path) {
+  const StudyConfig& study = file.study;
+  if (file.has_sweep && study.dataset.valid + study.dataset.test == 0) {
+    throw UserError(path +
+                    ": dataset.valid and dataset.test are both 0: the sweep's models would have nothing "
+                    "to be evaluated on");
+  }
   CheckStudyFits(study, path);
   const MpmSimulator simulator(study.simulator, StudyScene(study));
   if (simulator.SampleSand().rows() == 0) {
@@ -81,6 +90,19 @@ void BuildStageGraph(const StudyFile& file, const Store& store, int log_every, S
   }
   g.render = RenderJobs(g.evaluate, g.execute, store.StagePath("dataset", g.dataset.front().hash), store);
   if (!g.render.empty()) g.stages.emplace_back("render", &g.render);
+}
+
+// --out must be a folder this process can write: said at once, before any work.
+void RequireWritableOut(const std::string& out) {
+  std::error_code error;
+  if (fs::exists(out, error) && !fs::is_directory(out, error)) {
+    throw UserError("--out " + out + ": is a file; give a folder (it will hold store/ and studies/)");
+  }
+  fs::create_directories(fs::path(out) / "store", error);
+  if (error) throw UserError("--out " + out + ": cannot create " + out + "/store: " + error.message());
+  if (access((fs::path(out) / "store").c_str(), W_OK) != 0) {
+    throw UserError("--out " + out + ": cannot write into it: " + std::strerror(errno));
+  }
 }
 
 bool Forced(const RunRequest& request, const std::string& stage) {
@@ -186,7 +208,8 @@ int RunStudy(const RunRequest& request) {
     }
   }
   const StudyFile file = LoadStudy(request.study_path, request.sets);
-  ValidateStudy(file.study, request.study_path);
+  ValidateStudy(file, request.study_path);
+  if (!request.dry_run) RequireWritableOut(request.out);
   // Absolute here; run.json stores them relative to the out folder (formats/records.h).
   const Store store(fs::absolute(fs::path(request.out) / "store").string());
   StageGraph graph;
@@ -200,18 +223,22 @@ int RunStudy(const RunRequest& request) {
 
   const fs::path study_folder = fs::path(request.out) / "studies" / file.study.name;
   fs::create_directories(study_folder);
-  WriteFileAtomically((study_folder / "study.yaml").string(), StudyFileYaml(file));
-  std::string overrides;
-  for (const std::string& set : request.sets) overrides += set + "\n";
-  WriteFileAtomically((study_folder / "overrides.txt").string(), overrides);
-
   StudyRecord record;
   record.study = file.study.name;
   record.config = request.study_path;
+  const std::string study_yaml = StudyFileYaml(file);
+  record.study_yaml_hash = ContentHash({study_yaml});
   record.provenance = CurrentProvenance(request.threads, file.study.dataset.seed);
   int exit_code = RunStages(request, graph, store, jobs, &record);
   LinkDataset(study_folder, store, graph.dataset.front());
   RecordResults(file, graph, store, &record);
+  // The study's config and its record together, after the stages: a run killed half-way
+  // leaves the last finished run's pair (a report never shows old results under a new
+  // config), and the record's hash of study.yaml tells a pair that two runs wrote apart.
+  WriteFileAtomically((study_folder / "study.yaml").string(), study_yaml);
+  std::string overrides;
+  for (const std::string& set : request.sets) overrides += set + "\n";
+  WriteFileAtomically((study_folder / "overrides.txt").string(), overrides);
   WriteFileAtomically((study_folder / "run.json").string(), StudyRecordJson(record, request.out));
   // The report, the last stage: from the summaries just written.
   try {

@@ -4,6 +4,7 @@
 #include <fstream>
 #include <iterator>
 #include <random>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -184,11 +185,15 @@ TEST_F(DatasetTest, ASplitCutShortOrClaimingMoreThanItHoldsIsOneNamedErrorBefore
        {std::pair{"cut.h5", "cannot"}, std::pair{"claim.h5", "needs"}, std::pair{"unwritten.h5", "fewer bytes"}}) {
     ::testing::internal::CaptureStderr();
     std::string message;
-    try {
-      ReadSplit(Path(name));
-    } catch (const UserError& e) {
-      message = e.what();
-    }
+    // On a thread of its own, as the executor's jobs read (HDF5 keeps its error printing
+    // per thread).
+    std::thread([&] {
+      try {
+        ReadSplit(Path(name));
+      } catch (const UserError& e) {
+        message = e.what();
+      }
+    }).join();
     const std::string printed = ::testing::internal::GetCapturedStderr();
     EXPECT_NE(message.find(Path(name)), std::string::npos) << name << ": " << message;
     EXPECT_NE(message.find(expected), std::string::npos) << name << ": " << message;

@@ -130,6 +130,11 @@ TEST_F(CliTest, AHugeOmpNumThreadsOrAnEmptyStudyIsAnErrorNotACrashOrHoursOfDefau
   const Outcome empty = Run("run " + Path("empty.yaml") + " --out " + Path("out") + " --dry-run");
   EXPECT_EQ(empty.exit_code, 2);
   EXPECT_NE(empty.err.find("the study file is empty"), std::string::npos) << empty.err;
+  // A stray ',' first: yaml-cpp's LoadAll never returned on it (found by fuzz/study_fuzzer).
+  std::ofstream(Path("comma.yaml")) << "# a study\n ,K in {1, 2}\n";
+  const Outcome comma = Run("run " + Path("comma.yaml") + " --out " + Path("out") + " --dry-run");
+  EXPECT_EQ(comma.exit_code, 2);
+  EXPECT_NE(comma.err.find("comma.yaml:2: YAML syntax error"), std::string::npos) << comma.err;
   // A substep so small that its count would overflow (it became one substep of 0.01 s).
   const Outcome dt = Run("run " + std::string(GRAIN_SOURCE_DIR) + "/configs/smoke.yaml --out " + Path("out") +
                          " --dry-run --set simulator.dt=1e-300");

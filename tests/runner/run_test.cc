@@ -82,6 +82,90 @@ TEST_F(RunTest, ASecondRunOfTheSameStudyDoesNoWork) {
   EXPECT_NE(third.err.find("simulate: 10 jobs, 9 already in the store, 1 ok"), std::string::npos) << third.err;
 }
 
+// The "N ok" of a stage's summary line.
+int OkCount(const std::string& err, const std::string& stage) {
+  const std::regex line(stage + R"(: \d+ jobs, \d+ already in the store, (\d+) ok)");
+  std::smatch match;
+  return std::regex_search(err, match, line) ? std::stoi(match[1]) : -1;
+}
+
+// Two runs of one study on one store at once: each job is claimed by one of them (an flock
+// per job), so between them every job is done exactly once, and both finish with the whole
+// study stored.
+TEST_F(RunTest, TwoRunsOnOneStoreAtOnceDoEachJobOnceAndBothComplete) {
+  const std::string out = Path("out");
+  const std::string command =
+      std::string(GRAIN_EXECUTABLE) + " --threads 1 run " + Study() + " --out " + out + " --jobs 1" + kTiny;
+  std::vector<pid_t> children;
+  for (int k = 0; k < 2; ++k) {
+    const pid_t child = fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+      const std::string redirected = "exec " + command + " >/dev/null 2>" + Path("err" + std::to_string(k) + ".txt");
+      execl("/bin/sh", "sh", "-c", redirected.c_str(), static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    children.push_back(child);
+  }
+  for (pid_t child : children) {
+    int status = 0;
+    waitpid(child, &status, 0);
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
+  }
+  const std::string first = testing::ReadText(Path("err0.txt")), second = testing::ReadText(Path("err1.txt"));
+  for (const auto& [stage, jobs] : {std::pair{"simulate", 9}, std::pair{"dataset", 1}, std::pair{"train", 3},
+                                    std::pair{"evaluate", 3}, std::pair{"plan", 1}, std::pair{"execute", 1}}) {
+    EXPECT_EQ(OkCount(first, stage) + OkCount(second, stage), jobs) << stage << "\n" << first << "\n" << second;
+  }
+  const testing::Outcome third = Run("--threads 1 run " + Study() + " --out " + out + kTiny);
+  ASSERT_EQ(third.exit_code, 0) << third.err;
+  for (const char* stage : {"simulate", "dataset", "baseline", "train", "evaluate", "plan", "execute", "render"}) {
+    EXPECT_EQ(OkCount(third.err, stage), 0) << stage << ": " << third.err;
+  }
+}
+
+// A run killed during its stages with new --set values leaves the last finished run's
+// config and record together (the config was rewritten first, and the report showed old
+// results under it); a config that is not the record's is refused by the report.
+TEST_F(RunTest, AKilledRunLeavesTheFinishedRunsConfigAndAReportRefusesAConfigItsResultsDidNotComeFrom) {
+  const std::string out = Path("out");
+  ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + out + kTiny).exit_code, 0);
+  const fs::path folder = fs::path(out) / "studies/smoke";
+  const std::string config = testing::ReadText((folder / "study.yaml").string());
+  const std::string report = testing::ReadText((folder / "report.html").string());
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    const std::string command = "exec " + std::string(GRAIN_EXECUTABLE) + " --threads 1 run " + Study() + " --out " +
+                                out + " --jobs 1 --set simulator.frames=300 >/dev/null 2>&1";
+    execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  const auto simulated = [&]() {
+    int count = 0;
+    for (const auto& entry : fs::directory_iterator(fs::path(out) / "store/simulate")) {
+      count += fs::exists(entry.path() / "summary.json");
+    }
+    return count;
+  };
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (simulated() < 10 && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  kill(child, SIGKILL);
+  waitpid(child, nullptr, 0);
+  ASSERT_GE(simulated(), 10) << "the second run never got going";
+  EXPECT_EQ(testing::ReadText((folder / "study.yaml").string()), config);
+  ASSERT_EQ(Run("report " + folder.string()).exit_code, 0);
+  EXPECT_EQ(testing::ReadText((folder / "report.html").string()), report);
+  std::ofstream(folder / "study.yaml", std::ios::app) << "# another run's config\n";
+  const testing::Outcome mixed = Run("report " + folder.string());
+  EXPECT_EQ(mixed.exit_code, 2) << mixed.err;
+  EXPECT_NE(mixed.err.find("study.yaml: is not the config run.json's results came from"), std::string::npos)
+      << mixed.err;
+  EXPECT_EQ(testing::ReadText((folder / "report.html").string()), report);
+}
+
 TEST_F(RunTest, TheSameSeedGivesIdenticalFilesAndAnotherSeedOtherTrajectories) {
   ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + Path("a") + kTiny).exit_code, 0);
   ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + Path("b") + kTiny).exit_code, 0);
@@ -131,7 +215,7 @@ TEST_F(RunTest, AStageKilledHalfWayIsRedoneAndNeverTakenAsComplete) {
   // Complete folders all have their summary; the half-written one is a temporary folder.
   for (const auto& entry : fs::directory_iterator(fs::path(out) / "store/simulate")) {
     const std::string name = entry.path().filename().string();
-    if (name.rfind(".tmp-", 0) != 0) {
+    if (name[0] != '.') {  // temporary folders and job locks start with a dot
       EXPECT_TRUE(fs::exists(entry.path() / "summary.json")) << name;
     }
   }
@@ -348,6 +432,20 @@ TEST_F(RunTest, TrainRolloutAndEvaluateRunByHandAndRejectBadInputs) {
   const testing::Outcome index = Run("rollout " + checkpoint + " " + dataset + " --index 5 --out " + Path("r2.h5"));
   EXPECT_EQ(index.exit_code, 2);
   EXPECT_NE(index.err.find("valid: 0..0"), std::string::npos) << index.err;
+  // A dataset whose evaluated splits are empty is nothing to evaluate (it reported ok), and
+  // a study that would make one is refused before any work.
+  fs::create_directories(Path("hollow"));
+  fs::copy_file(fs::path(dataset) / "metadata.json", Path("hollow/metadata.json"));
+  for (const char* split : {"train", "valid", "test"}) WriteSplit(Path(std::string("hollow/") + split + ".h5"), {});
+  const testing::Outcome hollow =
+      Run("evaluate " + checkpoint + " " + Path("hollow") + " --config " + Path("point.yaml") + " --out " + Path("e3"));
+  EXPECT_EQ(hollow.exit_code, 2);
+  EXPECT_NE(hollow.err.find("valid and test splits hold no trajectories"), std::string::npos) << hollow.err;
+  EXPECT_FALSE(fs::exists(Path("e3")));
+  const testing::Outcome none =
+      Run("run " + Study() + " --out " + out + " --dry-run --set dataset.valid=0" + " --set dataset.test=0");
+  EXPECT_EQ(none.exit_code, 2);
+  EXPECT_NE(none.err.find("dataset.valid and dataset.test are both 0"), std::string::npos) << none.err;
 }
 
 TEST_F(RunTest, PlanByHandRejectsABadTargetPlannerOrBudgetWithExit2) {
