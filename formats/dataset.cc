@@ -1,14 +1,21 @@
 #include "formats/dataset.h"
 
+#include <signal.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <sstream>
+#include <thread>
 
 #include <hdf5.h>
 #include <nlohmann/json.hpp>
+#include <sys/wait.h>
 
 #include "common/error.h"
 #include "common/fields.h"
@@ -65,6 +72,14 @@ std::string Hdf5Reason() {
     reason = reason.substr(start, end == std::string::npos ? std::string::npos : end - start);
   }
   return reason.empty() ? "" : " (HDF5: " + reason + ")";
+}
+
+// Every use of the HDF5 library holds this lock: the library serialises its calls anyway
+// (a thread-safe build has one global lock), and ProbeSplit forks only while no other
+// thread is inside it (a child that inherited the library's lock held would wait forever).
+std::mutex& Hdf5Lock() {
+  static std::mutex lock;
+  return lock;
 }
 
 std::string GroupName(size_t index) {
@@ -124,6 +139,7 @@ std::vector<hsize_t> ReadArray(hid_t group, const std::string& name, hid_t type,
 }  // namespace
 
 void WriteSplit(const std::string& path, const std::vector<Trajectory>& trajectories) {
+  const std::lock_guard<std::mutex> lock(Hdf5Lock());
   const std::string temporary = TemporaryPath(path);
   SilenceHdf5();
   // A write that fails half-way leaves no temporary file behind.
@@ -164,7 +180,9 @@ void WriteSplit(const std::string& path, const std::vector<Trajectory>& trajecto
   cleanup.committed = true;
 }
 
-std::vector<Trajectory> ReadSplit(const std::string& path) {
+namespace {
+
+std::vector<Trajectory> ReadSplitInProcess(const std::string& path) {
   if (!std::filesystem::is_regular_file(path)) throw UserError(path + ": no such dataset file");
   SilenceHdf5();
   if (H5Fis_hdf5(path.c_str()) <= 0) throw UserError(path + ": not an HDF5 file" + Hdf5Reason());
@@ -211,6 +229,50 @@ std::vector<Trajectory> ReadSplit(const std::string& path) {
     trajectories.push_back(std::move(trajectory));
   }
   return trajectories;
+}
+
+// Debian's libhdf5 (1.10.8) crashes on some corrupt files (fuzz/split_fuzzer found a SEGV
+// in H5Lexists on a corrupted local heap; upstream has fixed many such faults since). A crash
+// would end a whole unattended batch, so a split is read first in a child process: a crash
+// or hang there is a named error, and only a file the child read is read here.
+void ProbeSplit(const std::string& path) {
+  std::fflush(nullptr);
+  const pid_t child = fork();
+  if (child < 0) return;  // no process to spare: read in this one
+  if (child == 0) {
+    try {
+      ReadSplitInProcess(path);
+    } catch (...) {
+      _exit(2);  // the read here gives the same named error
+    }
+    _exit(0);
+  }
+  constexpr double kSeconds = 60;
+  int status = 0;
+  const auto start = std::chrono::steady_clock::now();
+  while (waitpid(child, &status, WNOHANG) == 0) {
+    if (std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() > kSeconds) {
+      kill(child, SIGKILL);
+      waitpid(child, &status, 0);
+      throw UserError(path + ": the HDF5 library did not finish reading it in 60 s (a corrupt file?)");
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  // Exit 0: read; 2: a named error, which the read here gives again. Anything else is a
+  // crash (a signal, or a sanitizer's report and exit).
+  if (!(WIFEXITED(status) && (WEXITSTATUS(status) == 0 || WEXITSTATUS(status) == 2))) {
+    const std::string how = WIFSIGNALED(status) ? "signal " + std::to_string(WTERMSIG(status))
+                                                : "exit " + std::to_string(WEXITSTATUS(status));
+    throw UserError(path + ": the HDF5 library crashed reading it (" + how + "): the file is corrupt");
+  }
+}
+
+}  // namespace
+
+std::vector<Trajectory> ReadSplit(const std::string& path) {
+  const std::lock_guard<std::mutex> lock(Hdf5Lock());
+  ProbeSplit(path);
+  return ReadSplitInProcess(path);
 }
 
 MotionStatistics ComputeMotionStatistics(const std::vector<Trajectory>& trajectories) {

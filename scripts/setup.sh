@@ -10,6 +10,8 @@ packages=(
   build-essential cmake pkg-config git ccache
   # formatting and static checks (scripts/format.sh, scripts/tidy.sh)
   clang-format clang-tidy
+  # the fuzz targets (scripts/fuzz.sh): clang with libFuzzer and the sanitizer runtimes
+  clang libclang-rt-dev
   # numerics, optimisation
   libeigen3-dev libceres-dev libgoogle-glog-dev libnlopt-cxx-dev libnlopt-dev
   # images, video, off-screen rendering

@@ -202,5 +202,21 @@ TEST_F(DatasetTest, ASplitCutShortOrClaimingMoreThanItHoldsIsOneNamedErrorBefore
   }
 }
 
+// A file on which Debian's libhdf5 itself crashes (found by fuzz/split_fuzzer: a SEGV in
+// H5Lexists on a corrupted local heap): read first in a child process, it is a named error
+// and this process goes on.
+TEST_F(DatasetTest, AFileThatCrashesTheHdf5LibraryIsANamedErrorAndTheReaderLivesOn) {
+  const std::string corrupt = testing::DataPath("hdf5/corrupt_heap.h5");
+  try {
+    ReadSplit(corrupt);
+    FAIL() << "the corrupt file was read";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find(corrupt + ": the HDF5 library crashed reading it"), std::string::npos)
+        << e.what();
+  }
+  WriteSplit(Path("after.h5"), {RandomTrajectory(3, 4, 5)});
+  EXPECT_EQ(ReadSplit(Path("after.h5")).size(), 1u);
+}
+
 }  // namespace
 }  // namespace grain

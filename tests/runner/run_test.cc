@@ -32,6 +32,39 @@ const char* kTiny =
     " --set sweep.base.train.steps_per_epoch=10 --set planning.problem.horizon=6"
     " --set planning.planner.iterations=1 --set planning.planner.budget=9";
 
+// Starts `command` in a shell of its own process group; returns its pid.
+pid_t Spawn(const std::string& command) {
+  const pid_t child = fork();
+  if (child == 0) {
+    setpgid(0, 0);
+    execl("/bin/sh", "sh", "-c", ("exec " + command).c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  return child;
+}
+
+// The complete jobs of a stage in the store under `out`.
+int CompleteJobs(const std::string& out, const std::string& stage) {
+  int count = 0;
+  std::error_code error;
+  for (const auto& entry : fs::directory_iterator(fs::path(out) / "store" / stage, error)) {
+    count += fs::exists(entry.path() / "summary.json");
+  }
+  return count;
+}
+
+// Kills `child` (SIGKILL) once the stage holds `jobs` complete jobs (or after 120 s);
+// returns how many it held then.
+int KillWhenComplete(pid_t child, const std::string& out, const std::string& stage, int jobs) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (CompleteJobs(out, stage) < jobs && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  kill(child, SIGKILL);
+  waitpid(child, nullptr, 0);
+  return CompleteJobs(out, stage);
+}
+
 class RunTest : public testing::TempDirTest {
  protected:
   testing::Outcome Run(const std::string& arguments) const { return testing::RunGrain(arguments, Path("stderr.txt")); }
@@ -98,14 +131,8 @@ TEST_F(RunTest, TwoRunsOnOneStoreAtOnceDoEachJobOnceAndBothComplete) {
       std::string(GRAIN_EXECUTABLE) + " --threads 1 run " + Study() + " --out " + out + " --jobs 1" + kTiny;
   std::vector<pid_t> children;
   for (int k = 0; k < 2; ++k) {
-    const pid_t child = fork();
-    ASSERT_GE(child, 0);
-    if (child == 0) {
-      const std::string redirected = "exec " + command + " >/dev/null 2>" + Path("err" + std::to_string(k) + ".txt");
-      execl("/bin/sh", "sh", "-c", redirected.c_str(), static_cast<char*>(nullptr));
-      _exit(127);
-    }
-    children.push_back(child);
+    children.push_back(Spawn(command + " >/dev/null 2>" + Path("err" + std::to_string(k) + ".txt")));
+    ASSERT_GE(children.back(), 0);
   }
   for (pid_t child : children) {
     int status = 0;
@@ -133,28 +160,11 @@ TEST_F(RunTest, AKilledRunLeavesTheFinishedRunsConfigAndAReportRefusesAConfigIts
   const fs::path folder = fs::path(out) / "studies/smoke";
   const std::string config = testing::ReadText((folder / "study.yaml").string());
   const std::string report = testing::ReadText((folder / "report.html").string());
-  const pid_t child = fork();
+  const pid_t child = Spawn(std::string(GRAIN_EXECUTABLE) + " --threads 1 run " + Study() + " --out " + out +
+                            " --jobs 1 --set simulator.frames=300 >/dev/null 2>&1");
   ASSERT_GE(child, 0);
-  if (child == 0) {
-    const std::string command = "exec " + std::string(GRAIN_EXECUTABLE) + " --threads 1 run " + Study() + " --out " +
-                                out + " --jobs 1 --set simulator.frames=300 >/dev/null 2>&1";
-    execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  const auto simulated = [&]() {
-    int count = 0;
-    for (const auto& entry : fs::directory_iterator(fs::path(out) / "store/simulate")) {
-      count += fs::exists(entry.path() / "summary.json");
-    }
-    return count;
-  };
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-  while (simulated() < 10 && std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  kill(child, SIGKILL);
-  waitpid(child, nullptr, 0);
-  ASSERT_GE(simulated(), 10) << "the second run never got going";
+  const int simulated = KillWhenComplete(child, out, "simulate", 10);
+  ASSERT_GE(simulated, 10) << "the second run never got going";
   EXPECT_EQ(testing::ReadText((folder / "study.yaml").string()), config);
   ASSERT_EQ(Run("report " + folder.string()).exit_code, 0);
   EXPECT_EQ(testing::ReadText((folder / "report.html").string()), report);
@@ -187,29 +197,9 @@ TEST_F(RunTest, AStageKilledHalfWayIsRedoneAndNeverTakenAsComplete) {
   // Long enough jobs (300 frames each) that the kill lands in the middle of the stage.
   const std::string command = std::string(GRAIN_EXECUTABLE) + " --threads 1 run " + Study() + " --out " + out +
                               " --jobs 1 --set simulator.frames=300 >/dev/null 2>&1";
-  const pid_t child = fork();
+  const pid_t child = Spawn(command);
   ASSERT_GE(child, 0);
-  if (child == 0) {
-    setpgid(0, 0);
-    execl("/bin/sh", "sh", "-c", ("exec " + command).c_str(), static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  const auto complete = [&]() {
-    int count = 0;
-    if (!fs::exists(fs::path(out) / "store/simulate")) return 0;
-    for (const auto& entry : fs::directory_iterator(fs::path(out) / "store/simulate")) {
-      count += fs::exists(entry.path() / "summary.json");
-    }
-    return count;
-  };
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-  while (complete() < 2 && std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  kill(child, SIGKILL);
-  int status = 0;
-  waitpid(child, &status, 0);
-  const int before = complete();
+  const int before = KillWhenComplete(child, out, "simulate", 2);
   ASSERT_GE(before, 2);
   ASSERT_LT(before, 9) << "the stage finished before the kill";
   // Complete folders all have their summary; the half-written one is a temporary folder.
