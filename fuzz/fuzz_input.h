@@ -1,13 +1,14 @@
 #pragma once
 // The fuzz targets' one helper: grain's readers take paths, so each input is written to a
 // file of this process's own (in /dev/shm when there is one: no disk traffic per input).
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cstddef>
 #include <cstdint>
 #include <fstream>
 #include <string>
+
+#include <sys/stat.h>
 
 namespace grain::fuzz {
 
@@ -20,8 +21,8 @@ inline std::string WriteInput(const uint8_t* data, size_t size, const std::strin
     return path;
   }();
   const std::string path = folder + "/" + name;
-  std::ofstream(path, std::ios::binary | std::ios::trunc).write(reinterpret_cast<const char*>(data),
-                                                                 static_cast<std::streamsize>(size));
+  std::ofstream(path, std::ios::binary | std::ios::trunc)
+      .write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(size));
   return path;
 }
 

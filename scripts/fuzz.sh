@@ -43,12 +43,18 @@ status=0
 for t in "${chosen[@]}"; do
   mkdir -p "$build/corpus/$t" "$build/crashes/$t"
   log="$build/crashes/$t/last.log"
+  touch "$build/crashes/$t/.start"
   # -close_fd_mask=1: the study target's dry-run tables would fill the log.
   if GRAIN_MEMORY_LIMIT_MB=1024 LSAN_OPTIONS=suppressions=fuzz/lsan.supp "$build/fuzz/${t}_fuzzer" -max_total_time="$seconds" -timeout=10 \
       -rss_limit_mb=2048 -close_fd_mask=1 -print_final_stats=1 \
       -artifact_prefix="$build/crashes/$t/" "$build/corpus/$t" "fuzz/corpus/$t" >"$log" 2>&1; then
-    runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo '?')
-    echo "fuzz $t: $runs inputs in $seconds s, no crash ($(ls "$build/corpus/$t" | wc -l) in the corpus)"
+    # The last stats are the fuzzing process's: the split reader's child processes
+    # (formats/dataset.cc, ProbeSplit) print their own when libhdf5 fails inside them, and
+    # leave that input in crashes/ as well; those are named errors, counted apart.
+    runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || echo '?')
+    children=$(find "$build/crashes/$t" -name 'crash-*' -newer "$build/crashes/$t/.start" | wc -l)
+    echo "fuzz $t: $runs inputs in $seconds s, no crash ($(ls "$build/corpus/$t" | wc -l) in the corpus)" \
+      "$([ "$children" -gt 0 ] && echo "; $children inputs crashed libhdf5 in the child read, each a named error")"
   else
     echo "fuzz $t: FAILED; the input is in $build/crashes/$t/, the report in $log:" >&2
     grep -E 'ERROR|SUMMARY|terminate|what\(\)' "$log" | head -5 >&2

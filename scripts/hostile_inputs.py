@@ -33,7 +33,8 @@ record = json.load(open(os.path.join(study_folder, "run.json")))
 out_folder = os.path.dirname(os.path.dirname(study_folder))
 dataset = os.path.realpath(os.path.join(study_folder, "dataset"))
 checkpoint = os.path.join(out_folder, record["sweep"]["models"][0]["train"], "model.safetensors")
-smoke = os.path.abspath("configs/smoke.yaml")
+repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+smoke = os.path.join(repo, "configs/smoke.yaml")
 work = tempfile.mkdtemp(prefix="grain-hostile-")
 cases = []  # (reader, description, argv, what the message must name)
 
@@ -157,6 +158,8 @@ split_cases = [
     ("position a group", h5(lambda f: f.create_group("00000").create_group("position"))),
     ("00000 a dataset", h5(lambda f: f.create_dataset("00000", data=np.zeros(3)))),
     ("an empty split", h5(lambda f: None)),
+    ("a corrupt local heap (libhdf5 crashes on it)",
+     lambda target: shutil.copy(os.path.join(repo, "tests/data/hdf5/corrupt_heap.h5"), target)),
 ]
 for description, writer in split_cases:
     folder = dataset_with("split_" + str(len(cases)), writer)

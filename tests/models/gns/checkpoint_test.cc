@@ -25,7 +25,9 @@ DatasetMetadata Metadata() {
 
 template <class T>
 bool BitwiseEqual(const T& a, const T& b) {
-  return a.size() == b.size() && std::memcmp(a.data(), b.data(), sizeof(a.data()[0]) * a.size()) == 0;
+  // memcmp of a null pointer is undefined even for 0 bytes (an empty bias has no data).
+  return a.size() == b.size() &&
+         (a.size() == 0 || std::memcmp(a.data(), b.data(), sizeof(a.data()[0]) * a.size()) == 0);
 }
 
 TEST_F(CheckpointTest, RoundTripIsBitwiseForEveryParameterAndTheNormalisation) {
