@@ -9,7 +9,7 @@
 namespace grain {
 
 // Mass `mass` moves from point `x` of the first cloud to point `y` of the second.
-struct PlanEntry {
+struct TransportEntry {
   int x = 0;        // index into x
   int y = 0;        // index into y
   double mass = 0;  // > 0; the plan's entries sum to 1
@@ -23,7 +23,7 @@ struct ExactW2Result {
                                 // lcm(n, m) points each; for n = m, that of the matching
   std::vector<int> match;       // [n] for n = m: the point of y matched to each point of x;
                                 // empty for clouds of different sizes
-  std::vector<PlanEntry> plan;  // [K] the optimal plan's nonzero entries, sorted by x then y
+  std::vector<TransportEntry> plan;  // [K] the optimal plan's nonzero entries, sorted by x then y
                                 // (for n = m, the matching with mass 1/n each)
 };
 

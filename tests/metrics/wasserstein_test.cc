@@ -183,7 +183,7 @@ TEST(ExactW2Test, DifferentSizesPlanHasTheUniformMarginalsAndTheReportedCost) {
   const ExactW2Result result = ExactW2(x, y);
   Eigen::VectorXd from_x = Eigen::VectorXd::Zero(n), to_y = Eigen::VectorXd::Zero(m);
   double cost = 0;
-  for (const PlanEntry& entry : result.plan) {
+  for (const TransportEntry& entry : result.plan) {
     ASSERT_GT(entry.mass, 0);
     from_x[entry.x] += entry.mass;
     to_y[entry.y] += entry.mass;
@@ -229,7 +229,7 @@ TEST(ExactW2Test, SwappingTheCloudsLeavesW2AndTransposesThePlan) {
   EXPECT_NEAR(forward.w2_squared, backward.w2_squared, 1e-13 * forward.w2_squared);
   EXPECT_NEAR(forward.cost_sum, backward.cost_sum, 1e-13 * forward.cost_sum);
   double backward_cost = 0;
-  for (const PlanEntry& entry : backward.plan) {
+  for (const TransportEntry& entry : backward.plan) {
     backward_cost += entry.mass * (y.row(entry.x) - x.row(entry.y)).squaredNorm();
   }
   EXPECT_NEAR(backward_cost, forward.w2_squared, 1e-13 * forward.w2_squared);
@@ -244,7 +244,7 @@ TEST(ExactW2Test, OnePointReceivesAllMassAtTheMeanSquaredDistanceToIt) {
   EXPECT_NEAR(many_to_one.w2_squared, mean_squared, 1e-15 * mean_squared);
   EXPECT_NEAR(many_to_one.w2, std::sqrt(mean_squared), 1e-15);
   EXPECT_EQ(one_to_many.plan.size(), 40u);
-  for (const PlanEntry& entry : one_to_many.plan) EXPECT_NEAR(entry.mass, 1.0 / 40, 1e-17);
+  for (const TransportEntry& entry : one_to_many.plan) EXPECT_NEAR(entry.mass, 1.0 / 40, 1e-17);
 }
 
 TEST(ExactW2Test, DifferentSizesOfFarApartCloudsStayExact) {
