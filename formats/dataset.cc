@@ -234,7 +234,7 @@ std::vector<Trajectory> ReadSplitInProcess(const std::string& path) {
 // Debian's libhdf5 (1.10.8) crashes on some corrupt files (fuzz/split_fuzzer found a SEGV
 // in H5Lexists on a corrupted local heap; upstream has fixed many such faults since). A crash
 // would end a whole unattended batch, so a split is read first in a child process: a crash
-// or hang there is a named error, and only a file the child read is read here.
+// there is a named error, and only a file the child read (or could not finish) is read here.
 void ProbeSplit(const std::string& path) {
   std::fflush(nullptr);
   const pid_t child = fork();
@@ -247,6 +247,10 @@ void ProbeSplit(const std::string& path) {
     }
     _exit(0);
   }
+  // A child forked from a process with other threads can block on a lock one of them held
+  // at the fork (the sanitizers' allocator in GCC 12 does not guard fork; the suite under
+  // ASan hit it once in a train job). A child that has not finished in 60 s is therefore
+  // stopped and the file read here, as it was before this probe.
   constexpr double kSeconds = 60;
   int status = 0;
   const auto start = std::chrono::steady_clock::now();
@@ -254,7 +258,7 @@ void ProbeSplit(const std::string& path) {
     if (std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() > kSeconds) {
       kill(child, SIGKILL);
       waitpid(child, &status, 0);
-      throw UserError(path + ": the HDF5 library did not finish reading it in 60 s (a corrupt file?)");
+      return;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }

@@ -16,15 +16,15 @@ struct TransportEntry {
 };
 
 struct ExactW2Result {
-  double w2 = 0;                // m; sqrt(w2_squared)
-  double w2_squared = 0;        // m^2; sum_ij plan_ij |x_i - y_j|^2, the optimal transport cost
-  double cost_sum = 0;          // m^2; lcm(n, m) * w2_squared: the sum of squared distances of
-                                // the optimal matching between the clouds replicated to
-                                // lcm(n, m) points each; for n = m, that of the matching
-  std::vector<int> match;       // [n] for n = m: the point of y matched to each point of x;
-                                // empty for clouds of different sizes
+  double w2 = 0;                     // m; sqrt(w2_squared)
+  double w2_squared = 0;             // m^2; sum_ij plan_ij |x_i - y_j|^2, the optimal transport cost
+  double cost_sum = 0;               // m^2; lcm(n, m) * w2_squared: the sum of squared distances of
+                                     // the optimal matching between the clouds replicated to
+                                     // lcm(n, m) points each; for n = m, that of the matching
+  std::vector<int> match;            // [n] for n = m: the point of y matched to each point of x;
+                                     // empty for clouds of different sizes
   std::vector<TransportEntry> plan;  // [K] the optimal plan's nonzero entries, sorted by x then y
-                                // (for n = m, the matching with mass 1/n each)
+                                     // (for n = m, the matching with mass 1/n each)
 };
 
 // Equal sizes take the optimal assignment (metrics/assignment.h); different sizes take the
