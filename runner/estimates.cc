@@ -32,11 +32,9 @@ void CheckStudyFits(const StudyConfig& study, const std::string& path) {
     const double sand = simulator.SandCountEstimate();
     const double cup = simulator.cup().SurfaceParticleCount(study.scene.cup.particle_spacing);
     const double frames = study.simulator.frames;
-    // One simulate job: its state and recorded frames (SampleSand checks them).
-    const double per_particle_state = 2 * 3 * 8 + 4 * 9 * 8;
-    CheckFitsInMemory(sand * (per_particle_state + 3 * 8 * frames),
-                      "a simulate job of about " + FormatNumber(std::round(sand)) + " sand particles over " +
-                          FormatNumber(frames) + " frames");
+    // One simulate job: its state and recorded frames (SampleSand checks them too).
+    CheckFitsInMemory(simulator.SandBytesEstimate(), "a simulate job of about " + FormatNumber(std::round(sand)) +
+                                                         " sand particles over " + FormatNumber(frames) + " frames");
     const DatasetConfig& d = study.dataset;
     const double trajectories = 4.0 * d.per_family + d.noise_only + d.no_cup;
     CheckFitsInMemory(trajectories * frames * (sand + cup) * 3 * sizeof(float),

@@ -107,14 +107,17 @@ double MpmSimulator::SandCountEstimate() const {
   return M_PI * radius * radius * config_.fill_height / (spacing * spacing * spacing);
 }
 
+double MpmSimulator::SandBytesEstimate() const {
+  // Per particle: its state (x, v, C, F, stress, V) and a recorded position per frame.
+  return SandCountEstimate() * (2 * 3 * 8 + 4 * 9 * 8 + 3 * 8.0 * config_.frames);
+}
+
 Positionsd MpmSimulator::SampleSand() const {
-  // Per particle: its state (x, v, C, F, stress, V) and a recorded frame per frame.
-  const double bytes_per_particle = 2 * 3 * 8 + 4 * 9 * 8 + 3 * 8.0 * config_.frames;
-  CheckFitsInMemory(SandCountEstimate() * bytes_per_particle,
-                    "simulator: about " + FormatNumber(std::round(SandCountEstimate())) +
-                        " sand particles (simulator.dx " + FormatNumber(dx_) + " m, particles_per_cell " +
-                        std::to_string(config_.particles_per_cell) + ", fill_height " +
-                        FormatNumber(config_.fill_height) + " m) over " + std::to_string(config_.frames) + " frames");
+  CheckFitsInMemory(SandBytesEstimate(), "simulator: about " + FormatNumber(std::round(SandCountEstimate())) +
+                                             " sand particles (simulator.dx " + FormatNumber(dx_) +
+                                             " m, particles_per_cell " + std::to_string(config_.particles_per_cell) +
+                                             ", fill_height " + FormatNumber(config_.fill_height) + " m) over " +
+                                             std::to_string(config_.frames) + " frames");
   const double spacing = dx_ / std::cbrt(static_cast<double>(config_.particles_per_cell));
   const double radius = cup_.inner_radius() - 0.5 * spacing;
   const double bottom = cup_.bottom_thickness() + 0.5 * spacing;

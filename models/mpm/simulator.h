@@ -77,6 +77,8 @@ class MpmSimulator {
   Positionsd SampleSand() const;
   // About how many particles SampleSand gives, without sampling (sizes are checked first).
   double SandCountEstimate() const;
+  // The memory a run's sand needs (state and recorded frames), from that estimate.
+  double SandBytesEstimate() const;
   // A state at rest for `positions`, each particle holding `volume` m^3 (default: the
   // lattice volume (dx^3 / particles_per_cell)).
   MpmState MakeState(const Positionsd& positions, double volume = 0) const;
