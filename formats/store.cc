@@ -88,19 +88,46 @@ std::string Store::BeginStage(const std::string& stage, const std::string& hash)
   std::error_code error;
   fs::create_directories(folder, error);
   // Folders left by killed runs of this job (their process is gone) are removed; a folder
-  // of a run still going on in another process is left alone.
+  // of a run still going on in another process is left alone. What a killed run kept to be
+  // resumed from (its resume/ folder, the newest when several) moves into the new folder.
   const std::string prefix = ".tmp-" + hash + "-";
+  std::vector<fs::path> dead;
+  fs::path resume;
+  fs::file_time_type resume_time;
   for (const auto& entry : fs::directory_iterator(folder, error)) {
     const std::string name = entry.path().filename().string();
     if (name.rfind(prefix, 0) != 0) continue;
     const pid_t owner = static_cast<pid_t>(std::atol(name.c_str() + prefix.size()));
     if (owner > 0 && owner != getpid() && ::kill(owner, 0) == 0) continue;
-    fs::remove_all(entry.path(), error);
+    dead.push_back(entry.path());
+    const fs::path kept = entry.path() / "resume";
+    if (!fs::is_directory(kept, error)) continue;
+    const fs::file_time_type time = fs::last_write_time(kept, error);
+    if (resume.empty() || time > resume_time) {
+      resume = kept;
+      resume_time = time;
+    }
   }
   const fs::path temporary = folder / (prefix + std::to_string(getpid()));
+  if (!resume.empty() && resume.parent_path() == temporary) {
+    // This process's own earlier folder (a reused pid): the state steps aside first.
+    const fs::path aside = folder / (prefix + std::to_string(getpid()) + "-resume");
+    fs::remove_all(aside, error);
+    fs::rename(resume, aside, error);
+    resume = aside;
+  }
   fs::remove_all(temporary, error);
   fs::create_directories(temporary, error);
   if (error) throw UserError(temporary.string() + ": cannot create the stage folder: " + error.message());
+  // Moved before the dead folders go: a kill in between leaves the state in one of them or
+  // in this folder, both found by the next run.
+  if (!resume.empty()) {
+    fs::rename(resume, temporary / "resume", error);
+    if (error) throw UserError(resume.string() + ": cannot move the killed run's state in: " + error.message());
+  }
+  for (const fs::path& path : dead) {
+    if (path != temporary) fs::remove_all(path, error);
+  }
   return temporary.string();
 }
 

@@ -3,6 +3,7 @@
 //
 // An unknown key, a value of the wrong type or out of its bounds is a UserError naming the
 // file and line (or the --set that gave it), the key, and the valid keys or range.
+#include <algorithm>
 #include <string>
 #include <utility>
 #include <vector>
@@ -125,10 +126,11 @@ class Reader {
 
 class Writer {
  public:
-  explicit Writer(YAML::Emitter* out) : out_(*out) {}
+  explicit Writer(YAML::Emitter* out, std::vector<std::string> omit = {}) : out_(*out), omit_(std::move(omit)) {}
 
   template <class T>
   void Field(const char* key, const T& value, const char* doc, const Bounds& = Bounds::Any()) {
+    if (std::find(omit_.begin(), omit_.end(), key) != omit_.end()) return;
     out_ << YAML::Key << key << YAML::Value;
     if constexpr (std::is_same_v<T, bool>) {
       out_ << YAML::TrueFalseBool << value;
@@ -151,6 +153,7 @@ class Writer {
 
  private:
   YAML::Emitter& out_;
+  std::vector<std::string> omit_;  // field keys not written
 };
 
 }  // namespace config_internal
@@ -183,12 +186,13 @@ T LoadConfig(const std::string& path, const std::vector<std::string>& overrides)
 }
 
 // The config as YAML that BindConfig reads back to the same struct, with each field's
-// documentation as a comment.
+// documentation as a comment; without the fields named in `omit` (at any depth), e.g. for a
+// hash of what a result depends on.
 template <class T>
-std::string ConfigToYaml(const T& config) {
+std::string ConfigToYaml(const T& config, const std::vector<std::string>& omit = {}) {
   YAML::Emitter out;
   out << YAML::BeginMap;
-  config_internal::Writer writer(&out);
+  config_internal::Writer writer(&out, omit);
   T::Fields(config, writer);
   out << YAML::EndMap;
   return std::string(out.c_str()) + "\n";

@@ -82,7 +82,27 @@ int RunTrainCommand(const ModelCommandRequest& request) {
   RequireNewOut(request, true);
   const SweepPoint point = RequestedPoint(request, true);
   std::string text;
+  std::string state;
+  if (!request.resume.empty()) {
+    for (const fs::path& candidate : {fs::path(request.resume) / "resume" / "state.safetensors",
+                                      fs::path(request.resume) / "state.safetensors", fs::path(request.resume)}) {
+      if (fs::is_regular_file(candidate)) {
+        state = candidate.string();
+        break;
+      }
+    }
+    if (state.empty()) {
+      throw UserError("--resume " + request.resume +
+                      ": holds no training state (resume/state.safetensors, which a train with "
+                      "train.checkpoint_every > 0 writes into its folder)");
+    }
+  }
   WriteFolderAtomically(request.out, [&](const std::string& folder) {
+    if (!state.empty()) {
+      // TrainModel takes up the state it finds in its folder (and checks it is this job's).
+      fs::create_directories(fs::path(folder) / "resume");
+      fs::copy_file(state, fs::path(folder) / "resume" / "state.safetensors");
+    }
     text = TrainModel(
         request.dataset, point, folder,
         [](const std::string& line) { std::fprintf(stderr, "train: %s\n", line.c_str()); }, request.log_every);
@@ -162,6 +182,9 @@ Command AddTrainCommand(CLI::App* app) {
   train->add_option("--out", request->out, "folder for model.safetensors and summary.json")->required();
   train->add_option("--log-every", request->log_every, "a progress line on stderr every N steps (default 100)")
       ->check(CLI::Range(1, 1 << 30));
+  train->add_option("--resume", request->resume,
+                    "go on from the training state a killed train left: its folder (e.g. OUT.tmp.<pid>, with "
+                    "resume/state.safetensors) or the state file");
   return {train, [request] { return RunTrainCommand(*request); }};
 }
 

@@ -18,6 +18,8 @@ struct ModelCommandRequest {
   int index = 0;                  // rollout: which trajectory of it
   std::string out;                // train, evaluate: a folder; rollout: an .h5 file
   int log_every = 100;            // train: a progress line on stderr every this many steps
+  std::string resume;             // train: a folder a killed train left (its resume/state.safetensors), or
+                                  // the state file: training goes on from it
 };
 
 // Each returns the exit code (0, or 1 when the model's training or rollout failed

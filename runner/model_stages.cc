@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 
 #include <nlohmann/json.hpp>
 
@@ -12,6 +13,7 @@
 #include "formats/atomic_file.h"
 #include "formats/dataset.h"
 #include "models/gns/checkpoint.h"
+#include "models/gns/train_state.h"
 #include "models/gns/trainer.h"
 #include "models/mpm/simulator.h"
 #include "runner/config.h"
@@ -92,7 +94,28 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& point, cons
   LearnedSimulator model = MakeLearnedSimulator(point.config.model, statistics, point.config.train.seed);
   TrainObserver observer;
   if (log) observer = [&log](const TrainProgress& progress) { log(ProgressLine(progress)); };
-  const TrainResult result = Train(&model, train, valid, point.config.train, observer, log_every);
+  // The training state of a killed run of this job, if its folder kept one (Store::BeginStage
+  // carries resume/ over; `grain train --resume` copies it in): taken up where it stopped.
+  const fs::path state_path = fs::path(folder) / "resume" / "state.safetensors";
+  const std::string identity =
+      ContentHash({"train", ConfigToYaml(point.config, {"checkpoint_every"}),
+                   ReadWholeFile((fs::path(dataset) / "metadata.json").string()), std::to_string(kTrainerVersion)});
+  std::optional<TrainState> resumed;
+  if (fs::is_regular_file(state_path)) {
+    resumed = LoadTrainState(state_path.string(), model.network, identity);
+    if (log) log("resumed from the training state at step " + std::to_string(resumed->step));
+  }
+  TrainCheckpointing checkpointing;
+  checkpointing.every = point.config.train.checkpoint_every;
+  checkpointing.resume = resumed ? &*resumed : nullptr;
+  checkpointing.save = [&](const TrainState& state) {
+    fs::create_directories(state_path.parent_path());
+    SaveTrainState(state_path.string(), state, identity);
+    if (log) log("saved the training state at step " + std::to_string(state.step));
+  };
+  const TrainResult result = Train(&model, train, valid, point.config.train, observer, log_every, checkpointing);
+  std::error_code removed;
+  fs::remove_all(state_path.parent_path(), removed);  // the model is the result now
   nlohmann::ordered_json summary;
   WriteSummaryHeader({"train", result.status == "ok" ? JobStatus::kOk : JobStatus::kFailed, result.reason}, &summary);
   summary["name"] = point.name;
@@ -193,8 +216,9 @@ std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, co
   for (const SweepPoint& point : sweep.points) {
     StageJob job;
     job.stage = "train";
-    // The point's resolved config and the dataset: the name is a label, not an input.
-    job.hash = ContentHash({"train", ConfigToYaml(point.config), dataset.hash, std::to_string(kStoreSchemaVersion),
+    // The point's resolved config and the dataset: the name is a label, not an input; how
+    // often the training state is saved changes nothing of the model.
+    job.hash = ContentHash({"train", ConfigToYaml(point.config, {"checkpoint_every"}), dataset.hash, std::to_string(kStoreSchemaVersion),
                             "trainer " + std::to_string(kTrainerVersion)});
     job.label = point.name;
     // Forward and backward (3 forward passes) per graph, plus the validation rollouts.

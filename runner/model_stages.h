@@ -19,8 +19,11 @@ using LogLine = std::function<void(const std::string& line)>;
 // Trains `point` on the dataset folder (train.h5, valid.h5, metadata.json) and writes
 // `folder`/model.safetensors. Returns the summary (JSON text): status, loss and validation
 // curves, timings, provenance. Every `log_every` steps it passes `log` a line with the
-// step, loss, learning rate, steps/s and ETA. Throws UserError for a missing or malformed
-// dataset.
+// step, loss, learning rate, steps/s and ETA. Every train.checkpoint_every steps it saves
+// the training state to `folder`/resume/state.safetensors, and when `folder` holds one at
+// the start (a killed run's, carried over) it goes on from it, ending as the uninterrupted
+// run would; resume/ is removed at the end. Throws UserError for a missing or malformed
+// dataset, or a state of another job.
 std::string TrainModel(const std::string& dataset, const SweepPoint& point, const std::string& folder,
                        const LogLine& log = {}, int log_every = 100);
 

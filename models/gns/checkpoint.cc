@@ -119,6 +119,36 @@ void FromTensor(const Checkpoint& checkpoint, const std::string& name, const std
 
 }  // namespace
 
+void AddNetworkTensors(const NetworkParameters<float>& network, const std::string& prefix, Checkpoint* out) {
+  NetworkParameters<float> copy = network;
+  ForEachMlp(copy, [&](const std::string& name, const MlpParameters<float>& mlp) {
+    const std::string mlp_prefix = prefix + name;
+    for (size_t l = 0; l < mlp.weight.size(); ++l) {
+      out->tensors[mlp_prefix + ".linear" + std::to_string(l) + ".weight"] = ToTensor(mlp.weight[l], false);
+      out->tensors[mlp_prefix + ".linear" + std::to_string(l) + ".bias"] = ToTensor(mlp.bias[l], true);
+    }
+    if (mlp.norm_scale.size() > 0) {
+      out->tensors[mlp_prefix + ".norm.weight"] = ToTensor(mlp.norm_scale, true);
+      out->tensors[mlp_prefix + ".norm.bias"] = ToTensor(mlp.norm_shift, true);
+    }
+  });
+}
+
+void ReadNetworkTensors(const Checkpoint& in, const std::string& prefix, const std::string& path,
+                        NetworkParameters<float>* network) {
+  ForEachMlp(*network, [&](const std::string& name, MlpParameters<float>& mlp) {
+    const std::string mlp_prefix = prefix + name;
+    for (size_t l = 0; l < mlp.weight.size(); ++l) {
+      FromTensor(in, mlp_prefix + ".linear" + std::to_string(l) + ".weight", path, &mlp.weight[l]);
+      FromTensor(in, mlp_prefix + ".linear" + std::to_string(l) + ".bias", path, &mlp.bias[l]);
+    }
+    if (mlp.norm_scale.size() > 0) {
+      FromTensor(in, mlp_prefix + ".norm.weight", path, &mlp.norm_scale);
+      FromTensor(in, mlp_prefix + ".norm.bias", path, &mlp.norm_shift);
+    }
+  });
+}
+
 std::string ModelConfigJson(const ModelConfig& config) {
   nlohmann::ordered_json out = nlohmann::ordered_json::object();
   JsonWriter writer(&out);
@@ -167,17 +197,7 @@ LearnedSimulator MakeLearnedSimulator(const ModelConfig& config, const DatasetMe
 void SaveCheckpoint(const std::string& path, const LearnedSimulator& model, const ModelConfig& config,
                     const std::map<std::string, std::string>& extra_metadata) {
   Checkpoint checkpoint;
-  NetworkParameters<float> network = model.network;
-  ForEachMlp(network, [&](const std::string& prefix, const MlpParameters<float>& mlp) {
-    for (size_t l = 0; l < mlp.weight.size(); ++l) {
-      checkpoint.tensors[prefix + ".linear" + std::to_string(l) + ".weight"] = ToTensor(mlp.weight[l], false);
-      checkpoint.tensors[prefix + ".linear" + std::to_string(l) + ".bias"] = ToTensor(mlp.bias[l], true);
-    }
-    if (mlp.norm_scale.size() > 0) {
-      checkpoint.tensors[prefix + ".norm.weight"] = ToTensor(mlp.norm_scale, true);
-      checkpoint.tensors[prefix + ".norm.bias"] = ToTensor(mlp.norm_shift, true);
-    }
-  });
+  AddNetworkTensors(model.network, "", &checkpoint);
   checkpoint.metadata = extra_metadata;
   checkpoint.metadata["grain.format"] = kFormat;
   checkpoint.metadata["grain.model"] = ModelConfigJson(config);
@@ -224,16 +244,7 @@ LoadedCheckpoint LoadCheckpoint(const std::string& path) {
     throw UserError(path + ": malformed grain.normalisation: " + e.what());
   }
   loaded.model = MakeLearnedSimulator(loaded.config, metadata, 0);
-  ForEachMlp(loaded.model.network, [&](const std::string& prefix, MlpParameters<float>& mlp) {
-    for (size_t l = 0; l < mlp.weight.size(); ++l) {
-      FromTensor(checkpoint, prefix + ".linear" + std::to_string(l) + ".weight", path, &mlp.weight[l]);
-      FromTensor(checkpoint, prefix + ".linear" + std::to_string(l) + ".bias", path, &mlp.bias[l]);
-    }
-    if (mlp.norm_scale.size() > 0) {
-      FromTensor(checkpoint, prefix + ".norm.weight", path, &mlp.norm_scale);
-      FromTensor(checkpoint, prefix + ".norm.bias", path, &mlp.norm_shift);
-    }
-  });
+  ReadNetworkTensors(checkpoint, "", path, &loaded.model.network);
   return loaded;
 }
 

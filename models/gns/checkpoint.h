@@ -13,6 +13,7 @@
 #include <string>
 
 #include "formats/dataset.h"
+#include "formats/safetensors.h"
 #include "models/gns/model_config.h"
 #include "models/gns/rollout.h"
 
@@ -23,6 +24,13 @@ NetworkShape ShapeOf(const ModelConfig& config);
 
 // A fresh model for a dataset: weights from `seed`, inputs normalised by its metadata.
 LearnedSimulator MakeLearnedSimulator(const ModelConfig& config, const DatasetMetadata& metadata, uint64_t seed);
+
+// A network's tensors, named as above after `prefix` ("" in a checkpoint), into `out`; and
+// back into `network`, which has the shape wanted (UserError naming `path` and the tensor
+// when one is missing or misshapen).
+void AddNetworkTensors(const NetworkParameters<float>& network, const std::string& prefix, Checkpoint* out);
+void ReadNetworkTensors(const Checkpoint& in, const std::string& prefix, const std::string& path,
+                        NetworkParameters<float>* network);
 
 void SaveCheckpoint(const std::string& path, const LearnedSimulator& model, const ModelConfig& config,
                     const std::map<std::string, std::string>& extra_metadata = {});

@@ -91,6 +91,8 @@ struct TrainConfig {
                                           // those of the validation record with the lowest mean
                                           // per-frame rollout S_eps (model selection)
   uint64_t seed = 1;                      // initial weights, samples and noise
+  int checkpoint_every = 500;             // steps between saved training states, from which a killed
+                                          // job resumes (0: none); not part of the model, nor of its hash
 
   bool RigidLoss() const { return loss == Loss::kGranularRigid; }
   bool SquaredLoss() const { return loss_norm == LossNorm::kL2; }
@@ -127,6 +129,10 @@ struct TrainConfig {
             "last (the final weights) or best_validation (the weights of the validation record with the lowest mean "
             "per-frame rollout S_eps)");
     v.Field("seed", self.seed, "seed of the weights, samples and noise", Bounds::AtLeast(0));
+    v.Field("checkpoint_every", self.checkpoint_every,
+            "steps between saved training states a killed job resumes from (0: none); the model is the same either "
+            "way",
+            Bounds::AtLeast(0));
   }
 };
 

@@ -1,6 +1,7 @@
 #pragma once
 // Training pieces of the GNS (docs/reference.md, "Training"; paper Sec. IV-B): the L1 loss on
 // normalised accelerations and Adam with the paper's learning-rate schedule.
+#include <utility>
 #include <vector>
 
 #include "models/gns/mlp.h"
@@ -35,6 +36,14 @@ class Adam {
   // One step with learning rate `rate` along `gradient`.
   void Step(const NetworkParameters<float>& gradient, double rate, NetworkParameters<float>* network);
   long long steps() const { return steps_; }
+  // The moments and the step count, to save and restore a training run (models/gns/trainer.h).
+  const NetworkParameters<float>& first() const { return first_; }
+  const NetworkParameters<float>& second() const { return second_; }
+  void Restore(NetworkParameters<float> first, NetworkParameters<float> second, long long steps) {
+    first_ = std::move(first);
+    second_ = std::move(second);
+    steps_ = steps;
+  }
 
  private:
   NetworkParameters<float> first_, second_;
@@ -52,6 +61,12 @@ class WeightAverage {
   void Update(const NetworkParameters<float>& network);
   NetworkParameters<float> Averaged() const;
   long long updates() const { return updates_; }
+  // The running sum, to save and restore a training run.
+  const NetworkParameters<float>& sum() const { return sum_; }
+  void Restore(NetworkParameters<float> sum, long long updates) {
+    sum_ = std::move(sum);
+    updates_ = updates;
+  }
 
  private:
   NetworkParameters<float> sum_;

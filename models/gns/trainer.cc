@@ -6,6 +6,7 @@
 #include <limits>
 #include <optional>
 #include <random>
+#include <sstream>
 
 #include "common/error.h"
 #include "models/gns/optimizer.h"
@@ -111,7 +112,8 @@ ValidationRecord Validate(const LearnedSimulator& model, const std::vector<Traje
 }  // namespace
 
 TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train, const std::vector<Trajectory>& valid,
-                  const TrainConfig& requested, const TrainObserver& observer, int observe_every) {
+                  const TrainConfig& requested, const TrainObserver& observer, int observe_every,
+                  const TrainCheckpointing& checkpointing) {
   GRAIN_CHECK(!train.empty());
   std::vector<int> frames;
   for (const Trajectory& t : train) frames.push_back(static_cast<int>(t.position.size()));
@@ -127,8 +129,50 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
   std::optional<WeightAverage> average;
   if (config.weight_average > 0) average.emplace(model->network, config.weight_average);
   int observed_steps = 0;
+  int first_step = 0;
+  double seconds_before = 0;
+  if (const TrainState* state = checkpointing.resume) {
+    GRAIN_CHECK(state->step >= 0 && state->step <= config.steps);
+    GRAIN_CHECK(state->average_sum.has_value() == average.has_value());
+    first_step = state->step;
+    model->network = state->network;
+    adam.Restore(state->adam_first, state->adam_second, state->adam_steps);
+    std::istringstream(state->generator) >> generator;
+    epoch_total = state->epoch_total;
+    observed_total = state->observed_total;
+    observed_steps = state->observed_steps;
+    best_score = state->best_score;
+    best = state->best;
+    if (average) average->Restore(*state->average_sum, state->average_updates);
+    result = state->result;
+    seconds_before = state->result.seconds;
+  }
+  const auto save = [&](int steps_done) {
+    TrainState state;
+    state.step = steps_done;
+    state.network = model->network;
+    state.adam_first = adam.first();
+    state.adam_second = adam.second();
+    state.adam_steps = adam.steps();
+    std::ostringstream text;
+    text << generator;
+    state.generator = text.str();
+    state.epoch_total = epoch_total;
+    state.observed_total = observed_total;
+    state.observed_steps = observed_steps;
+    state.best_score = best_score;
+    state.best = best;
+    if (average) {
+      state.average_sum = average->sum();
+      state.average_updates = average->updates();
+    }
+    state.result = result;
+    state.result.seconds =
+        seconds_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    checkpointing.save(state);
+  };
   const int epochs = (config.steps + config.steps_per_epoch - 1) / config.steps_per_epoch;
-  for (int step = 0; step < config.steps; ++step) {
+  for (int step = first_step; step < config.steps; ++step) {
     NetworkParameters<float> grad = model->network.ZerosLike();
     double loss = 0;
     for (int b = 0; b < config.batch; ++b) {
@@ -158,14 +202,21 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
       progress.loss = observed_total / observed_steps;
       progress.learning_rate = rate;
       const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      progress.steps_per_second = result.steps / std::max(elapsed, 1e-9);
+      progress.steps_per_second = (result.steps - first_step) / std::max(elapsed, 1e-9);
       progress.eta_seconds = (config.steps - result.steps) / std::max(progress.steps_per_second, 1e-9);
       observer(progress);
       observed_total = 0;
       observed_steps = 0;
     }
+    // The state is saved after the step's epoch bookkeeping (below), so that a resumed run
+    // takes up at the next step.
+    const bool checkpoint = checkpointing.save && checkpointing.every > 0 && result.steps % checkpointing.every == 0 &&
+                            result.steps < config.steps;
     const bool epoch_end = (step + 1) % config.steps_per_epoch == 0 || step + 1 == config.steps;
-    if (!epoch_end) continue;
+    if (!epoch_end) {
+      if (checkpoint) save(result.steps);
+      continue;
+    }
     const int steps_in_epoch = step + 1 - epoch * config.steps_per_epoch;
     result.epoch_loss.push_back(epoch_total / steps_in_epoch);
     epoch_total = 0;
@@ -186,6 +237,7 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
         result.kept_epoch = done;
       }
     }
+    if (checkpoint) save(result.steps);
   }
   if (average && average->updates() > 0 && !best) model->network = average->Averaged();
   if (best && result.status == "ok") {
@@ -193,7 +245,7 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
   } else {
     result.kept_epoch = (result.steps + config.steps_per_epoch - 1) / config.steps_per_epoch;
   }
-  result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  result.seconds = seconds_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
 }
 

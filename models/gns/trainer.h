@@ -5,6 +5,8 @@
 // exponentially decaying learning rate, minibatches of graphs, and validation records.
 #include <cstdint>
 #include <functional>
+#include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -45,6 +47,34 @@ struct TrainProgress {
 };
 using TrainObserver = std::function<void(const TrainProgress&)>;
 
+// Everything a training run holds between two optimiser steps: a run resumed from it goes on
+// exactly as the uninterrupted run would have (same seed, same thread count), so a model
+// trained with a kill in between is bit-identical to one trained without.
+struct TrainState {
+  int step = 0;                      // optimiser steps done
+  NetworkParameters<float> network;  // the weights after them
+  NetworkParameters<float> adam_first, adam_second;  // Adam's moments
+  long long adam_steps = 0;
+  std::string generator;  // the sample and noise generator (std::mt19937_64's text form)
+  double epoch_total = 0;  // training loss summed over the current epoch's steps so far
+  double observed_total = 0;  // and over the steps since the last progress report
+  int observed_steps = 0;
+  double best_score = std::numeric_limits<double>::infinity();  // keep: best_validation
+  std::optional<NetworkParameters<float>> best;
+  std::optional<NetworkParameters<float>> average_sum;  // weight_average > 0
+  long long average_updates = 0;
+  TrainResult result;  // the curves and records so far; seconds: time trained before
+};
+
+// Saving and resuming a run: every `every` steps (0: never) Train hands `save` its state
+// (not after the last step: the model itself is the result); with `resume`, Train goes on
+// from that state instead of starting at step 0.
+struct TrainCheckpointing {
+  int every = 0;
+  std::function<void(const TrainState&)> save;
+  const TrainState* resume = nullptr;
+};
+
 // The schedule as trained: steps_per_epoch resolved (when 0, one pass over the training
 // samples: every frame t in [C, T - 2] of every trajectory, `batch` at a time, at least 1),
 // and steps = epochs x steps_per_epoch when epochs > 0.
@@ -59,9 +89,12 @@ double OneStepLoss(const LearnedSimulator& model, const std::vector<Trajectory>&
 // With keep = best_validation the model ends with the weights of the record whose mean
 // per-frame rollout S_eps is lowest (the last weights when no rollout stayed finite).
 // Every `observe_every` steps (and after the last) it calls `observer`, if given.
-// Deterministic for a given seed and thread count; the observer changes nothing.
-// Requires: trajectories longer than C + 2 frames; `valid` may be empty (no records).
+// Deterministic for a given seed and thread count; the observer and checkpointing change
+// nothing, and a run resumed from a saved state ends as the uninterrupted one.
+// Requires: trajectories longer than C + 2 frames; `valid` may be empty (no records); a
+// resumed state of this model, data and config.
 TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train, const std::vector<Trajectory>& valid,
-                  const TrainConfig& config, const TrainObserver& observer = {}, int observe_every = 100);
+                  const TrainConfig& config, const TrainObserver& observer = {}, int observe_every = 100,
+                  const TrainCheckpointing& checkpointing = {});
 
 }  // namespace grain

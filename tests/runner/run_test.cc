@@ -5,8 +5,10 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <regex>
 #include <thread>
 
@@ -16,6 +18,7 @@
 #include "formats/dataset.h"
 #include "formats/npy.h"
 #include "formats/records.h"
+#include "formats/safetensors.h"
 #include "formats/store.h"
 #include "metrics/sinkhorn.h"
 #include "models/gns/evaluate.h"
@@ -344,6 +347,78 @@ TEST_F(RunTest, TheBaselinesAreScoredOncePerDatasetAsTheirDefinitionsSay) {
       Run("--threads 1 run " + Study() + " --out " + out + kTiny + " --set sweep.axes.model.K=[1,2,3]");
   ASSERT_EQ(second.exit_code, 0) << second.err;
   EXPECT_NE(second.err.find("baseline: 1 jobs, 1 already in the store, 0 ok"), std::string::npos) << second.err;
+}
+
+// The first line of a running train job's log (in its temporary folder) that holds `text`,
+// waiting up to 120 s for it; "" when none came.
+std::string WaitForTrainLogLine(const std::string& out, const std::string& text) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (std::chrono::steady_clock::now() < deadline) {
+    std::error_code error;
+    for (const auto& entry : fs::directory_iterator(fs::path(out) / "store" / "train", error)) {
+      if (entry.path().filename().string().rfind(".tmp-", 0) != 0) continue;
+      std::ifstream log(entry.path() / "job.log");
+      for (std::string line; std::getline(log, line);) {
+        if (line.find(text) != std::string::npos) return line;
+      }
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return "";
+}
+
+// The tensors of a stored model, by name (the file's metadata holds provenance, which differs).
+std::map<std::string, Tensor> ModelTensors(const std::string& train_folder) {
+  return ReadSafetensors((fs::path(train_folder) / "model.safetensors").string()).tensors;
+}
+
+TEST_F(RunTest, ATrainJobKilledBetweenSavedStatesResumesFromTheLastAndEndsBitIdentical) {
+  // Models of 200 steps, trained one at a time, their state saved every 30; killed once
+  // the first saved step 60.
+  const std::string study = std::string(kTiny) + " --set sweep.base.train.steps=200";
+  const std::string out = Path("killed"), whole = Path("whole");
+  const pid_t child = Spawn(std::string(GRAIN_EXECUTABLE) + " --threads 1 run " + Study() + " --out " + out +
+                            " --jobs 1" + study + " --set sweep.base.train.checkpoint_every=30 >/dev/null 2>&1");
+  ASSERT_FALSE(WaitForTrainLogLine(out, "saved the training state at step 60").empty());
+  kill(child, SIGKILL);
+  waitpid(child, nullptr, 0);
+  ASSERT_EQ(CompleteJobs(out, "train"), 0) << "the job finished before the kill";
+  const testing::Outcome resumed = Run("--threads 1 run " + Study() + " --out " + out + " --jobs 1" + study +
+                                       " --set sweep.base.train.checkpoint_every=30");
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
+  const StudyRecord run = ReadStudyRecord((fs::path(out) / "studies/smoke").string());
+  std::string text;
+  for (const auto& model : run.models) {
+    std::ifstream log(fs::path(model.train) / "job.log");
+    const std::string one((std::istreambuf_iterator<char>(log)), {});
+    if (one.find("resumed") != std::string::npos) text += one;
+    EXPECT_FALSE(fs::exists(fs::path(model.train) / "resume")) << "the state stays behind in the store";
+  }
+  // One job resumed, at the last state saved before the kill: at most checkpoint_every
+  // steps lost.
+  std::smatch match;
+  ASSERT_TRUE(std::regex_search(text, match, std::regex(R"(resumed from the training state at step (\d+))"))) << text;
+  EXPECT_GE(std::stoi(match[1]), 60) << text;
+  // The same models trained without interruption (and without saved states: the same jobs).
+  ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + whole + " --jobs 1" + study +
+                " --set sweep.base.train.checkpoint_every=0")
+                .exit_code,
+            0);
+  const StudyRecord reference = ReadStudyRecord((fs::path(whole) / "studies/smoke").string());
+  ASSERT_EQ(reference.models.size(), run.models.size());
+  for (size_t m = 0; m < run.models.size(); ++m) {
+    EXPECT_EQ(fs::path(reference.models[m].train).filename(), fs::path(run.models[m].train).filename());
+    const auto a = ModelTensors(run.models[m].train), b = ModelTensors(reference.models[m].train);
+    ASSERT_EQ(a.size(), b.size());
+    for (const auto& [name, tensor] : a) {
+      EXPECT_EQ(0, std::memcmp(tensor.data.data(), b.at(name).data.data(), tensor.data.size() * sizeof(float)))
+          << run.models[m].name << " " << name;
+    }
+  }
+  // And so do every metric of the two studies.
+  const testing::Outcome compared = Run("compare " + (fs::path(whole) / "studies/smoke").string() + " " +
+                                        (fs::path(out) / "studies/smoke").string() + " --out " + Path("compare"));
+  EXPECT_NE(compared.out.find(" 0 changed"), std::string::npos) << compared.out;
 }
 
 TEST_F(RunTest, ATrainJobLogsStepLossRateSpeedAndEta) {

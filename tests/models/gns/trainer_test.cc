@@ -1,11 +1,18 @@
 #include "models/gns/trainer.h"
 
 #include <algorithm>
+#include <cstring>
+#include <filesystem>
+#include <map>
 #include <random>
 
 #include <gtest/gtest.h>
 
+#include "common/error.h"
 #include "common/parallel.h"
+#include "models/gns/checkpoint.h"
+#include "models/gns/train_state.h"
+#include "tests/test_util.h"
 
 namespace grain {
 namespace {
@@ -159,6 +166,85 @@ TEST(TrainerTest, KeepingTheBestValidationReturnsTheWeightsOfItsLowestRecord) {
     EXPECT_NE(last.network.decoder.weight.back(), model.network.decoder.weight.back());
   }
   EXPECT_LE(ValidationScore(model, data, 2), ValidationScore(last, data, 2) + 1e-15);
+}
+
+// Every parameter of a network, by name, as stored.
+std::map<std::string, Tensor> Parameters(const NetworkParameters<float>& network) {
+  Checkpoint checkpoint;
+  AddNetworkTensors(network, "", &checkpoint);
+  return checkpoint.tensors;
+}
+
+bool BitIdentical(const NetworkParameters<float>& a, const NetworkParameters<float>& b) {
+  const auto pa = Parameters(a), pb = Parameters(b);
+  if (pa.size() != pb.size()) return false;
+  for (const auto& [name, tensor] : pa) {
+    const std::vector<float>& other = pb.at(name).data;
+    if (tensor.data.size() != other.size() ||
+        std::memcmp(tensor.data.data(), other.data(), other.size() * sizeof(float)) != 0) {
+      return false;
+    }
+  }
+  return true;
+}
+
+class TrainResumeTest : public testing::TempDirTest {};
+
+// The property the executor's resumption rests on: a run killed after any saved state and
+// resumed from that state's file ends with the uninterrupted run's weights, curves and
+// records, bit for bit. Saved every 7 steps (not an epoch's 10), with the moving average,
+// validation records and best-validation weights all part of the state.
+TEST_F(TrainResumeTest, ARunResumedFromAnySavedStateEndsBitIdenticalToTheUninterruptedRun) {
+  const std::vector<Trajectory> data = FallingSand();
+  TrainConfig options;
+  options.steps = 60;
+  options.steps_per_epoch = 10;
+  options.learning_rate = 3e-3;
+  options.validate_every = 2;
+  options.validation_samples = 2;
+  options.validation_rollouts = 1;
+  options.weight_average = 0.9;
+  options.keep = KeepWeights::kBestValidation;
+  for (int threads : {1, 2}) {
+    SetThreadCount(threads);
+    std::vector<int> saved_at;
+    TrainCheckpointing checkpointing;
+    checkpointing.every = 7;
+    checkpointing.save = [&](const TrainState& state) {
+      saved_at.push_back(state.step);
+      SaveTrainState(Path("state-" + std::to_string(state.step)), state, "job");
+    };
+    LearnedSimulator whole = TinyModel();
+    const TrainResult uninterrupted = Train(&whole, data, data, options, {}, 100, checkpointing);
+    ASSERT_EQ(uninterrupted.status, "ok") << uninterrupted.reason;
+    ASSERT_EQ(saved_at, (std::vector<int>{7, 14, 21, 28, 35, 42, 49, 56}));  // never after the last step
+    for (int step : saved_at) {
+      const TrainState state = LoadTrainState(Path("state-" + std::to_string(step)), TinyModel().network, "job");
+      EXPECT_EQ(state.step, step);
+      TrainCheckpointing resuming;
+      resuming.resume = &state;
+      LearnedSimulator resumed = TinyModel();
+      const TrainResult result = Train(&resumed, data, data, options, {}, 100, resuming);
+      ASSERT_EQ(result.status, "ok") << result.reason;
+      EXPECT_TRUE(BitIdentical(resumed.network, whole.network)) << "resumed at step " << step << ", " << threads;
+      EXPECT_EQ(result.steps, uninterrupted.steps);
+      EXPECT_EQ(result.kept_epoch, uninterrupted.kept_epoch);
+      EXPECT_EQ(result.epoch_loss, uninterrupted.epoch_loss) << step;
+      ASSERT_EQ(result.validation.size(), uninterrupted.validation.size());
+      for (size_t v = 0; v < result.validation.size(); ++v) {
+        EXPECT_EQ(result.validation[v].one_step_loss, uninterrupted.validation[v].one_step_loss);
+        EXPECT_EQ(result.validation[v].rollout_mean_sinkhorn, uninterrupted.validation[v].rollout_mean_sinkhorn);
+      }
+    }
+    // A state resumed by another job is refused, naming its file.
+    try {
+      LoadTrainState(Path("state-7"), TinyModel().network, "another job");
+      ADD_FAILURE() << "a state of another job was taken";
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(Path("state-7")), std::string::npos) << e.what();
+    }
+  }
+  SetThreadCount(1);
 }
 
 }  // namespace
