@@ -30,6 +30,9 @@ Command AddReportCommand(CLI::App* app);
 Command AddCompareCommand(CLI::App* app);
 Command AddMetricCommand(CLI::App* app);
 Command AddConfigCommand(CLI::App* app);
+Command AddJobCommand(CLI::App* app);
+Command AddStatusCommand(CLI::App* app);
+Command AddCancelCommand(CLI::App* app);
 
 // --config FILE and --set KEY=VALUE..., shared by the commands that read one config.
 struct ConfigFlags {

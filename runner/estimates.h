@@ -1,6 +1,8 @@
 #pragma once
 // The study's MPM scene, and the cost estimates of the stages' jobs (seconds of work on one
 // core, what --dry-run adds up), from the rates bench/README.md measures, in one place.
+#include <string>
+
 #include "models/gns/model_config.h"
 #include "models/mpm/simulator.h"
 #include "runner/study_config.h"
@@ -27,6 +29,11 @@ StudySize SizeOf(const StudyConfig& study);
 // without sampling: a typo (dataset.per_family: 1e8, a cup particle_spacing of 1e-7) is an
 // error at once, even under --dry-run.
 void CheckStudyFits(const StudyConfig& study, const std::string& path);
+
+// The memory one job of `stage` holds at most, in bytes (for a cluster's --mem): a simulate
+// job its sand and recorded frames; the others the dataset's splits, which they read whole;
+// plus the process itself. Requires CheckStudyFits(study) to have passed.
+double JobMemoryBytes(const StudyConfig& study, const std::string& stage);
 
 // Rates measured on this machine's cores (bench/README.md).
 constexpr double kMpmParticleSubstepsPerSecond = 3e6;  // BM_MpmSubstep

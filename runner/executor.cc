@@ -118,7 +118,11 @@ StageReport RunStage(const std::string& stage, const std::vector<StageJob>& jobs
       {
         std::ofstream log(log_path.string());
         log << Now() << " start " << job.stage << " " << job.hash << " " << job.label << " threads " << threads_per_job
-            << "\n";
+            << (options.note.empty() ? "" : ", " + options.note) << "\n";
+      }
+      if (!options.attach_log.empty() && std::filesystem::exists(options.attach_log)) {
+        std::error_code error;  // a log not linked is no reason to fail the job
+        std::filesystem::create_hard_link(options.attach_log, std::filesystem::path(folder) / "slurm.log", error);
       }
       {
         std::lock_guard<std::mutex> lock(mutex);

@@ -16,6 +16,9 @@ struct ExecutorOptions {
   bool progress_bar = false;     // a redrawn bar (a terminal) rather than a line per job
   double progress_seconds = 30;  // how often the last line of each running job's job.log
                                  // is shown, when it changed (0: never)
+  std::string note;              // added to each job's "start" line in job.log (e.g. the Slurm task)
+  std::string attach_log;        // a file hard-linked into each job's folder as slurm.log when
+                                 // it starts (the Slurm task's own log), when it exists
 };
 
 struct StageReport {

@@ -59,7 +59,8 @@ int Main(int argc, char** argv) {
   const std::vector<Command> commands = {AddRunCommand(&app),      AddTrainCommand(&app),   AddRolloutCommand(&app),
                                          AddEvaluateCommand(&app), AddPlanCommand(&app),    AddRenderCommand(&app),
                                          AddReportCommand(&app),   AddCompareCommand(&app), AddMetricCommand(&app),
-                                         AddConfigCommand(&app)};
+                                         AddConfigCommand(&app),   AddJobCommand(&app),     AddStatusCommand(&app),
+                                         AddCancelCommand(&app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {

@@ -7,28 +7,20 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <memory>
-#include <sstream>
 #include <thread>
 
 #include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
 
 #include "common/error.h"
 #include "common/parallel.h"
-#include "formats/atomic_file.h"
 #include "formats/store.h"
-#include "models/mpm/simulator.h"
-#include "reports/report.h"
-#include "runner/baseline_stage.h"
 #include "runner/commands.h"
 #include "runner/config.h"
-#include "runner/estimates.h"
 #include "runner/executor.h"
-#include "runner/model_stages.h"
 #include "runner/provenance.h"
-#include "runner/render_stages.h"
+#include "runner/slurm.h"
+#include "runner/stage_graph.h"
 #include "runner/stages.h"
 #include "runner/study_config.h"
 
@@ -36,61 +28,6 @@ namespace grain {
 namespace {
 
 namespace fs = std::filesystem;
-
-const std::vector<std::string> kStages = {"simulate", "dataset", "baseline", "train",
-                                          "evaluate", "plan",    "execute",  "render"};
-
-// Checks across sections, and those that need the simulator: sizes that fit, a scene the sand
-// can start in.
-void ValidateStudy(const StudyFile& file, const std::string& path) {
-  const StudyConfig& study = file.study;
-  if (file.has_sweep && study.dataset.valid + study.dataset.test == 0) {
-    throw UserError(path +
-                    ": dataset.valid and dataset.test are both 0: the sweep's models would have nothing "
-                    "to be evaluated on");
-  }
-  CheckStudyFits(study, path);
-  const MpmSimulator simulator(study.simulator, StudyScene(study));
-  if (simulator.SampleSand().rows() == 0) {
-    throw UserError(path + ": simulator.fill_height " + FormatNumber(study.simulator.fill_height) + " at dx " +
-                    FormatNumber(study.simulator.dx) +
-                    " gives no sand particles; raise fill_height or particles_per_cell");
-  }
-}
-
-// The stage graph of a study: every job of every stage, known before anything runs (each
-// job's hash follows from its config and its inputs' hashes).
-struct StageGraph {
-  std::vector<StageJob> simulate, dataset, baseline, train, evaluate, plan, execute, render;
-  std::vector<std::pair<std::string, const std::vector<StageJob>*>> stages;  // in order, the present ones
-};
-
-// Builds the graph into `graph` (whose vectors `stages` points at).
-void BuildStageGraph(const StudyFile& file, const Store& store, int log_every, StageGraph* graph) {
-  const StudyConfig& study = file.study;
-  const Sweep& sweep = file.sweep;
-  StageGraph& g = *graph;
-  g.simulate = SimulateJobs(study);
-  g.dataset = {DatasetJob(study, g.simulate, store)};
-  g.stages = {{"simulate", &g.simulate}, {"dataset", &g.dataset}};
-  if (file.has_sweep) {
-    // The baselines every model is measured against: once per dataset, from the base's C.
-    g.baseline = {BaselineJob(study, sweep.points.front().config.model.C, g.dataset.front(), g.simulate, store)};
-    g.train = TrainJobs(study, sweep, g.dataset.front(), store, log_every);
-    g.evaluate = EvaluateJobs(study, sweep, g.train, g.dataset.front(), g.simulate, store);
-    g.stages.emplace_back("baseline", &g.baseline);
-    g.stages.emplace_back("train", &g.train);
-    g.stages.emplace_back("evaluate", &g.evaluate);
-  }
-  if (file.has_planning) {
-    g.plan = PlanJobs(study, file.planning, sweep, g.train, g.dataset.front(), store);
-    g.execute = ExecuteJobs(study, file.planning, g.plan, store);
-    g.stages.emplace_back("plan", &g.plan);
-    g.stages.emplace_back("execute", &g.execute);
-  }
-  g.render = RenderJobs(g.evaluate, g.execute, store.StagePath("dataset", g.dataset.front().hash), store);
-  if (!g.render.empty()) g.stages.emplace_back("render", &g.render);
-}
 
 // --out must be a folder this process can write: said at once, before any work.
 void RequireWritableOut(const std::string& out) {
@@ -161,95 +98,82 @@ int RunStages(const RunRequest& request, const StageGraph& graph, const Store& s
   return 0;
 }
 
-// The study folder's link to the dataset it used, when the dataset is usable; relative, so
-// that the out folder can be moved whole.
-void LinkDataset(const fs::path& study_folder, const Store& store, const StageJob& dataset) {
-  const fs::path link = study_folder / "dataset";
-  std::error_code error;
-  fs::remove(link, error);
-  const fs::path summary = fs::path(store.StagePath("dataset", dataset.hash)) / "summary.json";
-  if (fs::is_regular_file(summary) && ReadSummaryHeader(summary.string()).ok()) {
-    fs::create_directory_symlink(fs::path("..") / ".." / "store" / "dataset" / dataset.hash, link, error);
-  }
-}
+}  // namespace
 
-// The record's sweep and planning parts: the models by name with their train and evaluate
-// folders, the baseline, the plans with their executions.
-void RecordResults(const StudyFile& file, const StageGraph& graph, const Store& store, StudyRecord* record) {
-  if (file.has_sweep) {
-    record->has_sweep = true;
-    record->sweep_mode = file.sweep.mode;
-    record->sweep_axes = file.sweep.axis_keys;
-    for (size_t p = 0; p < file.sweep.points.size(); ++p) {
-      record->models.push_back({file.sweep.points[p].name, file.sweep.points[p].axes,
-                                store.StagePath("train", graph.train[p].hash),
-                                store.StagePath("evaluate", graph.evaluate[p].hash)});
-    }
-    record->baseline = store.StagePath("baseline", graph.baseline.front().hash);
+namespace {
+
+// The executor as the study's executor: section says, with the command line's flags over it.
+ExecutorConfig ResolvedExecutor(const StudyFile& file, const RunRequest& request) {
+  ExecutorConfig config = file.executor;
+  const ExecutorFlags& f = request.executor;
+  if (!f.kind.empty() && !EnumFromString(f.kind, &config.kind)) {
+    throw UserError("--executor " + f.kind + ": unknown executor; valid executors: " + EnumChoices<ExecutorKind>());
   }
-  if (file.has_planning) {
-    record->has_planning = true;
-    record->dynamics = ToString(file.planning.dynamics);
-    for (size_t p = 0; p < graph.plan.size(); ++p) {
-      record->plans.push_back({graph.plan[p].label, store.StagePath("plan", graph.plan[p].hash),
-                               store.StagePath("execute", graph.execute[p].hash)});
-    }
+  if (!f.partition.empty()) config.partition = f.partition;
+  if (!f.account.empty()) config.account = f.account;
+  if (f.max_parallel >= 0) config.max_parallel = f.max_parallel;
+  if (f.time_factor > 0) config.time_factor = f.time_factor;
+  if (f.threads_per_job > 0) config.threads_per_job = f.threads_per_job;
+  for (const std::string& arg : f.sbatch_args) config.sbatch_args += (config.sbatch_args.empty() ? "" : " ") + arg;
+  if (f.no_requeue) config.requeue = false;
+  std::string why;
+  if (!config.IsValid(&why)) throw UserError(request.study_path + ": executor: " + why);
+  if (config.kind == ExecutorKind::kLocal && (request.wait || !f.sbatch_args.empty() || !f.partition.empty())) {
+    throw UserError("--wait, --partition and --sbatch-arg are for --executor slurm");
   }
+  if (config.kind == ExecutorKind::kSlurm && !request.force.empty()) {
+    throw UserError("--force with --executor slurm: redo the stage with the local executor, or remove its folders "
+                    "from the store and submit again");
+  }
+  return config;
 }
 
 }  // namespace
 
 int RunStudy(const RunRequest& request) {
   for (const std::string& stage : request.force) {
-    if (std::find(kStages.begin(), kStages.end(), stage) == kStages.end()) {
+    if (std::find(StageNames().begin(), StageNames().end(), stage) == StageNames().end()) {
       throw UserError(
           "--force " + stage +
           ": unknown stage; valid stages: simulate, dataset, baseline, train, evaluate, plan, execute, render");
     }
   }
   const StudyFile file = LoadStudy(request.study_path, request.sets);
+  const ExecutorConfig executor = ResolvedExecutor(file, request);
   ValidateStudy(file, request.study_path);
   if (!request.dry_run) RequireWritableOut(request.out);
   // Absolute here; run.json stores them relative to the out folder (formats/records.h).
-  const Store store(fs::absolute(fs::path(request.out) / "store").string());
+  const std::string out = fs::absolute(request.out).lexically_normal().string();
+  const Store store((fs::path(out) / "store").string());
   StageGraph graph;
   BuildStageGraph(file, store, request.log_every, &graph);
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const int jobs = request.jobs > 0 ? request.jobs : cores;
   if (request.dry_run) {
     PrintDryRun(request, file.study, graph, store, jobs);
+    if (executor.kind == ExecutorKind::kSlurm) PrintClusterCost(file, graph, store, executor);
     return 0;
   }
-
-  const fs::path study_folder = fs::path(request.out) / "studies" / file.study.name;
-  fs::create_directories(study_folder);
+  const fs::path study_folder = fs::path(out) / "studies" / file.study.name;
+  const bool slurm = executor.kind == ExecutorKind::kSlurm;
+  // The study as submitted, before any job: what `grain job` and `grain status` read.
+  WriteSubmittedStudy(file, graph, store, study_folder.string(), request.study_path, request.sets,
+                      slurm ? executor.threads_per_job : request.threads);
+  if (slurm) {
+    SubmitRequest submit;
+    submit.out = out;
+    submit.config = request.study_path;
+    submit.sets = request.sets;
+    submit.wait = request.wait;
+    return SubmitStudy(file, graph, store, executor, submit);
+  }
   StudyRecord record;
   record.study = file.study.name;
   record.config = request.study_path;
-  const std::string study_yaml = StudyFileYaml(file);
-  record.study_yaml_hash = ContentHash({study_yaml});
   record.provenance = CurrentProvenance(request.threads, file.study.dataset.seed);
-  int exit_code = RunStages(request, graph, store, jobs, &record);
-  LinkDataset(study_folder, store, graph.dataset.front());
-  RecordResults(file, graph, store, &record);
-  // The study's config and its record together, after the stages: a run killed half-way
-  // leaves the last finished run's pair (a report never shows old results under a new
-  // config), and the record's hash of study.yaml tells a pair that two runs wrote apart.
-  WriteFileAtomically((study_folder / "study.yaml").string(), study_yaml);
-  std::string overrides;
-  for (const std::string& set : request.sets) overrides += set + "\n";
-  WriteFileAtomically((study_folder / "overrides.txt").string(), overrides);
-  WriteFileAtomically((study_folder / "run.json").string(), StudyRecordJson(record, request.out));
-  // The report, the last stage: from the summaries just written.
-  try {
-    WriteStudyReport(study_folder.string(), DefaultWebAssets());
-    std::printf("%s\n", (study_folder / "report.html").string().c_str());
-  } catch (const UserError& e) {
-    std::fprintf(stderr, "report: not written: %s\n", e.what());
-    exit_code = 1;
-  }
-  std::printf("%s\n", (study_folder / "run.json").string().c_str());
-  return exit_code;
+  const int exit_code = RunStages(request, graph, store, jobs, &record);
+  const int finished = FinishStudy(file, graph, store, out, request.sets, record);
+  return exit_code != 0 ? exit_code : finished;
 }
 
 Command AddRunCommand(CLI::App* app) {
@@ -269,6 +193,21 @@ Command AddRunCommand(CLI::App* app) {
   run->add_option("--log-every", request->log_every,
                   "train jobs write step, loss, rate, steps/s and ETA to job.log every N steps (default 100)")
       ->check(CLI::Range(1, 1 << 30));
+  ExecutorFlags& f = request->executor;
+  run->add_option("--executor", f.kind, "local (this machine, the default) or slurm (sbatch arrays; over the study's "
+                                        "executor: section)");
+  run->add_option("--partition", f.partition, "slurm: the partition");
+  run->add_option("--account", f.account, "slurm: the account");
+  run->add_option("--max-parallel", f.max_parallel, "slurm: a stage's tasks running at once (0: no limit)")
+      ->check(CLI::Range(0, 1 << 20));
+  run->add_option("--time-factor", f.time_factor, "slurm: each task's time limit is its estimate x F (default 3)")
+      ->check(CLI::PositiveNumber);
+  run->add_option("--threads-per-job", f.threads_per_job, "slurm: cores per task and threads per job (default 1)")
+      ->check(CLI::Range(1, 1024));
+  run->add_option("--sbatch-arg", f.sbatch_args, "slurm: one more sbatch option, e.g. --sbatch-arg=--qos=long")
+      ->take_all();
+  run->add_flag("--no-requeue", f.no_requeue, "slurm: a task killed by a node failure or preemption is not run again");
+  run->add_flag("--wait", request->wait, "slurm: return when every task has left the queue (squeue every 30 s)");
   return {run, [request] {
             request->threads = ThreadCount();
             return RunStudy(*request);

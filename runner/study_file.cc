@@ -8,6 +8,15 @@
 namespace grain {
 
 namespace {
+struct ExecutorFile {
+  ExecutorConfig executor;
+  bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
+  template <class Self, class Visitor>
+  static void Fields(Self& self, Visitor& v) {
+    v.Section("executor", self.executor, "how the jobs are run");
+  }
+};
+
 struct PlanningFile {
   PlanningSection planning;
   bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
@@ -40,6 +49,12 @@ StudyFile LoadStudy(const std::string& path, const std::vector<std::string>& set
     only["planning"] = root["planning"];
     file.planning = BindConfig<PlanningFile>(only, origin).planning;
     root.remove("planning");
+  }
+  if (root["executor"].IsDefined()) {
+    YAML::Node only(YAML::NodeType::Map);
+    only["executor"] = root["executor"];
+    file.executor = BindConfig<ExecutorFile>(only, origin).executor;
+    root.remove("executor");
   }
   file.study = BindConfig<StudyConfig>(root, origin);
   file.sweep = ExpandSweep(file.sweep_node, origin);

@@ -6,6 +6,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "runner/executor_config.h"
 #include "runner/plan_stages.h"
 #include "runner/study_config.h"
 #include "runner/sweep.h"
@@ -20,11 +21,13 @@ struct StudyFile {
   Sweep sweep;
   bool has_planning = false;
   PlanningSection planning;
+  ExecutorConfig executor;  // the executor: section (defaults when the file has none)
 };
 // Throws UserError for a bad file, key or value (runner/config.h).
 StudyFile LoadStudy(const std::string& path, const std::vector<std::string>& sets);
 // The study as YAML: the fixed sections, the sweep as written and a comment naming its
 // points, the planning section (what study.yaml holds and `grain config study` prints).
+// The executor section is not part of it: how jobs are run changes no result.
 std::string StudyFileYaml(const StudyFile& file);
 
 }  // namespace grain

@@ -1,0 +1,238 @@
+#include "runner/stage_graph.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
+#include "common/error.h"
+#include "formats/atomic_file.h"
+#include "models/mpm/simulator.h"
+#include "reports/report.h"
+#include "runner/baseline_stage.h"
+#include "runner/estimates.h"
+#include "runner/model_stages.h"
+#include "runner/plan_stages.h"
+#include "runner/render_stages.h"
+
+namespace grain {
+namespace {
+
+namespace fs = std::filesystem;
+
+// The study folder's link to the dataset it used, when the dataset is usable; relative, so
+// that the out folder can be moved whole.
+void LinkDataset(const fs::path& study_folder, const Store& store, const StageJob& dataset) {
+  const fs::path link = study_folder / "dataset";
+  std::error_code error;
+  fs::remove(link, error);
+  const fs::path summary = fs::path(store.StagePath("dataset", dataset.hash)) / "summary.json";
+  if (fs::is_regular_file(summary) && ReadSummaryHeader(summary.string()).ok()) {
+    fs::create_directory_symlink(fs::path("..") / ".." / "store" / "dataset" / dataset.hash, link, error);
+  }
+}
+
+// The record's sweep and planning parts: the models by name with their train and evaluate
+// folders, the baseline, the plans with their executions.
+void RecordResults(const StudyFile& file, const StageGraph& graph, const Store& store, StudyRecord* record) {
+  if (file.has_sweep) {
+    record->has_sweep = true;
+    record->sweep_mode = file.sweep.mode;
+    record->sweep_axes = file.sweep.axis_keys;
+    for (size_t p = 0; p < file.sweep.points.size(); ++p) {
+      record->models.push_back({file.sweep.points[p].name, file.sweep.points[p].axes,
+                                store.StagePath("train", graph.train[p].hash),
+                                store.StagePath("evaluate", graph.evaluate[p].hash)});
+    }
+    record->baseline = store.StagePath("baseline", graph.baseline.front().hash);
+  }
+  if (file.has_planning) {
+    record->has_planning = true;
+    record->dynamics = ToString(file.planning.dynamics);
+    for (size_t p = 0; p < graph.plan.size(); ++p) {
+      record->plans.push_back({graph.plan[p].label, store.StagePath("plan", graph.plan[p].hash),
+                               store.StagePath("execute", graph.execute[p].hash)});
+    }
+  }
+}
+
+// Every (stage, hash) of a graph, in order.
+std::vector<std::string> Addresses(const StageGraph& graph) {
+  std::vector<std::string> out;
+  for (const auto& [stage, jobs] : graph.stages) {
+    for (const StageJob& job : *jobs) out.push_back(stage + "/" + job.hash);
+  }
+  return out;
+}
+
+}  // namespace
+
+const std::vector<std::string>& StageNames() {
+  static const std::vector<std::string> names = {"simulate", "dataset", "baseline", "train",
+                                                 "evaluate", "plan",    "execute",  "render"};
+  return names;
+}
+
+std::vector<std::string> StageInputs(const std::string& stage) {
+  // As the stage builders below read them (their jobs' run() reads these stages' folders).
+  if (stage == "dataset") return {"simulate"};
+  if (stage == "baseline") return {"simulate", "dataset"};
+  if (stage == "train") return {"dataset"};
+  if (stage == "evaluate") return {"simulate", "dataset", "train"};
+  if (stage == "plan") return {"dataset", "train"};
+  if (stage == "execute") return {"plan"};
+  if (stage == "render") return {"dataset", "evaluate", "execute"};
+  return {};
+}
+
+const std::vector<StageJob>* StageGraph::Stage(const std::string& name) const {
+  for (const auto& [stage, jobs] : stages) {
+    if (stage == name) return jobs;
+  }
+  return nullptr;
+}
+
+const StageJob* StageGraph::Job(const std::string& stage, const std::string& hash) const {
+  const std::vector<StageJob>* jobs = Stage(stage);
+  if (jobs == nullptr) return nullptr;
+  for (const StageJob& job : *jobs) {
+    if (job.hash == hash) return &job;
+  }
+  return nullptr;
+}
+
+void ValidateStudy(const StudyFile& file, const std::string& path) {
+  const StudyConfig& study = file.study;
+  if (file.has_sweep && study.dataset.valid + study.dataset.test == 0) {
+    throw UserError(path +
+                    ": dataset.valid and dataset.test are both 0: the sweep's models would have nothing "
+                    "to be evaluated on");
+  }
+  CheckStudyFits(study, path);
+  const MpmSimulator simulator(study.simulator, StudyScene(study));
+  if (simulator.SampleSand().rows() == 0) {
+    throw UserError(path + ": simulator.fill_height " + FormatNumber(study.simulator.fill_height) + " at dx " +
+                    FormatNumber(study.simulator.dx) +
+                    " gives no sand particles; raise fill_height or particles_per_cell");
+  }
+}
+
+void BuildStageGraph(const StudyFile& file, const Store& store, int log_every, StageGraph* graph) {
+  const StudyConfig& study = file.study;
+  const Sweep& sweep = file.sweep;
+  StageGraph& g = *graph;
+  g.simulate = SimulateJobs(study);
+  g.dataset = {DatasetJob(study, g.simulate, store)};
+  g.stages = {{"simulate", &g.simulate}, {"dataset", &g.dataset}};
+  if (file.has_sweep) {
+    // The baselines every model is measured against: once per dataset, from the base's C.
+    g.baseline = {BaselineJob(study, sweep.points.front().config.model.C, g.dataset.front(), g.simulate, store)};
+    g.train = TrainJobs(study, sweep, g.dataset.front(), store, log_every);
+    g.evaluate = EvaluateJobs(study, sweep, g.train, g.dataset.front(), g.simulate, store);
+    g.stages.emplace_back("baseline", &g.baseline);
+    g.stages.emplace_back("train", &g.train);
+    g.stages.emplace_back("evaluate", &g.evaluate);
+  }
+  if (file.has_planning) {
+    g.plan = PlanJobs(study, file.planning, sweep, g.train, g.dataset.front(), store);
+    g.execute = ExecuteJobs(study, file.planning, g.plan, store);
+    g.stages.emplace_back("plan", &g.plan);
+    g.stages.emplace_back("execute", &g.execute);
+  }
+  g.render = RenderJobs(g.evaluate, g.execute, store.StagePath("dataset", g.dataset.front().hash), store);
+  if (!g.render.empty()) g.stages.emplace_back("render", &g.render);
+}
+
+std::string SubmittedStudyPath(const std::string& study_folder) {
+  return (fs::path(study_folder) / "submitted.yaml").string();
+}
+
+void WriteSubmittedStudy(const StudyFile& file, const StageGraph& graph, const Store& store,
+                         const std::string& study_folder, const std::string& config,
+                         const std::vector<std::string>& sets, int threads_per_job) {
+  const std::string path = SubmittedStudyPath(study_folder);
+  fs::create_directories(study_folder);
+  WriteFileAtomically(path, StudyFileYaml(file));
+  WriteFileAtomically((fs::path(study_folder) / "submitted.json").string(),
+                      nlohmann::json{{"config", config}, {"sets", sets}, {"threads_per_job", threads_per_job}}.dump(1) + "\n");
+  // A worker rebuilds its job from this file: it must give the very same addresses.
+  StageGraph again;
+  BuildStageGraph(LoadStudy(path, {}), store, 100, &again);
+  GRAIN_CHECK(Addresses(again) == Addresses(graph));
+}
+
+StudyFile LoadSubmittedStudy(const std::string& study_folder) {
+  const std::string path = SubmittedStudyPath(study_folder);
+  if (!fs::is_regular_file(path)) {
+    throw UserError(study_folder + ": not a study folder of a started run (it has no submitted.yaml; give "
+                                   "OUT/studies/NAME of a `grain run`)");
+  }
+  return LoadStudy(path, {});
+}
+
+SubmittedInvocation ReadSubmittedInvocation(const std::string& study_folder) {
+  const std::string path = (fs::path(study_folder) / "submitted.json").string();
+  SubmittedInvocation invocation;
+  try {
+    const nlohmann::json json = nlohmann::json::parse(ReadWholeFile(path));
+    invocation.config = json.at("config").get<std::string>();
+    invocation.sets = json.at("sets").get<std::vector<std::string>>();
+    invocation.threads_per_job = json.at("threads_per_job").get<int>();
+  } catch (const nlohmann::json::exception& e) {
+    throw UserError(path + ": not the record of a submission: " + e.what());
+  }
+  return invocation;
+}
+
+int FinishStudy(const StudyFile& file, const StageGraph& graph, const Store& store, const std::string& out,
+                const std::vector<std::string>& sets, StudyRecord record) {
+  const fs::path study_folder = fs::path(out) / "studies" / file.study.name;
+  fs::create_directories(study_folder);
+  const std::string study_yaml = StudyFileYaml(file);
+  record.study_yaml_hash = ContentHash({study_yaml});
+  LinkDataset(study_folder, store, graph.dataset.front());
+  RecordResults(file, graph, store, &record);
+  // The study's config and its record together, after the stages: a run killed half-way
+  // leaves the last finished run's pair (a report never shows old results under a new
+  // config), and the record's hash of study.yaml tells a pair that two runs wrote apart.
+  WriteFileAtomically((study_folder / "study.yaml").string(), study_yaml);
+  std::string overrides;
+  for (const std::string& set : sets) overrides += set + "\n";
+  WriteFileAtomically((study_folder / "overrides.txt").string(), overrides);
+  WriteFileAtomically((study_folder / "run.json").string(), StudyRecordJson(record, out));
+  int exit_code = 0;
+  // The report, the last stage: from the summaries just written.
+  try {
+    WriteStudyReport(study_folder.string(), DefaultWebAssets());
+    std::printf("%s\n", (study_folder / "report.html").string().c_str());
+  } catch (const UserError& e) {
+    std::fprintf(stderr, "report: not written: %s\n", e.what());
+    exit_code = 1;
+  }
+  std::printf("%s\n", (study_folder / "run.json").string().c_str());
+  return exit_code;
+}
+
+std::vector<StageRecord> StoredStageRecords(const StageGraph& graph, const Store& store) {
+  std::vector<StageRecord> records;
+  for (const auto& [stage, jobs] : graph.stages) {
+    StageRecord record{stage, static_cast<int>(jobs->size()), 0, 0, 0, 0, 0, {}};
+    for (const StageJob& job : *jobs) {
+      const std::string folder = store.StagePath(job.stage, job.hash);
+      record.paths.push_back(folder);
+      if (!store.IsComplete(job.stage, job.hash)) {
+        ++record.errors;
+        continue;
+      }
+      ++(ReadSummaryHeader((fs::path(folder) / "summary.json").string()).ok() ? record.ok : record.failed);
+      const double seconds = StoredJobSeconds(folder);
+      if (std::isfinite(seconds)) record.seconds += seconds;
+    }
+    records.push_back(std::move(record));
+  }
+  return records;
+}
+
+}  // namespace grain

@@ -1,0 +1,71 @@
+#pragma once
+// A study's stage graph (docs/architecture.md, "Data flow"): every job of every stage, known
+// before anything runs, since each job's hash follows from its config and its inputs'
+// hashes. `grain run` hands it to an executor; `grain job` finds one job in it by address;
+// `grain status` counts it against the store.
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "formats/records.h"
+#include "formats/store.h"
+#include "runner/stages.h"
+#include "runner/study_file.h"
+
+namespace grain {
+
+// simulate, dataset, baseline, train, evaluate, plan, execute, render: the order they run in.
+const std::vector<std::string>& StageNames();
+
+// The stages whose outputs a stage's jobs read (each stage's direct inputs).
+std::vector<std::string> StageInputs(const std::string& stage);
+
+struct StageGraph {
+  std::vector<StageJob> simulate, dataset, baseline, train, evaluate, plan, execute, render;
+  std::vector<std::pair<std::string, const std::vector<StageJob>*>> stages;  // in order, the present ones
+
+  StageGraph() = default;
+  StageGraph(const StageGraph&) = delete;  // `stages` points into this object
+  StageGraph& operator=(const StageGraph&) = delete;
+
+  const std::vector<StageJob>* Stage(const std::string& name) const;  // nullptr when absent
+  const StageJob* Job(const std::string& stage, const std::string& hash) const;
+};
+
+// Checks across sections, and those that need the simulator: sizes that fit, a scene the
+// sand can start in. Throws UserError naming `path`.
+void ValidateStudy(const StudyFile& file, const std::string& path);
+
+// Builds the graph of `file` against `store` into `graph`.
+void BuildStageGraph(const StudyFile& file, const Store& store, int log_every, StageGraph* graph);
+
+// The study folder's files of a submission, written before any job runs: the resolved study
+// (submitted.yaml), from which `grain job` and `grain status` rebuild the graph.
+std::string SubmittedStudyPath(const std::string& study_folder);
+// Writes it, and submitted.json (the study file as the user named it and the --set
+// overrides, for the record), and checks that the study read back has the same graph.
+void WriteSubmittedStudy(const StudyFile& file, const StageGraph& graph, const Store& store,
+                         const std::string& study_folder, const std::string& config,
+                         const std::vector<std::string>& sets, int threads_per_job);
+// Reads it (UserError naming the folder when there is none: no run was started there).
+StudyFile LoadSubmittedStudy(const std::string& study_folder);
+struct SubmittedInvocation {
+  std::string config;
+  std::vector<std::string> sets;
+  int threads_per_job = 1;  // each job's threads, as submitted
+};
+SubmittedInvocation ReadSubmittedInvocation(const std::string& study_folder);
+
+// After the stages: the study folder's dataset link, study.yaml, overrides.txt and run.json
+// (`record` completed with the sweep and planning parts), written together, then the
+// report. Returns 0, or 1 when the report could not be written (said on stderr). Prints the
+// report's and the record's paths.
+int FinishStudy(const StudyFile& file, const StageGraph& graph, const Store& store, const std::string& out,
+                const std::vector<std::string>& sets, StudyRecord record);
+
+// The record of the stages as the store holds them now (for a study whose jobs ran
+// elsewhere, e.g. on Slurm): per stage its jobs, complete ok, failed, and not complete
+// (errors); seconds summed from the jobs' logs.
+std::vector<StageRecord> StoredStageRecords(const StageGraph& graph, const Store& store);
+
+}  // namespace grain
