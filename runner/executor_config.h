@@ -26,16 +26,16 @@ struct EnumNames<ExecutorKind> {
 
 struct ExecutorConfig {
   ExecutorKind kind = ExecutorKind::kLocal;
-  std::string partition;  // sbatch --partition ("": the cluster's default)
-  std::string account;    // sbatch --account ("": the user's default)
-  int max_parallel = 0;   // a stage's array tasks running at once (--array=...%N; 0: no limit)
-  double time_factor = 3;       // each task's --time: the stage's largest estimate x this
-  int min_minutes = 10;         // and at least this many minutes
-  int threads_per_job = 1;      // --cpus-per-task, and each job's thread count
-  double memory_factor = 2;     // --mem: the job's memory estimate x this, at least 512 MB
-  bool requeue = true;          // --requeue: a task killed by a node failure or preemption runs again
-  std::string sbatch_args;      // more sbatch options, separated by spaces
-  double poll_seconds = 30;     // --wait: how often squeue is asked
+  std::string partition;     // sbatch --partition ("": the cluster's default)
+  std::string account;       // sbatch --account ("": the user's default)
+  int max_parallel = 0;      // a stage's array tasks running at once (--array=...%N; 0: no limit)
+  double time_factor = 3;    // each task's --time: the stage's largest estimate x this
+  int min_minutes = 10;      // and at least this many minutes
+  int threads_per_job = 1;   // --cpus-per-task, and each job's thread count
+  double memory_factor = 2;  // --mem: the job's memory estimate x this, at least 512 MB
+  bool requeue = true;       // --requeue: a task killed by a node failure or preemption runs again
+  std::string sbatch_args;   // more sbatch options, separated by spaces
+  double poll_seconds = 30;  // --wait: how often squeue is asked
 
   bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
   template <class Self, class Visitor>
@@ -47,8 +47,7 @@ struct ExecutorConfig {
             Bounds::AtLeast(0));
     v.Field("time_factor", self.time_factor, "each task's time limit is its stage's largest estimate times this",
             Bounds::Positive());
-    v.Field("min_minutes", self.min_minutes, "the shortest time limit a task is given, in minutes",
-            Bounds::AtLeast(1));
+    v.Field("min_minutes", self.min_minutes, "the shortest time limit a task is given, in minutes", Bounds::AtLeast(1));
     v.Field("threads_per_job", self.threads_per_job, "cores per task (--cpus-per-task) and each job's threads",
             Bounds::Closed(1, 1024));
     v.Field("memory_factor", self.memory_factor, "each task's --mem is its memory estimate times this",

@@ -1,7 +1,6 @@
 // `grain job` (one job of a submitted study, by its address: the Slurm executor's worker),
 // `grain status` (where a study's jobs stand) and `grain cancel` (its queued and running
 // Slurm tasks). docs/architecture.md, "Executors".
-#include <sys/file.h>
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -11,6 +10,7 @@
 #include <memory>
 
 #include <CLI/CLI.hpp>
+#include <sys/file.h>
 
 #include "common/error.h"
 #include "common/parallel.h"
@@ -113,8 +113,8 @@ int RunStatusCommand(const std::string& study_folder) {
         ++queued;
       } else {
         ++no_result;
-        ended.push_back(stage + " " + job.label + " (task " + task->second.id + "): see " + store.root() + "/" +
-                        stage + "/.slurm/" + task->second.id + ".log");
+        ended.push_back(stage + " " + job.label + " (task " + task->second.id + "): see " + store.root() + "/" + stage +
+                        "/.slurm/" + task->second.id + ".log");
       }
     }
     std::printf("  %-9s %5zu %9d %7d %8d %7d %9d %14d\n", stage.c_str(), jobs->size(), complete, failed, running,
@@ -144,9 +144,10 @@ int RunCancelCommand(const std::string& study_folder) {
   LoadSubmittedStudy(study_folder);  // a study folder, or a clear error
   const std::vector<std::string> ids = SubmittedJobIds(study_folder);
   if (ids.empty()) {
-    std::printf("%s: no Slurm submission to cancel (a local `grain run` stops with Ctrl-C; what it finished "
-                "stays in the store)\n",
-                study_folder.c_str());
+    std::printf(
+        "%s: no Slurm submission to cancel (a local `grain run` stops with Ctrl-C; what it finished "
+        "stays in the store)\n",
+        study_folder.c_str());
     return 0;
   }
   const std::vector<std::string> live = LiveJobIds(ids);
@@ -169,11 +170,13 @@ int RunCancelCommand(const std::string& study_folder) {
 Command AddJobCommand(CLI::App* app) {
   auto request = std::make_shared<JobRequest>();
   CLI::App* job = app->add_subcommand(
-      "job", "run one job of a submitted study by its address (what a Slurm task runs); STAGE report writes the "
-             "record and report");
+      "job",
+      "run one job of a submitted study by its address (what a Slurm task runs); STAGE report writes the "
+      "record and report");
   job->add_option("study", request->study_folder, "the study folder, OUT/studies/NAME")->required();
-  job->add_option("stage", request->stage, "simulate, dataset, baseline, train, evaluate, plan, execute, render, "
-                                           "or report")
+  job->add_option("stage", request->stage,
+                  "simulate, dataset, baseline, train, evaluate, plan, execute, render, "
+                  "or report")
       ->required();
   job->add_option("hash", request->hash, "the job's hash (its folder in OUT/store/STAGE/)");
   job->add_option("--attach-log", request->attach_log, "a log file to link into the job's folder as slurm.log");

@@ -218,8 +218,8 @@ std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, co
     job.stage = "train";
     // The point's resolved config and the dataset: the name is a label, not an input; how
     // often the training state is saved changes nothing of the model.
-    job.hash = ContentHash({"train", ConfigToYaml(point.config, {"checkpoint_every"}), dataset.hash, std::to_string(kStoreSchemaVersion),
-                            "trainer " + std::to_string(kTrainerVersion)});
+    job.hash = ContentHash({"train", ConfigToYaml(point.config, {"checkpoint_every"}), dataset.hash,
+                            std::to_string(kStoreSchemaVersion), "trainer " + std::to_string(kTrainerVersion)});
     job.label = point.name;
     // Forward and backward (3 forward passes) per graph, plus the validation rollouts.
     const std::vector<int> frames(training_trajectories, study.simulator.frames);

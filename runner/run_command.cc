@@ -122,8 +122,9 @@ ExecutorConfig ResolvedExecutor(const StudyFile& file, const RunRequest& request
     throw UserError("--wait, --partition and --sbatch-arg are for --executor slurm");
   }
   if (config.kind == ExecutorKind::kSlurm && !request.force.empty()) {
-    throw UserError("--force with --executor slurm: redo the stage with the local executor, or remove its folders "
-                    "from the store and submit again");
+    throw UserError(
+        "--force with --executor slurm: redo the stage with the local executor, or remove its folders "
+        "from the store and submit again");
   }
   return config;
 }
@@ -194,8 +195,9 @@ Command AddRunCommand(CLI::App* app) {
                   "train jobs write step, loss, rate, steps/s and ETA to job.log every N steps (default 100)")
       ->check(CLI::Range(1, 1 << 30));
   ExecutorFlags& f = request->executor;
-  run->add_option("--executor", f.kind, "local (this machine, the default) or slurm (sbatch arrays; over the study's "
-                                        "executor: section)");
+  run->add_option("--executor", f.kind,
+                  "local (this machine, the default) or slurm (sbatch arrays; over the study's "
+                  "executor: section)");
   run->add_option("--partition", f.partition, "slurm: the partition");
   run->add_option("--account", f.account, "slurm: the account");
   run->add_option("--max-parallel", f.max_parallel, "slurm: a stage's tasks running at once (0: no limit)")

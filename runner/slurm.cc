@@ -1,6 +1,5 @@
 #include "runner/slurm.h"
 
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -14,6 +13,7 @@
 #include <thread>
 
 #include <nlohmann/json.hpp>
+#include <sys/wait.h>
 
 #include "common/error.h"
 #include "formats/atomic_file.h"
@@ -87,8 +87,8 @@ TaskLimits LimitsOf(const StudyConfig& study, const std::string& stage, const st
                     const ExecutorConfig& config) {
   TaskLimits limits;
   for (const StageJob* job : jobs) limits.estimate_seconds = std::max(limits.estimate_seconds, job->estimate_seconds);
-  limits.minutes = std::max(config.min_minutes,
-                            static_cast<int>(std::ceil(limits.estimate_seconds * config.time_factor / 60)));
+  limits.minutes =
+      std::max(config.min_minutes, static_cast<int>(std::ceil(limits.estimate_seconds * config.time_factor / 60)));
   limits.memory_mb = std::max<long long>(
       512, static_cast<long long>(std::ceil(JobMemoryBytes(study, stage) * config.memory_factor / (1 << 20))));
   return limits;
@@ -190,11 +190,13 @@ std::vector<std::string> LiveJobIds(const std::vector<std::string>& ids) {
   return {live.begin(), live.end()};
 }
 
-void PrintClusterCost(const StudyFile& file, const StageGraph& graph, const Store& store, const ExecutorConfig& config) {
-  std::printf("  on Slurm (%d core(s) per task, time limit %.3g x the estimate and at least %d min, at most %s tasks of "
-              "a stage at once):\n",
-              config.threads_per_job, config.time_factor, config.min_minutes,
-              config.max_parallel > 0 ? std::to_string(config.max_parallel).c_str() : "all");
+void PrintClusterCost(const StudyFile& file, const StageGraph& graph, const Store& store,
+                      const ExecutorConfig& config) {
+  std::printf(
+      "  on Slurm (%d core(s) per task, time limit %.3g x the estimate and at least %d min, at most %s tasks of "
+      "a stage at once):\n",
+      config.threads_per_job, config.time_factor, config.min_minutes,
+      config.max_parallel > 0 ? std::to_string(config.max_parallel).c_str() : "all");
   std::map<std::string, double> finish_estimate, finish_limit;  // the longest chain ending at each stage
   int tasks = 0;
   double requested = 0, estimated = 0;
@@ -227,12 +229,14 @@ void PrintClusterCost(const StudyFile& file, const StageGraph& graph, const Stor
   double chain_estimate = 0, chain_limit = 0;
   for (const auto& [stage, hours] : finish_estimate) chain_estimate = std::max(chain_estimate, hours);
   for (const auto& [stage, hours] : finish_limit) chain_limit = std::max(chain_limit, hours);
-  std::printf("    total     %d tasks and a report job; %.2f core-hours of work estimated, %.2f core-hours "
-              "requested (time limits)\n",
-              tasks, estimated, requested);
-  std::printf("    longest chain of dependent stages: about %.2f hours by the estimates, at most %.2f hours by "
-              "the time limits (queue waits not counted)\n",
-              chain_estimate, chain_limit);
+  std::printf(
+      "    total     %d tasks and a report job; %.2f core-hours of work estimated, %.2f core-hours "
+      "requested (time limits)\n",
+      tasks, estimated, requested);
+  std::printf(
+      "    longest chain of dependent stages: about %.2f hours by the estimates, at most %.2f hours by "
+      "the time limits (queue waits not counted)\n",
+      chain_estimate, chain_limit);
 }
 
 int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& store, const ExecutorConfig& config,
@@ -261,8 +265,8 @@ int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
     const fs::path logs = fs::path(store.root()) / stage / ".slurm";
     fs::create_directories(logs);
     // The task script: the hashes of the array, and the worker for its task's one.
-    std::string script = "#!/bin/bash\n# " + file.study.name + "/" + stage + ", submission " +
-                         std::to_string(number) + " (written by grain run --executor slurm)\nhashes=(";
+    std::string script = "#!/bin/bash\n# " + file.study.name + "/" + stage + ", submission " + std::to_string(number) +
+                         " (written by grain run --executor slurm)\nhashes=(";
     std::vector<std::string> hashes;
     for (const StageJob* job : submit) {
       script += " " + job->hash;
@@ -276,17 +280,16 @@ int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
     const fs::path script_path = slurm_folder / (stage + "-" + std::to_string(number) + ".sh");
     WriteFileAtomically(script_path.string(), script);
     fs::permissions(script_path, fs::perms::owner_exec | fs::perms::group_exec, fs::perm_options::add);
-    std::vector<std::string> options = {
-        "--job-name=" + file.study.name + "/" + stage,
-        "--array=0-" + std::to_string(submit.size() - 1) +
-            (config.max_parallel > 0 ? "%" + std::to_string(config.max_parallel) : ""),
-        "--cpus-per-task=" + std::to_string(config.threads_per_job),
-        "--time=" + std::to_string(limits.minutes),
-        "--mem=" + std::to_string(limits.memory_mb) + "M",
-        "--output=" + (logs / "%A_%a.log").string(),
-        "--open-mode=append",
-        "--chdir=" + fs::absolute(request.out).string(),
-        config.requeue ? "--requeue" : "--no-requeue"};
+    std::vector<std::string> options = {"--job-name=" + file.study.name + "/" + stage,
+                                        "--array=0-" + std::to_string(submit.size() - 1) +
+                                            (config.max_parallel > 0 ? "%" + std::to_string(config.max_parallel) : ""),
+                                        "--cpus-per-task=" + std::to_string(config.threads_per_job),
+                                        "--time=" + std::to_string(limits.minutes),
+                                        "--mem=" + std::to_string(limits.memory_mb) + "M",
+                                        "--output=" + (logs / "%A_%a.log").string(),
+                                        "--open-mode=append",
+                                        "--chdir=" + fs::absolute(request.out).string(),
+                                        config.requeue ? "--requeue" : "--no-requeue"};
     std::string dependency;
     for (const std::string& input : StageInputs(stage)) {
       for (const std::string& id : awaited[input]) dependency += ":" + id;
@@ -324,11 +327,12 @@ int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
                                                     Quote(fs::absolute(study_folder).string()) + " report\n");
     std::string after;
     for (const std::string& id : all) after += ":" + id;
-    const std::string report = Sbatch({"--job-name=" + file.study.name + "/report", "--cpus-per-task=1",
-                                       "--time=" + std::to_string(config.min_minutes), "--mem=1024M",
-                                       "--output=" + (slurm_folder / "report-%j.log").string(),
-                                       "--chdir=" + fs::absolute(request.out).string(), "--dependency=afterany" + after},
-                                      config, report_script.string());
+    const std::string report =
+        Sbatch({"--job-name=" + file.study.name + "/report", "--cpus-per-task=1",
+                "--time=" + std::to_string(config.min_minutes), "--mem=1024M",
+                "--output=" + (slurm_folder / "report-%j.log").string(),
+                "--chdir=" + fs::absolute(request.out).string(), "--dependency=afterany" + after},
+               config, report_script.string());
     record["report_job"] = report;
     all.push_back(report);
     nlohmann::json updated = submissions;
@@ -338,8 +342,8 @@ int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
     std::printf("report    job %s, after every task\n", report.c_str());
   }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::printf("submitted %d tasks in %zu arrays in %.2f s; `grain status %s` shows where they stand\n",
-              submitted_tasks, record["stages"].size(), seconds, study_folder.string().c_str());
+  std::printf("submitted %d tasks in %zu arrays in %.2f s; `grain status %s` shows where they stand\n", submitted_tasks,
+              record["stages"].size(), seconds, study_folder.string().c_str());
   std::fflush(stdout);
   if (!request.wait) return 0;
   // Every job this study has in the queue, this submission's and earlier ones'.
@@ -351,8 +355,7 @@ int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
   for (const auto& [stage, jobs] : graph.stages) {
     for (const StageJob& job : *jobs) missing += !store.IsComplete(job.stage, job.hash);
   }
-  std::printf("done: %d jobs without a result; %s\n", missing,
-              (study_folder / "report.html").string().c_str());
+  std::printf("done: %d jobs without a result; %s\n", missing, (study_folder / "report.html").string().c_str());
   return missing == 0 && fs::exists(study_folder / "report.html") ? 0 : 1;
 }
 

@@ -155,8 +155,9 @@ void WriteSubmittedStudy(const StudyFile& file, const StageGraph& graph, const S
   const std::string path = SubmittedStudyPath(study_folder);
   fs::create_directories(study_folder);
   WriteFileAtomically(path, StudyFileYaml(file));
-  WriteFileAtomically((fs::path(study_folder) / "submitted.json").string(),
-                      nlohmann::json{{"config", config}, {"sets", sets}, {"threads_per_job", threads_per_job}}.dump(1) + "\n");
+  WriteFileAtomically(
+      (fs::path(study_folder) / "submitted.json").string(),
+      nlohmann::json{{"config", config}, {"sets", sets}, {"threads_per_job", threads_per_job}}.dump(1) + "\n");
   // A worker rebuilds its job from this file: it must give the very same addresses.
   StageGraph again;
   BuildStageGraph(LoadStudy(path, {}), store, 100, &again);
@@ -166,8 +167,9 @@ void WriteSubmittedStudy(const StudyFile& file, const StageGraph& graph, const S
 StudyFile LoadSubmittedStudy(const std::string& study_folder) {
   const std::string path = SubmittedStudyPath(study_folder);
   if (!fs::is_regular_file(path)) {
-    throw UserError(study_folder + ": not a study folder of a started run (it has no submitted.yaml; give "
-                                   "OUT/studies/NAME of a `grain run`)");
+    throw UserError(study_folder +
+                    ": not a study folder of a started run (it has no submitted.yaml; give "
+                    "OUT/studies/NAME of a `grain run`)");
   }
   return LoadStudy(path, {});
 }

@@ -44,8 +44,8 @@ void SaveTrainState(const std::string& path, const TrainState& state, const std:
   const TrainResult& r = state.result;
   nlohmann::json validation = nlohmann::json::array();
   for (const ValidationRecord& v : r.validation) {
-    validation.push_back({v.epoch, Bits(v.one_step_loss), Bits(v.rollout_sinkhorn), Bits(v.rollout_mean_sinkhorn),
-                          Bits(v.rollout_mse)});
+    validation.push_back(
+        {v.epoch, Bits(v.one_step_loss), Bits(v.rollout_sinkhorn), Bits(v.rollout_mean_sinkhorn), Bits(v.rollout_mse)});
   }
   const nlohmann::json json = {{"step", state.step},
                                {"adam_steps", state.adam_steps},

@@ -51,12 +51,12 @@ using TrainObserver = std::function<void(const TrainProgress&)>;
 // exactly as the uninterrupted run would have (same seed, same thread count), so a model
 // trained with a kill in between is bit-identical to one trained without.
 struct TrainState {
-  int step = 0;                      // optimiser steps done
-  NetworkParameters<float> network;  // the weights after them
+  int step = 0;                                      // optimiser steps done
+  NetworkParameters<float> network;                  // the weights after them
   NetworkParameters<float> adam_first, adam_second;  // Adam's moments
   long long adam_steps = 0;
-  std::string generator;  // the sample and noise generator (std::mt19937_64's text form)
-  double epoch_total = 0;  // training loss summed over the current epoch's steps so far
+  std::string generator;      // the sample and noise generator (std::mt19937_64's text form)
+  double epoch_total = 0;     // training loss summed over the current epoch's steps so far
   double observed_total = 0;  // and over the steps since the last progress report
   int observed_steps = 0;
   double best_score = std::numeric_limits<double>::infinity();  // keep: best_validation
