@@ -29,6 +29,8 @@ packages=(
   python3-torch
   # the HTML report's test in headless Chromium
   chromium
+  # the Slurm executor's tests: a single-node Slurm (scripts/slurm-up.sh)
+  slurm-wlm munge
 )
 if [ "${1:-}" = "--peers" ]; then
   # Debian's python3-torch calls whatever libblas.so.3 resolves to; the peers load

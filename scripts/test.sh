@@ -14,4 +14,11 @@ cmake --build "$build_dir" -j "$jobs"
 # Tests run two at a time; each keeps to one OpenMP thread unless it sets its own count,
 # so that parallel tests do not oversubscribe the cores.
 cd "$build_dir"
-OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} ctest --output-on-failure -j "$jobs" --timeout 600
+status=0
+OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} ctest --output-on-failure -j "$jobs" --timeout 600 || status=$?
+# The Slurm tests (label slurm) run against a single-node Slurm the slurm_up test starts;
+# where it cannot start, they are skipped, and this says why.
+if [ -f slurm/unavailable ]; then
+  echo "test: the Slurm tests were skipped: Slurm cannot start here: $(cat slurm/unavailable)"
+fi
+exit $status

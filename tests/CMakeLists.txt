@@ -50,6 +50,23 @@ grain_test(runner_run_test runner/run_test.cc grain_runner)
 add_dependencies(runner_cli_test grain)
 add_dependencies(runner_run_test grain)
 
+# The Slurm executor against a real single-node Slurm: the slurm_up fixture starts one
+# (scripts/slurm-up.sh; where it cannot, it says why and the tests skip with that reason),
+# slurm_down stops what it started. One Slurm test at a time: they share the 2-core node.
+set(GRAIN_SLURM_DIR "${CMAKE_BINARY_DIR}/slurm")
+add_test(NAME slurm_up COMMAND bash -c "GRAIN_SLURM_DIR='${GRAIN_SLURM_DIR}' '${PROJECT_SOURCE_DIR}/scripts/slurm-up.sh'; rc=$?; [ $rc -eq 0 ] || [ $rc -eq 3 ]")
+add_test(NAME slurm_down COMMAND bash -c "GRAIN_SLURM_DIR='${GRAIN_SLURM_DIR}' '${PROJECT_SOURCE_DIR}/scripts/slurm-down.sh'")
+set_tests_properties(slurm_up PROPERTIES FIXTURES_SETUP slurm LABELS slurm)
+set_tests_properties(slurm_down PROPERTIES FIXTURES_CLEANUP slurm LABELS slurm)
+add_executable(runner_slurm_test runner/slurm_test.cc)
+target_link_libraries(runner_slurm_test PRIVATE GTest::gtest_main grain_runner)
+target_compile_definitions(runner_slurm_test PRIVATE GRAIN_TEST_DATA_DIR="${GRAIN_TEST_DATA_DIR}"
+                           GRAIN_EXECUTABLE="$<TARGET_FILE:grain>" GRAIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(runner_slurm_test grain)
+gtest_discover_tests(runner_slurm_test DISCOVERY_TIMEOUT 60 PROPERTIES
+                     LABELS slurm FIXTURES_REQUIRED slurm RESOURCE_LOCK slurm TIMEOUT 900
+                     ENVIRONMENT "SLURM_CONF=${GRAIN_SLURM_DIR}/slurm.conf")
+
 # The PyTorch oracle of the GNS: grain writes a case, Debian's python3 + torch checks it.
 add_executable(write_gns_case oracle/write_gns_case.cc)
 target_link_libraries(write_gns_case PRIVATE grain_gns grain_formats)

@@ -18,10 +18,10 @@
 #include "formats/dataset.h"
 #include "formats/npy.h"
 #include "formats/records.h"
-#include "formats/safetensors.h"
 #include "formats/store.h"
 #include "metrics/sinkhorn.h"
 #include "models/gns/evaluate.h"
+#include "tests/runner/study_util.h"
 #include "tests/test_util.h"
 
 namespace grain {
@@ -29,11 +29,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// The smoke study made smaller still: 5 + 10 frames, 20 optimiser steps per model.
-const char* kTiny =
-    " --set simulator.settle_frames=5 --set simulator.frames=10 --set sweep.base.train.steps=20"
-    " --set sweep.base.train.steps_per_epoch=10 --set planning.problem.horizon=6"
-    " --set planning.planner.iterations=1 --set planning.planner.budget=9";
+const char* const kTiny = testing::kTinySmoke;
 
 // Starts `command` in a shell of its own process group; returns its pid.
 pid_t Spawn(const std::string& command) {
@@ -349,29 +345,6 @@ TEST_F(RunTest, TheBaselinesAreScoredOncePerDatasetAsTheirDefinitionsSay) {
   EXPECT_NE(second.err.find("baseline: 1 jobs, 1 already in the store, 0 ok"), std::string::npos) << second.err;
 }
 
-// The first line of a running train job's log (in its temporary folder) that holds `text`,
-// waiting up to 120 s for it; "" when none came.
-std::string WaitForTrainLogLine(const std::string& out, const std::string& text) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-  while (std::chrono::steady_clock::now() < deadline) {
-    std::error_code error;
-    for (const auto& entry : fs::directory_iterator(fs::path(out) / "store" / "train", error)) {
-      if (entry.path().filename().string().rfind(".tmp-", 0) != 0) continue;
-      std::ifstream log(entry.path() / "job.log");
-      for (std::string line; std::getline(log, line);) {
-        if (line.find(text) != std::string::npos) return line;
-      }
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return "";
-}
-
-// The tensors of a stored model, by name (the file's metadata holds provenance, which differs).
-std::map<std::string, Tensor> ModelTensors(const std::string& train_folder) {
-  return ReadSafetensors((fs::path(train_folder) / "model.safetensors").string()).tensors;
-}
-
 TEST_F(RunTest, ATrainJobKilledBetweenSavedStatesResumesFromTheLastAndEndsBitIdentical) {
   // Models of 200 steps, trained one at a time, their state saved every 30; killed once
   // the first saved step 60.
@@ -379,7 +352,7 @@ TEST_F(RunTest, ATrainJobKilledBetweenSavedStatesResumesFromTheLastAndEndsBitIde
   const std::string out = Path("killed"), whole = Path("whole");
   const pid_t child = Spawn(std::string(GRAIN_EXECUTABLE) + " --threads 1 run " + Study() + " --out " + out +
                             " --jobs 1" + study + " --set sweep.base.train.checkpoint_every=30 >/dev/null 2>&1");
-  ASSERT_FALSE(WaitForTrainLogLine(out, "saved the training state at step 60").empty());
+  ASSERT_FALSE(testing::WaitForRunningLogLine(out, "train", "saved the training state at step 60").empty());
   kill(child, SIGKILL);
   waitpid(child, nullptr, 0);
   ASSERT_EQ(CompleteJobs(out, "train"), 0) << "the job finished before the kill";
@@ -408,12 +381,9 @@ TEST_F(RunTest, ATrainJobKilledBetweenSavedStatesResumesFromTheLastAndEndsBitIde
   ASSERT_EQ(reference.models.size(), run.models.size());
   for (size_t m = 0; m < run.models.size(); ++m) {
     EXPECT_EQ(fs::path(reference.models[m].train).filename(), fs::path(run.models[m].train).filename());
-    const auto a = ModelTensors(run.models[m].train), b = ModelTensors(reference.models[m].train);
-    ASSERT_EQ(a.size(), b.size());
-    for (const auto& [name, tensor] : a) {
-      EXPECT_EQ(0, std::memcmp(tensor.data.data(), b.at(name).data.data(), tensor.data.size() * sizeof(float)))
-          << run.models[m].name << " " << name;
-    }
+    std::string why;
+    EXPECT_TRUE(testing::SameModel(run.models[m].train, reference.models[m].train, &why))
+        << run.models[m].name << ": " << why;
   }
   // And so do every metric of the two studies.
   const testing::Outcome compared = Run("compare " + (fs::path(whole) / "studies/smoke").string() + " " +

@@ -1,0 +1,236 @@
+// The Slurm executor against a real single-node Slurm (scripts/slurm-up.sh, which ctest's
+// slurm_up fixture runs): results equal to the local run's, a requeued train task resuming
+// from its saved state, resubmission, grain status and grain cancel, numerical failures.
+// Skipped, with the reason, where Slurm cannot start (not root, not installed).
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <regex>
+#include <thread>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "formats/records.h"
+#include "tests/runner/study_util.h"
+#include "tests/test_util.h"
+
+namespace grain {
+namespace {
+
+namespace fs = std::filesystem;
+
+const char* const kTiny = testing::kTinySmoke;
+
+// The study, and how often --wait asks squeue (the default 30 s is for a real cluster).
+std::string SmokeStudy() {
+  return std::string(GRAIN_SOURCE_DIR) + "/configs/smoke.yaml --set executor.poll_seconds=0.5";
+}
+
+class CommandTest : public testing::TempDirTest {
+ protected:
+  testing::Outcome Run(const std::string& arguments) const { return testing::RunGrain(arguments, Path("stderr.txt")); }
+  // A shell command's stdout.
+  static std::string Shell(const std::string& command) {
+    std::string out;
+    FILE* pipe = popen(command.c_str(), "r");
+    char buffer[4096];
+    while (size_t n = fread(buffer, 1, sizeof(buffer), pipe)) out.append(buffer, n);
+    pclose(pipe);
+    return out;
+  }
+};
+
+class SlurmTest : public CommandTest {
+ protected:
+  void SetUp() override {
+    CommandTest::SetUp();
+    const char* conf = std::getenv("SLURM_CONF");
+    if (conf == nullptr) GTEST_SKIP() << "no Slurm: SLURM_CONF is unset (ctest sets it and starts Slurm)";
+    // scripts/slurm-up.sh's folder: the configuration, and why Slurm cannot start if it cannot.
+    const fs::path unavailable = fs::path(conf).parent_path() / "unavailable";
+    if (fs::exists(unavailable)) GTEST_SKIP() << "Slurm cannot start here: " << testing::ReadText(unavailable);
+    if (!fs::exists(conf)) GTEST_SKIP() << "no Slurm: " << conf << " is missing (scripts/slurm-up.sh writes it)";
+  }
+  std::string Status(const std::string& study_folder) const { return Run("status " + study_folder).out; }
+};
+
+// The row of a stage in `grain status`: its counts.
+std::vector<int> StatusRow(const std::string& status, const std::string& stage) {
+  std::smatch m;
+  const std::regex row("\\n  " + stage + " +(\\d+) +(\\d+) +(\\d+) +(\\d+) +(\\d+) +(\\d+) +(\\d+)");
+  if (!std::regex_search(status, m, row)) return {};
+  std::vector<int> counts;
+  for (size_t i = 1; i < m.size(); ++i) counts.push_back(std::stoi(m[i]));
+  return counts;
+}
+
+TEST_F(SlurmTest, TheSmokeStudyOnSlurmEqualsTheLocalRunAndASecondSubmissionSubmitsNothing) {
+  const std::string local = Path("local"), slurm = Path("slurm");
+  ASSERT_EQ(Run("--threads 1 run " + SmokeStudy() + " --out " + local + kTiny).exit_code, 0);
+  const testing::Outcome submitted =
+      Run("run " + SmokeStudy() + " --out " + slurm + kTiny + " --executor slurm --threads-per-job 1 --wait");
+  ASSERT_EQ(submitted.exit_code, 0) << submitted.out << submitted.err;
+  EXPECT_NE(submitted.out.find("simulate  job "), std::string::npos) << submitted.out;
+  EXPECT_NE(submitted.out.find("submitted 23 tasks in 8 arrays"), std::string::npos) << submitted.out;
+  // Every job ran as a Slurm task (its log linked beside job.log) and every metric equals
+  // the local run's at the same thread count per job.
+  const StudyRecord record = ReadStudyRecord(slurm + "/studies/smoke");
+  for (const auto& model : record.models) {
+    EXPECT_TRUE(fs::exists(fs::path(model.train) / "slurm.log")) << model.train;
+    EXPECT_NE(testing::ReadText(model.train + "/job.log").find(", slurm job "), std::string::npos);
+  }
+  const testing::Outcome compared =
+      Run("compare " + local + "/studies/smoke " + slurm + "/studies/smoke --out " + Path("compare"));
+  EXPECT_NE(compared.out.find("44 metrics, 0 changed"), std::string::npos) << compared.out;
+  const std::string status = Status(slurm + "/studies/smoke");
+  EXPECT_EQ(StatusRow(status, "simulate"), (std::vector<int>{9, 9, 0, 0, 0, 0, 0})) << status;
+  EXPECT_EQ(StatusRow(status, "render"), (std::vector<int>{4, 4, 0, 0, 0, 0, 0})) << status;
+  EXPECT_NE(status.find("report: " + slurm + "/studies/smoke/report.html"), std::string::npos) << status;
+  // A second submission of the complete study submits nothing and writes the same report.
+  const std::string report = testing::ReadText(slurm + "/studies/smoke/report.html");
+  const testing::Outcome again = Run("run " + SmokeStudy() + " --out " + slurm + kTiny + " --executor slurm");
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_NE(again.out.find("nothing to submit"), std::string::npos) << again.out;
+  EXPECT_EQ(testing::ReadJson(slurm + "/studies/smoke/slurm/submissions.json")["submissions"].size(), 1u);
+  EXPECT_EQ(testing::ReadText(slurm + "/studies/smoke/report.html"), report);
+}
+
+TEST_F(SlurmTest, ARequeuedTrainTaskResumesFromItsSavedStateAndItsModelEqualsTheUninterruptedOne) {
+  // Models of 1,500 steps, their state saved every 100; the first train task is requeued
+  // (killed and queued again, as a preemption or node failure with --requeue does) once it
+  // saved step 300.
+  const std::string study = SmokeStudy() + kTiny + " --set sweep.base.train.steps=1500";
+  const std::string slurm = Path("slurm"), local = Path("local");
+  const testing::Outcome submitted =
+      Run("run " + study + " --out " + slurm + " --executor slurm --set sweep.base.train.checkpoint_every=100");
+  ASSERT_EQ(submitted.exit_code, 0) << submitted.out << submitted.err;
+  const std::string line = testing::WaitForRunningLogLine(slurm, "train", "saved the training state at step 300", 300);
+  ASSERT_FALSE(line.empty()) << Status(slurm + "/studies/smoke");
+  // The task's Slurm job id, from its job.log's start line.
+  const std::string start = testing::WaitForRunningLogLine(slurm, "train", ", slurm job ", 1);
+  std::smatch id;
+  ASSERT_TRUE(std::regex_search(start, id, std::regex(", slurm job (\\d+) "))) << start;
+  Shell("scontrol requeue " + id[1].str() + " && sleep 1 && scontrol update JobId=" + id[1].str() +
+        " StartTime=now");  // a requeued job waits two minutes to start again; not here
+  // Resubmitting finds every missing job queued or running: it submits nothing, and waits.
+  const testing::Outcome waited = Run("run " + study + " --out " + slurm +
+                                      " --executor slurm --set sweep.base.train.checkpoint_every=100 --wait");
+  ASSERT_EQ(waited.exit_code, 0) << waited.out << waited.err;
+  EXPECT_NE(waited.out.find("nothing new to submit"), std::string::npos) << waited.out;
+  const StudyRecord record = ReadStudyRecord(slurm + "/studies/smoke");
+  std::string resumed;
+  for (const auto& model : record.models) {
+    const std::string log = testing::ReadText(model.train + "/job.log");
+    if (log.find("restart 1") != std::string::npos) resumed = log;
+  }
+  std::smatch step;
+  ASSERT_TRUE(std::regex_search(resumed, step, std::regex("resumed from the training state at step (\\d+)")))
+      << resumed;
+  EXPECT_GE(std::stoi(step[1]), 300) << resumed;  // at most checkpoint_every steps lost
+  // The same models trained here without interruption and without saved states.
+  ASSERT_EQ(Run("--threads 1 run " + study + " --out " + local + " --set sweep.base.train.checkpoint_every=0").exit_code,
+            0);
+  const StudyRecord reference = ReadStudyRecord(local + "/studies/smoke");
+  ASSERT_EQ(reference.models.size(), record.models.size());
+  for (size_t m = 0; m < record.models.size(); ++m) {
+    std::string why;
+    EXPECT_TRUE(testing::SameModel(record.models[m].train, reference.models[m].train, &why))
+        << record.models[m].name << ": " << why;
+  }
+}
+
+TEST_F(SlurmTest, AFailedSimulateJobIsRecordedAndTheRestOfTheStudyCompletesWithTheReportListingIt) {
+  // A speed bound only the trajectory with no cup (sand in free fall) breaks.
+  const std::string slurm = Path("slurm");
+  const testing::Outcome run = Run("run " + SmokeStudy() + " --out " + slurm + kTiny +
+                                   " --set simulator.max_speed=1.0 --executor slurm --wait");
+  ASSERT_EQ(run.exit_code, 0) << run.out << run.err;
+  const std::string status = Status(slurm + "/studies/smoke");
+  EXPECT_EQ(StatusRow(status, "simulate"), (std::vector<int>{9, 8, 1, 0, 0, 0, 0})) << status;
+  EXPECT_EQ(StatusRow(status, "evaluate"), (std::vector<int>{3, 3, 0, 0, 0, 0, 0})) << status;
+  EXPECT_NE(status.find("simulate train/00005 no_cup: frame"), std::string::npos) << status;
+  const std::string html = testing::ReadText(slurm + "/studies/smoke/report.html");
+  EXPECT_NE(html.find("class=\"failures\""), std::string::npos);
+  EXPECT_NE(html.find("above max_speed"), std::string::npos);
+}
+
+TEST_F(SlurmTest, StatusCountsTheQueuedAndRunningTasksAndCancelEmptiesTheQueueLeavingNothingComplete) {
+  // Training long enough to be cancelled while it runs.
+  const std::string slurm = Path("slurm");
+  const std::string study_folder = slurm + "/studies/smoke";
+  ASSERT_EQ(Run("run " + SmokeStudy() + " --out " + slurm + kTiny +
+                " --set sweep.base.train.steps=100000 --executor slurm --max-parallel 1")
+                .exit_code,
+            0);
+  ASSERT_FALSE(testing::WaitForRunningLogLine(slurm, "train", "step 100/100000", 300).empty());
+  const std::string running = Status(study_folder);
+  // One train task runs (--max-parallel 1), two wait; simulate and dataset are done.
+  EXPECT_EQ(StatusRow(running, "simulate"), (std::vector<int>{9, 9, 0, 0, 0, 0, 0})) << running;
+  EXPECT_EQ(StatusRow(running, "train"), (std::vector<int>{3, 0, 0, 1, 2, 0, 0})) << running;
+  EXPECT_EQ(StatusRow(running, "evaluate"), (std::vector<int>{3, 0, 0, 0, 3, 0, 0})) << running;
+  const testing::Outcome cancelled = Run("cancel " + study_folder);
+  ASSERT_EQ(cancelled.exit_code, 0) << cancelled.err;
+  EXPECT_NE(cancelled.out.find("cancelled jobs"), std::string::npos) << cancelled.out;
+  std::string after;
+  for (int i = 0; i < 100; ++i) {  // scancel's kill takes a moment
+    after = Status(study_folder);
+    if (StatusRow(after, "train") == std::vector<int>{3, 0, 0, 0, 0, 3, 0}) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  EXPECT_EQ(StatusRow(after, "train"), (std::vector<int>{3, 0, 0, 0, 0, 3, 0})) << after;
+  EXPECT_NE(after.find("ended without a result"), std::string::npos) << after;
+  EXPECT_NE(Run("cancel " + study_folder).out.find("nothing queued or running"), std::string::npos);
+}
+
+// Without a cluster: the executor's settings, its dry run and the worker's bad input.
+class ExecutorCliTest : public CommandTest {};
+
+TEST_F(ExecutorCliTest, TheDryRunPricesTheSubmissionTasksCoresTimeLimitsAndTheLongestChain) {
+  const testing::Outcome dry = Run("run " + SmokeStudy() + " --out " + Path("out") + kTiny +
+                                   " --executor slurm --threads-per-job 2 --max-parallel 2 --dry-run");
+  ASSERT_EQ(dry.exit_code, 0) << dry.err;
+  EXPECT_NE(dry.out.find("simulate    9 tasks x 2 core(s), --time 10 min"), std::string::npos) << dry.out;
+  // 23 tasks of 2 cores at the 10-minute floor: 23 x 2 x 10 / 60 core-hours requested.
+  EXPECT_NE(dry.out.find("23 tasks and a report job"), std::string::npos) << dry.out;
+  EXPECT_NE(dry.out.find("7.67 core-hours requested"), std::string::npos) << dry.out;
+  // The longest chain by time limits: simulate (5 waves of 2), dataset, train (2 waves),
+  // evaluate (2), render (2): 12 waves of 10 minutes.
+  EXPECT_NE(dry.out.find("at most 2.00 hours by the time limits"), std::string::npos) << dry.out;
+  EXPECT_FALSE(fs::exists(Path("out")));
+}
+
+TEST_F(ExecutorCliTest, BadExecutorSettingsAndBadJobAddressesAreNamedErrorsWithExitTwo) {
+  const testing::Outcome kind = Run("run " + SmokeStudy() + " --out " + Path("out") + " --set executor.kind=pbs");
+  EXPECT_EQ(kind.exit_code, 2);
+  EXPECT_NE(kind.err.find("executor.kind"), std::string::npos) << kind.err;
+  EXPECT_NE(kind.err.find("local or slurm"), std::string::npos) << kind.err;
+  const testing::Outcome key = Run("run " + SmokeStudy() + " --out " + Path("out") + " --set executor.partitio=x");
+  EXPECT_EQ(key.exit_code, 2);
+  EXPECT_NE(key.err.find("executor.partitio"), std::string::npos) << key.err;
+  const testing::Outcome force =
+      Run("run " + SmokeStudy() + " --out " + Path("out") + " --executor slurm --force train");
+  EXPECT_EQ(force.exit_code, 2);
+  EXPECT_NE(force.err.find("--force with --executor slurm"), std::string::npos) << force.err;
+  const testing::Outcome wait = Run("run " + SmokeStudy() + " --out " + Path("out") + " --wait");
+  EXPECT_EQ(wait.exit_code, 2);
+  EXPECT_NE(wait.err.find("for --executor slurm"), std::string::npos) << wait.err;
+  // The worker and status on a folder no run started, and on a job not in the study.
+  const testing::Outcome status = Run("status " + Path("nowhere"));
+  EXPECT_EQ(status.exit_code, 2);
+  EXPECT_NE(status.err.find("no submitted.yaml"), std::string::npos) << status.err;
+  ASSERT_EQ(Run("--threads 1 run " + SmokeStudy() + " --out " + Path("out") + kTiny).exit_code, 0);
+  const testing::Outcome job = Run("job " + Path("out") + "/studies/smoke train 0123456789abcdef");
+  EXPECT_EQ(job.exit_code, 2);
+  EXPECT_NE(job.err.find("no such job"), std::string::npos) << job.err;
+  const testing::Outcome stage = Run("job " + Path("out") + "/studies/smoke trian 0123456789abcdef");
+  EXPECT_EQ(stage.exit_code, 2);
+  EXPECT_NE(stage.err.find("its stages: simulate, dataset"), std::string::npos) << stage.err;
+  // A local run's status: everything complete, nothing queued.
+  const std::string local = Run("status " + Path("out") + "/studies/smoke").out;
+  EXPECT_EQ(StatusRow(local, "train"), (std::vector<int>{3, 3, 0, 0, 0, 0, 0})) << local;
+  EXPECT_NE(local.find("no Slurm submission"), std::string::npos) << local;
+}
+
+}  // namespace
+}  // namespace grain
