@@ -122,6 +122,8 @@ std::string Store::BeginStage(const std::string& stage, const std::string& hash)
   // Moved before the dead folders go: a kill in between leaves the state in one of them or
   // in this folder, both found by the next run.
   if (!resume.empty()) {
+    // Its job.log too, which the next attempt appends to: the log tells the whole story.
+    fs::rename(resume.parent_path() / "job.log", temporary / "job.log", error);
     fs::rename(resume, temporary / "resume", error);
     if (error) throw UserError(resume.string() + ": cannot move the killed run's state in: " + error.message());
   }

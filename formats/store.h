@@ -47,8 +47,8 @@ class Store {
 
   // A fresh temporary folder for the stage's output, named for this process; folders of
   // killed runs of the same job are removed, those of live processes kept. A killed run's
-  // resume/ folder (a train job's saved state) moves into the new folder, the newest of
-  // them when there are several.
+  // resume/ folder (a train job's saved state) moves into the new folder with its job.log,
+  // the newest of them when there are several.
   std::string BeginStage(const std::string& stage, const std::string& hash) const;
   // Writes summary.json into `temporary` and renames it to the stage's path. A complete
   // folder already there (forced rerun) is replaced.

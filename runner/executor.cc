@@ -116,7 +116,8 @@ StageReport RunStage(const std::string& stage, const std::vector<StageJob>& jobs
       const std::string folder = store.BeginStage(job.stage, job.hash);
       const std::filesystem::path log_path = std::filesystem::path(folder) / "job.log";
       {
-        std::ofstream log(log_path.string());
+        // Appended: a resumed job's folder holds the killed attempt's log (Store::BeginStage).
+        std::ofstream log(log_path.string(), std::ios::app);
         log << Now() << " start " << job.stage << " " << job.hash << " " << job.label << " threads " << threads_per_job
             << (options.note.empty() ? "" : ", " + options.note) << "\n";
       }

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -77,6 +78,41 @@ TEST_F(StoreTest, BeginStageRemovesTheFoldersOfKilledRunsAndKeepsThoseOfLiveOnes
   EXPECT_TRUE(fs::exists(live));
   EXPECT_TRUE(fs::exists(other_job));  // another job's folder is not this job's to clean
   EXPECT_TRUE(fs::is_directory(mine));
+}
+
+TEST_F(StoreTest, TheNewestResumeFolderOfKilledRunsMovesWithItsLogIntoTheNextAttemptAndTheRestGo) {
+  const Store store(root_.string());
+  fs::create_directories(root_ / "train");
+  std::vector<pid_t> dead_pids;
+  for (int k = 0; k < 3; ++k) {
+    const pid_t child = fork();
+    if (child == 0) _exit(0);
+    waitpid(child, nullptr, 0);
+    dead_pids.push_back(child);
+  }
+  // Two killed attempts with saved states (the second newer), one without; a live run's
+  // state is not taken.
+  const auto attempt = [&](pid_t pid, const std::string& state, int age_seconds) {
+    const fs::path folder = root_ / "train" / (".tmp-h-" + std::to_string(pid));
+    fs::create_directories(folder / "resume");
+    std::ofstream(folder / "resume" / "state.safetensors") << state;
+    std::ofstream(folder / "job.log") << "log of " << state << "\n";
+    fs::last_write_time(folder / "resume", fs::file_time_type::clock::now() - std::chrono::seconds(age_seconds));
+    return folder;
+  };
+  const fs::path older = attempt(dead_pids[0], "step 100", 60);
+  const fs::path newer = attempt(dead_pids[1], "step 200", 10);
+  const fs::path bare = root_ / "train" / (".tmp-h-" + std::to_string(dead_pids[2]));
+  fs::create_directories(bare);
+  const fs::path live = attempt(getppid(), "live", 0);
+  const std::string mine = store.BeginStage("train", "h");
+  EXPECT_EQ(testing::ReadText(mine + "/resume/state.safetensors"), "step 200");
+  EXPECT_EQ(testing::ReadText(mine + "/job.log"), "log of step 200\n");
+  for (const fs::path& gone : {older, newer, bare}) EXPECT_FALSE(fs::exists(gone)) << gone;
+  EXPECT_EQ(testing::ReadText((live / "resume" / "state.safetensors").string()), "live");
+  // Without a killed attempt's state the folder starts empty.
+  const std::string fresh = store.BeginStage("plan", "h");
+  EXPECT_TRUE(fs::is_empty(fresh));
 }
 
 TEST_F(StoreTest, AJobsSecondsAreTheLastEndLineOfItsLog) {

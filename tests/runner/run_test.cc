@@ -352,7 +352,7 @@ TEST_F(RunTest, ATrainJobKilledBetweenSavedStatesResumesFromTheLastAndEndsBitIde
   const std::string out = Path("killed"), whole = Path("whole");
   const pid_t child = Spawn(std::string(GRAIN_EXECUTABLE) + " --threads 1 run " + Study() + " --out " + out +
                             " --jobs 1" + study + " --set sweep.base.train.checkpoint_every=30 >/dev/null 2>&1");
-  ASSERT_FALSE(testing::WaitForRunningLogLine(out, "train", "saved the training state at step 60").empty());
+  ASSERT_FALSE(testing::WaitForRunningLog(out, "train", "saved the training state at step 60").empty());
   kill(child, SIGKILL);
   waitpid(child, nullptr, 0);
   ASSERT_EQ(CompleteJobs(out, "train"), 0) << "the job finished before the kill";

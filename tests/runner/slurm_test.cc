@@ -105,17 +105,16 @@ TEST_F(SlurmTest, ARequeuedTrainTaskResumesFromItsSavedStateAndItsModelEqualsThe
   const testing::Outcome submitted =
       Run("run " + study + " --out " + slurm + " --executor slurm --set sweep.base.train.checkpoint_every=100");
   ASSERT_EQ(submitted.exit_code, 0) << submitted.out << submitted.err;
-  const std::string line = testing::WaitForRunningLogLine(slurm, "train", "saved the training state at step 300", 300);
-  ASSERT_FALSE(line.empty()) << Status(slurm + "/studies/smoke");
-  // The task's Slurm job id, from its job.log's start line.
-  const std::string start = testing::WaitForRunningLogLine(slurm, "train", ", slurm job ", 1);
+  const std::string log = testing::WaitForRunningLog(slurm, "train", "saved the training state at step 300", 300);
+  ASSERT_FALSE(log.empty()) << Status(slurm + "/studies/smoke");
+  // That task's Slurm job id, from its job.log's start line.
   std::smatch id;
-  ASSERT_TRUE(std::regex_search(start, id, std::regex(", slurm job (\\d+) "))) << start;
+  ASSERT_TRUE(std::regex_search(log, id, std::regex(", slurm job (\\d+) "))) << log;
   Shell("scontrol requeue " + id[1].str() + " && sleep 1 && scontrol update JobId=" + id[1].str() +
         " StartTime=now");  // a requeued job waits two minutes to start again; not here
   // Resubmitting finds every missing job queued or running: it submits nothing, and waits.
-  const testing::Outcome waited = Run("run " + study + " --out " + slurm +
-                                      " --executor slurm --set sweep.base.train.checkpoint_every=100 --wait");
+  const testing::Outcome waited =
+      Run("run " + study + " --out " + slurm + " --executor slurm --set sweep.base.train.checkpoint_every=100 --wait");
   ASSERT_EQ(waited.exit_code, 0) << waited.out << waited.err;
   EXPECT_NE(waited.out.find("nothing new to submit"), std::string::npos) << waited.out;
   const StudyRecord record = ReadStudyRecord(slurm + "/studies/smoke");
@@ -124,13 +123,16 @@ TEST_F(SlurmTest, ARequeuedTrainTaskResumesFromItsSavedStateAndItsModelEqualsThe
     const std::string log = testing::ReadText(model.train + "/job.log");
     if (log.find("restart 1") != std::string::npos) resumed = log;
   }
+  // Its job.log holds both attempts: resumed at the last state saved before the requeue,
+  // so at most checkpoint_every steps were lost.
   std::smatch step;
   ASSERT_TRUE(std::regex_search(resumed, step, std::regex("resumed from the training state at step (\\d+)")))
       << resumed;
-  EXPECT_GE(std::stoi(step[1]), 300) << resumed;  // at most checkpoint_every steps lost
+  EXPECT_GE(std::stoi(step[1]), 300) << resumed;
+  EXPECT_LT(resumed.find("restart 0"), resumed.find("restart 1")) << resumed;
   // The same models trained here without interruption and without saved states.
-  ASSERT_EQ(Run("--threads 1 run " + study + " --out " + local + " --set sweep.base.train.checkpoint_every=0").exit_code,
-            0);
+  ASSERT_EQ(
+      Run("--threads 1 run " + study + " --out " + local + " --set sweep.base.train.checkpoint_every=0").exit_code, 0);
   const StudyRecord reference = ReadStudyRecord(local + "/studies/smoke");
   ASSERT_EQ(reference.models.size(), record.models.size());
   for (size_t m = 0; m < record.models.size(); ++m) {
@@ -143,8 +145,8 @@ TEST_F(SlurmTest, ARequeuedTrainTaskResumesFromItsSavedStateAndItsModelEqualsThe
 TEST_F(SlurmTest, AFailedSimulateJobIsRecordedAndTheRestOfTheStudyCompletesWithTheReportListingIt) {
   // A speed bound only the trajectory with no cup (sand in free fall) breaks.
   const std::string slurm = Path("slurm");
-  const testing::Outcome run = Run("run " + SmokeStudy() + " --out " + slurm + kTiny +
-                                   " --set simulator.max_speed=1.0 --executor slurm --wait");
+  const testing::Outcome run =
+      Run("run " + SmokeStudy() + " --out " + slurm + kTiny + " --set simulator.max_speed=1.0 --executor slurm --wait");
   ASSERT_EQ(run.exit_code, 0) << run.out << run.err;
   const std::string status = Status(slurm + "/studies/smoke");
   EXPECT_EQ(StatusRow(status, "simulate"), (std::vector<int>{9, 8, 1, 0, 0, 0, 0})) << status;
@@ -163,7 +165,7 @@ TEST_F(SlurmTest, StatusCountsTheQueuedAndRunningTasksAndCancelEmptiesTheQueueLe
                 " --set sweep.base.train.steps=100000 --executor slurm --max-parallel 1")
                 .exit_code,
             0);
-  ASSERT_FALSE(testing::WaitForRunningLogLine(slurm, "train", "step 100/100000", 300).empty());
+  ASSERT_FALSE(testing::WaitForRunningLog(slurm, "train", "step 100/100000", 300).empty());
   const std::string running = Status(study_folder);
   // One train task runs (--max-parallel 1), two wait; simulate and dataset are done.
   EXPECT_EQ(StatusRow(running, "simulate"), (std::vector<int>{9, 9, 0, 0, 0, 0, 0})) << running;

@@ -17,10 +17,10 @@ inline constexpr const char* kTinySmoke =
     " --set sweep.base.train.steps_per_epoch=10 --set planning.problem.horizon=6"
     " --set planning.planner.iterations=1 --set planning.planner.budget=9";
 
-// The first line holding `text` in the job.log of a running job of `stage` (in its temporary
-// folder under `out`/store), waiting up to `seconds` for it; "" when none came.
-inline std::string WaitForRunningLogLine(const std::string& out, const std::string& stage, const std::string& text,
-                                         double seconds = 120) {
+// The whole job.log of a running job of `stage` (in its temporary folder under
+// `out`/store) once a line of it holds `text`, waiting up to `seconds`; "" when none did.
+inline std::string WaitForRunningLog(const std::string& out, const std::string& stage, const std::string& text,
+                                     double seconds = 120) {
   namespace fs = std::filesystem;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
   while (std::chrono::steady_clock::now() < deadline) {
@@ -28,9 +28,8 @@ inline std::string WaitForRunningLogLine(const std::string& out, const std::stri
     for (const auto& entry : fs::directory_iterator(fs::path(out) / "store" / stage, error)) {
       if (entry.path().filename().string().rfind(".tmp-", 0) != 0) continue;
       std::ifstream log(entry.path() / "job.log");
-      for (std::string line; std::getline(log, line);) {
-        if (line.find(text) != std::string::npos) return line;
-      }
+      const std::string whole((std::istreambuf_iterator<char>(log)), {});
+      if (whole.find(text) != std::string::npos) return whole;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
