@@ -1,0 +1,91 @@
+#!/usr/bin/env bash
+# Issue 13's figures on a single-node Slurm on this machine (scripts/slurm-up.sh; as root):
+#   1. submission overhead: seconds from `grain run --executor slurm` to every job queued,
+#      for the smoke study and configs/small.yaml's graph, with the jobs held (--hold), so
+#      that nothing runs; RUNS runs each (default 5), median;
+#   2. the smoke study on Slurm (1 thread per task, 2 tasks at once on the 2 cores) against
+#      the local executor (--jobs 2 --threads 2: 1 thread per job): wall time, and grain
+#      compare of every metric;
+#   3. a train job requeued half-way (as preemption does) and resumed: the steps lost, and
+#      its model against the same model trained without interruption, tensor by tensor.
+# Prints one line per figure; the raw outputs stay in $WORK (default build/slurm-figures).
+#   bench/slurm_figures.sh [build/runner/grain]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+grain=$(realpath "${1:-build/runner/grain}")
+runs=${RUNS:-5}
+work=$(realpath -m "${WORK:-build/slurm-figures}")
+rm -rf "$work" && mkdir -p "$work"
+eval "$(scripts/slurm-up.sh)"
+now() { date +%s.%N; }
+median() { sort -g | awk '{ v[NR] = $1 } END { print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2 }'; }
+echo "grain $("$grain" --version | head -1); $(nproc) cores; slurm $(sinfo -V)"
+
+# 1. Submission overhead, jobs held.
+for study in smoke small; do
+  for run in $(seq "$runs"); do
+    out="$work/submit-$study-$run"
+    start=$(now)
+    "$grain" run "configs/$study.yaml" --out "$out" --executor slurm --sbatch-arg=--hold >"$out.txt" 2>&1
+    end=$(now)
+    tasks=$(squeue --me -h -r -o %i | wc -l)
+    echo "$start $end $tasks" | awk '{ printf "%.3f %d\n", $2 - $1, $3 }' >>"$work/submit-$study.times"
+    "$grain" cancel "$out/studies/$study" >/dev/null
+    while [ -n "$(squeue --me -h)" ]; do sleep 0.2; done
+  done
+  line=$(grep "^submitted" "$work/submit-$study-1.txt")
+  echo "submission $study: median $(cut -d' ' -f1 "$work/submit-$study.times" | median) s over $runs runs" \
+    "(runs: $(cut -d' ' -f1 "$work/submit-$study.times" | tr '\n' ' ')); $(cut -d' ' -f2 "$work/submit-$study.times" | head -1) tasks in the queue; $line"
+done
+
+# 2. The smoke study, local against Slurm.
+start=$(now)
+"$grain" --threads 2 run configs/smoke.yaml --jobs 2 --out "$work/local" >"$work/local.txt" 2>&1
+local_seconds=$(echo "$start $(now)" | awk '{ printf "%.1f", $2 - $1 }')
+start=$(now)
+"$grain" run configs/smoke.yaml --out "$work/slurm" --executor slurm --threads-per-job 1 --wait \
+  --set executor.poll_seconds=1 >"$work/slurm.txt" 2>&1
+slurm_seconds=$(echo "$start $(now)" | awk '{ printf "%.1f", $2 - $1 }')
+compared=$("$grain" compare "$work/local/studies/smoke" "$work/slurm/studies/smoke" --out "$work/compare" | head -1)
+echo "smoke: local (--jobs 2, 1 thread per job) $local_seconds s; Slurm (1 core per task) $slurm_seconds s (submit to report, --wait polling every 1 s); compare: $compared"
+
+# 3. A train job requeued half-way and resumed. The smoke base trained 3,000 steps, its
+# state saved every 100 steps, progress logged every 10.
+sets=(--set sweep.base.train.steps=3000 --set sweep.base.train.checkpoint_every=100)
+"$grain" run configs/smoke.yaml --out "$work/requeue" --executor slurm --log-every 10 "${sets[@]}" >"$work/requeue.txt" 2>&1
+log=""
+for _ in $(seq 3000); do
+  log=$(grep -l "step 1550/3000" "$work"/requeue/store/train/.tmp-*/job.log 2>/dev/null | head -1 || true)
+  [ -n "$log" ] && break
+  sleep 0.1
+done
+[ -n "$log" ] || { echo "no train job reached step 1550" >&2; exit 1; }
+id=$(grep -o ", slurm job [0-9]*" "$log" | head -1 | grep -o "[0-9]*$")
+scontrol requeue "$id"
+sleep 1
+scontrol update JobId="$id" StartTime=now  # a requeued job waits two minutes to start again
+"$grain" run configs/smoke.yaml --out "$work/requeue" --executor slurm --log-every 10 "${sets[@]}" --wait \
+  --set executor.poll_seconds=1 >>"$work/requeue.txt" 2>&1
+hash=$(basename "$(dirname "$log")" | sed 's/^\.tmp-//; s/-[0-9]*$//')
+final="$work/requeue/store/train/$hash/job.log"
+cp "$final" "$work/requeued_job.log"
+last=$(awk '/restart 1/ { exit } /^step / { split($2, s, "/"); n = s[1] } END { print n }' "$final")
+resumed=$(grep -o "resumed from the training state at step [0-9]*" "$final" | grep -o "[0-9]*$")
+"$grain" --threads 1 run configs/smoke.yaml --out "$work/uninterrupted" --jobs 1 \
+  --set sweep.base.train.steps=3000 --set sweep.base.train.checkpoint_every=0 >"$work/uninterrupted.txt" 2>&1
+same=$(/usr/bin/python3 - "$work/requeue/store/train/$hash/model.safetensors" \
+  "$work/uninterrupted/store/train/$hash/model.safetensors" <<'PY'
+import json, struct, sys
+def tensors(path):
+    data = open(path, "rb").read()
+    n = struct.unpack("<Q", data[:8])[0]
+    header = json.loads(data[8:8 + n])
+    body = data[8 + n:]
+    return {k: body[v["data_offsets"][0]:v["data_offsets"][1]] for k, v in header.items() if k != "__metadata__"}
+a, b = tensors(sys.argv[1]), tensors(sys.argv[2])
+differ = [k for k in a if a[k] != b.get(k)]
+print(f"{len(a)} tensors, {sum(len(v) for v in a.values())} bytes, {len(differ)} differ")
+PY
+)
+echo "requeue: train job $hash requeued at step $last (last progress line), resumed at step $resumed: $((last - resumed)) steps redone (checkpoint_every 100); model against the uninterrupted one: $same"
+scripts/slurm-down.sh
