@@ -4,8 +4,9 @@
 #      for the smoke study and configs/small.yaml's graph, with the jobs held (--hold), so
 #      that nothing runs; RUNS runs each (default 5), median;
 #   2. the smoke study on Slurm (1 thread per task, 2 tasks at once on the 2 cores) against
-#      the local executor (--jobs 2 --threads 2: 1 thread per job): wall time, and grain
-#      compare of every metric;
+#      the local executor (--jobs 2 --threads 2: 1 thread a job when two run, both threads
+#      for a stage's lone job): wall time, the stages' spans from the jobs' logs, and
+#      grain compare of every metric;
 #   3. a train job requeued half-way (as preemption does) and resumed: the steps lost, and
 #      its model against the same model trained without interruption, tensor by tensor.
 # Prints one line per figure; the raw outputs stay in $WORK (default build/slurm-figures).
@@ -47,7 +48,15 @@ start=$(now)
   --set executor.poll_seconds=1 >"$work/slurm.txt" 2>&1
 slurm_seconds=$(echo "$start $(now)" | awk '{ printf "%.1f", $2 - $1 }')
 compared=$("$grain" compare "$work/local/studies/smoke" "$work/slurm/studies/smoke" --out "$work/compare" | head -1)
-echo "smoke: local (--jobs 2, 1 thread per job) $local_seconds s; Slurm (1 core per task) $slurm_seconds s (submit to report, --wait polling every 1 s); compare: $compared"
+echo "smoke: local (--jobs 2 --threads 2: 1 thread a job when two run, both for a lone job) $local_seconds s; Slurm (1 core per task) $slurm_seconds s (submit to report, --wait polling every 1 s); compare: $compared"
+
+# Where the Slurm run's time went: each stage from its first job's start to its last's end.
+for stage in simulate dataset baseline train evaluate plan execute render; do
+  grep -h -e " start " -e " end status " "$work"/slurm/store/$stage/*/job.log |
+    awk -v s=$stage '{ split($1, t, /[T:Z]/); x = t[2] * 3600 + t[3] * 60 + t[4]; if (!m || x < m) m = x; if (x > M) M = x }
+      END { printf "%s %d-%d ", s, m % 3600, M % 3600 }'
+done >"$work/slurm-spans.txt"
+echo "smoke on Slurm, stage spans (seconds within the hour): $(cat "$work/slurm-spans.txt")"
 
 # 3. A train job requeued half-way and resumed. The smoke base trained 3,000 steps, its
 # state saved every 100 steps, progress logged every 10.

@@ -38,7 +38,7 @@ int RunJobCommand(const JobRequest& request) {
   const StudyFile file = LoadSubmittedStudy(request.study_folder);
   const Store store((fs::path(OutOf(request.study_folder)) / "store").string());
   StageGraph graph;
-  BuildStageGraph(file, store, 100, &graph);
+  BuildStageGraph(file, store, ReadSubmittedInvocation(request.study_folder).log_every, &graph);
   if (graph.Stage(request.stage) == nullptr) {
     std::string valid;
     for (const auto& [stage, jobs] : graph.stages) valid += (valid.empty() ? "" : ", ") + stage;

@@ -159,7 +159,7 @@ int RunStudy(const RunRequest& request) {
   const bool slurm = executor.kind == ExecutorKind::kSlurm;
   // The study as submitted, before any job: what `grain job` and `grain status` read.
   WriteSubmittedStudy(file, graph, store, study_folder.string(), request.study_path, request.sets,
-                      slurm ? executor.threads_per_job : request.threads);
+                      slurm ? executor.threads_per_job : request.threads, request.log_every);
   if (slurm) {
     SubmitRequest submit;
     submit.out = out;

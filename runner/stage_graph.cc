@@ -151,13 +151,15 @@ std::string SubmittedStudyPath(const std::string& study_folder) {
 
 void WriteSubmittedStudy(const StudyFile& file, const StageGraph& graph, const Store& store,
                          const std::string& study_folder, const std::string& config,
-                         const std::vector<std::string>& sets, int threads_per_job) {
+                         const std::vector<std::string>& sets, int threads_per_job, int log_every) {
   const std::string path = SubmittedStudyPath(study_folder);
   fs::create_directories(study_folder);
   WriteFileAtomically(path, StudyFileYaml(file));
   WriteFileAtomically(
       (fs::path(study_folder) / "submitted.json").string(),
-      nlohmann::json{{"config", config}, {"sets", sets}, {"threads_per_job", threads_per_job}}.dump(1) + "\n");
+      nlohmann::json{{"config", config}, {"sets", sets}, {"threads_per_job", threads_per_job}, {"log_every", log_every}}
+              .dump(1) +
+          "\n");
   // A worker rebuilds its job from this file: it must give the very same addresses.
   StageGraph again;
   BuildStageGraph(LoadStudy(path, {}), store, 100, &again);
@@ -182,6 +184,7 @@ SubmittedInvocation ReadSubmittedInvocation(const std::string& study_folder) {
     invocation.config = json.at("config").get<std::string>();
     invocation.sets = json.at("sets").get<std::vector<std::string>>();
     invocation.threads_per_job = json.at("threads_per_job").get<int>();
+    invocation.log_every = json.at("log_every").get<int>();
   } catch (const nlohmann::json::exception& e) {
     throw UserError(path + ": not the record of a submission: " + e.what());
   }

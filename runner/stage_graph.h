@@ -42,17 +42,18 @@ void BuildStageGraph(const StudyFile& file, const Store& store, int log_every, S
 // The study folder's files of a submission, written before any job runs: the resolved study
 // (submitted.yaml), from which `grain job` and `grain status` rebuild the graph.
 std::string SubmittedStudyPath(const std::string& study_folder);
-// Writes it, and submitted.json (the study file as the user named it and the --set
-// overrides, for the record), and checks that the study read back has the same graph.
+// Writes it, and submitted.json (the study file as the user named it, the --set overrides,
+// the threads per job and --log-every), and checks that the study read back has the same graph.
 void WriteSubmittedStudy(const StudyFile& file, const StageGraph& graph, const Store& store,
                          const std::string& study_folder, const std::string& config,
-                         const std::vector<std::string>& sets, int threads_per_job);
+                         const std::vector<std::string>& sets, int threads_per_job, int log_every);
 // Reads it (UserError naming the folder when there is none: no run was started there).
 StudyFile LoadSubmittedStudy(const std::string& study_folder);
 struct SubmittedInvocation {
   std::string config;
   std::vector<std::string> sets;
   int threads_per_job = 1;  // each job's threads, as submitted
+  int log_every = 100;      // train jobs' progress lines, as submitted (--log-every)
 };
 SubmittedInvocation ReadSubmittedInvocation(const std::string& study_folder);
 

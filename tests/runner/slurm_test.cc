@@ -68,8 +68,8 @@ std::vector<int> StatusRow(const std::string& status, const std::string& stage) 
 TEST_F(SlurmTest, TheSmokeStudyOnSlurmEqualsTheLocalRunAndASecondSubmissionSubmitsNothing) {
   const std::string local = Path("local"), slurm = Path("slurm");
   ASSERT_EQ(Run("--threads 1 run " + SmokeStudy() + " --out " + local + kTiny).exit_code, 0);
-  const testing::Outcome submitted =
-      Run("run " + SmokeStudy() + " --out " + slurm + kTiny + " --executor slurm --threads-per-job 1 --wait");
+  const testing::Outcome submitted = Run("run " + SmokeStudy() + " --out " + slurm + kTiny +
+                                         " --executor slurm --threads-per-job 1 --wait --log-every 5");
   ASSERT_EQ(submitted.exit_code, 0) << submitted.out << submitted.err;
   EXPECT_NE(submitted.out.find("simulate  job "), std::string::npos) << submitted.out;
   EXPECT_NE(submitted.out.find("submitted 23 tasks in 8 arrays"), std::string::npos) << submitted.out;
@@ -78,7 +78,9 @@ TEST_F(SlurmTest, TheSmokeStudyOnSlurmEqualsTheLocalRunAndASecondSubmissionSubmi
   const StudyRecord record = ReadStudyRecord(slurm + "/studies/smoke");
   for (const auto& model : record.models) {
     EXPECT_TRUE(fs::exists(fs::path(model.train) / "slurm.log")) << model.train;
-    EXPECT_NE(testing::ReadText(model.train + "/job.log").find(", slurm job "), std::string::npos);
+    const std::string log = testing::ReadText(model.train + "/job.log");
+    EXPECT_NE(log.find(", slurm job "), std::string::npos) << log;
+    EXPECT_NE(log.find("step 5/20 "), std::string::npos) << "the tasks log as --log-every asked: " << log;
   }
   const testing::Outcome compared =
       Run("compare " + local + "/studies/smoke " + slurm + "/studies/smoke --out " + Path("compare"));
