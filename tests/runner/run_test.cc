@@ -424,6 +424,43 @@ TEST_F(RunTest, AModelWhoseTrainingDivergesIsRecordedFailedAndTheSweepGoesOn) {
       << summary["reason"];
 }
 
+TEST_F(RunTest, GrainTrainKilledResumesByHandFromTheFolderItLeftAndEndsBitIdentical) {
+  const std::string out = Path("out");
+  ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + out + kTiny).exit_code, 0);
+  const std::string dataset = (fs::path(out) / "studies/smoke/dataset").string();
+  std::ofstream(Path("point.yaml")) << "model: {K: 1, C: 2, latent: 16, hidden: 16}\n"
+                                    << "train: {steps: 3000, checkpoint_every: 50}\n";
+  const std::string train = "--threads 1 train " + dataset + " --config " + Path("point.yaml");
+  const pid_t child = Spawn(std::string(GRAIN_EXECUTABLE) + " " + train + " --out " + Path("killed") +
+                            " >/dev/null 2>" + Path("killed.err"));
+  // Killed once a state is saved in the folder it writes (--out's temporary: OUT.tmp.<pid>).
+  const fs::path left = Path("killed.tmp." + std::to_string(child));
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (!fs::exists(left / "resume" / "state.safetensors") && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  kill(child, SIGKILL);
+  waitpid(child, nullptr, 0);
+  ASSERT_TRUE(fs::exists(left / "resume" / "state.safetensors")) << testing::ReadText(Path("killed.err"));
+  ASSERT_FALSE(fs::exists(Path("killed"))) << "it finished before the kill";
+  const testing::Outcome resumed = Run(train + " --out " + Path("resumed") + " --resume " + left.string());
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
+  EXPECT_NE(resumed.err.find("train: resumed from the training state at step "), std::string::npos) << resumed.err;
+  EXPECT_FALSE(fs::exists(Path("resumed/resume")));
+  ASSERT_EQ(Run(train + " --out " + Path("whole")).exit_code, 0);
+  std::string why;
+  EXPECT_TRUE(testing::SameModel(Path("resumed"), Path("whole"), &why)) << why;
+  // A state from another model is refused, naming it; a folder without one likewise.
+  std::ofstream(Path("other.yaml")) << "model: {K: 2, C: 2, latent: 16, hidden: 16}\ntrain: {steps: 3000}\n";
+  const testing::Outcome other = Run("--threads 1 train " + dataset + " --config " + Path("other.yaml") + " --out " +
+                                     Path("other") + " --resume " + left.string());
+  EXPECT_EQ(other.exit_code, 2);
+  EXPECT_NE(other.err.find("a training state of another job"), std::string::npos) << other.err;
+  const testing::Outcome none = Run(train + " --out " + Path("none") + " --resume " + Path("whole"));
+  EXPECT_EQ(none.exit_code, 2);
+  EXPECT_NE(none.err.find("holds no training state"), std::string::npos) << none.err;
+}
+
 TEST_F(RunTest, TrainRolloutAndEvaluateRunByHandAndRejectBadInputs) {
   const std::string out = Path("out");
   ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + out + kTiny).exit_code, 0);
