@@ -31,6 +31,8 @@ struct ExecutorConfig {
   int max_parallel = 0;      // a stage's array tasks running at once (--array=...%N; 0: no limit)
   double time_factor = 3;    // each task's --time: the stage's largest estimate x this
   int min_minutes = 10;      // and at least this many minutes
+  int max_minutes = 0;       // and at most this many (a partition's MaxTime; 0: no cap): a longer
+                             // train job runs in attempts, each resuming from the last saved state
   int threads_per_job = 1;   // --cpus-per-task, and each job's thread count
   double memory_factor = 2;  // --mem: the job's memory estimate x this, at least 512 MB
   bool requeue = true;       // --requeue: a task killed by a node failure or preemption runs again
@@ -48,6 +50,10 @@ struct ExecutorConfig {
     v.Field("time_factor", self.time_factor, "each task's time limit is its stage's largest estimate times this",
             Bounds::Positive());
     v.Field("min_minutes", self.min_minutes, "the shortest time limit a task is given, in minutes", Bounds::AtLeast(1));
+    v.Field("max_minutes", self.max_minutes,
+            "the longest time limit a task is given, in minutes (0: no cap); a train job that needs longer is "
+            "resubmitted and resumes from its saved state",
+            Bounds::AtLeast(0));
     v.Field("threads_per_job", self.threads_per_job, "cores per task (--cpus-per-task) and each job's threads",
             Bounds::Closed(1, 1024));
     v.Field("memory_factor", self.memory_factor, "each task's --mem is its memory estimate times this",

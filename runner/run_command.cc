@@ -114,10 +114,16 @@ ExecutorConfig ResolvedExecutor(const StudyFile& file, const RunRequest& request
   if (f.max_parallel >= 0) config.max_parallel = f.max_parallel;
   if (f.time_factor > 0) config.time_factor = f.time_factor;
   if (f.threads_per_job > 0) config.threads_per_job = f.threads_per_job;
+  if (f.max_minutes >= 0) config.max_minutes = f.max_minutes;
   for (const std::string& arg : f.sbatch_args) config.sbatch_args += (config.sbatch_args.empty() ? "" : " ") + arg;
   if (f.no_requeue) config.requeue = false;
   std::string why;
   if (!config.IsValid(&why)) throw UserError(request.study_path + ": executor: " + why);
+  if (config.max_minutes > 0 && config.max_minutes < config.min_minutes) {
+    throw UserError(request.study_path + ": executor.max_minutes " + std::to_string(config.max_minutes) +
+                    " is below executor.min_minutes " + std::to_string(config.min_minutes) +
+                    "; give a cap of at least the floor");
+  }
   if (config.kind == ExecutorKind::kLocal && (request.wait || !f.sbatch_args.empty() || !f.partition.empty())) {
     throw UserError("--wait, --partition and --sbatch-arg are for --executor slurm");
   }
@@ -204,6 +210,10 @@ Command AddRunCommand(CLI::App* app) {
       ->check(CLI::Range(0, 1 << 20));
   run->add_option("--time-factor", f.time_factor, "slurm: each task's time limit is its estimate x F (default 3)")
       ->check(CLI::PositiveNumber);
+  run->add_option("--max-minutes", f.max_minutes,
+                  "slurm: cap each task's time limit (a partition's MaxTime); longer train jobs resume across "
+                  "submissions")
+      ->check(CLI::Range(0, 1 << 30));
   run->add_option("--threads-per-job", f.threads_per_job, "slurm: cores per task and threads per job (default 1)")
       ->check(CLI::Range(1, 1024));
   run->add_option("--sbatch-arg", f.sbatch_args, "slurm: one more sbatch option, e.g. --sbatch-arg=--qos=long")

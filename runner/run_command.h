@@ -14,6 +14,7 @@ struct ExecutorFlags {
   int max_parallel = -1;
   double time_factor = 0;
   int threads_per_job = 0;
+  int max_minutes = -1;
   std::vector<std::string> sbatch_args;
   bool no_requeue = false;
 };

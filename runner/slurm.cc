@@ -81,14 +81,26 @@ struct TaskLimits {
   int minutes = 0;
   long long memory_mb = 0;
   double estimate_seconds = 0;  // the stage's largest job estimate (one core)
+  int attempts = 1;             // time limits the longest job needs (max_minutes caps each)
 };
+
+// For a stage whose longest job needs more than max_minutes: how many submissions it takes.
+std::string AttemptsNote(const TaskLimits& limits) {
+  if (limits.attempts <= 1) return "";
+  return " (max_minutes: the longest job needs about " + std::to_string(limits.attempts) +
+         " time limits; submit again after each, and a train job resumes from its saved state)";
+}
 
 TaskLimits LimitsOf(const StudyConfig& study, const std::string& stage, const std::vector<const StageJob*>& jobs,
                     const ExecutorConfig& config) {
   TaskLimits limits;
   for (const StageJob* job : jobs) limits.estimate_seconds = std::max(limits.estimate_seconds, job->estimate_seconds);
-  limits.minutes =
-      std::max(config.min_minutes, static_cast<int>(std::ceil(limits.estimate_seconds * config.time_factor / 60)));
+  const double wanted = std::ceil(limits.estimate_seconds * config.time_factor / 60);
+  limits.minutes = static_cast<int>(std::min<double>(std::max<double>(config.min_minutes, wanted), 1 << 30));
+  if (config.max_minutes > 0 && limits.minutes > config.max_minutes) {
+    limits.attempts = static_cast<int>(std::min<double>(std::ceil(wanted / config.max_minutes), 1 << 30));
+    limits.minutes = config.max_minutes;
+  }
   limits.memory_mb = std::max<long long>(
       512, static_cast<long long>(std::ceil(JobMemoryBytes(study, stage) * config.memory_factor / (1 << 20))));
   return limits;
@@ -217,14 +229,14 @@ void PrintClusterCost(const StudyFile& file, const StageGraph& graph, const Stor
     const int n = static_cast<int>(submit.size());
     const double waves = config.max_parallel > 0 ? std::ceil(static_cast<double>(n) / config.max_parallel) : 1;
     finish_estimate[stage] += waves * limits.estimate_seconds / 3600;
-    finish_limit[stage] += waves * limits.minutes / 60.0;
+    finish_limit[stage] += waves * limits.attempts * limits.minutes / 60.0;
     double work = 0;
     for (const StageJob* job : submit) work += job->estimate_seconds;
     tasks += n;
-    requested += n * config.threads_per_job * limits.minutes / 60.0;
+    requested += n * config.threads_per_job * limits.attempts * limits.minutes / 60.0;
     estimated += work / 3600;
-    std::printf("    %-9s %3d tasks x %d core(s), --time %d min, --mem %lld MB\n", stage.c_str(), n,
-                config.threads_per_job, limits.minutes, limits.memory_mb);
+    std::printf("    %-9s %3d tasks x %d core(s), --time %d min, --mem %lld MB%s\n", stage.c_str(), n,
+                config.threads_per_job, limits.minutes, limits.memory_mb, AttemptsNote(limits).c_str());
   }
   double chain_estimate = 0, chain_limit = 0;
   for (const auto& [stage, hours] : finish_estimate) chain_estimate = std::max(chain_estimate, hours);
@@ -309,9 +321,9 @@ int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
                                 {"cpus", config.threads_per_job},
                                 {"time_minutes", limits.minutes},
                                 {"mem_mb", limits.memory_mb}});
-    std::printf("%-9s job %s: %zu tasks x %d core(s), --time %d min, --mem %lld MB%s\n", stage.c_str(), id.c_str(),
+    std::printf("%-9s job %s: %zu tasks x %d core(s), --time %d min, --mem %lld MB%s%s\n", stage.c_str(), id.c_str(),
                 submit.size(), config.threads_per_job, limits.minutes, limits.memory_mb,
-                dependency.empty() ? "" : (", after" + dependency).c_str());
+                dependency.empty() ? "" : (", after" + dependency).c_str(), AttemptsNote(limits).c_str());
   }
   if (record["stages"].empty() && all.empty()) {
     std::printf("nothing to submit: every job of %s is in the store\n", file.study.name.c_str());

@@ -202,6 +202,18 @@ TEST_F(ExecutorCliTest, TheDryRunPricesTheSubmissionTasksCoresTimeLimitsAndTheLo
   // evaluate (2), render (2): 12 waves of 10 minutes.
   EXPECT_NE(dry.out.find("at most 2.00 hours by the time limits"), std::string::npos) << dry.out;
   EXPECT_FALSE(fs::exists(Path("out")));
+  // A cap on the time limits (a partition's MaxTime): a train job longer than the cap is
+  // priced as several attempts, each resuming from the saved state.
+  const testing::Outcome capped =
+      Run("run " + SmokeStudy() + " --out " + Path("out") + kTiny +
+          " --set sweep.base.train.steps=100000000 --executor slurm --max-minutes 60 --dry-run");
+  ASSERT_EQ(capped.exit_code, 0) << capped.err;
+  EXPECT_NE(capped.out.find("train       3 tasks x 1 core(s), --time 60 min"), std::string::npos) << capped.out;
+  EXPECT_NE(capped.out.find("time limits; submit again after each"), std::string::npos) << capped.out;
+  const testing::Outcome below =
+      Run("run " + SmokeStudy() + " --out " + Path("out") + " --executor slurm --max-minutes 5 --dry-run");
+  EXPECT_EQ(below.exit_code, 2);
+  EXPECT_NE(below.err.find("executor.max_minutes 5 is below executor.min_minutes 10"), std::string::npos) << below.err;
 }
 
 TEST_F(ExecutorCliTest, BadExecutorSettingsAndBadJobAddressesAreNamedErrorsWithExitTwo) {
