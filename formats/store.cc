@@ -4,6 +4,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -110,11 +111,14 @@ std::string Store::BeginStage(const std::string& stage, const std::string& hash)
   }
   const fs::path temporary = folder / (prefix + std::to_string(getpid()));
   if (!resume.empty() && resume.parent_path() == temporary) {
-    // This process's own earlier folder (a reused pid): the state steps aside first.
-    const fs::path aside = folder / (prefix + std::to_string(getpid()) + "-resume");
+    // This process's own earlier folder (a reused pid, as in a container's pid namespace):
+    // it steps aside whole, under a name the next run also reads as a killed attempt's.
+    const fs::path aside = folder / (prefix + std::to_string(getpid()) + "-aside");
     fs::remove_all(aside, error);
-    fs::rename(resume, aside, error);
-    resume = aside;
+    fs::rename(temporary, aside, error);
+    if (error) throw UserError(temporary.string() + ": cannot keep the killed run's state: " + error.message());
+    std::replace(dead.begin(), dead.end(), temporary, aside);
+    resume = aside / "resume";
   }
   fs::remove_all(temporary, error);
   fs::create_directories(temporary, error);

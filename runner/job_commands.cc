@@ -11,6 +11,7 @@
 
 #include <CLI/CLI.hpp>
 #include <sys/file.h>
+#include <sys/wait.h>
 
 #include "common/error.h"
 #include "common/parallel.h"
@@ -113,8 +114,8 @@ int RunStatusCommand(const std::string& study_folder) {
         ++queued;
       } else {
         ++no_result;
-        ended.push_back(stage + " " + job.label + " (task " + task->second.id + "): see " + store.root() + "/" + stage +
-                        "/.slurm/" + task->second.id + ".log");
+        ended.push_back(stage + " " + job.label + " (task " + task->second.id + "; its log, if it started: " +
+                        store.root() + "/" + stage + "/.slurm/" + task->second.id + ".log)");
       }
     }
     std::printf("  %-9s %5zu %9d %7d %8d %7d %9d %14d\n", stage.c_str(), jobs->size(), complete, failed, running,
@@ -157,8 +158,13 @@ int RunCancelCommand(const std::string& study_folder) {
   }
   std::string command = "scancel";
   for (const std::string& id : live) command += " " + id;
-  const int code = std::system(command.c_str());
-  if (code != 0) throw UserError("'" + command + "' failed (exit " + std::to_string(code) + ")");
+  const int status = std::system(command.c_str());
+  // A job that ended between squeue and scancel makes scancel complain; what counts is
+  // that nothing is left.
+  if (status != 0 && !LiveJobIds(ids).empty()) {
+    throw UserError("'" + command + "' failed (exit " + std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) +
+                    ")");
+  }
   std::printf("cancelled jobs");
   for (const std::string& id : live) std::printf(" %s", id.c_str());
   std::printf(" (what finished stays in the store; submit again to go on)\n");

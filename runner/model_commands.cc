@@ -13,6 +13,7 @@
 #include "formats/dataset.h"
 #include "models/gns/checkpoint.h"
 #include "models/gns/rollout.h"
+#include "models/gns/train_state.h"
 #include "runner/commands.h"
 #include "runner/config.h"
 #include "runner/model_stages.h"
@@ -96,6 +97,10 @@ int RunTrainCommand(const ModelCommandRequest& request) {
                       ": holds no training state (resume/state.safetensors, which a train with "
                       "train.checkpoint_every > 0 writes into its folder)");
     }
+    // Asked for by name: one that cannot be resumed is an error, not a fresh start.
+    const DatasetMetadata metadata = ReadMetadata((fs::path(request.dataset) / "metadata.json").string());
+    const LearnedSimulator like = MakeLearnedSimulator(point.config.model, metadata, point.config.train.seed);
+    LoadTrainState(state, like.network, TrainStateIdentity(request.dataset, point));
   }
   WriteFolderAtomically(request.out, [&](const std::string& folder) {
     if (!state.empty()) {

@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "common/build_info.h"
 #include "common/error.h"
 #include "common/parallel.h"
 #include "formats/atomic_file.h"
@@ -62,6 +63,24 @@ std::string ProgressLine(const TrainProgress& p) {
 
 }  // namespace
 
+std::string TrainStateIdentity(const std::string& dataset, const SweepPoint& point) {
+  // The weights depend on the thread count (one partial gradient sum per thread) and on
+  // the build; the dataset by its statistics and sizes.
+  const DatasetMetadata metadata = ReadDatasetMetadata(dataset);
+  std::string data;
+  for (const Eigen::Vector3d* v : {&metadata.statistics.vel_mean, &metadata.statistics.vel_std,
+                                   &metadata.statistics.acc_mean, &metadata.statistics.acc_std}) {
+    for (int d = 0; d < 3; ++d) data += FormatNumber((*v)(d)) + " ";
+  }
+  for (const auto& [lower, upper] : metadata.bounds) data += FormatNumber(lower) + " " + FormatNumber(upper) + " ";
+  for (const char* split : {"train", "valid"}) {
+    std::error_code error;
+    data += std::to_string(fs::file_size(fs::path(dataset) / (std::string(split) + ".h5"), error)) + " ";
+  }
+  return ContentHash({"train", ConfigToYaml(point.config, {"checkpoint_every"}), data, std::to_string(kTrainerVersion),
+                      "threads " + std::to_string(ThreadCount()), BuildCommit()});
+}
+
 void AppendJobLog(const std::string& folder, const std::string& line) {
   std::ofstream log((fs::path(folder) / "job.log").string(), std::ios::app);
   log << line << "\n";
@@ -96,14 +115,18 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& point, cons
   if (log) observer = [&log](const TrainProgress& progress) { log(ProgressLine(progress)); };
   // The training state of a killed run of this job, if its folder kept one (Store::BeginStage
   // carries resume/ over; `grain train --resume` copies it in): taken up where it stopped.
+  // One of another run (another thread count or build, changed data) or a damaged file is
+  // set aside and training starts over: the result is the same, only the time differs.
   const fs::path state_path = fs::path(folder) / "resume" / "state.safetensors";
-  const std::string identity =
-      ContentHash({"train", ConfigToYaml(point.config, {"checkpoint_every"}),
-                   ReadWholeFile((fs::path(dataset) / "metadata.json").string()), std::to_string(kTrainerVersion)});
+  const std::string identity = TrainStateIdentity(dataset, point);
   std::optional<TrainState> resumed;
   if (fs::is_regular_file(state_path)) {
-    resumed = LoadTrainState(state_path.string(), model.network, identity);
-    if (log) log("resumed from the training state at step " + std::to_string(resumed->step));
+    try {
+      resumed = LoadTrainState(state_path.string(), model.network, identity);
+      if (log) log("resumed from the training state at step " + std::to_string(resumed->step));
+    } catch (const UserError& e) {
+      if (log) log(std::string("not resumed, training from step 0: ") + e.what());
+    }
   }
   TrainCheckpointing checkpointing;
   checkpointing.every = point.config.train.checkpoint_every;

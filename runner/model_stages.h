@@ -22,10 +22,16 @@ using LogLine = std::function<void(const std::string& line)>;
 // step, loss, learning rate, steps/s and ETA. Every train.checkpoint_every steps it saves
 // the training state to `folder`/resume/state.safetensors, and when `folder` holds one at
 // the start (a killed run's, carried over) it goes on from it, ending as the uninterrupted
-// run would; resume/ is removed at the end. Throws UserError for a missing or malformed
-// dataset, or a state of another job.
+// run would (a state TrainStateIdentity does not match, or a damaged one, is logged and
+// training starts over); resume/ is removed at the end. Throws UserError for a missing or
+// malformed dataset.
 std::string TrainModel(const std::string& dataset, const SweepPoint& point, const std::string& folder,
                        const LogLine& log = {}, int log_every = 100);
+
+// What a saved training state of `point` on `dataset` must have been made by to be resumed
+// bit-identically: the config (checkpoint_every aside), the dataset's statistics and sizes,
+// the trainer's version, this process's thread count and build.
+std::string TrainStateIdentity(const std::string& dataset, const SweepPoint& point);
 
 // Appends `line` and a newline to `folder`/job.log (the file the executor shows).
 void AppendJobLog(const std::string& folder, const std::string& line);

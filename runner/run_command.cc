@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <memory>
@@ -14,6 +15,7 @@
 
 #include "common/error.h"
 #include "common/parallel.h"
+#include "formats/atomic_file.h"
 #include "formats/store.h"
 #include "runner/commands.h"
 #include "runner/config.h"
@@ -115,7 +117,6 @@ ExecutorConfig ResolvedExecutor(const StudyFile& file, const RunRequest& request
   if (f.time_factor > 0) config.time_factor = f.time_factor;
   if (f.threads_per_job > 0) config.threads_per_job = f.threads_per_job;
   if (f.max_minutes >= 0) config.max_minutes = f.max_minutes;
-  for (const std::string& arg : f.sbatch_args) config.sbatch_args += (config.sbatch_args.empty() ? "" : " ") + arg;
   if (f.no_requeue) config.requeue = false;
   std::string why;
   if (!config.IsValid(&why)) throw UserError(request.study_path + ": executor: " + why);
@@ -124,8 +125,28 @@ ExecutorConfig ResolvedExecutor(const StudyFile& file, const RunRequest& request
                     " is below executor.min_minutes " + std::to_string(config.min_minutes) +
                     "; give a cap of at least the floor");
   }
-  if (config.kind == ExecutorKind::kLocal && (request.wait || !f.sbatch_args.empty() || !f.partition.empty())) {
-    throw UserError("--wait, --partition and --sbatch-arg are for --executor slurm");
+  if (config.kind == ExecutorKind::kLocal) {
+    std::string given;
+    const auto flag = [&given](bool set, const char* name) {
+      if (set) given += (given.empty() ? "" : ", ") + std::string(name);
+    };
+    flag(request.wait, "--wait");
+    flag(!f.partition.empty(), "--partition");
+    flag(!f.account.empty(), "--account");
+    flag(f.max_parallel >= 0, "--max-parallel");
+    flag(f.time_factor > 0, "--time-factor");
+    flag(f.max_minutes >= 0, "--max-minutes");
+    flag(f.threads_per_job > 0, "--threads-per-job");
+    flag(!f.sbatch_args.empty(), "--sbatch-arg");
+    flag(f.no_requeue, "--no-requeue");
+    if (!given.empty()) {
+      throw UserError(given + ": for --executor slurm (the local executor takes --jobs and --threads)");
+    }
+  }
+  if (config.kind == ExecutorKind::kSlurm && request.jobs > 0) {
+    throw UserError(
+        "--jobs is for the local executor; on Slurm --max-parallel N limits a stage's tasks at once and "
+        "--threads-per-job T gives each its cores");
   }
   if (config.kind == ExecutorKind::kSlurm && !request.force.empty()) {
     throw UserError(
@@ -133,6 +154,21 @@ ExecutorConfig ResolvedExecutor(const StudyFile& file, const RunRequest& request
         "from the store and submit again");
   }
   return config;
+}
+
+// Tasks of an earlier submission that are still queued or running rebuild their jobs from
+// submitted.yaml: a run with other settings must not replace it under them.
+void RequireNoOtherSubmission(const StudyFile& file, const std::string& study_folder) {
+  const std::string path = SubmittedStudyPath(study_folder);
+  if (!fs::exists(fs::path(study_folder) / "slurm" / "submissions.json") || !fs::is_regular_file(path)) return;
+  if (ReadWholeFile(path) == StudyFileYaml(file)) return;
+  for (const auto& [key, task] : SubmittedTasks(study_folder)) {
+    if (!task.state.empty()) {
+      throw UserError(study_folder + ": Slurm tasks of a submission with other settings are queued or running (task " +
+                      task.id + ", `grain status " + study_folder + "`); wait for them, or `grain cancel " +
+                      study_folder + "`, before running the study with these");
+    }
+  }
 }
 
 }  // namespace
@@ -163,6 +199,12 @@ int RunStudy(const RunRequest& request) {
   }
   const fs::path study_folder = fs::path(out) / "studies" / file.study.name;
   const bool slurm = executor.kind == ExecutorKind::kSlurm;
+  if (slurm && std::system("command -v sbatch >/dev/null 2>&1 && command -v squeue >/dev/null 2>&1") != 0) {
+    throw UserError(
+        "--executor slurm: sbatch and squeue are not on PATH (run where Slurm's commands are, e.g. a "
+        "login node; scripts/slurm-up.sh starts a single-node Slurm here)");
+  }
+  RequireNoOtherSubmission(file, study_folder.string());
   // The study as submitted, before any job: what `grain job` and `grain status` read.
   WriteSubmittedStudy(file, graph, store, study_folder.string(), request.study_path, request.sets,
                       slurm ? executor.threads_per_job : request.threads, request.log_every);
@@ -172,6 +214,7 @@ int RunStudy(const RunRequest& request) {
     submit.config = request.study_path;
     submit.sets = request.sets;
     submit.wait = request.wait;
+    submit.sbatch_args = request.executor.sbatch_args;
     return SubmitStudy(file, graph, store, executor, submit);
   }
   StudyRecord record;

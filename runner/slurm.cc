@@ -32,17 +32,22 @@ std::string Quote(const std::string& word) {
 }
 
 // Runs a command (no shell between: every word quoted) and returns its exit code, with its
-// output (stdout and stderr) in *output.
-int Shell(const std::vector<std::string>& argv, std::string* output) {
+// standard output in *output and its standard error in *errors.
+int Shell(const std::vector<std::string>& argv, std::string* output, std::string* errors) {
+  char errors_path[] = "/tmp/grain-slurm-XXXXXX";
+  const int fd = mkstemp(errors_path);
+  if (fd >= 0) close(fd);
   std::string command;
   for (const std::string& word : argv) command += Quote(word) + " ";
-  command += "2>&1";
+  command += fd >= 0 ? "2>" + Quote(errors_path) : "2>&1";
   FILE* pipe = popen(command.c_str(), "r");
   if (pipe == nullptr) return -1;
   char buffer[4096];
   output->clear();
   while (size_t n = fread(buffer, 1, sizeof(buffer), pipe)) output->append(buffer, n);
   const int status = pclose(pipe);
+  *errors = fd >= 0 ? ReadWholeFile(errors_path) : "";
+  if (fd >= 0) unlink(errors_path);
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
@@ -66,10 +71,20 @@ nlohmann::json ReadSubmissions(const std::string& study_folder) {
 }
 
 // squeue's view of this user's jobs: "<array>_<task>" (or "<job>") -> compact state.
+// Asked a few times before giving up: a busy controller times out now and then.
 std::map<std::string, std::string> QueueStates() {
-  std::string output;
-  const int code = Shell({"squeue", "--me", "-h", "-r", "-o", "%i %t"}, &output);
-  if (code != 0) throw UserError("squeue failed (exit " + std::to_string(code) + "): " + Trimmed(output));
+  std::string output, errors;
+  int code = 0;
+  for (int attempt = 0; attempt < 4; ++attempt) {
+    if (attempt > 0) std::this_thread::sleep_for(std::chrono::seconds(2 * attempt));
+    // -a: jobs in hidden partitions too.
+    code = Shell({"squeue", "--me", "-a", "-h", "-r", "-o", "%i %t"}, &output, &errors);
+    if (code == 0) break;
+  }
+  if (code != 0) {
+    throw UserError("squeue failed (exit " + std::to_string(code) + "): " + Trimmed(errors + output) +
+                    (code == 127 ? " (the Slurm executor needs Slurm's commands on PATH)" : ""));
+  }
   std::map<std::string, std::string> states;
   std::istringstream lines(output);
   for (std::string id, state; lines >> id >> state;) states[id] = state;
@@ -141,20 +156,24 @@ std::vector<std::string> Words(const std::string& text) {
   return words;
 }
 
-// sbatch with the options every grain job gets; returns the job id.
-std::string Sbatch(std::vector<std::string> options, const ExecutorConfig& config, const std::string& script) {
+// sbatch with the options every grain job gets; returns the job id (--parsable: the first
+// field of the last line of its output; messages a site prints go to stderr or come first).
+std::string Sbatch(std::vector<std::string> options, const ExecutorConfig& config,
+                   const std::vector<std::string>& extra, const std::string& script) {
   std::vector<std::string> argv = {"sbatch", "--parsable"};
   if (!config.partition.empty()) argv.push_back("--partition=" + config.partition);
   if (!config.account.empty()) argv.push_back("--account=" + config.account);
   argv.insert(argv.end(), options.begin(), options.end());
   for (const std::string& word : Words(config.sbatch_args)) argv.push_back(word);
+  argv.insert(argv.end(), extra.begin(), extra.end());
   argv.push_back(script);
-  std::string output;
-  const int code = Shell(argv, &output);
+  std::string output, errors;
+  const int code = Shell(argv, &output, &errors);
   output = Trimmed(output);
-  const std::string id = output.substr(0, output.find(';'));
+  const std::string last = output.substr(output.find_last_of('\n') == std::string::npos ? 0 : output.rfind('\n') + 1);
+  const std::string id = last.substr(0, last.find(';'));
   if (code != 0 || id.empty() || !std::all_of(id.begin(), id.end(), ::isdigit)) {
-    throw UserError("sbatch " + script + " failed (exit " + std::to_string(code) + "): " + output);
+    throw UserError("sbatch " + script + " failed (exit " + std::to_string(code) + "): " + Trimmed(errors + output));
   }
   return id;
 }
@@ -254,6 +273,7 @@ void PrintClusterCost(const StudyFile& file, const StageGraph& graph, const Stor
 int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& store, const ExecutorConfig& config,
                 const SubmitRequest& request) {
   const auto start = std::chrono::steady_clock::now();
+  const fs::file_time_type submitted_at = fs::file_time_type::clock::now();
   const fs::path study_folder = fs::path(request.out) / "studies" / file.study.name;
   const fs::path slurm_folder = study_folder / "slurm";
   fs::create_directories(slurm_folder);
@@ -261,16 +281,27 @@ int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
   const nlohmann::json submissions = ReadSubmissions(study_folder.string());
   const int number = static_cast<int>(submissions.size()) + 1;
   const std::string grain = SelfExecutable();
-  // Per stage, the arrays its dependents wait for: this submission's and earlier live ones.
-  std::map<std::string, std::set<std::string>> awaited;
+  // Per stage, the arrays its dependents wait for: this submission's (afterok: a task that
+  // errored stops the stages that read it) and earlier ones still queued or running
+  // (afterany: such an array may hold a task that already ended without its result, and
+  // what its dependents lack makes them errors, not results).
+  std::map<std::string, std::set<std::string>> awaited, awaited_earlier;
   for (const auto& [key, task] : earlier) {
-    if (!task.state.empty()) awaited[task.stage].insert(task.id.substr(0, task.id.find('_')));
+    if (!task.state.empty()) awaited_earlier[task.stage].insert(task.id.substr(0, task.id.find('_')));
   }
   nlohmann::json record = {{"time", Now()}, {"stages", nlohmann::json::array()}};
+  // Recorded after every sbatch, so that a submission failing half-way leaves what it sent
+  // known to `grain status`, `grain cancel` and the next submission.
+  const auto save = [&] {
+    nlohmann::json updated = submissions;
+    updated.push_back(record);
+    WriteFileAtomically(SubmissionsPath(study_folder.string()),
+                        nlohmann::json{{"submissions", updated}}.dump(1) + "\n");
+  };
   int submitted_tasks = 0;
   std::vector<std::string> all;
   for (const auto& [stage, jobs] : graph.stages) {
-    for (const std::string& id : awaited[stage]) all.push_back(id);
+    for (const std::string& id : awaited_earlier[stage]) all.push_back(id);
     const std::vector<const StageJob*> submit = ToSubmit(*jobs, store, earlier);
     if (submit.empty()) continue;
     const TaskLimits limits = LimitsOf(file.study, stage, submit, config);
@@ -302,15 +333,19 @@ int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
                                         "--open-mode=append",
                                         "--chdir=" + fs::absolute(request.out).string(),
                                         config.requeue ? "--requeue" : "--no-requeue"};
-    std::string dependency;
+    std::string after_ok, after_any;
     for (const std::string& input : StageInputs(stage)) {
-      for (const std::string& id : awaited[input]) dependency += ":" + id;
+      for (const std::string& id : awaited[input]) after_ok += ":" + id;
+      for (const std::string& id : awaited_earlier[input]) after_any += ":" + id;
     }
+    const std::string dependency = (after_ok.empty() ? "" : "afterok" + after_ok) +
+                                   (after_ok.empty() || after_any.empty() ? "" : ",") +
+                                   (after_any.empty() ? "" : "afterany" + after_any);
     if (!dependency.empty()) {
-      options.push_back("--dependency=afterok" + dependency);
+      options.push_back("--dependency=" + dependency);
       options.push_back("--kill-on-invalid-dep=yes");  // a stage whose inputs errored does not wait forever
     }
-    const std::string id = Sbatch(options, config, script_path.string());
+    const std::string id = Sbatch(options, config, request.sbatch_args, script_path.string());
     awaited[stage].insert(id);
     all.push_back(id);
     submitted_tasks += static_cast<int>(submit.size());
@@ -321,9 +356,10 @@ int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
                                 {"cpus", config.threads_per_job},
                                 {"time_minutes", limits.minutes},
                                 {"mem_mb", limits.memory_mb}});
+    save();
     std::printf("%-9s job %s: %zu tasks x %d core(s), --time %d min, --mem %lld MB%s%s\n", stage.c_str(), id.c_str(),
                 submit.size(), config.threads_per_job, limits.minutes, limits.memory_mb,
-                dependency.empty() ? "" : (", after" + dependency).c_str(), AttemptsNote(limits).c_str());
+                dependency.empty() ? "" : (", " + dependency).c_str(), AttemptsNote(limits).c_str());
   }
   if (record["stages"].empty() && all.empty()) {
     std::printf("nothing to submit: every job of %s is in the store\n", file.study.name.c_str());
@@ -344,13 +380,10 @@ int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
                 "--time=" + std::to_string(config.min_minutes), "--mem=1024M",
                 "--output=" + (slurm_folder / "report-%j.log").string(),
                 "--chdir=" + fs::absolute(request.out).string(), "--dependency=afterany" + after},
-               config, report_script.string());
+               config, request.sbatch_args, report_script.string());
     record["report_job"] = report;
     all.push_back(report);
-    nlohmann::json updated = submissions;
-    updated.push_back(record);
-    WriteFileAtomically(SubmissionsPath(study_folder.string()),
-                        nlohmann::json{{"submissions", updated}}.dump(1) + "\n");
+    save();
     std::printf("report    job %s, after every task\n", report.c_str());
   }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -367,8 +400,13 @@ int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
   for (const auto& [stage, jobs] : graph.stages) {
     for (const StageJob& job : *jobs) missing += !store.IsComplete(job.stage, job.hash);
   }
-  std::printf("done: %d jobs without a result; %s\n", missing, (study_folder / "report.html").string().c_str());
-  return missing == 0 && fs::exists(study_folder / "report.html") ? 0 : 1;
+  // The report of this submission: written by its report job after every task.
+  const fs::path report = study_folder / "report.html";
+  std::error_code error;
+  const bool reported = fs::exists(report) && fs::last_write_time(report, error) >= submitted_at;
+  std::printf("done: %d jobs without a result; report %s\n", missing,
+              reported ? report.string().c_str() : "not written (see the report job's log in slurm/)");
+  return missing == 0 && reported ? 0 : 1;
 }
 
 int FinishSubmittedStudy(const std::string& study_folder) {

@@ -41,10 +41,11 @@ std::vector<std::string> LiveJobIds(const std::vector<std::string>& ids);
 void PrintClusterCost(const StudyFile& file, const StageGraph& graph, const Store& store, const ExecutorConfig& config);
 
 struct SubmitRequest {
-  std::string out;                // absolute
-  std::string config;             // the study file as the user named it
-  std::vector<std::string> sets;  // its --set overrides
-  bool wait = false;              // block until every task has left the queue
+  std::string out;                       // absolute
+  std::string config;                    // the study file as the user named it
+  std::vector<std::string> sets;         // its --set overrides
+  bool wait = false;                     // block until every task has left the queue
+  std::vector<std::string> sbatch_args;  // --sbatch-arg options, one word each (after executor.sbatch_args)
 };
 
 // Submits what the store lacks and no earlier submission has queued or running; prints the

@@ -80,8 +80,8 @@ TrainState LoadTrainState(const std::string& path, const NetworkParameters<float
   const auto id = file.metadata.find("grain.identity");
   if (id == file.metadata.end() || id->second != identity) {
     throw UserError(path +
-                    ": a training state of another job (another model, training config or dataset); resume it "
-                    "with the config and dataset it was trained with");
+                    ": a training state of another job (another model, training config, dataset, thread count or "
+                    "build of grain); resume it with those it was trained with");
   }
   const auto text = file.metadata.find("grain.state");
   if (text == file.metadata.end()) throw UserError(path + ": the training state's metadata has no grain.state");

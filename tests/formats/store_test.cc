@@ -110,6 +110,16 @@ TEST_F(StoreTest, TheNewestResumeFolderOfKilledRunsMovesWithItsLogIntoTheNextAtt
   EXPECT_EQ(testing::ReadText(mine + "/job.log"), "log of step 200\n");
   for (const fs::path& gone : {older, newer, bare}) EXPECT_FALSE(fs::exists(gone)) << gone;
   EXPECT_EQ(testing::ReadText((live / "resume" / "state.safetensors").string()), "live");
+  // This process's own earlier folder (a reused pid) with a state: kept, log and all.
+  const fs::path own = root_ / "train" / (".tmp-g-" + std::to_string(getpid()));
+  fs::create_directories(own / "resume");
+  std::ofstream(own / "resume" / "state.safetensors") << "own";
+  std::ofstream(own / "job.log") << "own log\n";
+  const std::string again = store.BeginStage("train", "g");
+  EXPECT_EQ(again, own.string());
+  EXPECT_EQ(testing::ReadText(again + "/resume/state.safetensors"), "own");
+  EXPECT_EQ(testing::ReadText(again + "/job.log"), "own log\n");
+  EXPECT_FALSE(fs::exists(own.string() + "-aside"));
   // Without a killed attempt's state the folder starts empty.
   const std::string fresh = store.BeginStage("plan", "h");
   EXPECT_TRUE(fs::is_empty(fresh));

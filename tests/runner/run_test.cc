@@ -450,7 +450,12 @@ TEST_F(RunTest, GrainTrainKilledResumesByHandFromTheFolderItLeftAndEndsBitIdenti
   ASSERT_EQ(Run(train + " --out " + Path("whole")).exit_code, 0);
   std::string why;
   EXPECT_TRUE(testing::SameModel(Path("resumed"), Path("whole"), &why)) << why;
-  // A state from another model is refused, naming it; a folder without one likewise.
+  // A state trained at another thread count would not end bit-identical: refused, as is
+  // one from another model, and a folder without one.
+  const testing::Outcome threads = Run("--threads 2 train " + dataset + " --config " + Path("point.yaml") + " --out " +
+                                       Path("threads") + " --resume " + left.string());
+  EXPECT_EQ(threads.exit_code, 2);
+  EXPECT_NE(threads.err.find("thread count"), std::string::npos) << threads.err;
   std::ofstream(Path("other.yaml")) << "model: {K: 2, C: 2, latent: 16, hidden: 16}\ntrain: {steps: 3000}\n";
   const testing::Outcome other = Run("--threads 1 train " + dataset + " --config " + Path("other.yaml") + " --out " +
                                      Path("other") + " --resume " + left.string());

@@ -173,6 +173,12 @@ TEST_F(SlurmTest, StatusCountsTheQueuedAndRunningTasksAndCancelEmptiesTheQueueLe
   EXPECT_EQ(StatusRow(running, "simulate"), (std::vector<int>{9, 9, 0, 0, 0, 0, 0})) << running;
   EXPECT_EQ(StatusRow(running, "train"), (std::vector<int>{3, 0, 0, 1, 2, 0, 0})) << running;
   EXPECT_EQ(StatusRow(running, "evaluate"), (std::vector<int>{3, 0, 0, 0, 3, 0, 0})) << running;
+  // Its queued tasks rebuild their jobs from the submitted study: a run with other
+  // settings (here or on Slurm) must not replace it under them.
+  const testing::Outcome other = Run("--threads 1 run " + SmokeStudy() + " --out " + slurm + kTiny);
+  EXPECT_EQ(other.exit_code, 2);
+  EXPECT_NE(other.err.find("Slurm tasks of a submission with other settings are queued or running"), std::string::npos)
+      << other.err;
   const testing::Outcome cancelled = Run("cancel " + study_folder);
   ASSERT_EQ(cancelled.exit_code, 0) << cancelled.err;
   EXPECT_NE(cancelled.out.find("cancelled jobs"), std::string::npos) << cancelled.out;
@@ -228,9 +234,14 @@ TEST_F(ExecutorCliTest, BadExecutorSettingsAndBadJobAddressesAreNamedErrorsWithE
       Run("run " + SmokeStudy() + " --out " + Path("out") + " --executor slurm --force train");
   EXPECT_EQ(force.exit_code, 2);
   EXPECT_NE(force.err.find("--force with --executor slurm"), std::string::npos) << force.err;
-  const testing::Outcome wait = Run("run " + SmokeStudy() + " --out " + Path("out") + " --wait");
+  // Flags of one executor given to the other are refused, not ignored.
+  const testing::Outcome wait =
+      Run("run " + SmokeStudy() + " --out " + Path("out") + " --wait --account lab --max-parallel 2");
   EXPECT_EQ(wait.exit_code, 2);
-  EXPECT_NE(wait.err.find("for --executor slurm"), std::string::npos) << wait.err;
+  EXPECT_NE(wait.err.find("--wait, --account, --max-parallel: for --executor slurm"), std::string::npos) << wait.err;
+  const testing::Outcome jobs = Run("run " + SmokeStudy() + " --out " + Path("out") + " --executor slurm --jobs 2");
+  EXPECT_EQ(jobs.exit_code, 2);
+  EXPECT_NE(jobs.err.find("--jobs is for the local executor"), std::string::npos) << jobs.err;
   // The worker and status on a folder no run started, and on a job not in the study.
   const testing::Outcome status = Run("status " + Path("nowhere"));
   EXPECT_EQ(status.exit_code, 2);
