@@ -1,6 +1,7 @@
 // `grain config {metric,study}`: a resolved config as YAML, with every default.
 #include <iostream>
 #include <memory>
+#include <sstream>
 
 #include <CLI/CLI.hpp>
 
@@ -35,7 +36,12 @@ Command AddConfigCommand(CLI::App* app) {
             if (f->schema == "metric") {
               text = ConfigToYaml(LoadConfig<MetricConfig>(f->config.file, f->config.sets));
             } else if (f->schema == "study") {
-              text = StudyFileYaml(LoadStudy(f->config.file, f->config.sets));
+              const StudyFile file = LoadStudy(f->config.file, f->config.sets);
+              text = StudyFileYaml(file);
+              // How the jobs are run: not part of the study's results, but one of its sections.
+              text += "executor:\n";
+              std::stringstream executor(ConfigToYaml(file.executor));
+              for (std::string line; std::getline(executor, line);) text += "  " + line + "\n";
             } else {
               throw UserError("unknown config schema '" + f->schema + "'; valid: metric, study");
             }

@@ -222,6 +222,22 @@ TEST_F(ExecutorCliTest, TheDryRunPricesTheSubmissionTasksCoresTimeLimitsAndTheLo
   EXPECT_NE(below.err.find("executor.max_minutes 5 is below executor.min_minutes 10"), std::string::npos) << below.err;
 }
 
+TEST_F(ExecutorCliTest, TheStudysExecutorSectionIsPrintedWithItsDefaultsAndReadBackAsTheDefaultExecutor) {
+  const std::string config = Path("study.yaml");
+  ASSERT_EQ(Run("config study --config " + SmokeStudy() +
+                " --set executor.kind=slurm --set executor.max_parallel=3 -o " + config)
+                .exit_code,
+            0);
+  const std::string text = testing::ReadText(config);
+  EXPECT_NE(text.find("executor:\n  kind: slurm"), std::string::npos) << text;
+  EXPECT_NE(text.find("max_parallel: 3"), std::string::npos) << text;
+  EXPECT_NE(text.find("time_factor: 3"), std::string::npos) << text;  // a default, with its documentation
+  // The section makes Slurm the study's executor: its dry run prices the submission.
+  const testing::Outcome dry = Run("run " + config + " --out " + Path("out") + " --dry-run");
+  ASSERT_EQ(dry.exit_code, 0) << dry.err;
+  EXPECT_NE(dry.out.find("at most 3 tasks of a stage at once"), std::string::npos) << dry.out;
+}
+
 TEST_F(ExecutorCliTest, BadExecutorSettingsAndBadJobAddressesAreNamedErrorsWithExitTwo) {
   const testing::Outcome kind = Run("run " + SmokeStudy() + " --out " + Path("out") + " --set executor.kind=pbs");
   EXPECT_EQ(kind.exit_code, 2);
