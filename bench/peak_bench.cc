@@ -1,0 +1,89 @@
+// The cores' arithmetic peaks, as the GNS's matrix products would see them (issue 14): a loop
+// of independent 512-bit fused multiply-adds in float32 (vfmadd231ps: 16 lanes x 2 flops),
+// and of bfloat16 dot products into float32 (vdpbf16ps: 16 lanes x 2 products x 2 flops),
+// on 12 accumulators held in registers, more than either instruction's latency times its
+// throughput. GFLOP/s in the counters. Skipped with the reason on a CPU without the
+// instructions.
+#include <immintrin.h>
+
+#include <benchmark/benchmark.h>
+
+namespace {
+
+constexpr int kAccumulators = 12;
+constexpr int kRounds = 1000;  // instructions per accumulator per call
+
+// Applies OP to each of the 12 accumulators a0..a11; the empty asm keeps each in a register
+// and stops the compiler folding the chains (it emits no instruction).
+#define GRAIN_EACH_ACCUMULATOR(OP) OP(a0) OP(a1) OP(a2) OP(a3) OP(a4) OP(a5) OP(a6) OP(a7) OP(a8) OP(a9) OP(a10) OP(a11)
+#define GRAIN_INIT(a) __m512 a = _mm512_set1_ps(1e-3f * __LINE__);
+#define GRAIN_KEEP(a) asm volatile("" : "+v"(a));
+#define GRAIN_SUM(a) sum = _mm512_add_ps(sum, a);
+
+float Lanes(__m512 sum) {
+  alignas(64) float lanes[16];
+  _mm512_store_ps(lanes, sum);
+  float total = 0;
+  for (float v : lanes) total += v;
+  return total;
+}
+
+__attribute__((target("avx512f"))) float Fp32FmaLoop(float scale, float shift) {
+  GRAIN_EACH_ACCUMULATOR(GRAIN_INIT)
+  const __m512 x = _mm512_set1_ps(scale), y = _mm512_set1_ps(shift);
+#define GRAIN_FMA(a) a = _mm512_fmadd_ps(a, x, y);
+  for (int r = 0; r < kRounds; ++r) {
+    GRAIN_EACH_ACCUMULATOR(GRAIN_FMA)
+    GRAIN_EACH_ACCUMULATOR(GRAIN_KEEP)
+  }
+  __m512 sum = _mm512_setzero_ps();
+  GRAIN_EACH_ACCUMULATOR(GRAIN_SUM)
+  return Lanes(sum);
+}
+
+__attribute__((target("avx512f,avx512bf16"))) float Bf16DotLoop(float scale, float shift) {
+  GRAIN_EACH_ACCUMULATOR(GRAIN_INIT)
+  const __m512bh x = _mm512_cvtne2ps_pbh(_mm512_set1_ps(scale), _mm512_set1_ps(scale));
+  const __m512bh y = _mm512_cvtne2ps_pbh(_mm512_set1_ps(shift), _mm512_set1_ps(shift));
+#define GRAIN_DOT(a) a = _mm512_dpbf16_ps(a, x, y);
+  for (int r = 0; r < kRounds; ++r) {
+    GRAIN_EACH_ACCUMULATOR(GRAIN_DOT)
+    GRAIN_EACH_ACCUMULATOR(GRAIN_KEEP)
+  }
+  __m512 sum = _mm512_setzero_ps();
+  GRAIN_EACH_ACCUMULATOR(GRAIN_SUM)
+  return Lanes(sum);
+}
+
+void BM_PeakFp32Fma(benchmark::State& state) {
+  if (!__builtin_cpu_supports("avx512f")) {
+    state.SkipWithError("this CPU has no AVX-512");
+    return;
+  }
+  float scale = 0.999f, shift = 1e-6f;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(scale);
+    benchmark::DoNotOptimize(Fp32FmaLoop(scale, shift));
+  }
+  const double flops = 32.0 * kAccumulators * kRounds;  // 16 lanes x (multiply + add)
+  state.counters["GFLOP/s"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+void BM_PeakBf16Dot(benchmark::State& state) {
+  if (!__builtin_cpu_supports("avx512bf16")) {
+    state.SkipWithError("this CPU has no AVX512-BF16 (vdpbf16ps)");
+    return;
+  }
+  float scale = 0.5f, shift = 1e-3f;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(scale);
+    benchmark::DoNotOptimize(Bf16DotLoop(scale, shift));
+  }
+  const double flops = 64.0 * kAccumulators * kRounds;  // 16 lanes x 2 products x (multiply + add)
+  state.counters["GFLOP/s"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+BENCHMARK(BM_PeakFp32Fma);
+BENCHMARK(BM_PeakBf16Dot);
+
+}  // namespace
