@@ -6,6 +6,8 @@
 // instructions.
 #include <immintrin.h>
 
+#include <string>
+
 #include <benchmark/benchmark.h>
 
 namespace {
@@ -55,32 +57,30 @@ __attribute__((target("avx512f,avx512bf16"))) float Bf16DotLoop(float scale, flo
   return Lanes(sum);
 }
 
-void BM_PeakFp32Fma(benchmark::State& state) {
-  if (!__builtin_cpu_supports("avx512f")) {
-    state.SkipWithError("this CPU has no AVX-512");
+// Times `loop` (flops_per_call each call) where the CPU has `feature` (`supported`:
+// __builtin_cpu_supports of it, which takes only a literal).
+void Peak(benchmark::State& state, bool supported, const char* feature, float (*loop)(float, float),
+          double flops_per_call, float scale, float shift) {
+  if (!supported) {
+    state.SkipWithError((std::string("this CPU has no ") + feature).c_str());
     return;
   }
-  float scale = 0.999f, shift = 1e-6f;
   for (auto _ : state) {
     benchmark::DoNotOptimize(scale);
-    benchmark::DoNotOptimize(Fp32FmaLoop(scale, shift));
+    benchmark::DoNotOptimize(loop(scale, shift));
   }
-  const double flops = 32.0 * kAccumulators * kRounds;  // 16 lanes x (multiply + add)
-  state.counters["GFLOP/s"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["GFLOP/s"] = benchmark::Counter(flops_per_call * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+void BM_PeakFp32Fma(benchmark::State& state) {
+  // 16 lanes x (multiply + add)
+  Peak(state, __builtin_cpu_supports("avx512f"), "avx512f", Fp32FmaLoop, 32.0 * kAccumulators * kRounds, 0.999f, 1e-6f);
 }
 
 void BM_PeakBf16Dot(benchmark::State& state) {
-  if (!__builtin_cpu_supports("avx512bf16")) {
-    state.SkipWithError("this CPU has no AVX512-BF16 (vdpbf16ps)");
-    return;
-  }
-  float scale = 0.5f, shift = 1e-3f;
-  for (auto _ : state) {
-    benchmark::DoNotOptimize(scale);
-    benchmark::DoNotOptimize(Bf16DotLoop(scale, shift));
-  }
-  const double flops = 64.0 * kAccumulators * kRounds;  // 16 lanes x 2 products x (multiply + add)
-  state.counters["GFLOP/s"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+  // 16 lanes x 2 products x (multiply + add)
+  Peak(state, __builtin_cpu_supports("avx512bf16"), "avx512bf16", Bf16DotLoop, 64.0 * kAccumulators * kRounds, 0.5f,
+       1e-3f);
 }
 
 BENCHMARK(BM_PeakFp32Fma);

@@ -30,16 +30,11 @@ struct JobRequest {
   std::string study_folder, stage, hash, attach_log, note;
 };
 
-std::string OutOf(const std::string& study_folder) {
-  return fs::absolute(fs::path(study_folder) / ".." / "..").lexically_normal().string();
-}
-
 int RunJobCommand(const JobRequest& request) {
   if (request.stage == "report") return FinishSubmittedStudy(request.study_folder);
-  const StudyFile file = LoadSubmittedStudy(request.study_folder);
-  const Store store((fs::path(OutOf(request.study_folder)) / "store").string());
-  StageGraph graph;
-  BuildStageGraph(file, store, ReadSubmittedInvocation(request.study_folder).log_every, &graph);
+  const SubmittedStudy submitted(request.study_folder);
+  const Store& store = submitted.store;
+  const StageGraph& graph = submitted.graph;
   if (graph.Stage(request.stage) == nullptr) {
     std::string valid;
     for (const auto& [stage, jobs] : graph.stages) valid += (valid.empty() ? "" : ", ") + stage;
@@ -76,10 +71,10 @@ bool Claimed(const Store& store, const std::string& stage, const std::string& ha
 }
 
 int RunStatusCommand(const std::string& study_folder) {
-  const StudyFile file = LoadSubmittedStudy(study_folder);
-  const Store store((fs::path(OutOf(study_folder)) / "store").string());
-  StageGraph graph;
-  BuildStageGraph(file, store, 100, &graph);
+  const SubmittedStudy submitted(study_folder);
+  const StudyFile& file = submitted.file;
+  const Store& store = submitted.store;
+  const StageGraph& graph = submitted.graph;
   const std::map<std::string, SlurmTask> tasks = SubmittedTasks(study_folder);
   std::printf("study %s (%s): %s\n", file.study.name.c_str(), study_folder.c_str(),
               tasks.empty() ? "run here (no Slurm submission)" : "on Slurm");

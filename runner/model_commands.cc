@@ -100,7 +100,7 @@ int RunTrainCommand(const ModelCommandRequest& request) {
     // Asked for by name: one that cannot be resumed is an error, not a fresh start.
     const DatasetMetadata metadata = ReadMetadata((fs::path(request.dataset) / "metadata.json").string());
     const LearnedSimulator like = MakeLearnedSimulator(point.config.model, metadata, point.config.train.seed);
-    LoadTrainState(state, like.network, TrainStateIdentity(request.dataset, point));
+    LoadTrainState(state, like.network, TrainStateIdentity(metadata, request.dataset, point));
   }
   WriteFolderAtomically(request.out, [&](const std::string& folder) {
     if (!state.empty()) {

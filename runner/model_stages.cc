@@ -63,10 +63,9 @@ std::string ProgressLine(const TrainProgress& p) {
 
 }  // namespace
 
-std::string TrainStateIdentity(const std::string& dataset, const SweepPoint& point) {
+std::string TrainStateIdentity(const DatasetMetadata& metadata, const std::string& dataset, const SweepPoint& point) {
   // The weights depend on the thread count (one partial gradient sum per thread) and on
   // the build; the dataset by its statistics and sizes.
-  const DatasetMetadata metadata = ReadDatasetMetadata(dataset);
   std::string data;
   for (const Eigen::Vector3d* v : {&metadata.statistics.vel_mean, &metadata.statistics.vel_std,
                                    &metadata.statistics.acc_mean, &metadata.statistics.acc_std}) {
@@ -118,7 +117,7 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& point, cons
   // One of another run (another thread count or build, changed data) or a damaged file is
   // set aside and training starts over: the result is the same, only the time differs.
   const fs::path state_path = fs::path(folder) / "resume" / "state.safetensors";
-  const std::string identity = TrainStateIdentity(dataset, point);
+  const std::string identity = TrainStateIdentity(metadata, dataset, point);
   std::optional<TrainState> resumed;
   if (fs::is_regular_file(state_path)) {
     try {

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "formats/dataset.h"
 #include "formats/store.h"
 #include "models/gns/evaluate.h"
 #include "runner/stages.h"
@@ -31,7 +32,8 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& point, cons
 // What a saved training state of `point` on `dataset` must have been made by to be resumed
 // bit-identically: the config (checkpoint_every aside), the dataset's statistics and sizes,
 // the trainer's version, this process's thread count and build.
-std::string TrainStateIdentity(const std::string& dataset, const SweepPoint& point);
+// `metadata` is the dataset folder's metadata.json.
+std::string TrainStateIdentity(const DatasetMetadata& metadata, const std::string& dataset, const SweepPoint& point);
 
 // Appends `line` and a newline to `folder`/job.log (the file the executor shows).
 void AppendJobLog(const std::string& folder, const std::string& line);

@@ -410,12 +410,12 @@ int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
 }
 
 int FinishSubmittedStudy(const std::string& study_folder) {
-  const StudyFile file = LoadSubmittedStudy(study_folder);
-  const SubmittedInvocation invocation = ReadSubmittedInvocation(study_folder);
-  const std::string out = fs::absolute(fs::path(study_folder) / ".." / "..").lexically_normal().string();
-  const Store store((fs::path(out) / "store").string());
-  StageGraph graph;
-  BuildStageGraph(file, store, 100, &graph);
+  const SubmittedStudy submitted(study_folder);
+  const StudyFile& file = submitted.file;
+  const SubmittedInvocation& invocation = submitted.invocation;
+  const Store& store = submitted.store;
+  const StageGraph& graph = submitted.graph;
+  const std::string& out = submitted.out;
   StudyRecord record;
   record.study = file.study.name;
   record.config = invocation.config;

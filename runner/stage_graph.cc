@@ -191,6 +191,14 @@ SubmittedInvocation ReadSubmittedInvocation(const std::string& study_folder) {
   return invocation;
 }
 
+SubmittedStudy::SubmittedStudy(const std::string& study_folder)
+    : file(LoadSubmittedStudy(study_folder)),
+      invocation(ReadSubmittedInvocation(study_folder)),
+      out(fs::absolute(fs::path(study_folder) / ".." / "..").lexically_normal().string()),
+      store((fs::path(out) / "store").string()) {
+  BuildStageGraph(file, store, invocation.log_every, &graph);
+}
+
 int FinishStudy(const StudyFile& file, const StageGraph& graph, const Store& store, const std::string& out,
                 const std::vector<std::string>& sets, StudyRecord record) {
   const fs::path study_folder = fs::path(out) / "studies" / file.study.name;

@@ -57,6 +57,18 @@ struct SubmittedInvocation {
 };
 SubmittedInvocation ReadSubmittedInvocation(const std::string& study_folder);
 
+// A started run rebuilt from its study folder (OUT/studies/NAME): the study, how it was
+// submitted, the out folder (absolute), its store and the graph. What `grain job`, `grain
+// status` and the report job work from. Throws UserError when the folder is not one.
+struct SubmittedStudy {
+  explicit SubmittedStudy(const std::string& study_folder);
+  StudyFile file;
+  SubmittedInvocation invocation;
+  std::string out;
+  Store store;
+  StageGraph graph;
+};
+
 // After the stages: the study folder's dataset link, study.yaml, overrides.txt and run.json
 // (`record` completed with the sweep and planning parts), written together, then the
 // report. Returns 0, or 1 when the report could not be written (said on stderr). Prints the
