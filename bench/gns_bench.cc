@@ -5,6 +5,7 @@
 #include <cmath>
 #include <map>
 #include <numbers>
+#include <optional>
 #include <random>
 #include <string>
 
@@ -71,6 +72,13 @@ const GnsProblem& ProblemOfSize(int n) {
   return it->second;
 }
 
+// Args 4: 0 fp32, 1 bf16 (skipped with the reason where the CPU cannot run bf16 products).
+bool UseBf16(benchmark::State& state) {
+  if (state.range(4) == 0) return false;
+  if (!bf16::Available()) state.SkipWithError(("no bf16 products here: " + bf16::Unavailable()).c_str());
+  return true;
+}
+
 NetworkShape Shape(int latent, int K) {
   NetworkShape shape;
   shape.latent = latent;
@@ -85,9 +93,13 @@ void BM_GnsForward(benchmark::State& state) {
   const NetworkShape shape = Shape(static_cast<int>(state.range(1)), static_cast<int>(state.range(2)));
   std::mt19937_64 generator(1);
   const NetworkParameters<float> network = MakeNetwork(shape, &generator);
+  if (UseBf16(state) && !bf16::Available()) return;
+  // A rollout packs its weights once for all its steps (rollout.cc): packed outside the loop.
+  std::optional<NetworkPack> pack;
+  if (state.range(4) == 1) pack.emplace(PackNetwork(network, false));
   for (auto _ : state) {
     const MatrixRows<float> out = NetworkForward(network, problem.graph, problem.node_features, problem.edge_features,
-                                                 static_cast<NetworkTape<float>*>(nullptr));
+                                                 static_cast<NetworkTape<float>*>(nullptr), pack ? &*pack : nullptr);
     benchmark::DoNotOptimize(out.data());
     benchmark::ClobberMemory();
   }
@@ -104,12 +116,18 @@ void BM_GnsTrainStep(benchmark::State& state) {
   const NetworkParameters<float> network = MakeNetwork(shape, &generator);
   NetworkParameters<float> grad = network.ZerosLike();
   NetworkTape<float> tape;
+  const bool in_bf16 = UseBf16(state);
+  if (in_bf16 && !bf16::Available()) return;
   for (auto _ : state) {
+    // A training step packs its new weights once (trainer.cc): inside the loop.
+    std::optional<NetworkPack> pack;
+    if (in_bf16) pack.emplace(PackNetwork(network, true));
+    const NetworkPack* packed = pack ? &*pack : nullptr;
     const MatrixRows<float> out =
-        NetworkForward(network, problem.graph, problem.node_features, problem.edge_features, &tape);
+        NetworkForward(network, problem.graph, problem.node_features, problem.edge_features, &tape, packed);
     // d(sum |out|)/d out, as the L1 loss gives.
     const MatrixRows<float> d_out = out.array().sign();
-    NetworkBackward(network, problem.graph, tape, d_out, &grad);
+    NetworkBackward(network, problem.graph, tape, d_out, &grad, packed);
     benchmark::DoNotOptimize(grad.decoder.bias[0].data());
     benchmark::ClobberMemory();
   }
@@ -133,9 +151,17 @@ void BM_RadiusGraph(benchmark::State& state) {
 
 }  // namespace
 
-// Args: N, latent (= hidden), K, threads.
+// Args: N, latent (= hidden), K, threads, precision (0 fp32, 1 bf16). N = 285 at latent 32 is
+// configs/repro.yaml's scale (125 sand and 160 cup particles; its graph has up to 20
+// neighbours within R, these 15 on average).
 void GnsSizes(benchmark::internal::Benchmark* b) {
-  for (int threads : {1, 2}) b->Args({600, 64, 10, threads})->Args({1945, 128, 10, threads});
+  for (int threads : {1, 2}) {
+    for (int precision : {0, 1}) {
+      b->Args({285, 32, 10, threads, precision})
+          ->Args({600, 64, 10, threads, precision})
+          ->Args({1945, 128, 10, threads, precision});
+    }
+  }
   b->Unit(benchmark::kMillisecond)->UseRealTime();
 }
 

@@ -63,6 +63,14 @@ std::string ProgressLine(const TrainProgress& p) {
 
 }  // namespace
 
+std::string TrainedConfigText(const ModelPoint& config) {
+  // Neither how often the state is saved nor how the model is rolled out changes the model;
+  // model.precision does, and is left out at its default so that fp32 models keep their hashes.
+  std::vector<std::string> omit = {"checkpoint_every", "rollout_precision"};
+  if (config.model.precision == Precision::kFp32) omit.push_back("precision");
+  return ConfigToYaml(config, omit);
+}
+
 std::string TrainStateIdentity(const DatasetMetadata& metadata, const std::string& dataset, const SweepPoint& point) {
   // The weights depend on the thread count (one partial gradient sum per thread) and on
   // the build; the dataset by its statistics and sizes.
@@ -76,7 +84,7 @@ std::string TrainStateIdentity(const DatasetMetadata& metadata, const std::strin
     std::error_code error;
     data += std::to_string(fs::file_size(fs::path(dataset) / (std::string(split) + ".h5"), error)) + " ";
   }
-  return ContentHash({"train", ConfigToYaml(point.config, {"checkpoint_every"}), data, std::to_string(kTrainerVersion),
+  return ContentHash({"train", TrainedConfigText(point.config), data, std::to_string(kTrainerVersion),
                       "threads " + std::to_string(ThreadCount()), BuildCommit()});
 }
 
@@ -171,13 +179,15 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
                           const std::vector<double>& simulator_seconds_per_frame, const EvaluationOptions& options,
                           const std::string& folder) {
   if (!fs::is_regular_file(checkpoint)) throw UserError(checkpoint + ": no such checkpoint");
-  const LoadedCheckpoint loaded = LoadCheckpoint(checkpoint);
+  LoadedCheckpoint loaded = LoadCheckpoint(checkpoint);
+  loaded.model.precision = RolloutPrecisionFor(loaded.config, options.precision);
   ReadDatasetMetadata(dataset);  // a dataset folder, or a clear error
   const Cup cup(cup_config);
   nlohmann::ordered_json summary;
   WriteSummaryHeader({"evaluate", JobStatus::kOk, ""}, &summary);
   summary["checkpoint"] = fs::absolute(checkpoint).string();
   summary["name"] = loaded.metadata.count("grain.name") ? loaded.metadata.at("grain.name") : "";
+  summary["precision"] = ToString(loaded.model.precision);  // of the rollouts' products
   size_t simulated = 0;
   int failed = 0;
   for (const char* split : kEvaluatedSplits) {
@@ -240,8 +250,8 @@ std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, co
     job.stage = "train";
     // The point's resolved config and the dataset: the name is a label, not an input; how
     // often the training state is saved changes nothing of the model.
-    job.hash = ContentHash({"train", ConfigToYaml(point.config, {"checkpoint_every"}), dataset.hash,
-                            std::to_string(kStoreSchemaVersion), "trainer " + std::to_string(kTrainerVersion)});
+    job.hash = ContentHash({"train", TrainedConfigText(point.config), dataset.hash, std::to_string(kStoreSchemaVersion),
+                            "trainer " + std::to_string(kTrainerVersion)});
     job.label = point.name;
     // Forward and backward (3 forward passes) per graph, plus the validation rollouts.
     const std::vector<int> frames(training_trajectories, study.simulator.frames);
@@ -280,8 +290,15 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
   for (size_t p = 0; p < train.size(); ++p) {
     StageJob job;
     job.stage = "evaluate";
-    job.hash = ContentHash({"evaluate", train[p].hash, dataset.hash, ConfigToYaml(study.scene.cup),
-                            std::to_string(kStoreSchemaVersion), "trainer " + std::to_string(kTrainerVersion)});
+    const RolloutPrecision rollout_precision = sweep.points[p].config.model.rollout_precision;
+    std::vector<std::string> parts = {"evaluate",
+                                      train[p].hash,
+                                      dataset.hash,
+                                      ConfigToYaml(study.scene.cup),
+                                      std::to_string(kStoreSchemaVersion),
+                                      "trainer " + std::to_string(kTrainerVersion)};
+    if (rollout_precision != RolloutPrecision::kModel) parts.push_back("rollouts " + ToString(rollout_precision));
+    job.hash = ContentHash(parts);
     job.label = sweep.points[p].name;
     // A rollout over every frame of each valid and test trajectory, and a Sinkhorn
     // divergence per frame.
@@ -311,8 +328,10 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
           mpm_threads = sim->threads;
         }
       }
+      EvaluationOptions options;
+      options.precision = rollout_precision;
       std::string text = EvaluateModel((fs::path(train_folder) / "model.safetensors").string(), dataset_folder, cup,
-                                       mpm, EvaluationOptions{}, folder);
+                                       mpm, options, folder);
       auto summary = nlohmann::ordered_json::parse(text);
       summary["name"] = trained->name;
       summary["axes"] = trained->axes;

@@ -29,6 +29,11 @@ using LogLine = std::function<void(const std::string& line)>;
 std::string TrainModel(const std::string& dataset, const SweepPoint& point, const std::string& folder,
                        const LogLine& log = {}, int log_every = 100);
 
+// The config text a train job's hash covers: the model and training, without
+// train.checkpoint_every and model.rollout_precision (neither changes the model) and without
+// model.precision at fp32 (its default, so that models from before it keep their hashes).
+std::string TrainedConfigText(const ModelPoint& config);
+
 // What a saved training state of `point` on `dataset` must have been made by to be resumed
 // bit-identically: the config (checkpoint_every aside), the dataset's statistics and sizes,
 // the trainer's version, this process's thread count and build.

@@ -102,11 +102,14 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   // The start: the sand at rest in the cup, the first frame of a recorded trajectory.
   const Positionsf& start = reference.position.front();
   std::unique_ptr<Dynamics> dynamics;
+  std::string precision;  // of the GNS rollouts' products
   if (inputs.mpm) {
     dynamics = MakeMpmDynamics(study.simulator, StudyScene(study));
   } else {
     if (!fs::is_regular_file(inputs.checkpoint)) throw UserError(inputs.checkpoint + ": no such checkpoint");
-    const LoadedCheckpoint loaded = LoadCheckpoint(inputs.checkpoint);
+    LoadedCheckpoint loaded = LoadCheckpoint(inputs.checkpoint);
+    loaded.model.precision = RolloutPrecisionFor(loaded.config, inputs.precision);
+    precision = ToString(loaded.model.precision);
     if (planning.problem.horizon <= loaded.config.C) {
       throw UserError("planning.problem.horizon " + std::to_string(planning.problem.horizon) +
                       " is not longer than the model's history C = " + std::to_string(loaded.config.C));
@@ -160,6 +163,7 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   summary["planner"] = planner.method;
   summary["dynamics"] = dynamics->Name();
   summary["checkpoint"] = inputs.mpm ? "" : fs::absolute(inputs.checkpoint).string();
+  if (!inputs.mpm) summary["precision"] = precision;
   // Table I's columns (paper Sec. IV-E), S_eps with the problem's settings.
   summary["sinkhorn_initial_state"] = problem.SinkhornTo(initial_sand);
   summary["sinkhorn_initial_trajectory"] = initial_cost.ok ? nlohmann::ordered_json(initial_cost.sinkhorn) : nullptr;
@@ -237,6 +241,10 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
   // The dynamics: the sweep's base model, or the simulator's config.
   const std::string dynamics_key =
       mpm ? "mpm " + ConfigToYaml(study.scene) + ConfigToYaml(study.simulator) : "gns " + train.front().hash;
+  const RolloutPrecision rollout_precision =
+      mpm ? RolloutPrecision::kModel : sweep.points.front().config.model.rollout_precision;
+  const std::string precision_key =
+      rollout_precision == RolloutPrecision::kModel ? "" : "rollouts " + ToString(rollout_precision);
   const std::string train_folder = mpm ? "" : store.StagePath("train", train.front().hash);
   const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
   // One rollout on one core: the base GNS per frame, or the MPM (settling included).
@@ -254,7 +262,7 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
         StageJob job;
         job.stage = "plan";
         job.hash = ContentHash({"plan", ConfigToYaml(planning.problem), ConfigToYaml(planner), std::to_string(c),
-                                dataset.hash, dynamics_key, std::to_string(kStoreSchemaVersion)});
+                                dataset.hash, dynamics_key + precision_key, std::to_string(kStoreSchemaVersion)});
         job.label = "case " + std::to_string(c) + " " + method + " seed " + std::to_string(seed);
         job.estimate_seconds = rollout_seconds * planner.budget;
         job.run = [=](const std::string& folder) {
@@ -262,6 +270,7 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
           inputs.dataset = dataset_folder;
           inputs.target_case = c;
           inputs.mpm = mpm;
+          inputs.precision = rollout_precision;
           if (!mpm) {
             const std::optional<TrainSummary> trained = ReadTrainSummary(train_folder);
             if (!trained) throw UserError(train_folder + ": the training this job reads is not stored");

@@ -45,13 +45,14 @@ struct PlanningSection {
 
 // What a plan needs besides the problem and planner settings.
 struct PlanInputs {
-  std::string dataset;        // dataset folder
-  int target_case = 0;        // index in targets.h5 (ignored when target_file is given)
-  std::string target_file;    // .npy [N, 3] sand, instead of a targets case
-  std::string checkpoint;     // GNS checkpoint (dynamics gns)
-  bool mpm = false;           // dynamics: the MPM simulator of `study`
-  std::vector<double> start;  // a given start (2 Q scaled via-point values), instead of the
-                              // fitted sinusoidal training trajectory
+  std::string dataset;                                    // dataset folder
+  int target_case = 0;                                    // index in targets.h5 (ignored when target_file is given)
+  std::string target_file;                                // .npy [N, 3] sand, instead of a targets case
+  std::string checkpoint;                                 // GNS checkpoint (dynamics gns)
+  bool mpm = false;                                       // dynamics: the MPM simulator of `study`
+  std::vector<double> start;                              // a given start (2 Q scaled via-point values), instead of the
+                                                          // fitted sinusoidal training trajectory
+  RolloutPrecision precision = RolloutPrecision::kModel;  // the GNS rollouts' products
 };
 
 // Plans one case; writes `folder`/plan.json-like summary text (returned) and the final sand

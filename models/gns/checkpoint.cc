@@ -16,7 +16,11 @@ class JsonWriter {
   explicit JsonWriter(nlohmann::ordered_json* out) : out_(*out) {}
   template <class T>
   void Field(const char* key, const T& value, const char*, const Bounds& = Bounds::Any()) {
-    out_[key] = value;
+    if constexpr (std::is_enum_v<T>) {
+      out_[key] = ToString(value);
+    } else {
+      out_[key] = value;
+    }
   }
   template <class S>
   void Section(const char* key, const S& section, const char*) {
@@ -37,7 +41,13 @@ class JsonReader {
   void Field(const char* key, T& value, const char*, const Bounds& = Bounds::Any()) {
     if (!in_.contains(key)) return;
     try {
-      value = in_.at(key).get<T>();
+      if constexpr (std::is_enum_v<T>) {
+        if (!EnumFromString(in_.at(key).get<std::string>(), &value)) {
+          throw UserError(where_ + ": key '" + key + "' is " + in_.at(key).dump() + "; valid: " + EnumChoices<T>());
+        }
+      } else {
+        value = in_.at(key).get<T>();
+      }
     } catch (const nlohmann::json::exception&) {
       throw UserError(where_ + ": key '" + key + "' has the wrong type: " + in_.at(key).dump());
     }
@@ -189,6 +199,7 @@ LearnedSimulator MakeLearnedSimulator(const ModelConfig& config, const DatasetMe
   model.acc_mean = metadata.statistics.acc_mean;
   model.acc_std = floor(metadata.statistics.acc_std);
   model.graph = config.graph;
+  model.precision = UsablePrecision(config.precision);
   std::mt19937_64 generator(seed);
   model.network = MakeNetwork(ShapeOf(config), &generator);
   return model;
@@ -249,8 +260,11 @@ LoadedCheckpoint LoadCheckpoint(const std::string& path) {
 }
 
 void RequireSameModel(const ModelConfig& checkpoint, const ModelConfig& wanted, const std::string& path) {
-  const nlohmann::json a = nlohmann::json::parse(ModelConfigJson(checkpoint));
-  const nlohmann::json b = nlohmann::json::parse(ModelConfigJson(wanted));
+  // How the model is rolled out is not the model.
+  ModelConfig trained = checkpoint, asked = wanted;
+  trained.rollout_precision = asked.rollout_precision = RolloutPrecision::kModel;
+  const nlohmann::json a = nlohmann::json::parse(ModelConfigJson(trained));
+  const nlohmann::json b = nlohmann::json::parse(ModelConfigJson(asked));
   const nlohmann::json difference = nlohmann::json::diff(b, a);
   if (difference.empty()) return;
   const std::string pointer = difference.front().at("path").get<std::string>();

@@ -79,7 +79,7 @@ MlpParameters<float> MakeMlp(const std::vector<int>& sizes, bool layer_norm, std
 
 template <class T>
 void MlpTileForward(const MlpParameters<T>& mlp, Eigen::Index row, Eigen::Index n, MlpTape<T>* tape,
-                    std::type_identity_t<RowsRef<T>> out) {
+                    std::type_identity_t<RowsRef<T>> out, const bf16::MlpPack* pack) {
   const size_t layers = mlp.weight.size();
   {
     auto h = tape->hidden[0].middleRows(row, n);
@@ -87,12 +87,13 @@ void MlpTileForward(const MlpParameters<T>& mlp, Eigen::Index row, Eigen::Index 
   }
   for (size_t layer = 1; layer < layers; ++layer) {
     const auto in = tape->hidden[layer - 1].middleRows(row, n);
+    const bf16::PackedB* packed = pack ? &pack->forward[layer][0] : nullptr;
     if (layer + 1 < layers) {
       auto h = tape->hidden[layer].middleRows(row, n);
-      h.noalias() = in * mlp.weight[layer].transpose();
+      MultiplyInto<T>(in, mlp.weight[layer].transpose(), packed, h, false);
       h = (h.rowwise() + mlp.bias[layer].transpose()).cwiseMax(T(0));
     } else {
-      out.noalias() = in * mlp.weight[layer].transpose();
+      MultiplyInto<T>(in, mlp.weight[layer].transpose(), packed, out, false);
       out.rowwise() += mlp.bias[layer].transpose();
     }
   }
@@ -114,7 +115,7 @@ void MlpTileForward(const MlpParameters<T>& mlp, Eigen::Index row, Eigen::Index 
 template <class T>
 void MlpTileBackward(const MlpParameters<T>& mlp, const MlpTape<T>& tape, Eigen::Index row, Eigen::Index n,
                      std::type_identity_t<ConstRowsRef<T>> dy, MlpParameters<T>* grad,
-                     std::type_identity_t<RowsRef<T>> d_first) {
+                     std::type_identity_t<RowsRef<T>> d_first, const bf16::MlpPack* pack) {
   MatrixRows<T> d = dy;
   if (mlp.norm_scale.size() > 0) {
     const auto x_hat = tape.normalized.middleRows(row, n);
@@ -132,9 +133,10 @@ void MlpTileBackward(const MlpParameters<T>& mlp, const MlpTape<T>& tape, Eigen:
   }
   for (size_t layer = mlp.weight.size(); layer-- > 1;) {
     const auto in = tape.hidden[layer - 1].middleRows(row, n);
-    grad->weight[layer].noalias() += d.transpose() * in;
+    AddWeightGradient<T>(d, in, pack != nullptr, grad->weight[layer]);
     grad->bias[layer] += d.colwise().sum().transpose();
-    MatrixRows<T> d_in = d * mlp.weight[layer];
+    MatrixRows<T> d_in(n, mlp.weight[layer].cols());
+    MultiplyInto<T>(d, mlp.weight[layer], pack ? &pack->backward[layer][0] : nullptr, d_in, false);
     d = (in.array() > T(0)).select(d_in, T(0));  // ReLU
   }
   grad->bias[0] += d.colwise().sum().transpose();
@@ -142,28 +144,30 @@ void MlpTileBackward(const MlpParameters<T>& mlp, const MlpTape<T>& tape, Eigen:
 }
 
 template <class T>
-MatrixRows<T> MlpForward(const MlpParameters<T>& mlp, const MatrixRows<T>& x, MlpTape<T>* tape) {
+MatrixRows<T> MlpForward(const MlpParameters<T>& mlp, const MatrixRows<T>& x, MlpTape<T>* tape,
+                         const bf16::MlpPack* pack) {
   GRAIN_CHECK(x.cols() == mlp.weight[0].cols());
   tape->input = x;
   tape->Resize(mlp, x.rows());
   MatrixRows<T> out(x.rows(), mlp.OutputWidth());
   ForEachTile(x.rows(), [&](Eigen::Index row, Eigen::Index n, int) {
-    tape->hidden[0].middleRows(row, n).noalias() = x.middleRows(row, n) * mlp.weight[0].transpose();
-    MlpTileForward(mlp, row, n, tape, out.middleRows(row, n));
+    MultiplyInto<T>(x.middleRows(row, n), mlp.weight[0].transpose(), pack ? &pack->forward[0][0] : nullptr,
+                    tape->hidden[0].middleRows(row, n), false);
+    MlpTileForward(mlp, row, n, tape, out.middleRows(row, n), pack);
   });
   return out;
 }
 
 template <class T>
 MatrixRows<T> MlpBackward(const MlpParameters<T>& mlp, const MlpTape<T>& tape, const MatrixRows<T>& dy,
-                          MlpParameters<T>* grad) {
+                          MlpParameters<T>* grad, const bf16::MlpPack* pack) {
   MatrixRows<T> dx(dy.rows(), mlp.weight[0].cols());
   std::vector<MlpParameters<T>> partials = PartialGradients(mlp);
   ForEachTile(dy.rows(), [&](Eigen::Index row, Eigen::Index n, int thread) {
     MatrixRows<T> d_first(n, mlp.weight[0].rows());
-    MlpTileBackward(mlp, tape, row, n, dy.middleRows(row, n), &partials[thread], d_first);
-    partials[thread].weight[0].noalias() += d_first.transpose() * tape.input.middleRows(row, n);
-    dx.middleRows(row, n).noalias() = d_first * mlp.weight[0];
+    MlpTileBackward(mlp, tape, row, n, dy.middleRows(row, n), &partials[thread], d_first, pack);
+    AddWeightGradient<T>(d_first, tape.input.middleRows(row, n), pack != nullptr, partials[thread].weight[0]);
+    MultiplyInto<T>(d_first, mlp.weight[0], pack ? &pack->backward[0][0] : nullptr, dx.middleRows(row, n), false);
   });
   SumPartials(partials, grad);
   return dx;
@@ -175,18 +179,21 @@ template struct MlpTape<float>;
 template struct MlpTape<double>;
 template MlpParameters<double> MlpParameters<float>::Cast<double>() const;
 template MlpParameters<float> MlpParameters<double>::Cast<float>() const;
-template MatrixRows<float> MlpForward(const MlpParameters<float>&, const MatrixRows<float>&, MlpTape<float>*);
-template MatrixRows<double> MlpForward(const MlpParameters<double>&, const MatrixRows<double>&, MlpTape<double>*);
+template MatrixRows<float> MlpForward(const MlpParameters<float>&, const MatrixRows<float>&, MlpTape<float>*,
+                                      const bf16::MlpPack*);
+template MatrixRows<double> MlpForward(const MlpParameters<double>&, const MatrixRows<double>&, MlpTape<double>*,
+                                       const bf16::MlpPack*);
 template MatrixRows<float> MlpBackward(const MlpParameters<float>&, const MlpTape<float>&, const MatrixRows<float>&,
-                                       MlpParameters<float>*);
+                                       MlpParameters<float>*, const bf16::MlpPack*);
 template MatrixRows<double> MlpBackward(const MlpParameters<double>&, const MlpTape<double>&, const MatrixRows<double>&,
-                                        MlpParameters<double>*);
-template void MlpTileForward(const MlpParameters<float>&, Eigen::Index, Eigen::Index, MlpTape<float>*, RowsRef<float>);
+                                        MlpParameters<double>*, const bf16::MlpPack*);
+template void MlpTileForward(const MlpParameters<float>&, Eigen::Index, Eigen::Index, MlpTape<float>*, RowsRef<float>,
+                             const bf16::MlpPack*);
 template void MlpTileForward(const MlpParameters<double>&, Eigen::Index, Eigen::Index, MlpTape<double>*,
-                             RowsRef<double>);
+                             RowsRef<double>, const bf16::MlpPack*);
 template void MlpTileBackward(const MlpParameters<float>&, const MlpTape<float>&, Eigen::Index, Eigen::Index,
-                              ConstRowsRef<float>, MlpParameters<float>*, RowsRef<float>);
+                              ConstRowsRef<float>, MlpParameters<float>*, RowsRef<float>, const bf16::MlpPack*);
 template void MlpTileBackward(const MlpParameters<double>&, const MlpTape<double>&, Eigen::Index, Eigen::Index,
-                              ConstRowsRef<double>, MlpParameters<double>*, RowsRef<double>);
+                              ConstRowsRef<double>, MlpParameters<double>*, RowsRef<double>, const bf16::MlpPack*);
 
 }  // namespace grain

@@ -14,6 +14,9 @@
 #include <Eigen/Core>
 
 namespace grain {
+namespace bf16 {
+struct MlpPack;  // bf16.h
+}
 
 template <class T>
 using MatrixRows = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;  // [rows, width]
@@ -57,27 +60,30 @@ struct MlpTape {
 // Requires: at least one hidden layer.
 MlpParameters<float> MakeMlp(const std::vector<int>& sizes, bool layer_norm, std::mt19937_64* generator);
 
-// y = MLP(x). Requires: x.cols() == the first layer's input width.
+// y = MLP(x). Requires: x.cols() == the first layer's input width. With `pack` (float only:
+// this MLP's weights packed by bf16::PackMlp, with one first-layer block), every Linear's
+// product runs in bf16 (bf16.h); without, in T.
 template <class T>
-MatrixRows<T> MlpForward(const MlpParameters<T>& mlp, const MatrixRows<T>& x, MlpTape<T>* tape);
+MatrixRows<T> MlpForward(const MlpParameters<T>& mlp, const MatrixRows<T>& x, MlpTape<T>* tape,
+                         const bf16::MlpPack* pack = nullptr);
 
-// Given dL/dy, adds dL/dparameters to *grad and returns dL/dx.
+// Given dL/dy, adds dL/dparameters to *grad and returns dL/dx (`pack` packed for backward).
 template <class T>
 MatrixRows<T> MlpBackward(const MlpParameters<T>& mlp, const MlpTape<T>& tape, const MatrixRows<T>& dy,
-                          MlpParameters<T>* grad);
+                          MlpParameters<T>* grad, const bf16::MlpPack* pack = nullptr);
 
 // One tile: on entry tape->hidden[0] rows [row, row + n) hold x W0^T (no bias); runs the
 // bias, the ReLU, the later layers and the norm, writing the tape's rows and out (n rows).
 template <class T>
 void MlpTileForward(const MlpParameters<T>& mlp, Eigen::Index row, Eigen::Index n, MlpTape<T>* tape,
-                    std::type_identity_t<RowsRef<T>> out);
+                    std::type_identity_t<RowsRef<T>> out, const bf16::MlpPack* pack = nullptr);
 
 // One tile's backward: given dL/dy for tape rows [row, row + n), adds the gradients of every
 // parameter except the first weight to *grad and writes dL/d(x W0^T) into d_first (n rows).
 template <class T>
 void MlpTileBackward(const MlpParameters<T>& mlp, const MlpTape<T>& tape, Eigen::Index row, Eigen::Index n,
                      std::type_identity_t<ConstRowsRef<T>> dy, MlpParameters<T>* grad,
-                     std::type_identity_t<RowsRef<T>> d_first);
+                     std::type_identity_t<RowsRef<T>> d_first, const bf16::MlpPack* pack = nullptr);
 
 constexpr double kLayerNormEpsilon = 1e-5;  // PyTorch's default
 

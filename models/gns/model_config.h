@@ -9,21 +9,42 @@
 
 namespace grain {
 
+// The arithmetic of the network's Linear products (issue 14): fp32, or bf16 operands with
+// float32 accumulation on AMX tiles (models/gns/bf16.h); everything else is float32 either way.
+enum class Precision { kFp32, kBf16 };
+template <>
+struct EnumNames<Precision> {
+  static constexpr std::pair<Precision, const char*> kNames[] = {{Precision::kFp32, "fp32"},
+                                                                 {Precision::kBf16, "bf16"}};
+};
+// The precision of a model's rollouts (evaluation, planning): the model's own, or another.
+enum class RolloutPrecision { kModel, kFp32, kBf16 };
+template <>
+struct EnumNames<RolloutPrecision> {
+  static constexpr std::pair<RolloutPrecision, const char*> kNames[] = {
+      {RolloutPrecision::kModel, "model"}, {RolloutPrecision::kFp32, "fp32"}, {RolloutPrecision::kBf16, "bf16"}};
+};
+
 struct ModelConfig {
-  int K = 10;                    // message-passing steps (paper ablation: 1..10)
-  int C = 5;                     // velocities in the history (paper ablation: 1..5)
-  bool control_inputs = true;    // the rigid particles' next displacement as a node input
-  int latent = 128;              // latent size of nodes and edges
-  int hidden = 128;              // MLP hidden width
-  int hidden_layers = 2;         // hidden layers per MLP
-  GraphOptions graph;            // connectivity radius, self edges, neighbour cap
-  double boundary_range = 0;     // m: the boundary features see the scene's walls and floor
-                                 // this far, [p - lower, upper - p] / range clipped to
-                                 // [-1, 1]; 0: R (paper). Sand falls about 0.02 m a frame
-                                 // when it reaches the floor, more than R = 0.015 m.
-  bool clamp_to_bounds = false;  // rollout: hold predicted sand within the scene bounds
-                                 // (the container's walls and floor), as the simulator's
-                                 // boundaries hold it; false: the paper's Eq. (4) alone
+  int K = 10;                              // message-passing steps (paper ablation: 1..10)
+  int C = 5;                               // velocities in the history (paper ablation: 1..5)
+  bool control_inputs = true;              // the rigid particles' next displacement as a node input
+  int latent = 128;                        // latent size of nodes and edges
+  int hidden = 128;                        // MLP hidden width
+  int hidden_layers = 2;                   // hidden layers per MLP
+  GraphOptions graph;                      // connectivity radius, self edges, neighbour cap
+  double boundary_range = 0;               // m: the boundary features see the scene's walls and floor
+                                           // this far, [p - lower, upper - p] / range clipped to
+                                           // [-1, 1]; 0: R (paper). Sand falls about 0.02 m a frame
+                                           // when it reaches the floor, more than R = 0.015 m.
+  bool clamp_to_bounds = false;            // rollout: hold predicted sand within the scene bounds
+                                           // (the container's walls and floor), as the simulator's
+                                           // boundaries hold it; false: the paper's Eq. (4) alone
+  Precision precision = Precision::kFp32;  // training's and, by default, rollouts' products;
+                                           // part of the train job's hash only when bf16
+  RolloutPrecision rollout_precision = RolloutPrecision::kModel;  // evaluation's and planning's
+                                                                  // rollouts; not part of the
+                                                                  // train job's hash
 
   bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
   template <class Self, class Visitor>
@@ -40,6 +61,17 @@ struct ModelConfig {
             Bounds::AtLeast(0));
     v.Field("clamp_to_bounds", self.clamp_to_bounds,
             "rollout: hold predicted sand within the scene bounds (false: Eq. 4 alone, paper)");
+    v.Field("precision", self.precision,
+            "fp32, or bf16: every Linear's products in bfloat16 with float32 accumulation (AMX; fp32 with a notice "
+            "where the CPU has none), in training and rollouts");
+    v.Field("rollout_precision", self.rollout_precision,
+            "model (as model.precision), fp32 or bf16: the products of the evaluation's and planning's rollouts, "
+            "e.g. an fp32 model rolled out in bf16; the model is trained the same");
+  }
+  // The precision rollouts use.
+  Precision RolloutArithmetic() const {
+    if (rollout_precision == RolloutPrecision::kModel) return precision;
+    return rollout_precision == RolloutPrecision::kBf16 ? Precision::kBf16 : Precision::kFp32;
   }
 };
 

@@ -59,6 +59,16 @@ NetworkParameters<float> MakeNetwork(const NetworkShape& shape, std::mt19937_64*
   return network;
 }
 
+NetworkPack PackNetwork(const NetworkParameters<float>& network, bool backward) {
+  NetworkPack pack;
+  pack.node_encoder = bf16::PackMlp(network.node_encoder, 1, backward);
+  pack.edge_encoder = bf16::PackMlp(network.edge_encoder, 1, backward);
+  pack.decoder = bf16::PackMlp(network.decoder, 1, backward);
+  for (const auto& m : network.edge_update) pack.edge_update.push_back(bf16::PackMlp(m, 3, backward));
+  for (const auto& m : network.node_update) pack.node_update.push_back(bf16::PackMlp(m, 2, backward));
+  return pack;
+}
+
 GraphIndex::GraphIndex(const Graph& graph)
     : receiver_start(graph.nodes + 1, 0),
       sender_start(graph.nodes + 1, 0),
@@ -93,7 +103,7 @@ double NetworkForwardFlops(const NetworkShape& s, double n, double e) {
 template <class T>
 MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& graph,
                              const MatrixRows<T>& node_features, const MatrixRows<T>& edge_features,
-                             NetworkTape<T>* tape) {
+                             NetworkTape<T>* tape, const NetworkPack* pack) {
   GRAIN_CHECK(node_features.rows() == graph.nodes && edge_features.rows() == static_cast<Eigen::Index>(graph.edges()));
   NetworkTape<T> local;
   const bool keep = tape != nullptr;
@@ -104,8 +114,10 @@ MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& g
   tape->edge_update.resize(keep ? K : 1);
   tape->node_update.resize(keep ? K : 1);
   tape->aggregate.resize(keep ? K : 1);
-  tape->nodes.assign(1, MlpForward(network.node_encoder, node_features, &tape->node_encoder));
-  tape->edges.assign(1, MlpForward(network.edge_encoder, edge_features, &tape->edge_encoder));
+  tape->nodes.assign(
+      1, MlpForward(network.node_encoder, node_features, &tape->node_encoder, pack ? &pack->node_encoder : nullptr));
+  tape->edges.assign(
+      1, MlpForward(network.edge_encoder, edge_features, &tape->edge_encoder, pack ? &pack->edge_encoder : nullptr));
   const Eigen::Index N = graph.nodes, E = static_cast<Eigen::Index>(graph.edges());
   const Eigen::Index latent = tape->nodes[0].cols();
   MatrixRows<T> delta(E, latent);
@@ -113,6 +125,11 @@ MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& g
     const size_t slot = keep ? k : 0;
     const MlpParameters<T>& edge_mlp = network.edge_update[k];
     const MlpParameters<T>& node_mlp = network.node_update[k];
+    const bf16::MlpPack* edge_pack = pack ? &pack->edge_update[k] : nullptr;
+    const bf16::MlpPack* node_pack = pack ? &pack->node_update[k] : nullptr;
+    // The bf16 packing of block b of a first layer (null in T).
+    const auto first_edge = [&](int b) { return edge_pack ? &edge_pack->forward[0][b] : nullptr; };
+    const auto first_node = [&](int b) { return node_pack ? &node_pack->forward[0][b] : nullptr; };
     MlpTape<T>& edge_tape = tape->edge_update[slot];
     MlpTape<T>& node_tape = tape->node_update[slot];
     MatrixRows<T>& aggregate = tape->aggregate[slot];
@@ -124,19 +141,20 @@ MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& g
     const Eigen::Index hidden = edge_mlp.weight[0].rows();
     MatrixRows<T> from_receiver(N, hidden), from_sender(N, hidden);
     ForEachTile(N, [&](Eigen::Index row, Eigen::Index n, int) {
-      from_receiver.middleRows(row, n).noalias() =
-          v.middleRows(row, n) * edge_mlp.weight[0].middleCols(latent, latent).transpose();
-      from_sender.middleRows(row, n).noalias() =
-          v.middleRows(row, n) * edge_mlp.weight[0].rightCols(latent).transpose();
+      MultiplyInto<T>(v.middleRows(row, n), edge_mlp.weight[0].middleCols(latent, latent).transpose(), first_edge(1),
+                      from_receiver.middleRows(row, n), false);
+      MultiplyInto<T>(v.middleRows(row, n), edge_mlp.weight[0].rightCols(latent).transpose(), first_edge(2),
+                      from_sender.middleRows(row, n), false);
     });
     MatrixRows<T> e_next(E, latent);
     ForEachTile(E, [&](Eigen::Index row, Eigen::Index n, int) {
       auto first = edge_tape.hidden[0].middleRows(row, n);
-      first.noalias() = e.middleRows(row, n) * edge_mlp.weight[0].leftCols(latent).transpose();
+      MultiplyInto<T>(e.middleRows(row, n), edge_mlp.weight[0].leftCols(latent).transpose(), first_edge(0), first,
+                      false);
       for (Eigen::Index j = 0; j < n; ++j) {
         first.row(j) += from_receiver.row(graph.receivers[row + j]) + from_sender.row(graph.senders[row + j]);
       }
-      MlpTileForward(edge_mlp, row, n, &edge_tape, delta.middleRows(row, n));
+      MlpTileForward(edge_mlp, row, n, &edge_tape, delta.middleRows(row, n), edge_pack);
       e_next.middleRows(row, n) = e.middleRows(row, n) + delta.middleRows(row, n);
     });
     MatrixRows<T> v_next(N, latent);
@@ -148,9 +166,11 @@ MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& g
         }
       }
       auto first = node_tape.hidden[0].middleRows(row, n);
-      first.noalias() = v.middleRows(row, n) * node_mlp.weight[0].leftCols(latent).transpose();
-      first.noalias() += aggregate.middleRows(row, n) * node_mlp.weight[0].rightCols(latent).transpose();
-      MlpTileForward(node_mlp, row, n, &node_tape, v_next.middleRows(row, n));
+      MultiplyInto<T>(v.middleRows(row, n), node_mlp.weight[0].leftCols(latent).transpose(), first_node(0), first,
+                      false);
+      MultiplyInto<T>(aggregate.middleRows(row, n), node_mlp.weight[0].rightCols(latent).transpose(), first_node(1),
+                      first, true);
+      MlpTileForward(node_mlp, row, n, &node_tape, v_next.middleRows(row, n), node_pack);
       v_next.middleRows(row, n) += v.middleRows(row, n);
     });
     if (keep) {
@@ -161,16 +181,17 @@ MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& g
       tape->nodes.back() = std::move(v_next);
     }
   }
-  return MlpForward(network.decoder, tape->nodes.back(), &tape->decoder);
+  return MlpForward(network.decoder, tape->nodes.back(), &tape->decoder, pack ? &pack->decoder : nullptr);
 }
 
 template <class T>
 void NetworkBackward(const NetworkParameters<T>& network, const Graph& graph, const NetworkTape<T>& tape,
-                     const MatrixRows<T>& d_out, NetworkParameters<T>* grad) {
+                     const MatrixRows<T>& d_out, NetworkParameters<T>* grad, const NetworkPack* pack) {
   const size_t K = network.edge_update.size();
   GRAIN_CHECK(tape.edge_update.size() == K && tape.nodes.size() == K + 1);
   const GraphIndex& index = tape.index;
-  MatrixRows<T> d_nodes = MlpBackward(network.decoder, tape.decoder, d_out, &grad->decoder);
+  MatrixRows<T> d_nodes =
+      MlpBackward(network.decoder, tape.decoder, d_out, &grad->decoder, pack ? &pack->decoder : nullptr);
   const Eigen::Index N = graph.nodes, E = static_cast<Eigen::Index>(graph.edges());
   const Eigen::Index latent = d_nodes.cols();
   MatrixRows<T> d_edges = MatrixRows<T>::Zero(E, latent);
@@ -181,18 +202,25 @@ void NetworkBackward(const NetworkParameters<T>& network, const Graph& graph, co
     const MlpParameters<T>& node_mlp = network.node_update[k];
     const MatrixRows<T>& v = tape.nodes[k];
     const MatrixRows<T>& e = tape.edges[k];
+    const bf16::MlpPack* edge_pack = pack ? &pack->edge_update[k] : nullptr;
+    const bf16::MlpPack* node_pack = pack ? &pack->node_update[k] : nullptr;
+    const bool in_bf16 = pack != nullptr;
+    // The bf16 packing (for d W) of block b of a first layer (null in T).
+    const auto first_edge = [&](int b) { return edge_pack ? &edge_pack->backward[0][b] : nullptr; };
+    const auto first_node = [&](int b) { return node_pack ? &node_pack->backward[0][b] : nullptr; };
     std::vector<MlpParameters<T>> node_partials = PartialGradients(node_mlp),
                                   edge_partials = PartialGradients(edge_mlp);
     MatrixRows<T> d_v(N, latent), d_aggregate(N, latent);
     ForEachTile(N, [&](Eigen::Index row, Eigen::Index n, int thread) {
       MatrixRows<T> d_first(n, node_mlp.weight[0].rows());
       MlpParameters<T>& partial = node_partials[thread];
-      MlpTileBackward(node_mlp, tape.node_update[k], row, n, d_nodes.middleRows(row, n), &partial, d_first);
-      partial.weight[0].leftCols(latent).noalias() += d_first.transpose() * v.middleRows(row, n);
-      partial.weight[0].rightCols(latent).noalias() += d_first.transpose() * tape.aggregate[k].middleRows(row, n);
+      MlpTileBackward(node_mlp, tape.node_update[k], row, n, d_nodes.middleRows(row, n), &partial, d_first, node_pack);
+      AddWeightGradient<T>(d_first, v.middleRows(row, n), in_bf16, partial.weight[0].leftCols(latent));
+      AddWeightGradient<T>(d_first, tape.aggregate[k].middleRows(row, n), in_bf16, partial.weight[0].rightCols(latent));
       d_v.middleRows(row, n) = d_nodes.middleRows(row, n);
-      d_v.middleRows(row, n).noalias() += d_first * node_mlp.weight[0].leftCols(latent);
-      d_aggregate.middleRows(row, n).noalias() = d_first * node_mlp.weight[0].rightCols(latent);
+      MultiplyInto<T>(d_first, node_mlp.weight[0].leftCols(latent), first_node(0), d_v.middleRows(row, n), true);
+      MultiplyInto<T>(d_first, node_mlp.weight[0].rightCols(latent), first_node(1), d_aggregate.middleRows(row, n),
+                      false);
     });
     const Eigen::Index hidden = edge_mlp.weight[0].rows();
     MatrixRows<T> d_first_edge(E, hidden);
@@ -201,9 +229,9 @@ void NetworkBackward(const NetworkParameters<T>& network, const Graph& graph, co
       for (Eigen::Index j = 0; j < n; ++j) d_delta.row(j) += d_aggregate.row(graph.receivers[row + j]);
       auto d_first = d_first_edge.middleRows(row, n);
       MlpParameters<T>& partial = edge_partials[thread];
-      MlpTileBackward(edge_mlp, tape.edge_update[k], row, n, d_delta, &partial, d_first);
-      partial.weight[0].leftCols(latent).noalias() += d_first.transpose() * e.middleRows(row, n);
-      d_edges.middleRows(row, n).noalias() += d_first * edge_mlp.weight[0].leftCols(latent);
+      MlpTileBackward(edge_mlp, tape.edge_update[k], row, n, d_delta, &partial, d_first, edge_pack);
+      AddWeightGradient<T>(d_first, e.middleRows(row, n), in_bf16, partial.weight[0].leftCols(latent));
+      MultiplyInto<T>(d_first, edge_mlp.weight[0].leftCols(latent), first_edge(0), d_edges.middleRows(row, n), true);
     });
     ForEachTile(N, [&](Eigen::Index row, Eigen::Index n, int thread) {
       MatrixRows<T> d_receiver = MatrixRows<T>::Zero(n, hidden), d_sender = MatrixRows<T>::Zero(n, hidden);
@@ -217,29 +245,32 @@ void NetworkBackward(const NetworkParameters<T>& network, const Graph& graph, co
         }
       }
       MlpParameters<T>& partial = edge_partials[thread];
-      partial.weight[0].middleCols(latent, latent).noalias() += d_receiver.transpose() * v.middleRows(row, n);
-      partial.weight[0].rightCols(latent).noalias() += d_sender.transpose() * v.middleRows(row, n);
-      d_v.middleRows(row, n).noalias() += d_receiver * edge_mlp.weight[0].middleCols(latent, latent);
-      d_v.middleRows(row, n).noalias() += d_sender * edge_mlp.weight[0].rightCols(latent);
+      AddWeightGradient<T>(d_receiver, v.middleRows(row, n), in_bf16, partial.weight[0].middleCols(latent, latent));
+      AddWeightGradient<T>(d_sender, v.middleRows(row, n), in_bf16, partial.weight[0].rightCols(latent));
+      MultiplyInto<T>(d_receiver, edge_mlp.weight[0].middleCols(latent, latent), first_edge(1), d_v.middleRows(row, n),
+                      true);
+      MultiplyInto<T>(d_sender, edge_mlp.weight[0].rightCols(latent), first_edge(2), d_v.middleRows(row, n), true);
     });
     SumPartials(node_partials, &grad->node_update[k]);
     SumPartials(edge_partials, &grad->edge_update[k]);
     d_nodes = std::move(d_v);
   }
-  MlpBackward(network.node_encoder, tape.node_encoder, d_nodes, &grad->node_encoder);
-  MlpBackward(network.edge_encoder, tape.edge_encoder, d_edges, &grad->edge_encoder);
+  MlpBackward(network.node_encoder, tape.node_encoder, d_nodes, &grad->node_encoder,
+              pack ? &pack->node_encoder : nullptr);
+  MlpBackward(network.edge_encoder, tape.edge_encoder, d_edges, &grad->edge_encoder,
+              pack ? &pack->edge_encoder : nullptr);
 }
 
 template struct NetworkParameters<float>;
 template struct NetworkParameters<double>;
 template NetworkParameters<double> NetworkParameters<float>::Cast<double>() const;
 template MatrixRows<float> NetworkForward(const NetworkParameters<float>&, const Graph&, const MatrixRows<float>&,
-                                          const MatrixRows<float>&, NetworkTape<float>*);
+                                          const MatrixRows<float>&, NetworkTape<float>*, const NetworkPack*);
 template MatrixRows<double> NetworkForward(const NetworkParameters<double>&, const Graph&, const MatrixRows<double>&,
-                                           const MatrixRows<double>&, NetworkTape<double>*);
+                                           const MatrixRows<double>&, NetworkTape<double>*, const NetworkPack*);
 template void NetworkBackward(const NetworkParameters<float>&, const Graph&, const NetworkTape<float>&,
-                              const MatrixRows<float>&, NetworkParameters<float>*);
+                              const MatrixRows<float>&, NetworkParameters<float>*, const NetworkPack*);
 template void NetworkBackward(const NetworkParameters<double>&, const Graph&, const NetworkTape<double>&,
-                              const MatrixRows<double>&, NetworkParameters<double>*);
+                              const MatrixRows<double>&, NetworkParameters<double>*, const NetworkPack*);
 
 }  // namespace grain

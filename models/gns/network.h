@@ -7,6 +7,7 @@
 #include <random>
 #include <vector>
 
+#include "models/gns/bf16.h"
 #include "models/gns/graph.h"
 #include "models/gns/mlp.h"
 
@@ -34,6 +35,16 @@ struct NetworkParameters {
 
 NetworkParameters<float> MakeNetwork(const NetworkShape& shape, std::mt19937_64* generator);
 
+// A network's weights packed for bf16 products (bf16.h; issue 14): made once per set of weights
+// (an optimiser step, a rollout), with the backward packings when `backward` (training). The
+// edge update's first layer in its three blocks [e, v_receiver, v_sender], the node update's
+// in its two [v, aggregate]. Requires: bf16::Available().
+struct NetworkPack {
+  bf16::MlpPack node_encoder, edge_encoder, decoder;
+  std::vector<bf16::MlpPack> edge_update, node_update;  // [K]
+};
+NetworkPack PackNetwork(const NetworkParameters<float>& network, bool backward);
+
 // The graph's edges by receiver and by sender, for aggregation without write conflicts.
 struct GraphIndex {
   std::vector<int> receiver_start;  // [N + 1] by_receiver[receiver_start[i] ..] are i's edges in
@@ -57,20 +68,23 @@ struct NetworkTape {
 // NetworkBackward needs; without (nullptr), keeps only the current block's latents.
 // The edge update's first layer, W [e, v_receiver, v_sender] + b, is computed as
 // e W_e^T + (v W_r^T)[receiver] + (v W_s^T)[sender] + b: the node projections once per
-// node rather than once per edge (the same sum; network_test checks it).
+// node rather than once per edge (the same sum; network_test checks it). With `pack` (float
+// only: PackNetwork of these weights) every Linear's product runs in bf16 with float32
+// accumulation, and everything else in float32 as without.
 template <class T>
 MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& graph,
                              const MatrixRows<T>& node_features, const MatrixRows<T>& edge_features,
-                             NetworkTape<T>* tape);
+                             NetworkTape<T>* tape, const NetworkPack* pack = nullptr);
 
 // Floating-point operations (2 per multiply-add) of one NetworkForward on `nodes` nodes and
 // `edges` edges, the edge update's first layer counted as computed (edge part per edge,
 // node parts per node). A training step's backward pass is about twice this.
 double NetworkForwardFlops(const NetworkShape& shape, double nodes, double edges);
 
-// Adds dL/dparameters to *grad, given dL/d(accelerations).
+// Adds dL/dparameters to *grad, given dL/d(accelerations); in bf16 with `pack` (packed for
+// backward).
 template <class T>
 void NetworkBackward(const NetworkParameters<T>& network, const Graph& graph, const NetworkTape<T>& tape,
-                     const MatrixRows<T>& d_out, NetworkParameters<T>* grad);
+                     const MatrixRows<T>& d_out, NetworkParameters<T>* grad, const NetworkPack* pack = nullptr);
 
 }  // namespace grain

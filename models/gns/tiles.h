@@ -5,8 +5,10 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <type_traits>
 #include <vector>
 
+#include "models/gns/bf16.h"
 #include "models/gns/mlp.h"
 
 namespace grain {
@@ -26,6 +28,34 @@ void ForEachTile(Eigen::Index rows, Fn&& fn) {
 template <class T>
 std::vector<MlpParameters<T>> PartialGradients(const MlpParameters<T>& like) {
   return std::vector<MlpParameters<T>>(static_cast<size_t>(omp_get_max_threads()), like.ZerosLike());
+}
+
+// y (=, or += when accumulate) x b: in bf16 through `packed` (b packed) when given, else in T.
+template <class T, class X, class B, class Y>
+void MultiplyInto(const X& x, const B& b, const bf16::PackedB* packed, Y&& y, bool accumulate) {
+  if constexpr (std::is_same_v<T, float>) {
+    if (packed != nullptr) {
+      bf16::MultiplyPacked(x, *packed, y, accumulate);
+      return;
+    }
+  }
+  if (accumulate) {
+    y.noalias() += x * b;
+  } else {
+    y.noalias() = x * b;
+  }
+}
+
+// g += d^T x (a weight's gradient), in bf16 when `in_bf16`.
+template <class T, class D, class X, class G>
+void AddWeightGradient(const D& d, const X& x, bool in_bf16, G&& g) {
+  if constexpr (std::is_same_v<T, float>) {
+    if (in_bf16) {
+      bf16::AddTransposedProduct(d, x, g);
+      return;
+    }
+  }
+  g.noalias() += d.transpose() * x;
 }
 
 // Adds the partials to *grad in thread order.

@@ -15,16 +15,18 @@
 namespace grain {
 namespace {
 
-// Loss and, when `grad` is given, its gradient (added) for one sample.
+// Loss and, when `grad` is given, its gradient (added) for one sample; in bf16 with `pack`
+// (the network's packing, for backward when `grad` is given).
 double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, int t, double noise_std, bool rigid_loss,
-                  bool squared_loss, std::mt19937_64* generator, NetworkParameters<float>* grad) {
+                  bool squared_loss, std::mt19937_64* generator, NetworkParameters<float>* grad,
+                  const NetworkPack* pack) {
   const int C = model.features.C;
   const TrainingSample sample =
       MakeTrainingSample(trajectory.position, trajectory.particle_type, t, C, noise_std, generator);
   const Graph graph = BuildRadiusGraph(sample.history.back(), model.graph);
   const Features features = BuildFeatures(sample.history, sample.next, trajectory.particle_type, graph, model.features);
   NetworkTape<float> tape;
-  const MatrixRows<float> prediction = NetworkForward(model.network, graph, features.node, features.edge, &tape);
+  const MatrixRows<float> prediction = NetworkForward(model.network, graph, features.node, features.edge, &tape, pack);
   MatrixRows<float> target(sample.acceleration.rows(), 3);
   for (Eigen::Index i = 0; i < target.rows(); ++i) {
     for (int d = 0; d < 3; ++d) {
@@ -36,7 +38,7 @@ double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, i
   MatrixRows<float> d_prediction;
   const float loss =
       squared_loss ? L2Loss(prediction, target, mask, &d_prediction) : L1Loss(prediction, target, mask, &d_prediction);
-  if (grad) NetworkBackward(model.network, graph, tape, d_prediction, grad);
+  if (grad) NetworkBackward(model.network, graph, tape, d_prediction, grad, pack);
   return loss;
 }
 
@@ -73,10 +75,13 @@ TrainConfig ResolvedSchedule(const TrainConfig& config, int C, const std::vector
 double OneStepLoss(const LearnedSimulator& model, const std::vector<Trajectory>& trajectories, int samples,
                    bool rigid_loss, bool squared_loss, uint64_t seed) {
   std::mt19937_64 generator(seed);
+  std::optional<NetworkPack> pack;
+  if (model.precision == Precision::kBf16) pack.emplace(PackNetwork(model.network, false));
   double total = 0;
   for (int s = 0; s < samples; ++s) {
     const auto [k, t] = RandomFrame(trajectories, model.features.C, &generator);
-    total += SampleLoss(model, trajectories[k], t, 0.0, rigid_loss, squared_loss, &generator, nullptr);
+    total += SampleLoss(model, trajectories[k], t, 0.0, rigid_loss, squared_loss, &generator, nullptr,
+                        pack ? &*pack : nullptr);
   }
   return total / samples;
 }
@@ -174,11 +179,15 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
   const int epochs = (config.steps + config.steps_per_epoch - 1) / config.steps_per_epoch;
   for (int step = first_step; step < config.steps; ++step) {
     NetworkParameters<float> grad = model->network.ZerosLike();
+    // bf16: this step's weights packed once for the minibatch's products (the master
+    // weights, Adam and the gradients stay float32).
+    std::optional<NetworkPack> pack;
+    if (model->precision == Precision::kBf16) pack.emplace(PackNetwork(model->network, true));
     double loss = 0;
     for (int b = 0; b < config.batch; ++b) {
       const auto [k, t] = RandomFrame(train, model->features.C, &generator);
       loss += SampleLoss(*model, train[k], t, config.noise_std, config.RigidLoss(), config.SquaredLoss(), &generator,
-                         &grad);
+                         &grad, pack ? &*pack : nullptr);
     }
     loss /= config.batch;
     if (!std::isfinite(loss)) {

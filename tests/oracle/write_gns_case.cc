@@ -65,6 +65,22 @@ int Run(const std::string& dir) {
   gradient_model.network = grad;
   SaveCheckpoint(dir + "/gradient.safetensors", gradient_model, config, {{"loss", std::to_string(loss)}});
 
+  // The same in bf16 products (bf16.h), for the oracle's torch.autocast(bfloat16) check.
+  if (bf16::Available()) {
+    const NetworkPack pack = PackNetwork(model.network, true);
+    NetworkTape<float> tape16;
+    const MatrixRows<float> prediction16 = NetworkForward(model.network, graph, nodes, edges, &tape16, &pack);
+    MatrixRows<float> d16;
+    const float loss16 = L1Loss(prediction16, target, mask, &d16);
+    NetworkParameters<float> grad16 = model.network.ZerosLike();
+    NetworkBackward(model.network, graph, tape16, d16, &grad16, &pack);
+    LearnedSimulator gradient16 = model;
+    gradient16.network = grad16;
+    SaveCheckpoint(dir + "/gradient_bf16.safetensors", gradient16, config, {{"loss", std::to_string(loss16)}});
+    WriteRows(dir + "/prediction_bf16.npy", prediction16.cast<double>());
+  } else {
+    std::printf("no bf16 case: %s\n", bf16::Unavailable().c_str());
+  }
   WriteRows(dir + "/nodes.npy", nodes.cast<double>());
   WriteRows(dir + "/edges.npy", edges.cast<double>());
   MatrixRows<double> index(static_cast<Eigen::Index>(graph.edges()), 2), mask_rows(n, 1);

@@ -1,6 +1,8 @@
 #include "models/gns/network.h"
 
+#include <cstdio>
 #include <random>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -225,6 +227,89 @@ TEST(NetworkTest, TwoThreadsGiveTheSameForwardAsOneAndTheSameGradientToRounding)
   EXPECT_LT(relative(grad[1].node_update[1].weight[0], grad[0].node_update[1].weight[0]), 1e-5);
   EXPECT_LT(relative(grad[1].edge_encoder.weight[1], grad[0].edge_encoder.weight[1]), 1e-5);
   EXPECT_LT(relative(grad[1].node_encoder.weight[0], grad[0].node_encoder.weight[0]), 1e-5);
+}
+
+// Every tensor of two networks of one shape, in pairs: fn(name, a, b) on float copies.
+template <class A, class B, class Fn>
+void ForEachTensorPair(const NetworkParameters<A>& a, const NetworkParameters<B>& b, Fn&& fn) {
+  const auto mlp = [&](const std::string& name, const MlpParameters<A>& x, const MlpParameters<B>& y) {
+    for (size_t l = 0; l < x.weight.size(); ++l) {
+      fn(name + ".weight" + std::to_string(l), x.weight[l].template cast<double>().eval(),
+         y.weight[l].template cast<double>().eval());
+      fn(name + ".bias" + std::to_string(l), MatrixD(x.bias[l].template cast<double>().transpose()),
+         MatrixD(y.bias[l].template cast<double>().transpose()));
+    }
+    if (x.norm_scale.size() > 0) {
+      fn(name + ".norm_scale", MatrixD(x.norm_scale.template cast<double>().transpose()),
+         MatrixD(y.norm_scale.template cast<double>().transpose()));
+    }
+  };
+  mlp("node_encoder", a.node_encoder, b.node_encoder);
+  mlp("edge_encoder", a.edge_encoder, b.edge_encoder);
+  mlp("decoder", a.decoder, b.decoder);
+  for (size_t k = 0; k < a.edge_update.size(); ++k) {
+    mlp("edge_update" + std::to_string(k), a.edge_update[k], b.edge_update[k]);
+    mlp("node_update" + std::to_string(k), a.node_update[k], b.node_update[k]);
+  }
+}
+
+// bf16 products (operands rounded to 8 significant bits, unit roundoff u = 2^-9) against the
+// network in double: the output's error is bf16's, a few u per layer over the 3 K + 9 Linear
+// layers in a row (here 18), and well above float32's. The gradients pass back through
+// LayerNorms that cancel most of each row: their relative errors reach 10-20 %, as
+// PyTorch's bf16 autocast's do on such a network (tests/oracle/gns_torch_oracle.py measures
+// grain's against it: the same mean). Forward rows are the same bits at any thread count.
+TEST(NetworkTest, Bf16ProductsGiveTheDoubleNetworksOutputAndGradientsToBf16Rounding) {
+  if (!bf16::Available()) GTEST_SKIP() << "no bf16 products here: " << bf16::Unavailable();
+  std::mt19937_64 generator(21);
+  NetworkShape shape;
+  shape.node_in = 11, shape.latent = 48, shape.hidden = 48, shape.K = 3;
+  const NetworkParameters<float> network = MakeNetwork(shape, &generator);
+  Graph graph;
+  graph.nodes = 300;  // three tiles of nodes, the last partial
+  std::uniform_int_distribution<int> node(0, graph.nodes - 1);
+  for (int j = 0; j < 2000; ++j) graph.senders.push_back(node(generator)), graph.receivers.push_back(node(generator));
+  const MatrixD nodes = Random(graph.nodes, shape.node_in, &generator), edges = Random(2000, shape.edge_in, &generator);
+  const MatrixD d_out = Random(graph.nodes, 3, &generator);
+  const NetworkParameters<double> exact = network.Cast<double>();
+  NetworkTape<double> tape_d;
+  const MatrixD out_d = NetworkForward(exact, graph, nodes, edges, &tape_d);
+  NetworkParameters<double> grad_d = exact.ZerosLike();
+  NetworkBackward(exact, graph, tape_d, d_out, &grad_d);
+
+  const NetworkPack pack = PackNetwork(network, true);
+  const auto run = [&](const NetworkPack* p, NetworkParameters<float>* grad) {
+    NetworkTape<float> tape;
+    const MatrixRows<float> out =
+        NetworkForward(network, graph, nodes.cast<float>().eval(), edges.cast<float>().eval(), &tape, p);
+    NetworkBackward(network, graph, tape, d_out.cast<float>().eval(), grad, p);
+    return out;
+  };
+  NetworkParameters<float> grad_32 = network.ZerosLike(), grad_16 = network.ZerosLike();
+  const MatrixD out_32 = run(nullptr, &grad_32).cast<double>(), out_16 = run(&pack, &grad_16).cast<double>();
+  const auto relative = [](const MatrixD& a, const MatrixD& b) { return (a - b).norm() / b.norm(); };
+  const double e32 = relative(out_32, out_d), e16 = relative(out_16, out_d);
+  EXPECT_LT(e16, 2e-2) << "float32 " << e32;
+  EXPECT_GT(e16, 10 * e32) << "the bf16 products were not used";
+  double worst = 0, worst_32 = 0;
+  std::string worst_name;
+  ForEachTensorPair(grad_16, grad_d, [&](const std::string& name, const MatrixD& g16, const MatrixD& gd) {
+    const double e = relative(g16, gd);
+    if (e > worst) worst = e, worst_name = name;
+  });
+  ForEachTensorPair(grad_32, grad_d, [&](const std::string&, const MatrixD& g32, const MatrixD& gd) {
+    worst_32 = std::max(worst_32, relative(g32, gd));
+  });
+  EXPECT_LT(worst, 0.3) << worst_name << "; float32's worst " << worst_32;
+  EXPECT_GT(worst, 10 * worst_32);
+
+  SetThreadCount(2);
+  const MatrixRows<float> two = NetworkForward(network, graph, nodes.cast<float>().eval(), edges.cast<float>().eval(),
+                                               static_cast<NetworkTape<float>*>(nullptr), &pack);
+  SetThreadCount(1);
+  EXPECT_EQ((two.cast<double>() - out_16).cwiseAbs().maxCoeff(), 0.0);
+  std::printf("bf16 output error %.2e (float32 %.2e), worst gradient %.2e on %s (float32 %.2e)\n", e16, e32, worst,
+              worst_name.c_str(), worst_32);
 }
 
 TEST(NetworkTest, DefaultShapeTakesThePapersNodeInputOf25) {
