@@ -44,7 +44,7 @@ GnsProblem MakeGnsProblem(int n, uint64_t seed) {
 }
 
 void WriteGnsProblems(const std::string& dir) {
-  for (int n : {600, 1945}) {
+  for (int n : {285, 600, 1945}) {
     const GnsProblem problem = MakeGnsProblem(n, 7);
     const std::string stem = dir + "/gns_N" + std::to_string(n);
     const auto write = [&](const std::string& name, const auto& matrix) {

@@ -36,6 +36,8 @@ if [ "${1:-}" = "--peers" ]; then
   # Debian's python3-torch calls whatever libblas.so.3 resolves to; the peers load
   # OpenBLAS explicitly (bench/README.md), 20x faster than the reference BLAS.
   packages+=(libopenblas0-pthread)
+  # oneDNN, for BM_TileProduct's side-by-side bf16 kernel (bench/bf16_bench.cc)
+  packages+=(libdnnl-dev)
 fi
 
 # npm for the report's chart libraries (below), from Debian unless the machine has one

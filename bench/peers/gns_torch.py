@@ -7,8 +7,10 @@ graphs of BM_GnsForward / BM_GnsTrainStep, side by side with grain on the same m
 
 Debian's python3-torch calls whatever libblas.so.3 resolves to; the reference BLAS is 20x
 slower than OpenBLAS (libopenblas0-pthread, scripts/setup.sh --peers).
-Prints one line per case: N, edges, latent, K, threads, forward ms, forward+backward ms
-(medians)."""
+Prints one line per case: N, edges, latent, K, threads, precision, forward ms,
+forward+backward ms (medians). --precision bf16 runs both under
+torch.autocast("cpu", dtype=torch.bfloat16) (its Linear products through oneDNN), with
+LayerNorm in float32 as autocast does from PyTorch 2 on (1.13 fails on it otherwise)."""
 import argparse
 import os
 import statistics
@@ -49,10 +51,15 @@ def main():
     parser.add_argument("--dir", required=True, help="folder written by grain_bench --write_gns")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--repetitions", type=int, default=5)
+    parser.add_argument("--precision", choices=("fp32", "bf16"), default="fp32")
     args = parser.parse_args()
+    autocast = torch.autocast("cpu", dtype=torch.bfloat16, enabled=args.precision == "bf16")
+    if args.precision == "bf16":
+        layer_norm = torch.nn.functional.layer_norm
+        torch.nn.functional.layer_norm = lambda x, *a, **k: layer_norm(x.float(), *a, **k)
     torch.set_num_threads(args.threads)
     torch.manual_seed(1)
-    for n, latent in ((600, 64), (1945, 128)):
+    for n, latent in ((285, 32), (600, 64), (1945, 128)):
         stem = os.path.join(args.dir, f"gns_N{n}")
         nodes = torch.from_numpy(np.load(stem + "_nodes.npy").astype(np.float32))
         edges = torch.from_numpy(np.load(stem + "_edges.npy").astype(np.float32))
@@ -61,16 +68,18 @@ def main():
         model = Gns(nodes.shape[1], edges.shape[1], latent, latent, 2, 10)
 
         def forward():
-            with torch.no_grad():
+            with torch.no_grad(), autocast:
                 model(nodes, edges, senders, receivers)
 
         def train_step():
             model.zero_grad()
-            model(nodes, edges, senders, receivers).abs().sum().backward()
+            with autocast:
+                out = model(nodes, edges, senders, receivers)
+            out.float().abs().sum().backward()
 
         f = median_ms(forward, args.repetitions)
         fb = median_ms(train_step, args.repetitions)
-        print(f"N={n} edges={len(senders)} latent={latent} K=10 threads={args.threads} "
+        print(f"N={n} edges={len(senders)} latent={latent} K=10 threads={args.threads} precision={args.precision} "
               f"forward_ms={f:.1f} forward_backward_ms={fb:.1f}",
               flush=True)
 

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <cstring>
 
 #include <sys/syscall.h>
@@ -36,6 +37,9 @@ struct Support {
 };
 
 Support Probe() {
+  if (const char* off = std::getenv("GRAIN_DISABLE_BF16"); off != nullptr && *off != '\0') {
+    return {false, "GRAIN_DISABLE_BF16 is set"};
+  }
   unsigned eax = 0, ebx = 0, ecx = 0, edx = 0;
   if (!__get_cpuid_count(7, 0, &eax, &ebx, &ecx, &edx)) return {false, "this CPU reports no extended features"};
   const bool amx = (edx & bit_AMX_TILE) && (edx & bit_AMX_BF16);

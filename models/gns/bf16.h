@@ -24,7 +24,8 @@
 namespace grain::bf16 {
 
 // True where this CPU has AMX-BF16 and AVX512-BF16 and the kernel granted the tile state
-// (asked for once per process). Otherwise false, and Unavailable() says why.
+// (asked for once per process), unless the environment sets GRAIN_DISABLE_BF16 (to run, or
+// test, the float32 fallback). Otherwise false, and Unavailable() says why.
 bool Available();
 const std::string& Unavailable();
 

@@ -20,6 +20,7 @@
 #include "formats/records.h"
 #include "formats/store.h"
 #include "metrics/sinkhorn.h"
+#include "models/gns/bf16.h"
 #include "models/gns/evaluate.h"
 #include "tests/runner/study_util.h"
 #include "tests/test_util.h"
@@ -422,6 +423,40 @@ TEST_F(RunTest, AModelWhoseTrainingDivergesIsRecordedFailedAndTheSweepGoesOn) {
   EXPECT_EQ(summary["status"], "failed");
   EXPECT_NE(summary["reason"].get<std::string>().find("training failed: the training loss became"), std::string::npos)
       << summary["reason"];
+}
+
+// model.precision bf16 trains another model than fp32 (the products are rounded), and the
+// same bits run again; where bf16 cannot run (GRAIN_DISABLE_BF16 stands in for a CPU
+// without AMX) it trains the fp32 model exactly, after one line saying so.
+TEST_F(RunTest, ABf16ModelDiffersFromFp32AndWithoutBf16ItIsTheFp32ModelAfterOneNotice) {
+  const std::string out = Path("out");
+  ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + out + kTiny).exit_code, 0);
+  const std::string dataset = (fs::path(out) / "studies/smoke/dataset").string();
+  const std::string model = "model: {K: 2, C: 2, latent: 32, hidden: 32";
+  std::ofstream(Path("fp32.yaml")) << model << "}\ntrain: {steps: 30}\n";
+  std::ofstream(Path("bf16.yaml")) << model << ", precision: bf16}\ntrain: {steps: 30}\n";
+  const auto train = [&](const std::string& config, const std::string& to) {
+    return Run("--threads 1 train " + dataset + " --config " + Path(config) + " --out " + Path(to));
+  };
+  ASSERT_EQ(train("fp32.yaml", "m32").exit_code, 0);
+  std::string why;
+  if (bf16::Available()) {
+    const testing::Outcome bf16 = train("bf16.yaml", "m16");
+    ASSERT_EQ(bf16.exit_code, 0) << bf16.err;
+    EXPECT_EQ(bf16.err.find("runs in fp32"), std::string::npos) << bf16.err;
+    EXPECT_FALSE(testing::SameModel(Path("m16"), Path("m32"), &why));
+    ASSERT_EQ(train("bf16.yaml", "m16_again").exit_code, 0);
+    EXPECT_TRUE(testing::SameModel(Path("m16"), Path("m16_again"), &why)) << why;
+  }
+  setenv("GRAIN_DISABLE_BF16", "1", 1);
+  const testing::Outcome fallback = train("bf16.yaml", "m16_off");
+  unsetenv("GRAIN_DISABLE_BF16");
+  ASSERT_EQ(fallback.exit_code, 0) << fallback.err;
+  const std::string notice = "grain: model precision bf16 runs in fp32 here: GRAIN_DISABLE_BF16 is set\n";
+  const size_t at = fallback.err.find(notice);
+  ASSERT_NE(at, std::string::npos) << fallback.err;
+  EXPECT_EQ(fallback.err.find(notice, at + 1), std::string::npos) << "more than one notice: " << fallback.err;
+  EXPECT_TRUE(testing::SameModel(Path("m16_off"), Path("m32"), &why)) << why;
 }
 
 TEST_F(RunTest, GrainTrainKilledResumesByHandFromTheFolderItLeftAndEndsBitIdentical) {
