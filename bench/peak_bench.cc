@@ -2,13 +2,16 @@
 // of independent 512-bit fused multiply-adds in float32 (vfmadd231ps: 16 lanes x 2 flops),
 // and of bfloat16 dot products into float32 (vdpbf16ps: 16 lanes x 2 products x 2 flops),
 // on 12 accumulators held in registers, more than either instruction's latency times its
-// throughput. GFLOP/s in the counters. Skipped with the reason on a CPU without the
-// instructions.
+// throughput; and AMX's tdpbf16ps on 4 tile accumulators. GFLOP/s in the counters. Skipped
+// with the reason on a CPU without the instructions.
 #include <immintrin.h>
 
+#include <cstdint>
 #include <string>
 
 #include <benchmark/benchmark.h>
+
+#include "models/gns/bf16.h"
 
 namespace {
 
@@ -83,7 +86,44 @@ void BM_PeakBf16Dot(benchmark::State& state) {
        1e-3f);
 }
 
+// AMX: tdpbf16ps into 4 independent 16 x 16 float32 tiles from 2 A and 2 B tiles held in the
+// tile registers (no loads): 16 x 16 x 32 products x 2 flops each. bf16::Available() asks
+// for the tile state first.
+__attribute__((target("amx-tile,amx-bf16"))) float AmxLoop(float, float) {
+  struct alignas(64) {
+    uint8_t palette = 1, start = 0, reserved[14] = {};
+    uint16_t bytes[16] = {64, 64, 64, 64, 64, 64, 64, 64};
+    uint8_t rows[16] = {16, 16, 16, 16, 16, 16, 16, 16};
+  } config;
+  _tile_loadconfig(&config);
+  alignas(64) static uint16_t ones[16 * 32];
+  for (uint16_t& v : ones) v = 0x3c00;  // 2^-7 in bf16: sums stay small
+  alignas(64) float out[16 * 16];
+  _tile_loadd(4, ones, 64);
+  _tile_loadd(5, ones, 64);
+  _tile_loadd(6, ones, 64);
+  _tile_loadd(7, ones, 64);
+  _tile_zero(0);
+  _tile_zero(1);
+  _tile_zero(2);
+  _tile_zero(3);
+  for (int r = 0; r < kRounds; ++r) {
+    _tile_dpbf16ps(0, 4, 6);
+    _tile_dpbf16ps(1, 4, 7);
+    _tile_dpbf16ps(2, 5, 6);
+    _tile_dpbf16ps(3, 5, 7);
+  }
+  _tile_stored(0, out, 64);
+  return out[0];
+}
+
+void BM_PeakAmxBf16(benchmark::State& state) {
+  Peak(state, grain::bf16::Available(), "AMX-BF16 granted to this process", AmxLoop, 4.0 * 16 * 16 * 32 * 2 * kRounds,
+       0, 0);
+}
+
 BENCHMARK(BM_PeakFp32Fma);
 BENCHMARK(BM_PeakBf16Dot);
+BENCHMARK(BM_PeakAmxBf16);
 
 }  // namespace

@@ -77,6 +77,13 @@ LoadedCheckpoint CheckedCheckpoint(const ModelCommandRequest& request) {
   return loaded;
 }
 
+// The rollouts' precision: the given config's or point's model.rollout_precision (the
+// checkpoint's own precision without one).
+RolloutPrecision RequestedRolloutPrecision(const ModelCommandRequest& request) {
+  if (request.config.empty() && request.point.empty()) return RolloutPrecision::kModel;
+  return RequestedPoint(request, false).config.model.rollout_precision;
+}
+
 }  // namespace
 
 int RunTrainCommand(const ModelCommandRequest& request) {
@@ -123,7 +130,8 @@ int RunTrainCommand(const ModelCommandRequest& request) {
 
 int RunRolloutCommand(const ModelCommandRequest& request) {
   RequireNewOut(request, false);
-  const LoadedCheckpoint loaded = CheckedCheckpoint(request);
+  LoadedCheckpoint loaded = CheckedCheckpoint(request);
+  loaded.model.precision = RolloutPrecisionFor(loaded.config, RequestedRolloutPrecision(request));
   const fs::path path = fs::path(request.dataset) / (request.split + ".h5");
   if (!fs::is_regular_file(fs::path(request.dataset) / "metadata.json")) {
     throw UserError(request.dataset + ": not a dataset folder: it has no metadata.json");
@@ -156,7 +164,8 @@ int RunEvaluateCommand(const ModelCommandRequest& request) {
   CheckedCheckpoint(request);
   std::string text;
   WriteFolderAtomically(request.out, [&](const std::string& folder) {
-    text = EvaluateModel(request.checkpoint, request.dataset, RequestedCup(request), {}, EvaluationOptions{}, folder);
+    text = EvaluateModel(request.checkpoint, request.dataset, RequestedCup(request), {}, EvaluationOptions{}, folder,
+                         RequestedRolloutPrecision(request));
     WriteSummary(folder, text);
   });
   const auto summary = nlohmann::json::parse(text);

@@ -66,9 +66,15 @@ std::string ProgressLine(const TrainProgress& p) {
 std::string TrainedConfigText(const ModelPoint& config) {
   // Neither how often the state is saved nor how the model is rolled out changes the model;
   // model.precision does, and is left out at its default so that fp32 models keep their hashes.
+  // bf16 where this machine cannot run it is the fp32 job (UsablePrecision): its hash.
   std::vector<std::string> omit = {"checkpoint_every", "rollout_precision"};
-  if (config.model.precision == Precision::kFp32) omit.push_back("precision");
+  if (UsablePrecision(config.model.precision) == Precision::kFp32) omit.push_back("precision");
   return ConfigToYaml(config, omit);
+}
+
+std::string RolloutPrecisionKey(RolloutPrecision precision) {
+  const Precision used = precision == RolloutPrecision::kBf16 ? UsablePrecision(Precision::kBf16) : Precision::kFp32;
+  return "rollouts " + ToString(used);
 }
 
 std::string TrainStateIdentity(const DatasetMetadata& metadata, const std::string& dataset, const SweepPoint& point) {
@@ -93,8 +99,12 @@ void AppendJobLog(const std::string& folder, const std::string& line) {
   log << line << "\n";
 }
 
-std::string TrainModel(const std::string& dataset, const SweepPoint& point, const std::string& folder,
+std::string TrainModel(const std::string& dataset, const SweepPoint& asked, const std::string& folder,
                        const LogLine& log, int log_every) {
+  // The precision this machine can train in (bf16 without AMX-BF16 is the fp32 job, after a
+  // notice): the summary and the checkpoint say what was done.
+  SweepPoint point = asked;
+  point.config.model.precision = UsablePrecision(asked.config.model.precision);
   const DatasetMetadata metadata = ReadDatasetMetadata(dataset);
   const std::vector<Trajectory> train = ReadDatasetSplit(dataset, "train");
   const std::vector<Trajectory> valid = ReadDatasetSplit(dataset, "valid");
@@ -151,6 +161,7 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& point, cons
   summary["name"] = point.name;
   summary["axes"] = point.axes;
   summary["config"] = ConfigToYaml(point.config);
+  summary["precision"] = ToString(point.config.model.precision);  // of the products it trained with
   summary["steps"] = result.steps;
   summary["steps_per_epoch"] = result.steps_per_epoch;
   summary["kept_epoch"] = result.kept_epoch;
@@ -177,10 +188,10 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& point, cons
 
 std::string EvaluateModel(const std::string& checkpoint, const std::string& dataset, const CupConfig& cup_config,
                           const std::vector<double>& simulator_seconds_per_frame, const EvaluationOptions& options,
-                          const std::string& folder) {
+                          const std::string& folder, RolloutPrecision precision) {
   if (!fs::is_regular_file(checkpoint)) throw UserError(checkpoint + ": no such checkpoint");
   LoadedCheckpoint loaded = LoadCheckpoint(checkpoint);
-  loaded.model.precision = RolloutPrecisionFor(loaded.config, options.precision);
+  loaded.model.precision = RolloutPrecisionFor(loaded.config, precision);
   ReadDatasetMetadata(dataset);  // a dataset folder, or a clear error
   const Cup cup(cup_config);
   nlohmann::ordered_json summary;
@@ -297,7 +308,7 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
                                       ConfigToYaml(study.scene.cup),
                                       std::to_string(kStoreSchemaVersion),
                                       "trainer " + std::to_string(kTrainerVersion)};
-    if (rollout_precision != RolloutPrecision::kModel) parts.push_back("rollouts " + ToString(rollout_precision));
+    if (rollout_precision != RolloutPrecision::kModel) parts.push_back(RolloutPrecisionKey(rollout_precision));
     job.hash = ContentHash(parts);
     job.label = sweep.points[p].name;
     // A rollout over every frame of each valid and test trajectory, and a Sinkhorn
@@ -328,10 +339,8 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
           mpm_threads = sim->threads;
         }
       }
-      EvaluationOptions options;
-      options.precision = rollout_precision;
       std::string text = EvaluateModel((fs::path(train_folder) / "model.safetensors").string(), dataset_folder, cup,
-                                       mpm, options, folder);
+                                       mpm, EvaluationOptions{}, folder, rollout_precision);
       auto summary = nlohmann::ordered_json::parse(text);
       summary["name"] = trained->name;
       summary["axes"] = trained->axes;

@@ -33,6 +33,9 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& point, cons
 // train.checkpoint_every and model.rollout_precision (neither changes the model) and without
 // model.precision at fp32 (its default, so that models from before it keep their hashes).
 std::string TrainedConfigText(const ModelPoint& config);
+// What an evaluate or plan hash adds for rollouts in `precision` (not kModel): the precision
+// they run in on this machine ("rollouts fp32" for bf16 where it cannot run).
+std::string RolloutPrecisionKey(RolloutPrecision precision);
 
 // What a saved training state of `point` on `dataset` must have been made by to be resumed
 // bit-identically: the config (checkpoint_every aside), the dataset's statistics and sizes,
@@ -43,13 +46,14 @@ std::string TrainStateIdentity(const DatasetMetadata& metadata, const std::strin
 // Appends `line` and a newline to `folder`/job.log (the file the executor shows).
 void AppendJobLog(const std::string& folder, const std::string& line);
 
-// Rolls the checkpoint out over the dataset's valid and test splits and writes the
+// Rolls the checkpoint out (its products in `precision`; model: the checkpoint's
+// model.precision) over the dataset's valid and test splits and writes the
 // summary's metrics per trajectory and per split, and `folder`/rollouts_<split>.h5.
 // `simulator_seconds_per_frame` (may be empty) holds the MPM's time per frame for each
 // valid then test trajectory, for the speed-up. Throws UserError for bad inputs.
 std::string EvaluateModel(const std::string& checkpoint, const std::string& dataset, const CupConfig& cup,
                           const std::vector<double>& simulator_seconds_per_frame, const EvaluationOptions& options,
-                          const std::string& folder);
+                          const std::string& folder, RolloutPrecision precision = RolloutPrecision::kModel);
 
 // Each job logs its progress to its job.log every `log_every` steps.
 std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, const StageJob& dataset,

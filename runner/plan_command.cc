@@ -38,6 +38,8 @@ int RunPlanCommand(PlanFlags& f) {
       throw UserError("--start: every via-point must be a finite number (got " + FormatNumber(value) + ")");
   }
   const StudyFile file = LoadStudy(f.study, f.sets);
+  // The GNS rolled out as the study's plan stage does: the base model's rollout precision.
+  if (file.has_sweep) f.inputs.precision = file.sweep.points.front().config.model.rollout_precision;
   PlannerConfig planner = file.planning.planner;
   planner.method = f.method;
   if (f.seed < 0) throw UserError("--seed " + std::to_string(f.seed) + ": give a seed >= 0");

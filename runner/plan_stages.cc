@@ -244,7 +244,7 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
   const RolloutPrecision rollout_precision =
       mpm ? RolloutPrecision::kModel : sweep.points.front().config.model.rollout_precision;
   const std::string precision_key =
-      rollout_precision == RolloutPrecision::kModel ? "" : "rollouts " + ToString(rollout_precision);
+      rollout_precision == RolloutPrecision::kModel ? "" : RolloutPrecisionKey(rollout_precision);
   const std::string train_folder = mpm ? "" : store.StagePath("train", train.front().hash);
   const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
   // One rollout on one core: the base GNS per frame, or the MPM (settling included).

@@ -47,6 +47,12 @@ Support Probe() {
   __get_cpuid_count(7, 1, &eax1, &ebx1, &ecx1, &edx1);
   const bool avx512_bf16 = (eax1 & (1u << 5)) != 0;
   if (!amx || !avx512_bf16) return {false, "this CPU has no AMX-BF16 and AVX512-BF16"};
+  // The operating system saves the AVX-512 state (XCR0 bits 5-7; xgetbv needs OSXSAVE).
+  __get_cpuid(1, &eax1, &ebx1, &ecx1, &edx1);
+  if (!(ecx1 & bit_OSXSAVE)) return {false, "the operating system does not enable XSAVE"};
+  unsigned xcr0_low = 0, xcr0_high = 0;
+  __asm__("xgetbv" : "=a"(xcr0_low), "=d"(xcr0_high) : "c"(0));
+  if ((xcr0_low & 0xe6) != 0xe6) return {false, "the operating system does not enable the AVX-512 state"};
   if (syscall(SYS_arch_prctl, kArchRequestPermission, kTileDataFeature) != 0) {
     return {false, "the kernel does not grant the AMX tile state (arch_prctl)"};
   }
@@ -314,6 +320,7 @@ void MultiplyPacked(ConstRowsRef<float> x, const PackedB& b, RowsRef<float> y, b
 }
 
 MlpPack PackMlp(const MlpParameters<float>& mlp, int first_blocks, bool backward) {
+  GRAIN_CHECK(Available());
   MlpPack pack;
   pack.forward.resize(mlp.weight.size());
   if (backward) pack.backward.resize(mlp.weight.size());

@@ -14,11 +14,10 @@
 namespace grain {
 
 struct EvaluationOptions {
-  SinkhornOptions sinkhorn;                               // the paper's settings by default (p 2, blur 0.05)
-  bool per_frame_sinkhorn = true;                         // S_eps of every predicted frame (else the last only)
-  bool exact_w2 = true;                                   // exact W2 of the final frame
-  std::vector<int> horizons = {1, 5, 10, 20, 50, 100};    // position-MSE horizons (LagrangeBench)
-  RolloutPrecision precision = RolloutPrecision::kModel;  // the rollouts' products (model: the checkpoint's)
+  SinkhornOptions sinkhorn;                             // the paper's settings by default (p 2, blur 0.05)
+  bool per_frame_sinkhorn = true;                       // S_eps of every predicted frame (else the last only)
+  bool exact_w2 = true;                                 // exact W2 of the final frame
+  std::vector<int> horizons = {1, 5, 10, 20, 50, 100};  // position-MSE horizons (LagrangeBench)
 };
 
 struct RolloutEvaluation {

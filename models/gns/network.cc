@@ -187,6 +187,7 @@ MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& g
 template <class T>
 void NetworkBackward(const NetworkParameters<T>& network, const Graph& graph, const NetworkTape<T>& tape,
                      const MatrixRows<T>& d_out, NetworkParameters<T>* grad, const NetworkPack* pack) {
+  GRAIN_CHECK(pack == nullptr || !pack->decoder.backward.empty());  // packed for backward
   const size_t K = network.edge_update.size();
   GRAIN_CHECK(tape.edge_update.size() == K && tape.nodes.size() == K + 1);
   const GraphIndex& index = tape.index;

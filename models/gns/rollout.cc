@@ -26,7 +26,7 @@ Precision UsablePrecision(Precision requested) {
   if (requested != Precision::kBf16 || bf16::Available()) return requested;
   static std::once_flag noticed;
   std::call_once(noticed, [] {
-    std::fprintf(stderr, "grain: model precision bf16 runs in fp32 here: %s\n", bf16::Unavailable().c_str());
+    std::fprintf(stderr, "grain: bf16 products run in fp32 here: %s\n", bf16::Unavailable().c_str());
   });
   return Precision::kFp32;
 }

@@ -426,8 +426,9 @@ TEST_F(RunTest, AModelWhoseTrainingDivergesIsRecordedFailedAndTheSweepGoesOn) {
 }
 
 // model.precision bf16 trains another model than fp32 (the products are rounded), and the
-// same bits run again; where bf16 cannot run (GRAIN_DISABLE_BF16 stands in for a CPU
-// without AMX) it trains the fp32 model exactly, after one line saying so.
+// same bits run again; model.rollout_precision bf16 rolls the fp32 model out in bf16; where
+// bf16 cannot run (GRAIN_DISABLE_BF16 stands in for a CPU without AMX) it trains the fp32
+// model exactly, after one line saying so.
 TEST_F(RunTest, ABf16ModelDiffersFromFp32AndWithoutBf16ItIsTheFp32ModelAfterOneNotice) {
   const std::string out = Path("out");
   ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + out + kTiny).exit_code, 0);
@@ -440,6 +441,22 @@ TEST_F(RunTest, ABf16ModelDiffersFromFp32AndWithoutBf16ItIsTheFp32ModelAfterOneN
   };
   ASSERT_EQ(train("fp32.yaml", "m32").exit_code, 0);
   std::string why;
+  // The fp32 model evaluated with model.rollout_precision bf16 (the same model config
+  // otherwise): its rollouts run in bf16, and its summary says so.
+  std::ofstream(Path("rollouts.yaml")) << model << ", rollout_precision: bf16}\ntrain: {steps: 30}\n";
+  const std::string checkpoint = Path("m32") + "/model.safetensors";
+  for (const auto& [config, to] : {std::pair<std::string, std::string>{"fp32.yaml", "e32"}, {"rollouts.yaml", "e16"}}) {
+    const testing::Outcome evaluated =
+        Run("evaluate " + checkpoint + " " + dataset + " --config " + Path(config) + " --out " + Path(to));
+    ASSERT_EQ(evaluated.exit_code, 0) << evaluated.err;
+  }
+  const auto e32 = nlohmann::json::parse(testing::ReadText(Path("e32") + "/summary.json"));
+  const auto e16 = nlohmann::json::parse(testing::ReadText(Path("e16") + "/summary.json"));
+  EXPECT_EQ(e32["precision"], "fp32");
+  EXPECT_EQ(e16["precision"], bf16::Available() ? "bf16" : "fp32");
+  if (bf16::Available()) {
+    EXPECT_NE(e16["splits"]["test"]["mean_sinkhorn"], e32["splits"]["test"]["mean_sinkhorn"]);
+  }
   if (bf16::Available()) {
     const testing::Outcome bf16 = train("bf16.yaml", "m16");
     ASSERT_EQ(bf16.exit_code, 0) << bf16.err;
@@ -452,7 +469,7 @@ TEST_F(RunTest, ABf16ModelDiffersFromFp32AndWithoutBf16ItIsTheFp32ModelAfterOneN
   const testing::Outcome fallback = train("bf16.yaml", "m16_off");
   unsetenv("GRAIN_DISABLE_BF16");
   ASSERT_EQ(fallback.exit_code, 0) << fallback.err;
-  const std::string notice = "grain: model precision bf16 runs in fp32 here: GRAIN_DISABLE_BF16 is set\n";
+  const std::string notice = "grain: bf16 products run in fp32 here: GRAIN_DISABLE_BF16 is set\n";
   const size_t at = fallback.err.find(notice);
   ASSERT_NE(at, std::string::npos) << fallback.err;
   EXPECT_EQ(fallback.err.find(notice, at + 1), std::string::npos) << "more than one notice: " << fallback.err;
