@@ -42,7 +42,8 @@ Support Probe() {
   }
   unsigned eax = 0, ebx = 0, ecx = 0, edx = 0;
   if (!__get_cpuid_count(7, 0, &eax, &ebx, &ecx, &edx)) return {false, "this CPU reports no extended features"};
-  const bool amx = (edx & bit_AMX_TILE) && (edx & bit_AMX_BF16);
+  constexpr unsigned kAmxBf16 = 1u << 22, kAmxTile = 1u << 24;  // CPUID.(7, 0):EDX (not in every cpuid.h)
+  const bool amx = (edx & kAmxTile) && (edx & kAmxBf16);
   unsigned eax1 = 0, ebx1 = 0, ecx1 = 0, edx1 = 0;
   __get_cpuid_count(7, 1, &eax1, &ebx1, &ecx1, &edx1);
   const bool avx512_bf16 = (eax1 & (1u << 5)) != 0;
@@ -175,31 +176,32 @@ GRAIN_AVX512 void Transpose16(__m512 r[16]) {
   }
 }
 
-GRAIN_AVX512 void PackAImpl(ConstRowsRef<float> src, PackedA* out) {
-  out->m = src.rows();
-  out->k = src.cols();
-  out->m_pad = RoundUp(std::max<Index>(out->m, 1), kTileRows);
-  out->k_pad = RoundUp(std::max<Index>(out->k, 1), kStep);
+// Sizes *out for an [m, k] operand, padded; zeroes the rows past m (the packings write or
+// zero the rest).
+void ShapeA(Index m, Index k, PackedA* out) {
+  out->m = m;
+  out->k = k;
+  out->m_pad = RoundUp(std::max<Index>(m, 1), kTileRows);
+  out->k_pad = RoundUp(std::max<Index>(k, 1), kStep);
   Resize(&out->data, out->m_pad * out->k_pad);
+  Zero(out->data.data() + m * out->k_pad, (out->m_pad - m) * out->k_pad);
+}
+
+GRAIN_AVX512 void PackAImpl(ConstRowsRef<float> src, PackedA* out) {
+  ShapeA(src.rows(), src.cols(), out);
   for (Index i = 0; i < out->m; ++i) {
     const float* row = src.data() + i * src.outerStride();
     uint16_t* dst = out->data.data() + i * out->k_pad;
     for (Index j = 0; j < out->k; j += 16) ConvertRow16(row + j, std::min<Index>(16, out->k - j), dst + j);
     Zero(dst + out->k, out->k_pad - out->k);
   }
-  Zero(out->data.data() + out->m * out->k_pad, (out->m_pad - out->m) * out->k_pad);
 }
 
 // A = src^T, src [k, m]: 16 x 16 blocks of src transposed in registers, then converted.
 GRAIN_AVX512 void PackATransposedImpl(ConstRowsRef<float> src, PackedA* out) {
-  out->m = src.cols();
-  out->k = src.rows();
-  out->m_pad = RoundUp(std::max<Index>(out->m, 1), kTileRows);
-  out->k_pad = RoundUp(std::max<Index>(out->k, 1), kStep);
-  Resize(&out->data, out->m_pad * out->k_pad);
+  ShapeA(src.cols(), src.rows(), out);
   const Index written = RoundUp(out->k, 16);  // columns the blocks below write (zeros past k)
   for (Index i = 0; i < out->m; ++i) Zero(out->data.data() + i * out->k_pad + written, out->k_pad - written);
-  Zero(out->data.data() + out->m * out->k_pad, (out->m_pad - out->m) * out->k_pad);
   for (Index m0 = 0; m0 < out->m; m0 += 16) {
     const Index width = std::min<Index>(16, out->m - m0);
     const __mmask16 mask = width >= 16 ? __mmask16(0xffff) : __mmask16((1u << width) - 1);
