@@ -36,18 +36,24 @@ struct Support {
   std::string why;
 };
 
-Support Probe() {
-  if (const char* off = std::getenv("GRAIN_DISABLE_BF16"); off != nullptr && *off != '\0') {
-    return {false, "GRAIN_DISABLE_BF16 is set"};
-  }
+// The CPU's side: AMX-BF16 and AVX512-BF16 in CPUID ("" when both are there, else why not).
+std::string CpuMissing() {
   unsigned eax = 0, ebx = 0, ecx = 0, edx = 0;
-  if (!__get_cpuid_count(7, 0, &eax, &ebx, &ecx, &edx)) return {false, "this CPU reports no extended features"};
+  if (!__get_cpuid_count(7, 0, &eax, &ebx, &ecx, &edx)) return "this CPU reports no extended features";
   constexpr unsigned kAmxBf16 = 1u << 22, kAmxTile = 1u << 24;  // CPUID.(7, 0):EDX (not in every cpuid.h)
   const bool amx = (edx & kAmxTile) && (edx & kAmxBf16);
   unsigned eax1 = 0, ebx1 = 0, ecx1 = 0, edx1 = 0;
   __get_cpuid_count(7, 1, &eax1, &ebx1, &ecx1, &edx1);
   const bool avx512_bf16 = (eax1 & (1u << 5)) != 0;
-  if (!amx || !avx512_bf16) return {false, "this CPU has no AMX-BF16 and AVX512-BF16"};
+  return amx && avx512_bf16 ? "" : "this CPU has no AMX-BF16 and AVX512-BF16";
+}
+
+Support Probe() {
+  if (const char* off = std::getenv("GRAIN_DISABLE_BF16"); off != nullptr && *off != '\0') {
+    return {false, "GRAIN_DISABLE_BF16 is set"};
+  }
+  if (const std::string missing = CpuMissing(); !missing.empty()) return {false, missing};
+  unsigned eax1 = 0, ebx1 = 0, ecx1 = 0, edx1 = 0;
   // The operating system saves the AVX-512 state (XCR0 bits 5-7; xgetbv needs OSXSAVE).
   __get_cpuid(1, &eax1, &ebx1, &ecx1, &edx1);
   if (!(ecx1 & bit_OSXSAVE)) return {false, "the operating system does not enable XSAVE"};
@@ -269,6 +275,7 @@ Scratch& ThreadScratch() {
 }  // namespace
 
 bool Available() { return Supported().ok; }
+bool CpuHasBf16Units() { return CpuMissing().empty(); }
 const std::string& Unavailable() { return Supported().why; }
 
 float Round(float x) {

@@ -28,6 +28,9 @@ namespace grain::bf16 {
 // test, the float32 fallback). Otherwise false, and Unavailable() says why.
 bool Available();
 const std::string& Unavailable();
+// Whether the CPU itself has AMX-BF16 and AVX512-BF16 (CPUID alone): where it has, the tests
+// require Available() rather than skip, so a refused tile state or a broken probe fails them.
+bool CpuHasBf16Units();
 
 // The B operand [k, n]: pair rows of 2 x n_pad bf16, k padded to k_pad (a multiple of 32).
 struct PackedB {

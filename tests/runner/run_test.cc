@@ -439,6 +439,8 @@ TEST_F(RunTest, ABf16ModelDiffersFromFp32AndWithoutBf16ItIsTheFp32ModelAfterOneN
   const auto train = [&](const std::string& config, const std::string& to) {
     return Run("--threads 1 train " + dataset + " --config " + Path(config) + " --out " + Path(to));
   };
+  // The bf16 parts run wherever the CPU has the units, and there the kernel must be usable.
+  if (bf16::CpuHasBf16Units()) ASSERT_TRUE(bf16::Available()) << bf16::Unavailable();
   ASSERT_EQ(train("fp32.yaml", "m32").exit_code, 0);
   std::string why;
   // The fp32 model evaluated with model.rollout_precision bf16 (the same model config

@@ -37,7 +37,9 @@ double WorstError(const MatrixRows<float>& got, const MatrixRows<double>& want, 
 class Bf16Test : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (!bf16::Available()) GTEST_SKIP() << "no bf16 kernel here: " << bf16::Unavailable();
+    // Skipped only on a CPU without the units; on one with them the kernel must be usable.
+    if (!bf16::CpuHasBf16Units()) GTEST_SKIP() << "this CPU has no AMX-BF16: " << bf16::Unavailable();
+    ASSERT_TRUE(bf16::Available()) << bf16::Unavailable();
   }
 };
 

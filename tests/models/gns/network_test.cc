@@ -260,7 +260,9 @@ void ForEachTensorPair(const NetworkParameters<A>& a, const NetworkParameters<B>
 // PyTorch's bf16 autocast's do on such a network (tests/oracle/gns_torch_oracle.py measures
 // grain's against it: the same mean). Forward rows are the same bits at any thread count.
 TEST(NetworkTest, Bf16ProductsGiveTheDoubleNetworksOutputAndGradientsToBf16Rounding) {
-  if (!bf16::Available()) GTEST_SKIP() << "no bf16 products here: " << bf16::Unavailable();
+  // Skipped only on a CPU without the units; on one with them the kernel must be usable.
+  if (!bf16::CpuHasBf16Units()) GTEST_SKIP() << "this CPU has no AMX-BF16: " << bf16::Unavailable();
+  ASSERT_TRUE(bf16::Available()) << bf16::Unavailable();
   std::mt19937_64 generator(21);
   NetworkShape shape;
   shape.node_in = 11, shape.latent = 48, shape.hidden = 48, shape.K = 3;
