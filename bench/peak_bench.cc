@@ -25,7 +25,7 @@ constexpr int kRounds = 1000;  // instructions per accumulator per call
 #define GRAIN_KEEP(a) asm volatile("" : "+v"(a));
 #define GRAIN_SUM(a) sum = _mm512_add_ps(sum, a);
 
-float Lanes(__m512 sum) {
+__attribute__((target("avx512f"))) float Lanes(__m512 sum) {
   alignas(64) float lanes[16];
   _mm512_store_ps(lanes, sum);
   float total = 0;

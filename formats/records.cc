@@ -174,10 +174,12 @@ std::string StudyRecordJson(const StudyRecord& record, const std::string& out_fo
   if (record.has_sweep) {
     json models = json::array();
     for (const ModelRecord& m : record.models) {
-      models.push_back({{"name", m.name},
-                        {"axes", m.axes},
-                        {"train", Relative(m.train, out)},
-                        {"evaluate", Relative(m.evaluate, out)}});
+      json entry = {{"name", m.name},
+                    {"axes", m.axes},
+                    {"train", Relative(m.train, out)},
+                    {"evaluate", Relative(m.evaluate, out)}};
+      if (!m.replicate_of.empty()) entry["replicate_of"] = m.replicate_of, entry["replicate"] = m.replicate;
+      models.push_back(entry);
     }
     run["sweep"] = {{"mode", record.sweep_mode}, {"axes", record.sweep_axes}, {"models", models}};
     run["baseline"] = Relative(record.baseline, out);
@@ -232,8 +234,13 @@ StudyRecord ReadStudyRecord(const std::string& study_folder) {
     record.sweep_mode = sweep.StringOr("mode", "");
     record.sweep_axes = sweep.At("axes").Strings();
     for (const Reader& m : sweep.At("models").Items()) {
-      record.models.push_back({m.At("name").String(), m.At("axes").Strings(), Resolve(m.At("train").String(), out),
-                               Resolve(m.At("evaluate").String(), out)});
+      ModelRecord model{m.At("name").String(), m.At("axes").Strings(), Resolve(m.At("train").String(), out),
+                        Resolve(m.At("evaluate").String(), out)};
+      if (m.Has("replicate_of")) {
+        model.replicate_of = m.At("replicate_of").String();
+        model.replicate = m.At("replicate").Int();
+      }
+      record.models.push_back(std::move(model));
     }
     record.baseline = r.Has("baseline") ? Resolve(r.At("baseline").String(), out) : "";
   }
@@ -285,6 +292,8 @@ SplitScores ScoresOf(const Reader& r) {
   s.trajectories = r.IntOr("trajectories", 0);
   s.ok = r.IntOr("ok", 0);
   s.mean_sinkhorn = NumberOr(r, "mean_sinkhorn");
+  s.most_leaked = NumberOr(r, "most_leaked");
+  s.mean_cavity_outside = NumberOr(r, "mean_cavity_outside");
   s.final_sinkhorn = NumberOr(r, "final_sinkhorn");
   s.final_w2 = NumberOr(r, "final_w2");
   return s;

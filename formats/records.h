@@ -62,6 +62,9 @@ struct ModelRecord {
   std::string name;
   std::vector<std::string> axes;  // the axes this point moves off the base; empty for the base
   std::string train, evaluate;
+  std::string replicate_of;  // the sweep point this model is a replicate of (its name; itself for
+                             // the first replicate); empty in records from before replicates
+  int replicate = 0;         // 0 .. sweep.replicates - 1: trained with train.seed + replicate
 };
 
 // One plan of Table I and its execution in the simulator.
@@ -113,6 +116,9 @@ SummaryHeader ReadSummaryHeader(const std::string& summary_path);
 struct SplitScores {
   int trajectories = 0, ok = 0;
   std::optional<double> mean_sinkhorn, final_sinkhorn, final_w2;
+  // Containment (issue 22; evaluations with a cup only): the most sand a rollout leaked
+  // through the cup's wall and the mean share of the cavity's sand outside it.
+  std::optional<double> most_leaked, mean_cavity_outside;
 };
 
 // What the readers of the stores' summaries (grain compare, the report's tables) take from

@@ -33,7 +33,7 @@ class GnsDynamics : public Dynamics {
       for (size_t k = 0; k < rigid_.size(); ++k)
         frames[t].row(rigid_[k]) = posed.ToWorld(local_[k]).transpose().cast<float>();
     }
-    const std::vector<Positionsf> rollout = Rollout(model_, frames, type_);
+    const std::vector<Positionsf> rollout = Rollout(model_, frames, type_, poses);
     if (rollout.size() < frames.size()) return Positionsd(0, 3);  // diverged
     return SandOf(rollout.back(), type_);
   }

@@ -1,5 +1,6 @@
 #include "reports/compare.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -33,11 +34,33 @@ StudyMetrics Collect(const std::string& folder) {
     // Rollouts that diverged: lower is better too, and a mean over fewer rollouts must not
     // pass for an improvement.
     if (diverged) m.values[prefix + "/diverged"] = scores.trajectories - scores.ok;
+    // Containment (issue 22): sand leaked through the cup wall, lower is better.
+    if (scores.most_leaked) m.values[prefix + "/most_leaked"] = *scores.most_leaked;
+    if (scores.mean_cavity_outside) m.values[prefix + "/mean_cavity_outside"] = *scores.mean_cavity_outside;
   };
+  // Replicates (sweep.replicates): per point and split, the mean and the worst over its
+  // seeds of the mean rollout S_eps, beside each replicate's own metrics.
+  std::map<std::string, std::map<std::string, std::vector<double>>> replicates;  // point -> split -> values
   for (const ModelRecord& model : run.models) {
     const std::optional<EvaluateSummary> e = ReadEvaluateSummary(model.evaluate);
     if (!e) continue;
-    for (const auto& [split, scores] : e->splits) put_scores("evaluate/" + model.name + "/" + split, scores, true);
+    for (const auto& [split, scores] : e->splits) {
+      put_scores("evaluate/" + model.name + "/" + split, scores, true);
+      if (!model.replicate_of.empty() && scores.mean_sinkhorn) {
+        replicates[model.replicate_of][split].push_back(*scores.mean_sinkhorn);
+      }
+    }
+  }
+  for (const auto& [point, splits] : replicates) {
+    for (const auto& [split, values] : splits) {
+      if (values.size() < 2) continue;
+      double total = 0;
+      for (double v : values) total += v;
+      const std::string prefix = "replicates/" + point + "/" + split + "/mean_sinkhorn";
+      m.values[prefix + "_mean"] = total / values.size();
+      m.values[prefix + "_min"] = *std::min_element(values.begin(), values.end());
+      m.values[prefix + "_max"] = *std::max_element(values.begin(), values.end());
+    }
   }
   // The baselines (issue 10), compared like any metric: a change in one means the data or
   // the simulator changed under the models.

@@ -174,7 +174,8 @@ std::string BaselineTable(const StudyRecord& run, const json& baselines) {
       const json& test = e["splits"]["test"];
       const std::string& name = model.name;
       html += "<tr><td>GNS " + Escape(name) + "</td>" + SplitCells(test) + ratio(test["mean_sinkhorn"]) + "</tr>\n";
-      if (model.axes.empty() && test["mean_sinkhorn"].is_number()) {
+      // The base's verdict, on its first replicate (the others are its other training seeds).
+      if (model.axes.empty() && model.replicate == 0 && test["mean_sinkhorn"].is_number()) {
         const double gns = test["mean_sinkhorn"].get<double>();
         char text[400];
         if (cheapest > 0) {
@@ -284,7 +285,44 @@ struct SweepData {
   json loss = json::array(), validation = json::array();       // training curves
   json error = json::array(), error_sinkhorn = json::array();  // test trajectory 0 against step
   json timing = json::array();                                 // GNS step against MPM frame
+  json containment = json::array();                            // per model and split: the mean cavity share per step
+  json containment_rows = json::array();  // per model and split: leaked, cavity share, resting bias
 };
+
+// Containment (issue 22) of one evaluated model: per split, the cavity share of each step
+// averaged over the rollouts that have it, and the split's leak and bias figures.
+void GatherContainment(const std::string& name, const json& evaluated, SweepData* d) {
+  const std::string contact = evaluated.value("cup_contact", "none");
+  const std::string label = contact == "none" ? name : name + " (cup_contact " + contact + ")";
+  for (const char* split : {"valid", "test"}) {
+    if (!evaluated["splits"].contains(split)) continue;
+    const json& s = evaluated["splits"][split];
+    if (!s.contains("mean_cavity_outside")) continue;
+    std::vector<double> total;
+    std::vector<int> count;
+    int most_sand = 0;
+    for (const json& t : s["per_trajectory"]) {
+      if (t.contains("sand") && t["sand"].is_number()) most_sand = std::max(most_sand, t["sand"].get<int>());
+      if (!t.contains("cavity_outside")) continue;
+      const json& share = t["cavity_outside"];
+      if (total.size() < share.size()) total.resize(share.size(), 0), count.resize(share.size(), 0);
+      for (size_t k = 0; k < share.size(); ++k) {
+        if (share[k].is_number()) total[k] += share[k].get<double>(), ++count[k];
+      }
+    }
+    for (size_t k = 0; k < total.size(); ++k) {
+      if (count[k] == 0) continue;
+      d->containment.push_back({{"model", label}, {"split", split}, {"step", k + 1}, {"outside", total[k] / count[k]}});
+    }
+    d->containment_rows.push_back({{"model", label},
+                                   {"split", split},
+                                   {"most_leaked", s["most_leaked"]},
+                                   {"sand", most_sand > 0 ? json(most_sand) : json(nullptr)},
+                                   {"mean_cavity_outside", s["mean_cavity_outside"]},
+                                   {"resting_bias_z_g", s["resting_bias_z_g"]},
+                                   {"resting_drift", s["resting_drift"]}});
+  }
+}
 
 SweepData GatherSweep(const StudyRecord& run) {
   SweepData d;
@@ -315,12 +353,16 @@ SweepData GatherSweep(const StudyRecord& run) {
       }
       json evaluated = ReadJsonOrNull(fs::path(model.evaluate) / "summary.json");
       if (evaluated.is_null() || !evaluated.contains("splits")) continue;
+      GatherContainment(name, evaluated, &d);
       for (auto& t : evaluated["splits"]["test"]["per_trajectory"]) {
         if (t.value("status", "") != "ok") continue;
         // The base belongs to every axis's box plot.
         const std::vector<std::string> in_axes = axes.empty() ? run.sweep_axes : std::vector<std::string>{axis};
         for (const std::string& a : in_axes) {
-          ablation.push_back({{"axis", a}, {"model", name}, {"base", axes.empty()}, {"sinkhorn", t["mean_sinkhorn"]}});
+          ablation.push_back({{"axis", a},
+                              {"model", name},
+                              {"base", axes.empty() && model.replicate == 0},
+                              {"sinkhorn", t["mean_sinkhorn"]}});
         }
         if (t["index"] == 0) {
           int step = 0;
@@ -398,6 +440,89 @@ std::string AblationSection(const StudyRecord& run, const SweepData& d, Charts* 
                            {{"y", {{"field", "reference_sinkhorn"}, {"type", "quantitative"}}},
                             {"stroke", {{"field", "reference"}, {"type", "nominal"}, {"title", "baseline"}}}}}}})}}}});
   }
+  return html;
+}
+
+// 2a. Replicates (sweep.replicates): per point and split, the mean and the min-max over its
+// training seeds of the mean rollout S_eps, so that a difference between points can be read
+// against the seeds' spread.
+std::string ReplicatesSection(const StudyRecord& run) {
+  std::map<std::string, std::vector<const ModelRecord*>> groups;
+  std::vector<std::string> order;
+  for (const ModelRecord& model : run.models) {
+    if (model.replicate_of.empty()) continue;
+    if (!groups.count(model.replicate_of)) order.push_back(model.replicate_of);
+    groups[model.replicate_of].push_back(&model);
+  }
+  if (order.empty()) return "";
+  std::string html =
+      "<h3>Replicates: each point over its training seeds</h3>\n<p>Mean rollout S_eps per frame, the mean over "
+      "the point's replicates (train.seed, seed + 1, ...) and in brackets the lowest and highest; a difference "
+      "between two points smaller than these spreads is within the seeds' noise.</p>\n<table "
+      "class=\"baselines\"><tr><th>point</th><th>replicates</th><th>test</th><th>valid</th></tr>\n";
+  for (const std::string& point : order) {
+    html += "<tr><td>" + Escape(point) + "</td><td>" + std::to_string(groups[point].size()) + "</td>";
+    for (const char* split : {"test", "valid"}) {
+      std::vector<double> values;
+      for (const ModelRecord* model : groups[point]) {
+        const std::optional<EvaluateSummary> e = ReadEvaluateSummary(model->evaluate);
+        if (!e || !e->splits.count(split) || !e->splits.at(split).mean_sinkhorn) continue;
+        values.push_back(*e->splits.at(split).mean_sinkhorn);
+      }
+      if (values.empty()) {
+        html += "<td>–</td>";
+        continue;
+      }
+      double total = 0;
+      for (double v : values) total += v;
+      html += "<td>" + Number(total / values.size()) + " [" + Number(*std::min_element(values.begin(), values.end())) +
+              ", " + Number(*std::max_element(values.begin(), values.end())) + "]</td>";
+    }
+    html += "</tr>\n";
+  }
+  return html + "</table>\n";
+}
+
+// 2b. Containment (issue 22): whether the model keeps the sand in the cup, with its learned
+// dynamics alone unless the row says cup_contact.
+std::string ContainmentSection(const SweepData& d, Charts* charts) {
+  if (d.containment_rows.empty()) return "";
+  std::string html =
+      "<h3>Containment: does the sand stay in the cup?</h3>\n<p>Per model and split: the most sand any rollout "
+      "moved out of the cup's cavity through its wall (the simulator: none), the share of the sand the simulator "
+      "has in the cavity that the rollout has outside it (averaged over the frames), and the one-step error of "
+      "the predicted acceleration of sand at rest in the cup over the first 50 frames along the true history "
+      "(vertical, in g; negative lets it sink) with how far that bias alone moves a grain in 50 frames. Rows "
+      "marked cup_contact were rolled out with the contact constraint; the others with the learned dynamics "
+      "alone.</p>\n<table class=\"baselines\"><tr><th>model</th><th>split</th><th>most leaked (of sand)</th><th>mean "
+      "share outside the cavity</th><th>resting bias (g)</th><th>its drift in 50 frames (m)</th></tr>\n";
+  for (const json& row : d.containment_rows) {
+    html += "<tr><td>" + Escape(row["model"].get<std::string>()) + "</td><td>" +
+            Escape(row["split"].get<std::string>()) + "</td><td>" + Number(row["most_leaked"]) +
+            (row["sand"].is_number() ? " / " + Number(row["sand"]) : "") + "</td><td>" +
+            Number(row["mean_cavity_outside"]) + "</td><td>" + Number(row["resting_bias_z_g"]) + "</td><td>" +
+            Number(row["resting_drift"]) + "</td></tr>\n";
+  }
+  html += "</table>\n";
+  // The simulator's own share is 0 at every step: its line beside the models'.
+  json values = d.containment;
+  int steps = 0;
+  for (const json& v : d.containment) steps = std::max(steps, v["step"].get<int>());
+  for (const char* split : {"valid", "test"}) {
+    for (int step = 1; step <= steps; step += std::max(1, steps / 60)) {
+      values.push_back({{"model", "MPM (truth)"}, {"split", split}, {"step", step}, {"outside", 0}});
+    }
+  }
+  html += charts->Add("Share of the cavity's sand outside it, per step (mean over rollouts)",
+                      {{"data", {{"values", values}}},
+                       {"facet", {{"column", {{"field", "split"}, {"type", "nominal"}}}}},
+                       {"spec",
+                        {{"width", 320},
+                         {"mark", "line"},
+                         {"encoding",
+                          {{"x", {{"field", "step"}, {"type", "quantitative"}}},
+                           {"y", {{"field", "outside"}, {"type", "quantitative"}}},
+                           {"color", {{"field", "model"}, {"type", "nominal"}}}}}}}});
   return html;
 }
 
@@ -593,6 +718,8 @@ void WriteReport(const std::string& study_folder, const std::string& web_assets)
   json convergence = json::array();
   std::string body = WhatRanSection(run, folder);
   body += AblationSection(run, sweep, &charts);
+  body += ReplicatesSection(run);
+  body += ContainmentSection(sweep, &charts);
   body += PlanningSection(run, &convergence);
   body += FiguresSection(run);
   body += CurvesSection(sweep, convergence, &charts);

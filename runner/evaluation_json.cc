@@ -1,5 +1,7 @@
 #include "runner/evaluation_json.h"
 
+#include <algorithm>
+#include <cmath>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -32,6 +34,18 @@ nlohmann::ordered_json TrajectoryJson(size_t index, const RolloutEvaluation& e) 
     }
     t["leaked"] = e.leaked;
     t["truth_leaked"] = e.truth_leaked;
+    if (!e.cavity_outside.empty()) {
+      t["mean_cavity_outside"] =
+          std::isnan(e.mean_cavity_outside) ? nlohmann::ordered_json() : nlohmann::ordered_json(e.mean_cavity_outside);
+      t["resting_samples"] = e.resting_samples;
+      t["resting_bias_z_g"] = e.resting_bias_z_g;
+      t["resting_bias_norm_g"] = e.resting_bias_norm_g;
+      t["resting_drift"] = e.resting_drift;
+      nlohmann::ordered_json share = nlohmann::json::array();
+      for (double v : e.cavity_outside)
+        share.push_back(std::isnan(v) ? nlohmann::ordered_json() : nlohmann::ordered_json(v));
+      t["cavity_outside"] = share;
+    }
   }
   t["sinkhorn"] = e.sinkhorn;
   t["mse"] = e.mse;
@@ -63,6 +77,25 @@ nlohmann::ordered_json SplitJson(const nlohmann::ordered_json& per_trajectory, c
   scores.final_w2 = mean(w2s);
   nlohmann::ordered_json split;
   WriteSplitScores(scores, &split);
+  // Containment (issue 22), where the rollouts had a cup: the most sand any rollout leaked
+  // through the wall, and the split's mean cavity share and resting-sand bias.
+  std::vector<double> cavity, bias, drift;
+  int most_leaked = -1;
+  for (const auto& t : per_trajectory) {
+    if (t.value("status", "") != "ok" || !t.contains("mean_cavity_outside")) continue;
+    most_leaked = std::max(most_leaked, t["leaked"].get<int>());
+    if (t["mean_cavity_outside"].is_number()) cavity.push_back(t["mean_cavity_outside"].get<double>());
+    if (t["resting_samples"].get<int>() > 0) {
+      bias.push_back(t["resting_bias_z_g"].get<double>());
+      drift.push_back(t["resting_drift"].get<double>());
+    }
+  }
+  if (most_leaked >= 0) {
+    split["most_leaked"] = most_leaked;
+    split["mean_cavity_outside"] = MeanOrNull(cavity);
+    split["resting_bias_z_g"] = MeanOrNull(bias);
+    split["resting_drift"] = MeanOrNull(drift);
+  }
   for (const auto& [key, value] : extra.items()) split[key] = value;
   split["per_trajectory"] = per_trajectory;
   return split;

@@ -84,11 +84,22 @@ RolloutPrecision RequestedRolloutPrecision(const ModelCommandRequest& request) {
   return RequestedPoint(request, false).config.model.rollout_precision;
 }
 
+// The rollouts' contact constraint: the given config's or point's model.cup_contact (none
+// without one).
+CupContact RequestedCupContact(const ModelCommandRequest& request) {
+  if (request.config.empty() && request.point.empty()) return CupContact::kNone;
+  return RequestedPoint(request, false).config.model.cup_contact;
+}
+
 }  // namespace
 
 int RunTrainCommand(const ModelCommandRequest& request) {
   RequireNewOut(request, true);
   const SweepPoint point = RequestedPoint(request, true);
+  if (point.config.model.cup_features != CupFeatures::kNone && request.study.empty()) {
+    throw UserError("model.cup_features " + ToString(point.config.model.cup_features) +
+                    ": give --study (the cup's shape the features read is the study's scene.cup)");
+  }
   std::string text;
   std::string state;
   if (!request.resume.empty()) {
@@ -106,7 +117,8 @@ int RunTrainCommand(const ModelCommandRequest& request) {
     }
     // Asked for by name: one that cannot be resumed is an error, not a fresh start.
     const DatasetMetadata metadata = ReadMetadata((fs::path(request.dataset) / "metadata.json").string());
-    const LearnedSimulator like = MakeLearnedSimulator(point.config.model, metadata, point.config.train.seed);
+    const LearnedSimulator like =
+        MakeLearnedSimulator(point.config.model, metadata, point.config.train.seed, RequestedCup(request));
     LoadTrainState(state, like.network, TrainStateIdentity(metadata, request.dataset, point));
   }
   WriteFolderAtomically(request.out, [&](const std::string& folder) {
@@ -116,7 +128,7 @@ int RunTrainCommand(const ModelCommandRequest& request) {
       fs::copy_file(state, fs::path(folder) / "resume" / "state.safetensors");
     }
     text = TrainModel(
-        request.dataset, point, folder,
+        request.dataset, point, folder, RequestedCup(request),
         [](const std::string& line) { std::fprintf(stderr, "train: %s\n", line.c_str()); }, request.log_every);
     WriteSummary(folder, text);
   });
@@ -132,6 +144,7 @@ int RunRolloutCommand(const ModelCommandRequest& request) {
   RequireNewOut(request, false);
   LoadedCheckpoint loaded = CheckedCheckpoint(request);
   loaded.model.precision = RolloutPrecisionFor(loaded.config, RequestedRolloutPrecision(request));
+  loaded.model.cup_contact = RequestedCupContact(request);
   const fs::path path = fs::path(request.dataset) / (request.split + ".h5");
   if (!fs::is_regular_file(fs::path(request.dataset) / "metadata.json")) {
     throw UserError(request.dataset + ": not a dataset folder: it has no metadata.json");
@@ -150,7 +163,7 @@ int RunRolloutCommand(const ModelCommandRequest& request) {
     throw UserError(path.string() + ": the trajectory is too short for C = " + std::to_string(loaded.config.C));
   }
   const size_t frames = rollout.position.size();
-  rollout.position = Rollout(loaded.model, rollout.position, rollout.particle_type);
+  rollout.position = Rollout(loaded.model, rollout.position, rollout.particle_type, CupPosesOf(rollout));
   const bool whole = rollout.position.size() == frames;
   rollout.cup_pose.resize(std::min(rollout.cup_pose.size(), rollout.position.size()));
   WriteSplit(request.out, {rollout});
@@ -165,7 +178,7 @@ int RunEvaluateCommand(const ModelCommandRequest& request) {
   std::string text;
   WriteFolderAtomically(request.out, [&](const std::string& folder) {
     text = EvaluateModel(request.checkpoint, request.dataset, RequestedCup(request), {}, EvaluationOptions{}, folder,
-                         RequestedRolloutPrecision(request));
+                         RequestedRolloutPrecision(request), RequestedCupContact(request));
     WriteSummary(folder, text);
   });
   const auto summary = nlohmann::json::parse(text);

@@ -1,5 +1,6 @@
 #include "runner/model_stages.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -67,8 +68,17 @@ std::string TrainedConfigText(const ModelPoint& config) {
   // Neither how often the state is saved nor how the model is rolled out changes the model;
   // model.precision does, and is left out at its default so that fp32 models keep their hashes.
   // bf16 where this machine cannot run it is the fp32 job (UsablePrecision): its hash.
-  std::vector<std::string> omit = {"checkpoint_every", "rollout_precision"};
+  // Nor does the contact constraint (rollouts only); the cup features do, and are left out
+  // while off, as their range is at its default.
+  std::vector<std::string> omit = {"checkpoint_every", "rollout_precision", "cup_contact"};
   if (UsablePrecision(config.model.precision) == Precision::kFp32) omit.push_back("precision");
+  if (config.model.cup_features == CupFeatures::kNone) omit.push_back("cup_features");
+  if (config.model.cup_features == CupFeatures::kNone || config.model.cup_range == 0) omit.push_back("cup_range");
+  if (config.model.graph.rigid_radius == 0) omit.push_back("rigid_radius");
+  if (!config.model.graph.rigid_uncapped) omit.push_back("rigid_uncapped");
+  if (config.train.pushforward == 0) omit.push_back("pushforward");
+  // pushforward_from does nothing without pushforward.
+  if (config.train.pushforward == 0 || config.train.pushforward_from == 0) omit.push_back("pushforward_from");
   return ConfigToYaml(config, omit);
 }
 
@@ -100,7 +110,7 @@ void AppendJobLog(const std::string& folder, const std::string& line) {
 }
 
 std::string TrainModel(const std::string& dataset, const SweepPoint& asked, const std::string& folder,
-                       const LogLine& log, int log_every) {
+                       const CupConfig& cup, const LogLine& log, int log_every) {
   // The precision this machine can train in (bf16 without AMX-BF16 is the fp32 job, after a
   // notice): the summary and the checkpoint say what was done.
   SweepPoint point = asked;
@@ -127,7 +137,7 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& asked, cons
       *std = (std->array().square() + noise * noise).sqrt().matrix();
     }
   }
-  LearnedSimulator model = MakeLearnedSimulator(point.config.model, statistics, point.config.train.seed);
+  LearnedSimulator model = MakeLearnedSimulator(point.config.model, statistics, point.config.train.seed, cup);
   TrainObserver observer;
   if (log) observer = [&log](const TrainProgress& progress) { log(ProgressLine(progress)); };
   // The training state of a killed run of this job, if its folder kept one (Store::BeginStage
@@ -187,18 +197,22 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& asked, cons
 }
 
 std::string EvaluateModel(const std::string& checkpoint, const std::string& dataset, const CupConfig& cup_config,
-                          const std::vector<double>& simulator_seconds_per_frame, const EvaluationOptions& options,
-                          const std::string& folder, RolloutPrecision precision) {
+                          const std::vector<double>& simulator_seconds_per_frame,
+                          const EvaluationOptions& asked_options, const std::string& folder, RolloutPrecision precision,
+                          CupContact contact) {
   if (!fs::is_regular_file(checkpoint)) throw UserError(checkpoint + ": no such checkpoint");
   LoadedCheckpoint loaded = LoadCheckpoint(checkpoint);
   loaded.model.precision = RolloutPrecisionFor(loaded.config, precision);
-  ReadDatasetMetadata(dataset);  // a dataset folder, or a clear error
+  loaded.model.cup_contact = contact;
+  EvaluationOptions options = asked_options;
+  options.frame_seconds = ReadDatasetMetadata(dataset).dt;  // a dataset folder, or a clear error
   const Cup cup(cup_config);
   nlohmann::ordered_json summary;
   WriteSummaryHeader({"evaluate", JobStatus::kOk, ""}, &summary);
   summary["checkpoint"] = fs::absolute(checkpoint).string();
   summary["name"] = loaded.metadata.count("grain.name") ? loaded.metadata.at("grain.name") : "";
   summary["precision"] = ToString(loaded.model.precision);  // of the rollouts' products
+  summary["cup_contact"] = ToString(contact);               // the rollouts' contact constraint
   size_t simulated = 0;
   int failed = 0;
   for (const char* split : kEvaluatedSplits) {
@@ -222,6 +236,7 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
       rollout.cup_pose.resize(std::min(rollout.cup_pose.size(), frames.size()));
       rollouts.push_back(std::move(rollout));
       nlohmann::ordered_json t = TrajectoryJson(k, e);
+      t["sand"] = std::count(truth.particle_type.begin(), truth.particle_type.end(), 0);
       if (e.status != "ok") ++failed;
       t["gns_seconds_per_step"] = e.seconds_per_step;
       if (simulated < simulator_seconds_per_frame.size()) {
@@ -273,9 +288,11 @@ std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, co
     job.estimate_seconds =
         forward * (3.0 * train.steps * train.batch +
                    validations * (train.validation_samples + train.validation_rollouts * study.simulator.frames));
-    job.run = [point, dataset_folder, log_every](const std::string& folder) {
+    const CupConfig cup = study.scene.cup;
+    job.run = [point, dataset_folder, log_every, cup](const std::string& folder) {
       return TrainModel(
-          dataset_folder, point, folder, [&folder](const std::string& line) { AppendJobLog(folder, line); }, log_every);
+          dataset_folder, point, folder, cup, [&folder](const std::string& line) { AppendJobLog(folder, line); },
+          log_every);
     };
     jobs.push_back(std::move(job));
   }
@@ -309,6 +326,8 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
                                       std::to_string(kStoreSchemaVersion),
                                       "trainer " + std::to_string(kTrainerVersion)};
     if (rollout_precision != RolloutPrecision::kModel) parts.push_back(RolloutPrecisionKey(rollout_precision));
+    const CupContact contact = sweep.points[p].config.model.cup_contact;
+    if (contact != CupContact::kNone) parts.push_back("cup_contact " + ToString(contact));
     job.hash = ContentHash(parts);
     job.label = sweep.points[p].name;
     // A rollout over every frame of each valid and test trajectory, and a Sinkhorn
@@ -340,7 +359,7 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
         }
       }
       std::string text = EvaluateModel((fs::path(train_folder) / "model.safetensors").string(), dataset_folder, cup,
-                                       mpm, EvaluationOptions{}, folder, rollout_precision);
+                                       mpm, EvaluationOptions{}, folder, rollout_precision, contact);
       auto summary = nlohmann::ordered_json::parse(text);
       summary["name"] = trained->name;
       summary["axes"] = trained->axes;

@@ -26,8 +26,9 @@ using LogLine = std::function<void(const std::string& line)>;
 // run would (a state TrainStateIdentity does not match, or a damaged one, is logged and
 // training starts over); resume/ is removed at the end. Throws UserError for a missing or
 // malformed dataset.
+// `cup` is the scene's cup, whose shape model.cup_features reads (the checkpoint keeps it).
 std::string TrainModel(const std::string& dataset, const SweepPoint& point, const std::string& folder,
-                       const LogLine& log = {}, int log_every = 100);
+                       const CupConfig& cup, const LogLine& log = {}, int log_every = 100);
 
 // The config text a train job's hash covers: the model and training, without
 // train.checkpoint_every and model.rollout_precision (neither changes the model) and without
@@ -47,13 +48,14 @@ std::string TrainStateIdentity(const DatasetMetadata& metadata, const std::strin
 void AppendJobLog(const std::string& folder, const std::string& line);
 
 // Rolls the checkpoint out (its products in `precision`; model: the checkpoint's
-// model.precision) over the dataset's valid and test splits and writes the
+// model.precision; with the contact constraint `contact`) over the dataset's valid and test splits and writes the
 // summary's metrics per trajectory and per split, and `folder`/rollouts_<split>.h5.
 // `simulator_seconds_per_frame` (may be empty) holds the MPM's time per frame for each
 // valid then test trajectory, for the speed-up. Throws UserError for bad inputs.
 std::string EvaluateModel(const std::string& checkpoint, const std::string& dataset, const CupConfig& cup,
                           const std::vector<double>& simulator_seconds_per_frame, const EvaluationOptions& options,
-                          const std::string& folder, RolloutPrecision precision = RolloutPrecision::kModel);
+                          const std::string& folder, RolloutPrecision precision = RolloutPrecision::kModel,
+                          CupContact contact = CupContact::kNone);
 
 // Each job logs its progress to its job.log every `log_every` steps.
 std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, const StageJob& dataset,

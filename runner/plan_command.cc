@@ -39,7 +39,10 @@ int RunPlanCommand(PlanFlags& f) {
   }
   const StudyFile file = LoadStudy(f.study, f.sets);
   // The GNS rolled out as the study's plan stage does: the base model's rollout precision.
-  if (file.has_sweep) f.inputs.precision = file.sweep.points.front().config.model.rollout_precision;
+  if (file.has_sweep) {
+    f.inputs.precision = file.sweep.points.front().config.model.rollout_precision;
+    f.inputs.cup_contact = file.sweep.points.front().config.model.cup_contact;
+  }
   PlannerConfig planner = file.planning.planner;
   planner.method = f.method;
   if (f.seed < 0) throw UserError("--seed " + std::to_string(f.seed) + ": give a seed >= 0");

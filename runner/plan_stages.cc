@@ -109,6 +109,7 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
     if (!fs::is_regular_file(inputs.checkpoint)) throw UserError(inputs.checkpoint + ": no such checkpoint");
     LoadedCheckpoint loaded = LoadCheckpoint(inputs.checkpoint);
     loaded.model.precision = RolloutPrecisionFor(loaded.config, inputs.precision);
+    loaded.model.cup_contact = inputs.cup_contact;
     precision = ToString(loaded.model.precision);
     if (planning.problem.horizon <= loaded.config.C) {
       throw UserError("planning.problem.horizon " + std::to_string(planning.problem.horizon) +
@@ -163,7 +164,10 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   summary["planner"] = planner.method;
   summary["dynamics"] = dynamics->Name();
   summary["checkpoint"] = inputs.mpm ? "" : fs::absolute(inputs.checkpoint).string();
-  if (!inputs.mpm) summary["precision"] = precision;
+  if (!inputs.mpm) {
+    summary["precision"] = precision;
+    summary["cup_contact"] = ToString(inputs.cup_contact);
+  }
   // Table I's columns (paper Sec. IV-E), S_eps with the problem's settings.
   summary["sinkhorn_initial_state"] = problem.SinkhornTo(initial_sand);
   summary["sinkhorn_initial_trajectory"] = initial_cost.ok ? nlohmann::ordered_json(initial_cost.sinkhorn) : nullptr;
@@ -243,8 +247,10 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
       mpm ? "mpm " + ConfigToYaml(study.scene) + ConfigToYaml(study.simulator) : "gns " + train.front().hash;
   const RolloutPrecision rollout_precision =
       mpm ? RolloutPrecision::kModel : sweep.points.front().config.model.rollout_precision;
+  const CupContact cup_contact = mpm ? CupContact::kNone : sweep.points.front().config.model.cup_contact;
   const std::string precision_key =
-      rollout_precision == RolloutPrecision::kModel ? "" : RolloutPrecisionKey(rollout_precision);
+      (rollout_precision == RolloutPrecision::kModel ? "" : RolloutPrecisionKey(rollout_precision)) +
+      (cup_contact == CupContact::kNone ? "" : " cup_contact " + ToString(cup_contact));
   const std::string train_folder = mpm ? "" : store.StagePath("train", train.front().hash);
   const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
   // One rollout on one core: the base GNS per frame, or the MPM (settling included).
@@ -271,6 +277,7 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
           inputs.target_case = c;
           inputs.mpm = mpm;
           inputs.precision = rollout_precision;
+          inputs.cup_contact = cup_contact;
           if (!mpm) {
             const std::optional<TrainSummary> trained = ReadTrainSummary(train_folder);
             if (!trained) throw UserError(train_folder + ": the training this job reads is not stored");

@@ -53,6 +53,7 @@ struct PlanInputs {
   std::vector<double> start;                              // a given start (2 Q scaled via-point values), instead of the
                                                           // fitted sinusoidal training trajectory
   RolloutPrecision precision = RolloutPrecision::kModel;  // the GNS rollouts' products
+  CupContact cup_contact = CupContact::kNone;             // the GNS rollouts' contact constraint
 };
 
 // Plans one case; writes `folder`/plan.json-like summary text (returned) and the final sand

@@ -42,9 +42,11 @@ void RecordResults(const StudyFile& file, const StageGraph& graph, const Store& 
     record->sweep_mode = file.sweep.mode;
     record->sweep_axes = file.sweep.axis_keys;
     for (size_t p = 0; p < file.sweep.points.size(); ++p) {
-      record->models.push_back({file.sweep.points[p].name, file.sweep.points[p].axes,
-                                store.StagePath("train", graph.train[p].hash),
-                                store.StagePath("evaluate", graph.evaluate[p].hash)});
+      const SweepPoint& point = file.sweep.points[p];
+      ModelRecord model{point.name, point.axes, store.StagePath("train", graph.train[p].hash),
+                        store.StagePath("evaluate", graph.evaluate[p].hash)};
+      if (file.sweep.replicates > 1) model.replicate_of = point.replicate_of, model.replicate = point.replicate;
+      record->models.push_back(std::move(model));
     }
     record->baseline = store.StagePath("baseline", graph.baseline.front().hash);
   }

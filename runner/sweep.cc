@@ -1,6 +1,7 @@
 #include "runner/sweep.h"
 
 #include <functional>
+#include <map>
 #include <set>
 #include <sstream>
 
@@ -65,7 +66,16 @@ Sweep Expand(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
   std::vector<std::pair<std::string, YAML::Node>> axes;
   if (sweep_node && !sweep_node.IsNull()) {
     if (!sweep_node.IsMap()) Fail(sweep_node, "sweep", origin, "key 'sweep' expects a mapping of mode, base and axes");
-    config_internal::RejectUnknownKeys(sweep_node, "sweep.", {"mode", "base", "axes"}, origin);
+    config_internal::RejectUnknownKeys(sweep_node, "sweep.", {"mode", "base", "axes", "replicates"}, origin);
+    if (const YAML::Node replicates = sweep_node["replicates"]; replicates && !replicates.IsNull()) {
+      int n = 0;
+      if (!YAML::convert<int>::decode(replicates, n) || n < 1 || n > 1000) {
+        Fail(replicates, "sweep.replicates", origin,
+             "key 'sweep.replicates' must be a whole number of training seeds per point, 1 to 1000 (got '" +
+                 ValueText(replicates) + "')");
+      }
+      sweep.replicates = n;
+    }
     if (sweep_node["mode"]) {
       sweep.mode = sweep_node["mode"].as<std::string>();
       if (sweep.mode != "one_at_a_time" && sweep.mode != "grid") {
@@ -107,16 +117,36 @@ Sweep Expand(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
       throw UserError(std::string(e.what()) + " (in " + what + "; keys are paths under sweep.base)");
     }
   };
-  std::set<std::string> seen;
+  std::map<std::string, std::pair<std::string, bool>> seen;  // config text -> the point's name, a replicate
+  // A model two points share is trained once; one a replicate shares with another point
+  // would leave a point with fewer replicates than asked, so it is an error.
+  const auto first_time = [&](const std::string& text, const std::string& name, bool replicate) {
+    const auto [at, inserted] = seen.emplace(text, std::pair{name, replicate});
+    if (inserted) return true;
+    if (replicate || at->second.second) {
+      throw UserError(StudyName(origin) + ": sweep.replicates: " + name + " is the same model as " + at->second.first +
+                      " (an axis of train.seed overlaps the replicates' seeds); drop the axis or the replicates");
+    }
+    return false;
+  };
   const auto add = [&](const YAML::Node& node, const std::string& name, std::vector<std::string> varied,
                        const std::string& what) {
     SweepPoint point;
     point.config = bind(node, what);
-    const std::string text = ConfigToYaml(point.config);
-    if (!seen.insert(text).second) return;
+    if (!first_time(ConfigToYaml(point.config), name, false)) return;
     point.name = name;
+    point.replicate_of = name;
     point.axes = std::move(varied);
-    sweep.points.push_back(std::move(point));
+    const uint64_t seed = point.config.train.seed;
+    sweep.points.push_back(point);
+    for (int r = 1; r < sweep.replicates; ++r) {
+      SweepPoint replicate = point;
+      replicate.config.train.seed = seed + static_cast<uint64_t>(r);
+      replicate.replicate = r;
+      replicate.name = name + ",seed=" + std::to_string(replicate.config.train.seed);
+      first_time(ConfigToYaml(replicate.config), replicate.name, true);
+      sweep.points.push_back(std::move(replicate));
+    }
   };
   add(base, "base", {}, "sweep.base");
   const auto short_name = [](const std::string& key) { return SplitKeyPath(key).back(); };
@@ -137,6 +167,8 @@ Sweep Expand(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
       points *= static_cast<double>(values.size());
       sizes += (sizes.empty() ? "" : " x ") + std::to_string(values.size()) + " (" + key + ")";
     }
+    if (sweep.replicates > 1) sizes += " x " + std::to_string(sweep.replicates) + " (sweep.replicates)";
+    points *= sweep.replicates;
     if (points > kMaxSweepPoints) {
       throw UserError(StudyName(origin) + ": sweep.axes: a grid of " + sizes + " is " + FormatNumber(points) +
                       " points; at most 100,000 (split the study, or sweep one axis at a time)");

@@ -10,9 +10,14 @@
 //       model.K: [1, 2, 4]
 //       train: {loss: [granular, granular_rigid]}   # nested keys are paths too
 //
+//     replicates: 3             # each point trained with train.seed, seed + 1, seed + 2
+//
 // one_at_a_time: the base, then each axis's values with the other keys at the base;
 // grid: every combination. A point equal to the base (or to an earlier point) is not
 // repeated. Any key of base can be an axis; an unknown one is a UserError with the valid keys.
+// With replicates N > 1 (issue 22), every point is followed by N - 1 copies trained with
+// train.seed + r, named "<point>,seed=<seed + r>": the first replicate is the point itself (its
+// hash unchanged), and a replicate is exactly the point with that seed.
 #include <string>
 #include <vector>
 
@@ -37,15 +42,18 @@ struct ModelPoint {
 };
 
 struct SweepPoint {
-  std::string name;  // "base", "K=4", "K=4,loss=granular_rigid"
+  std::string name;  // "base", "K=4", "K=4,loss=granular_rigid", "base,seed=2"
   ModelPoint config;
   std::vector<std::string> axes;  // the axes this point varies (empty for the base)
+  std::string replicate_of;       // the point's name without the replicate's seed
+  int replicate = 0;              // r: trained with the point's train.seed + r
 };
 
 struct Sweep {
   std::string mode;  // one_at_a_time or grid
   std::vector<std::string> axis_keys;
-  std::vector<SweepPoint> points;  // the base first
+  int replicates = 1;              // training seeds per point
+  std::vector<SweepPoint> points;  // the base first, each point followed by its replicates
 };
 
 // The most points a grid sweep may have (each is a model to train, evaluate and render).

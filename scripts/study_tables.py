@@ -8,6 +8,9 @@ prints, for the README of a committed result (results/<name>/README.md):
   - per model of the sweep: the median and quartiles over the test trajectories of the mean
     per-frame Sinkhorn divergence and of the final one, the rollouts that finished, the
     training time and the kept record; the baselines of the same trajectories beside them,
+  - containment per model and split (sand leaked through the cup wall, the share of the
+    cavity's sand outside it, the resting-sand bias) and, with sweep.replicates, the mean and
+    min-max over each point's replicates,
   - Table I: per target case, mean and standard deviation over the planner seeds of
     S_eps(target, initial state), of the initial and the optimal trajectory as the planning
     dynamics predicts them and as the MPM executes them, and the rollouts per seed.
@@ -179,6 +182,55 @@ def table_one(run):
     return "\n".join(rows)
 
 
+def containment_table(run):
+    """Per model and split (issue 22): the most sand a rollout leaked through the cup wall, the
+    mean share of the cavity's sand (per the MPM) that the rollout has outside it, and the
+    one-step resting-sand bias (in g) with its drift over 50 frames."""
+    rows = ["| model | split | rollouts' contact | most leaked / sand | mean share outside the cavity | "
+            "resting bias (g) | its drift in 50 frames (m) |", "|---|---|---|---|---|---|---|"]
+    for m in run["sweep"]["models"]:
+        e = summary(m["evaluate"])
+        if e is None:
+            continue
+        for split_name in ("test", "valid"):
+            s = e.get("splits", {}).get(split_name)
+            if not s or "mean_cavity_outside" not in s:
+                continue
+            sand = max((t.get("sand", 0) for t in s["per_trajectory"]), default=0)
+            rows.append("| %s | %s | %s | %s / %s | %s | %s | %s |" % (
+                m["name"], split_name, e.get("cup_contact", "none"), s.get("most_leaked"), sand,
+                fmt(s.get("mean_cavity_outside")), fmt(s.get("resting_bias_z_g")), fmt(s.get("resting_drift"))))
+    return "\n".join(rows) if len(rows) > 2 else "No containment records (evaluations from before issue 22)."
+
+
+def replicate_table(run):
+    """Per sweep point with replicates: the mean and the min-max over its replicates of the
+    split's mean rollout S_eps, and the most any leaked."""
+    groups = {}
+    for m in run["sweep"]["models"]:
+        groups.setdefault(m.get("replicate_of", m["name"]), []).append(m)
+    if all(len(g) == 1 for g in groups.values()):
+        return None
+    rows = ["| point | replicates | test mean S_eps: mean [min, max] | valid mean S_eps: mean [min, max] | "
+            "most leaked (test, valid) |", "|---|---|---|---|---|"]
+    for name, models in groups.items():
+        cells = []
+        leaked = []
+        for split_name in ("test", "valid"):
+            values, most = [], 0
+            for m in models:
+                e = summary(m["evaluate"])
+                s = (e or {}).get("splits", {}).get(split_name)
+                if s and s.get("mean_sinkhorn") is not None:
+                    values.append(s["mean_sinkhorn"])
+                    most = max(most, s.get("most_leaked") or 0)
+            cells.append("%s [%s, %s]" % (fmt(statistics.mean(values)), fmt(min(values)), fmt(max(values)))
+                         if values else "–")
+            leaked.append(str(most))
+        rows.append("| %s | %d | %s | %s | %s |" % (name, len(models), cells[0], cells[1], ", ".join(leaked)))
+    return "\n".join(rows)
+
+
 def timing_table(run):
     rows = ["| model | GNS ms per rollout step (median over test rollouts) | MPM ms per frame, same trajectories | "
             "MPM / GNS | GNS threads | MPM threads |", "|---|---|---|---|---|---|"]
@@ -234,6 +286,10 @@ def main():
     print("### Wall time per stage\n\n" + stage_table(run) + "\n")
     for split in ("test", "valid"):
         print("### Rollouts on the %s trajectories\n\n" % split + model_table(run, split) + "\n")
+    print("### Containment\n\n" + containment_table(run) + "\n")
+    replicates = replicate_table(run)
+    if replicates:
+        print("### Replicates\n\n" + replicates + "\n")
     print("### Table I\n\n" + table_one(run) + "\n")
     print("### A GNS step against an MPM frame\n\n" + timing_table(run) + "\n")
     if args.copy:

@@ -70,6 +70,7 @@ NetworkShape ShapeOf(const ModelConfig& config) {
   FeatureSpec features;
   features.C = config.C;
   features.control_inputs = config.control_inputs;
+  features.cup_distance = config.cup_features == CupFeatures::kDistance;
   NetworkShape shape;
   shape.node_in = features.NodeWidth();
   shape.edge_in = FeatureSpec::kEdgeWidth;
@@ -181,10 +182,17 @@ ModelConfig ModelConfigFromJson(const std::string& json, const std::string& wher
   return config;
 }
 
-LearnedSimulator MakeLearnedSimulator(const ModelConfig& config, const DatasetMetadata& metadata, uint64_t seed) {
+LearnedSimulator MakeLearnedSimulator(const ModelConfig& config, const DatasetMetadata& metadata, uint64_t seed,
+                                      const CupConfig& cup) {
   LearnedSimulator model;
   model.features.C = config.C;
   model.features.control_inputs = config.control_inputs;
+  model.features.cup_distance = config.cup_features == CupFeatures::kDistance;
+  model.features.cup_range = config.cup_range;
+  model.features.cup = cup;
+  // The contact constraint is how a rollout is run, set by whoever rolls out (evaluation,
+  // planning, grain rollout): training and its validation use the learned dynamics alone,
+  // as the train job's hash leaves it out.
   model.features.radius = config.graph.radius;
   model.features.boundary_range = config.boundary_range;
   model.clamp_to_bounds = config.clamp_to_bounds;
@@ -227,6 +235,10 @@ void SaveCheckpoint(const std::string& path, const LearnedSimulator& model, cons
           {"vel_mean", Vector3Json(model.features.vel_mean)}, {"vel_std", Vector3Json(model.features.vel_std)},
           {"acc_mean", Vector3Json(model.acc_mean)},          {"acc_std", Vector3Json(model.acc_std)}}
           .dump();
+  nlohmann::ordered_json cup = nlohmann::ordered_json::object();
+  JsonWriter cup_writer(&cup);
+  CupConfig::Fields(model.features.cup, cup_writer);
+  checkpoint.metadata["grain.cup"] = cup.dump();
   WriteSafetensors(path, checkpoint);
 }
 
@@ -254,7 +266,20 @@ LoadedCheckpoint LoadCheckpoint(const std::string& path) {
   } catch (const nlohmann::json::exception& e) {
     throw UserError(path + ": malformed grain.normalisation: " + e.what());
   }
-  loaded.model = MakeLearnedSimulator(loaded.config, metadata, 0);
+  CupConfig cup;
+  if (checkpoint.metadata.count("grain.cup")) {
+    nlohmann::json in;
+    try {
+      in = nlohmann::json::parse(checkpoint.metadata.at("grain.cup"));
+    } catch (const nlohmann::json::exception& e) {
+      throw UserError(path + ": malformed grain.cup: " + e.what());
+    }
+    JsonReader reader(in, path + ": grain.cup");
+    CupConfig::Fields(cup, reader);
+    std::string why;
+    if (!cup.IsValid(&why)) throw UserError(path + ": grain.cup: " + why);
+  }
+  loaded.model = MakeLearnedSimulator(loaded.config, metadata, 0, cup);
   ReadNetworkTensors(checkpoint, "", path, &loaded.model.network);
   return loaded;
 }
@@ -263,6 +288,7 @@ void RequireSameModel(const ModelConfig& checkpoint, const ModelConfig& wanted, 
   // How the model is rolled out is not the model.
   ModelConfig trained = checkpoint, asked = wanted;
   trained.rollout_precision = asked.rollout_precision = RolloutPrecision::kModel;
+  trained.cup_contact = asked.cup_contact = CupContact::kNone;
   const nlohmann::json a = nlohmann::json::parse(ModelConfigJson(trained));
   const nlohmann::json b = nlohmann::json::parse(ModelConfigJson(asked));
   const nlohmann::json difference = nlohmann::json::diff(b, a);

@@ -7,6 +7,9 @@
 //   grain.model          the ModelConfig as JSON
 //   grain.network        the network's shape as JSON (widths, K)
 //   grain.normalisation  bounds and velocity/acceleration statistics (JSON, per frame)
+//   grain.cup            the scene's cup (CupConfig as JSON), which the cup features and the
+//                        contact constraint read (absent in checkpoints from before them: the
+//                        default cup)
 // plus any extra entries the caller gives (provenance, the training config).
 #include <cstdint>
 #include <map>
@@ -22,8 +25,10 @@ namespace grain {
 // The network shape of a model config (node input width from C and control inputs).
 NetworkShape ShapeOf(const ModelConfig& config);
 
-// A fresh model for a dataset: weights from `seed`, inputs normalised by its metadata.
-LearnedSimulator MakeLearnedSimulator(const ModelConfig& config, const DatasetMetadata& metadata, uint64_t seed);
+// A fresh model for a dataset: weights from `seed`, inputs normalised by its metadata; `cup`
+// is the scene's cup, whose shape the cup features and the contact constraint read.
+LearnedSimulator MakeLearnedSimulator(const ModelConfig& config, const DatasetMetadata& metadata, uint64_t seed,
+                                      const CupConfig& cup = CupConfig{});
 
 // A network's tensors, named as above after `prefix` ("" in a checkpoint), into `out`; and
 // back into `network`, which has the shape wanted (UserError naming `path` and the tensor

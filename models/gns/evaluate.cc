@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 #include "common/error.h"
 #include "metrics/wasserstein.h"
@@ -29,6 +30,73 @@ int CountLeaks(const std::vector<Positionsf>& frames, const Trajectory& truth, c
   int count = 0;
   for (char c : leaked) count += c;
   return count;
+}
+
+// Per frame, the share of the sand `truth` has in the cavity that `frames` has outside it.
+std::vector<double> CavityOutside(const std::vector<Positionsf>& frames, const Trajectory& truth, const Cup& cup,
+                                  size_t first) {
+  std::vector<double> share;
+  for (size_t t = first; t < frames.size(); ++t) {
+    const PosedCup posed = cup.At({truth.cup_pose[t][0], truth.cup_pose[t][1]});
+    int inside = 0, outside = 0;
+    for (size_t i = 0; i < truth.particle_type.size(); ++i) {
+      if (truth.particle_type[i] != 0) continue;
+      const auto row = static_cast<Eigen::Index>(i);
+      if (!cup.InCavityLocal(posed.ToLocal(truth.position[t].row(row).cast<double>().transpose()))) continue;
+      ++inside;
+      outside += !cup.InCavityLocal(posed.ToLocal(frames[t].row(row).cast<double>().transpose()));
+    }
+    share.push_back(inside > 0 ? static_cast<double>(outside) / inside : std::numeric_limits<double>::quiet_NaN());
+  }
+  return share;
+}
+
+// The resting-sand bias of RolloutEvaluation, one step at a time along the truth.
+void RestingBias(const LearnedSimulator& trained, const Trajectory& truth, const Cup& cup,
+                 const EvaluationOptions& options, RolloutEvaluation* result) {
+  LearnedSimulator model = trained;  // the network's step alone
+  model.clamp_to_bounds = false;
+  model.cup_contact = CupContact::kNone;
+  const int C = model.features.C;
+  const double g = 9.81 * options.frame_seconds * options.frame_seconds;  // m per frame^2
+  const double still = 0.02 * options.frame_seconds;                      // m per frame
+  const int last = std::min<int>(C + options.resting_frames - 1, static_cast<int>(truth.position.size()) - 2);
+  double z = 0, norm = 0;
+  int samples = 0;
+  for (int t = C; t <= last; ++t) {
+    const std::vector<Positionsf> history(truth.position.begin() + (t - C), truth.position.begin() + t + 1);
+    CupMotion motion;
+    const bool has_cup = CupMotionAt(truth, t, &motion);
+    const Positionsf next =
+        PredictNext(model, history, truth.position[t + 1], truth.particle_type, nullptr, has_cup ? &motion : nullptr);
+    const CupPose before{truth.cup_pose[t - 1][0], truth.cup_pose[t - 1][1]};
+    const PosedCup then = cup.At(before), now = cup.At(motion.now);
+    for (size_t i = 0; i < truth.particle_type.size(); ++i) {
+      if (truth.particle_type[i] != 0) continue;
+      const auto row = static_cast<Eigen::Index>(i);
+      const Eigen::Vector3d p = truth.position[t].row(row).cast<double>().transpose();
+      const Eigen::Vector3d previous = truth.position[t - 1].row(row).cast<double>().transpose();
+      if (!cup.InCavityLocal(now.ToLocal(p))) continue;
+      // Moving with the cup: where the cup's material at the previous position went.
+      const Eigen::Vector3d carried = now.ToWorld(then.ToLocal(previous));
+      if ((p - carried).norm() > still) continue;
+      const Eigen::Vector3d actual =
+          (truth.position[t + 1].row(row) - 2 * truth.position[t].row(row) + truth.position[t - 1].row(row))
+              .cast<double>()
+              .transpose();
+      const Eigen::Vector3d predicted =
+          (next.row(row) - 2 * truth.position[t].row(row) + truth.position[t - 1].row(row)).cast<double>().transpose();
+      z += (predicted.z() - actual.z()) / g;
+      norm += (predicted - actual).norm() / g;
+      ++samples;
+    }
+  }
+  result->resting_samples = samples;
+  if (samples == 0) return;
+  result->resting_bias_z_g = z / samples;
+  result->resting_bias_norm_g = norm / samples;
+  const double frames = options.resting_frames;
+  result->resting_drift = 0.5 * result->resting_bias_z_g * g * frames * frames;
 }
 
 }  // namespace
@@ -78,7 +146,7 @@ RolloutEvaluation EvaluateRollout(const LearnedSimulator& model, const Trajector
   GRAIN_CHECK(static_cast<int>(truth.position.size()) > C + 1);
   RolloutEvaluation result;
   const auto start = std::chrono::steady_clock::now();
-  const std::vector<Positionsf> rollout = Rollout(model, truth.position, truth.particle_type);
+  const std::vector<Positionsf> rollout = Rollout(model, truth.position, truth.particle_type, CupPosesOf(truth));
   result.steps = static_cast<int>(rollout.size()) - (C + 1);
   result.seconds_per_step =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / std::max(1, result.steps);
@@ -105,6 +173,16 @@ RolloutEvaluation EvaluateRollout(const LearnedSimulator& model, const Trajector
   if (cup != nullptr && has_cup && !truth.cup_pose.empty()) {
     result.leaked = CountLeaks(rollout, truth, *cup);
     result.truth_leaked = CountLeaks(truth.position, truth, *cup);
+    result.cavity_outside = CavityOutside(rollout, truth, *cup, static_cast<size_t>(C + 1));
+    double total = 0;
+    int counted = 0;
+    for (double share : result.cavity_outside) {
+      if (std::isnan(share)) continue;
+      total += share;
+      ++counted;
+    }
+    result.mean_cavity_outside = counted > 0 ? total / counted : std::numeric_limits<double>::quiet_NaN();
+    if (truth.position.size() > static_cast<size_t>(C + 2)) RestingBias(model, truth, *cup, options, &result);
   }
   if (rollout_out) *rollout_out = rollout;
   return result;

@@ -18,6 +18,8 @@ struct EvaluationOptions {
   bool per_frame_sinkhorn = true;                       // S_eps of every predicted frame (else the last only)
   bool exact_w2 = true;                                 // exact W2 of the final frame
   std::vector<int> horizons = {1, 5, 10, 20, 50, 100};  // position-MSE horizons (LagrangeBench)
+  double frame_seconds = 0.01;                          // s between frames (metadata dt): g per frame^2
+  int resting_frames = 50;                              // one-step frames of the resting-sand bias
 };
 
 struct RolloutEvaluation {
@@ -32,7 +34,21 @@ struct RolloutEvaluation {
   double final_w2 = 0;                         // m, exact W2 of the last frame (0 when not computed)
   int leaked = 0;                              // sand particles the rollout moved through the cup wall
   int truth_leaked = 0;                        // the same count on the simulator's frames
-  double seconds_per_step = 0;                 // wall time of one learned step
+  // Containment (issue 22), with a cup: per predicted frame, the share of the sand the
+  // simulator has in the cup's cavity that the rollout has outside it (NaN where the
+  // simulator has none there), and its mean over the frames where it has some (NaN: none).
+  std::vector<double> cavity_outside;
+  double mean_cavity_outside = 0;
+  // Resting sand, one step along the true history (no rollout), over the first
+  // resting_frames frames: the predicted minus the true acceleration of sand at rest in the
+  // cup (in the cavity, moving with the cup within 0.02 m/s), in units of g, averaged over
+  // those particles and frames, and how far that vertical bias alone carries a particle in
+  // resting_frames frames (m, 0.5 a t^2, signed: negative is down).
+  int resting_samples = 0;
+  double resting_bias_z_g = 0;     // vertical component (negative: the model lets it sink)
+  double resting_bias_norm_g = 0;  // mean norm of the error
+  double resting_drift = 0;        // m
+  double seconds_per_step = 0;     // wall time of one learned step
 };
 
 // The sand rows (type 0) of `positions`, in double.
@@ -49,7 +65,8 @@ RolloutEvaluation ScoreSandFrames(const std::vector<Positionsd>& predicted, cons
                                   const EvaluationOptions& options, bool paired);
 
 // Rolls `model` out along `truth` (its cup particles follow `truth`) and compares. With a
-// cup, counts leakage (Cup::TrackLeak) from the recorded cup poses.
+// cup, counts leakage (Cup::TrackLeak) from the recorded cup poses, the cavity share per
+// frame and the resting-sand bias.
 // Requires: truth longer than C + 1 frames.
 RolloutEvaluation EvaluateRollout(const LearnedSimulator& model, const Trajectory& truth,
                                   const EvaluationOptions& options, const Cup* cup,

@@ -1,13 +1,32 @@
 #include "models/gns/features.h"
 
 #include <algorithm>
+#include <optional>
 
 #include "common/error.h"
 
 namespace grain {
 
+Eigen::Matrix<float, FeatureSpec::kCupWidth, 1> CupFeaturesAt(const Cup& cup, const PosedCup& now, const PosedCup& next,
+                                                              const Eigen::Vector3d& point, const FeatureSpec& spec) {
+  const Eigen::Vector3d local = now.ToLocal(point);
+  Eigen::Vector3d normal;
+  const double distance = cup.SignedDistanceAndNormalLocal(local, &normal);
+  const double s = distance / spec.CupRange();
+  const double w = std::clamp(1 - s, 0.0, 1.0);
+  // The closest point of the solid's surface, carried by the cup over the step.
+  const Eigen::Vector3d surface = local - distance * normal;
+  const Eigen::Vector3d displacement = next.ToWorld(surface) - now.ToWorld(surface);
+  Eigen::Matrix<float, FeatureSpec::kCupWidth, 1> out;
+  out(0) = static_cast<float>(std::clamp(s, -1.0, 1.0));
+  out.segment<3>(1) = (w * (now.rotation * normal)).cast<float>();
+  out.segment<3>(4) = (w * displacement.array() / spec.vel_std.array()).matrix().cast<float>();
+  return out;
+}
+
 Features BuildFeatures(const std::vector<Positionsf>& history, const Positionsf& next,
-                       const std::vector<int>& particle_type, const Graph& graph, const FeatureSpec& spec) {
+                       const std::vector<int>& particle_type, const Graph& graph, const FeatureSpec& spec,
+                       const CupMotion* cup_motion) {
   GRAIN_CHECK(static_cast<int>(history.size()) == spec.C + 1);
   const Eigen::Index n = history.back().rows();
   GRAIN_CHECK(static_cast<Eigen::Index>(particle_type.size()) == n && next.rows() == n);
@@ -18,6 +37,14 @@ Features BuildFeatures(const std::vector<Positionsf>& history, const Positionsf&
   const float inverse_range = static_cast<float>(1.0 / (spec.boundary_range > 0 ? spec.boundary_range : spec.radius));
   Features features;
   features.node.resize(n, spec.NodeWidth());
+  // The cup, posed at t and t + 1, when its features are asked for and there is one.
+  std::optional<Cup> cup;
+  PosedCup now, then;
+  if (spec.cup_distance && cup_motion != nullptr) {
+    cup.emplace(spec.cup);
+    now = cup->At(cup_motion->now);
+    then = cup->At(cup_motion->next);
+  }
   for (Eigen::Index i = 0; i < n; ++i) {
     int column = 0;
     for (int k = 1; k <= spec.C; ++k) {
@@ -39,6 +66,18 @@ Features BuildFeatures(const std::vector<Positionsf>& history, const Positionsf&
         control = ((next.row(i) - current.row(i)).transpose().array() - mean) * inverse_std;
       }
       features.node.row(i).segment<3>(column) = control.matrix().transpose();
+      column += 3;
+    }
+    if (spec.cup_distance) {
+      auto cup_columns = features.node.row(i).segment<FeatureSpec::kCupWidth>(column);
+      cup_columns.setZero();
+      if (particle_type[i] == 0) {
+        if (cup) {
+          cup_columns = CupFeaturesAt(*cup, now, then, current.row(i).cast<double>().transpose(), spec).transpose();
+        } else {
+          cup_columns(0) = 1;
+        }
+      }
     }
   }
   features.edge.resize(static_cast<Eigen::Index>(graph.edges()), FeatureSpec::kEdgeWidth);

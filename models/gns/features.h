@@ -8,6 +8,7 @@
 #include "common/positions.h"
 #include "models/gns/graph.h"
 #include "models/gns/mlp.h"
+#include "scene/cup.h"
 
 namespace grain {
 
@@ -19,9 +20,14 @@ struct FeatureSpec {
   Eigen::Vector3d lower = Eigen::Vector3d::Zero();  // m, scene bounds (metadata "bounds")
   Eigen::Vector3d upper = Eigen::Vector3d::Ones();
   Eigen::Vector3d vel_mean = Eigen::Vector3d::Zero(), vel_std = Eigen::Vector3d::Ones();  // per frame
+  bool cup_distance = false;  // the cup's shape as input (model.cup_features: distance)
+  double cup_range = 0;       // m, scales the cup distance; 0: radius
+  CupConfig cup;              // the cup's shape and rest pose, for the cup features
 
-  // 3 C velocities + 6 boundary distances + 1 type + 3 control (when on).
-  int NodeWidth() const { return 3 * C + 7 + (control_inputs ? 3 : 0); }
+  static constexpr int kCupWidth = 7;  // signed distance, normal, displacement of the surface
+  // 3 C velocities + 6 boundary distances + 1 type + 3 control (when on) + 7 cup (when on).
+  int NodeWidth() const { return 3 * C + 7 + (control_inputs ? 3 : 0) + (cup_distance ? kCupWidth : 0); }
+  double CupRange() const { return cup_range > 0 ? cup_range : radius; }
   static constexpr int kEdgeWidth = 4;  // displacement / R and its norm
 };
 
@@ -38,8 +44,25 @@ struct Features {
 // mean and std; [p - lower, upper - p] / R (or boundary_range) clipped to [-1, 1]; the
 // type (0 sand, 1 rigid);
 // the control input (sand: 0). Edge features: (p_sender - p_receiver) / R and its norm.
+// With spec.cup_distance, each sand particle also gets the cup features (issue 22; the
+// moving-body version of the boundary features), from the cup's analytic shape at
+// `cup->now`: s, the signed distance to the cup's solid (Cup::SignedDistanceAndNormalLocal)
+// over cup_range, clipped to [-1, 1]; w n, the solid's outward unit normal (world frame) at
+// the closest surface point q; and w (q(t+1) - q(t)) / vel_std, the displacement of the cup's
+// material at q over the step being predicted (`cup->next`, as the control input is), where
+// w = clamp(1 - s, 0, 1) fades both to 0 at cup_range. Rigid particles get zeros; without a
+// cup (`cup` null: a trajectory without one) sand gets s = 1 and zeros.
 // Requires: history.size() == C + 1, all of N rows; particle_type of size N.
+struct CupMotion {
+  CupPose now, next;  // the cup's pose at t and t + 1
+};
 Features BuildFeatures(const std::vector<Positionsf>& history, const Positionsf& next,
-                       const std::vector<int>& particle_type, const Graph& graph, const FeatureSpec& spec);
+                       const std::vector<int>& particle_type, const Graph& graph, const FeatureSpec& spec,
+                       const CupMotion* cup = nullptr);
+
+// The cup features of one point (world, m) when the cup moves `motion`: {s, w n, w d / vel_std},
+// as BuildFeatures gives a sand particle.
+Eigen::Matrix<float, FeatureSpec::kCupWidth, 1> CupFeaturesAt(const Cup& cup, const PosedCup& now, const PosedCup& next,
+                                                              const Eigen::Vector3d& point, const FeatureSpec& spec);
 
 }  // namespace grain

@@ -8,7 +8,8 @@
 
 namespace grain {
 
-Graph BuildRadiusGraph(const Positionsf& positions, const GraphOptions& options) {
+Graph BuildRadiusGraph(const Positionsf& positions, const GraphOptions& options,
+                       const std::vector<int>* particle_type) {
   std::string why;
   GRAIN_CHECK(options.IsValid(&why));
   const int n = static_cast<int>(positions.rows());
@@ -16,13 +17,15 @@ Graph BuildRadiusGraph(const Positionsf& positions, const GraphOptions& options)
   graph.nodes = n;
   if (n == 0) return graph;
   GRAIN_CHECK(positions.allFinite());
+  const bool by_type = particle_type != nullptr && options.ByType();
+  GRAIN_CHECK(particle_type == nullptr || static_cast<int>(particle_type->size()) == n);
 
   // Cells of side h >= R over the bounding box: a receiver's senders lie in the 27 cells
   // around it. h = R unless that would make far more cells than particles (a cloud spread
   // far apart, as a diverging rollout's), then doubled until it does not.
   const Eigen::RowVector3d low = positions.colwise().minCoeff().cast<double>();
   const Eigen::RowVector3d high = positions.colwise().maxCoeff().cast<double>();
-  const double r = options.radius;
+  const double r = by_type ? options.LongestRadius() : options.radius;
   const double most_cells = 8.0 * n + 1e6;
   double h = r;
   const auto count = [&](double side) { return ((high - low).array() / side).floor() + 1; };
@@ -45,10 +48,13 @@ Graph BuildRadiusGraph(const Positionsf& positions, const GraphOptions& options)
   std::vector<int> fill(start.begin(), start.end() - 1);
   for (int i = 0; i < n; ++i) order[fill[cell_index[i]]++] = i;
 
-  const double r2 = r * r;
-  std::vector<std::pair<double, int>> candidates;
+  const double same2 = options.radius * options.radius;
+  const double mixed = options.rigid_radius > 0 ? options.rigid_radius : options.radius;
+  const double mixed2 = mixed * mixed;
+  std::vector<std::pair<double, int>> candidates, uncapped;
   for (int receiver = 0; receiver < n; ++receiver) {
     candidates.clear();
+    uncapped.clear();
     const Eigen::Array3i c = cell_of(receiver);
     for (int dx = -1; dx <= 1; ++dx) {
       for (int dy = -1; dy <= 1; ++dy) {
@@ -61,7 +67,13 @@ Graph BuildRadiusGraph(const Positionsf& positions, const GraphOptions& options)
             if (sender == receiver && !options.self_edges) continue;
             const double squared =
                 (positions.row(sender).cast<double>() - positions.row(receiver).cast<double>()).squaredNorm();
-            if (squared < r2) candidates.emplace_back(squared, sender);
+            if (!by_type) {
+              if (squared < same2) candidates.emplace_back(squared, sender);
+            } else if ((*particle_type)[sender] == (*particle_type)[receiver]) {
+              if (squared < same2) candidates.emplace_back(squared, sender);
+            } else if (squared < mixed2) {
+              (options.rigid_uncapped ? uncapped : candidates).emplace_back(squared, sender);
+            }
           }
         }
       }
@@ -70,8 +82,13 @@ Graph BuildRadiusGraph(const Positionsf& positions, const GraphOptions& options)
     const size_t keep = options.max_neighbours > 0
                             ? std::min(candidates.size(), static_cast<size_t>(options.max_neighbours))
                             : candidates.size();
-    for (size_t k = 0; k < keep; ++k) {
-      graph.senders.push_back(candidates[k].second);
+    candidates.resize(keep);
+    if (!uncapped.empty()) {
+      candidates.insert(candidates.end(), uncapped.begin(), uncapped.end());
+      std::sort(candidates.begin(), candidates.end());
+    }
+    for (const auto& [squared, sender] : candidates) {
+      graph.senders.push_back(sender);
       graph.receivers.push_back(receiver);
     }
   }

@@ -25,6 +25,26 @@ struct EnumNames<RolloutPrecision> {
       {RolloutPrecision::kModel, "model"}, {RolloutPrecision::kFp32, "fp32"}, {RolloutPrecision::kBf16, "bf16"}};
 };
 
+// What the network is told about the cup's shape (issue 22; docs/reference.md, "Cup features"):
+// nothing but its particles (none, the paper), or per sand particle the signed distance to
+// the cup's solid from its analytic shape and the frame's pose, that surface's outward
+// normal and the cup's displacement there over the step (distance).
+enum class CupFeatures { kNone, kDistance };
+template <>
+struct EnumNames<CupFeatures> {
+  static constexpr std::pair<CupFeatures, const char*> kNames[] = {{CupFeatures::kNone, "none"},
+                                                                   {CupFeatures::kDistance, "distance"}};
+};
+// A contact constraint applied after each learned step of a rollout (issue 22): none (the
+// learned dynamics alone), or project: sand that crossed the cup's wall is put back on the
+// side it came from, as the simulator's boundary does.
+enum class CupContact { kNone, kProject };
+template <>
+struct EnumNames<CupContact> {
+  static constexpr std::pair<CupContact, const char*> kNames[] = {{CupContact::kNone, "none"},
+                                                                  {CupContact::kProject, "project"}};
+};
+
 struct ModelConfig {
   int K = 10;                              // message-passing steps (paper ablation: 1..10)
   int C = 5;                               // velocities in the history (paper ablation: 1..5)
@@ -45,6 +65,12 @@ struct ModelConfig {
   RolloutPrecision rollout_precision = RolloutPrecision::kModel;  // evaluation's and planning's
                                                                   // rollouts; not part of the
                                                                   // train job's hash
+  CupFeatures cup_features = CupFeatures::kNone;                  // the cup's shape as node input; part of the
+                                                                  // train job's hash only when not none
+  double cup_range = 0;                                           // m over which the cup features see the cup's
+                                                                  // surface; 0: the connectivity radius R
+  CupContact cup_contact = CupContact::kNone;                     // rollouts only: not part of the train job's
+                                                                  // hash; of the evaluate and plan ones when on
 
   bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
   template <class Self, class Visitor>
@@ -67,6 +93,15 @@ struct ModelConfig {
     v.Field("rollout_precision", self.rollout_precision,
             "model (as model.precision), fp32 or bf16: the products of the evaluation's and planning's rollouts, "
             "e.g. an fp32 model rolled out in bf16; the model is trained the same");
+    v.Field("cup_features", self.cup_features,
+            "none (the cup as particles only, paper) or distance: per sand particle the signed distance to the cup's "
+            "solid (analytic shape at the frame's pose) in units of cup_range clipped to [-1, 1], the surface's "
+            "outward normal and the cup's displacement there over the step, both faded to 0 at cup_range");
+    v.Field("cup_range", self.cup_range,
+            "m over which the cup features see the cup's surface (0: the connectivity radius)", Bounds::AtLeast(0));
+    v.Field("cup_contact", self.cup_contact,
+            "rollouts: none (the learned dynamics alone) or project (after each step, sand that crossed the cup's "
+            "wall is put back on the side it came from); the model is trained the same");
   }
   // The precision rollouts use.
   Precision RolloutArithmetic() const {
@@ -125,6 +160,10 @@ struct TrainConfig {
   uint64_t seed = 1;                      // initial weights, samples and noise
   int checkpoint_every = 500;             // steps between saved training states, from which a killed
                                           // job resumes (0: none); not part of the model, nor of its hash
+  int pushforward = 0;                    // > 0: a sample's input frames are the model's own prediction over k
+                                          // steps from the truth, k uniform in 0..pushforward (Brandstetter et
+                                          // al. 2022), no gradient through them; 0: the true frames (paper)
+  int pushforward_from = 0;               // the optimiser step from which samples are pushed forward
 
   bool RigidLoss() const { return loss == Loss::kGranularRigid; }
   bool SquaredLoss() const { return loss_norm == LossNorm::kL2; }
@@ -161,6 +200,12 @@ struct TrainConfig {
             "last (the final weights) or best_validation (the weights of the validation record with the lowest mean "
             "per-frame rollout S_eps)");
     v.Field("seed", self.seed, "seed of the weights, samples and noise", Bounds::AtLeast(0));
+    v.Field("pushforward", self.pushforward,
+            "> 0: each sample's inputs are the model's own prediction over k steps from the true frames, k uniform in "
+            "0..pushforward, without gradient through them (the pushforward trick); 0: the true frames (paper)",
+            Bounds::Closed(0, 64));
+    v.Field("pushforward_from", self.pushforward_from, "the optimiser step from which samples are pushed forward",
+            Bounds::AtLeast(0));
     v.Field("checkpoint_every", self.checkpoint_every,
             "steps between saved training states a killed job resumes from (0: none); the model is the same either "
             "way",

@@ -1,6 +1,7 @@
 #include "models/gns/rollout.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <mutex>
 #include <optional>
@@ -47,13 +48,78 @@ MatrixRows<float> PredictAccelerations(const LearnedSimulator& model, const Grap
   return NetworkForward(model.network, graph, nodes, edges, &tape, pack);
 }
 
+bool ProjectCupContact(const Cup& cup, const PosedCup& before, const PosedCup& after, const Eigen::Vector3d& from,
+                       Eigen::Vector3d* to) {
+  constexpr double kOff = 1e-6;  // m off the surface
+  const Eigen::Vector3d a = before.ToLocal(from);
+  Eigen::Vector3d b = after.ToLocal(*to);
+  const double rho_b = std::hypot(b.x(), b.y());
+  const double inner = cup.inner_radius(), outer = cup.outer_radius(), height = cup.height(),
+               floor = cup.bottom_thickness();
+  // Scales the horizontal part of b to radius `radius` (the axis itself has no direction: +x).
+  const auto at_radius = [&](double radius) {
+    if (rho_b > 0) {
+      b.x() *= radius / rho_b, b.y() *= radius / rho_b;
+    } else {
+      b.x() = radius, b.y() = 0;
+    }
+  };
+  Eigen::Vector3d normal;
+  if (cup.InCavityLocal(a)) {
+    // From the cavity: out of it below the rim is through the wall or the bottom (a straight
+    // step between two points below the rim stays below it).
+    if (b.z() >= height || cup.InCavityLocal(b)) return false;
+    if (rho_b >= inner) at_radius(inner - kOff);
+    b.z() = std::max(b.z(), floor + kOff);
+  } else if (cup.SignedDistanceLocal(a) < 0) {
+    // Already in the solid: onto the nearest surface.
+    const double distance = cup.SignedDistanceAndNormalLocal(b, &normal);
+    if (distance >= 0) return false;
+    b += (-distance + kOff) * normal;
+  } else {
+    // From outside: into the solid, or through it into the cavity.
+    if (cup.SignedDistanceLocal(b) >= 0 && !cup.InCavityLocal(b)) return false;
+    if (a.z() >= height) {
+      // From above: onto the rim's top; through the open top into the cavity is no crossing,
+      // and into the bottom (a step longer than the cup is deep) onto the cavity's floor.
+      if (rho_b < inner && cup.InCavityLocal(b)) return false;
+      b.z() = rho_b < inner ? floor + kOff : height + kOff;
+    } else if (a.z() < 0) {
+      b.z() = -kOff;  // onto the bottom's underside
+    } else {
+      at_radius(outer + kOff);  // onto the outer wall
+    }
+  }
+  *to = after.ToWorld(b);
+  return true;
+}
+
+std::vector<CupPose> CupPosesOf(const Trajectory& trajectory) {
+  const bool has_cup =
+      std::find(trajectory.particle_type.begin(), trajectory.particle_type.end(), 1) != trajectory.particle_type.end();
+  std::vector<CupPose> poses;
+  if (!has_cup || trajectory.cup_pose.size() != trajectory.position.size()) return poses;
+  for (const auto& pose : trajectory.cup_pose) poses.push_back({pose[0], pose[1]});
+  return poses;
+}
+
+bool CupMotionAt(const Trajectory& trajectory, int t, CupMotion* motion) {
+  const bool has_cup =
+      std::find(trajectory.particle_type.begin(), trajectory.particle_type.end(), 1) != trajectory.particle_type.end();
+  if (!has_cup || t < 0 || t + 1 >= static_cast<int>(trajectory.cup_pose.size())) return false;
+  motion->now = {trajectory.cup_pose[t][0], trajectory.cup_pose[t][1]};
+  motion->next = {trajectory.cup_pose[t + 1][0], trajectory.cup_pose[t + 1][1]};
+  return true;
+}
+
 Positionsf PredictNext(const LearnedSimulator& model, const std::vector<Positionsf>& history,
-                       const Positionsf& next_rigid, const std::vector<int>& particle_type, const NetworkPack* pack) {
+                       const Positionsf& next_rigid, const std::vector<int>& particle_type, const NetworkPack* pack,
+                       const CupMotion* cup_motion) {
   const int C = model.features.C;
   GRAIN_CHECK(static_cast<int>(history.size()) == C + 1);
   const Positionsf& current = history.back();
-  const Graph graph = BuildRadiusGraph(current, model.graph);
-  const Features features = BuildFeatures(history, next_rigid, particle_type, graph, model.features);
+  const Graph graph = BuildRadiusGraph(current, model.graph, &particle_type);
+  const Features features = BuildFeatures(history, next_rigid, particle_type, graph, model.features, cup_motion);
   const MatrixRows<float> normalized = PredictAccelerations(model, graph, features.node, features.edge, pack);
   Positionsf next = current;
   for (Eigen::Index i = 0; i < current.rows(); ++i) {
@@ -71,20 +137,34 @@ Positionsf PredictNext(const LearnedSimulator& model, const std::vector<Position
       }
     }
   }
+  if (model.cup_contact == CupContact::kProject && cup_motion != nullptr) {
+    const Cup cup(model.features.cup);
+    const PosedCup before = cup.At(cup_motion->now), after = cup.At(cup_motion->next);
+    for (Eigen::Index i = 0; i < current.rows(); ++i) {
+      if (particle_type[i] != 0) continue;
+      Eigen::Vector3d to = next.row(i).cast<double>().transpose();
+      if (ProjectCupContact(cup, before, after, current.row(i).cast<double>().transpose(), &to)) {
+        next.row(i) = to.transpose().cast<float>();
+      }
+    }
+  }
   return next;
 }
 
 std::vector<Positionsf> Rollout(const LearnedSimulator& model, const std::vector<Positionsf>& frames,
-                                const std::vector<int>& particle_type) {
+                                const std::vector<int>& particle_type, const std::vector<CupPose>& poses) {
   const int C = model.features.C;
   GRAIN_CHECK(static_cast<int>(frames.size()) > C);
+  GRAIN_CHECK(poses.empty() || poses.size() == frames.size());
   std::vector<Positionsf> out(frames.begin(), frames.begin() + C + 1);
   // The weights stay fixed over the rollout: packed for bf16 once.
   std::optional<NetworkPack> pack;
   if (model.precision == Precision::kBf16) pack.emplace(PackNetwork(model.network, false));
   for (size_t t = C; t + 1 < frames.size(); ++t) {
     const std::vector<Positionsf> history(out.end() - (C + 1), out.end());
-    Positionsf next = PredictNext(model, history, frames[t + 1], particle_type, pack ? &*pack : nullptr);
+    const CupMotion motion = poses.empty() ? CupMotion{} : CupMotion{poses[t], poses[t + 1]};
+    Positionsf next = PredictNext(model, history, frames[t + 1], particle_type, pack ? &*pack : nullptr,
+                                  poses.empty() ? nullptr : &motion);
     if (Diverged(model, next)) break;
     out.push_back(std::move(next));
   }

@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 
 #include "common/positions.h"
+#include "formats/dataset.h"
 #include "models/gns/features.h"
 #include "models/gns/graph.h"
 #include "models/gns/model_config.h"
@@ -19,10 +20,23 @@ struct LearnedSimulator {
   FeatureSpec features;  // C, control inputs, R, bounds, velocity statistics
   GraphOptions graph;
   Eigen::Vector3d acc_mean = Eigen::Vector3d::Zero(), acc_std = Eigen::Vector3d::Ones();  // per frame^2
-  bool clamp_to_bounds = false;            // predicted sand held within features.lower .. upper
-  Precision precision = Precision::kFp32;  // of the network's products in training and rollouts
-                                           // (bf16 only where bf16::Available())
+  bool clamp_to_bounds = false;                // predicted sand held within features.lower .. upper
+  Precision precision = Precision::kFp32;      // of the network's products in training and rollouts
+                                               // (bf16 only where bf16::Available())
+  CupContact cup_contact = CupContact::kNone;  // rollouts: sand that crossed the cup's wall put back
 };
+
+// The cup contact constraint (model.cup_contact: project) for one sand particle over one
+// step: `from` (world, m) at the cup pose `before`, `*to` the learned step's position at the
+// pose `after`. A particle that crossed the cup's solid is put back on the surface of the
+// side it came from, 1e-6 m off it: from the cavity (below the rim) back into the cavity; from
+// outside, onto the outer wall, the bottom's underside or the rim's top (by where it came
+// from; from above through the open top, onto the cavity's floor); one already inside the solid onto the nearest
+// surface (as the simulator's projection does). Positions define velocities (Eq. 4), so the next velocity, p[t+1] -
+// p[t], then has no component into the wall beyond the cup's own motion. Returns whether it moved the particle; a
+// particle that did not cross is never moved.
+bool ProjectCupContact(const Cup& cup, const PosedCup& before, const PosedCup& after, const Eigen::Vector3d& from,
+                       Eigen::Vector3d* to);
 
 // `requested`, or fp32 with a one-line notice on stderr (once per process) where this CPU
 // cannot run bf16 products (bf16::Available()).
@@ -40,15 +54,25 @@ MatrixRows<float> PredictAccelerations(const LearnedSimulator& model, const Grap
 // `next_rigid` (the trajectory's positions at t + 1), sand rows predicted and, with
 // clamp_to_bounds, held within the scene bounds (the next velocity, p[t+1] - p[t], then
 // has no component through the wall).
+// `cup`: the cup's pose at t and t + 1 (null when the trajectory has no cup), which the cup
+// features and the contact constraint read.
 Positionsf PredictNext(const LearnedSimulator& model, const std::vector<Positionsf>& history,
                        const Positionsf& next_rigid, const std::vector<int>& particle_type,
-                       const NetworkPack* pack = nullptr);
+                       const NetworkPack* pack = nullptr, const CupMotion* cup = nullptr);
+
+// The cup's pose per frame of a trajectory, or none when it has no cup particles (or no
+// recorded poses): what Rollout's `poses` takes.
+std::vector<CupPose> CupPosesOf(const Trajectory& trajectory);
+// The cup's poses at frames t and t + 1 of a trajectory; false when it has no cup.
+bool CupMotionAt(const Trajectory& trajectory, int t, CupMotion* motion);
 
 // Starts from frames[0..C] and predicts the sand of every later frame, the rigid particles
 // following `frames` exactly. Returns all frames (the first C + 1 as given), or, when a
 // predicted frame is non-finite or has sand farther than 1 m outside the scene bounds (a
 // diverged rollout), the frames before it: fewer frames than given means it diverged.
+// `poses`: the cup's pose of every frame (empty: no cup), read by the cup features and the
+// contact constraint.
 std::vector<Positionsf> Rollout(const LearnedSimulator& model, const std::vector<Positionsf>& frames,
-                                const std::vector<int>& particle_type);
+                                const std::vector<int>& particle_type, const std::vector<CupPose>& poses = {});
 
 }  // namespace grain

@@ -15,16 +15,53 @@
 namespace grain {
 namespace {
 
-// Loss and, when `grad` is given, its gradient (added) for one sample; in bf16 with `pack`
-// (the network's packing, for backward when `grad` is given).
+// Pushes a sample forward (the pushforward trick, Brandstetter et al. 2022): the inputs of
+// the sample at t become the model's own prediction over `steps` steps from the (noisy) true
+// frames ending at t - steps, the cup following its trajectory; no gradient flows through
+// them. The target keeps the true next velocity, as the noise correction does: the sand's
+// next velocity p[t+1] - p[t] from its predicted position. A prediction that is not finite
+// (an untrained or diverging model) gives the sample at t from the truth instead.
+TrainingSample PushedForwardSample(const LearnedSimulator& model, const Trajectory& trajectory, int t, int steps,
+                                   double noise_std, std::mt19937_64* generator, const NetworkPack* pack) {
+  const int C = model.features.C;
+  TrainingSample sample =
+      MakeTrainingSample(trajectory.position, trajectory.particle_type, t - steps, C, noise_std, generator);
+  LearnedSimulator step_model = model;
+  step_model.cup_contact = CupContact::kNone;
+  for (int j = 0; j < steps; ++j) {
+    const int now = t - steps + j;
+    CupMotion motion;
+    const bool has_cup = CupMotionAt(trajectory, now, &motion);
+    Positionsf next = PredictNext(step_model, sample.history, trajectory.position[now + 1], trajectory.particle_type,
+                                  pack, has_cup ? &motion : nullptr);
+    if (!next.allFinite() || next.cwiseAbs().maxCoeff() > 1e3f) {
+      return MakeTrainingSample(trajectory.position, trajectory.particle_type, t, C, noise_std, generator);
+    }
+    sample.history.erase(sample.history.begin());
+    sample.history.push_back(std::move(next));
+  }
+  sample.next = trajectory.position[t + 1];
+  const Positionsf& current = sample.history[C];
+  const Positionsf& previous = sample.history[C - 1];
+  sample.acceleration = (trajectory.position[t + 1] - trajectory.position[t]) - (current - previous);
+  return sample;
+}
+
+// Loss and, when `grad` is given, its gradient (added) for one sample, pushed forward by
+// `pushforward` steps; in bf16 with `pack` (the network's packing, for backward when `grad`
+// is given).
 double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, int t, double noise_std, bool rigid_loss,
                   bool squared_loss, std::mt19937_64* generator, NetworkParameters<float>* grad,
-                  const NetworkPack* pack) {
+                  const NetworkPack* pack, int pushforward = 0) {
   const int C = model.features.C;
   const TrainingSample sample =
-      MakeTrainingSample(trajectory.position, trajectory.particle_type, t, C, noise_std, generator);
-  const Graph graph = BuildRadiusGraph(sample.history.back(), model.graph);
-  const Features features = BuildFeatures(sample.history, sample.next, trajectory.particle_type, graph, model.features);
+      pushforward > 0 ? PushedForwardSample(model, trajectory, t, pushforward, noise_std, generator, pack)
+                      : MakeTrainingSample(trajectory.position, trajectory.particle_type, t, C, noise_std, generator);
+  const Graph graph = BuildRadiusGraph(sample.history.back(), model.graph, &trajectory.particle_type);
+  CupMotion motion;
+  const bool has_cup = CupMotionAt(trajectory, t, &motion);
+  const Features features = BuildFeatures(sample.history, sample.next, trajectory.particle_type, graph, model.features,
+                                          has_cup ? &motion : nullptr);
   NetworkTape<float> tape;
   const MatrixRows<float> prediction = NetworkForward(model.network, graph, features.node, features.edge, &tape, pack);
   MatrixRows<float> target(sample.acceleration.rows(), 3);
@@ -186,8 +223,14 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
     double loss = 0;
     for (int b = 0; b < config.batch; ++b) {
       const auto [k, t] = RandomFrame(train, model->features.C, &generator);
+      // Pushed forward by 0..pushforward steps (no further back than the first C frames); the
+      // generator draws nothing more without it, so such runs are as before.
+      int pushed = 0;
+      if (config.pushforward > 0 && step >= config.pushforward_from) {
+        pushed = std::min(std::uniform_int_distribution<int>(0, config.pushforward)(generator), t - model->features.C);
+      }
       loss += SampleLoss(*model, train[k], t, config.noise_std, config.RigidLoss(), config.SquaredLoss(), &generator,
-                         &grad, pack ? &*pack : nullptr);
+                         &grad, pack ? &*pack : nullptr, pushed);
     }
     loss /= config.batch;
     if (!std::isfinite(loss)) {

@@ -763,3 +763,51 @@ TEST_F(RunTest, DryRunPrintsTheGraphAndDoesNothing) {
 
 }  // namespace
 }  // namespace grain
+
+namespace grain {
+namespace {
+
+// Issue 22 end to end: a sweep with replicates 2 of a model told the cup's shape
+// (cup_features: distance) and rolled out with the contact constraint trains both seeds,
+// evaluates both with the containment records, and plans through the first; the second
+// replicate is exactly the model `grain train` makes alone with that seed.
+TEST_F(RunTest, AReplicateIsTheModelTrainedAloneWithItsSeedAndCupFeaturesRunThroughEveryStage) {
+  const std::string out = Path("out");
+  const std::string sets = std::string(kTiny) +
+                           " --set sweep.replicates=2 --set sweep.base.model.cup_features=distance"
+                           " --set sweep.base.model.cup_contact=project";
+  const testing::Outcome run = Run("--threads 1 run " + Study() + " --out " + out + sets);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const StudyRecord record = ReadStudyRecord(out + "/studies/smoke");
+  ASSERT_EQ(record.models.size(), 6u);  // the smoke sweep's three points, two seeds each
+  EXPECT_EQ(record.models[0].name, "base");
+  EXPECT_EQ(record.models[1].name, "base,seed=2");
+  EXPECT_EQ(record.models[1].replicate_of, "base");
+  EXPECT_EQ(record.models[1].replicate, 1);
+  for (const ModelRecord& model : record.models) {
+    const auto evaluated = testing::ReadJson(model.evaluate + "/summary.json");
+    EXPECT_EQ(evaluated["status"], "ok") << evaluated.dump();
+    EXPECT_EQ(evaluated["cup_contact"], "project");
+    const auto& test = evaluated["splits"]["test"];
+    EXPECT_TRUE(test.contains("mean_cavity_outside")) << test.dump();
+    EXPECT_TRUE(test["per_trajectory"][0]["cavity_outside"].is_array());
+  }
+  ASSERT_FALSE(record.plans.empty());
+  EXPECT_EQ(testing::ReadJson(record.plans[0].plan + "/summary.json")["cup_contact"], "project");
+  const std::string dataset = (fs::path(out) / "studies/smoke/dataset").string();
+  // The replicate's point as a config of its own (the base's with train.seed 2), trained alone.
+  std::string config = testing::ReadJson(record.models[0].train + "/summary.json")["config"].get<std::string>();
+  const size_t seed = config.find("seed: 1");
+  ASSERT_NE(seed, std::string::npos) << config;
+  config.replace(seed, 7, "seed: 2");
+  std::ofstream(Path("seed2.yaml")) << config;
+  const testing::Outcome alone = Run("--threads 1 train " + dataset + " --config " + Path("seed2.yaml") + " --study " +
+                                     Study() + " --out " + Path("alone"));
+  ASSERT_EQ(alone.exit_code, 0) << alone.err;
+  std::string why;
+  EXPECT_TRUE(testing::SameModel(record.models[1].train, Path("alone"), &why)) << why;
+  EXPECT_FALSE(testing::SameModel(record.models[0].train, Path("alone"), &why));
+}
+
+}  // namespace
+}  // namespace grain

@@ -84,7 +84,9 @@ TEST_F(SlurmTest, TheSmokeStudyOnSlurmEqualsTheLocalRunAndASecondSubmissionSubmi
   }
   const testing::Outcome compared =
       Run("compare " + local + "/studies/smoke " + slurm + "/studies/smoke --out " + Path("compare"));
-  EXPECT_NE(compared.out.find("44 metrics, 0 changed"), std::string::npos) << compared.out;
+  // 56: each of the 3 models' 2 splits has 6 (S_eps, final S_eps, W2, diverged, most leaked,
+  // cavity share), the 3 baselines' 2 splits 3 (S_eps, final S_eps, W2), and the plan 2.
+  EXPECT_NE(compared.out.find("56 metrics, 0 changed"), std::string::npos) << compared.out;
   const std::string status = Status(slurm + "/studies/smoke");
   EXPECT_EQ(StatusRow(status, "simulate"), (std::vector<int>{9, 9, 0, 0, 0, 0, 0})) << status;
   EXPECT_EQ(StatusRow(status, "render"), (std::vector<int>{4, 4, 0, 0, 0, 0, 0})) << status;

@@ -125,3 +125,38 @@ TEST(SweepTest, AnUnknownAxisKeyOrModeOrValueIsAnErrorThatNamesIt) {
 
 }  // namespace
 }  // namespace grain
+
+namespace grain {
+namespace {
+
+// sweep.replicates N: each point followed by N - 1 copies whose only difference is
+// train.seed + r (the first is the point itself, config and name unchanged), named after the
+// seed and recorded as replicates of the point; a bad count names the key.
+TEST(SweepTest, ReplicatesAreThePointsWithTheFollowingTrainingSeeds) {
+  const Sweep one = Expand("sweep:\n  base: {train: {seed: 5}}\n  axes: {model.K: [1]}\n");
+  const Sweep three = Expand("sweep:\n  replicates: 3\n  base: {train: {seed: 5}}\n  axes: {model.K: [1]}\n");
+  EXPECT_EQ(Names(three),
+            (std::vector<std::string>{"base", "base,seed=6", "base,seed=7", "K=1", "K=1,seed=6", "K=1,seed=7"}));
+  EXPECT_EQ(three.replicates, 3);
+  for (size_t p = 0; p < three.points.size(); ++p) {
+    const SweepPoint& point = three.points[p];
+    const SweepPoint& original = one.points[p / 3];
+    EXPECT_EQ(point.replicate, static_cast<int>(p % 3));
+    EXPECT_EQ(point.replicate_of, original.name);
+    EXPECT_EQ(point.axes, original.axes);
+    ModelPoint expected = original.config;
+    expected.train.seed = 5 + p % 3;
+    EXPECT_EQ(ConfigToYaml(point.config), ConfigToYaml(expected)) << point.name;
+  }
+  for (const char* bad : {"0", "-1", "2.5", "many", "1001"}) {
+    try {
+      Expand(std::string("sweep:\n  replicates: ") + bad + "\n");
+      ADD_FAILURE() << bad;
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find("sweep.replicates"), std::string::npos) << e.what();
+    }
+  }
+}
+
+}  // namespace
+}  // namespace grain

@@ -1,5 +1,10 @@
 #include "models/gns/features.h"
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+
 #include <gtest/gtest.h>
 
 namespace grain {
@@ -87,6 +92,113 @@ TEST(FeaturesTest, ABoundaryRangeScalesTheBoundaryDistancesOnly) {
   for (size_t e = 0; e < graph.edges(); ++e) {
     if (graph.senders[e] == 1 && graph.receivers[e] == 0)
       EXPECT_NEAR(f.edge(static_cast<Eigen::Index>(e), 1), 0.01f / 0.015f, 1e-5);
+  }
+}
+
+}  // namespace
+}  // namespace grain
+
+namespace grain {
+namespace {
+
+// Points on the surface of the cup's solid (wall and bottom: outer wall, inner wall, rim top,
+// the bottom's underside and the cavity's floor), about `step` apart, in the cup frame.
+std::vector<Eigen::Vector3d> SampledSolidSurface(const Cup& cup, double step) {
+  std::vector<Eigen::Vector3d> points;
+  const double r_in = cup.inner_radius(), r_out = cup.outer_radius(), h = cup.height(), t = cup.bottom_thickness();
+  const auto ring = [&](double radius, double z) {
+    const int around = std::max(8, static_cast<int>(std::ceil(2 * M_PI * radius / step)));
+    for (int k = 0; k < around; ++k) {
+      const double angle = 2 * M_PI * k / around;
+      points.emplace_back(radius * std::cos(angle), radius * std::sin(angle), z);
+    }
+  };
+  for (double z = 0; z <= h + 1e-12; z += step) ring(r_out, z);     // outer wall
+  for (double z = t; z <= h + 1e-12; z += step) ring(r_in, z);      // inner wall
+  for (double r = r_in; r <= r_out + 1e-12; r += step) ring(r, h);  // rim top
+  for (double r = step; r <= r_out + 1e-12; r += step) ring(r, 0);  // underside
+  for (double r = step; r <= r_in + 1e-12; r += step) ring(r, t);   // cavity floor
+  points.emplace_back(0, 0, 0);
+  points.emplace_back(0, 0, t);
+  return points;
+}
+
+// The cup features' signed distance is the distance to the nearest point of the cup's
+// sampled surface (brute force over ~10^5 points 0.5 mm apart), at points outside the solid
+// around the posed cup (in the cavity, beside the wall, under the bottom, over the rim),
+// within the sampling's resolution; the normal points from that nearest point to the
+// particle; and the displacement is where the cup's motion carries the nearest point.
+TEST(FeaturesTest, CupDistanceIsTheBruteForceDistanceToTheCupsSampledSurface) {
+  CupConfig config;
+  const Cup cup(config);
+  const double step = 0.0005;
+  const std::vector<Eigen::Vector3d> surface = SampledSolidSurface(cup, step);
+  ASSERT_GT(surface.size(), 50000u);
+  FeatureSpec spec;
+  spec.cup_distance = true;
+  spec.cup = config;
+  spec.radius = 0.015;
+  spec.cup_range = 0.03;  // wide enough that most points are inside the range, unclipped
+  spec.vel_std = Eigen::Vector3d(0.002, 0.003, 0.004);
+  const CupPose pose{0.4, 0.02}, next{0.43, 0.021};
+  const PosedCup now = cup.At(pose), then = cup.At(next);
+  std::mt19937_64 generator(7);
+  std::uniform_real_distribution<double> radius(0, cup.outer_radius() + 0.02), angle(0, 2 * M_PI),
+      height(-0.02, cup.height() + 0.02);
+  int checked = 0;
+  while (checked < 300) {
+    const double r = radius(generator), phi = angle(generator);
+    const Eigen::Vector3d local(r * std::cos(phi), r * std::sin(phi), height(generator));
+    if (cup.SignedDistanceLocal(local) <= 0) continue;  // outside the solid, where sand is
+    double nearest = std::numeric_limits<double>::infinity();
+    Eigen::Vector3d closest;
+    for (const Eigen::Vector3d& q : surface) {
+      const double d = (q - local).norm();
+      if (d < nearest) nearest = d, closest = q;
+    }
+    if (nearest >= spec.cup_range) continue;
+    const auto f = CupFeaturesAt(cup, now, then, now.ToWorld(local), spec);
+    EXPECT_NEAR(f(0) * spec.cup_range, nearest, step) << local.transpose();
+    const double w = 1 - nearest / spec.cup_range;
+    if (nearest > 4 * step && nearest < 0.8 * spec.cup_range) {
+      // The normal, world frame: from the nearest surface point to the particle, faded by w
+      // (the sampled point is up to a step off the true one: an angle of about step / distance).
+      const Eigen::Vector3d expected = now.rotation * (local - closest).normalized();
+      EXPECT_LT((f.segment<3>(1).cast<double>() / (1 - f(0)) - expected).norm(), 1.5 * step / nearest + 0.02)
+          << local.transpose();
+      // The displacement of that surface point over the step, over vel_std, faded by w.
+      const Eigen::Vector3d moved = (then.ToWorld(closest) - now.ToWorld(closest)).array() / spec.vel_std.array();
+      EXPECT_LT((f.segment<3>(4).cast<double>() - w * moved).norm(), 0.05 * moved.norm() + 0.02) << local.transpose();
+    }
+    ++checked;
+  }
+}
+
+// Far from the cup, and without one, sand sees s = 1 and zeros; the cup's own particles
+// always zeros; the node width grows by the 7 cup columns.
+TEST(FeaturesTest, CupFeaturesAreOneAndZerosFarFromTheCupAndForItsParticles) {
+  FeatureSpec spec;
+  spec.C = 1;
+  spec.control_inputs = false;
+  spec.cup_distance = true;
+  EXPECT_EQ(spec.NodeWidth(), 3 + 7 + 7);
+  const Cup cup(spec.cup);
+  const Eigen::Vector3d far = cup.ToWorld({}, Eigen::Vector3d(0, 0, cup.height() + 0.1));
+  const Eigen::Vector3d wall = cup.ToWorld({}, Eigen::Vector3d(cup.outer_radius() - 0.004, 0, 0.05));
+  std::vector<Positionsf> history(2, Positionsf(2, 3));
+  for (auto& h : history) {
+    h.row(0) = far.transpose().cast<float>();
+    h.row(1) = wall.transpose().cast<float>();
+  }
+  const std::vector<int> type = {0, 1};
+  const Graph graph = BuildRadiusGraph(history.back(), GraphOptions{});
+  const CupMotion motion{{}, {0.1, 0.01}};
+  for (const CupMotion* m : {&motion, static_cast<const CupMotion*>(nullptr)}) {
+    const Features f = BuildFeatures(history, history.back(), type, graph, spec, m);
+    const int column = 3 + 7;
+    EXPECT_EQ(f.node(0, column), 1.0f);
+    for (int k = 1; k < 7; ++k) EXPECT_EQ(f.node(0, column + k), 0.0f) << k;
+    for (int k = 0; k < 7; ++k) EXPECT_EQ(f.node(1, column + k), 0.0f) << k;
   }
 }
 

@@ -109,3 +109,57 @@ TEST(RolloutTest, TheClampHoldsSandOnTheFloorAtRestAndWithinEveryBound) {
 
 }  // namespace
 }  // namespace grain
+
+namespace grain {
+namespace {
+
+// The contact constraint against the cup's own geometry: over random steps of sand that
+// starts in the cavity, beside the cup, under it or above the rim (the cup moving between
+// the two poses), a particle whose step crossed the cup's solid ends on the side it came
+// from (in the cavity when it came from there and stays below the rim; outside the solid
+// and the cavity otherwise), 1e-6 m off the surface; a particle whose step did not cross is
+// never moved, bit for bit.
+TEST(RolloutTest, CupContactPutsCrossingSandBackOnItsSideAndNeverMovesOtherSand) {
+  const Cup cup{CupConfig{}};
+  const PosedCup before = cup.At({0.3, 0.01}), after = cup.At({0.32, 0.011});
+  std::mt19937_64 generator(11);
+  std::uniform_real_distribution<double> unit(0, 1), step(-0.012, 0.012);
+  int crossed_from_inside = 0, crossed_from_outside = 0, untouched = 0;
+  for (int k = 0; k < 20000; ++k) {
+    const double r = (cup.outer_radius() + 0.01) * std::sqrt(unit(generator)), phi = 2 * M_PI * unit(generator);
+    const Eigen::Vector3d a(r * std::cos(phi), r * std::sin(phi), -0.01 + (cup.height() + 0.02) * unit(generator));
+    if (cup.SignedDistanceLocal(a) <= 0) continue;  // sand starts outside the solid
+    const Eigen::Vector3d from = before.ToWorld(a);
+    const Eigen::Vector3d to = from + Eigen::Vector3d(step(generator), step(generator), step(generator));
+    Eigen::Vector3d moved = to;
+    const bool projected = ProjectCupContact(cup, before, after, from, &moved);
+    const Eigen::Vector3d b = after.ToLocal(to), c = after.ToLocal(moved);
+    const bool was_inside = cup.InCavityLocal(a);
+    // Crossed: from the cavity to below the rim outside it, or from outside into the solid or the cavity.
+    const bool crossed = was_inside
+                             ? (b.z() < cup.height() && !cup.InCavityLocal(b))
+                             : (cup.SignedDistanceLocal(b) < 0 || (cup.InCavityLocal(b) && a.z() < cup.height()));
+    if (!crossed) {
+      EXPECT_FALSE(projected) << a.transpose() << " -> " << b.transpose();
+      EXPECT_EQ(moved, to);
+      ++untouched;
+      continue;
+    }
+    EXPECT_TRUE(projected);
+    EXPECT_GE(cup.SignedDistanceLocal(c), 0) << a.transpose() << " -> " << b.transpose() << " -> " << c.transpose();
+    if (was_inside) {
+      EXPECT_TRUE(cup.InCavityLocal(c)) << a.transpose() << " -> " << c.transpose();
+      ++crossed_from_inside;
+    } else {
+      EXPECT_FALSE(cup.InCavityLocal(c)) << a.transpose() << " -> " << c.transpose();
+      ++crossed_from_outside;
+    }
+    EXPECT_LT(cup.SignedDistanceLocal(c), 0.012);  // put back on the surface, not far from it
+  }
+  EXPECT_GT(crossed_from_inside, 100);
+  EXPECT_GT(crossed_from_outside, 100);
+  EXPECT_GT(untouched, 1000);
+}
+
+}  // namespace
+}  // namespace grain
