@@ -131,6 +131,16 @@ struct EnumNames<KeepWeights> {
                                                                    {KeepWeights::kBestValidation, "best_validation"}};
 };
 
+// What the target of a perturbed sample (noise, pushforward) restores: the true next
+// velocity (DeepMind's GNS: a displaced particle stays displaced) or the true next position
+// (the displacement undone in one step; issue 22).
+enum class NoiseTarget { kVelocity, kPosition };
+template <>
+struct EnumNames<NoiseTarget> {
+  static constexpr std::pair<NoiseTarget, const char*> kNames[] = {{NoiseTarget::kVelocity, "velocity"},
+                                                                   {NoiseTarget::kPosition, "position"}};
+};
+
 struct TrainConfig {
   Loss loss = Loss::kGranular;         // granular: L_g (sand only); granular_rigid: L_g+r
   LossNorm loss_norm = LossNorm::kL1;  // l1: mean absolute error (paper); l2: mean squared
@@ -164,6 +174,7 @@ struct TrainConfig {
                                           // steps from the truth, k uniform in 0..pushforward (Brandstetter et
                                           // al. 2022), no gradient through them; 0: the true frames (paper)
   int pushforward_from = 0;               // the optimiser step from which samples are pushed forward
+  NoiseTarget noise_target = NoiseTarget::kVelocity;  // what a perturbed sample's target restores
 
   bool RigidLoss() const { return loss == Loss::kGranularRigid; }
   bool SquaredLoss() const { return loss_norm == LossNorm::kL2; }
@@ -206,6 +217,9 @@ struct TrainConfig {
             Bounds::Closed(0, 64));
     v.Field("pushforward_from", self.pushforward_from, "the optimiser step from which samples are pushed forward",
             Bounds::AtLeast(0));
+    v.Field("noise_target", self.noise_target,
+            "what the target of a perturbed sample (noise, pushforward) restores: velocity (the true next velocity, "
+            "DeepMind's GNS) or position (the true next position: the displacement undone in one step)");
     v.Field("checkpoint_every", self.checkpoint_every,
             "steps between saved training states a killed job resumes from (0: none); the model is the same either "
             "way",

@@ -29,4 +29,10 @@ TrainingSample MakeTrainingSample(const std::vector<Positionsf>& frames, const s
   return sample;
 }
 
+Positionsf PositionRestoringTarget(const TrainingSample& sample, const Positionsf& next_true) {
+  const size_t C = sample.history.size() - 1;
+  GRAIN_CHECK(C >= 1 && next_true.rows() == sample.history[C].rows());
+  return next_true - 2 * sample.history[C] + sample.history[C - 1];
+}
+
 }  // namespace grain

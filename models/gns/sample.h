@@ -26,4 +26,9 @@ struct TrainingSample {
 TrainingSample MakeTrainingSample(const std::vector<Positionsf>& frames, const std::vector<int>& particle_type, int t,
                                   int C, double noise_std, std::mt19937_64* generator);
 
+// The target that puts every particle of `sample` at `next_true` (its true positions at
+// t + 1) from its perturbed current position (train.noise_target: position; issue 22):
+// next_true - 2 p~[t] + p~[t-1], so that Eq. (4) from the perturbed history lands on the truth.
+Positionsf PositionRestoringTarget(const TrainingSample& sample, const Positionsf& next_true);
+
 }  // namespace grain

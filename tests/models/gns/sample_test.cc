@@ -54,5 +54,24 @@ TEST(SampleTest, TargetKeepsTheTrueNextDisplacementFromTheNoisyLastPosition) {
   EXPECT_LT((noisy.acceleration - (next_velocity - last_velocity)).cwiseAbs().maxCoeff(), 1e-9f);
 }
 
+// train.noise_target: position: Eq. (4) applied to the perturbed history with the restoring
+// target lands every particle on its true next position (the velocity target lands it on
+// the truth shifted by the last input's noise), and without noise the two targets agree.
+TEST(SampleTest, ThePositionTargetIntegratesFromTheNoisyHistoryToTheTrueNextPosition) {
+  const int n = 40, C = 4;
+  std::vector<Positionsf> frames;
+  for (int k = 0; k < 8; ++k) frames.push_back(Positionsf::Constant(n, 3, 1e-3f * k + 2e-5f * k * k));
+  const std::vector<int> type(n, 0);
+  std::mt19937_64 generator(5);
+  const TrainingSample noisy = MakeTrainingSample(frames, type, 5, C, 1e-3, &generator);
+  const Positionsf target = PositionRestoringTarget(noisy, frames[6]);
+  const Positionsf landed = noisy.history[C] + (noisy.history[C] - noisy.history[C - 1]) + target;
+  EXPECT_LT((landed - frames[6]).cwiseAbs().maxCoeff(), 1e-6f);
+  const Positionsf by_velocity = noisy.history[C] + (noisy.history[C] - noisy.history[C - 1]) + noisy.acceleration;
+  EXPECT_GT((by_velocity - frames[6]).cwiseAbs().maxCoeff(), 1e-4f);  // the noise is left in place
+  const TrainingSample clean = MakeTrainingSample(frames, type, 5, C, 0.0, &generator);
+  EXPECT_LT((PositionRestoringTarget(clean, frames[6]) - clean.acceleration).cwiseAbs().maxCoeff(), 1e-9f);
+}
+
 }  // namespace
 }  // namespace grain
