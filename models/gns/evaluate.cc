@@ -168,8 +168,7 @@ RolloutEvaluation EvaluateRollout(const LearnedSimulator& model, const Trajector
   result = ScoreSandFrames(predicted, actual, options, true);
   result.steps = steps;
   result.seconds_per_step = seconds_per_step;
-  const bool has_cup =
-      std::find(truth.particle_type.begin(), truth.particle_type.end(), 1) != truth.particle_type.end();
+  const bool has_cup = HasCupParticles(truth);
   if (cup != nullptr && has_cup && !truth.cup_pose.empty()) {
     result.leaked = CountLeaks(rollout, truth, *cup);
     result.truth_leaked = CountLeaks(truth.position, truth, *cup);

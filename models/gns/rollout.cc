@@ -94,9 +94,13 @@ bool ProjectCupContact(const Cup& cup, const PosedCup& before, const PosedCup& a
   return true;
 }
 
+bool HasCupParticles(const Trajectory& trajectory) {
+  return std::find(trajectory.particle_type.begin(), trajectory.particle_type.end(), 1) !=
+         trajectory.particle_type.end();
+}
+
 std::vector<CupPose> CupPosesOf(const Trajectory& trajectory) {
-  const bool has_cup =
-      std::find(trajectory.particle_type.begin(), trajectory.particle_type.end(), 1) != trajectory.particle_type.end();
+  const bool has_cup = HasCupParticles(trajectory);
   std::vector<CupPose> poses;
   if (!has_cup || trajectory.cup_pose.size() != trajectory.position.size()) return poses;
   for (const auto& pose : trajectory.cup_pose) poses.push_back({pose[0], pose[1]});
@@ -104,8 +108,7 @@ std::vector<CupPose> CupPosesOf(const Trajectory& trajectory) {
 }
 
 bool CupMotionAt(const Trajectory& trajectory, int t, CupMotion* motion) {
-  const bool has_cup =
-      std::find(trajectory.particle_type.begin(), trajectory.particle_type.end(), 1) != trajectory.particle_type.end();
+  const bool has_cup = HasCupParticles(trajectory);
   if (!has_cup || t < 0 || t + 1 >= static_cast<int>(trajectory.cup_pose.size())) return false;
   motion->now = {trajectory.cup_pose[t][0], trajectory.cup_pose[t][1]};
   motion->next = {trajectory.cup_pose[t + 1][0], trajectory.cup_pose[t + 1][1]};

@@ -60,6 +60,8 @@ Positionsf PredictNext(const LearnedSimulator& model, const std::vector<Position
                        const Positionsf& next_rigid, const std::vector<int>& particle_type,
                        const NetworkPack* pack = nullptr, const CupMotion* cup = nullptr);
 
+// Whether a trajectory has cup (rigid) particles.
+bool HasCupParticles(const Trajectory& trajectory);
 // The cup's pose per frame of a trajectory, or none when it has no cup particles (or no
 // recorded poses): what Rollout's `poses` takes.
 std::vector<CupPose> CupPosesOf(const Trajectory& trajectory);
