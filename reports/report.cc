@@ -320,7 +320,8 @@ void GatherContainment(const std::string& name, const json& evaluated, SweepData
                                    {"sand", most_sand > 0 ? json(most_sand) : json(nullptr)},
                                    {"mean_cavity_outside", s["mean_cavity_outside"]},
                                    {"resting_bias_z_g", s["resting_bias_z_g"]},
-                                   {"resting_drift", s["resting_drift"]}});
+                                   {"resting_drift", s["resting_drift"]},
+                                   {"resting_stiffness", s.value("resting_stiffness", json())}});
   }
 }
 
@@ -492,16 +493,17 @@ std::string ContainmentSection(const SweepData& d, Charts* charts) {
       "moved out of the cup's cavity through its wall (the simulator: none), the share of the sand the simulator "
       "has in the cavity that the rollout has outside it (averaged over the frames), and the one-step error of "
       "the predicted acceleration of sand at rest in the cup over the first 50 frames along the true history "
-      "(vertical, in g; negative lets it sink) with how far that bias alone moves a grain in 50 frames. Rows "
-      "marked cup_contact were rolled out with the contact constraint; the others with the learned dynamics "
+      "(vertical, in g; negative lets it sink) with how far that bias alone moves a grain in 50 frames, and the "
+      "wall's learned stiffness: the change of that acceleration per metre the sand is lowered toward the cup, "
+      "per frame^2 (above 0: the model pushes it back). Rows marked cup_contact were rolled out with the contact constraint; the others with the learned dynamics "
       "alone.</p>\n<table class=\"baselines\"><tr><th>model</th><th>split</th><th>most leaked (of sand)</th><th>mean "
-      "share outside the cavity</th><th>resting bias (g)</th><th>its drift in 50 frames (m)</th></tr>\n";
+      "share outside the cavity</th><th>resting bias (g)</th><th>its drift in 50 frames (m)</th><th>wall stiffness (1/frame^2)</th></tr>\n";
   for (const json& row : d.containment_rows) {
     html += "<tr><td>" + Escape(row["model"].get<std::string>()) + "</td><td>" +
             Escape(row["split"].get<std::string>()) + "</td><td>" + Number(row["most_leaked"]) +
             (row["sand"].is_number() ? " / " + Number(row["sand"]) : "") + "</td><td>" +
             Number(row["mean_cavity_outside"]) + "</td><td>" + Number(row["resting_bias_z_g"]) + "</td><td>" +
-            Number(row["resting_drift"]) + "</td></tr>\n";
+            Number(row["resting_drift"]) + "</td><td>" + Number(row["resting_stiffness"]) + "</td></tr>\n";
   }
   html += "</table>\n";
   // The simulator's own share is 0 at every step: its line beside the models'.

@@ -41,6 +41,12 @@ nlohmann::ordered_json TrajectoryJson(size_t index, const RolloutEvaluation& e) 
       t["resting_bias_z_g"] = e.resting_bias_z_g;
       t["resting_bias_norm_g"] = e.resting_bias_norm_g;
       t["resting_drift"] = e.resting_drift;
+      t["contact_samples"] = e.contact_samples;
+      if (e.contact_samples > 0) {
+        t["resting_stiffness"] = e.resting_stiffness;
+        t["resting_balance"] =
+            std::isnan(e.resting_balance) ? nlohmann::ordered_json() : nlohmann::ordered_json(e.resting_balance);
+      }
       nlohmann::ordered_json share = nlohmann::json::array();
       for (double v : e.cavity_outside)
         share.push_back(std::isnan(v) ? nlohmann::ordered_json() : nlohmann::ordered_json(v));
@@ -79,7 +85,7 @@ nlohmann::ordered_json SplitJson(const nlohmann::ordered_json& per_trajectory, c
   WriteSplitScores(scores, &split);
   // Containment (issue 22), where the rollouts had a cup: the most sand any rollout leaked
   // through the wall, and the split's mean cavity share and resting-sand bias.
-  std::vector<double> cavity, bias, drift;
+  std::vector<double> cavity, bias, drift, stiffness;
   int most_leaked = -1;
   for (const auto& t : per_trajectory) {
     if (t.value("status", "") != "ok" || !t.contains("mean_cavity_outside")) continue;
@@ -89,12 +95,14 @@ nlohmann::ordered_json SplitJson(const nlohmann::ordered_json& per_trajectory, c
       bias.push_back(t["resting_bias_z_g"].get<double>());
       drift.push_back(t["resting_drift"].get<double>());
     }
+    if (t.value("contact_samples", 0) > 0) stiffness.push_back(t["resting_stiffness"].get<double>());
   }
   if (most_leaked >= 0) {
     split["most_leaked"] = most_leaked;
     split["mean_cavity_outside"] = MeanOrNull(cavity);
     split["resting_bias_z_g"] = MeanOrNull(bias);
     split["resting_drift"] = MeanOrNull(drift);
+    split["resting_stiffness"] = MeanOrNull(stiffness);
   }
   for (const auto& [key, value] : extra.items()) split[key] = value;
   split["per_trajectory"] = per_trajectory;

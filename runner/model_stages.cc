@@ -78,6 +78,7 @@ std::string TrainedConfigText(const ModelPoint& config) {
   if (!config.model.graph.rigid_uncapped) omit.push_back("rigid_uncapped");
   if (config.train.pushforward == 0) omit.push_back("pushforward");
   if (config.train.noise_target == NoiseTarget::kVelocity) omit.push_back("noise_target");
+  if (config.train.restore_fraction == 1) omit.push_back("restore_fraction");
   // pushforward_from does nothing without pushforward.
   if (config.train.pushforward == 0 || config.train.pushforward_from == 0) omit.push_back("pushforward_from");
   return ConfigToYaml(config, omit);

@@ -185,9 +185,11 @@ def table_one(run):
 def containment_table(run):
     """Per model and split (issue 22): the most sand a rollout leaked through the cup wall, the
     mean share of the cavity's sand (per the MPM) that the rollout has outside it, and the
-    one-step resting-sand bias (in g) with its drift over 50 frames."""
+    one-step resting-sand bias (in g) with its drift over 50 frames, and the wall's learned
+    stiffness (the change of that acceleration per metre the sand is lowered, per frame^2)."""
     rows = ["| model | split | rollouts' contact | most leaked / sand | mean share outside the cavity | "
-            "resting bias (g) | its drift in 50 frames (m) |", "|---|---|---|---|---|---|---|"]
+            "resting bias (g) | its drift in 50 frames (m) | wall stiffness (1/frame^2) |",
+            "|---|---|---|---|---|---|---|---|"]
     for m in run["sweep"]["models"]:
         e = summary(m["evaluate"])
         if e is None:
@@ -197,9 +199,10 @@ def containment_table(run):
             if not s or "mean_cavity_outside" not in s:
                 continue
             sand = max((t.get("sand", 0) for t in s["per_trajectory"]), default=0)
-            rows.append("| %s | %s | %s | %s / %s | %s | %s | %s |" % (
+            rows.append("| %s | %s | %s | %s / %s | %s | %s | %s | %s |" % (
                 m["name"], split_name, e.get("cup_contact", "none"), s.get("most_leaked"), sand,
-                fmt(s.get("mean_cavity_outside")), fmt(s.get("resting_bias_z_g")), fmt(s.get("resting_drift"))))
+                fmt(s.get("mean_cavity_outside")), fmt(s.get("resting_bias_z_g")), fmt(s.get("resting_drift")),
+                fmt(s.get("resting_stiffness"))))
     return "\n".join(rows) if len(rows) > 2 else "No containment records (evaluations from before issue 22)."
 
 

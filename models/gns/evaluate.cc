@@ -61,14 +61,23 @@ void RestingBias(const LearnedSimulator& trained, const Trajectory& truth, const
   const double g = 9.81 * options.frame_seconds * options.frame_seconds;  // m per frame^2
   const double still = 0.02 * options.frame_seconds;                      // m per frame
   const int last = std::min<int>(C + options.resting_frames - 1, static_cast<int>(truth.position.size()) - 2);
-  double z = 0, norm = 0;
-  int samples = 0;
+  double z = 0, norm = 0, stiffness = 0;
+  int samples = 0, contact = 0;
   for (int t = C; t <= last; ++t) {
     const std::vector<Positionsf> history(truth.position.begin() + (t - C), truth.position.begin() + t + 1);
     CupMotion motion;
     const bool has_cup = CupMotionAt(truth, t, &motion);
     const Positionsf next =
         PredictNext(model, history, truth.position[t + 1], truth.particle_type, nullptr, has_cup ? &motion : nullptr);
+    // The stiffness probe: every sand frame of the history lowered by probe_shift.
+    std::vector<Positionsf> lowered = history;
+    for (Positionsf& frame : lowered) {
+      for (size_t i = 0; i < truth.particle_type.size(); ++i) {
+        if (truth.particle_type[i] == 0) frame(static_cast<Eigen::Index>(i), 2) -= static_cast<float>(options.probe_shift);
+      }
+    }
+    const Positionsf lowered_next =
+        PredictNext(model, lowered, truth.position[t + 1], truth.particle_type, nullptr, has_cup ? &motion : nullptr);
     const CupPose before{truth.cup_pose[t - 1][0], truth.cup_pose[t - 1][1]};
     const PosedCup then = cup.At(before), now = cup.At(motion.now);
     for (size_t i = 0; i < truth.particle_type.size(); ++i) {
@@ -89,14 +98,29 @@ void RestingBias(const LearnedSimulator& trained, const Trajectory& truth, const
       z += (predicted.z() - actual.z()) / g;
       norm += (predicted - actual).norm() / g;
       ++samples;
+      if (cup.SignedDistanceLocal(now.ToLocal(p)) < options.contact_distance) {
+        // Eq. (4) from the lowered history: the acceleration is the lowered prediction minus
+        // twice the lowered current plus the lowered previous; the shifts cancel but the first.
+        const double lowered_z = static_cast<double>(lowered_next(row, 2)) + options.probe_shift -
+                                 2 * truth.position[t](row, 2) + truth.position[t - 1](row, 2);
+        stiffness += (lowered_z - predicted.z()) / options.probe_shift;
+        ++contact;
+      }
     }
   }
   result->resting_samples = samples;
+  result->contact_samples = contact;
   if (samples == 0) return;
   result->resting_bias_z_g = z / samples;
   result->resting_bias_norm_g = norm / samples;
   const double frames = options.resting_frames;
   result->resting_drift = 0.5 * result->resting_bias_z_g * g * frames * frames;
+  if (contact > 0) {
+    result->resting_stiffness = stiffness / contact;
+    result->resting_balance = result->resting_stiffness > 0
+                                  ? result->resting_bias_z_g * g / result->resting_stiffness
+                                  : std::numeric_limits<double>::quiet_NaN();
+  }
 }
 
 }  // namespace

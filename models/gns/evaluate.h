@@ -20,6 +20,8 @@ struct EvaluationOptions {
   std::vector<int> horizons = {1, 5, 10, 20, 50, 100};  // position-MSE horizons (LagrangeBench)
   double frame_seconds = 0.01;                          // s between frames (metadata dt): g per frame^2
   int resting_frames = 50;                              // one-step frames of the resting-sand bias
+  double probe_shift = 0.002;                           // m the sand is lowered by for the wall's stiffness
+  double contact_distance = 0.01;                       // m from the cup's solid: sand in contact with it
 };
 
 struct RolloutEvaluation {
@@ -48,6 +50,16 @@ struct RolloutEvaluation {
   double resting_bias_z_g = 0;     // vertical component (negative: the model lets it sink)
   double resting_bias_norm_g = 0;  // mean norm of the error
   double resting_drift = 0;        // m
+  // The wall's learned stiffness: the same steps with the sand's whole history lowered by
+  // probe_shift (its velocities unchanged, the cup where it is), and the change of the
+  // predicted vertical acceleration per metre of that shift, per frame^2 (positive: pushed
+  // back up), over the resting sand within contact_distance of the cup's solid. A model that
+  // holds the sand needs it well above 0: the sand then moves bias / stiffness until the push
+  // balances the bias (`resting_balance`, m, signed as the bias; NaN when the stiffness is
+  // not positive: nothing stops it).
+  int contact_samples = 0;
+  double resting_stiffness = 0;  // per frame^2
+  double resting_balance = 0;    // m
   double seconds_per_step = 0;     // wall time of one learned step
 };
 

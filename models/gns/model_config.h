@@ -175,10 +175,19 @@ struct TrainConfig {
                                           // al. 2022), no gradient through them; 0: the true frames (paper)
   int pushforward_from = 0;               // the optimiser step from which samples are pushed forward
   NoiseTarget noise_target = NoiseTarget::kVelocity;  // what a perturbed sample's target restores
+  double restore_fraction = 1;            // with noise_target: position, the share of the displacement
+                                          // undone in one step (1: all of it; 0: the velocity target)
 
   bool RigidLoss() const { return loss == Loss::kGranularRigid; }
   bool SquaredLoss() const { return loss_norm == LossNorm::kL2; }
-  bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
+  bool IsValid(std::string* why) const {
+    if (!FieldsValid(*this, why)) return false;
+    if (restore_fraction != 1 && noise_target != NoiseTarget::kPosition) {
+      if (why) *why = "restore_fraction applies with noise_target: position (noise_target is velocity)";
+      return false;
+    }
+    return true;
+  }
   template <class Self, class Visitor>
   static void Fields(Self& self, Visitor& v) {
     v.Field("loss", self.loss, "granular (L_g, sand only) or granular_rigid (L_g+r, sand and cup)");
@@ -220,6 +229,10 @@ struct TrainConfig {
     v.Field("noise_target", self.noise_target,
             "what the target of a perturbed sample (noise, pushforward) restores: velocity (the true next velocity, "
             "DeepMind's GNS) or position (the true next position: the displacement undone in one step)");
+    v.Field("restore_fraction", self.restore_fraction,
+            "with noise_target: position, the share of a perturbed particle's displacement its target undoes in one "
+            "step (1: all, the true next position; 0.1: a tenth per step, a spring of 0.1 per frame^2)",
+            Bounds::Closed(0, 1));
     v.Field("checkpoint_every", self.checkpoint_every,
             "steps between saved training states a killed job resumes from (0: none); the model is the same either "
             "way",

@@ -29,10 +29,14 @@ TrainingSample MakeTrainingSample(const std::vector<Positionsf>& frames, const s
   return sample;
 }
 
-Positionsf PositionRestoringTarget(const TrainingSample& sample, const Positionsf& next_true) {
+Positionsf PositionRestoringTarget(const TrainingSample& sample, const Positionsf& next_true, double fraction) {
   const size_t C = sample.history.size() - 1;
   GRAIN_CHECK(C >= 1 && next_true.rows() == sample.history[C].rows());
-  return next_true - 2 * sample.history[C] + sample.history[C - 1];
+  GRAIN_CHECK(fraction >= 0 && fraction <= 1 && sample.acceleration.rows() == next_true.rows());
+  const Positionsf restoring = next_true - 2 * sample.history[C] + sample.history[C - 1];
+  if (fraction == 1) return restoring;
+  const float f = static_cast<float>(fraction);
+  return f * restoring + (1 - f) * sample.acceleration;
 }
 
 }  // namespace grain

@@ -29,6 +29,9 @@ TrainingSample MakeTrainingSample(const std::vector<Positionsf>& frames, const s
 // The target that puts every particle of `sample` at `next_true` (its true positions at
 // t + 1) from its perturbed current position (train.noise_target: position; issue 22):
 // next_true - 2 p~[t] + p~[t-1], so that Eq. (4) from the perturbed history lands on the truth.
-Positionsf PositionRestoringTarget(const TrainingSample& sample, const Positionsf& next_true);
+// With `fraction` below 1 (train.restore_fraction), the blend fraction x that + (1 - fraction)
+// x sample.acceleration (the velocity target): a share `fraction` of the displacement is
+// undone per step, the rest left in place, as a spring of stiffness `fraction` per frame^2.
+Positionsf PositionRestoringTarget(const TrainingSample& sample, const Positionsf& next_true, double fraction = 1);
 
 }  // namespace grain

@@ -52,14 +52,18 @@ TrainingSample PushedForwardSample(const LearnedSimulator& model, const Trajecto
 // is given).
 double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, int t, double noise_std, bool rigid_loss,
                   bool squared_loss, std::mt19937_64* generator, NetworkParameters<float>* grad,
-                  const NetworkPack* pack, int pushforward = 0, bool position_target = false) {
+                  const NetworkPack* pack, int pushforward = 0, bool position_target = false,
+                  double restore_fraction = 1) {
   const int C = model.features.C;
   TrainingSample sample =
       pushforward > 0 ? PushedForwardSample(model, trajectory, t, pushforward, noise_std, generator, pack)
                       : MakeTrainingSample(trajectory.position, trajectory.particle_type, t, C, noise_std, generator);
   // train.noise_target: position: the acceleration that puts every particle at its true next
-  // position from its perturbed current one (undoing the displacement, not only the velocity).
-  if (position_target) sample.acceleration = PositionRestoringTarget(sample, trajectory.position[t + 1]);
+  // position from its perturbed current one (undoing the displacement, not only the velocity),
+  // or a share train.restore_fraction of it.
+  if (position_target) {
+    sample.acceleration = PositionRestoringTarget(sample, trajectory.position[t + 1], restore_fraction);
+  }
   const Graph graph = BuildRadiusGraph(sample.history.back(), model.graph, &trajectory.particle_type);
   CupMotion motion;
   const bool has_cup = CupMotionAt(trajectory, t, &motion);
@@ -233,7 +237,8 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
         pushed = std::min(std::uniform_int_distribution<int>(0, config.pushforward)(generator), t - model->features.C);
       }
       loss += SampleLoss(*model, train[k], t, config.noise_std, config.RigidLoss(), config.SquaredLoss(), &generator,
-                         &grad, pack ? &*pack : nullptr, pushed, config.noise_target == NoiseTarget::kPosition);
+                         &grad, pack ? &*pack : nullptr, pushed, config.noise_target == NoiseTarget::kPosition,
+                         config.restore_fraction);
     }
     loss /= config.batch;
     if (!std::isfinite(loss)) {

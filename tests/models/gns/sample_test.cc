@@ -73,5 +73,24 @@ TEST(SampleTest, ThePositionTargetIntegratesFromTheNoisyHistoryToTheTrueNextPosi
   EXPECT_LT((PositionRestoringTarget(clean, frames[6]) - clean.acceleration).cwiseAbs().maxCoeff(), 1e-9f);
 }
 
+// train.restore_fraction: the target with fraction f lands each perturbed particle on the
+// truth plus (1 - f) of its last input's displacement: a share f of it undone per step.
+TEST(SampleTest, ARestoreFractionUndoesThatShareOfTheDisplacementInOneStep) {
+  const int n = 30, C = 5;
+  std::vector<Positionsf> frames;
+  for (int k = 0; k < 9; ++k) frames.push_back(Positionsf::Constant(n, 3, 2e-3f * k - 3e-5f * k * k));
+  const std::vector<int> type(n, 0);
+  std::mt19937_64 generator(11);
+  const TrainingSample noisy = MakeTrainingSample(frames, type, 6, C, 1e-3, &generator);
+  const Positionsf displacement = noisy.history[C] - frames[6];
+  ASSERT_GT(displacement.cwiseAbs().maxCoeff(), 1e-4f);
+  for (double f : {0.0, 0.1, 0.5, 1.0}) {
+    const Positionsf target = PositionRestoringTarget(noisy, frames[7], f);
+    const Positionsf landed = noisy.history[C] + (noisy.history[C] - noisy.history[C - 1]) + target;
+    const Positionsf expected = frames[7] + static_cast<float>(1 - f) * displacement;
+    EXPECT_LT((landed - expected).cwiseAbs().maxCoeff(), 1e-6f) << "fraction " << f;
+  }
+}
+
 }  // namespace
 }  // namespace grain
