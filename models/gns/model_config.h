@@ -177,6 +177,9 @@ struct TrainConfig {
   NoiseTarget noise_target = NoiseTarget::kVelocity;  // what a perturbed sample's target restores
   double restore_fraction = 1;            // with noise_target: position, the share of the displacement
                                           // undone in one step (1: all of it; 0: the velocity target)
+  double offset_std = 0;                  // m: each sand particle's whole input history displaced by one
+                                          // draw per axis (velocities unchanged); 0: none (paper)
+  double offset_restore = 1;              // the share of that offset the target undoes in one step
 
   bool RigidLoss() const { return loss == Loss::kGranularRigid; }
   bool SquaredLoss() const { return loss_norm == LossNorm::kL2; }
@@ -232,6 +235,13 @@ struct TrainConfig {
     v.Field("restore_fraction", self.restore_fraction,
             "with noise_target: position, the share of a perturbed particle's displacement its target undoes in one "
             "step (1: all, the true next position; 0.1: a tenth per step, a spring of 0.1 per frame^2)",
+            Bounds::Closed(0, 1));
+    v.Field("offset_std", self.offset_std,
+            "m: each sand particle's whole input history displaced by one N(0, offset_std^2) draw per axis, its "
+            "velocities unchanged, so that only the geometry shows it (0: none, the paper)",
+            Bounds::AtLeast(0));
+    v.Field("offset_restore", self.offset_restore,
+            "the share of that displacement the target undoes in one step (a spring of offset_restore per frame^2)",
             Bounds::Closed(0, 1));
     v.Field("checkpoint_every", self.checkpoint_every,
             "steps between saved training states a killed job resumes from (0: none); the model is the same either "

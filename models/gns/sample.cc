@@ -39,4 +39,22 @@ Positionsf PositionRestoringTarget(const TrainingSample& sample, const Positions
   return f * restoring + (1 - f) * sample.acceleration;
 }
 
+void OffsetSample(TrainingSample* sample, const std::vector<int>& particle_type, double offset_std, double fraction,
+                  std::mt19937_64* generator) {
+  if (offset_std == 0) return;
+  GRAIN_CHECK(offset_std > 0 && fraction >= 0 && fraction <= 1 && !sample->history.empty());
+  const Eigen::Index n = sample->history.back().rows();
+  GRAIN_CHECK(static_cast<Eigen::Index>(particle_type.size()) == n && sample->acceleration.rows() == n);
+  std::normal_distribution<float> draw(0.0f, static_cast<float>(offset_std));
+  const float f = static_cast<float>(fraction);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (particle_type[i] != 0) continue;
+    for (int d = 0; d < 3; ++d) {
+      const float o = draw(*generator);
+      for (Positionsf& frame : sample->history) frame(i, d) += o;
+      sample->acceleration(i, d) -= f * o;
+    }
+  }
+}
+
 }  // namespace grain

@@ -34,4 +34,14 @@ TrainingSample MakeTrainingSample(const std::vector<Positionsf>& frames, const s
 // undone per step, the rest left in place, as a spring of stiffness `fraction` per frame^2.
 Positionsf PositionRestoringTarget(const TrainingSample& sample, const Positionsf& next_true, double fraction = 1);
 
+// train.offset_std (issue 22): displaces each sand particle's whole input history by one draw
+// o ~ N(0, offset_std^2) per axis, so its velocities are those it had and only where it is
+// has changed (relative to the cup and to its neighbours), and subtracts fraction x o from the
+// target: Eq. (4) from the displaced history lands the particle on the target's position plus
+// (1 - fraction) o, so the model is trained to undo `fraction` of a displacement it can see
+// only in the geometry, a spring of `fraction` per frame^2. Rigid particles are not moved.
+// Draws nothing when offset_std is 0.
+void OffsetSample(TrainingSample* sample, const std::vector<int>& particle_type, double offset_std, double fraction,
+                  std::mt19937_64* generator);
+
 }  // namespace grain

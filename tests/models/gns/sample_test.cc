@@ -92,5 +92,42 @@ TEST(SampleTest, ARestoreFractionUndoesThatShareOfTheDisplacementInOneStep) {
   }
 }
 
+// train.offset_std: the offset moves every frame of a sand particle's history by the same
+// vector (its velocities unchanged), leaves the cup where it was, has the requested spread,
+// and Eq. (4) from the offset history with the offset target lands on the target's position
+// plus (1 - fraction) of the offset.
+TEST(SampleTest, AnOffsetMovesTheWholeHistoryAndItsTargetUndoesThatShareOfIt) {
+  const int n = 4000, C = 3;
+  std::vector<Positionsf> frames;
+  for (int k = 0; k < 6; ++k) frames.push_back(Positionsf::Constant(n, 3, 0.1f + 2e-3f * k - 4e-5f * k * k));
+  std::vector<int> type(n, 0);
+  for (int i = 0; i < n; i += 10) type[i] = 1;
+  std::mt19937_64 generator(3);
+  const TrainingSample clean = MakeTrainingSample(frames, type, 4, C, 0.0, &generator);
+  for (double f : {1.0, 0.25}) {
+    TrainingSample offset = clean;
+    OffsetSample(&offset, type, 1e-3, f, &generator);
+    const Positionsf o = offset.history[C] - clean.history[C];
+    double sum = 0, sum2 = 0;
+    int count = 0;
+    for (int i = 0; i < n; ++i) {
+      for (int k = 0; k <= C; ++k) {
+        const Eigen::RowVector3f moved = offset.history[k].row(i) - clean.history[k].row(i);
+        ASSERT_LT((moved - o.row(i)).cwiseAbs().maxCoeff(), 1e-6f) << "particle " << i << " frame " << k;
+      }
+      if (type[i] != 0) {
+        EXPECT_EQ(o.row(i).cwiseAbs().maxCoeff(), 0.0f) << "cup particle " << i;
+        continue;
+      }
+      for (int d = 0; d < 3; ++d) sum += o(i, d), sum2 += static_cast<double>(o(i, d)) * o(i, d), ++count;
+    }
+    EXPECT_NEAR(sum / count, 0, 5e-5);
+    EXPECT_NEAR(std::sqrt(sum2 / count), 1e-3, 3e-5);
+    const Positionsf landed = offset.history[C] + (offset.history[C] - offset.history[C - 1]) + offset.acceleration;
+    const Positionsf expected = frames[5] + static_cast<float>(1 - f) * o;
+    EXPECT_LT((landed - expected).cwiseAbs().maxCoeff(), 1e-6f) << "fraction " << f;
+  }
+}
+
 }  // namespace
 }  // namespace grain
