@@ -100,6 +100,9 @@ int RunTrainCommand(const ModelCommandRequest& request) {
     throw UserError("model.cup_features " + ToString(point.config.model.cup_features) +
                     ": give --study (the cup's shape the features read is the study's scene.cup)");
   }
+  if (point.config.train.cup_weight != 1 && request.study.empty()) {
+    throw UserError("train.cup_weight: give --study (the cup whose nearby sand it weighs is the study's scene.cup)");
+  }
   std::string text;
   std::string state;
   if (!request.resume.empty()) {

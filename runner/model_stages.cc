@@ -81,6 +81,7 @@ std::string TrainedConfigText(const ModelPoint& config) {
   if (config.train.restore_fraction == 1) omit.push_back("restore_fraction");
   if (config.train.offset_std == 0) omit.push_back("offset_std");
   if (config.train.offset_std == 0 || config.train.offset_restore == 1) omit.push_back("offset_restore");
+  if (config.train.cup_weight == 1) omit.push_back("cup_weight");
   // pushforward_from does nothing without pushforward.
   if (config.train.pushforward == 0 || config.train.pushforward_from == 0) omit.push_back("pushforward_from");
   return ConfigToYaml(config, omit);

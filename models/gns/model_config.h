@@ -180,6 +180,8 @@ struct TrainConfig {
   double offset_std = 0;                  // m: each sand particle's whole input history displaced by one
                                           // draw per axis (velocities unchanged); 0: none (paper)
   double offset_restore = 1;              // the share of that offset the target undoes in one step
+  double cup_weight = 1;                  // the loss weight of sand within R of the cup's solid (1: as
+                                          // the rest, paper)
 
   bool RigidLoss() const { return loss == Loss::kGranularRigid; }
   bool SquaredLoss() const { return loss_norm == LossNorm::kL2; }
@@ -243,6 +245,10 @@ struct TrainConfig {
     v.Field("offset_restore", self.offset_restore,
             "the share of that displacement the target undoes in one step (a spring of offset_restore per frame^2)",
             Bounds::Closed(0, 1));
+    v.Field("cup_weight", self.cup_weight,
+            "the loss weight of each sand particle within the connectivity radius R of the cup's solid at its "
+            "sample's frame, the others 1 (1: all alike, the paper)",
+            Bounds::Positive());
     v.Field("checkpoint_every", self.checkpoint_every,
             "steps between saved training states a killed job resumes from (0: none); the model is the same either "
             "way",

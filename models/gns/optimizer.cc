@@ -26,12 +26,14 @@ void ForEachBlock(MlpParameters<float>* network, const MlpParameters<float>& gra
 }  // namespace
 
 // The mean of `term(error)` over the entries of the masked rows, with the gradient
-// `slope(error) / count` of each entry; shared by the L1 and L2 losses.
+// `slope(error) / count` of each entry, both times the row's weight when given; shared by
+// the L1 and L2 losses.
 template <class T, class Term, class Slope>
 T MaskedMeanLoss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std::vector<char>& mask,
-                 MatrixRows<T>* gradient, const Term& term, const Slope& slope) {
+                 MatrixRows<T>* gradient, const std::vector<float>* weight, const Term& term, const Slope& slope) {
   GRAIN_CHECK(prediction.rows() == target.rows() && prediction.cols() == target.cols());
   GRAIN_CHECK(static_cast<Eigen::Index>(mask.size()) == prediction.rows());
+  GRAIN_CHECK(weight == nullptr || static_cast<Eigen::Index>(weight->size()) == prediction.rows());
   *gradient = MatrixRows<T>::Zero(prediction.rows(), prediction.cols());
   long long count = 0;
   for (char m : mask) count += m != 0;
@@ -40,10 +42,11 @@ T MaskedMeanLoss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, c
   T loss = 0;
   for (Eigen::Index i = 0; i < prediction.rows(); ++i) {
     if (!mask[i]) continue;
+    const T w = weight ? static_cast<T>((*weight)[i]) : T(1);
     for (Eigen::Index d = 0; d < prediction.cols(); ++d) {
       const T error = prediction(i, d) - target(i, d);
-      loss += term(error);
-      (*gradient)(i, d) = slope(error) * scale;
+      loss += w * term(error);
+      (*gradient)(i, d) = w * slope(error) * scale;
     }
   }
   return loss * scale;
@@ -51,9 +54,9 @@ T MaskedMeanLoss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, c
 
 template <class T>
 T L1Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std::vector<char>& mask,
-         MatrixRows<T>* gradient) {
+         MatrixRows<T>* gradient, const std::vector<float>* weight) {
   return MaskedMeanLoss(
-      prediction, target, mask, gradient, [](T e) { return std::abs(e); },
+      prediction, target, mask, gradient, weight, [](T e) { return std::abs(e); },
       [](T e) { return e > 0   ? T(1)
                        : e < 0 ? T(-1)
                                : T(0); });
@@ -61,9 +64,9 @@ T L1Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std
 
 template <class T>
 T L2Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std::vector<char>& mask,
-         MatrixRows<T>* gradient) {
+         MatrixRows<T>* gradient, const std::vector<float>* weight) {
   return MaskedMeanLoss(
-      prediction, target, mask, gradient, [](T e) { return e * e; }, [](T e) { return 2 * e; });
+      prediction, target, mask, gradient, weight, [](T e) { return e * e; }, [](T e) { return 2 * e; });
 }
 
 double LearningRate(double rate, int constant_epochs, double decay, int epoch) {
@@ -124,11 +127,13 @@ NetworkParameters<float> WeightAverage::Averaged() const {
   return average;
 }
 
-template float L1Loss(const MatrixRows<float>&, const MatrixRows<float>&, const std::vector<char>&, MatrixRows<float>*);
+template float L1Loss(const MatrixRows<float>&, const MatrixRows<float>&, const std::vector<char>&, MatrixRows<float>*,
+                      const std::vector<float>*);
 template double L1Loss(const MatrixRows<double>&, const MatrixRows<double>&, const std::vector<char>&,
-                       MatrixRows<double>*);
-template float L2Loss(const MatrixRows<float>&, const MatrixRows<float>&, const std::vector<char>&, MatrixRows<float>*);
+                       MatrixRows<double>*, const std::vector<float>*);
+template float L2Loss(const MatrixRows<float>&, const MatrixRows<float>&, const std::vector<char>&, MatrixRows<float>*,
+                      const std::vector<float>*);
 template double L2Loss(const MatrixRows<double>&, const MatrixRows<double>&, const std::vector<char>&,
-                       MatrixRows<double>*);
+                       MatrixRows<double>*, const std::vector<float>*);
 
 }  // namespace grain

@@ -13,9 +13,11 @@ namespace grain {
 // 1: L_g masks the rigid particles, L_g+r keeps all (torch.nn.L1Loss on the selection).
 // Writes dL/dprediction into *gradient (zero on masked-out rows and where the error is 0).
 // Returns 0 (and a zero gradient) when no row is selected.
+// With `weight` (one per row), each row's entries count weight[i] times (train.cup_weight):
+// the loss is sum_i weight_i sum_d |e_id| / (count x columns), the count of masked rows unweighted.
 template <class T>
 T L1Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std::vector<char>& mask,
-         MatrixRows<T>* gradient);
+         MatrixRows<T>* gradient, const std::vector<float>* weight = nullptr);
 
 // Mean squared error over the same entries (torch.nn.MSELoss on the selection; DeepMind's
 // GNS trains on it), with its gradient into *gradient like L1Loss. An option beside the
@@ -23,7 +25,7 @@ T L1Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std
 // fall) above the small frame-to-frame jitter of sand at rest.
 template <class T>
 T L2Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std::vector<char>& mask,
-         MatrixRows<T>* gradient);
+         MatrixRows<T>* gradient, const std::vector<float>* weight = nullptr);
 
 // The learning rate of an epoch: `rate` for the first `constant_epochs`, then times `decay`
 // per epoch (paper: 1e-4 for 500 epochs, then x 0.997).

@@ -53,7 +53,8 @@ TrainingSample PushedForwardSample(const LearnedSimulator& model, const Trajecto
 double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, int t, double noise_std, bool rigid_loss,
                   bool squared_loss, std::mt19937_64* generator, NetworkParameters<float>* grad,
                   const NetworkPack* pack, int pushforward = 0, bool position_target = false,
-                  double restore_fraction = 1, double offset_std = 0, double offset_restore = 1) {
+                  double restore_fraction = 1, double offset_std = 0, double offset_restore = 1,
+                  double cup_weight = 1) {
   const int C = model.features.C;
   TrainingSample sample =
       pushforward > 0 ? PushedForwardSample(model, trajectory, t, pushforward, noise_std, generator, pack)
@@ -80,9 +81,23 @@ double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, i
   }
   std::vector<char> mask(trajectory.particle_type.size());
   for (size_t i = 0; i < mask.size(); ++i) mask[i] = rigid_loss || trajectory.particle_type[i] == 0;
+  // train.cup_weight: sand within R of the cup's solid (at the input's last frame) weighs more.
+  std::vector<float> weight;
+  if (cup_weight != 1 && has_cup) {
+    const Cup cup(model.features.cup);
+    const PosedCup posed = cup.At(motion.now);
+    weight.assign(mask.size(), 1.0f);
+    for (size_t i = 0; i < mask.size(); ++i) {
+      if (trajectory.particle_type[i] != 0) continue;
+      const auto row = static_cast<Eigen::Index>(i);
+      const Eigen::Vector3d p = sample.history.back().row(row).cast<double>().transpose();
+      if (cup.SignedDistanceLocal(posed.ToLocal(p)) < model.graph.radius) weight[i] = static_cast<float>(cup_weight);
+    }
+  }
+  const std::vector<float>* weights = weight.empty() ? nullptr : &weight;
   MatrixRows<float> d_prediction;
-  const float loss =
-      squared_loss ? L2Loss(prediction, target, mask, &d_prediction) : L1Loss(prediction, target, mask, &d_prediction);
+  const float loss = squared_loss ? L2Loss(prediction, target, mask, &d_prediction, weights)
+                                  : L1Loss(prediction, target, mask, &d_prediction, weights);
   if (grad) NetworkBackward(model.network, graph, tape, d_prediction, grad, pack);
   return loss;
 }
@@ -239,7 +254,7 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
       }
       loss += SampleLoss(*model, train[k], t, config.noise_std, config.RigidLoss(), config.SquaredLoss(), &generator,
                          &grad, pack ? &*pack : nullptr, pushed, config.noise_target == NoiseTarget::kPosition,
-                         config.restore_fraction, config.offset_std, config.offset_restore);
+                         config.restore_fraction, config.offset_std, config.offset_restore, config.cup_weight);
     }
     loss /= config.batch;
     if (!std::isfinite(loss)) {

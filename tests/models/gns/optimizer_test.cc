@@ -53,6 +53,37 @@ TEST(OptimizerTest, L2LossIsTheMaskedMeanSquaredErrorAndItsGradientMatchesFinite
   EXPECT_EQ(L2Loss(target, target, mask, &gradient), 0);
 }
 
+// train.cup_weight: with row weights, both losses are the brute-force weighted sums over the
+// masked rows divided by the unweighted count, and their gradients match finite differences.
+TEST(OptimizerTest, WeightedLossesAreTheWeightedSumsAndTheirGradientsMatchFiniteDifferences) {
+  std::mt19937_64 generator(9);
+  std::normal_distribution<double> normal;
+  MatrixRows<double> prediction(6, 3), target(6, 3);
+  for (int i = 0; i < 18; ++i) prediction.data()[i] = normal(generator), target.data()[i] = normal(generator);
+  const std::vector<char> mask = {1, 0, 1, 1, 1, 0};
+  const std::vector<float> weight = {4, 7, 1, 0.5f, 4, 2};
+  for (bool squared : {false, true}) {
+    const auto loss = [&](const MatrixRows<double>& p, MatrixRows<double>* g) {
+      return squared ? L2Loss(p, target, mask, g, &weight) : L1Loss(p, target, mask, g, &weight);
+    };
+    MatrixRows<double> gradient;
+    const double value = loss(prediction, &gradient);
+    double expected = 0;
+    for (int i : {0, 2, 3, 4}) {
+      const auto e = (prediction.row(i) - target.row(i)).array();
+      expected += weight[i] * (squared ? e.square().sum() : e.abs().sum());
+    }
+    EXPECT_NEAR(value, expected / 12, 1e-14) << (squared ? "L2" : "L1");
+    const double h = 1e-6;
+    for (int i = 0; i < 18; ++i) {
+      MatrixRows<double> plus = prediction, minus = prediction, ignored;
+      plus.data()[i] += h;
+      minus.data()[i] -= h;
+      EXPECT_NEAR(gradient.data()[i], (loss(plus, &ignored) - loss(minus, &ignored)) / (2 * h), 1e-7) << i;
+    }
+  }
+}
+
 TEST(OptimizerTest, TheWeightAverageIsTheBiasCorrectedExponentialMeanOfEveryBlock) {
   NetworkShape shape;
   shape.latent = shape.hidden = 4;
