@@ -495,9 +495,11 @@ std::string ContainmentSection(const SweepData& d, Charts* charts) {
       "the predicted acceleration of sand at rest in the cup over the first 50 frames along the true history "
       "(vertical, in g; negative lets it sink) with how far that bias alone moves a grain in 50 frames, and the "
       "wall's learned stiffness: the change of that acceleration per metre the sand is lowered toward the cup, "
-      "per frame^2 (above 0: the model pushes it back). Rows marked cup_contact were rolled out with the contact constraint; the others with the learned dynamics "
+      "per frame^2 (above 0: the model pushes it back). Rows marked cup_contact were rolled out with the contact "
+      "constraint; the others with the learned dynamics "
       "alone.</p>\n<table class=\"baselines\"><tr><th>model</th><th>split</th><th>most leaked (of sand)</th><th>mean "
-      "share outside the cavity</th><th>resting bias (g)</th><th>its drift in 50 frames (m)</th><th>wall stiffness (1/frame^2)</th></tr>\n";
+      "share outside the cavity</th><th>resting bias (g)</th><th>its drift in 50 frames (m)</th><th>wall stiffness "
+      "(1/frame^2)</th></tr>\n";
   for (const json& row : d.containment_rows) {
     html += "<tr><td>" + Escape(row["model"].get<std::string>()) + "</td><td>" +
             Escape(row["split"].get<std::string>()) + "</td><td>" + Number(row["most_leaked"]) +

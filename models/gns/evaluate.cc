@@ -73,7 +73,8 @@ void RestingBias(const LearnedSimulator& trained, const Trajectory& truth, const
     std::vector<Positionsf> lowered = history;
     for (Positionsf& frame : lowered) {
       for (size_t i = 0; i < truth.particle_type.size(); ++i) {
-        if (truth.particle_type[i] == 0) frame(static_cast<Eigen::Index>(i), 2) -= static_cast<float>(options.probe_shift);
+        if (truth.particle_type[i] == 0)
+          frame(static_cast<Eigen::Index>(i), 2) -= static_cast<float>(options.probe_shift);
       }
     }
     const Positionsf lowered_next =
@@ -117,9 +118,8 @@ void RestingBias(const LearnedSimulator& trained, const Trajectory& truth, const
   result->resting_drift = 0.5 * result->resting_bias_z_g * g * frames * frames;
   if (contact > 0) {
     result->resting_stiffness = stiffness / contact;
-    result->resting_balance = result->resting_stiffness > 0
-                                  ? result->resting_bias_z_g * g / result->resting_stiffness
-                                  : std::numeric_limits<double>::quiet_NaN();
+    result->resting_balance = result->resting_stiffness > 0 ? result->resting_bias_z_g * g / result->resting_stiffness
+                                                            : std::numeric_limits<double>::quiet_NaN();
   }
 }
 

@@ -60,7 +60,7 @@ struct RolloutEvaluation {
   int contact_samples = 0;
   double resting_stiffness = 0;  // per frame^2
   double resting_balance = 0;    // m
-  double seconds_per_step = 0;     // wall time of one learned step
+  double seconds_per_step = 0;   // wall time of one learned step
 };
 
 // The sand rows (type 0) of `positions`, in double.

@@ -175,13 +175,13 @@ struct TrainConfig {
                                           // al. 2022), no gradient through them; 0: the true frames (paper)
   int pushforward_from = 0;               // the optimiser step from which samples are pushed forward
   NoiseTarget noise_target = NoiseTarget::kVelocity;  // what a perturbed sample's target restores
-  double restore_fraction = 1;            // with noise_target: position, the share of the displacement
-                                          // undone in one step (1: all of it; 0: the velocity target)
-  double offset_std = 0;                  // m: each sand particle's whole input history displaced by one
-                                          // draw per axis (velocities unchanged); 0: none (paper)
-  double offset_restore = 1;              // the share of that offset the target undoes in one step
-  double cup_weight = 1;                  // the loss weight of sand within R of the cup's solid (1: as
-                                          // the rest, paper)
+  double restore_fraction = 1;                        // with noise_target: position, the share of the displacement
+                                                      // undone in one step (1: all of it; 0: the velocity target)
+  double offset_std = 0;                              // m: each sand particle's whole input history displaced by one
+                                                      // draw per axis (velocities unchanged); 0: none (paper)
+  double offset_restore = 1;                          // the share of that offset the target undoes in one step
+  double cup_weight = 1;                              // the loss weight of sand within R of the cup's solid (1: as
+                                                      // the rest, paper)
 
   bool RigidLoss() const { return loss == Loss::kGranularRigid; }
   bool SquaredLoss() const { return loss_norm == LossNorm::kL2; }

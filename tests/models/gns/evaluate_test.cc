@@ -147,22 +147,22 @@ TEST(EvaluateTest, TheWallStiffnessIsTheFiniteDifferenceOfTheStepWhenTheSandIsLo
   const float shift = static_cast<float>(options.probe_shift);
   double expected = 0;
   for (int t = C; t < C + 50; ++t) {
-    std::vector<Positionsf> history(truth.position.begin() + (t - C), truth.position.begin() + t + 1), lowered = history;
+    std::vector<Positionsf> history(truth.position.begin() + (t - C), truth.position.begin() + t + 1),
+        lowered = history;
     for (Positionsf& frame : lowered) frame(0, 2) -= shift, frame(1, 2) -= shift;
     CupMotion motion;
     ASSERT_TRUE(CupMotionAt(truth, t, &motion));
     const float a = PredictNext(model, history, truth.position[t + 1], truth.particle_type, nullptr, &motion)(0, 2) -
                     truth.position[t](0, 2);  // at rest: the step is the acceleration
-    const float b =
-        PredictNext(model, lowered, truth.position[t + 1], truth.particle_type, nullptr, &motion)(0, 2) - lowered[C](0, 2);
+    const float b = PredictNext(model, lowered, truth.position[t + 1], truth.particle_type, nullptr, &motion)(0, 2) -
+                    lowered[C](0, 2);
     expected += (static_cast<double>(b) - a) / options.probe_shift / 50;
   }
   ASSERT_GT(std::abs(expected), 1e-3);  // the random network does respond to the shift
   EXPECT_NEAR(result.resting_stiffness, expected, 1e-2 * std::abs(expected));
-  EXPECT_NEAR(result.resting_balance,
-              result.resting_stiffness > 0 ? result.resting_bias_z_g * 9.81e-4 / result.resting_stiffness
-                                           : std::nan(""),
-              1e-9);
+  EXPECT_NEAR(
+      result.resting_balance,
+      result.resting_stiffness > 0 ? result.resting_bias_z_g * 9.81e-4 / result.resting_stiffness : std::nan(""), 1e-9);
 }
 
 }  // namespace
