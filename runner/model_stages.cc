@@ -82,6 +82,9 @@ std::string TrainedConfigText(const ModelPoint& config) {
   if (config.train.offset_std == 0) omit.push_back("offset_std");
   if (config.train.offset_std == 0 || config.train.offset_restore == 1) omit.push_back("offset_restore");
   if (config.train.cup_weight == 1) omit.push_back("cup_weight");
+  if (config.train.offset_std == 0 || config.train.offset_axes == OffsetAxes::kIsotropic) {
+    omit.push_back("offset_axes");
+  }
   // pushforward_from does nothing without pushforward.
   if (config.train.pushforward == 0 || config.train.pushforward_from == 0) omit.push_back("pushforward_from");
   return ConfigToYaml(config, omit);

@@ -141,6 +141,16 @@ struct EnumNames<NoiseTarget> {
                                                                    {NoiseTarget::kPosition, "position"}};
 };
 
+// How train.offset_std spreads over the axes: the same in each (isotropic) or in proportion
+// to each axis's acceleration std over the largest (acceleration), so that the restoring
+// target weighs alike in every normalised axis (issue 22).
+enum class OffsetAxes { kIsotropic, kAcceleration };
+template <>
+struct EnumNames<OffsetAxes> {
+  static constexpr std::pair<OffsetAxes, const char*> kNames[] = {{OffsetAxes::kIsotropic, "isotropic"},
+                                                                  {OffsetAxes::kAcceleration, "acceleration"}};
+};
+
 struct TrainConfig {
   Loss loss = Loss::kGranular;         // granular: L_g (sand only); granular_rigid: L_g+r
   LossNorm loss_norm = LossNorm::kL1;  // l1: mean absolute error (paper); l2: mean squared
@@ -180,6 +190,7 @@ struct TrainConfig {
   double offset_std = 0;                              // m: each sand particle's whole input history displaced by one
                                                       // draw per axis (velocities unchanged); 0: none (paper)
   double offset_restore = 1;                          // the share of that offset the target undoes in one step
+  OffsetAxes offset_axes = OffsetAxes::kIsotropic;    // the offset's spread per axis
   double cup_weight = 1;                              // the loss weight of sand within R of the cup's solid (1: as
                                                       // the rest, paper)
 
@@ -245,6 +256,9 @@ struct TrainConfig {
     v.Field("offset_restore", self.offset_restore,
             "the share of that displacement the target undoes in one step (a spring of offset_restore per frame^2)",
             Bounds::Closed(0, 1));
+    v.Field("offset_axes", self.offset_axes,
+            "isotropic (offset_std on every axis) or acceleration (offset_std times each axis's acceleration std over "
+            "the largest, so the target's share is alike in every normalised axis)");
     v.Field("cup_weight", self.cup_weight,
             "the loss weight of each sand particle within the connectivity radius R of the cup's solid at its "
             "sample's frame, the others 1 (1: all alike, the paper)",

@@ -40,7 +40,7 @@ Positionsf PositionRestoringTarget(const TrainingSample& sample, const Positions
 }
 
 void OffsetSample(TrainingSample* sample, const std::vector<int>& particle_type, double offset_std, double fraction,
-                  std::mt19937_64* generator) {
+                  std::mt19937_64* generator, const Eigen::Vector3d& axis_scale) {
   if (offset_std == 0) return;
   GRAIN_CHECK(offset_std > 0 && fraction >= 0 && fraction <= 1 && !sample->history.empty());
   const Eigen::Index n = sample->history.back().rows();
@@ -50,7 +50,7 @@ void OffsetSample(TrainingSample* sample, const std::vector<int>& particle_type,
   for (Eigen::Index i = 0; i < n; ++i) {
     if (particle_type[i] != 0) continue;
     for (int d = 0; d < 3; ++d) {
-      const float o = draw(*generator);
+      const float o = draw(*generator) * static_cast<float>(axis_scale(d));
       for (Positionsf& frame : sample->history) frame(i, d) += o;
       sample->acceleration(i, d) -= f * o;
     }

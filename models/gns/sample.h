@@ -40,8 +40,9 @@ Positionsf PositionRestoringTarget(const TrainingSample& sample, const Positions
 // target: Eq. (4) from the displaced history lands the particle on the target's position plus
 // (1 - fraction) o, so the model is trained to undo `fraction` of a displacement it can see
 // only in the geometry, a spring of `fraction` per frame^2. Rigid particles are not moved.
-// Draws nothing when offset_std is 0.
+// With `axis_scale`, axis d's draws have std offset_std x axis_scale(d). Draws nothing when
+// offset_std is 0.
 void OffsetSample(TrainingSample* sample, const std::vector<int>& particle_type, double offset_std, double fraction,
-                  std::mt19937_64* generator);
+                  std::mt19937_64* generator, const Eigen::Vector3d& axis_scale = Eigen::Vector3d::Ones());
 
 }  // namespace grain

@@ -53,8 +53,8 @@ TrainingSample PushedForwardSample(const LearnedSimulator& model, const Trajecto
 double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, int t, double noise_std, bool rigid_loss,
                   bool squared_loss, std::mt19937_64* generator, NetworkParameters<float>* grad,
                   const NetworkPack* pack, int pushforward = 0, bool position_target = false,
-                  double restore_fraction = 1, double offset_std = 0, double offset_restore = 1,
-                  double cup_weight = 1) {
+                  double restore_fraction = 1, double offset_std = 0, double offset_restore = 1, double cup_weight = 1,
+                  OffsetAxes offset_axes = OffsetAxes::kIsotropic) {
   const int C = model.features.C;
   TrainingSample sample =
       pushforward > 0 ? PushedForwardSample(model, trajectory, t, pushforward, noise_std, generator, pack)
@@ -65,7 +65,10 @@ double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, i
   if (position_target) {
     sample.acceleration = PositionRestoringTarget(sample, trajectory.position[t + 1], restore_fraction);
   }
-  OffsetSample(&sample, trajectory.particle_type, offset_std, offset_restore, generator);
+  const Eigen::Vector3d axis_scale = offset_axes == OffsetAxes::kAcceleration
+                                         ? Eigen::Vector3d(model.acc_std / model.acc_std.maxCoeff())
+                                         : Eigen::Vector3d::Ones();
+  OffsetSample(&sample, trajectory.particle_type, offset_std, offset_restore, generator, axis_scale);
   const Graph graph = BuildRadiusGraph(sample.history.back(), model.graph, &trajectory.particle_type);
   CupMotion motion;
   const bool has_cup = CupMotionAt(trajectory, t, &motion);
@@ -254,7 +257,8 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
       }
       loss += SampleLoss(*model, train[k], t, config.noise_std, config.RigidLoss(), config.SquaredLoss(), &generator,
                          &grad, pack ? &*pack : nullptr, pushed, config.noise_target == NoiseTarget::kPosition,
-                         config.restore_fraction, config.offset_std, config.offset_restore, config.cup_weight);
+                         config.restore_fraction, config.offset_std, config.offset_restore, config.cup_weight,
+                         config.offset_axes);
     }
     loss /= config.batch;
     if (!std::isfinite(loss)) {

@@ -129,5 +129,22 @@ TEST(SampleTest, AnOffsetMovesTheWholeHistoryAndItsTargetUndoesThatShareOfIt) {
   }
 }
 
+// train.offset_axes: acceleration: each axis's offset spread is offset_std times its scale.
+TEST(SampleTest, AnOffsetScaledPerAxisHasThatSpreadOnEachAxis) {
+  const int n = 6000, C = 2;
+  std::vector<Positionsf> frames(5, Positionsf::Constant(n, 3, 0.1f));
+  const std::vector<int> type(n, 0);
+  std::mt19937_64 generator(4);
+  const TrainingSample clean = MakeTrainingSample(frames, type, 3, C, 0.0, &generator);
+  TrainingSample offset = clean;
+  const Eigen::Vector3d scale(0.1, 1.0, 0.8);
+  OffsetSample(&offset, type, 1e-3, 0.3, &generator, scale);
+  const Positionsf o = offset.history[C] - clean.history[C];
+  for (int d = 0; d < 3; ++d) {
+    const double rms = std::sqrt(o.col(d).cast<double>().squaredNorm() / n);
+    EXPECT_NEAR(rms, 1e-3 * scale(d), 0.03 * 1e-3 * scale(d)) << "axis " << d;
+  }
+}
+
 }  // namespace
 }  // namespace grain
