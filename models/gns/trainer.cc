@@ -49,12 +49,13 @@ TrainingSample PushedForwardSample(const LearnedSimulator& model, const Trajecto
 
 // Loss and, when `grad` is given, its gradient (added) for one sample, pushed forward by
 // `pushforward` steps; in bf16 with `pack` (the network's packing, for backward when `grad`
-// is given).
+// is given). `targets` gives the training's restoring targets, offsets and near-cup weights
+// (noise_target, restore_fraction, offset_*, cup_weight); nullptr: none, as validation scores.
 double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, int t, double noise_std, bool rigid_loss,
                   bool squared_loss, std::mt19937_64* generator, NetworkParameters<float>* grad,
-                  const NetworkPack* pack, int pushforward = 0, bool position_target = false,
-                  double restore_fraction = 1, double offset_std = 0, double offset_restore = 1, double cup_weight = 1,
-                  OffsetAxes offset_axes = OffsetAxes::kIsotropic) {
+                  const NetworkPack* pack, int pushforward = 0, const TrainConfig* targets = nullptr) {
+  static const TrainConfig kPlain;
+  const TrainConfig& config = targets ? *targets : kPlain;
   const int C = model.features.C;
   TrainingSample sample =
       pushforward > 0 ? PushedForwardSample(model, trajectory, t, pushforward, noise_std, generator, pack)
@@ -62,13 +63,13 @@ double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, i
   // train.noise_target: position: the acceleration that puts every particle at its true next
   // position from its perturbed current one (undoing the displacement, not only the velocity),
   // or a share train.restore_fraction of it.
-  if (position_target) {
-    sample.acceleration = PositionRestoringTarget(sample, trajectory.position[t + 1], restore_fraction);
+  if (config.noise_target == NoiseTarget::kPosition) {
+    sample.acceleration = PositionRestoringTarget(sample, trajectory.position[t + 1], config.restore_fraction);
   }
-  const Eigen::Vector3d axis_scale = offset_axes == OffsetAxes::kAcceleration
+  const Eigen::Vector3d axis_scale = config.offset_axes == OffsetAxes::kAcceleration
                                          ? Eigen::Vector3d(model.acc_std / model.acc_std.maxCoeff())
                                          : Eigen::Vector3d::Ones();
-  OffsetSample(&sample, trajectory.particle_type, offset_std, offset_restore, generator, axis_scale);
+  OffsetSample(&sample, trajectory.particle_type, config.offset_std, config.offset_restore, generator, axis_scale);
   const Graph graph = BuildRadiusGraph(sample.history.back(), model.graph, &trajectory.particle_type);
   CupMotion motion;
   const bool has_cup = CupMotionAt(trajectory, t, &motion);
@@ -86,7 +87,7 @@ double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, i
   for (size_t i = 0; i < mask.size(); ++i) mask[i] = rigid_loss || trajectory.particle_type[i] == 0;
   // train.cup_weight: sand within R of the cup's solid (at the input's last frame) weighs more.
   std::vector<float> weight;
-  if (cup_weight != 1 && has_cup) {
+  if (config.cup_weight != 1 && has_cup) {
     const Cup cup(model.features.cup);
     const PosedCup posed = cup.At(motion.now);
     weight.assign(mask.size(), 1.0f);
@@ -94,7 +95,8 @@ double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, i
       if (trajectory.particle_type[i] != 0) continue;
       const auto row = static_cast<Eigen::Index>(i);
       const Eigen::Vector3d p = sample.history.back().row(row).cast<double>().transpose();
-      if (cup.SignedDistanceLocal(posed.ToLocal(p)) < model.graph.radius) weight[i] = static_cast<float>(cup_weight);
+      if (cup.SignedDistanceLocal(posed.ToLocal(p)) < model.graph.radius)
+        weight[i] = static_cast<float>(config.cup_weight);
     }
   }
   const std::vector<float>* weights = weight.empty() ? nullptr : &weight;
@@ -256,9 +258,7 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
         pushed = std::min(std::uniform_int_distribution<int>(0, config.pushforward)(generator), t - model->features.C);
       }
       loss += SampleLoss(*model, train[k], t, config.noise_std, config.RigidLoss(), config.SquaredLoss(), &generator,
-                         &grad, pack ? &*pack : nullptr, pushed, config.noise_target == NoiseTarget::kPosition,
-                         config.restore_fraction, config.offset_std, config.offset_restore, config.cup_weight,
-                         config.offset_axes);
+                         &grad, pack ? &*pack : nullptr, pushed, &config);
     }
     loss /= config.batch;
     if (!std::isfinite(loss)) {
