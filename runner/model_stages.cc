@@ -67,11 +67,12 @@ std::string ProgressLine(const TrainProgress& p) {
 std::string TrainedConfigText(const ModelPoint& config) {
   // Neither how often the state is saved nor how the model is rolled out changes the model;
   // model.precision does, and is left out at its default so that fp32 models keep their hashes.
-  // bf16 where this machine cannot run it is the fp32 job (UsablePrecision): its hash.
+  // It enters as configured, not as this machine could run it (UsablePrecision): a job's
+  // address follows from its config alone, and the summary says what the host ran.
   // Nor does the contact constraint (rollouts only); the cup features do, and are left out
   // while off, as their range is at its default.
   std::vector<std::string> omit = {"checkpoint_every", "rollout_precision", "cup_contact"};
-  if (UsablePrecision(config.model.precision) == Precision::kFp32) omit.push_back("precision");
+  if (config.model.precision == Precision::kFp32) omit.push_back("precision");
   if (config.model.cup_features == CupFeatures::kNone) omit.push_back("cup_features");
   if (config.model.cup_features == CupFeatures::kNone || config.model.cup_range == 0) omit.push_back("cup_range");
   if (config.model.graph.rigid_radius == 0) omit.push_back("rigid_radius");
@@ -91,8 +92,8 @@ std::string TrainedConfigText(const ModelPoint& config) {
 }
 
 std::string RolloutPrecisionKey(RolloutPrecision precision) {
-  const Precision used = precision == RolloutPrecision::kBf16 ? UsablePrecision(Precision::kBf16) : Precision::kFp32;
-  return "rollouts " + ToString(used);
+  // As configured, whatever this machine can run (the summary records that).
+  return "rollouts " + ToString(precision == RolloutPrecision::kBf16 ? Precision::kBf16 : Precision::kFp32);
 }
 
 std::string TrainStateIdentity(const DatasetMetadata& metadata, const std::string& dataset, const SweepPoint& point) {
@@ -108,7 +109,11 @@ std::string TrainStateIdentity(const DatasetMetadata& metadata, const std::strin
     std::error_code error;
     data += std::to_string(fs::file_size(fs::path(dataset) / (std::string(split) + ".h5"), error)) + " ";
   }
-  return ContentHash({"train", TrainedConfigText(point.config), data, std::to_string(kTrainerVersion),
+  // The precision the state was trained in on this host (bf16 without AMX-BF16 is fp32): a
+  // state is resumed only in the arithmetic it was saved in, whoever asks for it.
+  ModelPoint trained = point.config;
+  trained.model.precision = UsablePrecision(point.config.model.precision);
+  return ContentHash({"train", TrainedConfigText(trained), data, std::to_string(kTrainerVersion),
                       "threads " + std::to_string(ThreadCount()), BuildCommit()});
 }
 

@@ -35,7 +35,8 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& point, cons
 // model.precision at fp32 (its default, so that models from before it keep their hashes).
 std::string TrainedConfigText(const ModelPoint& config);
 // What an evaluate or plan hash adds for rollouts in `precision` (not kModel): the precision
-// they run in on this machine ("rollouts fp32" for bf16 where it cannot run).
+// as configured, whatever this machine can run (a job's address follows from its config
+// alone; the summary records the precision the rollouts ran in).
 std::string RolloutPrecisionKey(RolloutPrecision precision);
 
 // What a saved training state of `point` on `dataset` must have been made by to be resumed

@@ -478,6 +478,46 @@ TEST_F(RunTest, ABf16ModelDiffersFromFp32AndWithoutBf16ItIsTheFp32ModelAfterOneN
   EXPECT_TRUE(testing::SameModel(Path("m16_off"), Path("m32"), &why)) << why;
 }
 
+// The "N in the store" of a stage's line in a dry run; -1 when the stage has none.
+int StoredInDryRun(const std::string& out, const std::string& stage) {
+  const std::string prefix = "  " + stage + " ";
+  for (size_t at = out.find(prefix); at != std::string::npos; at = out.find(prefix, at + 1)) {
+    const size_t comma = out.find(',', at), stored = out.find(" in the store", at);
+    if (comma == std::string::npos || stored == std::string::npos) break;
+    return std::stoi(out.substr(comma + 1, stored - comma - 1));
+  }
+  return -1;
+}
+
+// A job's address follows from its config alone: a bf16 study run here is entirely in the
+// store whether or not the host asking can run bf16 (GRAIN_DISABLE_BF16 stands in for one
+// that cannot), and its train, evaluate and plan jobs are not the fp32 study's, on a CPU
+// with bf16 units or without.
+TEST_F(RunTest, ABf16StudysJobAddressesFollowFromItsConfigAloneNotFromTheHost) {
+  const std::string out = Path("out");
+  const std::string run = "--threads 1 run " + Study() + " --out " + out + kTiny;
+  const std::string bf16 = " --set sweep.base.model.precision=bf16";
+  const testing::Outcome first = Run(run + bf16);
+  ASSERT_EQ(first.exit_code, 0) << first.err;
+  const auto dry = [&](const std::string& sets) {
+    const testing::Outcome outcome = Run(run + sets + " --dry-run");
+    EXPECT_EQ(outcome.exit_code, 0) << outcome.err;
+    return outcome.out + outcome.err;
+  };
+  const std::string here = dry(bf16);
+  setenv("GRAIN_DISABLE_BF16", "1", 1);
+  const std::string without = dry(bf16);
+  unsetenv("GRAIN_DISABLE_BF16");
+  const std::string fp32 = dry("");
+  for (const char* stage : {"simulate", "dataset", "train", "evaluate", "plan"}) {
+    EXPECT_EQ(StoredInDryRun(without, stage), StoredInDryRun(here, stage)) << stage << "\n" << without;
+    EXPECT_GT(StoredInDryRun(here, stage), 0) << stage << "\n" << here;
+  }
+  EXPECT_GT(StoredInDryRun(fp32, "dataset"), 0) << fp32;
+  for (const char* stage : {"train", "evaluate", "plan"})
+    EXPECT_EQ(StoredInDryRun(fp32, stage), 0) << stage << "\n" << fp32;
+}
+
 TEST_F(RunTest, GrainTrainKilledResumesByHandFromTheFolderItLeftAndEndsBitIdentical) {
   const std::string out = Path("out");
   ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + out + kTiny).exit_code, 0);
