@@ -78,7 +78,7 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
   const std::vector<TrajectorySpec> specs = AssignTrajectories(study.dataset);
   GRAIN_CHECK(specs.size() == simulate.size());
   StageJob job;
-  job.stage = "baseline";
+  job.stage = Stage::kBaseline;
   job.hash =
       ContentHash({"baseline", dataset.hash, std::to_string(C), ConfigToYaml(study.scene),
                    ConfigToYaml(study.simulator), std::to_string(kStoreSchemaVersion),
@@ -94,9 +94,8 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
   // The dataset's valid and test trajectories are the simulate jobs of those splits that
   // completed, in order.
   std::vector<std::pair<TrajectorySpec, std::string>> inputs;
-  for (size_t k = 0; k < specs.size(); ++k)
-    inputs.emplace_back(specs[k], store.StagePath("simulate", simulate[k].hash));
-  const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
+  for (size_t k = 0; k < specs.size(); ++k) inputs.emplace_back(specs[k], JobFolder(store, simulate[k]));
+  const std::string dataset_folder = JobFolder(store, dataset);
   job.run = [study, C, inputs, dataset_folder](const std::string& folder) {
     (void)folder;
     const Cup cup(study.scene.cup);

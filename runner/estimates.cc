@@ -46,16 +46,22 @@ void CheckStudyFits(const StudyConfig& study, const std::string& path) {
   }
 }
 
-double JobMemoryBytes(const StudyConfig& study, const std::string& stage) {
-  constexpr double kProcess = 256.0 * (1 << 20);  // the binary, its libraries, buffers
+namespace {
+constexpr double kProcessBytes = 256.0 * (1 << 20);  // the binary, its libraries, buffers
+}  // namespace
+
+double SimulateJobMemoryBytes(const StudyConfig& study) {
+  return kProcessBytes + MpmSimulator(study.simulator, StudyScene(study)).SandBytesEstimate();
+}
+
+double DatasetReaderMemoryBytes(const StudyConfig& study) {
   const MpmSimulator simulator(study.simulator, StudyScene(study));
-  if (stage == "simulate") return kProcess + simulator.SandBytesEstimate();
   const double particles =
       simulator.SandCountEstimate() + simulator.cup().SurfaceParticleCount(study.scene.cup.particle_spacing);
   const DatasetConfig& d = study.dataset;
   const double trajectories = 4.0 * d.per_family + d.noise_only + d.no_cup + d.valid + d.test + d.targets;
   // Positions as floats, read once and held once more while converted or rolled out.
-  return kProcess + 2 * trajectories * study.simulator.frames * particles * 3 * sizeof(float);
+  return kProcessBytes + 2 * trajectories * study.simulator.frames * particles * 3 * sizeof(float);
 }
 
 double MpmSeconds(double sand, double substeps_per_frame, double frames) {

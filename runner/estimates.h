@@ -30,10 +30,12 @@ StudySize SizeOf(const StudyConfig& study);
 // error at once, even under --dry-run.
 void CheckStudyFits(const StudyConfig& study, const std::string& path);
 
-// The memory one job of `stage` holds at most, in bytes (for a cluster's --mem): a simulate
-// job its sand and recorded frames; the others the dataset's splits, which they read whole;
-// plus the process itself. Requires CheckStudyFits(study) to have passed.
-double JobMemoryBytes(const StudyConfig& study, const std::string& stage);
+// The memory one job holds at most, in bytes (for a cluster's --mem), plus the process
+// itself: a simulate job its sand and recorded frames; a job of any other stage the
+// dataset's splits, which it reads whole. Requires CheckStudyFits(study) to have passed.
+// runner/stage_table.h's JobMemoryBytes picks one per stage.
+double SimulateJobMemoryBytes(const StudyConfig& study);
+double DatasetReaderMemoryBytes(const StudyConfig& study);
 
 // Rates measured on this machine's cores (bench/README.md).
 constexpr double kMpmParticleSubstepsPerSecond = 3e6;  // BM_MpmSubstep

@@ -41,15 +41,17 @@ std::string LastLine(const std::filesystem::path& path) {
 
 }  // namespace
 
-StageReport RunStage(const std::string& stage, const std::vector<StageJob>& jobs, const Store& store,
+StageReport RunStage(Stage stage_id, const std::vector<StageJob>& jobs, const Store& store,
                      const ExecutorOptions& options) {
+  const std::string stage = ToString(stage_id);  // the store's folder, and the name in progress lines
   const auto start = Clock::now();
   StageReport report;
   report.total = static_cast<int>(jobs.size());
   std::vector<const StageJob*> pending;
   for (const StageJob& job : jobs) {
+    GRAIN_CHECK(job.stage == stage_id);
     // A forced job is redone; its complete folder is replaced only when the new one is.
-    if (!options.force && store.IsComplete(job.stage, job.hash)) {
+    if (!options.force && store.IsComplete(stage, job.hash)) {
       ++report.skipped;
     } else {
       pending.push_back(&job);
@@ -106,19 +108,19 @@ StageReport RunStage(const std::string& stage, const std::vector<StageJob>& jobs
     const StageJob& job = *pending[index];
     std::string status, message;
     try {
-      if (!claim) claim = store.Claim(job.stage, job.hash, /*wait=*/true);
-      if (!options.force && store.IsComplete(job.stage, job.hash)) {
+      if (!claim) claim = store.Claim(stage, job.hash, /*wait=*/true);
+      if (!options.force && store.IsComplete(stage, job.hash)) {
         std::lock_guard<std::mutex> lock(mutex);
         ++report.skipped;
         show(job, "done by another run");
         return;
       }
-      const std::string folder = store.BeginStage(job.stage, job.hash);
+      const std::string folder = store.BeginStage(stage, job.hash);
       const std::filesystem::path log_path = std::filesystem::path(folder) / "job.log";
       {
         // Appended: a resumed job's folder holds the killed attempt's log (Store::BeginStage).
         std::ofstream log(log_path.string(), std::ios::app);
-        log << Now() << " start " << job.stage << " " << job.hash << " " << job.label << " threads " << threads_per_job
+        log << Now() << " start " << stage << " " << job.hash << " " << job.label << " threads " << threads_per_job
             << (options.note.empty() ? "" : ", " + options.note) << "\n";
       }
       if (!options.attach_log.empty() && std::filesystem::exists(options.attach_log)) {
@@ -151,7 +153,7 @@ StageReport RunStage(const std::string& stage, const std::vector<StageJob>& jobs
         log << Now() << " end status " << status << " after "
             << std::chrono::duration<double>(Clock::now() - job_start).count() << " s\n";
       }
-      store.CompleteStage(job.stage, job.hash, folder, summary);
+      store.CompleteStage(stage, job.hash, folder, summary);
     } catch (const std::exception& e) {
       status = "error";
       message = job.label + ": " + e.what();
@@ -175,7 +177,7 @@ StageReport RunStage(const std::string& stage, const std::vector<StageJob>& jobs
       if (index < pending.size()) {
         std::unique_ptr<JobClaim> claim;
         try {
-          claim = store.Claim(pending[index]->stage, pending[index]->hash, /*wait=*/false);
+          claim = store.Claim(stage, pending[index]->hash, /*wait=*/false);
         } catch (const UserError&) {
           // run() claims again and records the error.
         }

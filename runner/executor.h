@@ -27,7 +27,8 @@ struct StageReport {
   std::vector<std::string> messages;  // one per failed or erroneous job
 };
 
-StageReport RunStage(const std::string& stage, const std::vector<StageJob>& jobs, const Store& store,
+// Every job of `jobs` must be of `stage`.
+StageReport RunStage(Stage stage, const std::vector<StageJob>& jobs, const Store& store,
                      const ExecutorOptions& options);
 
 }  // namespace grain

@@ -35,12 +35,13 @@ int RunJobCommand(const JobRequest& request) {
   const SubmittedStudy submitted(request.study_folder);
   const Store& store = submitted.store;
   const StageGraph& graph = submitted.graph;
-  if (graph.Stage(request.stage) == nullptr) {
+  Stage stage = Stage::kSimulate;
+  if (!EnumFromString(request.stage, &stage) || !graph.Has(stage)) {
     std::string valid;
-    for (const auto& [stage, jobs] : graph.stages) valid += (valid.empty() ? "" : ", ") + stage;
+    for (Stage present : graph.stages) valid += (valid.empty() ? "" : ", ") + ToString(present);
     throw UserError("job " + request.stage + ": the study has no such stage; its stages: " + valid + ", report");
   }
-  const StageJob* job = graph.Job(request.stage, request.hash);
+  const StageJob* job = graph.Job(stage, request.hash);
   if (job == nullptr) {
     throw UserError("job " + request.stage + " " + request.hash + ": no such job in " +
                     SubmittedStudyPath(request.study_folder) +
@@ -52,7 +53,7 @@ int RunJobCommand(const JobRequest& request) {
   options.progress_seconds = 0;
   options.note = request.note;
   options.attach_log = request.attach_log;
-  const StageReport report = RunStage(request.stage, {*job}, store, options);
+  const StageReport report = RunStage(stage, {*job}, store, options);
   for (const std::string& message : report.messages) std::fprintf(stderr, "%s\n", message.c_str());
   // A numerical failure is a result (stored, the stages after go on without it); an error
   // is not, and a nonzero exit keeps the stages that read this job from starting.
@@ -82,11 +83,13 @@ int RunStatusCommand(const std::string& study_folder) {
               "no result", "not submitted");
   std::vector<std::string> failures, ended;
   std::map<std::string, std::vector<std::string>> job_ids;
-  for (const auto& [stage, jobs] : graph.stages) {
+  for (Stage stage_id : graph.stages) {
+    const std::string stage = ToString(stage_id);
+    const std::vector<StageJob>& jobs = graph.Of(stage_id);
     int complete = 0, failed = 0, running = 0, queued = 0, no_result = 0, not_submitted = 0;
-    for (const StageJob& job : *jobs) {
-      const std::string folder = store.StagePath(job.stage, job.hash);
-      if (store.IsComplete(job.stage, job.hash)) {
+    for (const StageJob& job : jobs) {
+      const std::string folder = JobFolder(store, job);
+      if (JobComplete(store, job)) {
         const SummaryHeader header = ReadSummaryHeader((fs::path(folder) / "summary.json").string());
         if (header.ok()) {
           ++complete;
@@ -98,7 +101,7 @@ int RunStatusCommand(const std::string& study_folder) {
       }
       const auto task = tasks.find(stage + "/" + job.hash);
       if (task == tasks.end()) {
-        ++(Claimed(store, job.stage, job.hash) ? running : not_submitted);
+        ++(Claimed(store, stage, job.hash) ? running : not_submitted);
         continue;
       }
       const std::string& state = task->second.state;
@@ -113,8 +116,8 @@ int RunStatusCommand(const std::string& study_folder) {
                         store.root() + "/" + stage + "/.slurm/" + task->second.id + ".log)");
       }
     }
-    std::printf("  %-9s %5zu %9d %7d %8d %7d %9d %14d\n", stage.c_str(), jobs->size(), complete, failed, running,
-                queued, no_result, not_submitted);
+    std::printf("  %-9s %5zu %9d %7d %8d %7d %9d %14d\n", stage.c_str(), jobs.size(), complete, failed, running, queued,
+                no_result, not_submitted);
   }
   if (!failures.empty()) {
     std::printf("failed (recorded, the stages after go on without them):\n");

@@ -283,10 +283,10 @@ std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, co
   size_t training_trajectories = 0;
   for (const TrajectorySpec& spec : AssignTrajectories(study.dataset)) training_trajectories += spec.split == "train";
   std::vector<StageJob> jobs;
-  const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
+  const std::string dataset_folder = JobFolder(store, dataset);
   for (const SweepPoint& point : sweep.points) {
     StageJob job;
-    job.stage = "train";
+    job.stage = Stage::kTrain;
     // The point's resolved config and the dataset: the name is a label, not an input; how
     // often the training state is saved changes nothing of the model.
     job.hash = ContentHash({"train", TrainedConfigText(point.config), dataset.hash, std::to_string(kStoreSchemaVersion),
@@ -321,16 +321,16 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
   std::vector<std::string> simulated;
   for (const char* split : kEvaluatedSplits) {
     for (size_t k = 0; k < specs.size(); ++k) {
-      if (specs[k].split == split) simulated.push_back(store.StagePath("simulate", simulate[k].hash));
+      if (specs[k].split == split) simulated.push_back(JobFolder(store, simulate[k]));
     }
   }
-  const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
+  const std::string dataset_folder = JobFolder(store, dataset);
   const int frames = study.simulator.settle_frames + study.simulator.frames;
   const StudySize size = SizeOf(study);
   std::vector<StageJob> jobs;
   for (size_t p = 0; p < train.size(); ++p) {
     StageJob job;
-    job.stage = "evaluate";
+    job.stage = Stage::kEvaluate;
     const RolloutPrecision rollout_precision = sweep.points[p].config.model.rollout_precision;
     std::vector<std::string> parts = {"evaluate",
                                       train[p].hash,
@@ -349,7 +349,7 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
     job.estimate_seconds =
         rollouts * study.simulator.frames *
         (ForwardSeconds(sweep.points[p].config.model, size.particles()) + SinkhornSeconds(size.sand));
-    const std::string train_folder = store.StagePath("train", train[p].hash);
+    const std::string train_folder = JobFolder(store, train[p]);
     const CupConfig cup = study.scene.cup;
     job.run = [=](const std::string& folder) {
       const std::optional<TrainSummary> trained = ReadTrainSummary(train_folder);

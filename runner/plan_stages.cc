@@ -251,8 +251,8 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
   const std::string precision_key =
       (rollout_precision == RolloutPrecision::kModel ? "" : RolloutPrecisionKey(rollout_precision)) +
       (cup_contact == CupContact::kNone ? "" : " cup_contact " + ToString(cup_contact));
-  const std::string train_folder = mpm ? "" : store.StagePath("train", train.front().hash);
-  const std::string dataset_folder = store.StagePath("dataset", dataset.hash);
+  const std::string train_folder = mpm ? "" : JobFolder(store, train.front());
+  const std::string dataset_folder = JobFolder(store, dataset);
   // One rollout on one core: the base GNS per frame, or the MPM (settling included).
   const StudySize size = SizeOf(study);
   const double rollout_seconds =
@@ -266,7 +266,7 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
         planner.method = method;
         planner.seed = static_cast<uint64_t>(seed);
         StageJob job;
-        job.stage = "plan";
+        job.stage = Stage::kPlan;
         job.hash = ContentHash({"plan", ConfigToYaml(planning.problem), ConfigToYaml(planner), std::to_string(c),
                                 dataset.hash, dynamics_key + precision_key, std::to_string(kStoreSchemaVersion)});
         job.label = "case " + std::to_string(c) + " " + method + " seed " + std::to_string(seed);
@@ -308,12 +308,12 @@ std::vector<StageJob> ExecuteJobs(const StudyConfig& study, const PlanningSectio
                        static_cast<double>(study.simulator.settle_frames) + planning.problem.horizon + 1);
   for (const StageJob& p : plan) {
     StageJob job;
-    job.stage = "execute";
+    job.stage = Stage::kExecute;
     job.hash = ContentHash({"execute", p.hash, ConfigToYaml(study.scene), ConfigToYaml(study.simulator),
                             ConfigToYaml(planning.problem.sinkhorn), std::to_string(kStoreSchemaVersion)});
     job.label = p.label;
     job.estimate_seconds = estimate;
-    const std::string plan_folder = store.StagePath("plan", p.hash);
+    const std::string plan_folder = JobFolder(store, p);
     job.run = [=](const std::string& folder) { return ExecutePlan(study, planning, plan_folder, folder); };
     jobs.push_back(std::move(job));
   }

@@ -139,7 +139,7 @@ nlohmann::ordered_json Captions(const std::string& kind, const std::string& name
 StageJob RenderJob(const std::string& kind, const StageJob& from, double seconds,
                    std::function<std::string(const std::string&)> draw) {
   StageJob job;
-  job.stage = "render";
+  job.stage = Stage::kRender;
   job.hash =
       ContentHash({"render " + kind, from.hash, std::to_string(kStoreSchemaVersion), std::to_string(kRenderVersion)});
   job.label = (kind == "evaluate" ? "model " : "plan ") + from.label;
@@ -161,12 +161,12 @@ std::vector<StageJob> RenderJobs(const std::vector<StageJob>& evaluate, const st
                                  const std::string& dataset_folder, const Store& store) {
   std::vector<StageJob> jobs;
   for (const StageJob& e : evaluate) {
-    const std::string input = store.StagePath("evaluate", e.hash);
+    const std::string input = JobFolder(store, e);
     jobs.push_back(RenderJob(
         "evaluate", e, 3, [=](const std::string& folder) { return RenderEvaluation(input, dataset_folder, folder); }));
   }
   for (const StageJob& x : execute) {
-    const std::string input = store.StagePath("execute", x.hash);
+    const std::string input = JobFolder(store, x);
     jobs.push_back(RenderJob("plan", x, 1, [=](const std::string& folder) { return RenderPlan(input, folder); }));
   }
   return jobs;

@@ -44,8 +44,8 @@ void RequireWritableOut(const std::string& out) {
   }
 }
 
-bool Forced(const RunRequest& request, const std::string& stage) {
-  return std::find(request.force.begin(), request.force.end(), stage) != request.force.end();
+bool Forced(const RunRequest& request, Stage stage) {
+  return std::find(request.force.begin(), request.force.end(), ToString(stage)) != request.force.end();
 }
 
 // --dry-run: per stage, its jobs, how many the store holds, and the work left.
@@ -53,19 +53,20 @@ void PrintDryRun(const RunRequest& request, const StudyConfig& study, const Stag
                  int jobs) {
   std::printf("study %s: %s\n", study.name.c_str(), request.study_path.c_str());
   double wall = 0, core_seconds = 0;
-  for (const auto& [stage, stage_jobs] : graph.stages) {
+  for (Stage stage : graph.stages) {
+    const std::vector<StageJob>& stage_jobs = graph.Of(stage);
     int complete = 0;
     double remaining = 0;
-    for (const StageJob& job : *stage_jobs) {
-      if (store.IsComplete(job.stage, job.hash) && !Forced(request, stage)) {
+    for (const StageJob& job : stage_jobs) {
+      if (JobComplete(store, job) && !Forced(request, stage)) {
         ++complete;
       } else {
         remaining += job.estimate_seconds;
       }
     }
-    const double stage_wall = remaining / std::max<size_t>(1, std::min<size_t>(jobs, stage_jobs->size()));
-    std::printf("  %-9s %3zu jobs, %3d in the store, about %.0f s of work left on %d jobs at once\n", stage.c_str(),
-                stage_jobs->size(), complete, stage_wall, jobs);
+    const double stage_wall = remaining / std::max<size_t>(1, std::min<size_t>(jobs, stage_jobs.size()));
+    std::printf("  %-9s %3zu jobs, %3d in the store, about %.0f s of work left on %d jobs at once\n",
+                ToString(stage).c_str(), stage_jobs.size(), complete, stage_wall, jobs);
     wall += stage_wall;
     core_seconds += remaining;
   }
@@ -79,7 +80,8 @@ void PrintDryRun(const RunRequest& request, const StudyConfig& study, const Stag
 // usable dataset came out.
 int RunStages(const RunRequest& request, const StageGraph& graph, const Store& store, int jobs, StudyRecord* record) {
   bool forcing = false;
-  for (const auto& [stage, stage_jobs] : graph.stages) {
+  for (Stage stage : graph.stages) {
+    const std::vector<StageJob>& stage_jobs = graph.Of(stage);
     ExecutorOptions options;
     options.jobs = jobs;
     options.threads = request.threads;
@@ -87,15 +89,17 @@ int RunStages(const RunRequest& request, const StageGraph& graph, const Store& s
     forcing = forcing || Forced(request, stage);
     options.force = forcing;
     options.progress_bar = isatty(fileno(stderr));
-    const StageReport report = RunStage(stage, *stage_jobs, store, options);
-    std::fprintf(stderr, "%s: %d jobs, %d already in the store, %d ok, %d failed, %d errors, %.1f s\n", stage.c_str(),
-                 report.total, report.skipped, report.ok, report.failed, report.errors, report.seconds);
+    const StageReport report = RunStage(stage, stage_jobs, store, options);
+    std::fprintf(stderr, "%s: %d jobs, %d already in the store, %d ok, %d failed, %d errors, %.1f s\n",
+                 ToString(stage).c_str(), report.total, report.skipped, report.ok, report.failed, report.errors,
+                 report.seconds);
     for (const std::string& message : report.messages) std::fprintf(stderr, "  %s\n", message.c_str());
-    StageRecord ran{stage, report.total, report.skipped, report.ok, report.failed, report.errors, report.seconds, {}};
-    for (const StageJob& job : *stage_jobs) ran.paths.push_back(store.StagePath(job.stage, job.hash));
+    StageRecord ran{ToString(stage), report.total,  report.skipped, report.ok,
+                    report.failed,   report.errors, report.seconds, {}};
+    for (const StageJob& job : stage_jobs) ran.paths.push_back(JobFolder(store, job));
     record->stages.push_back(std::move(ran));
-    if (report.errors > 0) return 1;                        // later stages need these outputs
-    if (stage == "dataset" && report.failed > 0) return 1;  // no usable dataset
+    if (report.errors > 0) return 1;                              // later stages need these outputs
+    if (stage == Stage::kDataset && report.failed > 0) return 1;  // no usable dataset
   }
   return 0;
 }
@@ -175,10 +179,9 @@ void RequireNoOtherSubmission(const StudyFile& file, const std::string& study_fo
 
 int RunStudy(const RunRequest& request) {
   for (const std::string& stage : request.force) {
-    if (std::find(StageNames().begin(), StageNames().end(), stage) == StageNames().end()) {
-      throw UserError(
-          "--force " + stage +
-          ": unknown stage; valid stages: simulate, dataset, baseline, train, evaluate, plan, execute, render");
+    Stage known;
+    if (!EnumFromString(stage, &known)) {
+      throw UserError("--force " + stage + ": unknown stage; valid stages: " + StageList());
     }
   }
   const StudyFile file = LoadStudy(request.study_path, request.sets);
@@ -188,8 +191,7 @@ int RunStudy(const RunRequest& request) {
   // Absolute here; run.json stores them relative to the out folder (formats/records.h).
   const std::string out = fs::absolute(request.out).lexically_normal().string();
   const Store store((fs::path(out) / "store").string());
-  StageGraph graph;
-  BuildStageGraph(file, store, request.log_every, &graph);
+  const StageGraph graph = BuildStageGraph(file, store, request.log_every);
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const int jobs = request.jobs > 0 ? request.jobs : cores;
   if (request.dry_run) {
@@ -228,8 +230,7 @@ int RunStudy(const RunRequest& request) {
 
 Command AddRunCommand(CLI::App* app) {
   auto request = std::make_shared<RunRequest>();
-  CLI::App* run = app->add_subcommand(
-      "run", "run a study: simulate, dataset, baseline, train, evaluate, plan, execute, render (cached stages)");
+  CLI::App* run = app->add_subcommand("run", "run a study: " + StageList() + " (cached stages)");
   run->add_option("study", request->study_path, "the study YAML, e.g. configs/smoke.yaml")->required();
   run->add_option("--out", request->out, "output folder holding store/ and studies/ (default out)");
   run->add_option("--jobs", request->jobs, "jobs at once (default: the number of cores)")->check(CLI::Range(1, 1024));
@@ -238,8 +239,7 @@ Command AddRunCommand(CLI::App* app) {
       ->take_all();
   run->add_flag("--dry-run", request->dry_run, "print the stage graph, what is stored and an estimate");
   run->add_option("--force", request->force,
-                  "redo the jobs of this stage and the stages after it (simulate, dataset, baseline, train, evaluate, "
-                  "plan, execute, render)");
+                  "redo the jobs of this stage and the stages after it (" + StageList() + ")");
   run->add_option("--log-every", request->log_every,
                   "train jobs write step, loss, rate, steps/s and ETA to job.log every N steps (default 100)")
       ->check(CLI::Range(1, 1 << 30));

@@ -106,7 +106,7 @@ std::string AttemptsNote(const TaskLimits& limits) {
          " time limits; submit again after each, and a train job resumes from its saved state)";
 }
 
-TaskLimits LimitsOf(const StudyConfig& study, const std::string& stage, const std::vector<const StageJob*>& jobs,
+TaskLimits LimitsOf(const StudyConfig& study, Stage stage, const std::vector<const StageJob*>& jobs,
                     const ExecutorConfig& config) {
   TaskLimits limits;
   for (const StageJob* job : jobs) limits.estimate_seconds = std::max(limits.estimate_seconds, job->estimate_seconds);
@@ -127,8 +127,8 @@ std::vector<const StageJob*> ToSubmit(const std::vector<StageJob>& jobs, const S
                                       const std::map<std::string, SlurmTask>& earlier) {
   std::vector<const StageJob*> out;
   for (const StageJob& job : jobs) {
-    if (store.IsComplete(job.stage, job.hash)) continue;
-    const auto it = earlier.find(job.stage + "/" + job.hash);
+    if (JobComplete(store, job)) continue;
+    const auto it = earlier.find(ToString(job.stage) + "/" + job.hash);
     if (it != earlier.end() && !it->second.state.empty()) continue;
     out.push_back(&job);
   }
@@ -231,12 +231,13 @@ void PrintClusterCost(const StudyFile& file, const StageGraph& graph, const Stor
   std::map<std::string, double> finish_estimate, finish_limit;  // the longest chain ending at each stage
   int tasks = 0;
   double requested = 0, estimated = 0;
-  for (const auto& [stage, jobs] : graph.stages) {
-    const std::vector<const StageJob*> submit = ToSubmit(*jobs, store, {});
+  for (Stage id : graph.stages) {
+    const std::string stage = ToString(id);
+    const std::vector<const StageJob*> submit = ToSubmit(graph.Of(id), store, {});
     double start_estimate = 0, start_limit = 0;
-    for (const std::string& input : StageInputs(stage)) {
-      start_estimate = std::max(start_estimate, finish_estimate[input]);
-      start_limit = std::max(start_limit, finish_limit[input]);
+    for (Stage input : SpecOf(id).inputs) {
+      start_estimate = std::max(start_estimate, finish_estimate[ToString(input)]);
+      start_limit = std::max(start_limit, finish_limit[ToString(input)]);
     }
     finish_estimate[stage] = start_estimate;
     finish_limit[stage] = start_limit;
@@ -244,7 +245,7 @@ void PrintClusterCost(const StudyFile& file, const StageGraph& graph, const Stor
       std::printf("    %-9s nothing to submit\n", stage.c_str());
       continue;
     }
-    const TaskLimits limits = LimitsOf(file.study, stage, submit, config);
+    const TaskLimits limits = LimitsOf(file.study, id, submit, config);
     const int n = static_cast<int>(submit.size());
     const double waves = config.max_parallel > 0 ? std::ceil(static_cast<double>(n) / config.max_parallel) : 1;
     finish_estimate[stage] += waves * limits.estimate_seconds / 3600;
@@ -300,11 +301,12 @@ int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
   };
   int submitted_tasks = 0;
   std::vector<std::string> all;
-  for (const auto& [stage, jobs] : graph.stages) {
+  for (Stage stage_id : graph.stages) {
+    const std::string stage = ToString(stage_id);
     for (const std::string& id : awaited_earlier[stage]) all.push_back(id);
-    const std::vector<const StageJob*> submit = ToSubmit(*jobs, store, earlier);
+    const std::vector<const StageJob*> submit = ToSubmit(graph.Of(stage_id), store, earlier);
     if (submit.empty()) continue;
-    const TaskLimits limits = LimitsOf(file.study, stage, submit, config);
+    const TaskLimits limits = LimitsOf(file.study, stage_id, submit, config);
     const fs::path logs = fs::path(store.root()) / stage / ".slurm";
     fs::create_directories(logs);
     // The task script: the hashes of the array, and the worker for its task's one.
@@ -334,9 +336,9 @@ int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
                                         "--chdir=" + fs::absolute(request.out).string(),
                                         config.requeue ? "--requeue" : "--no-requeue"};
     std::string after_ok, after_any;
-    for (const std::string& input : StageInputs(stage)) {
-      for (const std::string& id : awaited[input]) after_ok += ":" + id;
-      for (const std::string& id : awaited_earlier[input]) after_any += ":" + id;
+    for (Stage input : SpecOf(stage_id).inputs) {
+      for (const std::string& id : awaited[ToString(input)]) after_ok += ":" + id;
+      for (const std::string& id : awaited_earlier[ToString(input)]) after_any += ":" + id;
     }
     const std::string dependency = (after_ok.empty() ? "" : "afterok" + after_ok) +
                                    (after_ok.empty() || after_any.empty() ? "" : ",") +
@@ -397,8 +399,8 @@ int SubmitStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
     std::this_thread::sleep_for(std::chrono::duration<double>(config.poll_seconds));
   }
   int missing = 0;
-  for (const auto& [stage, jobs] : graph.stages) {
-    for (const StageJob& job : *jobs) missing += !store.IsComplete(job.stage, job.hash);
+  for (Stage stage : graph.stages) {
+    for (const StageJob& job : graph.Of(stage)) missing += !JobComplete(store, job);
   }
   // The report of this submission: written by its report job after every task.
   const fs::path report = study_folder / "report.html";

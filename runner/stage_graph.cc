@@ -28,7 +28,7 @@ void LinkDataset(const fs::path& study_folder, const Store& store, const StageJo
   const fs::path link = study_folder / "dataset";
   std::error_code error;
   fs::remove(link, error);
-  const fs::path summary = fs::path(store.StagePath("dataset", dataset.hash)) / "summary.json";
+  const fs::path summary = fs::path(JobFolder(store, dataset)) / "summary.json";
   if (fs::is_regular_file(summary) && ReadSummaryHeader(summary.string()).ok()) {
     fs::create_directory_symlink(fs::path("..") / ".." / "store" / "dataset" / dataset.hash, link, error);
   }
@@ -43,19 +43,20 @@ void RecordResults(const StudyFile& file, const StageGraph& graph, const Store& 
     record->sweep_axes = file.sweep.axis_keys;
     for (size_t p = 0; p < file.sweep.points.size(); ++p) {
       const SweepPoint& point = file.sweep.points[p];
-      ModelRecord model{point.name, point.axes, store.StagePath("train", graph.train[p].hash),
-                        store.StagePath("evaluate", graph.evaluate[p].hash)};
+      ModelRecord model{point.name, point.axes, JobFolder(store, graph.Of(Stage::kTrain)[p]),
+                        JobFolder(store, graph.Of(Stage::kEvaluate)[p])};
       if (file.sweep.replicates > 1) model.replicate_of = point.replicate_of, model.replicate = point.replicate;
       record->models.push_back(std::move(model));
     }
-    record->baseline = store.StagePath("baseline", graph.baseline.front().hash);
+    record->baseline = JobFolder(store, graph.Of(Stage::kBaseline).front());
   }
   if (file.has_planning) {
     record->has_planning = true;
     record->dynamics = ToString(file.planning.dynamics);
-    for (size_t p = 0; p < graph.plan.size(); ++p) {
-      record->plans.push_back({graph.plan[p].label, store.StagePath("plan", graph.plan[p].hash),
-                               store.StagePath("execute", graph.execute[p].hash)});
+    const std::vector<StageJob>& plan = graph.Of(Stage::kPlan);
+    for (size_t p = 0; p < plan.size(); ++p) {
+      record->plans.push_back(
+          {plan[p].label, JobFolder(store, plan[p]), JobFolder(store, graph.Of(Stage::kExecute)[p])});
     }
   }
 }
@@ -63,43 +64,18 @@ void RecordResults(const StudyFile& file, const StageGraph& graph, const Store& 
 // Every (stage, hash) of a graph, in order.
 std::vector<std::string> Addresses(const StageGraph& graph) {
   std::vector<std::string> out;
-  for (const auto& [stage, jobs] : graph.stages) {
-    for (const StageJob& job : *jobs) out.push_back(stage + "/" + job.hash);
+  for (Stage stage : graph.stages) {
+    for (const StageJob& job : graph.Of(stage)) out.push_back(ToString(stage) + "/" + job.hash);
   }
   return out;
 }
 
 }  // namespace
 
-const std::vector<std::string>& StageNames() {
-  static const std::vector<std::string> names = {"simulate", "dataset", "baseline", "train",
-                                                 "evaluate", "plan",    "execute",  "render"};
-  return names;
-}
+bool StageGraph::Has(Stage stage) const { return std::find(stages.begin(), stages.end(), stage) != stages.end(); }
 
-std::vector<std::string> StageInputs(const std::string& stage) {
-  // As the stage builders below read them (their jobs' run() reads these stages' folders).
-  if (stage == "dataset") return {"simulate"};
-  if (stage == "baseline") return {"simulate", "dataset"};
-  if (stage == "train") return {"dataset"};
-  if (stage == "evaluate") return {"simulate", "dataset", "train"};
-  if (stage == "plan") return {"dataset", "train"};
-  if (stage == "execute") return {"plan"};
-  if (stage == "render") return {"dataset", "evaluate", "execute"};
-  return {};
-}
-
-const std::vector<StageJob>* StageGraph::Stage(const std::string& name) const {
-  for (const auto& [stage, jobs] : stages) {
-    if (stage == name) return jobs;
-  }
-  return nullptr;
-}
-
-const StageJob* StageGraph::Job(const std::string& stage, const std::string& hash) const {
-  const std::vector<StageJob>* jobs = Stage(stage);
-  if (jobs == nullptr) return nullptr;
-  for (const StageJob& job : *jobs) {
+const StageJob* StageGraph::Job(Stage stage, const std::string& hash) const {
+  for (const StageJob& job : Of(stage)) {
     if (job.hash == hash) return &job;
   }
   return nullptr;
@@ -121,30 +97,19 @@ void ValidateStudy(const StudyFile& file, const std::string& path) {
   }
 }
 
-void BuildStageGraph(const StudyFile& file, const Store& store, int log_every, StageGraph* graph) {
-  const StudyConfig& study = file.study;
-  const Sweep& sweep = file.sweep;
-  StageGraph& g = *graph;
-  g.simulate = SimulateJobs(study);
-  g.dataset = {DatasetJob(study, g.simulate, store)};
-  g.stages = {{"simulate", &g.simulate}, {"dataset", &g.dataset}};
-  if (file.has_sweep) {
-    // The baselines every model is measured against: once per dataset, from the base's C.
-    g.baseline = {BaselineJob(study, sweep.points.front().config.model.C, g.dataset.front(), g.simulate, store)};
-    g.train = TrainJobs(study, sweep, g.dataset.front(), store, log_every);
-    g.evaluate = EvaluateJobs(study, sweep, g.train, g.dataset.front(), g.simulate, store);
-    g.stages.emplace_back("baseline", &g.baseline);
-    g.stages.emplace_back("train", &g.train);
-    g.stages.emplace_back("evaluate", &g.evaluate);
+StageGraph BuildStageGraph(const StudyFile& file, const Store& store, int log_every,
+                           std::vector<std::vector<Stage>>* read) {
+  StageGraph graph;
+  std::vector<std::vector<Stage>> reads(kStageCount);
+  for (const StageSpec& spec : StageTable()) {
+    if (!spec.present(file)) continue;
+    const size_t at = static_cast<size_t>(spec.stage);
+    const StageContext context{file, store, log_every, StageInputs(&graph.jobs, &spec.inputs, &reads[at])};
+    graph.jobs[at] = spec.build(context);
+    if (!graph.jobs[at].empty()) graph.stages.push_back(spec.stage);
   }
-  if (file.has_planning) {
-    g.plan = PlanJobs(study, file.planning, sweep, g.train, g.dataset.front(), store);
-    g.execute = ExecuteJobs(study, file.planning, g.plan, store);
-    g.stages.emplace_back("plan", &g.plan);
-    g.stages.emplace_back("execute", &g.execute);
-  }
-  g.render = RenderJobs(g.evaluate, g.execute, store.StagePath("dataset", g.dataset.front().hash), store);
-  if (!g.render.empty()) g.stages.emplace_back("render", &g.render);
+  if (read != nullptr) *read = std::move(reads);
+  return graph;
 }
 
 std::string SubmittedStudyPath(const std::string& study_folder) {
@@ -163,9 +128,7 @@ void WriteSubmittedStudy(const StudyFile& file, const StageGraph& graph, const S
               .dump(1) +
           "\n");
   // A worker rebuilds its job from this file: it must give the very same addresses.
-  StageGraph again;
-  BuildStageGraph(LoadStudy(path, {}), store, 100, &again);
-  GRAIN_CHECK(Addresses(again) == Addresses(graph));
+  GRAIN_CHECK(Addresses(BuildStageGraph(LoadStudy(path, {}), store, 100)) == Addresses(graph));
 }
 
 StudyFile LoadSubmittedStudy(const std::string& study_folder) {
@@ -197,9 +160,8 @@ SubmittedStudy::SubmittedStudy(const std::string& study_folder)
     : file(LoadSubmittedStudy(study_folder)),
       invocation(ReadSubmittedInvocation(study_folder)),
       out(fs::absolute(fs::path(study_folder) / ".." / "..").lexically_normal().string()),
-      store((fs::path(out) / "store").string()) {
-  BuildStageGraph(file, store, invocation.log_every, &graph);
-}
+      store((fs::path(out) / "store").string()),
+      graph(BuildStageGraph(file, store, invocation.log_every)) {}
 
 int FinishStudy(const StudyFile& file, const StageGraph& graph, const Store& store, const std::string& out,
                 const std::vector<std::string>& sets, StudyRecord record) {
@@ -207,7 +169,7 @@ int FinishStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
   fs::create_directories(study_folder);
   const std::string study_yaml = StudyFileYaml(file);
   record.study_yaml_hash = ContentHash({study_yaml});
-  LinkDataset(study_folder, store, graph.dataset.front());
+  LinkDataset(study_folder, store, graph.Of(Stage::kDataset).front());
   RecordResults(file, graph, store, &record);
   // The study's config and its record together, after the stages: a run killed half-way
   // leaves the last finished run's pair (a report never shows old results under a new
@@ -232,12 +194,13 @@ int FinishStudy(const StudyFile& file, const StageGraph& graph, const Store& sto
 
 std::vector<StageRecord> StoredStageRecords(const StageGraph& graph, const Store& store) {
   std::vector<StageRecord> records;
-  for (const auto& [stage, jobs] : graph.stages) {
-    StageRecord record{stage, static_cast<int>(jobs->size()), 0, 0, 0, 0, 0, {}};
-    for (const StageJob& job : *jobs) {
-      const std::string folder = store.StagePath(job.stage, job.hash);
+  for (Stage stage : graph.stages) {
+    const std::vector<StageJob>& jobs = graph.Of(stage);
+    StageRecord record{ToString(stage), static_cast<int>(jobs.size()), 0, 0, 0, 0, 0, {}};
+    for (const StageJob& job : jobs) {
+      const std::string folder = JobFolder(store, job);
       record.paths.push_back(folder);
-      if (!store.IsComplete(job.stage, job.hash)) {
+      if (!JobComplete(store, job)) {
         ++record.errors;
         continue;
       }

@@ -9,35 +9,29 @@
 
 #include "formats/records.h"
 #include "formats/store.h"
+#include "runner/stage_table.h"
 #include "runner/stages.h"
 #include "runner/study_file.h"
 
 namespace grain {
 
-// simulate, dataset, baseline, train, evaluate, plan, execute, render: the order they run in.
-const std::vector<std::string>& StageNames();
-
-// The stages whose outputs a stage's jobs read (each stage's direct inputs).
-std::vector<std::string> StageInputs(const std::string& stage);
-
 struct StageGraph {
-  std::vector<StageJob> simulate, dataset, baseline, train, evaluate, plan, execute, render;
-  std::vector<std::pair<std::string, const std::vector<StageJob>*>> stages;  // in order, the present ones
+  std::vector<std::vector<StageJob>> jobs = std::vector<std::vector<StageJob>>(kStageCount);  // by Stage
+  std::vector<Stage> stages;  // the present ones (StageTable's, with jobs), in order
 
-  StageGraph() = default;
-  StageGraph(const StageGraph&) = delete;  // `stages` points into this object
-  StageGraph& operator=(const StageGraph&) = delete;
-
-  const std::vector<StageJob>* Stage(const std::string& name) const;  // nullptr when absent
-  const StageJob* Job(const std::string& stage, const std::string& hash) const;
+  const std::vector<StageJob>& Of(Stage stage) const { return jobs[static_cast<size_t>(stage)]; }
+  bool Has(Stage stage) const;
+  const StageJob* Job(Stage stage, const std::string& hash) const;  // nullptr when absent
 };
 
 // Checks across sections, and those that need the simulator: sizes that fit, a scene the
 // sand can start in. Throws UserError naming `path`.
 void ValidateStudy(const StudyFile& file, const std::string& path);
 
-// Builds the graph of `file` against `store` into `graph`.
-void BuildStageGraph(const StudyFile& file, const Store& store, int log_every, StageGraph* graph);
+// Builds the graph of `file` against `store`, stage by stage from StageTable(). `read`, when
+// given, gets per stage (by Stage) the stages its builder read.
+StageGraph BuildStageGraph(const StudyFile& file, const Store& store, int log_every,
+                           std::vector<std::vector<Stage>>* read = nullptr);
 
 // The study folder's files of a submission, written before any job runs: the resolved study
 // (submitted.yaml), from which `grain job` and `grain status` rebuild the graph.

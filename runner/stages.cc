@@ -84,7 +84,7 @@ std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
                                      static_cast<double>(study.simulator.settle_frames) + study.simulator.frames);
   for (const TrajectorySpec& spec : AssignTrajectories(study.dataset)) {
     StageJob job;
-    job.stage = "simulate";
+    job.stage = Stage::kSimulate;
     job.hash = ContentHash({"simulate", config_text, FamilyName(spec.family), std::to_string(spec.seed),
                             std::to_string(kStoreSchemaVersion), "simulator " + std::to_string(kSimulatorVersion)});
     char index[16];
@@ -132,12 +132,12 @@ StageJob DatasetJob(const StudyConfig& study, const std::vector<StageJob>& simul
   std::vector<std::string> parts = {"dataset", StageConfigText(study, "dataset"), std::to_string(kStoreSchemaVersion)};
   for (const StageJob& job : simulate) parts.push_back(job.hash);
   StageJob job;
-  job.stage = "dataset";
+  job.stage = Stage::kDataset;
   job.hash = ContentHash(parts);
   job.label = "train, valid, test, targets";
   job.estimate_seconds = 1;
   std::vector<std::string> inputs;
-  for (const StageJob& s : simulate) inputs.push_back(store.StagePath("simulate", s.hash));
+  for (const StageJob& s : simulate) inputs.push_back(JobFolder(store, s));
   job.run = [study, specs, inputs](const std::string& folder) {
     std::map<std::string, std::vector<Trajectory>> splits;
     nlohmann::ordered_json dropped = nlohmann::json::array();

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "formats/store.h"
+#include "runner/stage.h"
 #include "runner/study_config.h"
 #include "scene/trajectory.h"
 
@@ -13,7 +14,7 @@ namespace grain {
 
 // One unit of work, addressed in the store by (stage, hash).
 struct StageJob {
-  std::string stage;            // simulate, dataset, baseline, train, evaluate, plan, execute or render
+  Stage stage = Stage::kSimulate;
   std::string hash;             // of its resolved config, its inputs and the schema
   std::string label;            // for progress and logs, e.g. "train/00003 sinusoidal"
   double estimate_seconds = 0;  // expected run time on one core
@@ -22,6 +23,14 @@ struct StageJob {
   // job could not be done (it is not stored and is tried again next run).
   std::function<std::string(const std::string& folder)> run;
 };
+
+// The job's folder in the store, and whether the store holds it complete.
+inline std::string JobFolder(const Store& store, const StageJob& job) {
+  return store.StagePath(ToString(job.stage), job.hash);
+}
+inline bool JobComplete(const Store& store, const StageJob& job) {
+  return store.IsComplete(ToString(job.stage), job.hash);
+}
 
 struct TrajectorySpec {
   std::string split;  // train, valid, test or targets

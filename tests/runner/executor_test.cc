@@ -17,7 +17,7 @@ class ExecutorTest : public testing::TempDirTest {};
 // A job that appends progress lines to its job.log while it runs, as a train job does.
 StageJob SlowJob(const std::string& label, const std::string& hash) {
   StageJob job;
-  job.stage = "work";
+  job.stage = Stage::kSimulate;
   job.hash = hash;
   job.label = label;
   job.run = [label](const std::string& folder) {
@@ -28,7 +28,7 @@ StageJob SlowJob(const std::string& label, const std::string& hash) {
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(400));
     }
-    return std::string(R"({"stage": "work", "status": "ok"})");
+    return std::string(R"({"stage": "simulate", "status": "ok"})");
   };
   return job;
 }
@@ -40,7 +40,8 @@ TEST_F(ExecutorTest, RunningJobsShowTheLastLineOfTheirLogWhileTheyRun) {
   options.threads = 2;
   options.progress_seconds = 0.1;
   ::testing::internal::CaptureStderr();
-  const StageReport report = RunStage("work", {SlowJob("first", "a1"), SlowJob("second", "b2")}, store, options);
+  const StageReport report =
+      RunStage(Stage::kSimulate, {SlowJob("first", "a1"), SlowJob("second", "b2")}, store, options);
   const std::string err = ::testing::internal::GetCapturedStderr();
   EXPECT_EQ(report.ok, 2);
   for (const char* line :
@@ -48,9 +49,9 @@ TEST_F(ExecutorTest, RunningJobsShowTheLastLineOfTheirLogWhileTheyRun) {
     EXPECT_NE(err.find(line), std::string::npos) << line << "\n" << err;
   }
   // The executor's own lines and the job's are all in the stored log, in order.
-  std::ifstream in(std::filesystem::path(store.StagePath("work", "a1")) / "job.log");
+  std::ifstream in(std::filesystem::path(store.StagePath("simulate", "a1")) / "job.log");
   const std::string log((std::istreambuf_iterator<char>(in)), {});
-  EXPECT_LT(log.find(" start work a1 first"), log.find("first step 1/3"));
+  EXPECT_LT(log.find(" start simulate a1 first"), log.find("first step 1/3"));
   EXPECT_LT(log.find("first step 3/3"), log.find(" end status ok"));
 }
 
@@ -59,7 +60,7 @@ TEST_F(ExecutorTest, NoProgressLinesWhenTheIntervalIsZero) {
   ExecutorOptions options;
   options.progress_seconds = 0;
   ::testing::internal::CaptureStderr();
-  RunStage("work", {SlowJob("only", "c3")}, store, options);
+  RunStage(Stage::kSimulate, {SlowJob("only", "c3")}, store, options);
   const std::string err = ::testing::internal::GetCapturedStderr();
   EXPECT_EQ(err.find("running only"), std::string::npos) << err;
 }
