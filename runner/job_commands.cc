@@ -1,24 +1,19 @@
-// `grain job` (one job of a submitted study, by its address: the Slurm executor's worker),
+// `grain job` (one job of a submitted study, by its address: what a batch task runs),
 // `grain status` (where a study's jobs stand) and `grain cancel` (its queued and running
-// Slurm tasks). docs/architecture.md, "Executors".
-#include <fcntl.h>
-#include <unistd.h>
-
+// batch tasks), through the executor the study was submitted with. docs/architecture.md, "Executors".
 #include <cstdio>
 #include <filesystem>
 #include <map>
 #include <memory>
 
 #include <CLI/CLI.hpp>
-#include <sys/file.h>
-#include <sys/wait.h>
 
 #include "common/error.h"
 #include "common/parallel.h"
 #include "formats/records.h"
 #include "runner/commands.h"
-#include "runner/executor.h"
-#include "runner/slurm.h"
+#include "runner/executors/executor.h"
+#include "runner/executors/local.h"
 #include "runner/stage_graph.h"
 
 namespace grain {
@@ -27,7 +22,7 @@ namespace {
 namespace fs = std::filesystem;
 
 struct JobRequest {
-  std::string study_folder, stage, hash, attach_log, note;
+  std::string study_folder, stage, hash, attach_log, attach_as = "task.log", note;
 };
 
 int RunJobCommand(const JobRequest& request) {
@@ -53,6 +48,7 @@ int RunJobCommand(const JobRequest& request) {
   options.progress_seconds = 0;
   options.note = request.note;
   options.attach_log = request.attach_log;
+  options.attach_as = request.attach_as;
   const StageReport report = RunStage(stage, {*job}, store, options);
   for (const std::string& message : report.messages) std::fprintf(stderr, "%s\n", message.c_str());
   // A numerical failure is a result (stored, the stages after go on without it); an error
@@ -60,25 +56,16 @@ int RunJobCommand(const JobRequest& request) {
   return report.errors > 0 ? 1 : 0;
 }
 
-// Whether another process holds the job's claim (a job running now, on this machine or, on
-// a filesystem with shared locks, any).
-bool Claimed(const Store& store, const std::string& stage, const std::string& hash) {
-  const fs::path lock = fs::path(store.root()) / stage / (".lock-" + hash);
-  const int fd = open(lock.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) return false;
-  const bool held = flock(fd, LOCK_SH | LOCK_NB) != 0;
-  close(fd);  // releases the shared lock if taken
-  return held;
-}
-
 int RunStatusCommand(const std::string& study_folder) {
   const SubmittedStudy submitted(study_folder);
   const StudyFile& file = submitted.file;
   const Store& store = submitted.store;
   const StageGraph& graph = submitted.graph;
-  const std::map<std::string, SlurmTask> tasks = SubmittedTasks(study_folder);
+  const std::unique_ptr<Executor> executor = SubmittedExecutor(study_folder);
+  const std::map<std::string, QueuedTask> tasks = executor->Status(study_folder, graph, store);
+  const bool batch = executor->Name() != "local";
   std::printf("study %s (%s): %s\n", file.study.name.c_str(), study_folder.c_str(),
-              tasks.empty() ? "run here (no Slurm submission)" : "on Slurm");
+              batch ? ("on " + executor->Name()).c_str() : "run here (no batch submission)");
   std::printf("  %-9s %5s %9s %7s %8s %7s %9s %14s\n", "stage", "jobs", "complete", "failed", "running", "queued",
               "no result", "not submitted");
   std::vector<std::string> failures, ended;
@@ -100,20 +87,24 @@ int RunStatusCommand(const std::string& study_folder) {
         continue;
       }
       const auto task = tasks.find(stage + "/" + job.hash);
+      // A job no batch task holds may run here all the same (a `grain run` holds its claim).
       if (task == tasks.end()) {
-        ++(Claimed(store, stage, job.hash) ? running : not_submitted);
+        ++(Claimed(store, job) ? running : not_submitted);
         continue;
       }
-      const std::string& state = task->second.state;
-      job_ids[stage].push_back(task->second.id);
-      if (state == "R" || state == "CG" || state == "CF") {
-        ++running;
-      } else if (!state.empty()) {
-        ++queued;
-      } else {
-        ++no_result;
-        ended.push_back(stage + " " + job.label + " (task " + task->second.id + "; its log, if it started: " +
-                        store.root() + "/" + stage + "/.slurm/" + task->second.id + ".log)");
+      if (batch) job_ids[stage].push_back(task->second.id);
+      switch (task->second.state) {
+        case QueueState::kRunning:
+          ++running;
+          break;
+        case QueueState::kQueued:
+          ++queued;
+          break;
+        case QueueState::kGone:
+          ++no_result;
+          ended.push_back(stage + " " + job.label + " (task " + task->second.id +
+                          "; its log, if it started: " + task->second.log + ")");
+          break;
       }
     }
     std::printf("  %-9s %5zu %9d %7d %8d %7d %9d %14d\n", stage.c_str(), jobs.size(), complete, failed, running, queued,
@@ -128,7 +119,7 @@ int RunStatusCommand(const std::string& study_folder) {
     for (const std::string& line : ended) std::printf("  %s\n", line.c_str());
   }
   if (!job_ids.empty()) {
-    std::printf("slurm tasks:");
+    std::printf("%s tasks:", executor->Name().c_str());
     for (const auto& [stage, ids] : job_ids) {
       std::printf(" %s %s%s", stage.c_str(), ids.front().c_str(), ids.size() > 1 ? "..." : "");
     }
@@ -141,32 +132,7 @@ int RunStatusCommand(const std::string& study_folder) {
 
 int RunCancelCommand(const std::string& study_folder) {
   LoadSubmittedStudy(study_folder);  // a study folder, or a clear error
-  const std::vector<std::string> ids = SubmittedJobIds(study_folder);
-  if (ids.empty()) {
-    std::printf(
-        "%s: no Slurm submission to cancel (a local `grain run` stops with Ctrl-C; what it finished "
-        "stays in the store)\n",
-        study_folder.c_str());
-    return 0;
-  }
-  const std::vector<std::string> live = LiveJobIds(ids);
-  if (live.empty()) {
-    std::printf("%s: nothing queued or running\n", study_folder.c_str());
-    return 0;
-  }
-  std::string command = "scancel";
-  for (const std::string& id : live) command += " " + id;
-  const int status = std::system(command.c_str());
-  // A job that ended between squeue and scancel makes scancel complain; what counts is
-  // that nothing is left.
-  if (status != 0 && !LiveJobIds(ids).empty()) {
-    throw UserError("'" + command + "' failed (exit " + std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) +
-                    ")");
-  }
-  std::printf("cancelled jobs");
-  for (const std::string& id : live) std::printf(" %s", id.c_str());
-  std::printf(" (what finished stays in the store; submit again to go on)\n");
-  return 0;
+  return SubmittedExecutor(study_folder)->Cancel(study_folder);
 }
 
 }  // namespace
@@ -175,15 +141,13 @@ Command AddJobCommand(CLI::App* app) {
   auto request = std::make_shared<JobRequest>();
   CLI::App* job = app->add_subcommand(
       "job",
-      "run one job of a submitted study by its address (what a Slurm task runs); STAGE report writes the "
+      "run one job of a submitted study by its address (what a batch task runs); STAGE report writes the "
       "record and report");
   job->add_option("study", request->study_folder, "the study folder, OUT/studies/NAME")->required();
-  job->add_option("stage", request->stage,
-                  "simulate, dataset, baseline, train, evaluate, plan, execute, render, "
-                  "or report")
-      ->required();
+  job->add_option("stage", request->stage, StageList() + ", or report")->required();
   job->add_option("hash", request->hash, "the job's hash (its folder in OUT/store/STAGE/)");
-  job->add_option("--attach-log", request->attach_log, "a log file to link into the job's folder as slurm.log");
+  job->add_option("--attach-log", request->attach_log, "a log file to link into the job's folder (a batch task's own)");
+  job->add_option("--attach-as", request->attach_as, "the name it is linked under (default task.log)");
   job->add_option("--note", request->note, "text for the job's start line in job.log");
   return {job, [request] {
             if (request->stage != "report" && request->hash.empty()) {
@@ -196,14 +160,15 @@ Command AddJobCommand(CLI::App* app) {
 Command AddStatusCommand(CLI::App* app) {
   auto folder = std::make_shared<std::string>();
   CLI::App* status = app->add_subcommand(
-      "status", "per stage, a study's jobs complete, failed, running, queued and not submitted (local or Slurm)");
+      "status",
+      "per stage, a study's jobs complete, failed, running, queued and not submitted (local or a batch scheduler)");
   status->add_option("study", *folder, "the study folder, OUT/studies/NAME")->required();
   return {status, [folder] { return RunStatusCommand(*folder); }};
 }
 
 Command AddCancelCommand(CLI::App* app) {
   auto folder = std::make_shared<std::string>();
-  CLI::App* cancel = app->add_subcommand("cancel", "cancel a study's queued and running Slurm tasks");
+  CLI::App* cancel = app->add_subcommand("cancel", "cancel a study's queued and running batch tasks");
   cancel->add_option("study", *folder, "the study folder, OUT/studies/NAME")->required();
   return {cancel, [folder] { return RunCancelCommand(*folder); }};
 }

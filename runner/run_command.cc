@@ -19,9 +19,8 @@
 #include "formats/store.h"
 #include "runner/commands.h"
 #include "runner/config.h"
-#include "runner/executor.h"
+#include "runner/executors/executor.h"
 #include "runner/provenance.h"
-#include "runner/slurm.h"
 #include "runner/stage_graph.h"
 #include "runner/stages.h"
 #include "runner/study_config.h"
@@ -73,35 +72,6 @@ void PrintDryRun(const RunRequest& request, const StudyConfig& study, const Stag
   // Estimates are seconds on one core per job; a stage's jobs share the cores evenly.
   std::printf("  total     about %.2f hours of wall time on %d jobs at once, %.2f core-hours of work\n", wall / 3600,
               jobs, core_seconds / 3600);
-}
-
-// Runs the stages in order into the store and records what each did in `record`. Returns
-// the exit code: 1 when a job could not be done (the stages after it are not run) or no
-// usable dataset came out.
-int RunStages(const RunRequest& request, const StageGraph& graph, const Store& store, int jobs, StudyRecord* record) {
-  bool forcing = false;
-  for (Stage stage : graph.stages) {
-    const std::vector<StageJob>& stage_jobs = graph.Of(stage);
-    ExecutorOptions options;
-    options.jobs = jobs;
-    options.threads = request.threads;
-    // Forcing a stage forces the stages after it, which read its outputs.
-    forcing = forcing || Forced(request, stage);
-    options.force = forcing;
-    options.progress_bar = isatty(fileno(stderr));
-    const StageReport report = RunStage(stage, stage_jobs, store, options);
-    std::fprintf(stderr, "%s: %d jobs, %d already in the store, %d ok, %d failed, %d errors, %.1f s\n",
-                 ToString(stage).c_str(), report.total, report.skipped, report.ok, report.failed, report.errors,
-                 report.seconds);
-    for (const std::string& message : report.messages) std::fprintf(stderr, "  %s\n", message.c_str());
-    StageRecord ran{ToString(stage), report.total,  report.skipped, report.ok,
-                    report.failed,   report.errors, report.seconds, {}};
-    for (const StageJob& job : stage_jobs) ran.paths.push_back(JobFolder(store, job));
-    record->stages.push_back(std::move(ran));
-    if (report.errors > 0) return 1;                              // later stages need these outputs
-    if (stage == Stage::kDataset && report.failed > 0) return 1;  // no usable dataset
-  }
-  return 0;
 }
 
 }  // namespace
@@ -160,17 +130,20 @@ ExecutorConfig ResolvedExecutor(const StudyFile& file, const RunRequest& request
   return config;
 }
 
-// Tasks of an earlier submission that are still queued or running rebuild their jobs from
-// submitted.yaml: a run with other settings must not replace it under them.
-void RequireNoOtherSubmission(const StudyFile& file, const std::string& study_folder) {
+// Tasks of an earlier batch submission that are still queued or running rebuild their jobs
+// from submitted.yaml: a run with other settings must not replace it under them.
+void RequireNoOtherSubmission(const StudyFile& file, const std::string& study_folder, const Store& store) {
   const std::string path = SubmittedStudyPath(study_folder);
-  if (!fs::exists(fs::path(study_folder) / "slurm" / "submissions.json") || !fs::is_regular_file(path)) return;
-  if (ReadWholeFile(path) == StudyFileYaml(file)) return;
-  for (const auto& [key, task] : SubmittedTasks(study_folder)) {
-    if (!task.state.empty()) {
-      throw UserError(study_folder + ": Slurm tasks of a submission with other settings are queued or running (task " +
-                      task.id + ", `grain status " + study_folder + "`); wait for them, or `grain cancel " +
-                      study_folder + "`, before running the study with these");
+  if (!fs::is_regular_file(path) || ReadWholeFile(path) == StudyFileYaml(file)) return;
+  const std::unique_ptr<Executor> submitted = SubmittedExecutor(study_folder);
+  if (submitted->Name() == "local") return;
+  const StageGraph graph = BuildStageGraph(LoadSubmittedStudy(study_folder), store, 100);
+  for (const auto& [key, task] : submitted->Status(study_folder, graph, store)) {
+    if (task.state != QueueState::kGone) {
+      throw UserError(study_folder + ": " + submitted->Name() +
+                      " tasks of a submission with other settings are queued or running (task " + task.id +
+                      ", `grain status " + study_folder + "`); wait for them, or `grain cancel " + study_folder +
+                      "`, before running the study with these");
     }
   }
 }
@@ -194,38 +167,32 @@ int RunStudy(const RunRequest& request) {
   const StageGraph graph = BuildStageGraph(file, store, request.log_every);
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const int jobs = request.jobs > 0 ? request.jobs : cores;
+  const std::unique_ptr<Executor> executor_impl = MakeExecutor(executor);
   if (request.dry_run) {
     PrintDryRun(request, file.study, graph, store, jobs);
-    if (executor.kind == ExecutorKind::kSlurm) PrintClusterCost(file, graph, store, executor);
+    executor_impl->Cost(file, graph, store);
     return 0;
   }
   const fs::path study_folder = fs::path(out) / "studies" / file.study.name;
-  const bool slurm = executor.kind == ExecutorKind::kSlurm;
-  if (slurm && std::system("command -v sbatch >/dev/null 2>&1 && command -v squeue >/dev/null 2>&1") != 0) {
-    throw UserError(
-        "--executor slurm: sbatch and squeue are not on PATH (run where Slurm's commands are, e.g. a "
-        "login node; scripts/slurm-up.sh starts a single-node Slurm here)");
-  }
-  RequireNoOtherSubmission(file, study_folder.string());
+  const bool batch = executor.kind != ExecutorKind::kLocal;
+  executor_impl->RequireUsable();
+  RequireNoOtherSubmission(file, study_folder.string(), store);
   // The study as submitted, before any job: what `grain job` and `grain status` read.
   WriteSubmittedStudy(file, graph, store, study_folder.string(), request.study_path, request.sets,
-                      slurm ? executor.threads_per_job : request.threads, request.log_every);
-  if (slurm) {
-    SubmitRequest submit;
-    submit.out = out;
-    submit.config = request.study_path;
-    submit.sets = request.sets;
-    submit.wait = request.wait;
-    submit.sbatch_args = request.executor.sbatch_args;
-    return SubmitStudy(file, graph, store, executor, submit);
-  }
-  StudyRecord record;
-  record.study = file.study.name;
-  record.config = request.study_path;
-  record.provenance = CurrentProvenance(request.threads, file.study.dataset.seed);
-  const int exit_code = RunStages(request, graph, store, jobs, &record);
-  const int finished = FinishStudy(file, graph, store, out, request.sets, record);
-  return exit_code != 0 ? exit_code : finished;
+                      batch ? executor.threads_per_job : request.threads, request.log_every);
+  Submission submission;
+  submission.file = &file;
+  submission.graph = &graph;
+  submission.store = &store;
+  submission.out = out;
+  submission.config = request.study_path;
+  submission.sets = request.sets;
+  submission.force = request.force;
+  submission.jobs = jobs;
+  submission.threads = request.threads;
+  submission.wait = request.wait;
+  submission.extra = request.executor.sbatch_args;
+  return executor_impl->Submit(submission);
 }
 
 Command AddRunCommand(CLI::App* app) {

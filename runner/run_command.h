@@ -35,8 +35,8 @@ struct RunRequest {
 // Returns the process exit code: 0 when every stage completed (numerical failures of
 // single trajectories are recorded and reported, not fatal), 1 when a job could not be
 // done or no usable dataset came out (every training trajectory failed).
-// Throws UserError for a bad study before any work. With the Slurm executor: submits and
-// returns (runner/slurm.h).
+// Throws UserError for a bad study before any work. With a batch executor: submits and
+// returns (runner/executors/batch.h).
 int RunStudy(const RunRequest& request);
 
 }  // namespace grain

@@ -16,7 +16,7 @@ template <>
 struct EnumNames<Stage> {
   // Also the stage's folder in the store and its name on the command line.
   static constexpr std::pair<Stage, const char*> kNames[] = {
-      {Stage::kSimulate, "simulate"}, {Stage::kDataset, "dataset"}, {Stage::kBaseline, "baseline"},
+      {Stage::kSimulate, "simulate"}, {Stage::kDataset, "dataset"},   {Stage::kBaseline, "baseline"},
       {Stage::kTrain, "train"},       {Stage::kEvaluate, "evaluate"}, {Stage::kPlan, "plan"},
       {Stage::kExecute, "execute"},   {Stage::kRender, "render"}};
 };

@@ -15,6 +15,7 @@
 #include "runner/estimates.h"
 #include "runner/model_stages.h"
 #include "runner/plan_stages.h"
+#include "runner/provenance.h"
 #include "runner/render_stages.h"
 
 namespace grain {
@@ -211,6 +212,21 @@ std::vector<StageRecord> StoredStageRecords(const StageGraph& graph, const Store
     records.push_back(std::move(record));
   }
   return records;
+}
+
+int FinishSubmittedStudy(const std::string& study_folder) {
+  const SubmittedStudy submitted(study_folder);
+  const SubmittedInvocation& invocation = submitted.invocation;
+  StudyRecord record;
+  record.study = submitted.file.study.name;
+  record.config = invocation.config;
+  record.provenance = CurrentProvenance(invocation.threads_per_job, submitted.file.study.dataset.seed);
+  record.stages = StoredStageRecords(submitted.graph, submitted.store);
+  int errors = 0;
+  for (const StageRecord& stage : record.stages) errors += stage.errors;
+  const int code =
+      FinishStudy(submitted.file, submitted.graph, submitted.store, submitted.out, invocation.sets, record);
+  return errors > 0 ? 1 : code;
 }
 
 }  // namespace grain

@@ -70,6 +70,10 @@ struct SubmittedStudy {
 int FinishStudy(const StudyFile& file, const StageGraph& graph, const Store& store, const std::string& out,
                 const std::vector<std::string>& sets, StudyRecord record);
 
+// The record of a run whose jobs ran elsewhere (on a batch scheduler), and the report: what
+// `grain job STUDY report` does, a submission's last job. 1 when a job has no result.
+int FinishSubmittedStudy(const std::string& study_folder);
+
 // The record of the stages as the store holds them now (for a study whose jobs ran
 // elsewhere, e.g. on Slurm): per stage its jobs, complete ok, failed, and not complete
 // (errors); seconds summed from the jobs' logs.

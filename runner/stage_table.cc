@@ -26,8 +26,8 @@ std::vector<StageJob> BuildDataset(const StageContext& c) {
 
 std::vector<StageJob> BuildBaseline(const StageContext& c) {
   // The baselines every model is measured against: once per dataset, from the base's C.
-  return {BaselineJob(c.file.study, c.file.sweep.points.front().config.model.C, Dataset(c),
-                      c.inputs(Stage::kSimulate), c.store)};
+  return {BaselineJob(c.file.study, c.file.sweep.points.front().config.model.C, Dataset(c), c.inputs(Stage::kSimulate),
+                      c.store)};
 }
 
 std::vector<StageJob> BuildTrain(const StageContext& c) {

@@ -39,10 +39,10 @@ struct StageContext {
 
 struct StageSpec {
   Stage stage;
-  std::vector<Stage> inputs;                                  // the stages its jobs read
-  bool (*present)(const StudyFile& file);                     // whether a study has it
+  std::vector<Stage> inputs;                                    // the stages its jobs read
+  bool (*present)(const StudyFile& file);                       // whether a study has it
   std::vector<StageJob> (*build)(const StageContext& context);  // its jobs (may be none)
-  double (*memory_bytes)(const StudyConfig& study);           // one job's, for schedulers
+  double (*memory_bytes)(const StudyConfig& study);             // one job's, for schedulers
 };
 
 // Every stage, in the order they run; an input always comes before the stages reading it.

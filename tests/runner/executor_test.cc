@@ -1,5 +1,3 @@
-#include "runner/executor.h"
-
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -7,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include "runner/executors/local.h"
 #include "tests/test_util.h"
 
 namespace grain {

@@ -179,7 +179,7 @@ TEST_F(SlurmTest, StatusCountsTheQueuedAndRunningTasksAndCancelEmptiesTheQueueLe
   // settings (here or on Slurm) must not replace it under them.
   const testing::Outcome other = Run("--threads 1 run " + SmokeStudy() + " --out " + slurm + kTiny);
   EXPECT_EQ(other.exit_code, 2);
-  EXPECT_NE(other.err.find("Slurm tasks of a submission with other settings are queued or running"), std::string::npos)
+  EXPECT_NE(other.err.find("slurm tasks of a submission with other settings are queued or running"), std::string::npos)
       << other.err;
   const testing::Outcome cancelled = Run("cancel " + study_folder);
   ASSERT_EQ(cancelled.exit_code, 0) << cancelled.err;
@@ -202,7 +202,7 @@ TEST_F(ExecutorCliTest, TheDryRunPricesTheSubmissionTasksCoresTimeLimitsAndTheLo
   const testing::Outcome dry = Run("run " + SmokeStudy() + " --out " + Path("out") + kTiny +
                                    " --executor slurm --threads-per-job 2 --max-parallel 2 --dry-run");
   ASSERT_EQ(dry.exit_code, 0) << dry.err;
-  EXPECT_NE(dry.out.find("simulate    9 tasks x 2 core(s), --time 10 min"), std::string::npos) << dry.out;
+  EXPECT_NE(dry.out.find("simulate    9 tasks x 2 core(s), time limit 10 min"), std::string::npos) << dry.out;
   // 23 tasks of 2 cores at the 10-minute floor: 23 x 2 x 10 / 60 core-hours requested.
   EXPECT_NE(dry.out.find("23 tasks and a report job"), std::string::npos) << dry.out;
   EXPECT_NE(dry.out.find("7.67 core-hours requested"), std::string::npos) << dry.out;
@@ -216,7 +216,7 @@ TEST_F(ExecutorCliTest, TheDryRunPricesTheSubmissionTasksCoresTimeLimitsAndTheLo
       Run("run " + SmokeStudy() + " --out " + Path("out") + kTiny +
           " --set sweep.base.train.steps=100000000 --executor slurm --max-minutes 60 --dry-run");
   ASSERT_EQ(capped.exit_code, 0) << capped.err;
-  EXPECT_NE(capped.out.find("train       3 tasks x 1 core(s), --time 60 min"), std::string::npos) << capped.out;
+  EXPECT_NE(capped.out.find("train       3 tasks x 1 core(s), time limit 60 min"), std::string::npos) << capped.out;
   EXPECT_NE(capped.out.find("time limits; submit again after each"), std::string::npos) << capped.out;
   const testing::Outcome below =
       Run("run " + SmokeStudy() + " --out " + Path("out") + " --executor slurm --max-minutes 5 --dry-run");
@@ -274,7 +274,7 @@ TEST_F(ExecutorCliTest, BadExecutorSettingsAndBadJobAddressesAreNamedErrorsWithE
   // A local run's status: everything complete, nothing queued.
   const std::string local = Run("status " + Path("out") + "/studies/smoke").out;
   EXPECT_EQ(StatusRow(local, "train"), (std::vector<int>{3, 3, 0, 0, 0, 0, 0})) << local;
-  EXPECT_NE(local.find("no Slurm submission"), std::string::npos) << local;
+  EXPECT_NE(local.find("run here (no batch submission)"), std::string::npos) << local;
 }
 
 }  // namespace

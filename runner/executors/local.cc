@@ -1,7 +1,10 @@
-#include "runner/executor.h"
+#include "runner/executors/local.h"
 
+#include <fcntl.h>
 #include <omp.h>
+#include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -14,8 +17,10 @@
 #include <thread>
 
 #include <nlohmann/json.hpp>
+#include <sys/file.h>
 
 #include "common/error.h"
+#include "runner/provenance.h"
 
 namespace grain {
 namespace {
@@ -125,7 +130,7 @@ StageReport RunStage(Stage stage_id, const std::vector<StageJob>& jobs, const St
       }
       if (!options.attach_log.empty() && std::filesystem::exists(options.attach_log)) {
         std::error_code error;  // a log not linked is no reason to fail the job
-        std::filesystem::create_hard_link(options.attach_log, std::filesystem::path(folder) / "slurm.log", error);
+        std::filesystem::create_hard_link(options.attach_log, std::filesystem::path(folder) / options.attach_as, error);
       }
       {
         std::lock_guard<std::mutex> lock(mutex);
@@ -215,6 +220,93 @@ StageReport RunStage(Stage stage_id, const std::vector<StageJob>& jobs, const St
   }
   report.seconds = std::chrono::duration<double>(Clock::now() - start).count();
   return report;
+}
+
+namespace {
+
+bool Forced(const Submission& submission, Stage stage) {
+  return std::find(submission.force.begin(), submission.force.end(), ToString(stage)) != submission.force.end();
+}
+
+class LocalExecutor final : public Executor {
+ public:
+  std::string Name() const override { return "local"; }
+
+  // The stages in order into the store, what each did in the record, then the record and the
+  // report. The exit code is 1 when a job could not be done (the stages after it are not
+  // run) or no usable dataset came out.
+  int Submit(const Submission& submission) override {
+    const StudyFile& file = *submission.file;
+    const StageGraph& graph = *submission.graph;
+    const Store& store = *submission.store;
+    StudyRecord record;
+    record.study = file.study.name;
+    record.config = submission.config;
+    record.provenance = CurrentProvenance(submission.threads, file.study.dataset.seed);
+    int exit_code = 0;
+    bool forcing = false;
+    for (Stage stage : graph.stages) {
+      const std::vector<StageJob>& jobs = graph.Of(stage);
+      ExecutorOptions options;
+      options.jobs = submission.jobs;
+      options.threads = submission.threads;
+      // Forcing a stage forces the stages after it, which read its outputs.
+      forcing = forcing || Forced(submission, stage);
+      options.force = forcing;
+      options.progress_bar = isatty(fileno(stderr));
+      const StageReport report = RunStage(stage, jobs, store, options);
+      std::fprintf(stderr, "%s: %d jobs, %d already in the store, %d ok, %d failed, %d errors, %.1f s\n",
+                   ToString(stage).c_str(), report.total, report.skipped, report.ok, report.failed, report.errors,
+                   report.seconds);
+      for (const std::string& message : report.messages) std::fprintf(stderr, "  %s\n", message.c_str());
+      StageRecord ran{ToString(stage), report.total,  report.skipped, report.ok,
+                      report.failed,   report.errors, report.seconds, {}};
+      for (const StageJob& job : jobs) ran.paths.push_back(JobFolder(store, job));
+      record.stages.push_back(std::move(ran));
+      if (report.errors > 0 || (stage == Stage::kDataset && report.failed > 0)) {
+        exit_code = 1;  // later stages need these outputs; or no usable dataset
+        break;
+      }
+    }
+    const int finished = FinishStudy(file, graph, store, submission.out, submission.sets, record);
+    return exit_code != 0 ? exit_code : finished;
+  }
+
+  std::map<std::string, QueuedTask> Status(const std::string& /*study_folder*/, const StageGraph& graph,
+                                           const Store& store) const override {
+    std::map<std::string, QueuedTask> running;
+    for (Stage stage : graph.stages) {
+      for (const StageJob& job : graph.Of(stage)) {
+        if (!JobComplete(store, job) && Claimed(store, job)) {
+          running[ToString(stage) + "/" + job.hash] = {ToString(stage), job.hash, "", QueueState::kRunning, ""};
+        }
+      }
+    }
+    return running;
+  }
+
+  int Cancel(const std::string& study_folder) const override {
+    std::printf(
+        "%s: no batch submission to cancel (a local `grain run` stops with Ctrl-C; what it finished "
+        "stays in the store)\n",
+        study_folder.c_str());
+    return 0;
+  }
+
+  void Cost(const StudyFile&, const StageGraph&, const Store&) const override {}
+};
+
+}  // namespace
+
+std::unique_ptr<Executor> MakeLocalExecutor() { return std::make_unique<LocalExecutor>(); }
+
+bool Claimed(const Store& store, const StageJob& job) {
+  const std::filesystem::path lock = std::filesystem::path(store.root()) / ToString(job.stage) / (".lock-" + job.hash);
+  const int fd = open(lock.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return false;
+  const bool held = flock(fd, LOCK_SH | LOCK_NB) != 0;
+  close(fd);  // releases the shared lock if taken
+  return held;
 }
 
 }  // namespace grain

@@ -1,0 +1,69 @@
+#pragma once
+// A batch scheduler as the batch executor (runner/executors/batch.h) sees it: what Slurm,
+// Grid Engine, PBS or LSF differ in: how an array of tasks (or one job) is submitted with
+// its limits and dependencies, how the queue is read, how jobs are cancelled, and the shell
+// words a task script reads its index and log from. Everything else (which jobs, scripts,
+// dependencies from the stage graph, limits, submissions.json, requeue, the report job) is
+// the batch executor's. CONTRIBUTING.md, "Adding a batch scheduler".
+#include <map>
+#include <string>
+#include <vector>
+
+#include "runner/executor_config.h"
+#include "runner/executors/executor.h"
+
+namespace grain {
+
+// One submission to the scheduler: an array of `tasks` tasks, or (tasks 0) a single job.
+struct ScheduledJob {
+  std::string name;                    // "<study>/<stage>"
+  std::string script;                  // the script each task runs (executable)
+  int tasks = 0;                       // array tasks, indexed 0..tasks-1 in the script (TaskIndex)
+  int max_parallel = 0;                // of them running at once (0: no limit)
+  int cpus = 1;                        // cores per task
+  int minutes = 10;                    // time limit per task
+  long long memory_mb = 1024;          // memory per task
+  std::string log_folder;              // the tasks' own logs (TaskLogName of their ids)
+  std::string log_stem;                // a single job's log: <log_folder>/<log_stem>-<job id>.log
+  std::string workdir;                 // where the tasks start
+  bool requeue = true;                 // run a task again after a node failure or preemption
+  std::vector<std::string> after_ok;   // start once these jobs all ended well
+  std::vector<std::string> after_any;  // start once these jobs all ended, however
+};
+
+class Scheduler {
+ public:
+  virtual ~Scheduler() = default;
+  // "slurm": the executor's name, and the folders of its files (studies/<name>/<Name()>/,
+  // <store>/<stage>/.<Name()>/).
+  virtual std::string Name() const = 0;
+  // Throws UserError naming what is missing when the scheduler's commands cannot be run here.
+  virtual void RequireCommands() const = 0;
+  // Submits `job` with the executor's settings (partition, account, extra options from the
+  // study and `extra` from the command line); returns its job id. UserError when refused.
+  virtual std::string Submit(const ScheduledJob& job, const ExecutorConfig& config,
+                             const std::vector<std::string>& extra) const = 0;
+  // This user's jobs in the queue now: "<job>_<task>" (task 0-based, as TaskIndex) for array
+  // tasks, "<job>" for single jobs. UserError when the queue cannot be read.
+  virtual std::map<std::string, QueueState> Queue() const = 0;
+  // Cancels these jobs (whole arrays); UserError when that failed and some are still queued.
+  virtual void Cancel(const std::vector<std::string>& ids) const = 0;
+  // In a task script: the task's 0-based index, the path of its own log, a note for its
+  // job.log's start line (shell words, expanded when the task runs), and the name the log is
+  // linked under in the job's folder.
+  virtual std::string TaskIndex() const = 0;
+  virtual std::string TaskLog(const std::string& log_folder) const = 0;
+  virtual std::string TaskNote() const = 0;
+  virtual std::string AttachedLogName() const = 0;
+  // The file name of task `id`'s log ("<job>_<task>") in the log folder.
+  virtual std::string TaskLogName(const std::string& id) const = 0;
+};
+
+// Shared by the adaptors: a word quoted for sh; a command run (every word quoted) with its
+// exit code, standard output and standard error; text without trailing blanks; words.
+std::string ShellQuote(const std::string& word);
+int RunCommand(const std::vector<std::string>& argv, std::string* output, std::string* errors);
+std::string Trimmed(std::string text);
+std::vector<std::string> Words(const std::string& text);
+
+}  // namespace grain

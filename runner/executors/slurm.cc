@@ -1,0 +1,136 @@
+#include "runner/executors/slurm.h"
+
+#include <algorithm>
+#include <chrono>
+#include <sstream>
+#include <thread>
+
+#include "common/error.h"
+
+namespace grain {
+namespace {
+
+// squeue's compact states: PD pending, R running, CG completing, CF configuring; the others
+// (S suspended, RQ requeued, RS, RH, ...) wait.
+QueueState FromSqueue(const std::string& state) {
+  if (state == "R" || state == "CG" || state == "CF") return QueueState::kRunning;
+  return QueueState::kQueued;
+}
+
+std::string Joined(const std::vector<std::string>& ids) {
+  std::string out;
+  for (const std::string& id : ids) out += ":" + id;
+  return out;
+}
+
+class SlurmScheduler final : public Scheduler {
+ public:
+  std::string Name() const override { return "slurm"; }
+
+  void RequireCommands() const override {
+    if (std::system("command -v sbatch >/dev/null 2>&1 && command -v squeue >/dev/null 2>&1") != 0) {
+      throw UserError(
+          "--executor slurm: sbatch and squeue are not on PATH (run where Slurm's commands are, e.g. a "
+          "login node; scripts/slurm-up.sh starts a single-node Slurm here)");
+    }
+  }
+
+  // sbatch with the options every grain job gets; the job id is the first field of the last
+  // line of --parsable's output (messages a site prints go to stderr or come first).
+  std::string Submit(const ScheduledJob& job, const ExecutorConfig& config,
+                     const std::vector<std::string>& extra) const override {
+    std::vector<std::string> argv = {"sbatch", "--parsable"};
+    if (!config.partition.empty()) argv.push_back("--partition=" + config.partition);
+    if (!config.account.empty()) argv.push_back("--account=" + config.account);
+    argv.push_back("--job-name=" + job.name);
+    if (job.tasks > 0) {
+      argv.push_back("--array=0-" + std::to_string(job.tasks - 1) +
+                     (job.max_parallel > 0 ? "%" + std::to_string(job.max_parallel) : ""));
+    }
+    argv.push_back("--cpus-per-task=" + std::to_string(job.cpus));
+    argv.push_back("--time=" + std::to_string(job.minutes));
+    argv.push_back("--mem=" + std::to_string(job.memory_mb) + "M");
+    if (job.tasks > 0) {
+      argv.push_back("--output=" + job.log_folder + "/%A_%a.log");
+      argv.push_back("--open-mode=append");
+    } else {
+      argv.push_back("--output=" + job.log_folder + "/" + job.log_stem + "-%j.log");
+    }
+    argv.push_back("--chdir=" + job.workdir);
+    if (job.tasks > 0) argv.push_back(job.requeue ? "--requeue" : "--no-requeue");
+    const std::string dependency = (job.after_ok.empty() ? "" : "afterok" + Joined(job.after_ok)) +
+                                   (job.after_ok.empty() || job.after_any.empty() ? "" : ",") +
+                                   (job.after_any.empty() ? "" : "afterany" + Joined(job.after_any));
+    if (!dependency.empty()) {
+      argv.push_back("--dependency=" + dependency);
+      // A stage whose inputs errored does not wait forever.
+      if (job.tasks > 0) argv.push_back("--kill-on-invalid-dep=yes");
+    }
+    for (const std::string& word : Words(config.sbatch_args)) argv.push_back(word);
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    argv.push_back(job.script);
+    std::string output, errors;
+    const int code = RunCommand(argv, &output, &errors);
+    output = Trimmed(output);
+    const std::string last = output.substr(output.find_last_of('\n') == std::string::npos ? 0 : output.rfind('\n') + 1);
+    const std::string id = last.substr(0, last.find(';'));
+    if (code != 0 || id.empty() || !std::all_of(id.begin(), id.end(), ::isdigit)) {
+      throw UserError("sbatch " + job.script + " failed (exit " + std::to_string(code) +
+                      "): " + Trimmed(errors + output));
+    }
+    return id;
+  }
+
+  // Asked a few times before giving up: a busy controller times out now and then.
+  std::map<std::string, QueueState> Queue() const override {
+    std::string output, errors;
+    int code = 0;
+    for (int attempt = 0; attempt < 4; ++attempt) {
+      if (attempt > 0) std::this_thread::sleep_for(std::chrono::seconds(2 * attempt));
+      // -a: jobs in hidden partitions too; -r: one line per array task.
+      code = RunCommand({"squeue", "--me", "-a", "-h", "-r", "-o", "%i %t"}, &output, &errors);
+      if (code == 0) break;
+    }
+    if (code != 0) {
+      throw UserError("squeue failed (exit " + std::to_string(code) + "): " + Trimmed(errors + output) +
+                      (code == 127 ? " (the Slurm executor needs Slurm's commands on PATH)" : ""));
+    }
+    std::map<std::string, QueueState> states;
+    std::istringstream lines(output);
+    for (std::string id, state; lines >> id >> state;) states[id] = FromSqueue(state);
+    return states;
+  }
+
+  void Cancel(const std::vector<std::string>& ids) const override {
+    std::vector<std::string> argv = {"scancel"};
+    argv.insert(argv.end(), ids.begin(), ids.end());
+    std::string output, errors;
+    const int code = RunCommand(argv, &output, &errors);
+    if (code == 0) return;
+    // A job that ended between squeue and scancel makes scancel complain; what counts is
+    // that nothing is left.
+    const std::map<std::string, QueueState> left = Queue();
+    for (const auto& [id, state] : left) {
+      if (std::find(ids.begin(), ids.end(), id.substr(0, id.find('_'))) != ids.end()) {
+        throw UserError("scancel failed (exit " + std::to_string(code) + "): " + Trimmed(errors + output));
+      }
+    }
+  }
+
+  std::string TaskIndex() const override { return "$SLURM_ARRAY_TASK_ID"; }
+  std::string TaskLog(const std::string& log_folder) const override {
+    return ShellQuote(log_folder) + "/\"${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}.log\"";
+  }
+  std::string TaskNote() const override {
+    return "slurm job ${SLURM_JOB_ID} (array ${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}) on $(hostname -s), "
+           "restart ${SLURM_RESTART_COUNT:-0}";
+  }
+  std::string AttachedLogName() const override { return "slurm.log"; }
+  std::string TaskLogName(const std::string& id) const override { return id + ".log"; }
+};
+
+}  // namespace
+
+std::unique_ptr<Scheduler> MakeSlurmScheduler() { return std::make_unique<SlurmScheduler>(); }
+
+}  // namespace grain
