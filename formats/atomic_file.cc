@@ -29,12 +29,12 @@ void CommitFile(const std::string& temporary, const std::string& path) {
   }
 }
 
-void WriteFileAtomically(const std::string& path, const std::string& bytes) {
+void WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write) {
   const std::string temporary = TemporaryPath(path);
   {
     errno = 0;
-    std::ofstream file(temporary, std::ios::binary);
-    file << bytes;
+    std::ofstream file(temporary, std::ios::binary | std::ios::trunc);
+    if (file) write(file);
     file.close();
     if (!file) {
       const std::string message = WriteFailure(path);
@@ -43,6 +43,10 @@ void WriteFileAtomically(const std::string& path, const std::string& bytes) {
     }
   }
   CommitFile(temporary, path);
+}
+
+void WriteFileAtomically(const std::string& path, const std::string& bytes) {
+  WriteFileAtomically(path, [&bytes](std::ostream& out) { out << bytes; });
 }
 
 void WriteFolderAtomically(const std::string& folder, const std::function<void(const std::string&)>& fill) {

@@ -1,7 +1,8 @@
 #pragma once
-// Files written whole or not at all: write to TemporaryPath(path), then CommitFile; or, for
-// text, WriteFileAtomically. And the one whole-file read.
+// Files written whole or not at all: WriteFileAtomically (a temporary file, then CommitFile),
+// folders likewise (WriteFolderAtomically). And the one whole-file read.
 #include <functional>
+#include <iosfwd>
 #include <string>
 
 namespace grain {
@@ -16,8 +17,11 @@ std::string WriteFailure(const std::string& path);
 // one, never half of it. On failure removes `temporary` and throws UserError naming `path`.
 void CommitFile(const std::string& temporary, const std::string& path);
 
-// Writes `bytes` to `path` whole or not at all; on failure removes the temporary file and
-// throws UserError naming `path`.
+// Writes `path` whole or not at all: `write` fills a stream on its temporary file; when the
+// stream fails (open, write or close), the temporary file is removed and UserError names
+// `path` and the reason. Otherwise CommitFile.
+void WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write);
+// The same with `bytes` as the whole content.
 void WriteFileAtomically(const std::string& path, const std::string& bytes);
 
 // Runs `fill` on a fresh temporary folder beside `folder` and renames it onto `folder` (new,

@@ -282,10 +282,7 @@ void WriteNpy(const std::string& path, const double* data, const std::vector<siz
   dict += '\n';
   if (dict.size() > 65535) throw UserError(path + ": array has too many dimensions for .npy 1.0");
 
-  const std::string temporary = TemporaryPath(path);
-  {
-    std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
-    if (!out) throw UserError(path + ": cannot open for writing");
+  WriteFileAtomically(path, [&](std::ostream& out) {
     out.write(kMagic, kMagicSize);
     const char version[2] = {1, 0};
     out.write(version, 2);
@@ -294,14 +291,7 @@ void WriteNpy(const std::string& path, const double* data, const std::vector<siz
     out.write(reinterpret_cast<const char*>(length), 2);
     out.write(dict.data(), static_cast<std::streamsize>(dict.size()));
     out.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(count * 8));
-    out.flush();
-    if (!out) {
-      const std::string message = WriteFailure(path);
-      std::remove(temporary.c_str());
-      throw UserError(message);
-    }
-  }
-  CommitFile(temporary, path);
+  });
 }
 
 void WritePositions(const std::string& path, const Positionsd& positions) {

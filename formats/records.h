@@ -19,6 +19,7 @@
 #include <nlohmann/json_fwd.hpp>
 
 #include "common/fields.h"
+#include "common/job_status.h"
 
 namespace grain {
 
@@ -31,14 +32,6 @@ struct Provenance {
   unsigned long long seed = 0;
   int schema_version = 0;  // the store's layout (formats/store.h)
   std::map<std::string, std::string> dependencies;
-};
-
-// A stored job's outcome: ok, or failed numerically (recorded, the batch goes on).
-enum class JobStatus { kOk, kFailed };
-template <>
-struct EnumNames<JobStatus> {
-  static constexpr std::pair<JobStatus, const char*> kNames[] = {{JobStatus::kOk, "ok"},
-                                                                 {JobStatus::kFailed, "failed"}};
 };
 
 // The head of every stage's summary.json.

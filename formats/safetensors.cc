@@ -26,9 +26,7 @@ void WriteSafetensors(const std::string& path, const Checkpoint& checkpoint) {
   }
   std::string text = header.dump();
   text.append((8 - text.size() % 8) % 8, ' ');  // the data starts 8-byte aligned
-  const std::string temporary = TemporaryPath(path);
-  {
-    std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
+  WriteFileAtomically(path, [&](std::ostream& out) {
     const uint64_t length = text.size();
     unsigned char bytes[8];
     for (int i = 0; i < 8; ++i) bytes[i] = static_cast<unsigned char>(length >> (8 * i));
@@ -38,14 +36,7 @@ void WriteSafetensors(const std::string& path, const Checkpoint& checkpoint) {
       out.write(reinterpret_cast<const char*>(tensor.data.data()),
                 static_cast<std::streamsize>(4 * tensor.data.size()));
     }
-    out.close();
-    if (!out) {
-      const std::string message = WriteFailure(path);
-      std::remove(temporary.c_str());
-      throw UserError(message);
-    }
-  }
-  CommitFile(temporary, path);
+  });
 }
 
 Checkpoint ReadSafetensors(const std::string& path) {

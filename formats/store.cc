@@ -167,9 +167,4 @@ void Store::CompleteStage(const std::string& stage, const std::string& hash, con
   if (!previous.empty()) fs::remove_all(previous, error);
 }
 
-void Store::Remove(const std::string& stage, const std::string& hash) const {
-  std::error_code error;
-  fs::remove_all(StagePath(stage, hash), error);
-}
-
 }  // namespace grain

@@ -54,8 +54,6 @@ class Store {
   // folder already there (forced rerun) is replaced.
   void CompleteStage(const std::string& stage, const std::string& hash, const std::string& temporary,
                      const std::string& summary_json) const;
-  // Removes a complete stage.
-  void Remove(const std::string& stage, const std::string& hash) const;
 
   const std::string& root() const { return root_; }
 

@@ -63,11 +63,11 @@ class MpmDynamics : public Dynamics {
       MpmConfig config = config_;
       config.frames = static_cast<int>(poses.size());
       const MpmRun run = MpmSimulator(config, scene_).Run(trajectory);
-      if (run.status != "ok" || run.sand.empty()) return Positionsd(0, 3);
+      if (run.status != JobStatus::kOk || run.sand.empty()) return Positionsd(0, 3);
       return run.sand.back();
     }
     const MpmRun run = simulator_.Run(trajectory);
-    if (run.status != "ok" || run.sand.empty()) return Positionsd(0, 3);
+    if (run.status != JobStatus::kOk || run.sand.empty()) return Positionsd(0, 3);
     return run.sand.back();
   }
 

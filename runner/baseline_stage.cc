@@ -45,8 +45,8 @@ RolloutEvaluation ScoreCoarse(const StudyConfig& study, const TrajectorySpec& sp
   *seconds_per_frame = run.seconds / std::max(1, coarse.settle_frames + coarse.frames);
   *particles = run.particles;
   RolloutEvaluation failed;
-  failed.status = "failed";
-  if (run.status != "ok") {
+  failed.status = JobStatus::kFailed;
+  if (run.status != JobStatus::kOk) {
     failed.reason = "the coarse simulation failed: " + run.reason;
     return failed;
   }
@@ -96,8 +96,7 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
   std::vector<std::pair<TrajectorySpec, std::string>> inputs;
   for (size_t k = 0; k < specs.size(); ++k) inputs.emplace_back(specs[k], JobFolder(store, simulate[k]));
   const std::string dataset_folder = JobFolder(store, dataset);
-  job.run = [study, C, inputs, dataset_folder](const std::string& folder) {
-    (void)folder;
+  job.run = [study, C, inputs, dataset_folder](const std::string& /*folder: the baselines write only their summary*/) {
     const Cup cup(study.scene.cup);
     const EvaluationOptions options;
     nlohmann::ordered_json summary;

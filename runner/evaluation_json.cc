@@ -20,10 +20,10 @@ nlohmann::ordered_json MeanOrNull(const std::vector<double>& values) {
 nlohmann::ordered_json TrajectoryJson(size_t index, const RolloutEvaluation& e) {
   nlohmann::ordered_json t;
   t["index"] = index;
-  t["status"] = e.status;
+  t["status"] = ToString(e.status);
   t["reason"] = e.reason;
   t["steps"] = e.steps;
-  if (e.status == "ok") {
+  if (e.status == JobStatus::kOk) {
     t["mean_sinkhorn"] = e.mean_sinkhorn;
     t["final_sinkhorn"] = e.final_sinkhorn;
     t["final_w2"] = e.final_w2;

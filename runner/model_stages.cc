@@ -180,7 +180,7 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& asked, cons
   std::error_code removed;
   fs::remove_all(state_path.parent_path(), removed);  // the model is the result now
   nlohmann::ordered_json summary;
-  WriteSummaryHeader({"train", result.status == "ok" ? JobStatus::kOk : JobStatus::kFailed, result.reason}, &summary);
+  WriteSummaryHeader({"train", result.status, result.reason}, &summary);
   summary["name"] = point.name;
   summary["axes"] = point.axes;
   summary["config"] = ConfigToYaml(point.config);
@@ -200,7 +200,7 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& asked, cons
   }
   summary["validation"] = validation;
   WriteProvenance(CurrentProvenance(ThreadCount(), point.config.train.seed), &summary);
-  if (result.status == "ok") {
+  if (result.status == JobStatus::kOk) {
     SaveCheckpoint((fs::path(folder) / "model.safetensors").string(), model, point.config.model,
                    {{"grain.train", ConfigToYaml(point.config.train)},
                     {"grain.name", point.name},
@@ -250,7 +250,7 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
       rollouts.push_back(std::move(rollout));
       nlohmann::ordered_json t = TrajectoryJson(k, e);
       t["sand"] = std::count(truth.particle_type.begin(), truth.particle_type.end(), 0);
-      if (e.status != "ok") ++failed;
+      if (e.status != JobStatus::kOk) ++failed;
       t["gns_seconds_per_step"] = e.seconds_per_step;
       if (simulated < simulator_seconds_per_frame.size()) {
         const double mpm = simulator_seconds_per_frame[simulated];

@@ -40,7 +40,7 @@ void LinkDataset(const fs::path& study_folder, const Store& store, const StageJo
 void RecordResults(const StudyFile& file, const StageGraph& graph, const Store& store, StudyRecord* record) {
   if (file.has_sweep) {
     record->has_sweep = true;
-    record->sweep_mode = file.sweep.mode;
+    record->sweep_mode = ToString(file.sweep.mode);
     record->sweep_axes = file.sweep.axis_keys;
     for (size_t p = 0; p < file.sweep.points.size(); ++p) {
       const SweepPoint& point = file.sweep.points[p];

@@ -85,11 +85,11 @@ std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
   for (const TrajectorySpec& spec : AssignTrajectories(study.dataset)) {
     StageJob job;
     job.stage = Stage::kSimulate;
-    job.hash = ContentHash({"simulate", config_text, FamilyName(spec.family), std::to_string(spec.seed),
+    job.hash = ContentHash({"simulate", config_text, ToString(spec.family), std::to_string(spec.seed),
                             std::to_string(kStoreSchemaVersion), "simulator " + std::to_string(kSimulatorVersion)});
     char index[16];
     std::snprintf(index, sizeof(index), "%05d", spec.index);
-    job.label = spec.split + "/" + index + " " + FamilyName(spec.family);
+    job.label = spec.split + "/" + index + " " + ToString(spec.family);
     job.estimate_seconds = estimate;
     job.run = [study, spec](const std::string& folder) {
       const bool cup_present = spec.family != TrajectoryFamily::kNoCup;
@@ -100,10 +100,10 @@ std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
       const Trajectory data = ToTrajectory(run, simulator, cup_present, study.scene.cup.particle_spacing);
       WriteSplit((fs::path(folder) / "trajectory.h5").string(), {data});
       nlohmann::ordered_json summary;
-      WriteSummaryHeader({"simulate", run.status == "ok" ? JobStatus::kOk : JobStatus::kFailed, run.reason}, &summary);
+      WriteSummaryHeader({"simulate", run.status, run.reason}, &summary);
       summary["split"] = spec.split;
       summary["index"] = spec.index;
-      summary["family"] = FamilyName(spec.family);
+      summary["family"] = ToString(spec.family);
       summary["seed"] = spec.seed;
       summary["frames_recorded"] = run.sand.size();
       summary["particles"] = {{"sand", run.particles},

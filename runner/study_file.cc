@@ -78,7 +78,7 @@ std::string StudyFileYaml(const StudyFile& file) {
   if (file.has_sweep) {
     YAML::Emitter out;
     out << YAML::BeginMap << YAML::Key << "sweep" << YAML::Value << file.sweep_node << YAML::EndMap;
-    text += std::string(out.c_str()) + "\n# sweep points (" + file.sweep.mode + "):";
+    text += std::string(out.c_str()) + "\n# sweep points (" + ToString(file.sweep.mode) + "):";
     for (const SweepPoint& point : file.sweep.points) text += " " + point.name;
     text += "\n";
   }

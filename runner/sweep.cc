@@ -61,7 +61,6 @@ namespace {
 // two loops are short.
 Sweep Expand(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
   Sweep sweep;
-  sweep.mode = "one_at_a_time";
   YAML::Node base = YAML::Node(YAML::NodeType::Map);
   std::vector<std::pair<std::string, YAML::Node>> axes;
   if (sweep_node && !sweep_node.IsNull()) {
@@ -77,10 +76,10 @@ Sweep Expand(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
       sweep.replicates = n;
     }
     if (sweep_node["mode"]) {
-      sweep.mode = sweep_node["mode"].as<std::string>();
-      if (sweep.mode != "one_at_a_time" && sweep.mode != "grid") {
+      const std::string mode = sweep_node["mode"].as<std::string>();
+      if (!EnumFromString(mode, &sweep.mode)) {
         Fail(sweep_node["mode"], "sweep.mode", origin,
-             "key 'sweep.mode' must be one_at_a_time or grid (got '" + sweep.mode + "')");
+             "key 'sweep.mode' must be " + EnumChoices<SweepMode>() + " (got '" + mode + "')");
       }
     }
     if (sweep_node["base"] && !sweep_node["base"].IsNull()) base = YAML::Clone(sweep_node["base"]);
@@ -150,7 +149,7 @@ Sweep Expand(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
   };
   add(base, "base", {}, "sweep.base");
   const auto short_name = [](const std::string& key) { return SplitKeyPath(key).back(); };
-  if (sweep.mode == "one_at_a_time") {
+  if (sweep.mode == SweepMode::kOneAtATime) {
     for (const auto& [key, values] : axes) {
       const std::vector<std::string> parts = SplitKeyPath(key);
       for (const YAML::Node& value : values) {

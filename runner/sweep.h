@@ -49,8 +49,16 @@ struct SweepPoint {
   int replicate = 0;              // r: trained with the point's train.seed + r
 };
 
+// one_at_a_time: the base, then each axis value alone over it; grid: every combination.
+enum class SweepMode { kOneAtATime, kGrid };
+template <>
+struct EnumNames<SweepMode> {
+  static constexpr std::pair<SweepMode, const char*> kNames[] = {{SweepMode::kOneAtATime, "one_at_a_time"},
+                                                                 {SweepMode::kGrid, "grid"}};
+};
+
 struct Sweep {
-  std::string mode;  // one_at_a_time or grid
+  SweepMode mode = SweepMode::kOneAtATime;
   std::vector<std::string> axis_keys;
   int replicates = 1;              // training seeds per point
   std::vector<SweepPoint> points;  // the base first, each point followed by its replicates

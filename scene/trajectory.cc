@@ -116,28 +116,6 @@ std::vector<CupPose> Generate(TrajectoryFamily family, int frames, std::mt19937_
 
 }  // namespace
 
-const std::vector<std::string>& TrajectoryFamilyNames() {
-  static const std::vector<std::string> names = {"cosine_hold",         "sinusoidal", "linear_tilt",
-                                                 "linear_noise_thirds", "noise_only", "no_cup"};
-  return names;
-}
-
-std::string FamilyName(TrajectoryFamily family) { return TrajectoryFamilyNames()[static_cast<size_t>(family)]; }
-
-TrajectoryFamily ParseFamily(const std::string& name) {
-  const auto& names = TrajectoryFamilyNames();
-  const auto it = std::find(names.begin(), names.end(), name);
-  if (it == names.end()) {
-    std::string valid;
-    for (const auto& n : names) {
-      if (!valid.empty()) valid += ", ";
-      valid += n;
-    }
-    throw UserError("unknown trajectory family '" + name + "'; valid: " + valid);
-  }
-  return static_cast<TrajectoryFamily>(it - names.begin());
-}
-
 void ApplyLimits(const PoseLimits& limits, std::vector<CupPose>* poses) {
   for (size_t t = 1; t < poses->size(); ++t) {
     const CupPose& previous = (*poses)[t - 1];

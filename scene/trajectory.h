@@ -3,8 +3,10 @@
 // trajectories interpolated by PCHIP for the planner (Sec. III-C, IV-C).
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "common/fields.h"
 #include "scene/cup.h"
 #include "scene/scene_config.h"
 
@@ -20,10 +22,14 @@ enum class TrajectoryFamily {
   kNoCup,              // no cup: the sand falls freely (Sec. IV-B)
 };
 
-const std::vector<std::string>& TrajectoryFamilyNames();  // the names used in configs
-std::string FamilyName(TrajectoryFamily family);
-// Throws UserError naming the valid families for an unknown name.
-TrajectoryFamily ParseFamily(const std::string& name);
+// The names used in configs, records and job labels (ToString, EnumFromString, EnumChoices).
+template <>
+struct EnumNames<TrajectoryFamily> {
+  static constexpr std::pair<TrajectoryFamily, const char*> kNames[] = {
+      {TrajectoryFamily::kCosineHold, "cosine_hold"}, {TrajectoryFamily::kSinusoidal, "sinusoidal"},
+      {TrajectoryFamily::kLinearTilt, "linear_tilt"}, {TrajectoryFamily::kLinearNoiseThirds, "linear_noise_thirds"},
+      {TrajectoryFamily::kNoiseOnly, "noise_only"},   {TrajectoryFamily::kNoCup, "no_cup"}};
+};
 
 struct CupTrajectory {
   std::vector<CupPose> poses;  // [frames] pose of each frame, relative to rest

@@ -175,7 +175,7 @@ RolloutEvaluation EvaluateRollout(const LearnedSimulator& model, const Trajector
   result.seconds_per_step =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / std::max(1, result.steps);
   if (rollout.size() < truth.position.size()) {
-    result.status = "failed";
+    result.status = JobStatus::kFailed;
     result.reason = "the rollout diverged at step " + std::to_string(result.steps + 1) +
                     " (non-finite, or sand more than 1 m outside the scene)";
     if (rollout_out) *rollout_out = rollout;

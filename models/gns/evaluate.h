@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "common/job_status.h"
 #include "formats/dataset.h"
 #include "metrics/sinkhorn.h"
 #include "models/gns/rollout.h"
@@ -25,7 +26,7 @@ struct EvaluationOptions {
 };
 
 struct RolloutEvaluation {
-  std::string status = "ok";  // "failed" when the rollout became non-finite
+  JobStatus status = JobStatus::kOk;  // failed when the rollout became non-finite
   std::string reason;
   int steps = 0;                               // predicted frames
   std::vector<double> sinkhorn;                // S_eps(truth, rollout) of predicted frame 1, 2, ..

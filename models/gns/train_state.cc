@@ -57,7 +57,7 @@ void SaveTrainState(const std::string& path, const TrainState& state, const std:
                                {"has_best", state.best.has_value()},
                                {"has_average", state.average_sum.has_value()},
                                {"average_updates", state.average_updates},
-                               {"status", r.status},
+                               {"status", ToString(r.status)},
                                {"reason", r.reason},
                                {"epoch_loss", BitsArray(r.epoch_loss)},
                                {"validation", validation},
@@ -97,7 +97,9 @@ TrainState LoadTrainState(const std::string& path, const NetworkParameters<float
     state.best_score = FromBits(json.at("best_score"));
     state.average_updates = json.at("average_updates").get<long long>();
     TrainResult& r = state.result;
-    r.status = json.at("status").get<std::string>();
+    if (const std::string status = json.at("status").get<std::string>(); !EnumFromString(status, &r.status)) {
+      throw UserError(path + ": grain.state's status is " + status + "; valid: " + EnumChoices<JobStatus>());
+    }
     r.reason = json.at("reason").get<std::string>();
     for (const nlohmann::json& v : json.at("epoch_loss")) r.epoch_loss.push_back(FromBits(v));
     for (const nlohmann::json& v : json.at("validation")) {

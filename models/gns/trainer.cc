@@ -165,7 +165,7 @@ ValidationRecord Validate(const LearnedSimulator& model, const std::vector<Traje
   options.exact_w2 = false;
   for (int k = 0; k < rollouts; ++k) {
     const RolloutEvaluation evaluation = EvaluateRollout(model, valid[k], options, nullptr);
-    if (evaluation.status != "ok") {
+    if (evaluation.status != JobStatus::kOk) {
       record.rollout_sinkhorn = record.rollout_mse = record.rollout_mean_sinkhorn =
           std::numeric_limits<double>::quiet_NaN();
       break;
@@ -262,7 +262,7 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
     }
     loss /= config.batch;
     if (!std::isfinite(loss)) {
-      result.status = "failed";
+      result.status = JobStatus::kFailed;
       result.reason = "the training loss became " + std::to_string(loss) + " at step " + std::to_string(step);
       break;
     }
@@ -320,7 +320,7 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
     if (checkpoint) save(result.steps);
   }
   if (average && average->updates() > 0 && !best) model->network = average->Averaged();
-  if (best && result.status == "ok") {
+  if (best && result.status == JobStatus::kOk) {
     model->network = *best;
   } else {
     result.kept_epoch = (result.steps + config.steps_per_epoch - 1) / config.steps_per_epoch;

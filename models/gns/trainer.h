@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "common/job_status.h"
 #include "formats/dataset.h"
 #include "models/gns/evaluate.h"
 #include "models/gns/model_config.h"
@@ -26,7 +27,7 @@ struct ValidationRecord {
 };
 
 struct TrainResult {
-  std::string status = "ok";  // "failed" when the loss became non-finite
+  JobStatus status = JobStatus::kOk;  // failed when the loss became non-finite
   std::string reason;
   std::vector<double> epoch_loss;  // mean training loss of each epoch
   std::vector<ValidationRecord> validation;

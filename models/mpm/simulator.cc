@@ -409,7 +409,7 @@ MpmRun MpmSimulator::Run(const CupTrajectory& trajectory) const {
       const std::string failure = Substep(pose, rate, &state, &run.timings);
       run.particle_substeps += state.x.rows();
       if (!failure.empty()) {
-        run.status = "failed";
+        run.status = JobStatus::kFailed;
         run.reason = "frame " + std::to_string(frame) + ": " + failure;
         run.leaked = static_cast<int>(std::count(state.leaked.begin(), state.leaked.end(), 1));
         run.held_at_domain_edge = static_cast<int>(std::count(state.held.begin(), state.held.end(), 1));

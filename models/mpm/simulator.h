@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 
+#include "common/job_status.h"
 #include "common/positions.h"
 #include "models/mpm/material.h"
 #include "models/mpm/mpm_config.h"
@@ -53,7 +54,7 @@ struct MpmTimings {
 };
 
 struct MpmRun {
-  std::string status = "ok";     // "ok" or "failed"
+  JobStatus status = JobStatus::kOk;
   std::string reason;            // why it failed
   std::vector<Positionsd> sand;  // [H] sand positions per recorded frame
   std::vector<CupPose> poses;    // [H] cup pose per recorded frame
@@ -95,7 +96,6 @@ class MpmSimulator {
   double dt() const { return dt_; }
   int substeps_per_frame() const { return substeps_; }
   const Cup& cup() const { return cup_; }
-  const Eigen::Vector3d& domain_lower() const { return lower_; }
   Eigen::Vector3d domain_upper() const { return lower_ + dx_ * (size_.cast<double>() - Eigen::Vector3d::Ones()); }
   const MpmScene& scene() const { return scene_; }
 

@@ -4,7 +4,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <ctime>
 #include <filesystem>
 #include <set>
 #include <thread>
@@ -12,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "common/timestamp.h"
 #include "formats/atomic_file.h"
 
 namespace grain {
@@ -75,13 +75,6 @@ std::vector<const StageJob*> ToSubmit(const std::vector<StageJob>& jobs, const S
     out.push_back(&job);
   }
   return out;
-}
-
-std::string Now() {
-  const std::time_t now = std::time(nullptr);
-  char text[32];
-  std::strftime(text, sizeof(text), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
-  return text;
 }
 
 std::string SelfExecutable() {
@@ -251,7 +244,7 @@ int BatchExecutor::Submit(const Submission& submission) {
   for (const auto& [key, task] : earlier) {
     if (task.state != QueueState::kGone) awaited_earlier[task.stage].insert(task.id.substr(0, task.id.find('_')));
   }
-  nlohmann::json record = {{"time", Now()}, {"stages", nlohmann::json::array()}};
+  nlohmann::json record = {{"time", UtcTimestamp()}, {"stages", nlohmann::json::array()}};
   // Recorded after every submission, so that one failing half-way leaves what it sent
   // known to `grain status`, `grain cancel` and the next submission.
   const auto save = [&] {

@@ -9,7 +9,6 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdio>
-#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -20,19 +19,13 @@
 #include <sys/file.h>
 
 #include "common/error.h"
+#include "common/timestamp.h"
 #include "runner/provenance.h"
 
 namespace grain {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-std::string Now() {
-  const std::time_t now = std::time(nullptr);
-  char text[32];
-  std::strftime(text, sizeof(text), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
-  return text;
-}
 
 // The last non-empty line of a text file ("" when there is none).
 std::string LastLine(const std::filesystem::path& path) {
@@ -80,8 +73,8 @@ StageReport RunStage(Stage stage_id, const std::vector<StageJob>& jobs, const St
                    rate, eta);
       if (done == static_cast<int>(pending.size())) std::fprintf(stderr, "\n");
     } else {
-      std::fprintf(stderr, "%s %s: %d/%zu %s %s (%.1f s elapsed, ETA %.0f s)\n", Now().c_str(), stage.c_str(), done,
-                   pending.size(), job.label.c_str(), status.c_str(), elapsed, eta);
+      std::fprintf(stderr, "%s %s: %d/%zu %s %s (%.1f s elapsed, ETA %.0f s)\n", UtcTimestamp().c_str(), stage.c_str(),
+                   done, pending.size(), job.label.c_str(), status.c_str(), elapsed, eta);
     }
     std::fflush(stderr);
   };
@@ -100,7 +93,7 @@ StageReport RunStage(Stage stage_id, const std::vector<StageJob>& jobs, const St
         const std::string line = LastLine(std::filesystem::path(job.second) / "job.log");
         if (line.empty() || shown[job.second] == line) continue;
         shown[job.second] = line;
-        std::fprintf(stderr, "%s%s %s: running %s: %s\n", options.progress_bar ? "\r" : "", Now().c_str(),
+        std::fprintf(stderr, "%s%s %s: running %s: %s\n", options.progress_bar ? "\r" : "", UtcTimestamp().c_str(),
                      stage.c_str(), job.first.c_str(), line.c_str());
       }
       std::fflush(stderr);
@@ -125,8 +118,8 @@ StageReport RunStage(Stage stage_id, const std::vector<StageJob>& jobs, const St
       {
         // Appended: a resumed job's folder holds the killed attempt's log (Store::BeginStage).
         std::ofstream log(log_path.string(), std::ios::app);
-        log << Now() << " start " << stage << " " << job.hash << " " << job.label << " threads " << threads_per_job
-            << (options.note.empty() ? "" : ", " + options.note) << "\n";
+        log << UtcTimestamp() << " start " << stage << " " << job.hash << " " << job.label << " threads "
+            << threads_per_job << (options.note.empty() ? "" : ", " + options.note) << "\n";
       }
       if (!options.attach_log.empty() && std::filesystem::exists(options.attach_log)) {
         std::error_code error;  // a log not linked is no reason to fail the job
@@ -155,7 +148,7 @@ StageReport RunStage(Stage stage_id, const std::vector<StageJob>& jobs, const St
         // Appended: the job may have written its own progress lines in between. The
         // report reads the job's wall time from this line (StoredJobSeconds).
         std::ofstream log(log_path.string(), std::ios::app);
-        log << Now() << " end status " << status << " after "
+        log << UtcTimestamp() << " end status " << status << " after "
             << std::chrono::duration<double>(Clock::now() - job_start).count() << " s\n";
       }
       store.CompleteStage(stage, job.hash, folder, summary);

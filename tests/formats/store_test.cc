@@ -57,8 +57,6 @@ TEST_F(StoreTest, AStageIsCompleteOnlyOnceItsFolderIsRenamedIntoPlaceWithItsSumm
   store.CompleteStage("train", "abc", again, R"({"status": "failed"})");
   EXPECT_FALSE(fs::exists(store.StagePath("train", "abc") + "/model.bin"));
   EXPECT_NE(testing::ReadText(store.StagePath("train", "abc") + "/summary.json").find("failed"), std::string::npos);
-  store.Remove("train", "abc");
-  EXPECT_FALSE(store.IsComplete("train", "abc"));
 }
 
 TEST_F(StoreTest, BeginStageRemovesTheFoldersOfKilledRunsAndKeepsThoseOfLiveOnes) {

@@ -11,8 +11,7 @@ namespace {
 
 TEST(TrajectoryTest, EveryFamilyRespectsBoundsAndRateLimitsFor1000Seeds) {
   const PoseLimits limits;
-  for (const std::string& name : TrajectoryFamilyNames()) {
-    const TrajectoryFamily family = ParseFamily(name);
+  for (const auto& [family, name] : EnumNames<TrajectoryFamily>::kNames) {
     for (uint64_t seed = 0; seed < 1000; ++seed) {
       const CupTrajectory trajectory = MakeTrajectory(family, 300, seed, limits);
       ASSERT_EQ(trajectory.poses.size(), 300u);
@@ -47,8 +46,8 @@ TEST(TrajectoryTest, SameSeedSameTrajectoryOtherSeedAnother) {
       different += std::abs(a.poses[t].rotation - c.poses[t].rotation) +
                    std::abs(a.poses[t].translation - c.poses[t].translation);
     }
-    EXPECT_EQ(same, 0) << FamilyName(family);
-    EXPECT_GT(different, 0) << FamilyName(family);
+    EXPECT_EQ(same, 0) << ToString(family);
+    EXPECT_GT(different, 0) << ToString(family);
   }
   EXPECT_FALSE(MakeTrajectory(TrajectoryFamily::kNoCup, 10, 1, limits).cup_present);
 }
@@ -67,7 +66,7 @@ TEST(TrajectoryTest, FamiliesTiltTheCupFarEnoughToPour) {
       }
       pours += largest > 1.5;
     }
-    EXPECT_GE(pours, 80) << FamilyName(family);
+    EXPECT_GE(pours, 80) << ToString(family);
   }
 }
 
@@ -83,12 +82,15 @@ TEST(TrajectoryTest, ViaPointTrajectoryStartsAtRestAndPassesThroughItsKnots) {
   }
 }
 
-TEST(TrajectoryTest, UnknownFamilyNamesTheValidOnes) {
-  try {
-    ParseFamily("spiral");
-    FAIL();
-  } catch (const UserError& e) {
-    EXPECT_NE(std::string(e.what()).find("cosine_hold, sinusoidal"), std::string::npos);
+TEST(TrajectoryTest, EveryFamilyHasOneNameThatReadsBackAsIt) {
+  TrajectoryFamily family = TrajectoryFamily::kNoCup;
+  EXPECT_FALSE(EnumFromString("spiral", &family));
+  EXPECT_EQ(EnumChoices<TrajectoryFamily>(),
+            "cosine_hold, sinusoidal, linear_tilt, linear_noise_thirds, noise_only or no_cup");
+  for (const auto& [value, name] : EnumNames<TrajectoryFamily>::kNames) {
+    ASSERT_TRUE(EnumFromString(name, &family));
+    EXPECT_EQ(family, value);
+    EXPECT_EQ(ToString(value), name);
   }
 }
 

@@ -48,7 +48,7 @@ TEST(EvaluateTest, LeakageCountsTheParticleThroughTheWallNotTheOnePouredOverTheR
   EvaluationOptions options;
   options.exact_w2 = false;
   const RolloutEvaluation result = EvaluateRollout(SmallModel(), truth, options, &cup);
-  ASSERT_EQ(result.status, "ok") << result.reason;
+  ASSERT_EQ(result.status, JobStatus::kOk) << result.reason;
   EXPECT_EQ(result.truth_leaked, 1);
 }
 
@@ -57,7 +57,7 @@ TEST(EvaluateTest, SeriesCoverEveryPredictedFrameAndHorizonsIndexThem) {
   const Trajectory truth = CupTrajectory(cup, 30);
   std::vector<Positionsf> rollout;
   const RolloutEvaluation result = EvaluateRollout(SmallModel(), truth, EvaluationOptions{}, &cup, &rollout);
-  ASSERT_EQ(result.status, "ok");
+  ASSERT_EQ(result.status, JobStatus::kOk);
   EXPECT_EQ(result.steps, 30 - 3);
   ASSERT_EQ(result.sinkhorn.size(), 27u);
   ASSERT_EQ(result.mse.size(), 27u);
@@ -81,7 +81,7 @@ TEST(EvaluateTest, ARolloutThatDivergesIsRecordedFailedNotACrash) {
   LearnedSimulator model = SmallModel();
   model.acc_std = Eigen::Vector3d::Constant(1e6);  // accelerations of kilometres per frame
   const RolloutEvaluation result = EvaluateRollout(model, truth, EvaluationOptions{}, &cup);
-  EXPECT_EQ(result.status, "failed");
+  EXPECT_EQ(result.status, JobStatus::kFailed);
   EXPECT_NE(result.reason.find("diverged at step 1"), std::string::npos) << result.reason;
 }
 
@@ -118,7 +118,7 @@ TEST(EvaluateTest, TheRestingBiasOfAConstantAccelerationIsThatAccelerationAndIts
   EvaluationOptions options;
   options.exact_w2 = false;
   const RolloutEvaluation result = EvaluateRollout(model, truth, options, &cup);
-  ASSERT_EQ(result.status, "ok") << result.reason;
+  ASSERT_EQ(result.status, JobStatus::kOk) << result.reason;
   EXPECT_EQ(result.resting_samples, 2 * 50);  // both grains over the first 50 frames
   EXPECT_EQ(result.contact_samples, 50);      // the one on the bottom
   EXPECT_NEAR(result.resting_bias_z_g, -0.25, 1e-3);
@@ -141,7 +141,7 @@ TEST(EvaluateTest, TheWallStiffnessIsTheFiniteDifferenceOfTheStepWhenTheSandIsLo
   EvaluationOptions options;
   options.exact_w2 = false;
   const RolloutEvaluation result = EvaluateRollout(model, truth, options, &cup);
-  ASSERT_EQ(result.status, "ok") << result.reason;
+  ASSERT_EQ(result.status, JobStatus::kOk) << result.reason;
   ASSERT_EQ(result.contact_samples, 50);
   const int C = model.features.C;
   const float shift = static_cast<float>(options.probe_shift);

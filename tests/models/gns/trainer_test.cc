@@ -65,13 +65,13 @@ TEST(TrainerTest, TheSquaredErrorWithWeightAveragingLowersItsOneStepLossTenfoldA
   options.loss_norm = LossNorm::kL2;
   options.weight_average = 0.9;
   const TrainResult result = Train(&model, data, {}, options);
-  ASSERT_EQ(result.status, "ok") << result.reason;
+  ASSERT_EQ(result.status, JobStatus::kOk) << result.reason;
   const double after = OneStepLoss(model, data, 20, false, true, 9);
   EXPECT_LT(after, before / 10) << "before " << before << " after " << after;
   // The kept weights are the average, not the last step's: the same run without it differs.
   LearnedSimulator raw = TinyModel();
   options.weight_average = 0;
-  ASSERT_EQ(Train(&raw, data, {}, options).status, "ok");
+  ASSERT_EQ(Train(&raw, data, {}, options).status, JobStatus::kOk);
   EXPECT_NE(raw.network.decoder.weight.back(), model.network.decoder.weight.back());
 }
 
@@ -85,7 +85,7 @@ TEST(TrainerTest, TrainingOnATinyDatasetLowersTheOneStepLossTenfold) {
   options.learning_rate = 3e-3;
   options.noise_std = 0;
   const TrainResult result = Train(&model, data, {}, options);
-  ASSERT_EQ(result.status, "ok") << result.reason;
+  ASSERT_EQ(result.status, JobStatus::kOk) << result.reason;
   const double after = OneStepLoss(model, data, 20, false, false, 9);
   EXPECT_LT(after, before / 10) << "before " << before << " after " << after;
   EXPECT_EQ(result.epoch_loss.size(), 8u);
@@ -149,7 +149,7 @@ TEST(TrainerTest, KeepingTheBestValidationReturnsTheWeightsOfItsLowestRecord) {
   options.keep = KeepWeights::kBestValidation;
   LearnedSimulator model = TinyModel();
   const TrainResult result = Train(&model, data, data, options);
-  ASSERT_EQ(result.status, "ok") << result.reason;
+  ASSERT_EQ(result.status, JobStatus::kOk) << result.reason;
   ASSERT_EQ(result.validation.size(), 6u);
   const auto best =
       std::min_element(result.validation.begin(), result.validation.end(),
@@ -216,7 +216,7 @@ TEST_F(TrainResumeTest, ARunResumedFromAnySavedStateEndsBitIdenticalToTheUninter
     };
     LearnedSimulator whole = TinyModel();
     const TrainResult uninterrupted = Train(&whole, data, data, options, {}, 100, checkpointing);
-    ASSERT_EQ(uninterrupted.status, "ok") << uninterrupted.reason;
+    ASSERT_EQ(uninterrupted.status, JobStatus::kOk) << uninterrupted.reason;
     ASSERT_EQ(saved_at, (std::vector<int>{7, 14, 21, 28, 35, 42, 49, 56}));  // never after the last step
     for (int step : saved_at) {
       const TrainState state = LoadTrainState(Path("state-" + std::to_string(step)), TinyModel().network, "job");
@@ -225,7 +225,7 @@ TEST_F(TrainResumeTest, ARunResumedFromAnySavedStateEndsBitIdenticalToTheUninter
       resuming.resume = &state;
       LearnedSimulator resumed = TinyModel();
       const TrainResult result = Train(&resumed, data, data, options, {}, 100, resuming);
-      ASSERT_EQ(result.status, "ok") << result.reason;
+      ASSERT_EQ(result.status, JobStatus::kOk) << result.reason;
       EXPECT_TRUE(BitIdentical(resumed.network, whole.network)) << "resumed at step " << step << ", " << threads;
       EXPECT_EQ(result.steps, uninterrupted.steps);
       EXPECT_EQ(result.kept_epoch, uninterrupted.kept_epoch);

@@ -69,7 +69,7 @@ TEST(MpmTest, UprightCupHeldStillForTwoSecondsKeepsEverySandParticle) {
   CupTrajectory still;
   still.poses.assign(200, CupPose{});
   const MpmRun run = simulator.Run(still);
-  ASSERT_EQ(run.status, "ok") << run.reason;
+  ASSERT_EQ(run.status, JobStatus::kOk) << run.reason;
   EXPECT_EQ(run.leaked, 0);
   int inside = 0;
   for (Eigen::Index p = 0; p < run.sand.back().rows(); ++p) {
@@ -91,7 +91,7 @@ TEST(MpmTest, TiltingTheCupPast120DegreesPoursTheSandIntoTheContainerNotThroughT
   CupTrajectory tilt;
   for (int t = 0; t < config.frames; ++t) tilt.poses.push_back({std::min(2.2, 2.2 * t / 150.0), 0.0});
   const MpmRun run = simulator.Run(tilt);
-  ASSERT_EQ(run.status, "ok") << run.reason;
+  ASSERT_EQ(run.status, JobStatus::kOk) << run.reason;
   EXPECT_EQ(run.leaked, 0);
   const ContainerConfig& box = scene.scene.container;
   int in_container = 0;
