@@ -1,5 +1,5 @@
 # grain_runner: config binding and the commands; the `grain` executable.
-add_library(grain_runner config.cc stage_table.cc baseline_stage.cc evaluation_json.cc metric_command.cc study_config.cc provenance.cc stages.cc executors/executor.cc executors/local.cc executors/batch.cc executors/scheduler.cc executors/slurm.cc sweep.cc
+add_library(grain_runner config.cc stage_table.cc baseline_stage.cc evaluation_json.cc metric_command.cc study_config.cc provenance.cc stages.cc executors/executor.cc executors/local.cc executors/batch.cc executors/scheduler.cc executors/slurm.cc executors/gridengine.cc sweep.cc
             model_stages.cc model_commands.cc plan_stages.cc render_stages.cc run_command.cc
             study_file.cc estimates.cc config_command.cc plan_command.cc render_command.cc report_commands.cc
             stage_graph.cc job_commands.cc)

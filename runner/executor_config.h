@@ -17,17 +17,18 @@
 
 namespace grain {
 
-enum class ExecutorKind { kLocal, kSlurm };
+// local: this machine; the others are batch schedulers (runner/executors/batch.h).
+enum class ExecutorKind { kLocal, kSlurm, kGridEngine };
 template <>
 struct EnumNames<ExecutorKind> {
-  static constexpr std::pair<ExecutorKind, const char*> kNames[] = {{ExecutorKind::kLocal, "local"},
-                                                                    {ExecutorKind::kSlurm, "slurm"}};
+  static constexpr std::pair<ExecutorKind, const char*> kNames[] = {
+      {ExecutorKind::kLocal, "local"}, {ExecutorKind::kSlurm, "slurm"}, {ExecutorKind::kGridEngine, "gridengine"}};
 };
 
 struct ExecutorConfig {
   ExecutorKind kind = ExecutorKind::kLocal;
-  std::string partition;     // sbatch --partition ("": the cluster's default)
-  std::string account;       // sbatch --account ("": the user's default)
+  std::string partition;     // sbatch --partition, qsub -q ("": the cluster's default)
+  std::string account;       // sbatch --account, qsub -P ("": the user's default)
   int max_parallel = 0;      // a stage's array tasks running at once (--array=...%N; 0: no limit)
   double time_factor = 3;    // each task's --time: the stage's largest estimate x this
   int min_minutes = 10;      // and at least this many minutes
@@ -36,15 +37,17 @@ struct ExecutorConfig {
   int threads_per_job = 1;   // --cpus-per-task, and each job's thread count
   double memory_factor = 2;  // --mem: the job's memory estimate x this, at least 512 MB
   bool requeue = true;       // --requeue: a task killed by a node failure or preemption runs again
-  std::string sbatch_args;   // more sbatch options, separated by spaces
-  double poll_seconds = 30;  // --wait: how often squeue is asked
+  std::string sbatch_args;   // more options of the submit command (sbatch, qsub), separated by spaces
+  double poll_seconds = 30;  // --wait: how often the queue is read
 
   bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
   template <class Self, class Visitor>
   static void Fields(Self& self, Visitor& v) {
-    v.Field("kind", self.kind, "local (this machine) or slurm (sbatch arrays chained by dependencies)");
-    v.Field("partition", self.partition, "Slurm partition (empty: the cluster's default)");
-    v.Field("account", self.account, "Slurm account (empty: the user's default)");
+    v.Field("kind", self.kind,
+            "local (this machine), slurm (sbatch arrays chained by dependencies) or gridengine (qsub -t arrays "
+            "chained by -hold_jid)");
+    v.Field("partition", self.partition, "Slurm partition or Grid Engine queue (empty: the cluster's default)");
+    v.Field("account", self.account, "Slurm account or Grid Engine project (empty: the user's default)");
     v.Field("max_parallel", self.max_parallel, "array tasks of a stage running at once (0: no limit)",
             Bounds::AtLeast(0));
     v.Field("time_factor", self.time_factor, "each task's time limit is its stage's largest estimate times this",
@@ -58,9 +61,10 @@ struct ExecutorConfig {
             Bounds::Closed(1, 1024));
     v.Field("memory_factor", self.memory_factor, "each task's --mem is its memory estimate times this",
             Bounds::AtLeast(1));
-    v.Field("requeue", self.requeue, "let Slurm run a task again after a node failure or preemption");
-    v.Field("sbatch_args", self.sbatch_args, "further sbatch options, separated by spaces");
-    v.Field("poll_seconds", self.poll_seconds, "how often --wait asks squeue, in seconds", Bounds::AtLeast(0.1));
+    v.Field("requeue", self.requeue, "let the scheduler run a task again after a node failure or preemption");
+    v.Field("sbatch_args", self.sbatch_args,
+            "further options of the scheduler's submit command (sbatch, qsub), separated by spaces");
+    v.Field("poll_seconds", self.poll_seconds, "how often --wait reads the queue, in seconds", Bounds::AtLeast(0.1));
   }
 };
 

@@ -114,18 +114,18 @@ ExecutorConfig ResolvedExecutor(const StudyFile& file, const RunRequest& request
     flag(!f.sbatch_args.empty(), "--sbatch-arg");
     flag(f.no_requeue, "--no-requeue");
     if (!given.empty()) {
-      throw UserError(given + ": for --executor slurm (the local executor takes --jobs and --threads)");
+      throw UserError(given +
+                      ": for --executor slurm or gridengine (a batch scheduler; the local executor takes --jobs and "
+                      "--threads)");
     }
   }
-  if (config.kind == ExecutorKind::kSlurm && request.jobs > 0) {
-    throw UserError(
-        "--jobs is for the local executor; on Slurm --max-parallel N limits a stage's tasks at once and "
-        "--threads-per-job T gives each its cores");
+  if (config.kind != ExecutorKind::kLocal && request.jobs > 0) {
+    throw UserError("--jobs is for the local executor; on " + ToString(config.kind) +
+                    " --max-parallel N limits a stage's tasks at once and --threads-per-job T gives each its cores");
   }
-  if (config.kind == ExecutorKind::kSlurm && !request.force.empty()) {
-    throw UserError(
-        "--force with --executor slurm: redo the stage with the local executor, or remove its folders "
-        "from the store and submit again");
+  if (config.kind != ExecutorKind::kLocal && !request.force.empty()) {
+    throw UserError("--force with --executor " + ToString(config.kind) +
+                    ": redo the stage with the local executor, or remove its folders from the store and submit again");
   }
   return config;
 }
@@ -212,24 +212,26 @@ Command AddRunCommand(CLI::App* app) {
       ->check(CLI::Range(1, 1 << 30));
   ExecutorFlags& f = request->executor;
   run->add_option("--executor", f.kind,
-                  "local (this machine, the default) or slurm (sbatch arrays; over the study's "
-                  "executor: section)");
-  run->add_option("--partition", f.partition, "slurm: the partition");
-  run->add_option("--account", f.account, "slurm: the account");
-  run->add_option("--max-parallel", f.max_parallel, "slurm: a stage's tasks running at once (0: no limit)")
+                  "local (this machine, the default), slurm (sbatch arrays) or gridengine (qsub -t arrays); over "
+                  "the study's executor: section");
+  run->add_option("--partition", f.partition, "batch: the partition (Slurm) or queue (Grid Engine)");
+  run->add_option("--account", f.account, "batch: the account (Slurm) or project (Grid Engine)");
+  run->add_option("--max-parallel", f.max_parallel, "batch: a stage's tasks running at once (0: no limit)")
       ->check(CLI::Range(0, 1 << 20));
-  run->add_option("--time-factor", f.time_factor, "slurm: each task's time limit is its estimate x F (default 3)")
+  run->add_option("--time-factor", f.time_factor, "batch: each task's time limit is its estimate x F (default 3)")
       ->check(CLI::PositiveNumber);
   run->add_option("--max-minutes", f.max_minutes,
-                  "slurm: cap each task's time limit (a partition's MaxTime); longer train jobs resume across "
+                  "batch: cap each task's time limit (a partition's MaxTime); longer train jobs resume across "
                   "submissions")
       ->check(CLI::Range(0, 1 << 30));
-  run->add_option("--threads-per-job", f.threads_per_job, "slurm: cores per task and threads per job (default 1)")
+  run->add_option("--threads-per-job", f.threads_per_job, "batch: cores per task and threads per job (default 1)")
       ->check(CLI::Range(1, 1024));
-  run->add_option("--sbatch-arg", f.sbatch_args, "slurm: one more sbatch option, e.g. --sbatch-arg=--qos=long")
+  run->add_option("--sbatch-arg,--qsub-arg", f.sbatch_args,
+                  "batch: one more option of the submit command, e.g. --sbatch-arg=--qos=long")
       ->take_all();
-  run->add_flag("--no-requeue", f.no_requeue, "slurm: a task killed by a node failure or preemption is not run again");
-  run->add_flag("--wait", request->wait, "slurm: return when every task has left the queue (squeue every 30 s)");
+  run->add_flag("--no-requeue", f.no_requeue, "batch: a task killed by a node failure or preemption is not run again");
+  run->add_flag("--wait", request->wait,
+                "batch: return when every task has left the queue (read every executor.poll_seconds, 30 s)");
   return {run, [request] {
             request->threads = ThreadCount();
             return RunStudy(*request);

@@ -9,7 +9,7 @@ namespace grain {
 
 // The executor flags of `grain run`, over the study's executor: section (unset: -1, 0 or "").
 struct ExecutorFlags {
-  std::string kind;  // local or slurm
+  std::string kind;  // local, slurm or gridengine
   std::string partition, account;
   int max_parallel = -1;
   double time_factor = 0;
@@ -29,7 +29,7 @@ struct RunRequest {
   std::vector<std::string> force;  // stages to redo, with the stages after them
   int log_every = 100;             // train jobs log their progress every this many steps
   ExecutorFlags executor;
-  bool wait = false;  // slurm: return once every task has left the queue
+  bool wait = false;  // batch: return once every task has left the queue
 };
 
 // Returns the process exit code: 0 when every stage completed (numerical failures of

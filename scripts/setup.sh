@@ -31,6 +31,8 @@ packages=(
   chromium
   # the Slurm executor's tests: a single-node Slurm (scripts/slurm-up.sh)
   slurm-wlm munge
+  # the Grid Engine executor's tests: a single-node Grid Engine (scripts/sge-up.sh)
+  gridengine-master gridengine-exec gridengine-client
 )
 if [ "${1:-}" = "--peers" ]; then
   # Debian's python3-torch calls whatever libblas.so.3 resolves to; the peers load
@@ -60,6 +62,11 @@ else
   sudo_cmd=()
   if [ "$(id -u)" -ne 0 ]; then sudo_cmd=(sudo); fi
   export DEBIAN_FRONTEND=noninteractive
+  # Grid Engine's packages ask for a cell to configure; scripts/sge-up.sh makes its own, so
+  # the package is told to make none (and so starts no daemon of its own).
+  printf '%s\n' "gridengine-common shared/gridenginemaster string $(hostname -s)" \
+    "gridengine-common shared/gridenginecell string default" \
+    "gridengine-common shared/gridengineconfig boolean false" | "${sudo_cmd[@]}" debconf-set-selections
   "${sudo_cmd[@]}" apt-get update -qq
   "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi

@@ -52,22 +52,36 @@ grain_test(runner_run_test runner/run_test.cc grain_runner)
 add_dependencies(runner_cli_test grain)
 add_dependencies(runner_run_test grain)
 
-# The Slurm executor against a real single-node Slurm: the slurm_up fixture starts one
-# (scripts/slurm-up.sh; where it cannot, it says why and the tests skip with that reason),
-# slurm_down stops what it started. One Slurm test at a time: they share the 2-core node.
+# The batch executor against a real single-node scheduler, one executable per scheduler
+# from tests/runner/batch_test.cc: Slurm (the slurm_up fixture starts one with
+# scripts/slurm-up.sh) and Grid Engine (gridengine_up, scripts/sge-up.sh); where one cannot
+# start, its script says why and its tests skip with that reason; the down fixtures stop
+# what was started. One cluster test at a time: they share the 2-core machine.
 set(GRAIN_SLURM_DIR "${CMAKE_BINARY_DIR}/slurm")
+set(GRAIN_SGE_DIR "${CMAKE_BINARY_DIR}/sge")
 add_test(NAME slurm_up COMMAND bash -c "GRAIN_SLURM_DIR='${GRAIN_SLURM_DIR}' '${PROJECT_SOURCE_DIR}/scripts/slurm-up.sh'; rc=$?; [ $rc -eq 0 ] || [ $rc -eq 3 ]")
 add_test(NAME slurm_down COMMAND bash -c "GRAIN_SLURM_DIR='${GRAIN_SLURM_DIR}' '${PROJECT_SOURCE_DIR}/scripts/slurm-down.sh'")
 set_tests_properties(slurm_up PROPERTIES FIXTURES_SETUP slurm LABELS slurm)
 set_tests_properties(slurm_down PROPERTIES FIXTURES_CLEANUP slurm LABELS slurm)
-add_executable(runner_slurm_test runner/slurm_test.cc)
-target_link_libraries(runner_slurm_test PRIVATE GTest::gtest_main grain_runner)
-target_compile_definitions(runner_slurm_test PRIVATE GRAIN_TEST_DATA_DIR="${GRAIN_TEST_DATA_DIR}"
-                           GRAIN_EXECUTABLE="$<TARGET_FILE:grain>" GRAIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(runner_slurm_test grain)
-gtest_discover_tests(runner_slurm_test DISCOVERY_TIMEOUT 60 PROPERTIES
-                     LABELS slurm FIXTURES_REQUIRED slurm RESOURCE_LOCK slurm TIMEOUT 900
-                     ENVIRONMENT "SLURM_CONF=${GRAIN_SLURM_DIR}/slurm.conf")
+add_test(NAME gridengine_up COMMAND bash -c "GRAIN_SGE_DIR='${GRAIN_SGE_DIR}' '${PROJECT_SOURCE_DIR}/scripts/sge-up.sh'; rc=$?; [ $rc -eq 0 ] || [ $rc -eq 3 ]")
+add_test(NAME gridengine_down COMMAND bash -c "GRAIN_SGE_DIR='${GRAIN_SGE_DIR}' '${PROJECT_SOURCE_DIR}/scripts/sge-down.sh'")
+set_tests_properties(gridengine_up PROPERTIES FIXTURES_SETUP gridengine LABELS gridengine RESOURCE_LOCK cluster)
+set_tests_properties(gridengine_down PROPERTIES FIXTURES_CLEANUP gridengine LABELS gridengine RESOURCE_LOCK cluster)
+function(grain_batch_test name scheduler class label environment)
+  add_executable(${name} runner/batch_test.cc)
+  target_link_libraries(${name} PRIVATE GTest::gtest_main grain_runner)
+  target_compile_definitions(${name} PRIVATE GRAIN_TEST_DATA_DIR="${GRAIN_TEST_DATA_DIR}"
+                             GRAIN_EXECUTABLE="$<TARGET_FILE:grain>" GRAIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             GRAIN_SCHEDULER="${scheduler}" GRAIN_TEST_CLASS=${class} ${ARGN})
+  add_dependencies(${name} grain)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES
+                       LABELS ${label} FIXTURES_REQUIRED ${label} RESOURCE_LOCK cluster TIMEOUT 900
+                       ENVIRONMENT "${environment}")
+endfunction()
+grain_batch_test(runner_slurm_test slurm SlurmTest slurm "SLURM_CONF=${GRAIN_SLURM_DIR}/slurm.conf"
+                 GRAIN_WITH_CLI_TESTS)
+grain_batch_test(runner_gridengine_test gridengine GridEngineTest gridengine
+                 "SGE_ROOT=${GRAIN_SGE_DIR}/root;SGE_CELL=default;SGE_QMASTER_PORT=6444;SGE_EXECD_PORT=6445")
 
 # The PyTorch oracle of the GNS: grain writes a case, Debian's python3 + torch checks it.
 add_executable(write_gns_case oracle/write_gns_case.cc)

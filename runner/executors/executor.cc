@@ -1,6 +1,7 @@
 #include "runner/executors/executor.h"
 
 #include "runner/executors/batch.h"
+#include "runner/executors/gridengine.h"
 #include "runner/executors/local.h"
 #include "runner/executors/slurm.h"
 
@@ -10,6 +11,8 @@ std::unique_ptr<Executor> MakeExecutor(const ExecutorConfig& config) {
   switch (config.kind) {
     case ExecutorKind::kSlurm:
       return MakeBatchExecutor(MakeSlurmScheduler(), config);
+    case ExecutorKind::kGridEngine:
+      return MakeBatchExecutor(MakeGridEngineScheduler(), config);
     case ExecutorKind::kLocal:
       break;
   }

@@ -1,7 +1,9 @@
-// The Slurm executor against a real single-node Slurm (scripts/slurm-up.sh, which ctest's
-// slurm_up fixture runs): results equal to the local run's, a requeued train task resuming
-// from its saved state, resubmission, grain status and grain cancel, numerical failures.
-// Skipped, with the reason, where Slurm cannot start (not root, not installed).
+// The batch executor against a real single-node scheduler: Slurm (scripts/slurm-up.sh, which
+// ctest's slurm_up fixture runs) or Grid Engine (scripts/sge-up.sh, the gridengine_up
+// fixture), this file compiled once for each (GRAIN_SCHEDULER): results equal to the local
+// run's, a requeued train task resuming from its saved state, resubmission, grain status and
+// grain cancel, numerical failures. Skipped, with the reason, where the scheduler cannot
+// start (not root, not installed).
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -22,6 +24,32 @@ namespace fs = std::filesystem;
 
 const char* const kTiny = testing::kTinySmoke;
 
+// The scheduler under test: its executor's name, the variable ctest's fixture sets (whose
+// folder holds scripts/<name>-up.sh's "unavailable" when it cannot start), the id of a task
+// in its job.log's start line, and how to requeue a running task with that id (killed and
+// queued again, as a preemption or node failure with requeue does).
+struct Scheduler {
+  std::string name, variable;
+  std::regex task;
+  std::string (*requeue)(const std::smatch& task);
+};
+const Scheduler& Tested() {
+  static const Scheduler slurm{"slurm", "SLURM_CONF", std::regex(", slurm job (\\d+) "), [](const std::smatch& task) {
+                                 // A requeued job waits two minutes to start again; not here.
+                                 return "scontrol requeue " + task[1].str() +
+                                        " && sleep 1 && scontrol update JobId=" + task[1].str() + " StartTime=now";
+                               }};
+  static const Scheduler gridengine{
+      "gridengine", "SGE_ROOT", std::regex(", gridengine job (\\d+) \\(task (\\d+)\\)"), [](const std::smatch& task) {
+        // Marked to run again, then its process killed as a node
+        // failure would (Grid Engine does not signal it).
+        const std::string id = task[1].str() + "." + task[2].str();
+        return "qmod -rj " + id + " && sleep 1 && pkill -9 -f 'job .*/studies/smoke train " +
+               "[0-9a-f]*.*gridengine job " + task[1].str() + " \\(task " + task[2].str() + "\\)'";
+      }};
+  return std::string(GRAIN_SCHEDULER) == "slurm" ? slurm : gridengine;
+}
+
 // The study, and how often --wait asks squeue (the default 30 s is for a real cluster).
 std::string SmokeStudy() {
   return std::string(GRAIN_SOURCE_DIR) + "/configs/smoke.yaml --set executor.poll_seconds=0.5";
@@ -41,17 +69,22 @@ class CommandTest : public testing::TempDirTest {
   }
 };
 
-class SlurmTest : public CommandTest {
+class GRAIN_TEST_CLASS : public CommandTest {
  protected:
   void SetUp() override {
     CommandTest::SetUp();
-    const char* conf = std::getenv("SLURM_CONF");
-    if (conf == nullptr) GTEST_SKIP() << "no Slurm: SLURM_CONF is unset (ctest sets it and starts Slurm)";
-    // scripts/slurm-up.sh's folder: the configuration, and why Slurm cannot start if it cannot.
-    const fs::path unavailable = fs::path(conf).parent_path() / "unavailable";
-    if (fs::exists(unavailable)) GTEST_SKIP() << "Slurm cannot start here: " << testing::ReadText(unavailable);
-    if (!fs::exists(conf)) GTEST_SKIP() << "no Slurm: " << conf << " is missing (scripts/slurm-up.sh writes it)";
+    const Scheduler& tested = Tested();
+    const char* value = std::getenv(tested.variable.c_str());
+    if (value == nullptr)
+      GTEST_SKIP() << "no " << tested.name << ": " << tested.variable << " is unset (ctest sets it)";
+    // The up script's folder: the configuration, and why the scheduler cannot start if it cannot.
+    const fs::path unavailable = fs::path(value).parent_path() / "unavailable";
+    if (fs::exists(unavailable))
+      GTEST_SKIP() << tested.name << " cannot start here: " << testing::ReadText(unavailable);
+    if (!fs::exists(value)) GTEST_SKIP() << "no " << tested.name << ": " << value << " is missing";
   }
+  // " --executor <name>"
+  static std::string Executor() { return " --executor " + Tested().name; }
   std::string Status(const std::string& study_folder) const { return Run("status " + study_folder).out; }
 };
 
@@ -65,63 +98,63 @@ std::vector<int> StatusRow(const std::string& status, const std::string& stage) 
   return counts;
 }
 
-TEST_F(SlurmTest, TheSmokeStudyOnSlurmEqualsTheLocalRunAndASecondSubmissionSubmitsNothing) {
-  const std::string local = Path("local"), slurm = Path("slurm");
+TEST_F(GRAIN_TEST_CLASS, TheSmokeStudyOnTheSchedulerEqualsTheLocalRunAndASecondSubmissionSubmitsNothing) {
+  const std::string local = Path("local"), cluster = Path("cluster");
   ASSERT_EQ(Run("--threads 1 run " + SmokeStudy() + " --out " + local + kTiny).exit_code, 0);
-  const testing::Outcome submitted = Run("run " + SmokeStudy() + " --out " + slurm + kTiny +
-                                         " --executor slurm --threads-per-job 1 --wait --log-every 5");
+  const testing::Outcome submitted = Run("run " + SmokeStudy() + " --out " + cluster + kTiny + Executor() +
+                                         " --threads-per-job 1 --wait --log-every 5");
   ASSERT_EQ(submitted.exit_code, 0) << submitted.out << submitted.err;
   EXPECT_NE(submitted.out.find("simulate  job "), std::string::npos) << submitted.out;
   EXPECT_NE(submitted.out.find("submitted 23 tasks in 8 arrays"), std::string::npos) << submitted.out;
-  // Every job ran as a Slurm task (its log linked beside job.log) and every metric equals
+  // Every job ran as a batch task (its log linked beside job.log) and every metric equals
   // the local run's at the same thread count per job.
-  const StudyRecord record = ReadStudyRecord(slurm + "/studies/smoke");
+  const StudyRecord record = ReadStudyRecord(cluster + "/studies/smoke");
   for (const auto& model : record.models) {
-    EXPECT_TRUE(fs::exists(fs::path(model.train) / "slurm.log")) << model.train;
+    EXPECT_TRUE(fs::exists(fs::path(model.train) / (Tested().name + ".log"))) << model.train;
     const std::string log = testing::ReadText(model.train + "/job.log");
-    EXPECT_NE(log.find(", slurm job "), std::string::npos) << log;
+    EXPECT_NE(log.find(", " + Tested().name + " job "), std::string::npos) << log;
     EXPECT_NE(log.find("step 5/20 "), std::string::npos) << "the tasks log as --log-every asked: " << log;
   }
   const testing::Outcome compared =
-      Run("compare " + local + "/studies/smoke " + slurm + "/studies/smoke --out " + Path("compare"));
+      Run("compare " + local + "/studies/smoke " + cluster + "/studies/smoke --out " + Path("compare"));
   // 56: each of the 3 models' 2 splits has 6 (S_eps, final S_eps, W2, diverged, most leaked,
   // cavity share), the 3 baselines' 2 splits 3 (S_eps, final S_eps, W2), and the plan 2.
   EXPECT_NE(compared.out.find("56 metrics, 0 changed"), std::string::npos) << compared.out;
-  const std::string status = Status(slurm + "/studies/smoke");
+  const std::string status = Status(cluster + "/studies/smoke");
   EXPECT_EQ(StatusRow(status, "simulate"), (std::vector<int>{9, 9, 0, 0, 0, 0, 0})) << status;
   EXPECT_EQ(StatusRow(status, "render"), (std::vector<int>{4, 4, 0, 0, 0, 0, 0})) << status;
-  EXPECT_NE(status.find("report: " + slurm + "/studies/smoke/report.html"), std::string::npos) << status;
+  EXPECT_NE(status.find("report: " + cluster + "/studies/smoke/report.html"), std::string::npos) << status;
   // A second submission of the complete study submits nothing and writes the same report.
-  const std::string report = testing::ReadText(slurm + "/studies/smoke/report.html");
-  const testing::Outcome again = Run("run " + SmokeStudy() + " --out " + slurm + kTiny + " --executor slurm");
+  const std::string report = testing::ReadText(cluster + "/studies/smoke/report.html");
+  const testing::Outcome again = Run("run " + SmokeStudy() + " --out " + cluster + kTiny + Executor());
   ASSERT_EQ(again.exit_code, 0) << again.err;
   EXPECT_NE(again.out.find("nothing to submit"), std::string::npos) << again.out;
-  EXPECT_EQ(testing::ReadJson(slurm + "/studies/smoke/slurm/submissions.json")["submissions"].size(), 1u);
-  EXPECT_EQ(testing::ReadText(slurm + "/studies/smoke/report.html"), report);
+  EXPECT_EQ(testing::ReadJson(cluster + "/studies/smoke/" + Tested().name + "/submissions.json")["submissions"].size(),
+            1u);
+  EXPECT_EQ(testing::ReadText(cluster + "/studies/smoke/report.html"), report);
 }
 
-TEST_F(SlurmTest, ARequeuedTrainTaskResumesFromItsSavedStateAndItsModelEqualsTheUninterruptedOne) {
+TEST_F(GRAIN_TEST_CLASS, ARequeuedTrainTaskResumesFromItsSavedStateAndItsModelEqualsTheUninterruptedOne) {
   // Models of 1,500 steps, their state saved every 100; the first train task is requeued
   // (killed and queued again, as a preemption or node failure with --requeue does) once it
   // saved step 300.
   const std::string study = SmokeStudy() + kTiny + " --set sweep.base.train.steps=1500";
-  const std::string slurm = Path("slurm"), local = Path("local");
+  const std::string cluster = Path("cluster"), local = Path("local");
   const testing::Outcome submitted =
-      Run("run " + study + " --out " + slurm + " --executor slurm --set sweep.base.train.checkpoint_every=100");
+      Run("run " + study + " --out " + cluster + Executor() + " --set sweep.base.train.checkpoint_every=100");
   ASSERT_EQ(submitted.exit_code, 0) << submitted.out << submitted.err;
-  const std::string log = testing::WaitForRunningLog(slurm, "train", "saved the training state at step 300", 300);
-  ASSERT_FALSE(log.empty()) << Status(slurm + "/studies/smoke");
-  // That task's Slurm job id, from its job.log's start line.
+  const std::string log = testing::WaitForRunningLog(cluster, "train", "saved the training state at step 300", 300);
+  ASSERT_FALSE(log.empty()) << Status(cluster + "/studies/smoke");
+  // That task's id, from its job.log's start line.
   std::smatch id;
-  ASSERT_TRUE(std::regex_search(log, id, std::regex(", slurm job (\\d+) "))) << log;
-  Shell("scontrol requeue " + id[1].str() + " && sleep 1 && scontrol update JobId=" + id[1].str() +
-        " StartTime=now");  // a requeued job waits two minutes to start again; not here
+  ASSERT_TRUE(std::regex_search(log, id, Tested().task)) << log;
+  Shell(Tested().requeue(id));
   // Resubmitting finds every missing job queued or running: it submits nothing, and waits.
   const testing::Outcome waited =
-      Run("run " + study + " --out " + slurm + " --executor slurm --set sweep.base.train.checkpoint_every=100 --wait");
+      Run("run " + study + " --out " + cluster + Executor() + " --set sweep.base.train.checkpoint_every=100 --wait");
   ASSERT_EQ(waited.exit_code, 0) << waited.out << waited.err;
   EXPECT_NE(waited.out.find("nothing new to submit"), std::string::npos) << waited.out;
-  const StudyRecord record = ReadStudyRecord(slurm + "/studies/smoke");
+  const StudyRecord record = ReadStudyRecord(cluster + "/studies/smoke");
   std::string resumed;
   for (const auto& model : record.models) {
     const std::string log = testing::ReadText(model.train + "/job.log");
@@ -146,40 +179,41 @@ TEST_F(SlurmTest, ARequeuedTrainTaskResumesFromItsSavedStateAndItsModelEqualsThe
   }
 }
 
-TEST_F(SlurmTest, AFailedSimulateJobIsRecordedAndTheRestOfTheStudyCompletesWithTheReportListingIt) {
+TEST_F(GRAIN_TEST_CLASS, AFailedSimulateJobIsRecordedAndTheRestOfTheStudyCompletesWithTheReportListingIt) {
   // A speed bound only the trajectory with no cup (sand in free fall) breaks.
-  const std::string slurm = Path("slurm");
-  const testing::Outcome run =
-      Run("run " + SmokeStudy() + " --out " + slurm + kTiny + " --set simulator.max_speed=1.0 --executor slurm --wait");
+  const std::string cluster = Path("cluster");
+  const testing::Outcome run = Run("run " + SmokeStudy() + " --out " + cluster + kTiny +
+                                   " --set simulator.max_speed=1.0" + Executor() + " --wait");
   ASSERT_EQ(run.exit_code, 0) << run.out << run.err;
-  const std::string status = Status(slurm + "/studies/smoke");
+  const std::string status = Status(cluster + "/studies/smoke");
   EXPECT_EQ(StatusRow(status, "simulate"), (std::vector<int>{9, 8, 1, 0, 0, 0, 0})) << status;
   EXPECT_EQ(StatusRow(status, "evaluate"), (std::vector<int>{3, 3, 0, 0, 0, 0, 0})) << status;
   EXPECT_NE(status.find("simulate train/00005 no_cup: frame"), std::string::npos) << status;
-  const std::string html = testing::ReadText(slurm + "/studies/smoke/report.html");
+  const std::string html = testing::ReadText(cluster + "/studies/smoke/report.html");
   EXPECT_NE(html.find("class=\"failures\""), std::string::npos);
   EXPECT_NE(html.find("above max_speed"), std::string::npos);
 }
 
-TEST_F(SlurmTest, StatusCountsTheQueuedAndRunningTasksAndCancelEmptiesTheQueueLeavingNothingComplete) {
+TEST_F(GRAIN_TEST_CLASS, StatusCountsTheQueuedAndRunningTasksAndCancelEmptiesTheQueueLeavingNothingComplete) {
   // Training long enough to be cancelled while it runs.
-  const std::string slurm = Path("slurm");
-  const std::string study_folder = slurm + "/studies/smoke";
-  ASSERT_EQ(Run("run " + SmokeStudy() + " --out " + slurm + kTiny +
-                " --set sweep.base.train.steps=100000 --executor slurm --max-parallel 1")
+  const std::string cluster = Path("cluster");
+  const std::string study_folder = cluster + "/studies/smoke";
+  ASSERT_EQ(Run("run " + SmokeStudy() + " --out " + cluster + kTiny + " --set sweep.base.train.steps=100000" +
+                Executor() + " --max-parallel 1")
                 .exit_code,
             0);
-  ASSERT_FALSE(testing::WaitForRunningLog(slurm, "train", "step 100/100000", 300).empty());
+  ASSERT_FALSE(testing::WaitForRunningLog(cluster, "train", "step 100/100000", 300).empty());
   const std::string running = Status(study_folder);
   // One train task runs (--max-parallel 1), two wait; simulate and dataset are done.
   EXPECT_EQ(StatusRow(running, "simulate"), (std::vector<int>{9, 9, 0, 0, 0, 0, 0})) << running;
   EXPECT_EQ(StatusRow(running, "train"), (std::vector<int>{3, 0, 0, 1, 2, 0, 0})) << running;
   EXPECT_EQ(StatusRow(running, "evaluate"), (std::vector<int>{3, 0, 0, 0, 3, 0, 0})) << running;
   // Its queued tasks rebuild their jobs from the submitted study: a run with other
-  // settings (here or on Slurm) must not replace it under them.
-  const testing::Outcome other = Run("--threads 1 run " + SmokeStudy() + " --out " + slurm + kTiny);
+  // settings (here or on the scheduler) must not replace it under them.
+  const testing::Outcome other = Run("--threads 1 run " + SmokeStudy() + " --out " + cluster + kTiny);
   EXPECT_EQ(other.exit_code, 2);
-  EXPECT_NE(other.err.find("slurm tasks of a submission with other settings are queued or running"), std::string::npos)
+  EXPECT_NE(other.err.find(Tested().name + " tasks of a submission with other settings are queued or running"),
+            std::string::npos)
       << other.err;
   const testing::Outcome cancelled = Run("cancel " + study_folder);
   ASSERT_EQ(cancelled.exit_code, 0) << cancelled.err;
@@ -195,6 +229,7 @@ TEST_F(SlurmTest, StatusCountsTheQueuedAndRunningTasksAndCancelEmptiesTheQueueLe
   EXPECT_NE(Run("cancel " + study_folder).out.find("nothing queued or running"), std::string::npos);
 }
 
+#ifdef GRAIN_WITH_CLI_TESTS
 // Without a cluster: the executor's settings, its dry run and the worker's bad input.
 class ExecutorCliTest : public CommandTest {};
 
@@ -244,7 +279,7 @@ TEST_F(ExecutorCliTest, BadExecutorSettingsAndBadJobAddressesAreNamedErrorsWithE
   const testing::Outcome kind = Run("run " + SmokeStudy() + " --out " + Path("out") + " --set executor.kind=pbs");
   EXPECT_EQ(kind.exit_code, 2);
   EXPECT_NE(kind.err.find("executor.kind"), std::string::npos) << kind.err;
-  EXPECT_NE(kind.err.find("local or slurm"), std::string::npos) << kind.err;
+  EXPECT_NE(kind.err.find("local, slurm or gridengine"), std::string::npos) << kind.err;
   const testing::Outcome key = Run("run " + SmokeStudy() + " --out " + Path("out") + " --set executor.partitio=x");
   EXPECT_EQ(key.exit_code, 2);
   EXPECT_NE(key.err.find("executor.partitio"), std::string::npos) << key.err;
@@ -276,6 +311,8 @@ TEST_F(ExecutorCliTest, BadExecutorSettingsAndBadJobAddressesAreNamedErrorsWithE
   EXPECT_EQ(StatusRow(local, "train"), (std::vector<int>{3, 3, 0, 0, 0, 0, 0})) << local;
   EXPECT_NE(local.find("run here (no batch submission)"), std::string::npos) << local;
 }
+
+#endif  // GRAIN_WITH_CLI_TESTS
 
 }  // namespace
 }  // namespace grain

@@ -1,0 +1,181 @@
+#include "runner/executors/gridengine.h"
+
+#include <algorithm>
+#include <chrono>
+#include <thread>
+
+#include "common/error.h"
+
+namespace grain {
+namespace {
+
+// qstat's states: r running, t being started, d being deleted (dr, dt), R restarted (Rr);
+// the others wait: qw, hqw (held), Rq (to run again), Eqw (in error until cleared).
+QueueState FromQstat(const std::string& state) {
+  if (state.find('r') != std::string::npos || state.find('t') != std::string::npos) return QueueState::kRunning;
+  return QueueState::kQueued;
+}
+
+// The text between <tag> and </tag> in `block` ("" when absent).
+std::string Element(const std::string& block, const std::string& tag) {
+  const std::string open = "<" + tag + ">", close = "</" + tag + ">";
+  const size_t begin = block.find(open);
+  if (begin == std::string::npos) return "";
+  const size_t end = block.find(close, begin);
+  return end == std::string::npos ? "" : block.substr(begin + open.size(), end - begin - open.size());
+}
+
+// qstat's task list: "3", "3-5:1", "1,4,7-9:2" (tasks counted from 1).
+std::vector<long> TaskIds(const std::string& tasks) {
+  std::vector<long> out;
+  size_t at = 0;
+  while (at < tasks.size()) {
+    size_t comma = tasks.find(',', at);
+    if (comma == std::string::npos) comma = tasks.size();
+    const std::string range = tasks.substr(at, comma - at);
+    at = comma + 1;
+    try {
+      const size_t dash = range.find('-');
+      if (dash == std::string::npos) {
+        out.push_back(std::stol(range));
+        continue;
+      }
+      const size_t colon = range.find(':');
+      const long first = std::stol(range.substr(0, dash));
+      const long last = std::stol(range.substr(dash + 1, colon - dash - 1));
+      const long step = colon == std::string::npos ? 1 : std::max(1L, std::stol(range.substr(colon + 1)));
+      for (long t = first; t <= last && out.size() < (1u << 20); t += step) out.push_back(t);
+    } catch (const std::exception&) {
+      throw UserError("qstat: a task list grain cannot read: '" + tasks + "'");
+    }
+  }
+  return out;
+}
+
+// A Grid Engine job name may not hold / : @ \ * ?
+std::string JobName(std::string name) {
+  for (char& c : name) {
+    if (std::string("/:@\\*?\n\t\r").find(c) != std::string::npos) c = '.';
+  }
+  return name;
+}
+
+class GridEngineScheduler final : public Scheduler {
+ public:
+  std::string Name() const override { return "gridengine"; }
+
+  void RequireCommands() const override {
+    if (std::system("command -v qsub >/dev/null 2>&1 && command -v qstat >/dev/null 2>&1") != 0) {
+      throw UserError(
+          "--executor gridengine: qsub and qstat are not on PATH (run where Grid Engine's commands are, with "
+          "SGE_ROOT and SGE_CELL set; scripts/sge-up.sh starts a single-node Grid Engine here)");
+    }
+  }
+
+  // qsub -terse prints the job id, and for an array "<id>.<first>-<last>:<step>".
+  std::string Submit(const ScheduledJob& job, const ExecutorConfig& config,
+                     const std::vector<std::string>& extra) const override {
+    std::vector<std::string> argv = {"qsub", "-terse", "-S", "/bin/bash", "-N", JobName(job.name)};
+    if (!config.partition.empty()) argv.insert(argv.end(), {"-q", config.partition});
+    if (!config.account.empty()) argv.insert(argv.end(), {"-P", config.account});
+    if (job.tasks > 0) {
+      argv.insert(argv.end(), {"-t", "1-" + std::to_string(job.tasks)});
+      if (job.max_parallel > 0) argv.insert(argv.end(), {"-tc", std::to_string(job.max_parallel)});
+      argv.insert(argv.end(), {"-o", job.log_folder + "/$JOB_ID.$TASK_ID.log"});
+    } else {
+      argv.insert(argv.end(), {"-o", job.log_folder + "/" + job.log_stem + "-$JOB_ID.log"});
+    }
+    argv.insert(argv.end(), {"-j", "y", "-wd", job.workdir, "-r", job.requeue && job.tasks > 0 ? "y" : "n"});
+    if (job.cpus > 1) argv.insert(argv.end(), {"-pe", "smp", std::to_string(job.cpus)});
+    // h_rt is enforced; memory is asked of the host's free memory (a site's consumable
+    // memory complex differs from cluster to cluster: executor.sbatch_args adds it).
+    argv.insert(argv.end(), {"-l", "h_rt=" + std::to_string(job.minutes * 60) +
+                                       ",mem_free=" + std::to_string(job.memory_mb) + "M"});
+    std::vector<std::string> after = job.after_ok;
+    after.insert(after.end(), job.after_any.begin(), job.after_any.end());
+    if (!after.empty()) {
+      std::string held;
+      for (const std::string& id : after) held += (held.empty() ? "" : ",") + id;
+      argv.insert(argv.end(), {"-hold_jid", held});
+    }
+    for (const std::string& word : Words(config.sbatch_args)) argv.push_back(word);
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    argv.push_back(job.script);
+    std::string output, errors;
+    const int code = RunCommand(argv, &output, &errors);
+    output = Trimmed(output);
+    const std::string last = output.substr(output.find_last_of('\n') == std::string::npos ? 0 : output.rfind('\n') + 1);
+    const std::string id = last.substr(0, last.find('.'));
+    if (code != 0 || id.empty() || !std::all_of(id.begin(), id.end(), ::isdigit)) {
+      throw UserError("qsub " + job.script + " failed (exit " + std::to_string(code) +
+                      "): " + Trimmed(errors + output));
+    }
+    return id;
+  }
+
+  std::map<std::string, QueueState> Queue() const override {
+    std::string output, errors;
+    int code = 0;
+    for (int attempt = 0; attempt < 4; ++attempt) {
+      if (attempt > 0) std::this_thread::sleep_for(std::chrono::seconds(2 * attempt));
+      const char* user = std::getenv("USER");
+      code = RunCommand({"qstat", "-xml", "-u", user != nullptr && *user != '\0' ? user : "*"}, &output, &errors);
+      if (code == 0) break;
+    }
+    if (code != 0) {
+      throw UserError("qstat failed (exit " + std::to_string(code) + "): " + Trimmed(errors + output) +
+                      (code == 127 ? " (the Grid Engine executor needs its commands on PATH)" : ""));
+    }
+    std::map<std::string, QueueState> states;
+    for (size_t at = output.find("<job_list"); at != std::string::npos; at = output.find("<job_list", at + 1)) {
+      const size_t end = output.find("</job_list>", at);
+      if (end == std::string::npos) break;
+      const std::string block = output.substr(at, end - at);
+      const std::string job = Element(block, "JB_job_number"), tasks = Element(block, "tasks");
+      const QueueState state = FromQstat(Element(block, "state"));
+      if (job.empty()) continue;
+      if (tasks.empty()) {
+        states[job] = state;
+        continue;
+      }
+      for (long task : TaskIds(tasks)) states[job + "_" + std::to_string(task - 1)] = state;
+    }
+    return states;
+  }
+
+  void Cancel(const std::vector<std::string>& ids) const override {
+    std::vector<std::string> argv = {"qdel"};
+    argv.insert(argv.end(), ids.begin(), ids.end());
+    std::string output, errors;
+    const int code = RunCommand(argv, &output, &errors);
+    if (code == 0) return;
+    // A job that ended between qstat and qdel makes qdel complain; what counts is that
+    // nothing is left.
+    for (const auto& [id, state] : Queue()) {
+      if (std::find(ids.begin(), ids.end(), id.substr(0, id.find('_'))) != ids.end()) {
+        throw UserError("qdel failed (exit " + std::to_string(code) + "): " + Trimmed(errors + output));
+      }
+    }
+  }
+
+  std::string TaskIndex() const override { return "$((SGE_TASK_ID - 1))"; }
+  std::string TaskLog(const std::string& log_folder) const override {
+    return ShellQuote(log_folder) + "/\"${JOB_ID}.${SGE_TASK_ID}.log\"";
+  }
+  std::string TaskNote() const override {
+    return "gridengine job ${JOB_ID} (task ${SGE_TASK_ID}) on $(hostname -s), restart ${RESTARTED:-0}";
+  }
+  std::string AttachedLogName() const override { return "gridengine.log"; }
+  // "<job>_<task from 0>": Grid Engine's log counts tasks from 1.
+  std::string TaskLogName(const std::string& id) const override {
+    const size_t underscore = id.find('_');
+    if (underscore == std::string::npos) return id + ".log";
+    return id.substr(0, underscore) + "." + std::to_string(std::stol(id.substr(underscore + 1)) + 1) + ".log";
+  }
+};
+
+}  // namespace
+
+std::unique_ptr<Scheduler> MakeGridEngineScheduler() { return std::make_unique<GridEngineScheduler>(); }
+
+}  // namespace grain
