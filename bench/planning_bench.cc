@@ -6,8 +6,8 @@
 #include "common/parallel.h"
 #include "planning/cmaes.h"
 #include "planning/planner.h"
-#include "runner/estimates.h"
-#include "runner/study_file.h"
+#include "runner/pipeline/estimates.h"
+#include "runner/pipeline/study_file.h"
 
 namespace grain {
 namespace {

@@ -5,7 +5,7 @@
 
 #include "common/error.h"
 #include "fuzz/fuzz_input.h"
-#include "runner/run_command.h"
+#include "runner/cli/run_command.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   grain::RunRequest request;

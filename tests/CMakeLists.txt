@@ -43,17 +43,17 @@ grain_test(models_gns_trainer_test models/gns/trainer_test.cc grain_gns)
 grain_test(models_gns_checkpoint_test models/gns/checkpoint_test.cc grain_gns)
 grain_test(models_gns_evaluate_test models/gns/evaluate_test.cc grain_gns)
 grain_test(models_gns_baselines_test models/gns/baselines_test.cc grain_gns)
-grain_test(runner_config_test runner/config_test.cc grain_runner)
-grain_test(runner_sweep_test runner/sweep_test.cc grain_runner)
-grain_test(runner_executor_test runner/executor_test.cc grain_runner)
-grain_test(runner_stage_table_test runner/stage_table_test.cc grain_runner)
-grain_test(runner_cli_test runner/cli_test.cc grain_runner)
-grain_test(runner_run_test runner/run_test.cc grain_runner)
+grain_test(runner_config_test runner/pipeline/config_test.cc grain_pipeline)
+grain_test(runner_sweep_test runner/pipeline/sweep_test.cc grain_pipeline)
+grain_test(runner_executor_test runner/executors/executor_test.cc grain_executors)
+grain_test(runner_stage_table_test runner/pipeline/stage_table_test.cc grain_pipeline)
+grain_test(runner_cli_test runner/cli/cli_test.cc grain_cli)
+grain_test(runner_run_test runner/cli/run_test.cc grain_cli)
 add_dependencies(runner_cli_test grain)
 add_dependencies(runner_run_test grain)
 
 # The batch executor against a real single-node scheduler, one executable per scheduler
-# from tests/runner/batch_test.cc: Slurm (the slurm_up fixture starts one with
+# from tests/runner/executors/batch_test.cc: Slurm (the slurm_up fixture starts one with
 # scripts/slurm-up.sh) and Grid Engine (gridengine_up, scripts/sge-up.sh); where one cannot
 # start, its script says why and its tests skip with that reason; the down fixtures stop
 # what was started. One cluster test at a time: they share the 2-core machine.
@@ -68,7 +68,7 @@ add_test(NAME gridengine_down COMMAND bash -c "GRAIN_SGE_DIR='${GRAIN_SGE_DIR}' 
 set_tests_properties(gridengine_up PROPERTIES FIXTURES_SETUP gridengine LABELS gridengine RESOURCE_LOCK cluster)
 set_tests_properties(gridengine_down PROPERTIES FIXTURES_CLEANUP gridengine LABELS gridengine RESOURCE_LOCK cluster)
 function(grain_batch_test name scheduler class label environment)
-  add_executable(${name} runner/batch_test.cc)
+  add_executable(${name} runner/executors/batch_test.cc)
   target_link_libraries(${name} PRIVATE GTest::gtest_main grain_runner)
   target_compile_definitions(${name} PRIVATE GRAIN_TEST_DATA_DIR="${GRAIN_TEST_DATA_DIR}"
                              GRAIN_EXECUTABLE="$<TARGET_FILE:grain>" GRAIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -79,7 +79,7 @@ function(grain_batch_test name scheduler class label environment)
                        ENVIRONMENT "${environment}")
 endfunction()
 grain_batch_test(runner_slurm_test slurm SlurmTest slurm "SLURM_CONF=${GRAIN_SLURM_DIR}/slurm.conf"
-                 GRAIN_WITH_CLI_TESTS)
+                 GRAIN_WITH_CLI_TESTS GRAIN_WITH_REQUEUE_TEST)
 grain_batch_test(runner_gridengine_test gridengine GridEngineTest gridengine
                  "SGE_ROOT=${GRAIN_SGE_DIR}/root;SGE_CELL=default;SGE_QMASTER_PORT=6444;SGE_EXECD_PORT=6445")
 

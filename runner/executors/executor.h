@@ -10,8 +10,8 @@
 #include <vector>
 
 #include "formats/store.h"
-#include "runner/executor_config.h"
-#include "runner/stage_graph.h"
+#include "runner/pipeline/executor_config.h"
+#include "runner/pipeline/stage_graph.h"
 
 namespace grain {
 

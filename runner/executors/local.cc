@@ -20,7 +20,7 @@
 
 #include "common/error.h"
 #include "common/timestamp.h"
-#include "runner/provenance.h"
+#include "runner/pipeline/provenance.h"
 
 namespace grain {
 namespace {

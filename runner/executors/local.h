@@ -9,7 +9,7 @@
 
 #include "formats/store.h"
 #include "runner/executors/executor.h"
-#include "runner/stages.h"
+#include "runner/pipeline/stages.h"
 
 namespace grain {
 

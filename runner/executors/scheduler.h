@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "runner/executor_config.h"
 #include "runner/executors/executor.h"
+#include "runner/pipeline/executor_config.h"
 
 namespace grain {
 

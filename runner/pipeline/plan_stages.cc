@@ -1,0 +1,323 @@
+#include "runner/pipeline/plan_stages.h"
+
+#include <filesystem>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "common/error.h"
+#include "common/parallel.h"
+#include "formats/atomic_file.h"
+#include "formats/dataset.h"
+#include "formats/npy.h"
+#include "models/gns/checkpoint.h"
+#include "models/gns/evaluate.h"
+#include "runner/pipeline/config.h"
+#include "runner/pipeline/estimates.h"
+#include "runner/pipeline/model_stages.h"
+#include "runner/pipeline/provenance.h"
+#include "scene/trajectory.h"
+
+namespace grain {
+namespace {
+
+namespace fs = std::filesystem;
+
+nlohmann::ordered_json PosesJson(const std::vector<CupPose>& poses) {
+  nlohmann::ordered_json out = nlohmann::json::array();
+  for (const CupPose& p : poses) out.push_back({p.rotation, p.translation});
+  return out;
+}
+
+std::vector<CupPose> PosesFromJson(const nlohmann::json& j) {
+  std::vector<CupPose> poses;
+  for (const auto& p : j) poses.push_back({p.at(0).get<double>(), p.at(1).get<double>()});
+  return poses;
+}
+
+// The paper's start (Sec. IV-C): one of the sinusoidal training trajectories, here the
+// first of the study's, regenerated from its seed over the planning horizon.
+std::vector<CupPose> InitialTrajectory(const StudyConfig& study, int horizon) {
+  for (const TrajectorySpec& spec : AssignTrajectories(study.dataset)) {
+    if (spec.split == "train" && spec.family == TrajectoryFamily::kSinusoidal) {
+      return MakeTrajectory(spec.family, horizon + 1, spec.seed, study.scene.limits).poses;
+    }
+  }
+  return MakeTrajectory(TrajectoryFamily::kSinusoidal, horizon + 1, study.dataset.seed, study.scene.limits).poses;
+}
+
+}  // namespace
+
+bool PlanningSection::IsValid(std::string* why) const {
+  if (!FieldsValid(*this, why)) return false;
+  for (const std::string& method : Planners()) {
+    PlannerConfig p = planner;
+    p.method = method;
+    std::string inner;
+    if (!p.IsValid(&inner)) {
+      if (why) *why = "planners: " + inner;
+      return false;
+    }
+  }
+  if (Planners().empty()) {
+    if (why) *why = "planners is empty; e.g. cmaes or cmaes,nlopt:LN_BOBYQA";
+    return false;
+  }
+  return true;
+}
+
+std::vector<std::string> PlanningSection::Planners() const {
+  std::vector<std::string> out;
+  std::stringstream in(planners);
+  for (std::string item; std::getline(in, item, ',');) {
+    item.erase(0, item.find_first_not_of(' '));
+    item.erase(item.find_last_not_of(' ') + 1);
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+
+std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, const PlannerConfig& planner,
+                    const PlanInputs& inputs, const std::string& folder) {
+  const fs::path dataset(inputs.dataset);
+  if (!fs::is_regular_file(dataset / "metadata.json")) {
+    throw UserError(inputs.dataset + ": not a dataset folder: it has no metadata.json");
+  }
+  const std::vector<Trajectory> targets = ReadSplit((dataset / "targets.h5").string());
+  if (targets.empty() && inputs.target_file.empty()) throw UserError(inputs.dataset + ": the targets split is empty");
+  if (inputs.target_file.empty() &&
+      (inputs.target_case < 0 || inputs.target_case >= static_cast<int>(targets.size()))) {
+    throw UserError("case " + std::to_string(inputs.target_case) + ": the targets split has " +
+                    std::to_string(targets.size()) + " trajectories");
+  }
+  // The trajectory whose first frame is the start (and, for a case, whose last is the target).
+  Trajectory reference;
+  if (!targets.empty()) {
+    reference = targets[inputs.target_file.empty() ? inputs.target_case : 0];
+  } else {
+    const std::vector<Trajectory> train = ReadSplit((dataset / "train.h5").string());
+    if (train.empty()) throw UserError(inputs.dataset + ": the dataset has no trajectory to start from");
+    reference = train.front();
+  }
+  // The start: the sand at rest in the cup, the first frame of a recorded trajectory.
+  const Positionsf& start = reference.position.front();
+  std::unique_ptr<Dynamics> dynamics;
+  std::string precision;  // of the GNS rollouts' products
+  if (inputs.mpm) {
+    dynamics = MakeMpmDynamics(study.simulator, StudyScene(study));
+  } else {
+    if (!fs::is_regular_file(inputs.checkpoint)) throw UserError(inputs.checkpoint + ": no such checkpoint");
+    LoadedCheckpoint loaded = LoadCheckpoint(inputs.checkpoint);
+    loaded.model.precision = RolloutPrecisionFor(loaded.config, inputs.precision);
+    loaded.model.cup_contact = inputs.cup_contact;
+    precision = ToString(loaded.model.precision);
+    if (planning.problem.horizon <= loaded.config.C) {
+      throw UserError("planning.problem.horizon " + std::to_string(planning.problem.horizon) +
+                      " is not longer than the model's history C = " + std::to_string(loaded.config.C));
+    }
+    dynamics = MakeGnsDynamics(loaded.model, start, reference.particle_type, study.scene.cup);
+  }
+  const Positionsd initial_sand = dynamics->InitialSand();
+  const Positionsd target = inputs.target_file.empty() ? SandOf(reference.position.back(), reference.particle_type)
+                                                       : ReadPositions(inputs.target_file);
+  if (target.rows() != initial_sand.rows()) {
+    throw UserError((inputs.target_file.empty() ? std::string("the target") : inputs.target_file) + " has " +
+                    std::to_string(target.rows()) + " sand particles; the scene has " +
+                    std::to_string(initial_sand.rows()) + " (a target must be a distribution of the same sand)");
+  }
+  const PlanningProblem problem(planning.problem, target, dynamics.get());
+  Eigen::VectorXd fitted;
+  if (inputs.start.empty()) {
+    fitted = FitViaPoints(problem, InitialTrajectory(study, planning.problem.horizon));
+  } else {
+    if (static_cast<int>(inputs.start.size()) != problem.dimension()) {
+      throw UserError("--start has " + std::to_string(inputs.start.size()) + " values; the problem has " +
+                      std::to_string(problem.dimension()) +
+                      " (via_points rotations / rotation_scale, then translations"
+                      " / translation_scale)");
+    }
+    fitted = Eigen::Map<const Eigen::VectorXd>(inputs.start.data(), problem.dimension());
+  }
+  const Eigen::VectorXd z0 = problem.RepairRateLimits(fitted);
+  Positionsd initial_final, optimal_final;
+  const PlanCost initial_cost = problem.Evaluate(z0, &initial_final);
+  const PlanResult result = Plan(problem, z0, planner, &initial_cost);
+  PlanCost optimal_cost = PlanCost::Failed();
+  if (result.feasible) {
+    optimal_cost = result.z == z0 ? initial_cost : problem.Evaluate(result.z, &optimal_final);
+    if (result.z == z0) optimal_final = initial_final;
+  }
+
+  WritePositions((fs::path(folder) / "target.npy").string(), target);
+  if (initial_final.rows() > 0) WritePositions((fs::path(folder) / "final_initial.npy").string(), initial_final);
+  if (optimal_final.rows() > 0) WritePositions((fs::path(folder) / "final_optimal.npy").string(), optimal_final);
+  nlohmann::ordered_json summary;
+  WriteSummaryHeader(
+      {"plan", result.feasible && optimal_cost.ok && result.error.empty() ? JobStatus::kOk : JobStatus::kFailed,
+       !result.error.empty() ? result.error
+       : result.feasible     ? (optimal_cost.ok ? "" : "the optimal trajectory's rollout failed")
+                             : "no rollout succeeded"},
+      &summary);
+  summary["case"] = inputs.target_file.empty() ? nlohmann::ordered_json(inputs.target_case)
+                                               : nlohmann::ordered_json(inputs.target_file);
+  summary["seed"] = planner.seed;
+  summary["planner"] = planner.method;
+  summary["dynamics"] = dynamics->Name();
+  summary["checkpoint"] = inputs.mpm ? "" : fs::absolute(inputs.checkpoint).string();
+  if (!inputs.mpm) {
+    summary["precision"] = precision;
+    summary["cup_contact"] = ToString(inputs.cup_contact);
+  }
+  // Table I's columns (paper Sec. IV-E), S_eps with the problem's settings.
+  summary["sinkhorn_initial_state"] = problem.SinkhornTo(initial_sand);
+  summary["sinkhorn_initial_trajectory"] = initial_cost.ok ? nlohmann::ordered_json(initial_cost.sinkhorn) : nullptr;
+  summary["sinkhorn_optimal"] = optimal_cost.ok ? nlohmann::ordered_json(optimal_cost.sinkhorn) : nullptr;
+  summary["J_initial"] = initial_cost.ok ? nlohmann::ordered_json(initial_cost.J) : nullptr;
+  summary["J_optimal"] = optimal_cost.ok ? nlohmann::ordered_json(optimal_cost.J) : nullptr;
+  // The planner's rollouts (the start's included) and the optimum's, rolled out again for
+  // its final sand.
+  summary["rollouts"] = result.rollouts + (result.feasible && !(result.z == z0) ? 1 : 0);
+  summary["seconds"] = result.seconds;
+  summary["stop"] = result.stop;
+  std::vector<double> z(result.z.data(), result.z.data() + result.z.size());
+  std::vector<double> z_initial(z0.data(), z0.data() + z0.size());
+  summary["z"] = z;
+  summary["z_initial"] = z_initial;
+  summary["via_points"] = result.feasible ? PosesJson(problem.ViaPoints(result.z)) : nlohmann::ordered_json::array();
+  summary["dense"] = result.feasible ? PosesJson(problem.Dense(result.z)) : nlohmann::ordered_json::array();
+  summary["dense_initial"] = PosesJson(problem.Dense(z0));
+  nlohmann::ordered_json history = nlohmann::json::array();
+  for (const SearchRecord& r : result.history) {
+    history.push_back({{"iteration", r.iteration},
+                       {"best", r.best},
+                       {"median", r.median},
+                       {"best_so_far", r.best_so_far},
+                       {"sigma", r.sigma},
+                       {"condition", r.condition},
+                       {"rollouts", r.evaluations},
+                       {"seconds", r.seconds}});
+  }
+  summary["history"] = history;
+  summary["problem"] = ConfigToYaml(planning.problem);
+  summary["planner_config"] = ConfigToYaml(planner);
+  WriteProvenance(CurrentProvenance(ThreadCount(), planner.seed), &summary);
+  return summary.dump(1);
+}
+
+std::string ExecutePlan(const StudyConfig& study, const PlanningSection& planning, const std::string& plan_folder,
+                        const std::string& folder) {
+  const auto plan = nlohmann::json::parse(ReadWholeFile((fs::path(plan_folder) / "summary.json").string()));
+  nlohmann::ordered_json summary;
+  summary["stage"] = "execute";
+  summary["plan"] = plan_folder;
+  if (plan.value("status", "") != "ok") {
+    WriteSummaryHeader({"execute", JobStatus::kFailed, "planning failed: " + plan.value("reason", std::string())},
+                       &summary);
+    return summary.dump(1);
+  }
+  const Positionsd target = ReadPositions((fs::path(plan_folder) / "target.npy").string());
+  const std::unique_ptr<Dynamics> mpm = MakeMpmDynamics(study.simulator, StudyScene(study));
+  const auto start = std::chrono::steady_clock::now();
+  const Positionsd optimal = mpm->FinalSand(PosesFromJson(plan["dense"]));
+  const Positionsd initial = mpm->FinalSand(PosesFromJson(plan["dense_initial"]));
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  WriteSummaryHeader({"execute", optimal.rows() > 0 ? JobStatus::kOk : JobStatus::kFailed,
+                      optimal.rows() > 0 ? "" : "the simulator failed on the optimal trajectory"},
+                     &summary);
+  const SinkhornOptions& options = planning.problem.sinkhorn;
+  summary["sinkhorn_executed_optimal"] =
+      optimal.rows() > 0 ? nlohmann::ordered_json(SinkhornDivergence(target, optimal, options).value) : nullptr;
+  summary["sinkhorn_executed_initial"] =
+      initial.rows() > 0 ? nlohmann::ordered_json(SinkhornDivergence(target, initial, options).value) : nullptr;
+  summary["sinkhorn_predicted_optimal"] = plan["sinkhorn_optimal"];
+  summary["seconds"] = seconds;
+  if (optimal.rows() > 0) WritePositions((fs::path(folder) / "final_executed.npy").string(), optimal);
+  WriteProvenance(CurrentProvenance(ThreadCount(), 0), &summary);
+  return summary.dump(1);
+}
+
+std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& planning, const Sweep& sweep,
+                               const std::vector<StageJob>& train, const StageJob& dataset, const Store& store) {
+  std::vector<StageJob> jobs;
+  const int cases = planning.cases > 0 ? std::min(planning.cases, study.dataset.targets) : study.dataset.targets;
+  const bool mpm = planning.dynamics == PlanningDynamics::kMpm;
+  GRAIN_CHECK(mpm || !train.empty());
+  // The dynamics: the sweep's base model, or the simulator's config.
+  const std::string dynamics_key =
+      mpm ? "mpm " + ConfigToYaml(study.scene) + ConfigToYaml(study.simulator) : "gns " + train.front().hash;
+  const RolloutPrecision rollout_precision =
+      mpm ? RolloutPrecision::kModel : sweep.points.front().config.model.rollout_precision;
+  const CupContact cup_contact = mpm ? CupContact::kNone : sweep.points.front().config.model.cup_contact;
+  const std::string precision_key =
+      (rollout_precision == RolloutPrecision::kModel ? "" : RolloutPrecisionKey(rollout_precision)) +
+      (cup_contact == CupContact::kNone ? "" : " cup_contact " + ToString(cup_contact));
+  const std::string train_folder = mpm ? "" : JobFolder(store, train.front());
+  const std::string dataset_folder = JobFolder(store, dataset);
+  // One rollout on one core: the base GNS per frame, or the MPM (settling included).
+  const StudySize size = SizeOf(study);
+  const double rollout_seconds =
+      mpm ? MpmSeconds(size.sand, size.substeps_per_frame,
+                       static_cast<double>(study.simulator.settle_frames) + planning.problem.horizon + 1)
+          : (planning.problem.horizon + 1) * ForwardSeconds(sweep.points.front().config.model, size.particles());
+  for (int c = 0; c < cases; ++c) {
+    for (const std::string& method : planning.Planners()) {
+      for (int seed = 1; seed <= planning.seeds; ++seed) {
+        PlannerConfig planner = planning.planner;
+        planner.method = method;
+        planner.seed = static_cast<uint64_t>(seed);
+        StageJob job;
+        job.stage = Stage::kPlan;
+        job.hash = ContentHash({"plan", ConfigToYaml(planning.problem), ConfigToYaml(planner), std::to_string(c),
+                                dataset.hash, dynamics_key + precision_key, std::to_string(kStoreSchemaVersion)});
+        job.label = "case " + std::to_string(c) + " " + method + " seed " + std::to_string(seed);
+        job.estimate_seconds = rollout_seconds * planner.budget;
+        job.run = [=](const std::string& folder) {
+          PlanInputs inputs;
+          inputs.dataset = dataset_folder;
+          inputs.target_case = c;
+          inputs.mpm = mpm;
+          inputs.precision = rollout_precision;
+          inputs.cup_contact = cup_contact;
+          if (!mpm) {
+            const std::optional<TrainSummary> trained = ReadTrainSummary(train_folder);
+            if (!trained) throw UserError(train_folder + ": the training this job reads is not stored");
+            if (!trained->header.ok()) {
+              nlohmann::ordered_json summary;
+              WriteSummaryHeader(
+                  {"plan", JobStatus::kFailed, "the dynamics' training failed: " + trained->header.reason}, &summary);
+              return summary.dump(1);
+            }
+            inputs.checkpoint = (fs::path(train_folder) / "model.safetensors").string();
+          }
+          return RunPlan(study, planning, planner, inputs, folder);
+        };
+        jobs.push_back(std::move(job));
+      }
+    }
+  }
+  return jobs;
+}
+
+std::vector<StageJob> ExecuteJobs(const StudyConfig& study, const PlanningSection& planning,
+                                  const std::vector<StageJob>& plan, const Store& store) {
+  std::vector<StageJob> jobs;
+  // Two MPM runs (the optimal and the initial trajectory).
+  const StudySize size = SizeOf(study);
+  const double estimate =
+      2.0 * MpmSeconds(size.sand, size.substeps_per_frame,
+                       static_cast<double>(study.simulator.settle_frames) + planning.problem.horizon + 1);
+  for (const StageJob& p : plan) {
+    StageJob job;
+    job.stage = Stage::kExecute;
+    job.hash = ContentHash({"execute", p.hash, ConfigToYaml(study.scene), ConfigToYaml(study.simulator),
+                            ConfigToYaml(planning.problem.sinkhorn), std::to_string(kStoreSchemaVersion)});
+    job.label = p.label;
+    job.estimate_seconds = estimate;
+    const std::string plan_folder = JobFolder(store, p);
+    job.run = [=](const std::string& folder) { return ExecutePlan(study, planning, plan_folder, folder); };
+    jobs.push_back(std::move(job));
+  }
+  return jobs;
+}
+
+}  // namespace grain
