@@ -46,8 +46,9 @@ std::vector<std::string> NloptAlgorithms() {
 }
 
 PlannerMethod PlannerMethodFromString(const std::string& method, std::string* algorithm) {
-  if (method == "cmaes") return PlannerMethod::kCmaes;
-  if (method == "ceres") return PlannerMethod::kCeres;
+  // nlopt names its algorithm; the others are their names alone.
+  PlannerMethod named = PlannerMethod::kCmaes;
+  if (EnumFromString(method, &named) && named != PlannerMethod::kNlopt) return named;
   if (method.rfind("nlopt:", 0) == 0) {
     const std::string name = method.substr(6);
     const std::vector<std::string> valid = NloptAlgorithms();
@@ -60,18 +61,6 @@ PlannerMethod PlannerMethodFromString(const std::string& method, std::string* al
     return PlannerMethod::kNlopt;
   }
   throw UserError("method must be cmaes, ceres or nlopt:<ALGORITHM> (got '" + method + "')");
-}
-
-std::string ToString(PlannerMethod method) {
-  switch (method) {
-    case PlannerMethod::kCmaes:
-      return "cmaes";
-    case PlannerMethod::kCeres:
-      return "ceres";
-    case PlannerMethod::kNlopt:
-      return "nlopt";
-  }
-  return "?";
 }
 
 bool PlannerConfig::IsValid(std::string* why) const {

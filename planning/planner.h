@@ -42,10 +42,14 @@ std::vector<std::string> NloptAlgorithms();
 
 // The planners by family; PlannerConfig::method names one ("nlopt:<ALGORITHM>" for NLopt).
 enum class PlannerMethod { kCmaes, kCeres, kNlopt };
+template <>
+struct EnumNames<PlannerMethod> {
+  static constexpr std::pair<PlannerMethod, const char*> kNames[] = {
+      {PlannerMethod::kCmaes, "cmaes"}, {PlannerMethod::kCeres, "ceres"}, {PlannerMethod::kNlopt, "nlopt"}};
+};
 // Throws UserError naming the valid methods. `algorithm` (may be null) gets the NLopt
 // algorithm's name.
 PlannerMethod PlannerMethodFromString(const std::string& method, std::string* algorithm = nullptr);
-std::string ToString(PlannerMethod method);
 
 struct PlanResult {
   Eigen::VectorXd z;      // the best feasible decision vector

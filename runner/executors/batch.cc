@@ -77,6 +77,26 @@ std::vector<const StageJob*> ToSubmit(const std::vector<StageJob>& jobs, const S
   return out;
 }
 
+// Per stage, the arrays of earlier submissions with a task still queued or running.
+std::map<std::string, std::set<std::string>> LiveArrays(const std::map<std::string, QueuedTask>& tasks) {
+  std::map<std::string, std::set<std::string>> live;
+  for (const auto& [key, task] : tasks) {
+    if (task.state != QueueState::kGone) live[task.stage].insert(task.id.substr(0, task.id.find('_')));
+  }
+  return live;
+}
+
+// ", afterok:1:2 and afterany:3": what a stage's array waits for, for its submission line.
+std::string WaitsText(const ScheduledJob& job) {
+  std::string waits;
+  for (const auto& [kind, ids] : {std::pair{"afterok", &job.after_ok}, std::pair{"afterany", &job.after_any}}) {
+    if (ids->empty()) continue;
+    waits += std::string(waits.empty() ? ", " : " and ") + kind;
+    for (const std::string& after : *ids) waits += ":" + after;
+  }
+  return waits;
+}
+
 std::string SelfExecutable() {
   std::error_code error;
   const fs::path self = fs::read_symlink("/proc/self/exe", error);
@@ -109,6 +129,23 @@ class BatchExecutor final : public Executor {
   std::vector<std::string> JobIds(const std::string& study_folder) const;
   // Of those, the ones the queue still shows.
   std::vector<std::string> LiveJobIds(const std::vector<std::string>& ids) const;
+  // submissions.json: the earlier `submissions` and the latest.
+  void SaveSubmissions(const std::filesystem::path& study_folder, nlohmann::json submissions,
+                       const nlohmann::json& latest) const;
+  // A stage's array of `tasks` tasks running `script`, with the study's limits (no waits yet).
+  ScheduledJob StageArray(const std::string& name, const std::filesystem::path& script, int tasks,
+                          const TaskLimits& limits, const std::filesystem::path& logs, const std::string& out) const;
+  // A stage's task script at `path`: the array's hashes, each task running `grain job` on its own.
+  void WriteTaskScript(const std::filesystem::path& path, const std::string& title,
+                       const std::filesystem::path& study_folder, const std::string& stage,
+                       const std::vector<std::string>& hashes, const std::filesystem::path& logs) const;
+  // The submission's last job, after every task in `after`: the record and the report.
+  std::string SubmitReportJob(const std::string& study, const std::filesystem::path& study_folder, int number,
+                              const std::vector<std::string>& after, const Submission& submission) const;
+  // --wait: until none of the study's jobs is in the queue; 0 when every job has its result
+  // and this submission's report was written.
+  int AwaitAll(const StageGraph& graph, const Store& store, const std::filesystem::path& study_folder,
+               std::filesystem::file_time_type submitted_at) const;
 
   std::unique_ptr<Scheduler> scheduler_;
   ExecutorConfig config_;
@@ -235,24 +272,15 @@ int BatchExecutor::Submit(const Submission& submission) {
   const std::map<std::string, QueuedTask> earlier = Tasks(study_folder.string(), store.root());
   const nlohmann::json submissions = ReadSubmissions(study_folder.string(), Name());
   const int number = static_cast<int>(submissions.size()) + 1;
-  const std::string grain = SelfExecutable();
   // Per stage, the arrays its dependents wait for: this submission's (afterok: a task that
   // errored stops the stages that read it) and earlier ones still queued or running
   // (afterany: such an array may hold a task that already ended without its result, and
   // what its dependents lack makes them errors, not results).
-  std::map<std::string, std::set<std::string>> awaited, awaited_earlier;
-  for (const auto& [key, task] : earlier) {
-    if (task.state != QueueState::kGone) awaited_earlier[task.stage].insert(task.id.substr(0, task.id.find('_')));
-  }
+  std::map<std::string, std::set<std::string>> awaited, awaited_earlier = LiveArrays(earlier);
   nlohmann::json record = {{"time", UtcTimestamp()}, {"stages", nlohmann::json::array()}};
   // Recorded after every submission, so that one failing half-way leaves what it sent
   // known to `grain status`, `grain cancel` and the next submission.
-  const auto save = [&] {
-    nlohmann::json updated = submissions;
-    updated.push_back(record);
-    WriteFileAtomically(SubmissionsPath(study_folder.string(), Name()),
-                        nlohmann::json{{"submissions", updated}}.dump(1) + "\n");
-  };
+  const auto save = [&] { SaveSubmissions(study_folder, submissions, record); };
   int submitted_tasks = 0;
   std::vector<std::string> all;
   for (Stage stage_id : graph.stages) {
@@ -263,32 +291,13 @@ int BatchExecutor::Submit(const Submission& submission) {
     const TaskLimits limits = LimitsOf(file.study, stage_id, submit, config);
     const fs::path logs = fs::path(store.root()) / stage / ("." + Name());
     fs::create_directories(logs);
-    // The task script: the hashes of the array, and the worker for its task's one.
-    std::string script = "#!/bin/bash\n# " + file.study.name + "/" + stage + ", submission " + std::to_string(number) +
-                         " (written by grain run --executor " + Name() + ")\nhashes=(";
     std::vector<std::string> hashes;
-    for (const StageJob* job : submit) {
-      script += " " + job->hash;
-      hashes.push_back(job->hash);
-    }
-    script += " )\nexec " + ShellQuote(grain) + " --threads " + std::to_string(config.threads_per_job) + " job " +
-              ShellQuote(fs::absolute(study_folder).string()) + " " + stage + " \"${hashes[" + scheduler_->TaskIndex() +
-              "]}\" --attach-log " + scheduler_->TaskLog(logs.string()) + " --attach-as " +
-              scheduler_->AttachedLogName() + " --note \"" + scheduler_->TaskNote() + "\"\n";
+    for (const StageJob* job : submit) hashes.push_back(job->hash);
     const fs::path script_path = files / (stage + "-" + std::to_string(number) + ".sh");
-    WriteFileAtomically(script_path.string(), script);
-    fs::permissions(script_path, fs::perms::owner_exec | fs::perms::group_exec, fs::perm_options::add);
-    ScheduledJob job;
-    job.name = file.study.name + "/" + stage;
-    job.script = script_path.string();
-    job.tasks = static_cast<int>(submit.size());
-    job.max_parallel = config.max_parallel;
-    job.cpus = config.threads_per_job;
-    job.minutes = limits.minutes;
-    job.memory_mb = limits.memory_mb;
-    job.log_folder = logs.string();
-    job.workdir = fs::absolute(submission.out).string();
-    job.requeue = config.requeue;
+    WriteTaskScript(script_path, file.study.name + "/" + stage + ", submission " + std::to_string(number), study_folder,
+                    stage, hashes, logs);
+    ScheduledJob job = StageArray(file.study.name + "/" + stage, script_path, static_cast<int>(submit.size()), limits,
+                                  logs, submission.out);
     for (Stage input : SpecOf(stage_id).inputs) {
       for (const std::string& id : awaited[ToString(input)]) job.after_ok.push_back(id);
       for (const std::string& id : awaited_earlier[ToString(input)]) job.after_any.push_back(id);
@@ -305,14 +314,8 @@ int BatchExecutor::Submit(const Submission& submission) {
                                 {"time_minutes", limits.minutes},
                                 {"mem_mb", limits.memory_mb}});
     save();
-    std::string waits;
-    for (const auto& [kind, ids] : {std::pair{"afterok", &job.after_ok}, std::pair{"afterany", &job.after_any}}) {
-      if (ids->empty()) continue;
-      waits += std::string(waits.empty() ? ", " : " and ") + kind;
-      for (const std::string& after : *ids) waits += ":" + after;
-    }
     std::printf("%-9s job %s: %d tasks x %d core(s), time limit %d min, memory %lld MB%s%s\n", stage.c_str(),
-                id.c_str(), job.tasks, config.threads_per_job, limits.minutes, limits.memory_mb, waits.c_str(),
+                id.c_str(), job.tasks, config.threads_per_job, limits.minutes, limits.memory_mb, WaitsText(job).c_str(),
                 AttemptsNote(limits).c_str());
   }
   if (record["stages"].empty() && all.empty()) {
@@ -323,19 +326,7 @@ int BatchExecutor::Submit(const Submission& submission) {
     std::printf("nothing new to submit: the jobs missing are queued or running from an earlier submission\n");
   }
   if (!record["stages"].empty()) {
-    // The last job: the record and the report, once every task has ended however it ended.
-    const fs::path report_script = files / ("report-" + std::to_string(number) + ".sh");
-    WriteFileAtomically(report_script.string(), "#!/bin/bash\nexec " + ShellQuote(grain) + " --threads 1 job " +
-                                                    ShellQuote(fs::absolute(study_folder).string()) + " report\n");
-    ScheduledJob job;
-    job.name = file.study.name + "/report";
-    job.script = report_script.string();
-    job.minutes = config.min_minutes;
-    job.log_folder = files.string();
-    job.log_stem = "report";
-    job.workdir = fs::absolute(submission.out).string();
-    job.after_any = all;
-    const std::string report = scheduler_->Submit(job, config, submission.extra);
+    const std::string report = SubmitReportJob(file.study.name, study_folder, number, all, submission);
     record["report_job"] = report;
     all.push_back(report);
     save();
@@ -345,11 +336,71 @@ int BatchExecutor::Submit(const Submission& submission) {
   std::printf("submitted %d tasks in %zu arrays in %.2f s; `grain status %s` shows where they stand\n", submitted_tasks,
               record["stages"].size(), seconds, study_folder.string().c_str());
   std::fflush(stdout);
-  if (!submission.wait) return 0;
+  return submission.wait ? AwaitAll(graph, store, study_folder, submitted_at) : 0;
+}
+
+void BatchExecutor::SaveSubmissions(const fs::path& study_folder, nlohmann::json submissions,
+                                    const nlohmann::json& latest) const {
+  submissions.push_back(latest);
+  WriteFileAtomically(SubmissionsPath(study_folder.string(), Name()),
+                      nlohmann::json{{"submissions", submissions}}.dump(1) + "\n");
+}
+
+ScheduledJob BatchExecutor::StageArray(const std::string& name, const fs::path& script, int tasks,
+                                       const TaskLimits& limits, const fs::path& logs, const std::string& out) const {
+  ScheduledJob job;
+  job.name = name;
+  job.script = script.string();
+  job.tasks = tasks;
+  job.max_parallel = config_.max_parallel;
+  job.cpus = config_.threads_per_job;
+  job.minutes = limits.minutes;
+  job.memory_mb = limits.memory_mb;
+  job.log_folder = logs.string();
+  job.workdir = fs::absolute(out).string();
+  job.requeue = config_.requeue;
+  return job;
+}
+
+void BatchExecutor::WriteTaskScript(const fs::path& path, const std::string& title, const fs::path& study_folder,
+                                    const std::string& stage, const std::vector<std::string>& hashes,
+                                    const fs::path& logs) const {
+  // The hashes of the array, and the worker for its task's one.
+  std::string script = "#!/bin/bash\n# " + title + " (written by grain run --executor " + Name() + ")\nhashes=(";
+  for (const std::string& hash : hashes) script += " " + hash;
+  script += " )\nexec " + ShellQuote(SelfExecutable()) + " --threads " + std::to_string(config_.threads_per_job) +
+            " job " + ShellQuote(fs::absolute(study_folder).string()) + " " + stage + " \"${hashes[" +
+            scheduler_->TaskIndex() + "]}\" --attach-log " + scheduler_->TaskLog(logs.string()) + " --attach-as " +
+            scheduler_->AttachedLogName() + " --note \"" + scheduler_->TaskNote() + "\"\n";
+  WriteFileAtomically(path.string(), script);
+  fs::permissions(path, fs::perms::owner_exec | fs::perms::group_exec, fs::perm_options::add);
+}
+
+std::string BatchExecutor::SubmitReportJob(const std::string& study, const fs::path& study_folder, int number,
+                                           const std::vector<std::string>& after, const Submission& submission) const {
+  // The last job: the record and the report, once every task has ended however it ended.
+  const fs::path files = study_folder / Name();
+  const fs::path report_script = files / ("report-" + std::to_string(number) + ".sh");
+  WriteFileAtomically(report_script.string(), "#!/bin/bash\nexec " + ShellQuote(SelfExecutable()) +
+                                                  " --threads 1 job " +
+                                                  ShellQuote(fs::absolute(study_folder).string()) + " report\n");
+  ScheduledJob job;
+  job.name = study + "/report";
+  job.script = report_script.string();
+  job.minutes = config_.min_minutes;
+  job.log_folder = files.string();
+  job.log_stem = "report";
+  job.workdir = fs::absolute(submission.out).string();
+  job.after_any = after;
+  return scheduler_->Submit(job, config_, submission.extra);
+}
+
+int BatchExecutor::AwaitAll(const StageGraph& graph, const Store& store, const fs::path& study_folder,
+                            fs::file_time_type submitted_at) const {
   // Every job this study has in the queue, this submission's and earlier ones'.
   const std::vector<std::string> ids = JobIds(study_folder.string());
   while (!LiveJobIds(ids).empty()) {
-    std::this_thread::sleep_for(std::chrono::duration<double>(config.poll_seconds));
+    std::this_thread::sleep_for(std::chrono::duration<double>(config_.poll_seconds));
   }
   int missing = 0;
   for (Stage stage : graph.stages) {

@@ -39,180 +39,216 @@ std::string LastLine(const std::filesystem::path& path) {
 
 }  // namespace
 
-StageReport RunStage(Stage stage_id, const std::vector<StageJob>& jobs, const Store& store,
-                     const ExecutorOptions& options) {
-  const std::string stage = ToString(stage_id);  // the store's folder, and the name in progress lines
-  const auto start = Clock::now();
-  StageReport report;
-  report.total = static_cast<int>(jobs.size());
-  std::vector<const StageJob*> pending;
-  for (const StageJob& job : jobs) {
-    GRAIN_CHECK(job.stage == stage_id);
-    // A forced job is redone; its complete folder is replaced only when the new one is.
-    if (!options.force && store.IsComplete(stage, job.hash)) {
-      ++report.skipped;
-    } else {
-      pending.push_back(&job);
+namespace {
+
+// One stage's run: its pending jobs, the workers taking them one by one, the progress they
+// show, and the report they fill (every member after the constructor guarded by `mutex_`).
+class StageRun {
+ public:
+  StageRun(Stage stage, const std::vector<StageJob>& jobs, const Store& store, const ExecutorOptions& options)
+      : stage_(ToString(stage)), store_(store), options_(options) {
+    report_.total = static_cast<int>(jobs.size());
+    for (const StageJob& job : jobs) {
+      GRAIN_CHECK(job.stage == stage);
+      // A forced job is redone; its complete folder is replaced only when the new one is.
+      if (!options.force && store.IsComplete(stage_, job.hash)) {
+        ++report_.skipped;
+      } else {
+        pending_.push_back(&job);
+      }
     }
+    workers_ = std::max(1, std::min<int>(options.jobs, static_cast<int>(pending_.size())));
+    threads_per_job_ = std::max(1, options.threads / workers_);
   }
-  std::mutex mutex;
-  std::atomic<size_t> next{0};
-  int done = 0;
-  const int workers = std::max(1, std::min<int>(options.jobs, static_cast<int>(pending.size())));
-  const int threads_per_job = std::max(1, options.threads / workers);
-  const auto show = [&](const StageJob& job, const std::string& status) {
-    // Called with the mutex held.
-    ++done;
-    const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
-    const double rate = done / std::max(elapsed, 1e-9);
-    const double eta = (pending.size() - done) / std::max(rate, 1e-9);
-    if (options.progress_bar) {
-      const int width = 30, filled = static_cast<int>(width * done / std::max<size_t>(pending.size(), 1));
-      std::fprintf(stderr, "\r%-9s [%s%s] %d/%zu  %.2f jobs/s  ETA %.0f s   ", stage.c_str(),
-                   std::string(filled, '#').c_str(), std::string(width - filled, '.').c_str(), done, pending.size(),
+
+  StageReport Run() {
+    std::thread display;
+    if (options_.progress_seconds > 0 && !pending_.empty()) display = std::thread([this] { Monitor(); });
+    std::vector<std::thread> threads;
+    for (int w = 1; w < workers_; ++w) threads.emplace_back([this] { Work(); });
+    Work();
+    for (std::thread& thread : threads) thread.join();
+    if (display.joinable()) {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        finished_ = true;
+      }
+      wake_.notify_all();
+      display.join();
+    }
+    report_.seconds = std::chrono::duration<double>(Clock::now() - start_).count();
+    return report_;
+  }
+
+ private:
+  // A job ended (or was found done): the progress line or bar. Called with the mutex held.
+  void Show(const StageJob& job, const std::string& status) {
+    ++done_;
+    const double elapsed = std::chrono::duration<double>(Clock::now() - start_).count();
+    const double rate = done_ / std::max(elapsed, 1e-9);
+    const double eta = (pending_.size() - done_) / std::max(rate, 1e-9);
+    if (options_.progress_bar) {
+      const int width = 30, filled = static_cast<int>(width * done_ / std::max<size_t>(pending_.size(), 1));
+      std::fprintf(stderr, "\r%-9s [%s%s] %d/%zu  %.2f jobs/s  ETA %.0f s   ", stage_.c_str(),
+                   std::string(filled, '#').c_str(), std::string(width - filled, '.').c_str(), done_, pending_.size(),
                    rate, eta);
-      if (done == static_cast<int>(pending.size())) std::fprintf(stderr, "\n");
+      if (done_ == static_cast<int>(pending_.size())) std::fprintf(stderr, "\n");
     } else {
-      std::fprintf(stderr, "%s %s: %d/%zu %s %s (%.1f s elapsed, ETA %.0f s)\n", UtcTimestamp().c_str(), stage.c_str(),
-                   done, pending.size(), job.label.c_str(), status.c_str(), elapsed, eta);
+      std::fprintf(stderr, "%s %s: %d/%zu %s %s (%.1f s elapsed, ETA %.0f s)\n", UtcTimestamp().c_str(), stage_.c_str(),
+                   done_, pending_.size(), job.label.c_str(), status.c_str(), elapsed, eta);
     }
     std::fflush(stderr);
-  };
-  // The jobs running now (their label and folder), for the progress display.
-  std::map<size_t, std::pair<std::string, std::string>> running;
-  std::condition_variable wake;
-  bool finished = false;
-  const auto monitor = [&]() {
-    std::unique_lock<std::mutex> lock(mutex);
+  }
+
+  // Every progress_seconds, the last line of each running job's job.log when it changed.
+  void Monitor() {
+    std::unique_lock<std::mutex> lock(mutex_);
     std::map<std::string, std::string> shown;  // folder -> the line shown last
-    const auto interval = std::chrono::duration<double>(options.progress_seconds);
-    while (!finished) {
-      wake.wait_for(lock, interval);
-      if (finished) break;
-      for (const auto& [index, job] : running) {
+    const auto interval = std::chrono::duration<double>(options_.progress_seconds);
+    while (!finished_) {
+      wake_.wait_for(lock, interval);
+      if (finished_) break;
+      for (const auto& [index, job] : running_) {
         const std::string line = LastLine(std::filesystem::path(job.second) / "job.log");
         if (line.empty() || shown[job.second] == line) continue;
         shown[job.second] = line;
-        std::fprintf(stderr, "%s%s %s: running %s: %s\n", options.progress_bar ? "\r" : "", UtcTimestamp().c_str(),
-                     stage.c_str(), job.first.c_str(), line.c_str());
+        std::fprintf(stderr, "%s%s %s: running %s: %s\n", options_.progress_bar ? "\r" : "", UtcTimestamp().c_str(),
+                     stage_.c_str(), job.first.c_str(), line.c_str());
       }
       std::fflush(stderr);
     }
-  };
-  // Jobs another process held when first tried (a second run on the same store): taken up
-  // again once this run's other jobs are done, waiting for that process to let go.
-  std::vector<size_t> deferred;
-  const auto run = [&](size_t index, std::unique_ptr<JobClaim> claim) {
-    const StageJob& job = *pending[index];
+  }
+
+  // Runs claimed job `index` in its store folder, with its job.log's start and end lines,
+  // and stores it; returns its status ("ok" or "failed") and *message when failed.
+  std::string RunInFolder(size_t index, std::string* message) {
+    const StageJob& job = *pending_[index];
+    const std::string folder = store_.BeginStage(stage_, job.hash);
+    const std::filesystem::path log_path = std::filesystem::path(folder) / "job.log";
+    {
+      // Appended: a resumed job's folder holds the killed attempt's log (Store::BeginStage).
+      std::ofstream log(log_path.string(), std::ios::app);
+      log << UtcTimestamp() << " start " << stage_ << " " << job.hash << " " << job.label << " threads "
+          << threads_per_job_ << (options_.note.empty() ? "" : ", " + options_.note) << "\n";
+    }
+    if (!options_.attach_log.empty() && std::filesystem::exists(options_.attach_log)) {
+      std::error_code error;  // a log not linked is no reason to fail the job
+      std::filesystem::create_hard_link(options_.attach_log, std::filesystem::path(folder) / options_.attach_as, error);
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      running_[index] = {job.label, folder};
+    }
+    const auto job_start = Clock::now();
+    std::string summary;
+    try {
+      summary = job.run(folder);
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      running_.erase(index);
+      throw;
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      running_.erase(index);
+    }
+    const std::string status = nlohmann::json::parse(summary).value("status", "ok");
+    if (status != "ok") *message = job.label + ": " + nlohmann::json::parse(summary).value("reason", "");
+    {
+      // Appended: the job may have written its own progress lines in between. The
+      // report reads the job's wall time from this line (StoredJobSeconds).
+      std::ofstream log(log_path.string(), std::ios::app);
+      log << UtcTimestamp() << " end status " << status << " after "
+          << std::chrono::duration<double>(Clock::now() - job_start).count() << " s\n";
+    }
+    store_.CompleteStage(stage_, job.hash, folder, summary);
+    return status;
+  }
+
+  // Job `index`, claimed (or claimed here, waiting for another process to let go), and its
+  // outcome in the report: ok, failed (stored) or an error (not stored, retried next run).
+  void RunJob(size_t index, std::unique_ptr<JobClaim> claim) {
+    const StageJob& job = *pending_[index];
     std::string status, message;
     try {
-      if (!claim) claim = store.Claim(stage, job.hash, /*wait=*/true);
-      if (!options.force && store.IsComplete(stage, job.hash)) {
-        std::lock_guard<std::mutex> lock(mutex);
-        ++report.skipped;
-        show(job, "done by another run");
+      if (!claim) claim = store_.Claim(stage_, job.hash, /*wait=*/true);
+      if (!options_.force && store_.IsComplete(stage_, job.hash)) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        ++report_.skipped;
+        Show(job, "done by another run");
         return;
       }
-      const std::string folder = store.BeginStage(stage, job.hash);
-      const std::filesystem::path log_path = std::filesystem::path(folder) / "job.log";
-      {
-        // Appended: a resumed job's folder holds the killed attempt's log (Store::BeginStage).
-        std::ofstream log(log_path.string(), std::ios::app);
-        log << UtcTimestamp() << " start " << stage << " " << job.hash << " " << job.label << " threads "
-            << threads_per_job << (options.note.empty() ? "" : ", " + options.note) << "\n";
-      }
-      if (!options.attach_log.empty() && std::filesystem::exists(options.attach_log)) {
-        std::error_code error;  // a log not linked is no reason to fail the job
-        std::filesystem::create_hard_link(options.attach_log, std::filesystem::path(folder) / options.attach_as, error);
-      }
-      {
-        std::lock_guard<std::mutex> lock(mutex);
-        running[index] = {job.label, folder};
-      }
-      const auto job_start = Clock::now();
-      std::string summary;
-      try {
-        summary = job.run(folder);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(mutex);
-        running.erase(index);
-        throw;
-      }
-      {
-        std::lock_guard<std::mutex> lock(mutex);
-        running.erase(index);
-      }
-      status = nlohmann::json::parse(summary).value("status", "ok");
-      if (status != "ok") message = job.label + ": " + nlohmann::json::parse(summary).value("reason", "");
-      {
-        // Appended: the job may have written its own progress lines in between. The
-        // report reads the job's wall time from this line (StoredJobSeconds).
-        std::ofstream log(log_path.string(), std::ios::app);
-        log << UtcTimestamp() << " end status " << status << " after "
-            << std::chrono::duration<double>(Clock::now() - job_start).count() << " s\n";
-      }
-      store.CompleteStage(stage, job.hash, folder, summary);
+      status = RunInFolder(index, &message);
     } catch (const std::exception& e) {
       status = "error";
       message = job.label + ": " + e.what();
     }
-    std::lock_guard<std::mutex> lock(mutex);
+    std::lock_guard<std::mutex> lock(mutex_);
     if (status == "ok") {
-      ++report.ok;
+      ++report_.ok;
     } else if (status == "error") {
-      ++report.errors;
-      report.messages.push_back("error (not stored, retried next run): " + message);
+      ++report_.errors;
+      report_.messages.push_back("error (not stored, retried next run): " + message);
     } else {
-      ++report.failed;
-      report.messages.push_back("failed (recorded): " + message);
+      ++report_.failed;
+      report_.messages.push_back("failed (recorded): " + message);
     }
-    show(job, status);
-  };
-  const auto work = [&]() {
-    omp_set_num_threads(threads_per_job);
+    Show(job, status);
+  }
+
+  // A worker: the next pending job it can claim at once; then those another process held
+  // when first tried (a second run on the same store), waiting for it to let go.
+  void Work() {
+    omp_set_num_threads(threads_per_job_);
     while (true) {
-      const size_t index = next++;
-      if (index < pending.size()) {
+      const size_t index = next_++;
+      if (index < pending_.size()) {
         std::unique_ptr<JobClaim> claim;
         try {
-          claim = store.Claim(stage, pending[index]->hash, /*wait=*/false);
+          claim = store_.Claim(stage_, pending_[index]->hash, /*wait=*/false);
         } catch (const UserError&) {
-          // run() claims again and records the error.
+          // RunJob claims again and records the error.
         }
         if (claim == nullptr) {
-          std::lock_guard<std::mutex> lock(mutex);
-          deferred.push_back(index);
+          std::lock_guard<std::mutex> lock(mutex_);
+          deferred_.push_back(index);
           continue;
         }
-        run(index, std::move(claim));
+        RunJob(index, std::move(claim));
         continue;
       }
       size_t waiting = 0;
       {
-        std::lock_guard<std::mutex> lock(mutex);
-        if (deferred.empty()) return;
-        waiting = deferred.back();
-        deferred.pop_back();
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (deferred_.empty()) return;
+        waiting = deferred_.back();
+        deferred_.pop_back();
       }
-      run(waiting, nullptr);
+      RunJob(waiting, nullptr);
     }
-  };
-  std::thread display;
-  if (options.progress_seconds > 0 && !pending.empty()) display = std::thread(monitor);
-  std::vector<std::thread> threads;
-  for (int w = 1; w < workers; ++w) threads.emplace_back(work);
-  work();
-  for (std::thread& thread : threads) thread.join();
-  if (display.joinable()) {
-    {
-      std::lock_guard<std::mutex> lock(mutex);
-      finished = true;
-    }
-    wake.notify_all();
-    display.join();
   }
-  report.seconds = std::chrono::duration<double>(Clock::now() - start).count();
-  return report;
+
+  const std::string stage_;  // the store's folder, and the name in progress lines
+  const Store& store_;
+  const ExecutorOptions& options_;
+  const Clock::time_point start_ = Clock::now();
+  StageReport report_;
+  std::vector<const StageJob*> pending_;
+  int workers_ = 1, threads_per_job_ = 1;
+  std::mutex mutex_;
+  std::atomic<size_t> next_{0};
+  int done_ = 0;
+  std::map<size_t, std::pair<std::string, std::string>> running_;  // index -> label, folder
+  std::condition_variable wake_;
+  bool finished_ = false;
+  std::vector<size_t> deferred_;
+};
+
+}  // namespace
+
+StageReport RunStage(Stage stage, const std::vector<StageJob>& jobs, const Store& store,
+                     const ExecutorOptions& options) {
+  return StageRun(stage, jobs, store, options).Run();
 }
 
 namespace {

@@ -122,6 +122,26 @@ void AppendJobLog(const std::string& folder, const std::string& line) {
   log << line << "\n";
 }
 
+namespace {
+
+// The splits a model of history C can be trained on: a training trajectory at least, and
+// every trajectory long enough for C velocities and a target.
+void RequireTrainable(const std::string& dataset, const std::vector<Trajectory>& train,
+                      const std::vector<Trajectory>& valid, int C) {
+  const int needed = C + 3;
+  for (const std::vector<Trajectory>* split : {&train, &valid}) {
+    for (const Trajectory& t : *split) {
+      if (static_cast<int>(t.position.size()) < needed) {
+        throw UserError(dataset + ": a trajectory has " + std::to_string(t.position.size()) +
+                        " frames; model.C = " + std::to_string(C) + " needs at least " + std::to_string(needed));
+      }
+    }
+  }
+  if (train.empty()) throw UserError(dataset + ": the training split is empty");
+}
+
+}  // namespace
+
 std::string TrainModel(const std::string& dataset, const SweepPoint& asked, const std::string& folder,
                        const CupConfig& cup, const LogLine& log, int log_every) {
   // The precision this machine can train in (bf16 without AMX-BF16 is the fp32 job, after a
@@ -131,16 +151,7 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& asked, cons
   const DatasetMetadata metadata = ReadDatasetMetadata(dataset);
   const std::vector<Trajectory> train = ReadDatasetSplit(dataset, "train");
   const std::vector<Trajectory> valid = ReadDatasetSplit(dataset, "valid");
-  const int needed = point.config.model.C + 3;
-  for (const std::vector<Trajectory>* split : {&train, &valid}) {
-    for (const Trajectory& t : *split) {
-      if (static_cast<int>(t.position.size()) < needed) {
-        throw UserError(dataset + ": a trajectory has " + std::to_string(t.position.size()) + " frames; model.C = " +
-                        std::to_string(point.config.model.C) + " needs at least " + std::to_string(needed));
-      }
-    }
-  }
-  if (train.empty()) throw UserError(dataset + ": the training split is empty");
+  RequireTrainable(dataset, train, valid, point.config.model.C);
   DatasetMetadata statistics = metadata;
   if (point.config.train.normalize_with_noise) {
     // The inputs and targets the network sees carry the training noise: their spread is

@@ -77,8 +77,11 @@ std::vector<std::string> PlanningSection::Planners() const {
   return out;
 }
 
-std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, const PlannerConfig& planner,
-                    const PlanInputs& inputs, const std::string& folder) {
+namespace {
+
+// The recorded trajectory a plan starts from: the targets split's case (whose last frame is
+// the target), or with a target file the first target or training trajectory.
+Trajectory ReferenceTrajectory(const PlanInputs& inputs) {
   const fs::path dataset(inputs.dataset);
   if (!fs::is_regular_file(dataset / "metadata.json")) {
     throw UserError(inputs.dataset + ": not a dataset folder: it has no metadata.json");
@@ -90,33 +93,66 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
     throw UserError("case " + std::to_string(inputs.target_case) + ": the targets split has " +
                     std::to_string(targets.size()) + " trajectories");
   }
-  // The trajectory whose first frame is the start (and, for a case, whose last is the target).
-  Trajectory reference;
-  if (!targets.empty()) {
-    reference = targets[inputs.target_file.empty() ? inputs.target_case : 0];
-  } else {
-    const std::vector<Trajectory> train = ReadSplit((dataset / "train.h5").string());
-    if (train.empty()) throw UserError(inputs.dataset + ": the dataset has no trajectory to start from");
-    reference = train.front();
+  if (!targets.empty()) return targets[inputs.target_file.empty() ? inputs.target_case : 0];
+  const std::vector<Trajectory> train = ReadSplit((dataset / "train.h5").string());
+  if (train.empty()) throw UserError(inputs.dataset + ": the dataset has no trajectory to start from");
+  return train.front();
+}
+
+// The dynamics a plan rolls out: the MPM, or the checkpoint's GNS from `reference`'s first
+// frame (*precision: its rollouts' products).
+std::unique_ptr<Dynamics> PlanDynamics(const StudyConfig& study, const PlanningSection& planning,
+                                       const PlanInputs& inputs, const Trajectory& reference, std::string* precision) {
+  if (inputs.mpm) return MakeMpmDynamics(study.simulator, StudyScene(study));
+  if (!fs::is_regular_file(inputs.checkpoint)) throw UserError(inputs.checkpoint + ": no such checkpoint");
+  LoadedCheckpoint loaded = LoadCheckpoint(inputs.checkpoint);
+  loaded.model.precision = RolloutPrecisionFor(loaded.config, inputs.precision);
+  loaded.model.cup_contact = inputs.cup_contact;
+  *precision = ToString(loaded.model.precision);
+  if (planning.problem.horizon <= loaded.config.C) {
+    throw UserError("planning.problem.horizon " + std::to_string(planning.problem.horizon) +
+                    " is not longer than the model's history C = " + std::to_string(loaded.config.C));
   }
   // The start: the sand at rest in the cup, the first frame of a recorded trajectory.
-  const Positionsf& start = reference.position.front();
-  std::unique_ptr<Dynamics> dynamics;
-  std::string precision;  // of the GNS rollouts' products
-  if (inputs.mpm) {
-    dynamics = MakeMpmDynamics(study.simulator, StudyScene(study));
-  } else {
-    if (!fs::is_regular_file(inputs.checkpoint)) throw UserError(inputs.checkpoint + ": no such checkpoint");
-    LoadedCheckpoint loaded = LoadCheckpoint(inputs.checkpoint);
-    loaded.model.precision = RolloutPrecisionFor(loaded.config, inputs.precision);
-    loaded.model.cup_contact = inputs.cup_contact;
-    precision = ToString(loaded.model.precision);
-    if (planning.problem.horizon <= loaded.config.C) {
-      throw UserError("planning.problem.horizon " + std::to_string(planning.problem.horizon) +
-                      " is not longer than the model's history C = " + std::to_string(loaded.config.C));
-    }
-    dynamics = MakeGnsDynamics(loaded.model, start, reference.particle_type, study.scene.cup);
+  return MakeGnsDynamics(loaded.model, reference.position.front(), reference.particle_type, study.scene.cup);
+}
+
+// The decision vector a plan starts from: --start as given, or the study's initial
+// trajectory fitted by via-points.
+Eigen::VectorXd StartingPoint(const StudyConfig& study, const PlanningSection& planning, const PlanInputs& inputs,
+                              const PlanningProblem& problem) {
+  if (inputs.start.empty()) return FitViaPoints(problem, InitialTrajectory(study, planning.problem.horizon));
+  if (static_cast<int>(inputs.start.size()) != problem.dimension()) {
+    throw UserError("--start has " + std::to_string(inputs.start.size()) + " values; the problem has " +
+                    std::to_string(problem.dimension()) +
+                    " (via_points rotations / rotation_scale, then translations"
+                    " / translation_scale)");
   }
+  return Eigen::Map<const Eigen::VectorXd>(inputs.start.data(), problem.dimension());
+}
+
+nlohmann::ordered_json HistoryJson(const std::vector<SearchRecord>& records) {
+  nlohmann::ordered_json history = nlohmann::json::array();
+  for (const SearchRecord& r : records) {
+    history.push_back({{"iteration", r.iteration},
+                       {"best", r.best},
+                       {"median", r.median},
+                       {"best_so_far", r.best_so_far},
+                       {"sigma", r.sigma},
+                       {"condition", r.condition},
+                       {"rollouts", r.evaluations},
+                       {"seconds", r.seconds}});
+  }
+  return history;
+}
+
+}  // namespace
+
+std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, const PlannerConfig& planner,
+                    const PlanInputs& inputs, const std::string& folder) {
+  const Trajectory reference = ReferenceTrajectory(inputs);
+  std::string precision;  // of the GNS rollouts' products
+  const std::unique_ptr<Dynamics> dynamics = PlanDynamics(study, planning, inputs, reference, &precision);
   const Positionsd initial_sand = dynamics->InitialSand();
   const Positionsd target = inputs.target_file.empty() ? SandOf(reference.position.back(), reference.particle_type)
                                                        : ReadPositions(inputs.target_file);
@@ -126,19 +162,7 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
                     std::to_string(initial_sand.rows()) + " (a target must be a distribution of the same sand)");
   }
   const PlanningProblem problem(planning.problem, target, dynamics.get());
-  Eigen::VectorXd fitted;
-  if (inputs.start.empty()) {
-    fitted = FitViaPoints(problem, InitialTrajectory(study, planning.problem.horizon));
-  } else {
-    if (static_cast<int>(inputs.start.size()) != problem.dimension()) {
-      throw UserError("--start has " + std::to_string(inputs.start.size()) + " values; the problem has " +
-                      std::to_string(problem.dimension()) +
-                      " (via_points rotations / rotation_scale, then translations"
-                      " / translation_scale)");
-    }
-    fitted = Eigen::Map<const Eigen::VectorXd>(inputs.start.data(), problem.dimension());
-  }
-  const Eigen::VectorXd z0 = problem.RepairRateLimits(fitted);
+  const Eigen::VectorXd z0 = problem.RepairRateLimits(StartingPoint(study, planning, inputs, problem));
   Positionsd initial_final, optimal_final;
   const PlanCost initial_cost = problem.Evaluate(z0, &initial_final);
   const PlanResult result = Plan(problem, z0, planner, &initial_cost);
@@ -186,18 +210,7 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   summary["via_points"] = result.feasible ? PosesJson(problem.ViaPoints(result.z)) : nlohmann::ordered_json::array();
   summary["dense"] = result.feasible ? PosesJson(problem.Dense(result.z)) : nlohmann::ordered_json::array();
   summary["dense_initial"] = PosesJson(problem.Dense(z0));
-  nlohmann::ordered_json history = nlohmann::json::array();
-  for (const SearchRecord& r : result.history) {
-    history.push_back({{"iteration", r.iteration},
-                       {"best", r.best},
-                       {"median", r.median},
-                       {"best_so_far", r.best_so_far},
-                       {"sigma", r.sigma},
-                       {"condition", r.condition},
-                       {"rollouts", r.evaluations},
-                       {"seconds", r.seconds}});
-  }
-  summary["history"] = history;
+  summary["history"] = HistoryJson(result.history);
   summary["problem"] = ConfigToYaml(planning.problem);
   summary["planner_config"] = ConfigToYaml(planner);
   WriteProvenance(CurrentProvenance(ThreadCount(), planner.seed), &summary);

@@ -59,6 +59,7 @@ namespace {
 // time around the base, or the grid), binding each strictly. Over 80 lines: the reading and
 // the expansion share the error context of one sweep (origin, the axis being read), and the
 // two loops are short.
+// NOLINTNEXTLINE(readability-function-size): the reason above.
 Sweep Expand(const YAML::Node& sweep_node, const ConfigOrigin& origin) {
   Sweep sweep;
   YAML::Node base = YAML::Node(YAML::NodeType::Map);
