@@ -21,6 +21,9 @@ OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} ctest --output-on-failure -j "$jobs" --tim
 if [ -f slurm/unavailable ]; then
   echo "test: the Slurm tests were skipped: Slurm cannot start here: $(cat slurm/unavailable)"
 fi
+if [ -f sge/unavailable ]; then
+  echo "test: the Grid Engine tests were skipped: Grid Engine cannot start here: $(cat sge/unavailable)"
+fi
 # The bf16 kernel's tests skip only on a CPU without AMX-BF16 (on one with it they must pass).
 if ! grep -qw amx_bf16 /proc/cpuinfo 2>/dev/null; then
   echo "test: the bf16 kernel tests were skipped: this CPU has no AMX-BF16 (bf16 runs in fp32 here)"
