@@ -48,6 +48,9 @@ struct StageRecord {
   int jobs = 0, skipped = 0, ok = 0, failed = 0, errors = 0;
   double seconds = 0;
   std::vector<std::string> paths;  // absolute in memory; relative to the out folder on disk
+  // In memory only (not in run.json): one line per failed or erroneous job, as the
+  // executor that ran the stage said it.
+  std::vector<std::string> messages;
 };
 
 // A model of the sweep by name: its train and evaluate folders.

@@ -49,7 +49,7 @@ int RunJobCommand(const JobRequest& request) {
   options.note = request.note;
   options.attach_log = request.attach_log;
   options.attach_as = request.attach_as;
-  const StageReport report = RunStage(stage, {*job}, store, options);
+  const StageRecord report = RunStage(stage, {*job}, store, options);
   for (const std::string& message : report.messages) std::fprintf(stderr, "%s\n", message.c_str());
   // A numerical failure is a result (stored, the stages after go on without it); an error
   // is not, and a nonzero exit keeps the stages that read this job from starting.

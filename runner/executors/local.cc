@@ -47,9 +47,11 @@ class StageRun {
  public:
   StageRun(Stage stage, const std::vector<StageJob>& jobs, const Store& store, const ExecutorOptions& options)
       : stage_(ToString(stage)), store_(store), options_(options) {
-    report_.total = static_cast<int>(jobs.size());
+    report_.name = stage_;
+    report_.jobs = static_cast<int>(jobs.size());
     for (const StageJob& job : jobs) {
       GRAIN_CHECK(job.stage == stage);
+      report_.paths.push_back(JobFolder(store, job));
       // A forced job is redone; its complete folder is replaced only when the new one is.
       if (!options.force && store.IsComplete(stage_, job.hash)) {
         ++report_.skipped;
@@ -61,7 +63,7 @@ class StageRun {
     threads_per_job_ = std::max(1, options.threads / workers_);
   }
 
-  StageReport Run() {
+  StageRecord Run() {
     std::thread display;
     if (options_.progress_seconds > 0 && !pending_.empty()) display = std::thread([this] { Monitor(); });
     std::vector<std::thread> threads;
@@ -232,7 +234,7 @@ class StageRun {
   const Store& store_;
   const ExecutorOptions& options_;
   const Clock::time_point start_ = Clock::now();
-  StageReport report_;
+  StageRecord report_;
   std::vector<const StageJob*> pending_;
   int workers_ = 1, threads_per_job_ = 1;
   std::mutex mutex_;
@@ -246,7 +248,7 @@ class StageRun {
 
 }  // namespace
 
-StageReport RunStage(Stage stage, const std::vector<StageJob>& jobs, const Store& store,
+StageRecord RunStage(Stage stage, const std::vector<StageJob>& jobs, const Store& store,
                      const ExecutorOptions& options) {
   return StageRun(stage, jobs, store, options).Run();
 }
@@ -283,16 +285,13 @@ class LocalExecutor final : public Executor {
       forcing = forcing || Forced(submission, stage);
       options.force = forcing;
       options.progress_bar = isatty(fileno(stderr));
-      const StageReport report = RunStage(stage, jobs, store, options);
+      StageRecord ran = RunStage(stage, jobs, store, options);
       std::fprintf(stderr, "%s: %d jobs, %d already in the store, %d ok, %d failed, %d errors, %.1f s\n",
-                   ToString(stage).c_str(), report.total, report.skipped, report.ok, report.failed, report.errors,
-                   report.seconds);
-      for (const std::string& message : report.messages) std::fprintf(stderr, "  %s\n", message.c_str());
-      StageRecord ran{ToString(stage), report.total,  report.skipped, report.ok,
-                      report.failed,   report.errors, report.seconds, {}};
-      for (const StageJob& job : jobs) ran.paths.push_back(JobFolder(store, job));
+                   ran.name.c_str(), ran.jobs, ran.skipped, ran.ok, ran.failed, ran.errors, ran.seconds);
+      for (const std::string& message : ran.messages) std::fprintf(stderr, "  %s\n", message.c_str());
+      const bool stop = ran.errors > 0 || (stage == Stage::kDataset && ran.failed > 0);
       record.stages.push_back(std::move(ran));
-      if (report.errors > 0 || (stage == Stage::kDataset && report.failed > 0)) {
+      if (stop) {
         exit_code = 1;  // later stages need these outputs; or no usable dataset
         break;
       }

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "formats/records.h"
 #include "formats/store.h"
 #include "runner/executors/executor.h"
 #include "runner/pipeline/stages.h"
@@ -26,14 +27,10 @@ struct ExecutorOptions {
   std::string attach_as = "task.log";  // under this name
 };
 
-struct StageReport {
-  int total = 0, skipped = 0, ok = 0, failed = 0, errors = 0;  // errors: not stored, retried next run
-  double seconds = 0;
-  std::vector<std::string> messages;  // one per failed or erroneous job
-};
-
-// Every job of `jobs` must be of `stage`.
-StageReport RunStage(Stage stage, const std::vector<StageJob>& jobs, const Store& store,
+// Every job of `jobs` must be of `stage`. The record's counts: `skipped` already in the store,
+// `ok`, `failed` (stored), `errors` (not stored, retried next run), with a message for each
+// failed or erroneous job; its paths are the jobs' store folders.
+StageRecord RunStage(Stage stage, const std::vector<StageJob>& jobs, const Store& store,
                      const ExecutorOptions& options);
 
 // This machine's executor: the stages in order, each stage's jobs through RunStage.

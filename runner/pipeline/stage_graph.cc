@@ -197,7 +197,9 @@ std::vector<StageRecord> StoredStageRecords(const StageGraph& graph, const Store
   std::vector<StageRecord> records;
   for (Stage stage : graph.stages) {
     const std::vector<StageJob>& jobs = graph.Of(stage);
-    StageRecord record{ToString(stage), static_cast<int>(jobs.size()), 0, 0, 0, 0, 0, {}};
+    StageRecord record;
+    record.name = ToString(stage);
+    record.jobs = static_cast<int>(jobs.size());
     for (const StageJob& job : jobs) {
       const std::string folder = JobFolder(store, job);
       record.paths.push_back(folder);

@@ -50,7 +50,7 @@ StudyRecord Example(const std::string& out) {
   record.provenance.threads = 2;
   record.provenance.seed = 18446744073709551615ull;
   record.provenance.dependencies = {{"eigen", "3.4.0"}};
-  record.stages.push_back({"train", 1, 0, 1, 0, 0, 2.5, {out + "/store/train/aa"}});
+  record.stages.push_back({"train", 1, 0, 1, 0, 0, 2.5, {out + "/store/train/aa"}, {}});
   record.has_sweep = true;
   record.sweep_mode = "one_at_a_time";
   record.sweep_axes = {"model.K"};

@@ -39,7 +39,7 @@ TEST_F(ExecutorTest, RunningJobsShowTheLastLineOfTheirLogWhileTheyRun) {
   options.threads = 2;
   options.progress_seconds = 0.1;
   ::testing::internal::CaptureStderr();
-  const StageReport report =
+  const StageRecord report =
       RunStage(Stage::kSimulate, {SlowJob("first", "a1"), SlowJob("second", "b2")}, store, options);
   const std::string err = ::testing::internal::GetCapturedStderr();
   EXPECT_EQ(report.ok, 2);
