@@ -1,8 +1,6 @@
 #include "runner/executors/gridengine.h"
 
 #include <algorithm>
-#include <chrono>
-#include <thread>
 
 #include "common/error.h"
 
@@ -98,34 +96,13 @@ class GridEngineScheduler final : public Scheduler {
       for (const std::string& id : after) held += (held.empty() ? "" : ",") + id;
       argv.insert(argv.end(), {"-hold_jid", held});
     }
-    for (const std::string& word : Words(config.sbatch_args)) argv.push_back(word);
-    argv.insert(argv.end(), extra.begin(), extra.end());
-    argv.push_back(job.script);
-    std::string output, errors;
-    const int code = RunCommand(argv, &output, &errors);
-    output = Trimmed(output);
-    const std::string last = output.substr(output.find_last_of('\n') == std::string::npos ? 0 : output.rfind('\n') + 1);
-    const std::string id = last.substr(0, last.find('.'));
-    if (code != 0 || id.empty() || !std::all_of(id.begin(), id.end(), ::isdigit)) {
-      throw UserError("qsub " + job.script + " failed (exit " + std::to_string(code) +
-                      "): " + Trimmed(errors + output));
-    }
-    return id;
+    return RunSubmit(argv, config, extra, job.script, '.');
   }
 
   std::map<std::string, QueueState> Queue() const override {
-    std::string output, errors;
-    int code = 0;
-    for (int attempt = 0; attempt < 4; ++attempt) {
-      if (attempt > 0) std::this_thread::sleep_for(std::chrono::seconds(2 * attempt));
-      const char* user = std::getenv("USER");
-      code = RunCommand({"qstat", "-xml", "-u", user != nullptr && *user != '\0' ? user : "*"}, &output, &errors);
-      if (code == 0) break;
-    }
-    if (code != 0) {
-      throw UserError("qstat failed (exit " + std::to_string(code) + "): " + Trimmed(errors + output) +
-                      (code == 127 ? " (the Grid Engine executor needs its commands on PATH)" : ""));
-    }
+    const char* user = std::getenv("USER");
+    const std::string output = RunQuery({"qstat", "-xml", "-u", user != nullptr && *user != '\0' ? user : "*"},
+                                        "the Grid Engine executor needs its commands on PATH");
     std::map<std::string, QueueState> states;
     for (size_t at = output.find("<job_list"); at != std::string::npos; at = output.find("<job_list", at + 1)) {
       const size_t end = output.find("</job_list>", at);
@@ -143,20 +120,7 @@ class GridEngineScheduler final : public Scheduler {
     return states;
   }
 
-  void Cancel(const std::vector<std::string>& ids) const override {
-    std::vector<std::string> argv = {"qdel"};
-    argv.insert(argv.end(), ids.begin(), ids.end());
-    std::string output, errors;
-    const int code = RunCommand(argv, &output, &errors);
-    if (code == 0) return;
-    // A job that ended between qstat and qdel makes qdel complain; what counts is that
-    // nothing is left.
-    for (const auto& [id, state] : Queue()) {
-      if (std::find(ids.begin(), ids.end(), id.substr(0, id.find('_'))) != ids.end()) {
-        throw UserError("qdel failed (exit " + std::to_string(code) + "): " + Trimmed(errors + output));
-      }
-    }
-  }
+  void Cancel(const std::vector<std::string>& ids) const override { RunCancel("qdel", ids); }
 
   std::string TaskIndex() const override { return "$((SGE_TASK_ID - 1))"; }
   std::string TaskLog(const std::string& log_folder) const override {

@@ -2,13 +2,17 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cctype>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <sstream>
+#include <thread>
 
 #include <sys/wait.h>
 
+#include "common/error.h"
 #include "formats/atomic_file.h"
 
 namespace grain {
@@ -41,6 +45,48 @@ int RunCommand(const std::vector<std::string>& argv, std::string* output, std::s
 std::string Trimmed(std::string text) {
   while (!text.empty() && std::isspace(static_cast<unsigned char>(text.back()))) text.pop_back();
   return text;
+}
+
+std::string Scheduler::RunSubmit(std::vector<std::string> argv, const ExecutorConfig& config,
+                                 const std::vector<std::string>& extra, const std::string& script, char id_end) const {
+  for (const std::string& word : Words(config.sbatch_args)) argv.push_back(word);
+  argv.insert(argv.end(), extra.begin(), extra.end());
+  argv.push_back(script);
+  std::string output, errors;
+  const int code = RunCommand(argv, &output, &errors);
+  output = Trimmed(output);
+  const std::string last = output.substr(output.find_last_of('\n') == std::string::npos ? 0 : output.rfind('\n') + 1);
+  const std::string id = last.substr(0, last.find(id_end));
+  if (code != 0 || id.empty() || !std::all_of(id.begin(), id.end(), ::isdigit)) {
+    throw UserError(argv.front() + " " + script + " failed (exit " + std::to_string(code) +
+                    "): " + Trimmed(errors + output));
+  }
+  return id;
+}
+
+std::string Scheduler::RunQuery(const std::vector<std::string>& argv, const std::string& what_runs_it) const {
+  std::string output, errors;
+  int code = 0;
+  for (int attempt = 0; attempt < 4; ++attempt) {
+    if (attempt > 0) std::this_thread::sleep_for(std::chrono::seconds(2 * attempt));
+    code = RunCommand(argv, &output, &errors);
+    if (code == 0) return output;
+  }
+  throw UserError(argv.front() + " failed (exit " + std::to_string(code) + "): " + Trimmed(errors + output) +
+                  (code == 127 ? " (" + what_runs_it + ")" : ""));
+}
+
+void Scheduler::RunCancel(const std::string& command, const std::vector<std::string>& ids) const {
+  std::vector<std::string> argv = {command};
+  argv.insert(argv.end(), ids.begin(), ids.end());
+  std::string output, errors;
+  const int code = RunCommand(argv, &output, &errors);
+  if (code == 0) return;
+  for (const auto& [id, state] : Queue()) {
+    if (std::find(ids.begin(), ids.end(), id.substr(0, id.find('_'))) != ids.end()) {
+      throw UserError(command + " failed (exit " + std::to_string(code) + "): " + Trimmed(errors + output));
+    }
+  }
 }
 
 std::vector<std::string> Words(const std::string& text) {

@@ -57,9 +57,22 @@ class Scheduler {
   virtual std::string AttachedLogName() const = 0;
   // The file name of task `id`'s log ("<job>_<task>") in the log folder.
   virtual std::string TaskLogName(const std::string& id) const = 0;
+
+ protected:
+  // What the adaptors share around their commands. Runs the submit command `argv` with the
+  // study's and the command line's extra options and the script appended; the job id is
+  // the last output line up to `id_end` (messages a site prints come first), digits only.
+  std::string RunSubmit(std::vector<std::string> argv, const ExecutorConfig& config,
+                        const std::vector<std::string>& extra, const std::string& script, char id_end) const;
+  // The queue command's output, asked up to four times (a busy controller times out now
+  // and then); UserError naming `what_runs_it` when it cannot be run at all.
+  std::string RunQuery(const std::vector<std::string>& argv, const std::string& what_runs_it) const;
+  // Runs the cancel command on `ids`; a complaint counts only when some of them are still
+  // in the queue (a job that ended in between makes every scheduler complain).
+  void RunCancel(const std::string& command, const std::vector<std::string>& ids) const;
 };
 
-// Shared by the adaptors: a word quoted for sh; a command run (every word quoted) with its
+// Shared by the adaptors (and the batch executor): a word quoted for sh; a command run (every word quoted) with its
 // exit code, standard output and standard error; text without trailing blanks; words.
 std::string ShellQuote(const std::string& word);
 int RunCommand(const std::vector<std::string>& argv, std::string* output, std::string* errors);

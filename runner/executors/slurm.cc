@@ -1,9 +1,7 @@
 #include "runner/executors/slurm.h"
 
 #include <algorithm>
-#include <chrono>
 #include <sstream>
-#include <thread>
 
 #include "common/error.h"
 
@@ -66,56 +64,21 @@ class SlurmScheduler final : public Scheduler {
       // A stage whose inputs errored does not wait forever.
       if (job.tasks > 0) argv.push_back("--kill-on-invalid-dep=yes");
     }
-    for (const std::string& word : Words(config.sbatch_args)) argv.push_back(word);
-    argv.insert(argv.end(), extra.begin(), extra.end());
-    argv.push_back(job.script);
-    std::string output, errors;
-    const int code = RunCommand(argv, &output, &errors);
-    output = Trimmed(output);
-    const std::string last = output.substr(output.find_last_of('\n') == std::string::npos ? 0 : output.rfind('\n') + 1);
-    const std::string id = last.substr(0, last.find(';'));
-    if (code != 0 || id.empty() || !std::all_of(id.begin(), id.end(), ::isdigit)) {
-      throw UserError("sbatch " + job.script + " failed (exit " + std::to_string(code) +
-                      "): " + Trimmed(errors + output));
-    }
-    return id;
+    return RunSubmit(argv, config, extra, job.script, ';');
   }
 
   // Asked a few times before giving up: a busy controller times out now and then.
   std::map<std::string, QueueState> Queue() const override {
-    std::string output, errors;
-    int code = 0;
-    for (int attempt = 0; attempt < 4; ++attempt) {
-      if (attempt > 0) std::this_thread::sleep_for(std::chrono::seconds(2 * attempt));
-      // -a: jobs in hidden partitions too; -r: one line per array task.
-      code = RunCommand({"squeue", "--me", "-a", "-h", "-r", "-o", "%i %t"}, &output, &errors);
-      if (code == 0) break;
-    }
-    if (code != 0) {
-      throw UserError("squeue failed (exit " + std::to_string(code) + "): " + Trimmed(errors + output) +
-                      (code == 127 ? " (the Slurm executor needs Slurm's commands on PATH)" : ""));
-    }
+    // -a: jobs in hidden partitions too; -r: one line per array task.
+    const std::string output = RunQuery({"squeue", "--me", "-a", "-h", "-r", "-o", "%i %t"},
+                                        "the Slurm executor needs Slurm's commands on PATH");
     std::map<std::string, QueueState> states;
     std::istringstream lines(output);
     for (std::string id, state; lines >> id >> state;) states[id] = FromSqueue(state);
     return states;
   }
 
-  void Cancel(const std::vector<std::string>& ids) const override {
-    std::vector<std::string> argv = {"scancel"};
-    argv.insert(argv.end(), ids.begin(), ids.end());
-    std::string output, errors;
-    const int code = RunCommand(argv, &output, &errors);
-    if (code == 0) return;
-    // A job that ended between squeue and scancel makes scancel complain; what counts is
-    // that nothing is left.
-    const std::map<std::string, QueueState> left = Queue();
-    for (const auto& [id, state] : left) {
-      if (std::find(ids.begin(), ids.end(), id.substr(0, id.find('_'))) != ids.end()) {
-        throw UserError("scancel failed (exit " + std::to_string(code) + "): " + Trimmed(errors + output));
-      }
-    }
-  }
+  void Cancel(const std::vector<std::string>& ids) const override { RunCancel("scancel", ids); }
 
   std::string TaskIndex() const override { return "$SLURM_ARRAY_TASK_ID"; }
   std::string TaskLog(const std::string& log_folder) const override {
