@@ -1,8 +1,8 @@
 #pragma once
 // The records a study writes besides its data (docs/architecture.md, "Records"): the
 // provenance and header every stage's summary.json carries, and the study record run.json.
-// Their keys live here only: the runner writes them through these structs, the report and
-// `grain compare` read them back through them.
+// Their keys live in records.cc only: the runner writes them through these structs, the report
+// and `grain compare` read them back through them.
 //
 // run.json's schema:
 //   1  (before issue 11) no "schema" key; store paths absolute.
@@ -15,8 +15,6 @@
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json_fwd.hpp>
 
 #include "common/fields.h"
 #include "common/job_status.h"
@@ -102,87 +100,9 @@ StudyRecord ReadStudyRecord(const std::string& study_folder);
 std::string OutFolderOf(const std::string& study_folder);
 
 // Provenance as JSON text, and the header of a summary file (the reader throws UserError
-// naming the file and the key when one is missing or of the wrong type).
+// naming the file and the key when one is missing or of the wrong type). The stages'
+// summaries themselves: formats/summaries.h.
 std::string ProvenanceToJson(const Provenance& provenance);
 SummaryHeader ReadSummaryHeader(const std::string& summary_path);
-
-// The scores of one split (valid, test) of an evaluate or a baseline summary: how many
-// rollouts, how many finished, and the means over those of their mean per-frame S_eps,
-// final S_eps and final W2 (absent when none finished).
-struct SplitScores {
-  int trajectories = 0, ok = 0;
-  std::optional<double> mean_sinkhorn, final_sinkhorn, final_w2;
-  // Containment (issue 22; evaluations with a cup only): the most sand a rollout leaked
-  // through the cup's wall and the mean share of the cavity's sand outside it.
-  std::optional<double> most_leaked, mean_cavity_outside;
-};
-
-// What the readers of the stores' summaries (grain compare, the report's tables) take from
-// each stage's summary.json. Each Read...Summary(folder) gives nothing when the job is not
-// stored, and throws UserError naming the file and the key when the summary is malformed.
-struct EvaluateSummary {
-  SummaryHeader header;
-  std::string name;                           // the sweep point
-  std::map<std::string, SplitScores> splits;  // empty when training failed
-};
-struct BaselineSummary {
-  SummaryHeader header;
-  std::map<std::string, std::map<std::string, SplitScores>> baselines;  // name -> split -> scores
-};
-struct PlanSummary {
-  SummaryHeader header;
-  std::string target_case;  // the targets split's index, or the target file, as JSON text
-  uint64_t seed = 0;
-  std::string planner;
-  std::optional<double> sinkhorn_initial_state, sinkhorn_initial_trajectory, sinkhorn_optimal;
-  long long rollouts = 0;
-  struct Step {                         // one record of the planner's history
-    long long rollouts = 0;             // rollouts so far
-    std::optional<double> best_so_far;  // best J so far; absent while none is feasible
-  };
-  std::vector<Step> history;
-};
-struct ExecuteSummary {
-  SummaryHeader header;
-  std::optional<double> sinkhorn_executed_optimal, sinkhorn_executed_initial;
-};
-struct SimulateSummary {
-  SummaryHeader header;
-  double seconds = 0;  // the simulation's wall time
-  int threads = 0;     // its threads (provenance)
-};
-struct TrainSummary {
-  SummaryHeader header;
-  std::string name;                               // the sweep point
-  std::vector<std::string> axes;                  // the axes it moves off the base
-  std::vector<std::optional<double>> epoch_loss;  // per epoch; absent where non-finite
-  struct Validation {
-    int epoch = 0;
-    std::optional<double> one_step_loss;
-  };
-  std::vector<Validation> validation;
-};
-struct RenderSummary {
-  SummaryHeader header;
-  std::string subject;                                      // "for": what was drawn
-  std::vector<std::pair<std::string, std::string>> images;  // key -> file in the folder, in order
-  std::map<std::string, std::string> captions;              // key (an image's, or "video") -> sentence
-  std::string video;                                        // file in the folder; "" without one
-};
-std::optional<SimulateSummary> ReadSimulateSummary(const std::string& folder);
-std::optional<TrainSummary> ReadTrainSummary(const std::string& folder);
-std::optional<RenderSummary> ReadRenderSummary(const std::string& folder);
-std::optional<EvaluateSummary> ReadEvaluateSummary(const std::string& folder);
-std::optional<BaselineSummary> ReadBaselineSummary(const std::string& folder);
-std::optional<PlanSummary> ReadPlanSummary(const std::string& folder);
-std::optional<ExecuteSummary> ReadExecuteSummary(const std::string& folder);
-
-// Writes the split's counts and means into `split` (the evaluate and baseline stages).
-void WriteSplitScores(const SplitScores& scores, nlohmann::ordered_json* split);
-
-// Writers of a summary's common parts, so that every stage writes them alike: the header's
-// keys (stage, status, reason; first when the summary is new) and "provenance".
-void WriteSummaryHeader(const SummaryHeader& header, nlohmann::ordered_json* summary);
-void WriteProvenance(const Provenance& provenance, nlohmann::ordered_json* summary);
 
 }  // namespace grain

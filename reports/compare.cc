@@ -10,7 +10,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "common/error.h"
-#include "formats/records.h"
+#include "formats/summaries.h"
 #include "reports/report_files.h"
 
 namespace grain {
@@ -66,8 +66,8 @@ StudyMetrics Collect(const std::string& folder) {
   // the simulator changed under the models.
   if (!run.baseline.empty()) {
     if (const std::optional<BaselineSummary> b = ReadBaselineSummary(run.baseline)) {
-      for (const auto& [name, splits] : b->baselines) {
-        for (const auto& [split, scores] : splits) put_scores("baseline/" + name + "/" + split, scores, false);
+      for (const auto& [name, baseline] : b->baselines) {
+        for (const auto& [split, scores] : baseline.splits) put_scores("baseline/" + name + "/" + split, scores, false);
       }
     }
   }
@@ -82,11 +82,13 @@ StudyMetrics Collect(const std::string& folder) {
   if (const StageRecord* render = run.Stage("render")) {
     for (const std::string& path : render->paths) {
       const std::optional<RenderSummary> r = ReadRenderSummary(path);
-      if (!r) continue;
-      for (const auto& [key, file] : r->images) {
+      if (!r || !r->images) continue;
+      // Renders of older grains without "for": the folder's name.
+      const std::string subject = r->subject.empty() ? fs::path(path).filename().string() : r->subject;
+      for (const auto& [key, file] : *r->images) {
         // A committed study (results/) keeps its summaries, not its pictures.
         const fs::path image = fs::path(path) / file;
-        if (fs::is_regular_file(image)) m.images[r->subject + ": " + key] = image.string();
+        if (fs::is_regular_file(image)) m.images[subject + ": " + key] = image.string();
       }
     }
   }

@@ -11,8 +11,8 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
-#include "formats/records.h"
 #include "formats/store.h"
+#include "formats/summaries.h"
 #include "reports/render.h"
 #include "reports/report_files.h"
 
@@ -23,16 +23,21 @@ namespace fs = std::filesystem;
 using json = nlohmann::ordered_json;
 
 std::string Read(const fs::path& path) { return ReadWholeFile(path.string()); }
-json ReadJsonOrNull(const fs::path& path) { return grain::ReadJsonOrNull(path.string()); }
 
 std::string Escape(const std::string& text) { return EscapeHtml(text); }
 
-std::string Number(const json& v) {
-  if (!v.is_number()) return "–";
+// A number as the tables show it; "–" for none (null in a summary: NaN or nullopt here).
+std::string Number(double v) {
+  if (std::isnan(v)) return "–";
   char text[32];
-  std::snprintf(text, sizeof(text), "%.3g", v.get<double>());
+  std::snprintf(text, sizeof(text), "%.3g", v);
   return text;
 }
+std::string Number(const std::optional<double>& v) { return v ? Number(*v) : "–"; }
+std::string Number(const json& v) { return v.is_number() ? Number(v.get<double>()) : "–"; }
+// A number that may be null, as the charts' data hold it.
+json Value(double v) { return std::isnan(v) ? json(nullptr) : json(v); }
+json Value(const std::optional<double>& v) { return v ? Value(*v) : json(nullptr); }
 
 // A chart: a container div and its Vega-Lite spec, embedded when the page loads.
 struct Charts {
@@ -79,7 +84,7 @@ std::string MeanStd(const std::vector<double>& values) {
 
 // Per model: the mean GNS step and MPM frame over the test trajectories, their thread
 // counts and the ratio; the coarse MPM's frame beside them.
-std::string TimingTable(const json& timing, const json& baselines) {
+std::string TimingTable(const json& timing, const BaselineSummary& baselines) {
   std::map<std::string, std::vector<const json*>> by_model;
   std::vector<std::string> order;
   for (const json& t : timing) {
@@ -106,12 +111,13 @@ std::string TimingTable(const json& timing, const json& baselines) {
     html += row;
   }
   html += "</table>\n";
-  if (baselines.contains("mpm_coarse") && baselines["mpm_coarse"]["seconds_per_frame"].is_number()) {
+  const BaselineSummary::Baseline* coarse = baselines.Find("mpm_coarse");
+  if (coarse && !std::isnan(coarse->seconds_per_frame)) {
     char text[200];
     std::snprintf(text, sizeof(text),
                   "<p>The coarse MPM (twice the grid spacing, %s sand particles) takes %.3g ms per frame.</p>\n",
-                  Number(baselines["mpm_coarse"]["sand_particles"]).c_str(),
-                  1e3 * baselines["mpm_coarse"]["seconds_per_frame"].get<double>());
+                  coarse->sand_particles ? Number(static_cast<double>(*coarse->sand_particles)).c_str() : "–",
+                  1e3 * coarse->seconds_per_frame);
     html += text;
   }
   return html;
@@ -136,47 +142,55 @@ std::string ColourLegend() {
 
 // The test split's means of one summary's split record: mean S_eps, final S_eps, W2, and
 // how many rollouts of how many were scored.
-std::string SplitCells(const json& split) {
-  return "<td>" + Number(split["mean_sinkhorn"]) + "</td><td>" + Number(split["final_sinkhorn"]) + "</td><td>" +
-         Number(split["final_w2"]) + "</td><td>" + Number(split["ok"]) + " / " + Number(split["trajectories"]) +
-         "</td>";
+std::string SplitCells(const SplitScores* split) {
+  if (!split) return "<td>–</td><td>–</td><td>–</td><td>– / –</td>";
+  return "<td>" + Number(split->mean_sinkhorn) + "</td><td>" + Number(split->final_sinkhorn) + "</td><td>" +
+         Number(split->final_w2) + "</td><td>" + Number(static_cast<double>(split->ok)) + " / " +
+         Number(static_cast<double>(split->trajectories)) + "</td>";
+}
+
+// The mean S_eps of `splits`' split `name`, if it has one.
+std::optional<double> MeanSinkhorn(const NamedSplits& splits, const std::string& name) {
+  const SplitScores* split = FindSplit(splits, name);
+  return split ? split->mean_sinkhorn : std::nullopt;
 }
 
 // Every model and every baseline on the test split, and what they say (issue 10): the
 // learned simulator is worth something where it beats the cheap predictions.
-std::string BaselineTable(const StudyRecord& run, const json& baselines) {
-  if (baselines.empty()) return "";
+std::string BaselineTable(const StudyRecord& run, const BaselineSummary& baselines) {
+  if (baselines.baselines.empty()) return "";
   std::string html =
       "<h3>Against the baselines (test split)</h3>\n<table class=\"baselines\"><tr><th>prediction</th><th>mean "
       "S_eps per frame</th><th>final S_eps</th><th>final W2 (m)</th><th>rollouts scored</th><th>÷ best of at_rest, "
       "rigid</th></tr>\n";
   double cheapest = 0;
   for (const char* name : {"at_rest", "rigid"}) {
-    if (!baselines.contains(name)) continue;
-    const json& v = baselines[name]["splits"]["test"]["mean_sinkhorn"];
-    if (v.is_number() && (cheapest == 0 || v.get<double>() < cheapest)) cheapest = v.get<double>();
+    const BaselineSummary::Baseline* b = baselines.Find(name);
+    if (!b) continue;
+    const std::optional<double> v = MeanSinkhorn(b->splits, "test");
+    if (v && (cheapest == 0 || *v < cheapest)) cheapest = *v;
   }
-  const auto ratio = [&](const json& v) {
-    if (!v.is_number() || cheapest <= 0) return std::string("<td>–</td>");
+  const auto ratio = [&](const std::optional<double>& v) {
+    if (!v || cheapest <= 0) return std::string("<td>–</td>");
     char text[32];
-    std::snprintf(text, sizeof(text), "<td>%.3g</td>", v.get<double>() / cheapest);
+    std::snprintf(text, sizeof(text), "<td>%.3g</td>", *v / cheapest);
     return std::string(text);
   };
-  for (auto& [name, baseline] : baselines.items()) {
-    const json& test = baseline["splits"]["test"];
-    html += "<tr><td>baseline " + Escape(name) + "</td>" + SplitCells(test) + ratio(test["mean_sinkhorn"]) + "</tr>\n";
+  for (const auto& [name, baseline] : baselines.baselines) {
+    html += "<tr><td>baseline " + Escape(name) + "</td>" + SplitCells(FindSplit(baseline.splits, "test")) +
+            ratio(MeanSinkhorn(baseline.splits, "test")) + "</tr>\n";
   }
   std::string notes;
   {
     for (const ModelRecord& model : run.models) {
-      json e = ReadJsonOrNull(fs::path(model.evaluate) / "summary.json");
-      if (e.is_null() || !e.contains("splits")) continue;
-      const json& test = e["splits"]["test"];
+      const std::optional<EvaluateSummary> e = ReadEvaluateSummary(model.evaluate);
+      if (!e || !e->evaluated) continue;
+      const std::optional<double> test = MeanSinkhorn(e->splits, "test");
       const std::string& name = model.name;
-      html += "<tr><td>GNS " + Escape(name) + "</td>" + SplitCells(test) + ratio(test["mean_sinkhorn"]) + "</tr>\n";
+      html += "<tr><td>GNS " + Escape(name) + "</td>" + SplitCells(e->Split("test")) + ratio(test) + "</tr>\n";
       // The base's verdict, on its first replicate (the others are its other training seeds).
-      if (model.axes.empty() && model.replicate == 0 && test["mean_sinkhorn"].is_number()) {
-        const double gns = test["mean_sinkhorn"].get<double>();
+      if (model.axes.empty() && model.replicate == 0 && test) {
+        const double gns = *test;
         char text[400];
         if (cheapest > 0) {
           std::snprintf(text, sizeof(text),
@@ -189,17 +203,15 @@ std::string BaselineTable(const StudyRecord& run, const json& baselines) {
         }
         // The coarse MPM against the base GNS on every scored split, not only the table's.
         for (const char* split : {"test", "valid"}) {
-          if (!baselines.contains("mpm_coarse") || !baselines["mpm_coarse"]["splits"].contains(split) ||
-              !e["splits"].contains(split)) {
-            continue;
-          }
-          const json& c = baselines["mpm_coarse"]["splits"][split]["mean_sinkhorn"];
-          const json& g = e["splits"][split]["mean_sinkhorn"];
-          if (!c.is_number() || !g.is_number() || c.get<double>() >= g.get<double>()) continue;
+          const BaselineSummary::Baseline* coarse = baselines.Find("mpm_coarse");
+          if (!coarse) continue;
+          const std::optional<double> c = MeanSinkhorn(coarse->splits, split);
+          const std::optional<double> g = MeanSinkhorn(e->splits, split);
+          if (!c || !g || *c >= *g) continue;
           std::snprintf(text, sizeof(text),
                         "<p class=\"verdict\">The coarse MPM (twice the grid spacing) is better than the base GNS on "
                         "the %s split: %.3g against %.3g.</p>\n",
-                        split, c.get<double>(), g.get<double>());
+                        split, *c, *g);
           notes += text;
         }
       }
@@ -253,17 +265,18 @@ std::string WhatRanSection(const StudyRecord& run, const fs::path& folder) {
     double seconds = 0;
     bool timed = false;
     for (const std::string& job : report.paths) {
-      json summary = ReadJsonOrNull(fs::path(job) / "summary.json");
-      if (summary.is_null()) {
+      const fs::path file = fs::path(job) / "summary.json";
+      if (!fs::is_regular_file(file)) {
         ++missing;
         continue;
       }
+      const SummaryHeader summary = ReadSummaryHeader(file.string());
       const double job_seconds = StoredJobSeconds(job);
       if (std::isfinite(job_seconds)) seconds += job_seconds, timed = true;
-      if (summary.value("status", "") == "failed") {
+      if (summary.status == JobStatus::kFailed) {
         ++failed;
         failures += "<li>" + Escape(stage) + " <code>" + Escape(fs::path(job).filename().string()) +
-                    "</code>: " + Escape(summary.value("reason", std::string())) + "</li>\n";
+                    "</code>: " + Escape(summary.reason) + "</li>\n";
       } else {
         ++ok;
       }
@@ -280,8 +293,8 @@ std::string WhatRanSection(const StudyRecord& run, const fs::path& folder) {
 
 // What sections 2, 5 and 6 draw, from the models' and the baselines' summaries.
 struct SweepData {
-  json baselines = json::object();  // name -> its summary (splits with the evaluate stage's keys)
-  json ablation = json::array();    // per test rollout and axis: mean S_eps; and the baselines' rules
+  BaselineSummary baselines;      // the baseline stage's (none without a sweep)
+  json ablation = json::array();  // per test rollout and axis: mean S_eps; and the baselines' rules
   json loss = json::array(), validation = json::array();       // training curves
   json error = json::array(), error_sinkhorn = json::array();  // test trajectory 0 against step
   json timing = json::array();                                 // GNS step against MPM frame
@@ -291,23 +304,22 @@ struct SweepData {
 
 // Containment (issue 22) of one evaluated model: per split, the cavity share of each step
 // averaged over the rollouts that have it, and the split's leak and bias figures.
-void GatherContainment(const std::string& name, const json& evaluated, SweepData* d) {
-  const std::string contact = evaluated.value("cup_contact", "none");
+void GatherContainment(const std::string& name, const EvaluateSummary& evaluated, SweepData* d) {
+  const std::string contact = evaluated.cup_contact.empty() ? "none" : evaluated.cup_contact;
   const std::string label = contact == "none" ? name : name + " (cup_contact " + contact + ")";
   for (const char* split : {"valid", "test"}) {
-    if (!evaluated["splits"].contains(split)) continue;
-    const json& s = evaluated["splits"][split];
-    if (!s.contains("mean_cavity_outside")) continue;
+    const SplitScores* s = evaluated.Split(split);
+    if (!s || !s->has_containment) continue;
     std::vector<double> total;
     std::vector<int> count;
-    int most_sand = 0;
-    for (const json& t : s["per_trajectory"]) {
-      if (t.contains("sand") && t["sand"].is_number()) most_sand = std::max(most_sand, t["sand"].get<int>());
-      if (!t.contains("cavity_outside")) continue;
-      const json& share = t["cavity_outside"];
+    long long most_sand = 0;
+    for (const TrajectoryRecord& t : s->per_trajectory) {
+      if (t.sand) most_sand = std::max(most_sand, *t.sand);
+      if (!t.containment) continue;
+      const std::vector<double>& share = t.containment->cavity_outside;
       if (total.size() < share.size()) total.resize(share.size(), 0), count.resize(share.size(), 0);
       for (size_t k = 0; k < share.size(); ++k) {
-        if (share[k].is_number()) total[k] += share[k].get<double>(), ++count[k];
+        if (!std::isnan(share[k])) total[k] += share[k], ++count[k];
       }
     }
     for (size_t k = 0; k < total.size(); ++k) {
@@ -316,12 +328,12 @@ void GatherContainment(const std::string& name, const json& evaluated, SweepData
     }
     d->containment_rows.push_back({{"model", label},
                                    {"split", split},
-                                   {"most_leaked", s["most_leaked"]},
+                                   {"most_leaked", s->most_leaked ? json(*s->most_leaked) : json(nullptr)},
                                    {"sand", most_sand > 0 ? json(most_sand) : json(nullptr)},
-                                   {"mean_cavity_outside", s["mean_cavity_outside"]},
-                                   {"resting_bias_z_g", s["resting_bias_z_g"]},
-                                   {"resting_drift", s["resting_drift"]},
-                                   {"resting_stiffness", s.value("resting_stiffness", json())}});
+                                   {"mean_cavity_outside", Value(s->mean_cavity_outside)},
+                                   {"resting_bias_z_g", Value(s->resting_bias_z_g)},
+                                   {"resting_drift", Value(s->resting_drift)},
+                                   {"resting_stiffness", Value(s->resting_stiffness)}});
   }
 }
 
@@ -333,50 +345,48 @@ SweepData GatherSweep(const StudyRecord& run) {
   json& error = d.error;
   json& timing = d.timing;
   json& error_sinkhorn = d.error_sinkhorn;
-  json& baselines = d.baselines;
   if (!run.baseline.empty()) {
-    json b = ReadJsonOrNull(fs::path(run.baseline) / "summary.json");
-    if (!b.is_null() && b.contains("baselines")) baselines = b["baselines"];
+    if (std::optional<BaselineSummary> b = ReadBaselineSummary(run.baseline)) d.baselines = std::move(*b);
   }
   {
     for (const ModelRecord& model : run.models) {
       const std::string& name = model.name;
       const std::vector<std::string>& axes = model.axes;
       const std::string axis = axes.empty() ? "base" : axes.front();
-      const auto number = [](const std::optional<double>& v) { return v ? json(*v) : json(nullptr); };
       if (const std::optional<TrainSummary> trained = ReadTrainSummary(model.train)) {
         int epoch = 0;
-        for (const auto& l : trained->epoch_loss)
-          loss.push_back({{"model", name}, {"epoch", ++epoch}, {"loss", number(l)}});
+        for (double l : trained->epoch_loss) loss.push_back({{"model", name}, {"epoch", ++epoch}, {"loss", Value(l)}});
         for (const auto& v : trained->validation) {
-          validation.push_back({{"model", name}, {"epoch", v.epoch}, {"one_step_loss", number(v.one_step_loss)}});
+          validation.push_back({{"model", name}, {"epoch", v.epoch}, {"one_step_loss", Value(v.one_step_loss)}});
         }
       }
-      json evaluated = ReadJsonOrNull(fs::path(model.evaluate) / "summary.json");
-      if (evaluated.is_null() || !evaluated.contains("splits")) continue;
-      GatherContainment(name, evaluated, &d);
-      for (auto& t : evaluated["splits"]["test"]["per_trajectory"]) {
-        if (t.value("status", "") != "ok") continue;
+      const std::optional<EvaluateSummary> evaluated = ReadEvaluateSummary(model.evaluate);
+      if (!evaluated || !evaluated->evaluated) continue;
+      GatherContainment(name, *evaluated, &d);
+      const SplitScores* test = evaluated->Split("test");
+      for (const TrajectoryRecord& t : test ? test->per_trajectory : std::vector<TrajectoryRecord>{}) {
+        if (!t.ok()) continue;
         // The base belongs to every axis's box plot.
         const std::vector<std::string> in_axes = axes.empty() ? run.sweep_axes : std::vector<std::string>{axis};
         for (const std::string& a : in_axes) {
           ablation.push_back({{"axis", a},
                               {"model", name},
                               {"base", axes.empty() && model.replicate == 0},
-                              {"sinkhorn", t["mean_sinkhorn"]}});
+                              {"sinkhorn", Value(t.mean_sinkhorn)}});
         }
-        if (t["index"] == 0) {
+        if (t.index == 0) {
           int step = 0;
-          for (auto& m : t["mse"]) error.push_back({{"model", name}, {"step", ++step}, {"mse", m}});
+          for (double m : t.mse) error.push_back({{"model", name}, {"step", ++step}, {"mse", Value(m)}});
           step = 0;
-          for (auto& v : t["sinkhorn"]) error_sinkhorn.push_back({{"model", name}, {"step", ++step}, {"sinkhorn", v}});
+          for (double v : t.sinkhorn)
+            error_sinkhorn.push_back({{"model", name}, {"step", ++step}, {"sinkhorn", Value(v)}});
         }
-        if (t.contains("mpm_seconds_per_frame")) {
+        if (t.mpm_seconds_per_frame) {
           timing.push_back({{"model", name},
-                            {"gns_ms_per_step", 1e3 * t["gns_seconds_per_step"].get<double>()},
-                            {"mpm_ms_per_frame", 1e3 * t["mpm_seconds_per_frame"].get<double>()},
-                            {"gns_threads", evaluated["provenance"].value("threads", 0)},
-                            {"mpm_threads", evaluated.value("mpm_threads", 0)}});
+                            {"gns_ms_per_step", 1e3 * t.gns_seconds_per_step.value_or(0)},
+                            {"mpm_ms_per_frame", 1e3 * *t.mpm_seconds_per_frame},
+                            {"gns_threads", evaluated->provenance.threads},
+                            {"mpm_threads", evaluated->mpm_threads}});
         }
       }
     }
@@ -385,20 +395,21 @@ SweepData GatherSweep(const StudyRecord& run) {
   // drawn as a rule in every axis's group; its first test trajectory in the error charts.
   std::vector<std::string> ablation_axes = run.sweep_axes;
   if (ablation_axes.empty()) ablation_axes.push_back("base");
-  for (auto& [name, baseline] : baselines.items()) {
-    const json& test = baseline["splits"]["test"];
-    if (!ablation.empty() && test["mean_sinkhorn"].is_number()) {
+  for (const auto& [name, baseline] : d.baselines.baselines) {
+    const SplitScores* test = FindSplit(baseline.splits, "test");
+    if (!test) continue;
+    if (!ablation.empty() && test->mean_sinkhorn) {
       for (const std::string& a : ablation_axes) {
-        ablation.push_back({{"axis", a}, {"reference", name}, {"reference_sinkhorn", test["mean_sinkhorn"]}});
+        ablation.push_back({{"axis", a}, {"reference", name}, {"reference_sinkhorn", *test->mean_sinkhorn}});
       }
     }
-    for (auto& t : test["per_trajectory"]) {
-      if (t["index"] != 0 || t.value("status", "") != "ok") continue;
+    for (const TrajectoryRecord& t : test->per_trajectory) {
+      if (t.index != 0 || !t.ok()) continue;
       int step = 0;
-      for (auto& m : t["mse"]) error.push_back({{"model", "baseline " + name}, {"step", ++step}, {"mse", m}});
+      for (double m : t.mse) error.push_back({{"model", "baseline " + name}, {"step", ++step}, {"mse", Value(m)}});
       step = 0;
-      for (auto& v : t["sinkhorn"])
-        error_sinkhorn.push_back({{"model", "baseline " + name}, {"step", ++step}, {"sinkhorn", v}});
+      for (double v : t.sinkhorn)
+        error_sinkhorn.push_back({{"model", "baseline " + name}, {"step", ++step}, {"sinkhorn", Value(v)}});
     }
   }
   return d;
@@ -467,8 +478,9 @@ std::string ReplicatesSection(const StudyRecord& run) {
       std::vector<double> values;
       for (const ModelRecord* model : groups[point]) {
         const std::optional<EvaluateSummary> e = ReadEvaluateSummary(model->evaluate);
-        if (!e || !e->splits.count(split) || !e->splits.at(split).mean_sinkhorn) continue;
-        values.push_back(*e->splits.at(split).mean_sinkhorn);
+        const std::optional<double> v = e ? MeanSinkhorn(e->splits, split) : std::nullopt;
+        if (!v) continue;
+        values.push_back(*v);
       }
       if (values.empty()) {
         html += "<td>–</td>";
@@ -545,7 +557,7 @@ std::string PlanningSection(const StudyRecord& run, json* convergence) {
       const auto add = [&](const char* column, const std::optional<double>& value) {
         if (value) table[c][column].push_back(*value);
       };
-      add("sinkhorn_initial_state", plan->sinkhorn_initial_state);
+      if (!std::isnan(plan->sinkhorn_initial_state)) add("sinkhorn_initial_state", plan->sinkhorn_initial_state);
       add("sinkhorn_initial_trajectory", plan->sinkhorn_initial_trajectory);
       add("sinkhorn_optimal", plan->sinkhorn_optimal);
       if (executed) {
@@ -607,14 +619,14 @@ std::string FiguresSection(const StudyRecord& run) {
       const fs::path dir = path;
       const std::optional<RenderSummary> summary = ReadRenderSummary(path);
       if (!summary || !summary->header.ok()) continue;
-      const std::string& what = summary->subject;
-      const auto caption = [&](const std::string& key, const std::string& otherwise) {
-        const auto found = summary->captions.find(key);
-        return found != summary->captions.end() ? found->second : otherwise;
-      };
-      for (const auto& [key, file] : summary->images) html += Image(dir / file, caption(key, what + ": " + key));
-      if (!summary->video.empty()) {
-        html += Video(dir / summary->video, caption("video", what + ": test rollout, front view"));
+      // Renders of older grains without "for": the folder's name.
+      const std::string what = summary->subject.empty() ? dir.filename().string() : summary->subject;
+      if (summary->images) {
+        for (const auto& [key, file] : *summary->images)
+          html += Image(dir / file, summary->Caption(key, what + ": " + key));
+      }
+      if (summary->video) {
+        html += Video(dir / *summary->video, summary->Caption("video", what + ": test rollout, front view"));
       }
     }
   }

@@ -8,8 +8,6 @@
 
 namespace grain {
 
-// The JSON of `path`, or null when it is missing or malformed.
-nlohmann::ordered_json ReadJsonOrNull(const std::string& path);
 std::string Base64(const std::string& bytes);
 // Text safe inside HTML elements and attribute values.
 std::string EscapeHtml(const std::string& text);

@@ -8,7 +8,7 @@
 add_library(grain_pipeline
             pipeline/config.cc pipeline/study_config.cc pipeline/study_file.cc pipeline/sweep.cc
             pipeline/stage_table.cc pipeline/stage_graph.cc pipeline/stages.cc pipeline/baseline_stage.cc
-            pipeline/model_stages.cc pipeline/plan_stages.cc pipeline/render_stages.cc pipeline/evaluation_json.cc
+            pipeline/model_stages.cc pipeline/plan_stages.cc pipeline/render_stages.cc pipeline/evaluation_records.cc
             pipeline/estimates.cc pipeline/provenance.cc)
 target_link_libraries(grain_pipeline PUBLIC grain_metrics grain_formats grain_mpm grain_gns grain_planning grain_reports
                       grain_scene yaml-cpp nlohmann_json::nlohmann_json PRIVATE HDF5::HDF5)

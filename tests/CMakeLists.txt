@@ -19,6 +19,7 @@ grain_test(formats_npy_test formats/npy_test.cc grain_formats)
 grain_test(formats_dataset_test formats/dataset_test.cc grain_formats)
 grain_test(formats_safetensors_test formats/safetensors_test.cc grain_formats)
 grain_test(formats_records_test formats/records_test.cc grain_formats)
+grain_test(formats_summaries_test formats/summaries_test.cc grain_formats)
 grain_test(formats_store_test formats/store_test.cc grain_formats)
 # The metrics tests read their reference clouds (tests/data/ot/*.npy) with the formats library.
 grain_test(metrics_sinkhorn_test metrics/sinkhorn_test.cc grain_metrics grain_formats)

@@ -6,7 +6,6 @@
 #include <memory>
 
 #include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
 
 #include "common/error.h"
 #include "formats/atomic_file.h"
@@ -103,7 +102,7 @@ int RunTrainCommand(const ModelCommandRequest& request) {
   if (point.config.train.cup_weight != 1 && request.study.empty()) {
     throw UserError("train.cup_weight: give --study (the cup whose nearby sand it weighs is the study's scene.cup)");
   }
-  std::string text;
+  TrainSummary summary;
   std::string state;
   if (!request.resume.empty()) {
     for (const fs::path& candidate : {fs::path(request.resume) / "resume" / "state.safetensors",
@@ -130,17 +129,15 @@ int RunTrainCommand(const ModelCommandRequest& request) {
       fs::create_directories(fs::path(folder) / "resume");
       fs::copy_file(state, fs::path(folder) / "resume" / "state.safetensors");
     }
-    text = TrainModel(
+    summary = TrainModel(
         request.dataset, point, folder, RequestedCup(request),
         [](const std::string& line) { std::fprintf(stderr, "train: %s\n", line.c_str()); }, request.log_every);
-    WriteSummary(folder, text);
+    WriteSummary(folder, SummaryJson(summary));
   });
-  const auto summary = nlohmann::json::parse(text);
   std::printf("%s: %s, %d steps in %.1f s%s\n", (fs::path(request.out) / "model.safetensors").string().c_str(),
-              summary["status"].get<std::string>().c_str(), summary["steps"].get<int>(),
-              summary["seconds"].get<double>(),
-              summary["status"] == "ok" ? "" : (", " + summary["reason"].get<std::string>()).c_str());
-  return summary["status"] == "ok" ? 0 : 1;
+              ToString(summary.header.status).c_str(), summary.steps, summary.seconds,
+              summary.header.ok() ? "" : (", " + summary.header.reason).c_str());
+  return summary.header.ok() ? 0 : 1;
 }
 
 int RunRolloutCommand(const ModelCommandRequest& request) {
@@ -178,25 +175,22 @@ int RunRolloutCommand(const ModelCommandRequest& request) {
 int RunEvaluateCommand(const ModelCommandRequest& request) {
   RequireNewOut(request, true);
   CheckedCheckpoint(request);
-  std::string text;
+  EvaluateSummary summary;
   WriteFolderAtomically(request.out, [&](const std::string& folder) {
-    text = EvaluateModel(request.checkpoint, request.dataset, RequestedCup(request), {}, EvaluationOptions{}, folder,
-                         RequestedRolloutPrecision(request), RequestedCupContact(request));
-    WriteSummary(folder, text);
+    summary = EvaluateModel(request.checkpoint, request.dataset, RequestedCup(request), {}, EvaluationOptions{}, folder,
+                            RequestedRolloutPrecision(request), RequestedCupContact(request));
+    WriteSummary(folder, SummaryJson(summary));
   });
-  const auto summary = nlohmann::json::parse(text);
-  for (const auto& [split, values] : summary["splits"].items()) {
-    if (values["mean_sinkhorn"].is_null()) {
-      std::printf("%s: %d trajectories, none rolled out without diverging\n", split.c_str(),
-                  values["trajectories"].get<int>());
+  for (const auto& [split, values] : summary.splits) {
+    if (!values.mean_sinkhorn) {
+      std::printf("%s: %d trajectories, none rolled out without diverging\n", split.c_str(), values.trajectories);
       continue;
     }
     std::printf("%s: %d of %d trajectories rolled out, mean rollout S_eps %.4g, final S_eps %.4g, final W2 %.4g m\n",
-                split.c_str(), values["ok"].get<int>(), values["trajectories"].get<int>(),
-                values["mean_sinkhorn"].get<double>(), values["final_sinkhorn"].get<double>(),
-                values["final_w2"].get<double>());
+                split.c_str(), values.ok, values.trajectories, *values.mean_sinkhorn, values.final_sinkhorn.value_or(0),
+                values.final_w2.value_or(0));
   }
-  return summary["status"] == "ok" ? 0 : 1;
+  return summary.header.ok() ? 0 : 1;
 }
 
 Command AddTrainCommand(CLI::App* app) {

@@ -53,16 +53,18 @@ int RunPlanCommand(PlanFlags& f) {
   if (std::filesystem::exists(f.out, error) && !std::filesystem::is_empty(f.out, error)) {
     throw UserError("--out " + f.out + ": already exists; give a new folder");
   }
-  std::string text;
+  PlanSummary summary;
   WriteFolderAtomically(f.out, [&](const std::string& folder) {
-    text = RunPlan(file.study, file.planning, planner, f.inputs, folder);
-    WriteFileAtomically((std::filesystem::path(folder) / "summary.json").string(), text + "\n");
+    summary = RunPlan(file.study, file.planning, planner, f.inputs, folder);
+    WriteFileAtomically((std::filesystem::path(folder) / "summary.json").string(), SummaryJson(summary) + "\n");
   });
-  const auto summary = nlohmann::json::parse(text);
-  std::cout << f.out << "/summary.json: " << summary["status"].get<std::string>() << ", S_eps(target, initial state) "
-            << summary["sinkhorn_initial_state"] << ", initial trajectory " << summary["sinkhorn_initial_trajectory"]
-            << ", optimal " << summary["sinkhorn_optimal"] << ", " << summary["rollouts"] << " rollouts" << std::endl;
-  return summary["status"] == "ok" ? 0 : 1;
+  // The numbers as the summary holds them (null where a rollout failed).
+  const auto number = [](const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(); };
+  std::cout << f.out << "/summary.json: " << ToString(summary.header.status) << ", S_eps(target, initial state) "
+            << nlohmann::json(summary.sinkhorn_initial_state) << ", initial trajectory "
+            << number(summary.sinkhorn_initial_trajectory) << ", optimal " << number(summary.sinkhorn_optimal) << ", "
+            << summary.rollouts << " rollouts" << std::endl;
+  return summary.header.ok() ? 0 : 1;
 }
 
 }  // namespace

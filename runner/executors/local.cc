@@ -13,9 +13,9 @@
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <thread>
 
-#include <nlohmann/json.hpp>
 #include <sys/file.h>
 
 #include "common/error.h"
@@ -142,7 +142,7 @@ class StageRun {
       running_[index] = {job.label, folder};
     }
     const auto job_start = Clock::now();
-    std::string summary;
+    std::optional<StageSummary> summary;
     try {
       summary = job.run(folder);
     } catch (...) {
@@ -154,8 +154,9 @@ class StageRun {
       std::lock_guard<std::mutex> lock(mutex_);
       running_.erase(index);
     }
-    const std::string status = nlohmann::json::parse(summary).value("status", "ok");
-    if (status != "ok") *message = job.label + ": " + nlohmann::json::parse(summary).value("reason", "");
+    const SummaryHeader& header = HeaderOf(*summary);
+    const std::string status = ToString(header.status);
+    if (!header.ok()) *message = job.label + ": " + header.reason;
     {
       // Appended: the job may have written its own progress lines in between. The
       // report reads the job's wall time from this line (StoredJobSeconds).
@@ -163,7 +164,7 @@ class StageRun {
       log << UtcTimestamp() << " end status " << status << " after "
           << std::chrono::duration<double>(Clock::now() - job_start).count() << " s\n";
     }
-    store_.CompleteStage(stage_, job.hash, folder, summary);
+    store_.CompleteStage(stage_, job.hash, folder, SummaryJson(*summary));
     return status;
   }
 

@@ -3,8 +3,6 @@
 #include <cmath>
 #include <filesystem>
 
-#include <nlohmann/json.hpp>
-
 #include "common/error.h"
 #include "common/parallel.h"
 #include "formats/atomic_file.h"
@@ -13,7 +11,7 @@
 #include "models/mpm/simulator.h"
 #include "runner/pipeline/config.h"
 #include "runner/pipeline/estimates.h"
-#include "runner/pipeline/evaluation_json.h"
+#include "runner/pipeline/evaluation_records.h"
 #include "runner/pipeline/provenance.h"
 
 namespace grain {
@@ -99,11 +97,10 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
   job.run = [study, C, inputs, dataset_folder](const std::string& /*folder: the baselines write only their summary*/) {
     const Cup cup(study.scene.cup);
     const EvaluationOptions options;
-    nlohmann::ordered_json summary;
-    WriteSummaryHeader({"baseline", JobStatus::kOk, ""}, &summary);
-    summary["start_frame"] = C;
-    summary["coarse_dx"] = CoarseSimulator(study.simulator).dx;
-    nlohmann::ordered_json splits;
+    BaselineSummary summary;
+    summary.start_frame = C;
+    summary.coarse_dx = CoarseSimulator(study.simulator).dx;
+    for (const std::string& name : BaselineNames()) summary.baselines.emplace_back(name, BaselineSummary::Baseline{});
     std::vector<double> coarse_seconds;
     int coarse_particles = 0;
     for (const char* split : kScoredSplits) {
@@ -116,8 +113,7 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
         if (sim && sim->header.ok()) kept.push_back(spec);
       }
       GRAIN_CHECK(kept.size() == truths.size());
-      std::map<std::string, nlohmann::ordered_json> records;
-      for (const std::string& name : BaselineNames()) records[name] = nlohmann::json::array();
+      std::map<std::string, std::vector<TrajectoryRecord>> records;
       for (size_t k = 0; k < truths.size(); ++k) {
         const Trajectory& truth = truths[k];
         const int start = std::min<int>(C, static_cast<int>(truth.position.size()) - 2);
@@ -126,26 +122,28 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
         std::vector<Positionsd> actual;
         for (size_t t = start + 1; t < truth.position.size(); ++t)
           actual.push_back(SandOf(truth.position[t], truth.particle_type));
-        records["at_rest"].push_back(
-            TrajectoryJson(k, ScoreSandFrames(AtRestSand(truth, start), actual, options, true)));
+        records["at_rest"].push_back(TrajectoryOf(k, ScoreSandFrames(AtRestSand(truth, start), actual, options, true)));
         records["rigid"].push_back(
-            TrajectoryJson(k, ScoreSandFrames(RigidSand(truth, start, cup), actual, options, true)));
+            TrajectoryOf(k, ScoreSandFrames(RigidSand(truth, start, cup), actual, options, true)));
         double seconds = 0;
         RolloutEvaluation coarse = ScoreCoarse(study, kept[k], truth, start, options, &seconds, &coarse_particles);
         coarse_seconds.push_back(seconds);
-        nlohmann::ordered_json record = TrajectoryJson(k, coarse);
-        record["mpm_seconds_per_frame"] = seconds;
-        records["mpm_coarse"].push_back(record);
+        TrajectoryRecord record = TrajectoryOf(k, coarse);
+        record.mpm_seconds_per_frame = seconds;
+        records["mpm_coarse"].push_back(std::move(record));
       }
-      for (const std::string& name : BaselineNames()) splits[name][split] = SplitJson(records[name]);
+      for (auto& [name, baseline] : summary.baselines) baseline.splits.emplace_back(split, ScoreSplit(records[name]));
     }
-    nlohmann::ordered_json baselines;
-    for (const std::string& name : BaselineNames()) baselines[name] = {{"splits", splits[name]}};
-    baselines["mpm_coarse"]["sand_particles"] = coarse_particles;
-    baselines["mpm_coarse"]["seconds_per_frame"] = MeanOrNull(coarse_seconds);
-    summary["baselines"] = baselines;
-    WriteProvenance(CurrentProvenance(ThreadCount(), study.dataset.seed), &summary);
-    return summary.dump(1);
+    BaselineSummary::Baseline& coarse = summary.baselines.back().second;
+    GRAIN_CHECK(summary.baselines.back().first == "mpm_coarse");
+    coarse.sand_particles = coarse_particles;
+    if (!coarse_seconds.empty()) {
+      double total = 0;
+      for (double v : coarse_seconds) total += v;
+      coarse.seconds_per_frame = total / static_cast<double>(coarse_seconds.size());
+    }
+    summary.provenance = CurrentProvenance(ThreadCount(), study.dataset.seed);
+    return StageSummary(summary);
   };
   return job;
 }

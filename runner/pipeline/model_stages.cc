@@ -20,7 +20,7 @@
 #include "models/mpm/simulator.h"
 #include "runner/pipeline/config.h"
 #include "runner/pipeline/estimates.h"
-#include "runner/pipeline/evaluation_json.h"
+#include "runner/pipeline/evaluation_records.h"
 #include "runner/pipeline/provenance.h"
 
 namespace grain {
@@ -44,12 +44,6 @@ std::vector<Trajectory> ReadDatasetSplit(const std::string& dataset, const std::
   const fs::path path = fs::path(dataset) / (split + ".h5");
   if (!fs::is_regular_file(path)) throw UserError(dataset + ": the dataset has no " + split + ".h5");
   return ReadSplit(path.string());
-}
-
-nlohmann::ordered_json Series(const std::vector<double>& values) {
-  nlohmann::ordered_json out = nlohmann::json::array();
-  for (double v : values) out.push_back(v);
-  return out;
 }
 
 // Bumped when training or the network changes what a stored model would be.
@@ -142,8 +136,8 @@ void RequireTrainable(const std::string& dataset, const std::vector<Trajectory>&
 
 }  // namespace
 
-std::string TrainModel(const std::string& dataset, const SweepPoint& asked, const std::string& folder,
-                       const CupConfig& cup, const LogLine& log, int log_every) {
+TrainSummary TrainModel(const std::string& dataset, const SweepPoint& asked, const std::string& folder,
+                        const CupConfig& cup, const LogLine& log, int log_every) {
   // The precision this machine can train in (bf16 without AMX-BF16 is the fp32 job, after a
   // notice): the summary and the checkpoint say what was done.
   SweepPoint point = asked;
@@ -190,40 +184,35 @@ std::string TrainModel(const std::string& dataset, const SweepPoint& asked, cons
   const TrainResult result = Train(&model, train, valid, point.config.train, observer, log_every, checkpointing);
   std::error_code removed;
   fs::remove_all(state_path.parent_path(), removed);  // the model is the result now
-  nlohmann::ordered_json summary;
-  WriteSummaryHeader({"train", result.status, result.reason}, &summary);
-  summary["name"] = point.name;
-  summary["axes"] = point.axes;
-  summary["config"] = ConfigToYaml(point.config);
-  summary["precision"] = ToString(point.config.model.precision);  // of the products it trained with
-  summary["steps"] = result.steps;
-  summary["steps_per_epoch"] = result.steps_per_epoch;
-  summary["kept_epoch"] = result.kept_epoch;
-  summary["seconds"] = result.seconds;
-  summary["epoch_loss"] = Series(result.epoch_loss);
-  nlohmann::ordered_json validation = nlohmann::json::array();
+  TrainSummary summary;
+  summary.header = {"train", result.status, result.reason};
+  summary.name = point.name;
+  summary.axes = point.axes;
+  summary.config = ConfigToYaml(point.config);
+  summary.precision = ToString(point.config.model.precision);  // of the products it trained with
+  summary.steps = result.steps;
+  summary.steps_per_epoch = result.steps_per_epoch;
+  summary.kept_epoch = result.kept_epoch;
+  summary.seconds = result.seconds;
+  summary.epoch_loss = result.epoch_loss;
   for (const ValidationRecord& r : result.validation) {
-    validation.push_back({{"epoch", r.epoch},
-                          {"one_step_loss", r.one_step_loss},
-                          {"rollout_final_sinkhorn", r.rollout_sinkhorn},
-                          {"rollout_mean_sinkhorn", r.rollout_mean_sinkhorn},
-                          {"rollout_mse", r.rollout_mse}});
+    summary.validation.push_back(
+        {r.epoch, r.one_step_loss, r.rollout_sinkhorn, r.rollout_mean_sinkhorn, r.rollout_mse});
   }
-  summary["validation"] = validation;
-  WriteProvenance(CurrentProvenance(ThreadCount(), point.config.train.seed), &summary);
+  summary.provenance = CurrentProvenance(ThreadCount(), point.config.train.seed);
   if (result.status == JobStatus::kOk) {
     SaveCheckpoint((fs::path(folder) / "model.safetensors").string(), model, point.config.model,
                    {{"grain.train", ConfigToYaml(point.config.train)},
                     {"grain.name", point.name},
-                    {"grain.provenance", summary["provenance"].dump()}});
+                    {"grain.provenance", nlohmann::json::parse(ProvenanceToJson(summary.provenance)).dump()}});
   }
-  return summary.dump(1);
+  return summary;
 }
 
-std::string EvaluateModel(const std::string& checkpoint, const std::string& dataset, const CupConfig& cup_config,
-                          const std::vector<double>& simulator_seconds_per_frame,
-                          const EvaluationOptions& asked_options, const std::string& folder, RolloutPrecision precision,
-                          CupContact contact) {
+EvaluateSummary EvaluateModel(const std::string& checkpoint, const std::string& dataset, const CupConfig& cup_config,
+                              const std::vector<double>& simulator_seconds_per_frame,
+                              const EvaluationOptions& asked_options, const std::string& folder,
+                              RolloutPrecision precision, CupContact contact) {
   if (!fs::is_regular_file(checkpoint)) throw UserError(checkpoint + ": no such checkpoint");
   LoadedCheckpoint loaded = LoadCheckpoint(checkpoint);
   loaded.model.precision = RolloutPrecisionFor(loaded.config, precision);
@@ -231,12 +220,11 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
   EvaluationOptions options = asked_options;
   options.frame_seconds = ReadDatasetMetadata(dataset).dt;  // a dataset folder, or a clear error
   const Cup cup(cup_config);
-  nlohmann::ordered_json summary;
-  WriteSummaryHeader({"evaluate", JobStatus::kOk, ""}, &summary);
-  summary["checkpoint"] = fs::absolute(checkpoint).string();
-  summary["name"] = loaded.metadata.count("grain.name") ? loaded.metadata.at("grain.name") : "";
-  summary["precision"] = ToString(loaded.model.precision);  // of the rollouts' products
-  summary["cup_contact"] = ToString(contact);               // the rollouts' contact constraint
+  EvaluateSummary summary;
+  summary.checkpoint = fs::absolute(checkpoint).string();
+  summary.name = loaded.metadata.count("grain.name") ? loaded.metadata.at("grain.name") : "";
+  summary.precision = ToString(loaded.model.precision);  // of the rollouts' products
+  summary.cup_contact = ToString(contact);               // the rollouts' contact constraint
   size_t simulated = 0;
   int failed = 0;
   for (const char* split : kEvaluatedSplits) {
@@ -248,8 +236,7 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
                         std::to_string(loaded.config.C + 2));
       }
     }
-    nlohmann::ordered_json trajectories = nlohmann::json::array();
-    std::vector<double> speedups;
+    std::vector<TrajectoryRecord> trajectories;
     std::vector<Trajectory> rollouts;
     for (size_t k = 0; k < truths.size(); ++k) {
       const Trajectory& truth = truths[k];
@@ -259,21 +246,22 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
       rollout.position = frames;  // shorter than the truth when the rollout diverged
       rollout.cup_pose.resize(std::min(rollout.cup_pose.size(), frames.size()));
       rollouts.push_back(std::move(rollout));
-      nlohmann::ordered_json t = TrajectoryJson(k, e);
-      t["sand"] = std::count(truth.particle_type.begin(), truth.particle_type.end(), 0);
+      TrajectoryRecord t = TrajectoryOf(k, e);
+      t.sand = std::count(truth.particle_type.begin(), truth.particle_type.end(), 0);
       if (e.status != JobStatus::kOk) ++failed;
-      t["gns_seconds_per_step"] = e.seconds_per_step;
+      t.gns_seconds_per_step = e.seconds_per_step;
       if (simulated < simulator_seconds_per_frame.size()) {
         const double mpm = simulator_seconds_per_frame[simulated];
-        t["mpm_seconds_per_frame"] = mpm;
-        t["speedup"] = e.seconds_per_step > 0 ? mpm / e.seconds_per_step : 0.0;
-        speedups.push_back(t["speedup"].get<double>());
+        t.mpm_seconds_per_frame = mpm;
+        t.speedup = e.seconds_per_step > 0 ? mpm / e.seconds_per_step : 0.0;
       }
       ++simulated;
       trajectories.push_back(t);
     }
     WriteSplit((fs::path(folder) / ("rollouts_" + std::string(split) + ".h5")).string(), rollouts);
-    summary["splits"][split] = SplitJson(trajectories, {{"speedup", MeanOrNull(speedups)}});
+    SplitScores scores = ScoreSplit(std::move(trajectories));
+    scores.has_speedup = true;  // the MPM's time per frame over the GNS's per step
+    summary.splits.emplace_back(split, std::move(scores));
   }
   if (simulated == 0) {
     throw UserError(dataset +
@@ -281,11 +269,10 @@ std::string EvaluateModel(const std::string& checkpoint, const std::string& data
                     "dataset.valid or dataset.test of at least 1)");
   }
   if (failed > 0) {
-    WriteSummaryHeader({"evaluate", JobStatus::kFailed, std::to_string(failed) + " rollout(s) became non-finite"},
-                       &summary);
+    summary.header = {"evaluate", JobStatus::kFailed, std::to_string(failed) + " rollout(s) became non-finite"};
   }
-  WriteProvenance(CurrentProvenance(ThreadCount(), 0), &summary);
-  return summary.dump(1);
+  summary.provenance = CurrentProvenance(ThreadCount(), 0);
+  return summary;
 }
 
 std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, const StageJob& dataset,
@@ -314,9 +301,9 @@ std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, co
                    validations * (train.validation_samples + train.validation_rollouts * study.simulator.frames));
     const CupConfig cup = study.scene.cup;
     job.run = [point, dataset_folder, log_every, cup](const std::string& folder) {
-      return TrainModel(
+      return StageSummary(TrainModel(
           dataset_folder, point, folder, cup, [&folder](const std::string& line) { AppendJobLog(folder, line); },
-          log_every);
+          log_every));
     };
     jobs.push_back(std::move(job));
   }
@@ -366,10 +353,11 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
       const std::optional<TrainSummary> trained = ReadTrainSummary(train_folder);
       if (!trained) throw UserError(train_folder + ": the training this job reads is not stored");
       if (!trained->header.ok()) {
-        nlohmann::ordered_json summary;
-        WriteSummaryHeader({"evaluate", JobStatus::kFailed, "training failed: " + trained->header.reason}, &summary);
-        summary["name"] = trained->name;
-        return summary.dump(1);
+        EvaluateSummary summary;
+        summary.header = {"evaluate", JobStatus::kFailed, "training failed: " + trained->header.reason};
+        summary.evaluated = false;
+        summary.name = trained->name;
+        return StageSummary(summary);
       }
       // MPM time per frame of the same trajectories (settling included), from the
       // trajectories that made it into the dataset.
@@ -379,18 +367,18 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
         const std::optional<SimulateSummary> sim = ReadSimulateSummary(s);
         if (sim && sim->header.ok()) {
           mpm.push_back(sim->seconds / frames);
-          mpm_threads = sim->threads;
+          mpm_threads = sim->provenance.threads;
         }
       }
-      std::string text = EvaluateModel((fs::path(train_folder) / "model.safetensors").string(), dataset_folder, cup,
-                                       mpm, EvaluationOptions{}, folder, rollout_precision, contact);
-      auto summary = nlohmann::ordered_json::parse(text);
-      summary["name"] = trained->name;
-      summary["axes"] = trained->axes;
-      summary["train"] = train_folder;
+      EvaluateSummary summary = EvaluateModel((fs::path(train_folder) / "model.safetensors").string(), dataset_folder,
+                                              cup, mpm, EvaluationOptions{}, folder, rollout_precision, contact);
+      summary.name = trained->name;
+      summary.in_study = true;
+      summary.axes = trained->axes;
+      summary.train = train_folder;
       // The speed-up compares times on these thread counts (the GNS's: provenance.threads).
-      summary["mpm_threads"] = mpm_threads;
-      return summary.dump(1);
+      summary.mpm_threads = mpm_threads;
+      return StageSummary(summary);
     };
     jobs.push_back(std::move(job));
   }

@@ -18,8 +18,8 @@ namespace grain {
 using LogLine = std::function<void(const std::string& line)>;
 
 // Trains `point` on the dataset folder (train.h5, valid.h5, metadata.json) and writes
-// `folder`/model.safetensors. Returns the summary (JSON text): status, loss and validation
-// curves, timings, provenance. Every `log_every` steps it passes `log` a line with the
+// `folder`/model.safetensors. Returns the summary: status, loss and validation curves,
+// timings, provenance. Every `log_every` steps it passes `log` a line with the
 // step, loss, learning rate, steps/s and ETA. Every train.checkpoint_every steps it saves
 // the training state to `folder`/resume/state.safetensors, and when `folder` holds one at
 // the start (a killed run's, carried over) it goes on from it, ending as the uninterrupted
@@ -27,8 +27,8 @@ using LogLine = std::function<void(const std::string& line)>;
 // training starts over); resume/ is removed at the end. Throws UserError for a missing or
 // malformed dataset.
 // `cup` is the scene's cup, whose shape model.cup_features reads (the checkpoint keeps it).
-std::string TrainModel(const std::string& dataset, const SweepPoint& point, const std::string& folder,
-                       const CupConfig& cup, const LogLine& log = {}, int log_every = 100);
+TrainSummary TrainModel(const std::string& dataset, const SweepPoint& point, const std::string& folder,
+                        const CupConfig& cup, const LogLine& log = {}, int log_every = 100);
 
 // The config text a train job's hash covers: the model and training, without
 // train.checkpoint_every and model.rollout_precision (neither changes the model) and without
@@ -53,10 +53,10 @@ void AppendJobLog(const std::string& folder, const std::string& line);
 // summary's metrics per trajectory and per split, and `folder`/rollouts_<split>.h5.
 // `simulator_seconds_per_frame` (may be empty) holds the MPM's time per frame for each
 // valid then test trajectory, for the speed-up. Throws UserError for bad inputs.
-std::string EvaluateModel(const std::string& checkpoint, const std::string& dataset, const CupConfig& cup,
-                          const std::vector<double>& simulator_seconds_per_frame, const EvaluationOptions& options,
-                          const std::string& folder, RolloutPrecision precision = RolloutPrecision::kModel,
-                          CupContact contact = CupContact::kNone);
+EvaluateSummary EvaluateModel(const std::string& checkpoint, const std::string& dataset, const CupConfig& cup,
+                              const std::vector<double>& simulator_seconds_per_frame, const EvaluationOptions& options,
+                              const std::string& folder, RolloutPrecision precision = RolloutPrecision::kModel,
+                              CupContact contact = CupContact::kNone);
 
 // Each job logs its progress to its job.log every `log_every` steps.
 std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, const StageJob& dataset,

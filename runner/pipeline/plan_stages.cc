@@ -23,15 +23,15 @@ namespace {
 
 namespace fs = std::filesystem;
 
-nlohmann::ordered_json PosesJson(const std::vector<CupPose>& poses) {
-  nlohmann::ordered_json out = nlohmann::json::array();
+std::vector<PoseRecord> PoseRecords(const std::vector<CupPose>& poses) {
+  std::vector<PoseRecord> out;
   for (const CupPose& p : poses) out.push_back({p.rotation, p.translation});
   return out;
 }
 
-std::vector<CupPose> PosesFromJson(const nlohmann::json& j) {
+std::vector<CupPose> CupPoses(const std::vector<PoseRecord>& records) {
   std::vector<CupPose> poses;
-  for (const auto& p : j) poses.push_back({p.at(0).get<double>(), p.at(1).get<double>()});
+  for (const PoseRecord& p : records) poses.push_back({p[0], p[1]});
   return poses;
 }
 
@@ -131,24 +131,20 @@ Eigen::VectorXd StartingPoint(const StudyConfig& study, const PlanningSection& p
   return Eigen::Map<const Eigen::VectorXd>(inputs.start.data(), problem.dimension());
 }
 
-nlohmann::ordered_json HistoryJson(const std::vector<SearchRecord>& records) {
-  nlohmann::ordered_json history = nlohmann::json::array();
+std::vector<PlanSummary::Step> History(const std::vector<SearchRecord>& records) {
+  std::vector<PlanSummary::Step> history;
   for (const SearchRecord& r : records) {
-    history.push_back({{"iteration", r.iteration},
-                       {"best", r.best},
-                       {"median", r.median},
-                       {"best_so_far", r.best_so_far},
-                       {"sigma", r.sigma},
-                       {"condition", r.condition},
-                       {"rollouts", r.evaluations},
-                       {"seconds", r.seconds}});
+    // best_so_far is infinite while no rollout is feasible: null in the summary.
+    history.push_back({r.iteration, r.best, r.median,
+                       std::isfinite(r.best_so_far) ? std::optional<double>(r.best_so_far) : std::nullopt, r.sigma,
+                       r.condition, r.evaluations, r.seconds});
   }
   return history;
 }
 
 }  // namespace
 
-std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, const PlannerConfig& planner,
+PlanSummary RunPlan(const StudyConfig& study, const PlanningSection& planning, const PlannerConfig& planner,
                     const PlanInputs& inputs, const std::string& folder) {
   const Trajectory reference = ReferenceTrajectory(inputs);
   std::string precision;  // of the GNS rollouts' products
@@ -175,78 +171,75 @@ std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   WritePositions((fs::path(folder) / "target.npy").string(), target);
   if (initial_final.rows() > 0) WritePositions((fs::path(folder) / "final_initial.npy").string(), initial_final);
   if (optimal_final.rows() > 0) WritePositions((fs::path(folder) / "final_optimal.npy").string(), optimal_final);
-  nlohmann::ordered_json summary;
-  WriteSummaryHeader(
-      {"plan", result.feasible && optimal_cost.ok && result.error.empty() ? JobStatus::kOk : JobStatus::kFailed,
-       !result.error.empty() ? result.error
-       : result.feasible     ? (optimal_cost.ok ? "" : "the optimal trajectory's rollout failed")
-                             : "no rollout succeeded"},
-      &summary);
-  summary["case"] = inputs.target_file.empty() ? nlohmann::ordered_json(inputs.target_case)
-                                               : nlohmann::ordered_json(inputs.target_file);
-  summary["seed"] = planner.seed;
-  summary["planner"] = planner.method;
-  summary["dynamics"] = dynamics->Name();
-  summary["checkpoint"] = inputs.mpm ? "" : fs::absolute(inputs.checkpoint).string();
+  PlanSummary summary;
+  summary.header = {"plan",
+                    result.feasible && optimal_cost.ok && result.error.empty() ? JobStatus::kOk : JobStatus::kFailed,
+                    !result.error.empty() ? result.error
+                    : result.feasible     ? (optimal_cost.ok ? "" : "the optimal trajectory's rollout failed")
+                                          : "no rollout succeeded"};
+  summary.target_case = inputs.target_file.empty() ? nlohmann::json(inputs.target_case).dump()
+                                                   : nlohmann::json(inputs.target_file).dump();
+  summary.seed = planner.seed;
+  summary.planner = planner.method;
+  summary.dynamics = dynamics->Name();
+  summary.checkpoint = inputs.mpm ? "" : fs::absolute(inputs.checkpoint).string();
   if (!inputs.mpm) {
-    summary["precision"] = precision;
-    summary["cup_contact"] = ToString(inputs.cup_contact);
+    summary.precision = precision;
+    summary.cup_contact = ToString(inputs.cup_contact);
   }
   // Table I's columns (paper Sec. IV-E), S_eps with the problem's settings.
-  summary["sinkhorn_initial_state"] = problem.SinkhornTo(initial_sand);
-  summary["sinkhorn_initial_trajectory"] = initial_cost.ok ? nlohmann::ordered_json(initial_cost.sinkhorn) : nullptr;
-  summary["sinkhorn_optimal"] = optimal_cost.ok ? nlohmann::ordered_json(optimal_cost.sinkhorn) : nullptr;
-  summary["J_initial"] = initial_cost.ok ? nlohmann::ordered_json(initial_cost.J) : nullptr;
-  summary["J_optimal"] = optimal_cost.ok ? nlohmann::ordered_json(optimal_cost.J) : nullptr;
+  const auto if_ok = [](bool ok, double v) { return ok ? std::optional<double>(v) : std::nullopt; };
+  summary.sinkhorn_initial_state = problem.SinkhornTo(initial_sand);
+  summary.sinkhorn_initial_trajectory = if_ok(initial_cost.ok, initial_cost.sinkhorn);
+  summary.sinkhorn_optimal = if_ok(optimal_cost.ok, optimal_cost.sinkhorn);
+  summary.J_initial = if_ok(initial_cost.ok, initial_cost.J);
+  summary.J_optimal = if_ok(optimal_cost.ok, optimal_cost.J);
   // The planner's rollouts (the start's included) and the optimum's, rolled out again for
   // its final sand.
-  summary["rollouts"] = result.rollouts + (result.feasible && !(result.z == z0) ? 1 : 0);
-  summary["seconds"] = result.seconds;
-  summary["stop"] = result.stop;
-  std::vector<double> z(result.z.data(), result.z.data() + result.z.size());
-  std::vector<double> z_initial(z0.data(), z0.data() + z0.size());
-  summary["z"] = z;
-  summary["z_initial"] = z_initial;
-  summary["via_points"] = result.feasible ? PosesJson(problem.ViaPoints(result.z)) : nlohmann::ordered_json::array();
-  summary["dense"] = result.feasible ? PosesJson(problem.Dense(result.z)) : nlohmann::ordered_json::array();
-  summary["dense_initial"] = PosesJson(problem.Dense(z0));
-  summary["history"] = HistoryJson(result.history);
-  summary["problem"] = ConfigToYaml(planning.problem);
-  summary["planner_config"] = ConfigToYaml(planner);
-  WriteProvenance(CurrentProvenance(ThreadCount(), planner.seed), &summary);
-  return summary.dump(1);
+  summary.rollouts = result.rollouts + (result.feasible && !(result.z == z0) ? 1 : 0);
+  summary.seconds = result.seconds;
+  summary.stop = result.stop;
+  summary.z.assign(result.z.data(), result.z.data() + result.z.size());
+  summary.z_initial.assign(z0.data(), z0.data() + z0.size());
+  if (result.feasible) {
+    summary.via_points = PoseRecords(problem.ViaPoints(result.z));
+    summary.dense = PoseRecords(problem.Dense(result.z));
+  }
+  summary.dense_initial = PoseRecords(problem.Dense(z0));
+  summary.history = History(result.history);
+  summary.problem = ConfigToYaml(planning.problem);
+  summary.planner_config = ConfigToYaml(planner);
+  summary.provenance = CurrentProvenance(ThreadCount(), planner.seed);
+  return summary;
 }
 
-std::string ExecutePlan(const StudyConfig& study, const PlanningSection& planning, const std::string& plan_folder,
-                        const std::string& folder) {
-  const auto plan = nlohmann::json::parse(ReadWholeFile((fs::path(plan_folder) / "summary.json").string()));
-  nlohmann::ordered_json summary;
-  summary["stage"] = "execute";
-  summary["plan"] = plan_folder;
-  if (plan.value("status", "") != "ok") {
-    WriteSummaryHeader({"execute", JobStatus::kFailed, "planning failed: " + plan.value("reason", std::string())},
-                       &summary);
-    return summary.dump(1);
+ExecuteSummary ExecutePlan(const StudyConfig& study, const PlanningSection& planning, const std::string& plan_folder,
+                           const std::string& folder) {
+  const std::optional<PlanSummary> plan = ReadPlanSummary(plan_folder);
+  if (!plan) throw UserError(plan_folder + ": the plan this job executes is not stored");
+  ExecuteSummary summary;
+  summary.plan = plan_folder;
+  if (!plan->header.ok()) {
+    summary.header = {"execute", JobStatus::kFailed, "planning failed: " + plan->header.reason};
+    summary.executed = false;
+    return summary;
   }
   const Positionsd target = ReadPositions((fs::path(plan_folder) / "target.npy").string());
   const std::unique_ptr<Dynamics> mpm = MakeMpmDynamics(study.simulator, StudyScene(study));
   const auto start = std::chrono::steady_clock::now();
-  const Positionsd optimal = mpm->FinalSand(PosesFromJson(plan["dense"]));
-  const Positionsd initial = mpm->FinalSand(PosesFromJson(plan["dense_initial"]));
+  const Positionsd optimal = mpm->FinalSand(CupPoses(plan->dense));
+  const Positionsd initial = mpm->FinalSand(CupPoses(plan->dense_initial));
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  WriteSummaryHeader({"execute", optimal.rows() > 0 ? JobStatus::kOk : JobStatus::kFailed,
-                      optimal.rows() > 0 ? "" : "the simulator failed on the optimal trajectory"},
-                     &summary);
+  summary.header = {"execute", optimal.rows() > 0 ? JobStatus::kOk : JobStatus::kFailed,
+                    optimal.rows() > 0 ? "" : "the simulator failed on the optimal trajectory"};
   const SinkhornOptions& options = planning.problem.sinkhorn;
-  summary["sinkhorn_executed_optimal"] =
-      optimal.rows() > 0 ? nlohmann::ordered_json(SinkhornDivergence(target, optimal, options).value) : nullptr;
-  summary["sinkhorn_executed_initial"] =
-      initial.rows() > 0 ? nlohmann::ordered_json(SinkhornDivergence(target, initial, options).value) : nullptr;
-  summary["sinkhorn_predicted_optimal"] = plan["sinkhorn_optimal"];
-  summary["seconds"] = seconds;
+  if (optimal.rows() > 0) summary.sinkhorn_executed_optimal = SinkhornDivergence(target, optimal, options).value;
+  if (initial.rows() > 0) summary.sinkhorn_executed_initial = SinkhornDivergence(target, initial, options).value;
+  summary.sinkhorn_predicted_optimal = plan->sinkhorn_optimal;
+  summary.seconds = seconds;
   if (optimal.rows() > 0) WritePositions((fs::path(folder) / "final_executed.npy").string(), optimal);
-  WriteProvenance(CurrentProvenance(ThreadCount(), 0), &summary);
-  return summary.dump(1);
+  summary.provenance = CurrentProvenance(ThreadCount(), 0);
+  return summary;
 }
 
 std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& planning, const Sweep& sweep,
@@ -295,14 +288,14 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
             const std::optional<TrainSummary> trained = ReadTrainSummary(train_folder);
             if (!trained) throw UserError(train_folder + ": the training this job reads is not stored");
             if (!trained->header.ok()) {
-              nlohmann::ordered_json summary;
-              WriteSummaryHeader(
-                  {"plan", JobStatus::kFailed, "the dynamics' training failed: " + trained->header.reason}, &summary);
-              return summary.dump(1);
+              PlanSummary summary;
+              summary.header = {"plan", JobStatus::kFailed, "the dynamics' training failed: " + trained->header.reason};
+              summary.planned = false;
+              return StageSummary(summary);
             }
             inputs.checkpoint = (fs::path(train_folder) / "model.safetensors").string();
           }
-          return RunPlan(study, planning, planner, inputs, folder);
+          return StageSummary(RunPlan(study, planning, planner, inputs, folder));
         };
         jobs.push_back(std::move(job));
       }
@@ -327,7 +320,9 @@ std::vector<StageJob> ExecuteJobs(const StudyConfig& study, const PlanningSectio
     job.label = p.label;
     job.estimate_seconds = estimate;
     const std::string plan_folder = JobFolder(store, p);
-    job.run = [=](const std::string& folder) { return ExecutePlan(study, planning, plan_folder, folder); };
+    job.run = [=](const std::string& folder) {
+      return StageSummary(ExecutePlan(study, planning, plan_folder, folder));
+    };
     jobs.push_back(std::move(job));
   }
   return jobs;

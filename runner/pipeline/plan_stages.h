@@ -56,14 +56,14 @@ struct PlanInputs {
   CupContact cup_contact = CupContact::kNone;             // the GNS rollouts' contact constraint
 };
 
-// Plans one case; writes `folder`/plan.json-like summary text (returned) and the final sand
-// .npy files. Throws UserError for bad inputs (a target with another particle count, ...).
-std::string RunPlan(const StudyConfig& study, const PlanningSection& planning, const PlannerConfig& planner,
+// Plans one case; returns its summary and writes the target's and the final sand's .npy
+// files into `folder`. Throws UserError for bad inputs (a target with another particle count, ...).
+PlanSummary RunPlan(const StudyConfig& study, const PlanningSection& planning, const PlannerConfig& planner,
                     const PlanInputs& inputs, const std::string& folder);
 
 // Runs the plan of `plan_folder` in the MPM and scores its final sand against the target.
-std::string ExecutePlan(const StudyConfig& study, const PlanningSection& planning, const std::string& plan_folder,
-                        const std::string& folder);
+ExecuteSummary ExecutePlan(const StudyConfig& study, const PlanningSection& planning, const std::string& plan_folder,
+                           const std::string& folder);
 
 std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& planning, const Sweep& sweep,
                                const std::vector<StageJob>& train, const StageJob& dataset, const Store& store);

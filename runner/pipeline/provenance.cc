@@ -46,8 +46,4 @@ Provenance CurrentProvenance(int threads, unsigned long long seed) {
   return out;
 }
 
-std::string ProvenanceJson(int threads, unsigned long long seed) {
-  return ProvenanceToJson(CurrentProvenance(threads, seed));
-}
-
 }  // namespace grain

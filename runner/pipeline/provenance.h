@@ -11,7 +11,4 @@ namespace grain {
 // This process's provenance, with `threads` and `seed`.
 Provenance CurrentProvenance(int threads, unsigned long long seed);
 
-// A JSON object (text) with the provenance of this process, `threads` and `seed`.
-std::string ProvenanceJson(int threads, unsigned long long seed);
-
 }  // namespace grain

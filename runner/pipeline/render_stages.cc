@@ -4,8 +4,6 @@
 #include <filesystem>
 #include <functional>
 
-#include <nlohmann/json.hpp>
-
 #include "common/error.h"
 #include "common/parallel.h"
 #include "formats/atomic_file.h"
@@ -22,32 +20,27 @@ namespace fs = std::filesystem;
 
 constexpr int kRenderVersion = 3;
 
-nlohmann::ordered_json Failed(const std::string& reason) {
-  nlohmann::ordered_json summary;
-  WriteSummaryHeader({"render", JobStatus::kFailed, reason}, &summary);
+RenderSummary Failed(const std::string& reason) {
+  RenderSummary summary;
+  summary.header = {"render", JobStatus::kFailed, reason};
   return summary;
 }
 
-std::string RenderEvaluation(const std::string& evaluate_folder, const std::string& dataset,
-                             const std::string& folder) {
-  const auto evaluated = nlohmann::json::parse(ReadWholeFile((fs::path(evaluate_folder) / "summary.json").string()));
-  if (evaluated.is_null() || evaluated.value("status", "") != "ok") {
-    return Failed("nothing to draw: the evaluation " + (evaluated.is_null()
-                                                            ? std::string("has no summary")
-                                                            : "failed: " + evaluated.value("reason", std::string())))
-        .dump(1);
-  }
+RenderSummary RenderEvaluation(const std::string& evaluate_folder, const std::string& dataset,
+                               const std::string& folder) {
+  const std::optional<EvaluateSummary> evaluated = ReadEvaluateSummary(evaluate_folder);
+  if (!evaluated) throw UserError(evaluate_folder + ": the evaluation this render draws is not stored");
+  if (!evaluated->header.ok()) return Failed("nothing to draw: the evaluation failed: " + evaluated->header.reason);
   const auto start = std::chrono::steady_clock::now();
   const std::vector<Trajectory> rollouts = ReadSplit((fs::path(evaluate_folder) / "rollouts_test.h5").string());
   const std::vector<Trajectory> truths = ReadSplit((fs::path(dataset) / "test.h5").string());
-  nlohmann::ordered_json summary;
-  WriteSummaryHeader({"render", JobStatus::kOk, ""}, &summary);
-  summary["images"] = nlohmann::json::object();
-  if (rollouts.empty() || truths.empty()) return Failed("the test split is empty").dump(1);
+  RenderSummary summary;
+  summary.images.emplace();
+  if (rollouts.empty() || truths.empty()) return Failed("the test split is empty");
   const Trajectory& rollout = rollouts.front();
   const Trajectory& truth = truths.front();
   if (rollout.position.empty() || rollout.position.size() > truth.position.size()) {
-    return Failed("the first test rollout has no frames to draw").dump(1);
+    return Failed("the first test rollout has no frames to draw");
   }
   const RenderOptions options;
   const int last = static_cast<int>(rollout.position.size()) - 1;
@@ -56,51 +49,51 @@ std::string RenderEvaluation(const std::string& evaluate_folder, const std::stri
   for (const auto& [name, view] : {std::pair{"front", View::kFront}, std::pair{"top", View::kTop}}) {
     const std::string file = std::string("test0_overlay_") + name + ".png";
     WritePng((fs::path(folder) / file).string(), RenderOverlay(predicted, actual, view, options));
-    summary["images"][std::string("overlay_") + name] = file;
+    summary.images->emplace_back(std::string("overlay_") + name, file);
   }
   WritePng(
       (fs::path(folder) / "test0_side_by_side_front.png").string(),
       SideBySide(RenderFrame(rollout, last, View::kFront, options), RenderFrame(truth, last, View::kFront, options)));
-  summary["images"]["side_by_side_front"] = "test0_side_by_side_front.png";
+  summary.images->emplace_back("side_by_side_front", "test0_side_by_side_front.png");
   try {
     WriteVideo((fs::path(folder) / "test0_rollout_front.mp4").string(), rollout, View::kFront, options);
-    summary["video"] = "test0_rollout_front.mp4";
+    summary.video = "test0_rollout_front.mp4";
   } catch (const UserError& e) {
-    summary["video_error"] = e.what();  // the images stand without it
+    summary.video_error = e.what();  // the images stand without it
   }
-  summary["frame"] = last;
-  summary["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  WriteProvenance(CurrentProvenance(ThreadCount(), 0), &summary);
-  return summary.dump(1);
+  summary.frame = last;
+  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  summary.provenance = CurrentProvenance(ThreadCount(), 0);
+  return summary;
 }
 
-std::string RenderPlan(const std::string& execute_folder, const std::string& folder) {
-  const auto executed = nlohmann::json::parse(ReadWholeFile((fs::path(execute_folder) / "summary.json").string()));
-  const std::string plan_folder = executed.value("plan", std::string());
+RenderSummary RenderPlan(const std::string& execute_folder, const std::string& folder) {
+  const std::optional<ExecuteSummary> executed = ReadExecuteSummary(execute_folder);
+  if (!executed) throw UserError(execute_folder + ": the execution this render draws is not stored");
+  const std::string& plan_folder = executed->plan;
   if (!fs::exists(fs::path(plan_folder) / "target.npy") || !fs::exists(fs::path(plan_folder) / "final_optimal.npy")) {
-    return Failed("the plan has no final sand to draw").dump(1);
+    return Failed("the plan has no final sand to draw");
   }
   const Positionsd target = ReadPositions((fs::path(plan_folder) / "target.npy").string());
   const Positionsd planned = ReadPositions((fs::path(plan_folder) / "final_optimal.npy").string());
-  nlohmann::ordered_json summary;
-  WriteSummaryHeader({"render", JobStatus::kOk, ""}, &summary);
-  summary["images"] = nlohmann::json::object();
+  RenderSummary summary;
+  summary.images.emplace();
   const RenderOptions options;
   for (const auto& [name, view] : {std::pair{"front", View::kFront}, std::pair{"top", View::kTop}}) {
     const std::string file = std::string("predicted_vs_target_") + name + ".png";
     WritePng((fs::path(folder) / file).string(), RenderOverlay(planned, target, view, options));
-    summary["images"][std::string("predicted_") + name] = file;
+    summary.images->emplace_back(std::string("predicted_") + name, file);
   }
   if (fs::exists(fs::path(execute_folder) / "final_executed.npy")) {
     const Positionsd real = ReadPositions((fs::path(execute_folder) / "final_executed.npy").string());
     for (const auto& [name, view] : {std::pair{"front", View::kFront}, std::pair{"top", View::kTop}}) {
       const std::string file = std::string("executed_vs_target_") + name + ".png";
       WritePng((fs::path(folder) / file).string(), RenderOverlay(real, target, view, options));
-      summary["images"][std::string("executed_") + name] = file;
+      summary.images->emplace_back(std::string("executed_") + name, file);
     }
   }
-  WriteProvenance(CurrentProvenance(ThreadCount(), 0), &summary);
-  return summary.dump(1);
+  summary.provenance = CurrentProvenance(ThreadCount(), 0);
+  return summary;
 }
 
 }  // namespace
@@ -109,27 +102,28 @@ namespace {
 
 // What each image shows, as a sentence with its colours named (reports/render.h: the
 // target in blue, a prediction in orange).
-nlohmann::ordered_json Captions(const std::string& kind, const std::string& name,
-                                const nlohmann::ordered_json& summary) {
-  nlohmann::ordered_json captions;
+std::vector<std::pair<std::string, std::string>> Captions(const std::string& kind, const std::string& name,
+                                                          const RenderSummary& summary) {
+  std::vector<std::pair<std::string, std::string>> captions;
   if (kind == "evaluate") {
-    const std::string frame = summary.contains("frame") ? std::to_string(summary["frame"].get<int>()) : "last";
+    const std::string frame = summary.frame ? std::to_string(*summary.frame) : "last";
     for (const char* view : {"front", "top"}) {
-      captions[std::string("overlay_") + view] = name + ": frame " + frame + " (the last) of test trajectory 0, " +
-                                                 view + " view; orange: the GNS rollout, blue: the MPM's sand.";
+      captions.emplace_back(std::string("overlay_") + view,
+                            name + ": frame " + frame + " (the last) of test trajectory 0, " + view +
+                                " view; orange: the GNS rollout, blue: the MPM's sand.");
     }
-    captions["side_by_side_front"] =
-        name + ": frame " + frame +
-        " of test trajectory 0, front view; left the GNS rollout, right the MPM (sand and cup).";
-    captions["video"] = name + ": the GNS rollout of test trajectory 0, front view.";
+    captions.emplace_back("side_by_side_front",
+                          name + ": frame " + frame +
+                              " of test trajectory 0, front view; left the GNS rollout, right the MPM (sand and cup).");
+    captions.emplace_back("video", name + ": the GNS rollout of test trajectory 0, front view.");
   } else {
     for (const char* view : {"front", "top"}) {
-      captions[std::string("predicted_") + view] =
-          name + ": final sand, " + view +
-          " view; orange: as the planning dynamics predict it under the optimal "
-          "trajectory, blue: the target.";
-      captions[std::string("executed_") + view] =
-          name + ": final sand, " + view + " view; orange: the MPM executing the optimal trajectory, blue: the target.";
+      captions.emplace_back(std::string("predicted_") + view, name + ": final sand, " + view +
+                                                                  " view; orange: as the planning dynamics predict it "
+                                                                  "under the optimal trajectory, blue: the target.");
+      captions.emplace_back(std::string("executed_") + view,
+                            name + ": final sand, " + view +
+                                " view; orange: the MPM executing the optimal trajectory, blue: the target.");
     }
   }
   return captions;
@@ -137,7 +131,7 @@ nlohmann::ordered_json Captions(const std::string& kind, const std::string& name
 
 // A render job of `from`'s output drawn by `draw`, its label in the summary.
 StageJob RenderJob(const std::string& kind, const StageJob& from, double seconds,
-                   std::function<std::string(const std::string&)> draw) {
+                   std::function<RenderSummary(const std::string&)> draw) {
   StageJob job;
   job.stage = Stage::kRender;
   job.hash =
@@ -147,10 +141,10 @@ StageJob RenderJob(const std::string& kind, const StageJob& from, double seconds
   const std::string label = job.label;
   const std::string name = from.label;
   job.run = [kind, name, label, draw](const std::string& folder) {
-    auto summary = nlohmann::ordered_json::parse(draw(folder));
-    summary["for"] = label;
-    if (summary.value("status", "") == "ok") summary["captions"] = Captions(kind, name, summary);
-    return summary.dump(1);
+    RenderSummary summary = draw(folder);
+    summary.subject = label;
+    if (summary.header.ok()) summary.captions = Captions(kind, name, summary);
+    return StageSummary(summary);
   };
   return job;
 }

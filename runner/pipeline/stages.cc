@@ -99,27 +99,27 @@ std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
       const MpmRun run = simulator.Run(trajectory);
       const Trajectory data = ToTrajectory(run, simulator, cup_present, study.scene.cup.particle_spacing);
       WriteSplit((fs::path(folder) / "trajectory.h5").string(), {data});
-      nlohmann::ordered_json summary;
-      WriteSummaryHeader({"simulate", run.status, run.reason}, &summary);
-      summary["split"] = spec.split;
-      summary["index"] = spec.index;
-      summary["family"] = ToString(spec.family);
-      summary["seed"] = spec.seed;
-      summary["frames_recorded"] = run.sand.size();
-      summary["particles"] = {{"sand", run.particles},
-                              {"cup", static_cast<int>(data.particle_type.size()) - run.particles}};
-      summary["leaked"] = run.leaked;
-      summary["held_at_domain_edge"] = run.held_at_domain_edge;
-      summary["dt"] = run.dt;
-      summary["substeps_per_frame"] = run.substeps_per_frame;
-      summary["seconds"] = run.seconds;
-      summary["timings"] = {{"p2g", run.timings.p2g},
-                            {"grid", run.timings.grid},
-                            {"g2p", run.timings.g2p},
-                            {"collider", run.timings.collider}};
-      summary["particle_substeps_per_second"] = run.seconds > 0 ? run.particle_substeps / run.seconds : 0.0;
-      WriteProvenance(CurrentProvenance(ThreadCount(), spec.seed), &summary);
-      return summary.dump(1);
+      SimulateSummary summary;
+      summary.header = {"simulate", run.status, run.reason};
+      summary.split = spec.split;
+      summary.index = spec.index;
+      summary.family = ToString(spec.family);
+      summary.seed = spec.seed;
+      summary.frames_recorded = static_cast<long long>(run.sand.size());
+      summary.sand = run.particles;
+      summary.cup = static_cast<int>(data.particle_type.size()) - run.particles;
+      summary.leaked = run.leaked;
+      summary.held_at_domain_edge = run.held_at_domain_edge;
+      summary.dt = run.dt;
+      summary.substeps_per_frame = run.substeps_per_frame;
+      summary.seconds = run.seconds;
+      summary.p2g = run.timings.p2g;
+      summary.grid = run.timings.grid;
+      summary.g2p = run.timings.g2p;
+      summary.collider = run.timings.collider;
+      summary.particle_substeps_per_second = run.seconds > 0 ? run.particle_substeps / run.seconds : 0.0;
+      summary.provenance = CurrentProvenance(ThreadCount(), spec.seed);
+      return summary;
     };
     jobs.push_back(std::move(job));
   }
@@ -140,12 +140,12 @@ StageJob DatasetJob(const StudyConfig& study, const std::vector<StageJob>& simul
   for (const StageJob& s : simulate) inputs.push_back(JobFolder(store, s));
   job.run = [study, specs, inputs](const std::string& folder) {
     std::map<std::string, std::vector<Trajectory>> splits;
-    nlohmann::ordered_json dropped = nlohmann::json::array();
+    DatasetSummary summary;
     for (size_t k = 0; k < specs.size(); ++k) {
-      const auto summary = nlohmann::json::parse(ReadWholeFile((fs::path(inputs[k]) / "summary.json").string()));
-      if (summary["status"] != "ok") {
-        dropped.push_back(
-            {{"trajectory", specs[k].split + "/" + std::to_string(specs[k].index)}, {"reason", summary["reason"]}});
+      const std::optional<SimulateSummary> simulated = ReadSimulateSummary(inputs[k]);
+      if (!simulated) throw UserError(inputs[k] + ": the simulation this dataset reads is not stored");
+      if (!simulated->header.ok()) {
+        summary.dropped.push_back({specs[k].split + "/" + std::to_string(specs[k].index), simulated->header.reason});
         continue;
       }
       std::vector<Trajectory> one = ReadSplit((fs::path(inputs[k]) / "trajectory.h5").string());
@@ -155,6 +155,7 @@ StageJob DatasetJob(const StudyConfig& study, const std::vector<StageJob>& simul
     for (const char* split : {"train", "valid", "test", "targets"}) {
       WriteSplit((fs::path(folder) / (std::string(split) + ".h5")).string(), splits[split]);
       counts[split] = splits[split].size();
+      summary.trajectories.emplace_back(split, static_cast<long long>(splits[split].size()));
     }
     DatasetMetadata metadata;
     // Scene bounds for the boundary feature: the container's walls and floor, up to the
@@ -165,20 +166,16 @@ StageJob DatasetJob(const StudyConfig& study, const std::vector<StageJob>& simul
     metadata.sequence_length = study.simulator.frames;
     metadata.dt = 1.0 / study.simulator.frame_rate;
     metadata.statistics = ComputeMotionStatistics(splits["train"]);
+    summary.provenance = CurrentProvenance(ThreadCount(), study.dataset.seed);
     nlohmann::ordered_json extra;
     extra["trajectories"] = counts;
-    extra["provenance"] = nlohmann::json::parse(ProvenanceJson(ThreadCount(), study.dataset.seed));
+    extra["provenance"] = nlohmann::json::parse(ProvenanceToJson(summary.provenance));
     metadata.extra_json = extra.dump();
     WriteMetadata((fs::path(folder) / "metadata.json").string(), metadata);
-    nlohmann::ordered_json summary;
-    const bool trained = counts["train"].get<size_t>() > 0;
-    WriteSummaryHeader(
-        {"dataset", trained ? JobStatus::kOk : JobStatus::kFailed, trained ? "" : "every training trajectory failed"},
-        &summary);
-    summary["trajectories"] = counts;
-    summary["dropped"] = dropped;
-    summary["provenance"] = extra["provenance"];
-    return summary.dump(1);
+    const bool trained = !splits["train"].empty();
+    summary.header = {"dataset", trained ? JobStatus::kOk : JobStatus::kFailed,
+                      trained ? "" : "every training trajectory failed"};
+    return summary;
   };
   return job;
 }

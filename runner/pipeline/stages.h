@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "formats/store.h"
+#include "formats/summaries.h"
 #include "runner/pipeline/stage.h"
 #include "runner/pipeline/study_config.h"
 #include "scene/trajectory.h"
@@ -18,10 +19,11 @@ struct StageJob {
   std::string hash;             // of its resolved config, its inputs and the schema
   std::string label;            // for progress and logs, e.g. "train/00003 sinusoidal"
   double estimate_seconds = 0;  // expected run time on one core
-  // Writes the job's artefacts into `folder` and returns its summary (a JSON object).
-  // A numerical failure is a summary with status "failed"; a thrown exception means the
-  // job could not be done (it is not stored and is tried again next run).
-  std::function<std::string(const std::string& folder)> run;
+  // Writes the job's artefacts into `folder` and returns its summary (formats/summaries.h:
+  // the executor stores it as summary.json). A numerical failure is a summary with status
+  // "failed"; a thrown exception means the job could not be done (it is not stored and is
+  // tried again next run).
+  std::function<StageSummary(const std::string& folder)> run;
 };
 
 // The job's folder in the store, and whether the store holds it complete.

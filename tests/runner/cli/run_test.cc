@@ -10,6 +10,7 @@
 #include <fstream>
 #include <map>
 #include <regex>
+#include <set>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -19,6 +20,7 @@
 #include "formats/npy.h"
 #include "formats/records.h"
 #include "formats/store.h"
+#include "formats/summaries.h"
 #include "metrics/sinkhorn.h"
 #include "models/gns/bf16.h"
 #include "models/gns/evaluate.h"
@@ -71,11 +73,33 @@ class RunTest : public testing::TempDirTest {
   std::string Study() const { return std::string(GRAIN_SOURCE_DIR) + "/configs/smoke.yaml"; }
 };
 
+// Every summary.json in `store`, as the stages' writers wrote it, read through its type and
+// written again (formats/summaries.h): the same bytes. Returns the stages seen.
+std::set<std::string> ExpectEverySummaryReadsBackToItsBytes(const fs::path& store) {
+  std::set<std::string> stages;
+  for (const auto& entry : fs::recursive_directory_iterator(store)) {
+    if (entry.path().filename() != "summary.json") continue;
+    const std::optional<StageSummary> summary = ReadStageSummary(entry.path().parent_path().string());
+    if (!summary) {
+      ADD_FAILURE() << entry.path() << " was not read";
+      continue;
+    }
+    std::ifstream in(entry.path());
+    const std::string text((std::istreambuf_iterator<char>(in)), {});
+    EXPECT_EQ(SummaryJson(*summary) + "\n", text) << entry.path();
+    stages.insert(HeaderOf(*summary).stage);
+  }
+  return stages;
+}
+
 TEST_F(RunTest, ASecondRunOfTheSameStudyDoesNoWork) {
   const std::string out = Path("out");
   testing::Outcome first = Run("--threads 1 run " + Study() + " --out " + out + kTiny);
   ASSERT_EQ(first.exit_code, 0) << first.err;
   EXPECT_NE(first.err.find("simulate: 9 jobs, 0 already in the store, 9 ok"), std::string::npos) << first.err;
+  EXPECT_EQ(
+      ExpectEverySummaryReadsBackToItsBytes(fs::path(out) / "store"),
+      (std::set<std::string>{"simulate", "dataset", "baseline", "train", "evaluate", "plan", "execute", "render"}));
   const auto read = [](const fs::path& path) {
     std::ifstream in(path);
     return std::string((std::istreambuf_iterator<char>(in)), {});
@@ -271,6 +295,15 @@ TEST_F(RunTest, ANumericalFailureIsRecordedAndTheBatchGoesOn) {
   EXPECT_EQ(failed, 9);
   EXPECT_NE(outcome.err.find("dataset: 1 jobs, 0 already in the store, 0 ok, 1 failed"), std::string::npos)
       << outcome.err;
+  // The failed jobs' summaries (the dataset's lists the 9 it dropped) go through their types too.
+  std::optional<DatasetSummary> dataset;
+  for (const auto& entry : fs::directory_iterator(fs::path(out) / "store/dataset")) {
+    if (!dataset) dataset = ReadDatasetSummary(entry.path().string());  // the store's hidden folders hold none
+  }
+  ASSERT_TRUE(dataset.has_value());
+  EXPECT_EQ(dataset->dropped.size(), 9u);
+  EXPECT_EQ(ExpectEverySummaryReadsBackToItsBytes(fs::path(out) / "store"),
+            (std::set<std::string>{"simulate", "dataset"}));
 }
 
 TEST_F(RunTest, ASweepTrainsAndEvaluatesEachPointAndAChangedAxisRetrainsOnlyItsModels) {

@@ -27,7 +27,7 @@ StageJob SlowJob(const std::string& label, const std::string& hash) {
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(400));
     }
-    return std::string(R"({"stage": "simulate", "status": "ok"})");
+    return StageSummary(SimulateSummary{});
   };
   return job;
 }
