@@ -9,7 +9,7 @@
 #      the local executor (--jobs 2 --threads 2: 1 thread a job when two run, both threads
 #      for a stage's lone job): wall time, the stages' spans from the jobs' logs, and
 #      grain compare of every metric;
-#   3. (Slurm) a train job requeued half-way (as preemption does) and resumed: the steps
+#   3. a train job requeued half-way (as preemption does) and resumed: the steps
 #      lost, and its model against the same model trained without interruption, tensor by tensor.
 # Prints one line per figure; the raw outputs stay in $WORK (default build/NAME-figures).
 #   [SCHEDULER=gridengine] bench/cluster_figures.sh [build/runner/grain]
@@ -71,15 +71,10 @@ for stage in simulate dataset baseline train evaluate plan execute render; do
       END { printf "%s %d-%d ", s, m % 3600, M % 3600 }'
 done >"$work/cluster-spans.txt"
 echo "smoke on $scheduler, stage spans (seconds within the hour): $(cat "$work/cluster-spans.txt")"
-if [ "$scheduler" != slurm ]; then
-  scripts/sge-down.sh
-  exit 0
-fi
-
 # 3. A train job requeued half-way and resumed. The smoke base trained 3,000 steps, its
 # state saved every 100 steps, progress logged every 10.
 sets=(--set sweep.base.train.steps=3000 --set sweep.base.train.checkpoint_every=100)
-"$grain" run configs/smoke.yaml --out "$work/requeue" --executor slurm --log-every 10 "${sets[@]}" >"$work/requeue.txt" 2>&1
+"$grain" run configs/smoke.yaml --out "$work/requeue" --executor "$scheduler" --log-every 10 "${sets[@]}" >"$work/requeue.txt" 2>&1
 log=""
 for _ in $(seq 3000); do
   log=$(grep -l "step 1550/3000" "$work"/requeue/store/train/.tmp-*/job.log 2>/dev/null | head -1 || true)
@@ -87,11 +82,17 @@ for _ in $(seq 3000); do
   sleep 0.1
 done
 [ -n "$log" ] || { echo "no train job reached step 1550" >&2; exit 1; }
-id=$(grep -o ", slurm job [0-9]*" "$log" | head -1 | grep -o "[0-9]*$")
-scontrol requeue "$id"
-sleep 1
-scontrol update JobId="$id" StartTime=now  # a requeued job waits two minutes to start again
-"$grain" run configs/smoke.yaml --out "$work/requeue" --executor slurm --log-every 10 "${sets[@]}" --wait \
+if [ "$scheduler" = slurm ]; then
+  id=$(grep -o ", slurm job [0-9]*" "$log" | head -1 | grep -o "[0-9]*$")
+  scontrol requeue "$id"
+  sleep 1
+  scontrol update JobId="$id" StartTime=now  # a requeued job waits two minutes to start again
+else
+  # Rescheduled: the execd kills the running task and it is queued again (-r y).
+  task=$(grep -o ", gridengine job [0-9]* (task [0-9]*)" "$log" | head -1 | tr -cs '0-9' ' ' | awk '{ print $1 "." $2 }')
+  qmod -rj "$task"
+fi
+"$grain" run configs/smoke.yaml --out "$work/requeue" --executor "$scheduler" --log-every 10 "${sets[@]}" --wait \
   --set executor.poll_seconds=1 >>"$work/requeue.txt" 2>&1
 hash=$(basename "$(dirname "$log")" | sed 's/^\.tmp-//; s/-[0-9]*$//')
 final="$work/requeue/store/train/$hash/job.log"
@@ -115,4 +116,4 @@ print(f"{len(a)} tensors, {sum(len(v) for v in a.values())} bytes, {len(differ)}
 PY
 )
 echo "requeue: train job $hash requeued at step $last (last progress line), resumed at step $resumed: $((last - resumed)) steps redone (checkpoint_every 100); model against the uninterrupted one: $same"
-scripts/slurm-down.sh
+if [ "$scheduler" = slurm ]; then scripts/slurm-down.sh; else scripts/sge-down.sh; fi

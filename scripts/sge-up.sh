@@ -152,8 +152,12 @@ CONF
 echo "$host" >"$common/act_qmaster"
 echo "$aliases" >"$common/host_aliases"
 # The global configuration: the package's, with execd spooling here, root allowed to run
-# jobs (min_uid 0: the tests run as root) and the accounting file written at once (qacct).
+# jobs (min_uid 0: the tests run as root), the accounting file written at once (qacct) and
+# the execd reporting every second instead of every 40 (a finished or requeued task's end
+# reaches the qmaster at the execd's next report; until then a requeued task waits, "until
+# clean up of a previous run has finished").
 sed -e "s|^execd_spool_dir .*|execd_spool_dir        $dir/execd|" \
+  -e 's|^load_report_time .*|load_report_time       00:00:01|' \
   -e 's|^min_uid .*|min_uid                0|' \
   -e 's|^min_gid .*|min_gid                0|' \
   -e 's|^reporting_params .*|reporting_params       accounting=true reporting=false flush_time=00:00:01 joblog=false sharelog=00:00:00 accounting_flush_time=00:00:00|' \

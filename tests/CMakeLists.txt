@@ -82,7 +82,8 @@ endfunction()
 grain_batch_test(runner_slurm_test slurm SlurmTest slurm "SLURM_CONF=${GRAIN_SLURM_DIR}/slurm.conf"
                  GRAIN_WITH_CLI_TESTS GRAIN_WITH_REQUEUE_TEST)
 grain_batch_test(runner_gridengine_test gridengine GridEngineTest gridengine
-                 "SGE_ROOT=${GRAIN_SGE_DIR}/root;SGE_CELL=default;SGE_QMASTER_PORT=6444;SGE_EXECD_PORT=6445")
+                 "SGE_ROOT=${GRAIN_SGE_DIR}/root;SGE_CELL=default;SGE_QMASTER_PORT=6444;SGE_EXECD_PORT=6445"
+                 GRAIN_WITH_REQUEUE_TEST)
 
 # The PyTorch oracle of the GNS: grain writes a case, Debian's python3 + torch checks it.
 add_executable(write_gns_case oracle/write_gns_case.cc)

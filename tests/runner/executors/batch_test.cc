@@ -39,14 +39,13 @@ const Scheduler& Tested() {
                                  return "scontrol requeue " + task[1].str() +
                                         " && sleep 1 && scontrol update JobId=" + task[1].str() + " StartTime=now";
                                }};
-  static const Scheduler gridengine{
-      "gridengine", "SGE_ROOT", std::regex(", gridengine job (\\d+) \\(task (\\d+)\\)"), [](const std::smatch& task) {
-        // Marked to run again, then its process killed as a node
-        // failure would (Grid Engine does not signal it).
-        const std::string id = task[1].str() + "." + task[2].str();
-        return "qmod -rj " + id + " && sleep 5 && pkill -9 -f 'job .*/studies/smoke train " +
-               "[0-9a-f]*.*gridengine job " + task[1].str() + " \\(task " + task[2].str() + "\\)'";
-      }};
+  static const Scheduler gridengine{"gridengine", "SGE_ROOT", std::regex(", gridengine job (\\d+) \\(task (\\d+)\\)"),
+                                    [](const std::smatch& task) {
+                                      // Rescheduled: its execd kills the running task and it is queued again (a
+                                      // rerunnable job, -r y), as when its host fails; it starts again at the execd's
+                                      // next report.
+                                      return "qmod -rj " + task[1].str() + "." + task[2].str();
+                                    }};
   return std::string(GRAIN_SCHEDULER) == "slurm" ? slurm : gridengine;
 }
 
