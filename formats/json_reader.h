@@ -83,13 +83,14 @@ class Reader {
     return out;
   }
   const json& value() const { return value_; }
-
- private:
-  std::string Join(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
+  // Throws the UserError naming the file and this key: it "must be `expected`".
   [[noreturn]] void Fail(const std::string& expected) const {
     throw UserError(file_ + ": key '" + (path_.empty() ? std::string("(top level)") : path_) + "' must be " + expected +
                     ", not " + value_.dump().substr(0, 60));
   }
+
+ private:
+  std::string Join(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
 
   const json& value_;
   std::string file_, path_;

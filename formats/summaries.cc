@@ -285,8 +285,13 @@ std::optional<double> OptionalNumber(const Reader& r, const std::string& key) {
   return r.At(key).Number();
 }
 double NumberOrNull(const Reader& r, const std::string& key) { return r.Has(key) ? r.At(key).NumberOrNull() : kNull; }
+// Absent: `otherwise`; null (a non-finite value written): NaN.
 double NumberOr(const Reader& r, const std::string& key, double otherwise) {
-  return r.Has(key) ? r.At(key).Number() : otherwise;
+  return r.Has(key) ? r.At(key).NumberOrNull() : otherwise;
+}
+// A count written as an integer; older grains' numbers are taken as they were (truncated).
+long long CountOf(const Reader& r) {
+  return r.value().is_number_integer() ? r.Long() : static_cast<long long>(r.Number());
 }
 std::vector<std::string> StringsOr(const Reader& r, const std::string& key) {
   return r.Has(key) ? r.At(key).Strings() : std::vector<std::string>{};
@@ -301,7 +306,7 @@ std::vector<PoseRecord> PosesOf(const Reader& r, const std::string& key) {
   if (!r.Has(key)) return out;
   for (const Reader& pose : r.At(key).Items()) {
     const std::vector<double> v = pose.Numbers();
-    if (v.size() != 2) pose.Int();  // names the key: a pose is [rotation, translation]
+    if (v.size() != 2) pose.Fail("a pose [rotation, translation]");
     out.push_back({v[0], v[1]});
   }
   return out;
@@ -323,7 +328,15 @@ TrajectoryRecord TrajectoryOf(const Reader& r) {
   if (r.Has("mse_at")) {
     const Reader at = r.At("mse_at");
     t.mse_at.emplace();
-    for (const std::string& horizon : at.Keys()) t.mse_at->emplace_back(std::stoi(horizon), at.At(horizon).Number());
+    for (const std::string& horizon : at.Keys()) {
+      int h = 0;
+      try {
+        h = std::stoi(horizon);
+      } catch (const std::exception&) {
+        at.At(horizon).Fail("a number under a key that is a horizon (a frame count)");
+      }
+      t.mse_at->emplace_back(h, at.At(horizon).NumberOrNull());
+    }
   }
   t.leaked = r.IntOr("leaked", 0);
   t.truth_leaked = r.IntOr("truth_leaked", 0);
@@ -357,7 +370,8 @@ SplitScores SplitOf(const Reader& r) {
   s.final_sinkhorn = OptionalNumber(r, "final_sinkhorn");
   s.final_w2 = OptionalNumber(r, "final_w2");
   s.has_containment = r.Has("most_leaked");
-  if (s.has_containment && !r.At("most_leaked").value().is_null()) s.most_leaked = r.At("most_leaked").Int();
+  if (s.has_containment && !r.At("most_leaked").value().is_null())
+    s.most_leaked = static_cast<int>(CountOf(r.At("most_leaked")));
   s.mean_cavity_outside = OptionalNumber(r, "mean_cavity_outside");
   s.resting_bias_z_g = OptionalNumber(r, "resting_bias_z_g");
   s.resting_drift = OptionalNumber(r, "resting_drift");
@@ -481,7 +495,7 @@ void Read(const Reader& r, PlanSummary* s) {
   s->sinkhorn_optimal = OptionalNumber(r, "sinkhorn_optimal");
   s->J_initial = OptionalNumber(r, "J_initial");
   s->J_optimal = OptionalNumber(r, "J_optimal");
-  if (r.Has("rollouts")) s->rollouts = r.At("rollouts").Long();
+  if (r.Has("rollouts")) s->rollouts = CountOf(r.At("rollouts"));
   s->seconds = NumberOr(r, "seconds", 0);
   s->stop = r.StringOr("stop", "");
   if (r.Has("z")) s->z = r.At("z").Numbers();
@@ -498,7 +512,7 @@ void Read(const Reader& r, PlanSummary* s) {
       step.best_so_far = OptionalNumber(h, "best_so_far");
       step.sigma = NumberOr(h, "sigma", 0);
       step.condition = NumberOr(h, "condition", 0);
-      step.rollouts = h.At("rollouts").Long();
+      step.rollouts = CountOf(h.At("rollouts"));
       step.seconds = NumberOr(h, "seconds", 0);
       s->history.push_back(step);
     }

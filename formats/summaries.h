@@ -7,8 +7,9 @@
 // Numbers JSON may hold as null are doubles that are NaN here (nlohmann writes NaN as null
 // and the readers read null as NaN), or std::optional where the readers' callers ask
 // "present?". Readers take the summaries of older grains: a key they lack gets the
-// default below. A summary this grain wrote, read and written again, is the same bytes
-// (records_test round-trips every summary of a study run from an empty store).
+// default below (so an older summary written again gains those keys). A summary this grain
+// wrote, read and written again, is the same bytes: tests/formats/summaries_test.cc checks
+// every stage's variants, tests/runner/cli/run_test.cc every summary of a study run.
 #include <array>
 #include <cstdint>
 #include <limits>

@@ -120,7 +120,13 @@ TEST_F(SummariesTest, EveryStagesSummaryReadsBackToTheSameTextWithItsNullsAndAbs
   contained.speedup = 100;
   TrajectoryRecord unpaired = Scored(2);
   unpaired.mse_at.reset();
-  SplitScores test = ScoreSplit({Scored(0), contained, unpaired});
+  // Non-finite values are written as null and read back as NaN wherever a number goes.
+  TrajectoryRecord non_finite = contained;
+  non_finite.index = 3;
+  non_finite.mse_at = std::vector<std::pair<int, double>>{{1, kNull}};
+  non_finite.containment->resting_stiffness = kNull;
+  non_finite.containment->resting_drift = kNull;
+  SplitScores test = ScoreSplit({Scored(0), contained, unpaired, non_finite});
   test.has_speedup = true;
   e.splits = {{"valid", ScoreSplit({})}, {"test", test}};
   e.provenance.commit = "abc";
@@ -158,7 +164,7 @@ TEST_F(SummariesTest, EveryStagesSummaryReadsBackToTheSameTextWithItsNullsAndAbs
   p.sinkhorn_optimal = 0.001;  // the initial trajectory's rollout failed: null
   p.z = {0.1, 0.2};
   p.dense = {{0.0, 0.1}, {0.5, 0.2}};
-  p.history = {{0, 1.0, 2.0, std::nullopt, 0.3, 1.0, 8, 0.5}, {1, 0.5, 1.0, 0.5, 0.2, 2.0, 16, 1.0}};
+  p.history = {{0, 1.0, 2.0, std::nullopt, 0.3, 1.0, 8, 0.5}, {1, 0.5, 1.0, 0.5, kNull, kNull, 16, 1.0}};
   ExpectRoundTrip(p);
   p.target_case = "\"targets/a \\\"b\\\".npy\"";  // a target file, as JSON text
   p.precision = "bf16";
@@ -241,6 +247,13 @@ TEST_F(SummariesTest, ReadersTakeOlderSummariesAndNameAMistypedKeyOrAnotherStage
   std::string message = ErrorOf([&] { ReadEvaluateSummary(evaluate.string()); });
   EXPECT_NE(message.find("summary.json"), std::string::npos) << message;
   EXPECT_NE(message.find("'splits.test.mean_sinkhorn' must be a number"), std::string::npos) << message;
+  // An MSE horizon that is not a frame count.
+  std::ofstream(evaluate / "summary.json") << R"({"stage": "evaluate", "status": "ok", "reason": "",
+    "splits": {"test": {"per_trajectory": [{"index": 0, "status": "ok", "mse_at": {"ten": 0.1}}]}}})";
+  message = ErrorOf([&] { ReadEvaluateSummary(evaluate.string()); });
+  EXPECT_NE(message.find("'splits.test.per_trajectory[0].mse_at.ten' must be a number under a key that is a horizon"),
+            std::string::npos)
+      << message;
   // Another stage's summary where an evaluation is expected.
   message = ErrorOf([&] { ReadEvaluateSummary(train.string()); });
   EXPECT_NE(message.find("key 'stage' is 'train' where a summary of stage 'evaluate' was expected"), std::string::npos)
