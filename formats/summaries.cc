@@ -543,13 +543,9 @@ void Read(const Reader& r, RenderSummary* s) {
   if (r.Has("captions")) s->captions = StringPairs(r.At("captions"));
 }
 
-// The summary of `folder` read as S: its header (of S's stage), then its own keys; nothing
-// when the job is not stored.
+// `value` (the JSON of `file`) read as S: its header (of S's stage), then its own keys.
 template <class S>
-std::optional<S> ReadStored(const std::string& folder) {
-  const std::string file = (fs::path(folder) / "summary.json").string();
-  if (!fs::is_regular_file(file)) return std::nullopt;
-  const json value = record_json::ParseFile(file, "a stage summary");
+S ParseSummary(const json& value, const std::string& file) {
   const Reader r(value, file, "");
   S s;
   const std::string stage = s.header.stage;
@@ -560,6 +556,16 @@ std::optional<S> ReadStored(const std::string& folder) {
   }
   Read(r, &s);
   return s;
+}
+
+std::string SummaryFile(const std::string& folder) { return (fs::path(folder) / "summary.json").string(); }
+
+// The summary of `folder` read as S; nothing when the job is not stored.
+template <class S>
+std::optional<S> ReadStored(const std::string& folder) {
+  const std::string file = SummaryFile(folder);
+  if (!fs::is_regular_file(file)) return std::nullopt;
+  return ParseSummary<S>(record_json::ParseFile(file, "a stage summary"), file);
 }
 
 }  // namespace
@@ -661,17 +667,18 @@ std::optional<ExecuteSummary> ReadExecuteSummary(const std::string& folder) {
 std::optional<RenderSummary> ReadRenderSummary(const std::string& folder) { return ReadStored<RenderSummary>(folder); }
 
 std::optional<StageSummary> ReadStageSummary(const std::string& folder) {
-  const std::string file = (fs::path(folder) / "summary.json").string();
+  const std::string file = SummaryFile(folder);
   if (!fs::is_regular_file(file)) return std::nullopt;
-  const std::string stage = ReadSummaryHeader(file).stage;
-  if (stage == "simulate") return ReadSimulateSummary(folder);
-  if (stage == "dataset") return ReadDatasetSummary(folder);
-  if (stage == "train") return ReadTrainSummary(folder);
-  if (stage == "evaluate") return ReadEvaluateSummary(folder);
-  if (stage == "baseline") return ReadBaselineSummary(folder);
-  if (stage == "plan") return ReadPlanSummary(folder);
-  if (stage == "execute") return ReadExecuteSummary(folder);
-  if (stage == "render") return ReadRenderSummary(folder);
+  const json value = record_json::ParseFile(file, "a stage summary");  // read once, dispatched on its stage
+  const std::string stage = record_json::HeaderOf(Reader(value, file, ""), file).stage;
+  if (stage == "simulate") return ParseSummary<SimulateSummary>(value, file);
+  if (stage == "dataset") return ParseSummary<DatasetSummary>(value, file);
+  if (stage == "train") return ParseSummary<TrainSummary>(value, file);
+  if (stage == "evaluate") return ParseSummary<EvaluateSummary>(value, file);
+  if (stage == "baseline") return ParseSummary<BaselineSummary>(value, file);
+  if (stage == "plan") return ParseSummary<PlanSummary>(value, file);
+  if (stage == "execute") return ParseSummary<ExecuteSummary>(value, file);
+  if (stage == "render") return ParseSummary<RenderSummary>(value, file);
   throw UserError(file + ": key 'stage' is '" + stage +
                   "'; valid: simulate, dataset, train, evaluate, baseline, plan, execute, render");
 }

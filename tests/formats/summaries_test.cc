@@ -1,7 +1,5 @@
 #include "formats/summaries.h"
 
-#include <unistd.h>
-
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -10,24 +8,18 @@
 
 #include "common/error.h"
 #include "formats/atomic_file.h"
+#include "tests/test_util.h"
 
 namespace grain {
 namespace {
 
 namespace fs = std::filesystem;
 
-class SummariesTest : public ::testing::Test {
+class SummariesTest : public testing::TempDirTest {
  protected:
-  void SetUp() override {
-    root_ = fs::temp_directory_path() / ("grain_summaries_" + std::to_string(::getpid()) + "_" +
-                                         ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(root_);
-    fs::create_directories(root_);
-  }
-  void TearDown() override { fs::remove_all(root_); }
   // Writes `summary` as the executor does, into a fresh folder, and returns the folder.
   std::string Store(const StageSummary& summary) {
-    const fs::path folder = root_ / std::to_string(stored_++);
+    const fs::path folder = Path(std::to_string(stored_++));
     fs::create_directories(folder);
     std::ofstream(folder / "summary.json") << SummaryJson(summary) << "\n";
     return folder.string();
@@ -49,7 +41,6 @@ class SummariesTest : public ::testing::Test {
     }
     return "";
   }
-  fs::path root_;
   int stored_ = 0;
 };
 
@@ -210,7 +201,7 @@ TEST_F(SummariesTest, EveryStagesSummaryReadsBackToTheSameTextWithItsNullsAndAbs
 }
 
 TEST_F(SummariesTest, ReadersTakeOlderSummariesAndNameAMistypedKeyOrAnotherStage) {
-  const fs::path train = root_ / "train";
+  const fs::path train = directory_ / "train";
   fs::create_directories(train);
   std::ofstream(train / "summary.json") << R"({"stage": "train", "status": "failed", "reason": "loss NaN",
     "name": "K=1", "axes": ["model.K"], "epoch_loss": [0.5, null],
@@ -226,7 +217,7 @@ TEST_F(SummariesTest, ReadersTakeOlderSummariesAndNameAMistypedKeyOrAnotherStage
   EXPECT_EQ(t->validation[1].epoch, 10);
   EXPECT_TRUE(std::isnan(t->validation[1].one_step_loss));
   EXPECT_TRUE(std::isnan(t->validation[0].rollout_mse));  // a key older grains did not write
-  const fs::path render = root_ / "render";
+  const fs::path render = directory_ / "render";
   fs::create_directories(render);
   std::ofstream(render / "summary.json") << R"({"stage": "render", "status": "ok", "reason": "", "for": "model base",
     "images": {"top": "t.png", "front": "f.png"}, "captions": {"front": "Front."}, "video": "v.mp4"})";
@@ -238,9 +229,9 @@ TEST_F(SummariesTest, ReadersTakeOlderSummariesAndNameAMistypedKeyOrAnotherStage
   EXPECT_EQ(r->Caption("front", "?"), "Front.");
   EXPECT_EQ(r->Caption("top", "?"), "?");
   EXPECT_EQ(*r->video, "v.mp4");
-  EXPECT_FALSE(ReadEvaluateSummary((root_ / "none").string()).has_value());  // not stored
+  EXPECT_FALSE(ReadEvaluateSummary((directory_ / "none").string()).has_value());  // not stored
   // A number where the reader expects one, named by its key path.
-  const fs::path evaluate = root_ / "evaluate";
+  const fs::path evaluate = directory_ / "evaluate";
   fs::create_directories(evaluate);
   std::ofstream(evaluate / "summary.json") << R"({"stage": "evaluate", "status": "ok", "reason": "",
     "splits": {"test": {"trajectories": 1, "ok": 1, "mean_sinkhorn": "small"}}})";
