@@ -24,20 +24,26 @@ uint64_t PhysicalMemoryBytes() {
 
 namespace {
 
-// The limit in bytes and where it came from.
+// The limit in bytes and where it came from: the machine's memory, or GRAIN_MEMORY_LIMIT_MB
+// when that is lower (a limit above the machine's memory is held to it: the guard is never off).
 double MemoryLimit(const char** source) {
+  const uint64_t physical = PhysicalMemoryBytes();
+  const double machine = physical > 0 ? static_cast<double>(physical) : 1e18;
+  *source = "this machine's memory";
   if (const char* text = std::getenv("GRAIN_MEMORY_LIMIT_MB")) {
     char* end = nullptr;
     const double megabytes = std::strtod(text, &end);
     if (end == text || *end != '\0' || !(megabytes > 0)) {
       throw UserError(std::string("GRAIN_MEMORY_LIMIT_MB=") + text + ": must be a number of megabytes > 0");
     }
-    *source = "the limit GRAIN_MEMORY_LIMIT_MB";
-    return megabytes * 1024 * 1024;
+    const double bytes = megabytes * 1024 * 1024;
+    if (bytes < machine) {
+      *source = "the limit GRAIN_MEMORY_LIMIT_MB";
+      return bytes;
+    }
+    *source = "this machine's memory (GRAIN_MEMORY_LIMIT_MB is above it)";
   }
-  *source = "this machine's memory";
-  const uint64_t physical = PhysicalMemoryBytes();
-  return physical > 0 ? static_cast<double>(physical) : 1e18;
+  return machine;
 }
 
 }  // namespace

@@ -17,7 +17,8 @@ uint64_t PhysicalMemoryBytes();
 // Throws UserError("<what> needs X GiB, more than this machine's Y GiB ...") when `bytes`
 // is more than the physical memory: sizes that come from a file or a config are checked
 // before anything is allocated, so a typo is an error instead of an hour of swapping or a
-// crash. The limit may be lowered with the environment variable GRAIN_MEMORY_LIMIT_MB.
+// crash. The limit may be lowered with the environment variable GRAIN_MEMORY_LIMIT_MB (a
+// value above the physical memory is held to it).
 void CheckFitsInMemory(double bytes, const std::string& what);
 
 }  // namespace grain

@@ -125,6 +125,11 @@ std::vector<hsize_t> ReadArray(hid_t group, const std::string& name, hid_t type,
   if (!creation.ok() || !stored_type.ok()) {
     throw UserError(where + ": dataset '" + name + "' is unreadable" + Hdf5Reason());
   }
+  // HDF5 converts between any numeric types, a float 0.7 to an integer 0: an integer is read
+  // only from integers.
+  if (H5Tget_class(type) == H5T_INTEGER && H5Tget_class(stored_type.get()) != H5T_INTEGER) {
+    throw UserError(where + ": dataset '" + name + "' must hold integers (it holds another type)");
+  }
   if (H5Pget_nfilters(creation.get()) == 0 && static_cast<double>(H5Dget_storage_size(dataset.get())) <
                                                   count * static_cast<double>(H5Tget_size(stored_type.get()))) {
     throw UserError(where + ": dataset '" + name + "' holds fewer bytes than its shape needs (cut short or unwritten)");
@@ -182,6 +187,51 @@ void WriteSplit(const std::string& path, const std::vector<Trajectory>& trajecto
 
 namespace {
 
+// 0 (sand) or 1 (rigid), and some sand: a trajectory of the cup alone trains to a loss of 0.
+void RequireParticleTypes(const std::vector<int>& types, const std::string& where) {
+  for (size_t i = 0; i < types.size(); ++i) {
+    if (types[i] != 0 && types[i] != 1) {
+      throw UserError(where + ": particle_type[" + std::to_string(i) + "] is " + std::to_string(types[i]) +
+                      "; valid: 0 (sand) or 1 (rigid)");
+    }
+  }
+  if (std::find(types.begin(), types.end(), 0) == types.end()) {
+    throw UserError(where + ": particle_type holds no sand (0): every one of its " + std::to_string(types.size()) +
+                    " particles is rigid");
+  }
+}
+
+// The cup's pose per frame: a rotation about X in radians (within a turn either way) and a
+// translation, both finite.
+void RequireCupPoses(const std::vector<float>& pose, const std::string& where) {
+  constexpr double kTurn = 6.283185307179586;
+  for (size_t k = 0; k < pose.size(); ++k) {
+    const bool rotation = k % 2 == 0;
+    if (std::isfinite(pose[k]) && (!rotation || std::abs(pose[k]) <= kTurn)) continue;
+    throw UserError(where + ": cup_pose[" + std::to_string(k / 2) + "][" + std::to_string(k % 2) + "] (" +
+                    (rotation ? "rotation" : "translation") + ") is " + FormatNumber(pose[k]) +
+                    "; valid: " + (rotation ? "a finite angle from -2 pi to 2 pi rad" : "a finite number of metres"));
+  }
+}
+
+// A split's groups are 00000, 00001, ... without gaps; anything else at the top (another
+// naming, a gap) would be left unread without a word.
+void RequireOnlyTrajectoryGroups(hid_t file, size_t read, const std::string& path) {
+  H5G_info_t info;
+  if (H5Gget_info(file, &info) < 0 || info.nlinks == read) return;
+  std::string other;
+  for (hsize_t i = 0; i < info.nlinks && other.empty(); ++i) {
+    char name[64] = {};
+    if (H5Lget_name_by_idx(file, ".", H5_INDEX_NAME, H5_ITER_INC, i, name, sizeof(name), H5P_DEFAULT) < 0) break;
+    bool ours = false;
+    for (size_t k = 0; k < read && !ours; ++k) ours = GroupName(k) == name;
+    if (!ours) other = name;
+  }
+  throw UserError(path + ": holds " + std::to_string(info.nlinks) + " entries at the top but " + std::to_string(read) +
+                  " trajectory groups read (" + (other.empty() ? "?" : "'" + other + "'") +
+                  " is not one: the groups are named 00000, 00001, ... in order, without gaps)");
+}
+
 std::vector<Trajectory> ReadSplitInProcess(const std::string& path) {
   if (!std::filesystem::is_regular_file(path)) throw UserError(path + ": no such dataset file");
   SilenceHdf5();
@@ -205,6 +255,7 @@ std::vector<Trajectory> ReadSplitInProcess(const std::string& path) {
     }
     const auto types = ReadArray(group.get(), "particle_type", H5T_NATIVE_INT, 1, &trajectory.particle_type, where);
     if (types[0] != dims[1]) throw UserError(where + ": particle_type has a different N than position");
+    RequireParticleTypes(trajectory.particle_type, where);
     // cup_pose is grain's own; files of other tools in this layout have none.
     if (H5Lexists(group.get(), "cup_pose", H5P_DEFAULT) > 0) {
       const auto pose_dims = ReadArray(group.get(), "cup_pose", H5T_NATIVE_FLOAT, 2, &pose, where);
@@ -222,12 +273,14 @@ std::vector<Trajectory> ReadSplitInProcess(const std::string& path) {
                         std::to_string(k / per_frame) + ", particle " + std::to_string(k % per_frame / 3));
       }
     }
+    RequireCupPoses(pose, where);
     for (Eigen::Index t = 0; t < frames; ++t) {
       trajectory.position.push_back(Eigen::Map<const Positionsf>(position.data() + t * particles * 3, particles, 3));
       trajectory.cup_pose.push_back({pose[2 * t], pose[2 * t + 1]});
     }
     trajectories.push_back(std::move(trajectory));
   }
+  RequireOnlyTrajectoryGroups(file.get(), trajectories.size(), path);
   return trajectories;
 }
 
@@ -381,6 +434,11 @@ DatasetMetadata ReadMetadata(const std::string& path) {
   metadata.default_connectivity_radius = number("default_connectivity_radius", false);
   metadata.dim = static_cast<int>(number("dim", true));
   metadata.dt = number("dt", false);
+  if (const auto extra = value.find("trajectories"); extra != value.end()) {
+    nlohmann::ordered_json kept;
+    kept["trajectories"] = *extra;
+    metadata.extra_json = kept.dump();
+  }
   // The scene bounds feed the boundary features ([p - lower, upper - p] / R): reversed or
   // empty bounds put every particle outside the scene.
   for (int d = 0; d < 3; ++d) {
@@ -407,7 +465,75 @@ DatasetMetadata ReadMetadata(const std::string& path) {
                       ", " + FormatNumber(std(1)) + ", " + FormatNumber(std(2)) + ")");
     }
   }
+  if (metadata.dim != 3) throw UserError(path + ": key 'dim' is " + std::to_string(metadata.dim) + "; grain reads 3");
+  if (!(std::isfinite(metadata.dt) && metadata.dt > 0)) {
+    throw UserError(path + ": key 'dt' is " + FormatNumber(metadata.dt) + "; valid: seconds between frames > 0");
+  }
+  if (metadata.sequence_length < 1) {
+    throw UserError(path + ": key 'sequence_length' is " + std::to_string(metadata.sequence_length) +
+                    "; valid: frames per trajectory, 1 or more");
+  }
   return metadata;
+}
+
+DatasetMetadata ReadDatasetMetadata(const std::string& folder) {
+  const std::filesystem::path path = std::filesystem::path(folder) / "metadata.json";
+  if (!std::filesystem::is_regular_file(path)) {
+    throw UserError(folder +
+                    ": not a dataset folder: it has no metadata.json (a dataset holds train.h5, "
+                    "valid.h5, test.h5 and metadata.json, as `grain run` writes them)");
+  }
+  return ReadMetadata(path.string());
+}
+
+std::vector<Trajectory> ReadDatasetSplit(const std::string& folder, const std::string& split) {
+  const DatasetMetadata metadata = ReadDatasetMetadata(folder);
+  const std::string path = (std::filesystem::path(folder) / (split + ".h5")).string();
+  if (!std::filesystem::is_regular_file(path)) throw UserError(folder + ": the dataset has no " + split + ".h5");
+  const std::vector<Trajectory> trajectories = ReadSplit(path);
+  const std::string metadata_path = (std::filesystem::path(folder) / "metadata.json").string();
+  const nlohmann::json extra = nlohmann::json::parse(metadata.extra_json, nullptr, false);
+  if (extra.is_object() && extra.contains("trajectories") && extra["trajectories"].is_object() &&
+      extra["trajectories"].contains(split)) {
+    const nlohmann::json& count = extra["trajectories"][split];
+    if (!count.is_number_integer() || count.get<long long>() != static_cast<long long>(trajectories.size())) {
+      throw UserError(metadata_path + ": key 'trajectories." + split + "' is " + count.dump() + " but " + path +
+                      " holds " + std::to_string(trajectories.size()) + " trajectories");
+    }
+  }
+  Eigen::Array3d lower, upper;
+  for (int d = 0; d < 3; ++d) {
+    const double extent = metadata.bounds[d][1] - metadata.bounds[d][0];
+    lower(d) = metadata.bounds[d][0] - extent;
+    upper(d) = metadata.bounds[d][1] + extent;
+  }
+  for (size_t k = 0; k < trajectories.size(); ++k) {
+    const Trajectory& t = trajectories[k];
+    const std::string where = path + ":/" + GroupName(k);
+    const auto frames = static_cast<int>(t.position.size());
+    if (frames != metadata.sequence_length && frames != metadata.sequence_length + 1) {
+      throw UserError(where + ": " + std::to_string(frames) + " frames, but " + metadata_path +
+                      "'s sequence_length is " + std::to_string(metadata.sequence_length));
+    }
+    for (int f = 0; f < frames; ++f) {
+      const Positionsf& p = t.position[f];
+      for (Eigen::Index i = 0; i < p.rows(); ++i) {
+        const Eigen::Array3d x = p.row(i).cast<double>().transpose().array();
+        if ((x >= lower).all() && (x <= upper).all()) continue;
+        throw UserError(where + ": particle " + std::to_string(i) + " at frame " + std::to_string(f) + " is at (" +
+                        FormatNumber(x(0)) + ", " + FormatNumber(x(1)) + ", " + FormatNumber(x(2)) +
+                        "), far outside the scene's bounds in " + metadata_path +
+                        " (valid: within them, widened by the scene's size on each side)");
+      }
+      const double y_extent = metadata.bounds[1][1] - metadata.bounds[1][0];
+      if (std::abs(t.cup_pose[f][1]) > y_extent) {
+        throw UserError(where + ": cup_pose[" + std::to_string(f) + "][1] (translation) is " +
+                        FormatNumber(t.cup_pose[f][1]) + " m; valid: within the scene's extent along y, " +
+                        FormatNumber(y_extent) + " m");
+      }
+    }
+  }
+  return trajectories;
 }
 
 }  // namespace grain

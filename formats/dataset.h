@@ -49,7 +49,17 @@ struct DatasetMetadata {
 };
 // Written atomically; throws UserError when it cannot be written.
 void WriteMetadata(const std::string& path, const DatasetMetadata& metadata);
-// Throws UserError naming the file and key when a key is missing or malformed.
+// Throws UserError naming the file and key when a key is missing or malformed (dim other
+// than 3, a dt or sequence_length not above 0 included).
 DatasetMetadata ReadMetadata(const std::string& path);
+
+// A dataset folder as a study's dataset stage writes it (metadata.json and <split>.h5):
+// its metadata, and one split checked against it. Every trajectory has sequence_length
+// frames (or one more, DeepMind's count of steps), every position and cup translation lies
+// in the scene (the bounds, widened by the scene's extent on each side: a particle beyond is
+// a corrupt file, not a fast one), and metadata's "trajectories" counts, where given, are the
+// split's. UserError naming the folder, the file, the trajectory and the value otherwise.
+DatasetMetadata ReadDatasetMetadata(const std::string& folder);
+std::vector<Trajectory> ReadDatasetSplit(const std::string& folder, const std::string& split);
 
 }  // namespace grain

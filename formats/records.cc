@@ -8,6 +8,7 @@
 #include "common/error.h"
 #include "formats/atomic_file.h"
 #include "formats/json_reader.h"
+#include "formats/store.h"
 
 namespace grain {
 namespace {
@@ -47,6 +48,25 @@ std::string Resolve(const std::string& path, const fs::path& out) {
   return found ? (out / tail).lexically_normal().string() : path;
 }
 
+// As Resolve, for a record read from `file`: a path names a job folder in the out folder's
+// store (schema 2: relative, under store/; schema 1: absolute, with a "store" segment), so
+// one that leaves it (../../etc, /etc) is refused by its key rather than read.
+std::string ResolveJob(const std::string& path, const fs::path& out, int schema, const std::string& file,
+                       const std::string& key) {
+  if (path.empty()) return path;
+  const fs::path p = fs::path(path).lexically_normal();
+  const std::string resolved = Resolve(path, out);
+  const fs::path inside = fs::path(resolved).lexically_relative(out / "store");
+  const bool in_store = !inside.empty() && *inside.begin() != ".." && *inside.begin() != ".";
+  bool legacy = false;
+  if (schema == 1 && p.is_absolute()) {
+    for (const fs::path& part : p) legacy = legacy || part == "store";
+  }
+  if (in_store || legacy) return resolved;
+  throw UserError(file + ": key '" + key + "' is " + path +
+                  ", which is not a job folder of the out folder's store (valid: store/<stage>/<hash>)");
+}
+
 }  // namespace
 
 namespace record_json {
@@ -78,6 +98,10 @@ Provenance ProvenanceOf(const Reader& r) {
     p.seed = seed.get<unsigned long long>();
   }
   p.schema_version = r.IntOr("schema_version", 0);
+  if (p.schema_version < 0 || p.schema_version > kStoreSchemaVersion) {
+    r.At("schema_version")
+        .Fail("a store schema from 0 to " + std::to_string(kStoreSchemaVersion) + " (a newer grain wrote it?)");
+  }
   if (r.Has("dependencies")) {
     const Reader deps = r.At("dependencies");
     if (!deps.value().is_object()) deps.Int();  // names the key
@@ -169,7 +193,9 @@ StudyRecord ReadStudyRecord(const std::string& study_folder) {
     stage.failed = s.IntOr("failed", 0);
     stage.errors = s.IntOr("errors", 0);
     stage.seconds = s.Has("seconds") ? s.At("seconds").Number() : 0.0;
-    for (const std::string& path : s.At("paths").Strings()) stage.paths.push_back(Resolve(path, out));
+    for (const std::string& path : s.At("paths").Strings()) {
+      stage.paths.push_back(ResolveJob(path, out, record.schema, file, "stages." + name + ".paths"));
+    }
     record.stages.push_back(std::move(stage));
   }
   if (r.Has("sweep")) {
@@ -178,15 +204,17 @@ StudyRecord ReadStudyRecord(const std::string& study_folder) {
     record.sweep_mode = sweep.StringOr("mode", "");
     record.sweep_axes = sweep.At("axes").Strings();
     for (const Reader& m : sweep.At("models").Items()) {
-      ModelRecord model{m.At("name").String(), m.At("axes").Strings(), Resolve(m.At("train").String(), out),
-                        Resolve(m.At("evaluate").String(), out)};
+      ModelRecord model{m.At("name").String(), m.At("axes").Strings(),
+                        ResolveJob(m.At("train").String(), out, record.schema, file, "sweep.models.train"),
+                        ResolveJob(m.At("evaluate").String(), out, record.schema, file, "sweep.models.evaluate")};
       if (m.Has("replicate_of")) {
         model.replicate_of = m.At("replicate_of").String();
         model.replicate = m.At("replicate").Int();
       }
       record.models.push_back(std::move(model));
     }
-    record.baseline = r.Has("baseline") ? Resolve(r.At("baseline").String(), out) : "";
+    record.baseline =
+        r.Has("baseline") ? ResolveJob(r.At("baseline").String(), out, record.schema, file, "baseline") : "";
   }
   if (r.Has("planning")) {
     record.has_planning = true;
@@ -194,7 +222,8 @@ StudyRecord ReadStudyRecord(const std::string& study_folder) {
     record.dynamics = planning.StringOr("dynamics", "");
     for (const Reader& p : planning.At("plans").Items()) {
       record.plans.push_back(
-          {p.At("label").String(), Resolve(p.At("plan").String(), out), Resolve(p.At("execute").String(), out)});
+          {p.At("label").String(), ResolveJob(p.At("plan").String(), out, record.schema, file, "planning.plans.plan"),
+           ResolveJob(p.At("execute").String(), out, record.schema, file, "planning.plans.execute")});
     }
   }
   return record;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 
 #include <nlohmann/json.hpp>
@@ -11,10 +12,60 @@
 #include "formats/atomic_file.h"
 
 namespace grain {
+namespace {
+
+constexpr const char* kDigestKey = "grain.digest";
+
+// FNV-1a, 64-bit: xor then multiply by an odd prime, both bijections of the state.
+class Fnv1a {
+ public:
+  void Add(const void* data, size_t size) {
+    const auto* bytes = static_cast<const unsigned char*>(data);
+    for (size_t i = 0; i < size; ++i) {
+      hash_ ^= bytes[i];
+      hash_ *= 1099511628211ull;
+    }
+  }
+  // A string and its length, so that no two sequences of strings run together alike.
+  void Add(const std::string& text) {
+    const uint64_t size = text.size();
+    Add(&size, sizeof(size));
+    Add(text.data(), text.size());
+  }
+  std::string Text() const {
+    char text[32];
+    std::snprintf(text, sizeof(text), "fnv1a64:%016llx", static_cast<unsigned long long>(hash_));
+    return text;
+  }
+
+ private:
+  uint64_t hash_ = 14695981039346656037ull;
+};
+
+}  // namespace
+
+std::string DigestOf(const Checkpoint& checkpoint) {
+  Fnv1a digest;
+  for (const auto& [key, value] : checkpoint.metadata) {
+    if (key == kDigestKey) continue;
+    digest.Add(key);
+    digest.Add(value);
+  }
+  for (const auto& [name, tensor] : checkpoint.tensors) {
+    digest.Add(name);
+    const uint64_t rank = tensor.shape.size();
+    digest.Add(&rank, sizeof(rank));
+    digest.Add(tensor.shape.data(), sizeof(long long) * tensor.shape.size());
+    digest.Add(tensor.data.data(), sizeof(float) * tensor.data.size());
+  }
+  return digest.Text();
+}
 
 void WriteSafetensors(const std::string& path, const Checkpoint& checkpoint) {
   nlohmann::ordered_json header;
-  if (!checkpoint.metadata.empty()) header["__metadata__"] = checkpoint.metadata;
+  std::map<std::string, std::string> metadata = checkpoint.metadata;
+  metadata[kDigestKey] = DigestOf(checkpoint);
+  header["__metadata__"] = metadata;
   size_t offset = 0;
   for (const auto& [name, tensor] : checkpoint.tensors) {
     long long count = 1;
@@ -52,6 +103,10 @@ Checkpoint ReadSafetensors(const std::string& path) {
   if (!in || length > file_size - 8) throw UserError(path + ": not a safetensors file (bad header length)");
   std::string text(length, '\0');
   in.read(text.data(), static_cast<std::streamsize>(length));
+  // The JSON library takes a NUL for the end of the text: a header is JSON padded with spaces.
+  if (const size_t nul = text.find('\0'); nul != std::string::npos) {
+    throw UserError(path + ": not a safetensors file (a NUL byte at header offset " + std::to_string(nul) + ")");
+  }
   nlohmann::json header;
   try {
     header = nlohmann::json::parse(text);
@@ -60,6 +115,8 @@ Checkpoint ReadSafetensors(const std::string& path) {
   }
   if (!header.is_object()) throw UserError(path + ": not a safetensors file (header is not a JSON object)");
   const uint64_t data_start = 8 + length;
+  std::string data;
+  bool data_read = false;
   Checkpoint checkpoint;
   for (const auto& [name, entry] : header.items()) {
     // Every entry's shape is checked before it is read: a header written by another tool
@@ -108,11 +165,26 @@ Checkpoint ReadSafetensors(const std::string& path) {
         offsets[1] - offsets[0] != 4 * count) {
       throw UserError(path + ": tensor '" + name + "' has a byte range that does not fit its shape or the file");
     }
+    if (!data_read) {
+      // The data in one read (the file's own bytes: no size taken on trust).
+      data.resize(static_cast<size_t>(file_size - data_start));
+      in.seekg(static_cast<std::streamoff>(data_start));
+      in.read(data.data(), static_cast<std::streamsize>(data.size()));
+      if (!in) throw UserError(path + ": tensor '" + name + "' could not be read whole");
+      data_read = true;
+    }
     tensor.data.resize(static_cast<size_t>(count));
-    in.seekg(static_cast<std::streamoff>(data_start + offsets[0]));
-    in.read(reinterpret_cast<char*>(tensor.data.data()), static_cast<std::streamsize>(4 * count));
-    if (!in) throw UserError(path + ": tensor '" + name + "' could not be read whole");
+    if (count > 0) std::memcpy(tensor.data.data(), data.data() + offsets[0], static_cast<size_t>(4 * count));
     checkpoint.tensors[name] = std::move(tensor);
+  }
+  if (const auto stored = checkpoint.metadata.find(kDigestKey); stored != checkpoint.metadata.end()) {
+    const std::string computed = DigestOf(checkpoint);
+    if (stored->second != computed) {
+      throw UserError(path + ": the file is damaged: its contents do not match the digest written with them (" +
+                      kDigestKey + " " + stored->second + ", computed " + computed + ")");
+    }
+    checkpoint.digest = stored->second;
+    checkpoint.metadata.erase(stored);
   }
   return checkpoint;
 }

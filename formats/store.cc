@@ -1,7 +1,6 @@
 #include "formats/store.h"
 
 #include <fcntl.h>
-#include <signal.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -88,9 +87,10 @@ std::string Store::BeginStage(const std::string& stage, const std::string& hash)
   const fs::path folder = fs::path(root_) / stage;
   std::error_code error;
   fs::create_directories(folder, error);
-  // Folders left by killed runs of this job (their process is gone) are removed; a folder
-  // of a run still going on in another process is left alone. What a killed run kept to be
-  // resumed from (its resume/ folder, the newest when several) moves into the new folder.
+  // Every folder of this job but the one made here is a run's that lost the claim this
+  // process holds (Claim): killed, or ended without completing. A pid is no sign of life: a
+  // killed process stays a zombie until its parent reaps it, and a pid is reused. What the
+  // newest of them kept to be resumed from (its resume/ folder) moves into the new folder.
   const std::string prefix = ".tmp-" + hash + "-";
   std::vector<fs::path> dead;
   fs::path resume;
@@ -98,8 +98,6 @@ std::string Store::BeginStage(const std::string& stage, const std::string& hash)
   for (const auto& entry : fs::directory_iterator(folder, error)) {
     const std::string name = entry.path().filename().string();
     if (name.rfind(prefix, 0) != 0) continue;
-    const pid_t owner = static_cast<pid_t>(std::atol(name.c_str() + prefix.size()));
-    if (owner > 0 && owner != getpid() && ::kill(owner, 0) == 0) continue;
     dead.push_back(entry.path());
     const fs::path kept = entry.path() / "resume";
     if (!fs::is_directory(kept, error)) continue;

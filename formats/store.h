@@ -45,10 +45,11 @@ class Store {
   // the other process lets go. Check IsComplete after claiming: the other may have done it.
   std::unique_ptr<JobClaim> Claim(const std::string& stage, const std::string& hash, bool wait) const;
 
-  // A fresh temporary folder for the stage's output, named for this process; folders of
-  // killed runs of the same job are removed, those of live processes kept. A killed run's
-  // resume/ folder (a train job's saved state) moves into the new folder with its job.log,
-  // the newest of them when there are several.
+  // A fresh temporary folder for the stage's output, named for this process. Called with the
+  // job's claim held, so every other temporary folder of the job is a run that no longer
+  // holds it: killed (even while its process is not yet reaped, or its pid is reused) or
+  // ended. They are removed, and the newest one's resume/ folder (a train job's saved
+  // state) moves into the new folder with its job.log.
   std::string BeginStage(const std::string& stage, const std::string& hash) const;
   // Writes summary.json into `temporary` and renames it to the stage's path. A complete
   // folder already there (forced rerun) is replaced.

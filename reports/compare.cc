@@ -10,6 +10,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "common/error.h"
+#include "common/yaml_documents.h"
 #include "formats/summaries.h"
 #include "reports/report_files.h"
 
@@ -127,25 +128,68 @@ double ToleranceOf(const std::string& name, const std::map<std::string, double>&
 }
 
 std::map<std::string, double> ReadTolerances(const std::string& path) {
-  std::map<std::string, double> out;
+  std::error_code error;
+  if (!fs::is_regular_file(path, error)) {
+    throw UserError(path + ": " + (fs::exists(path, error) ? "not a file" : "no such file") +
+                    " (--tolerance takes a YAML file of metric name or prefix -> relative tolerance)");
+  }
+  const std::string text = ReadWholeFile(path);
+  if (const int documents = CountYamlDocuments(text); documents > 1) {
+    throw UserError(path + ": holds " + std::to_string(documents) +
+                    " YAML documents (separated by ---); the tolerances are one document");
+  }
   YAML::Node root;
   try {
-    root = YAML::LoadFile(path);
+    root = YAML::Load(text);
   } catch (const YAML::Exception& e) {
-    throw UserError(path + ": cannot read the tolerances: " + e.msg);
+    throw UserError(path + ":" + std::to_string(e.mark.line + 1) + ": cannot read the tolerances: " + e.msg);
   }
   if (!root.IsMap())
     throw UserError(path + ": tolerances must be a mapping of metric name (or prefix) -> relative tolerance");
+  std::map<std::string, double> out;
   for (const auto& entry : root) {
+    if (!entry.first.IsScalar()) throw UserError(path + ": a tolerance's key must be a metric name or prefix");
     const std::string key = entry.first.as<std::string>();
     double value = 0;
-    if (!entry.second.IsScalar() || !YAML::convert<double>::decode(entry.second, value) || !(value >= 0)) {
-      throw UserError(path + ": tolerance of '" + key + "' must be a number >= 0 (a relative change, 0.1 = 10 %)");
+    if (!entry.second.IsScalar() || !YAML::convert<double>::decode(entry.second, value) || !(value >= 0) ||
+        !std::isfinite(value)) {
+      throw UserError(path + ": tolerance of '" + key +
+                      "' must be a finite number >= 0 (a relative change, 0.1 = 10 %)");
     }
-    out[key] = value;
+    if (!out.emplace(key, value).second) throw UserError(path + ": key '" + key + "' is given twice");
   }
   return out;
 }
+
+namespace {
+
+// A tolerance key that covers no metric of either study is a typo: the tolerance it meant to
+// set would silently stay the default.
+void RequireTolerancesCoverMetrics(const std::map<std::string, double>& tolerances, const StudyMetrics& a,
+                                   const StudyMetrics& b) {
+  for (const auto& [key, value] : tolerances) {
+    if (key == "default") continue;
+    bool covers = false;
+    std::string closest;
+    size_t closest_common = 0;
+    for (const StudyMetrics* m : {&a, &b}) {
+      for (const auto& [name, unused] : m->values) {
+        std::map<std::string, double> one = {{key, 0.0}};
+        if (ToleranceOf(name, one) == 0.0 && !key.empty()) covers = true;
+        size_t common = 0;
+        while (common < key.size() && common < name.size() && key[common] == name[common]) ++common;
+        if (common > closest_common) closest_common = common, closest = name;
+      }
+    }
+    if (!covers) {
+      throw UserError("--tolerance: key '" + key + "' covers no metric of either study (valid: 'default', a metric " +
+                      "name or its leading '/'-separated segments" +
+                      (closest.empty() ? std::string(")") : "; the closest metric is '" + closest + "')"));
+    }
+  }
+}
+
+}  // namespace
 
 Comparison CompareStudies(const std::string& base, const std::string& now,
                           const std::map<std::string, double>& tolerances, const std::string& out) {
@@ -161,6 +205,7 @@ Comparison CompareStudies(const std::string& base, const std::string& now,
       throw UserError(*folder + ": the study has no metrics to compare (no evaluated model or plan summaries found)");
     }
   }
+  RequireTolerancesCoverMetrics(tolerances, a, b);
   Comparison comparison;
   std::map<std::string, bool> names;
   for (auto& [name, v] : a.values) names[name] = true;

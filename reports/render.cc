@@ -54,7 +54,17 @@ Image Render(const std::vector<Cloud>& clouds, View view, const RenderOptions& o
   return RenderPlugin().render(clouds, view, options);
 }
 
-void WritePng(const std::string& path, const Image& image) { RenderPlugin().write_png(path, image); }
+void WritePng(const std::string& path, const Image& image) {
+  const RenderPluginApi& plugin = RenderPlugin();
+  plugin.write_png(path, image);
+  // A picture counts as written when it reads back at its size (a full disk cuts it short).
+  int width = 0, height = 0;
+  if (!plugin.image_size(path, &width, &height) || width != image.width || height != image.height) {
+    std::error_code error;
+    std::filesystem::remove(path, error);
+    throw UserError(path + ": the picture did not read back whole after writing (disk full?)");
+  }
+}
 
 Image RenderOverlay(const Positionsd& predicted, const Positionsd& target, View view, const RenderOptions& options) {
   return Render({{&target, kTargetColor}, {&predicted, kPredictedColor}}, view, options);
@@ -107,12 +117,17 @@ void WriteVideo(const std::string& path, const Trajectory& trajectory, View view
     throw;
   }
   plugin.close_video(video);
-  // OpenCV's writer reports no failed write: a video that did not reach the disk must not be
-  // stored (and cached) as if it had.
-  std::error_code error;
-  if (!std::filesystem::is_regular_file(path, error) || std::filesystem::file_size(path, error) == 0) {
+  // OpenCV's writer reports no failed write: a video counts as written when it reads back
+  // with the frames it was given, or it would be stored (and cached) as if it had.
+  int frames = 0;
+  for (size_t t = 0; t < trajectory.position.size(); t += std::max(1, stride)) ++frames;
+  const int read = plugin.count_video_frames(path);
+  if (read != frames) {
+    std::error_code error;
     std::filesystem::remove(path, error);
-    throw UserError(path + ": the video was not written (disk full, or no MP4 encoder)");
+    throw UserError(path + ": the video was not written whole (" +
+                    (read < 0 ? std::string("it does not open") : std::to_string(read) + " frames") + " of " +
+                    std::to_string(frames) + " read back; disk full, or no MP4 encoder)");
   }
 }
 

@@ -49,7 +49,8 @@ Eigen::Vector2d ProjectToPixel(const Eigen::Vector3d& point, View view, const Re
 // do) on a white background. Throws UserError when OSMesa cannot make a context.
 Image Render(const std::vector<Cloud>& clouds, View view, const RenderOptions& options);
 
-// Writes a PNG (OpenCV). Throws UserError when it cannot be written.
+// Writes a PNG (OpenCV). Throws UserError (and removes the file) when it cannot be written
+// or does not read back at its size.
 void WritePng(const std::string& path, const Image& image);
 
 // The colours of the figures: sand, cup, the target, a prediction (paper Fig. 4, 6).
@@ -66,7 +67,8 @@ Image SideBySide(const Image& left, const Image& right);
 // One frame of a trajectory (sand and cup particles in their colours).
 Image RenderFrame(const Trajectory& trajectory, int frame, View view, const RenderOptions& options);
 // An MP4 video (OpenCV VideoWriter, mp4v) of every `stride`-th frame at `fps`. Throws
-// UserError when it cannot be written.
+// UserError (and removes the file) when it cannot be written or does not read back with
+// every one of those frames.
 void WriteVideo(const std::string& path, const Trajectory& trajectory, View view, const RenderOptions& options,
                 double fps = 25, int stride = 4);
 

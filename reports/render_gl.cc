@@ -203,6 +203,22 @@ void WriteVideoFrame(void* video, const Image& image) { static_cast<cv::VideoWri
 
 void CloseVideo(void* video) { delete static_cast<cv::VideoWriter*>(video); }
 
+int CountVideoFrames(const std::string& path) {
+  cv::VideoCapture capture(path);
+  if (!capture.isOpened()) return -1;
+  int frames = 0;
+  for (cv::Mat frame; capture.read(frame) && !frame.empty();) ++frames;
+  return frames;
+}
+
+bool ImageSize(const std::string& path, int* width, int* height) {
+  const cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
+  if (image.empty()) return false;
+  *width = image.cols;
+  *height = image.rows;
+  return true;
+}
+
 }  // namespace
 }  // namespace grain
 
@@ -214,6 +230,8 @@ extern "C" const grain::RenderPluginApi* grain_render_plugin() {
     a.open_video = grain::OpenVideo;
     a.write_video_frame = grain::WriteVideoFrame;
     a.close_video = grain::CloseVideo;
+    a.count_video_frames = grain::CountVideoFrames;
+    a.image_size = grain::ImageSize;
     return a;
   }();
   return &api;

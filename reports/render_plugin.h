@@ -11,7 +11,7 @@
 
 namespace grain {
 
-constexpr int kRenderPluginVersion = 1;  // bumped when the table changes
+constexpr int kRenderPluginVersion = 2;  // bumped when the table changes
 
 // The module's functions. They throw UserError as the functions of render.h say.
 struct RenderPluginApi {
@@ -22,6 +22,10 @@ struct RenderPluginApi {
   void* (*open_video)(const std::string& path, int width, int height, double fps) = nullptr;
   void (*write_video_frame)(void* video, const Image& image) = nullptr;
   void (*close_video)(void* video) = nullptr;
+  // Read back: a video's decodable frames (-1 when it does not open), a picture's size
+  // (false when it does not decode).
+  int (*count_video_frames)(const std::string& path) = nullptr;
+  bool (*image_size)(const std::string& path, int* width, int* height) = nullptr;
 };
 
 // The module's entry point, by this name.

@@ -2,10 +2,13 @@
 
     /usr/bin/python3 scripts/hostile_inputs.py [--grain build/runner/grain] [--study OUT/studies/smoke]
 
-Every input here is wrong. Each must end with exit 2 and a one-line message naming the file,
-key or flag (counted "named error"); anything else is counted against grain: a crash (a
-signal), a hang (no answer in 60 s, dry runs included), a silent acceptance (exit 0), an
-unclear error (another exit code, a message not naming what is wrong, or more than a few lines).
+Every input here is wrong, or (a few) right in a way grain once got wrong. A wrong one must end
+with exit 2 and a message of at most three lines naming the file, key or flag (counted "named
+error"); a right one must give the result its check describes ("correct result"). Anything
+else is counted against grain: a crash (a signal), a hang (no answer in 60 s, dry runs
+included), an internal error (exit 3: a fault of grain's, never of the input), a silent
+acceptance (exit 0 on a wrong input), an unclear error (another exit code, a message not naming
+what is wrong, or more than a few lines).
 The study is a finished smoke study (scripts/drills.sh makes one in build/drills/ref); its
 dataset and base model are the good files the bad ones are made from.
 Prints a table per reader (markdown) and exits 1 if any input was not a named error.
@@ -13,11 +16,14 @@ Prints a table per reader (markdown) and exits 1 if any input was not a named er
 import argparse
 import json
 import os
+import resource
+import signal
 import shutil
 import struct
 import subprocess
 import sys
 import tempfile
+import time
 
 import h5py
 import numpy as np
@@ -36,15 +42,18 @@ checkpoint = os.path.join(out_folder, record["sweep"]["models"][0]["train"], "mo
 repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 smoke = os.path.join(repo, "configs/smoke.yaml")
 work = tempfile.mkdtemp(prefix="grain-hostile-")
-cases = []  # (reader, description, argv, what the message must name)
+cases = []  # (reader, description, argv, what the message must name, check, environment, limits)
 
 
 def path(name):
     return os.path.join(work, name)
 
 
-def case(reader, description, argv, names):
-    cases.append((reader, description, argv, names))
+def case(reader, description, argv, names, check=None, env=None, file_limit=None):
+    """`check(code, err)`: for an input grain must take, None when the result is right, else what
+    is wrong. `env`: variables over the battery's own. `file_limit`: bytes a file may grow to (writes
+    past it fail, as on a full disk)."""
+    cases.append((reader, description, argv, names, check, env or {}, file_limit))
 
 
 # --- .npy point clouds (grain metric) ---------------------------------------------------------
@@ -340,17 +349,420 @@ for description, argv, names in [
 ]:
     case("command line", description, argv, names)
 
+# --- the second pass (issue 25): state and checkpoint digests, dataset content, outputs, -----
+# --- scheduler commands, batch flags, compare, messages, environment --------------------------
+MASK = (1 << 64) - 1
+
+
+def fnv1a(chunks):
+    h = 14695981039346656037
+    for chunk in chunks:
+        for byte in chunk:
+            h = ((h ^ byte) * 1099511628211) & MASK
+    return "fnv1a64:%016x" % h
+
+
+def read_safetensors(name):
+    raw = open(name, "rb").read()
+    (n,) = struct.unpack("<Q", raw[:8])
+    header = json.loads(raw[8:8 + n])
+    metadata = dict(header.pop("__metadata__", {}))
+    metadata.pop("grain.digest", None)
+    tensors = {k: (v["shape"], raw[8 + n + v["data_offsets"][0]: 8 + n + v["data_offsets"][1]])
+               for k, v in header.items()}
+    return metadata, tensors
+
+
+def write_safetensors(name, metadata, tensors):
+    """As grain writes it, with the digest of formats/safetensors.h (a tool that knows it)."""
+    def sized(text):
+        b = text.encode()
+        return [struct.pack("<Q", len(b)), b]
+    chunks = []
+    for key in sorted(metadata):
+        chunks += sized(key) + sized(metadata[key])
+    for key in sorted(tensors):
+        shape, data = tensors[key]
+        chunks += sized(key) + [struct.pack("<Q", len(shape)), struct.pack("<%dq" % len(shape), *shape), data]
+    header = {"__metadata__": dict(metadata, **{"grain.digest": fnv1a(chunks)})}
+    offset = 0
+    for key in sorted(tensors):
+        shape, data = tensors[key]
+        header[key] = {"dtype": "F32", "shape": shape, "data_offsets": [offset, offset + len(data)]}
+        offset += len(data)
+    text = json.dumps(header, separators=(",", ":"))
+    text += " " * ((8 - len(text) % 8) % 8)
+    with open(name, "wb") as f:
+        f.write(struct.pack("<Q", len(text)) + text.encode() + b"".join(tensors[k][1] for k in sorted(tensors)))
+    return name
+
+
+def flipped(source, name, at):
+    data = bytearray(open(source, "rb").read())
+    at = at if at >= 0 else len(data) + at
+    data[at] ^= 1 << (at % 8)
+    open(path(name), "wb").write(bytes(data))
+    return path(name)
+
+
+# --- GNS checkpoints: one bit flipped, and normalisation a tool wrote with a valid digest -------
+meta, tensors = read_safetensors(checkpoint)
+(header_length,) = struct.unpack("<Q", open(checkpoint, "rb").read()[:8])
+for description, at in [("a bit of the header length flipped", 1), ("a bit of the header flipped", 40),
+                        ("a bit of the metadata flipped", header_length // 2),
+                        ("a bit of the first tensor flipped", 8 + header_length + 5),
+                        ("a bit of the last tensor flipped", -3)]:
+    case("checkpoint content", description,
+         ["rollout", flipped(checkpoint, "flip%d.safetensors" % len(cases), at), dataset, "--out",
+          path("c%d.h5" % len(cases))], ["flip%d.safetensors" % len(cases)])
+norm = json.loads(meta["grain.normalisation"])
+for description, key, value, names in [
+        ("vel_std 0", "vel_std", [0.0, norm["vel_std"][1], norm["vel_std"][2]], ["vel_std[0]"]),
+        ("acc_std negative", "acc_std", [norm["acc_std"][0], -1e-4, norm["acc_std"][2]], ["acc_std[1]"]),
+        ("bounds equal", "upper", [norm["lower"][0], norm["upper"][1], norm["upper"][2]], ["upper[0]"])]:
+    changed = dict(meta, **{"grain.normalisation": json.dumps(dict(norm, **{key: value}))})
+    case("checkpoint content", description + " (valid digest)",
+         ["rollout", write_safetensors(path("norm%d.safetensors" % len(cases)), changed, tensors), dataset, "--out",
+          path("c%d.h5" % len(cases))], names)
+network = json.loads(meta["grain.network"])
+changed = dict(meta, **{"grain.network": json.dumps(dict(network, K=network["K"] + 3))})
+case("checkpoint content", "grain.network contradicting grain.model (valid digest)",
+     ["evaluate", write_safetensors(path("net.safetensors"), changed, tensors), dataset, "--out", path("c_net")],
+     ["grain.network's K"])
+no_digest = dict(meta)
+raw_ckpt = open(checkpoint, "rb").read()
+hdr = json.loads(raw_ckpt[8:8 + header_length])
+hdr["__metadata__"].pop("grain.digest")
+text = json.dumps(hdr, separators=(",", ":"))
+text += " " * ((8 - len(text) % 8) % 8)
+open(path("stripped.safetensors"), "wb").write(struct.pack("<Q", len(text)) + text.encode() +
+                                               raw_ckpt[8 + header_length:])
+case("checkpoint content", "the digest removed", ["rollout", path("stripped.safetensors"), dataset, "--out",
+                                                  path("c_stripped.h5")], ["without its grain.digest"])
+
+# --- training states (grain train --resume): a killed train's state, damaged and forged -------
+point = path("point.yaml")
+open(point, "w").write("model: {K: 1, C: 2, latent: 8, hidden: 8}\n"
+                       "train: {steps: 400, steps_per_epoch: 20, checkpoint_every: 2, validate_every: 100}\n")
+killed_out = path("killed")
+process = subprocess.Popen([grain, "train", dataset, "--config", point, "--out", killed_out],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=work,
+                           env=dict(os.environ, OMP_NUM_THREADS="1"))
+state_file = os.path.join("%s.tmp.%d" % (killed_out, process.pid), "resume", "state.safetensors")
+for _ in range(3000):
+    if os.path.exists(state_file) or process.poll() is not None:
+        break
+    time.sleep(0.01)
+time.sleep(0.05)  # past its atomic rename
+process.kill()
+process.wait()
+if os.path.exists(state_file):
+    state = path("state.safetensors")
+    shutil.copy(state_file, state)
+    (state_header,) = struct.unpack("<Q", open(state, "rb").read()[:8])
+    for description, at in [("a bit of the header flipped", 30), ("a bit of grain.state flipped", state_header // 2),
+                            ("a mantissa bit of a weight flipped", 8 + state_header + 1),
+                            ("a bit of Adam's moments flipped", -7)]:
+        case("training state", description,
+             ["train", dataset, "--config", point, "--resume", flipped(state, "sflip%d.safetensors" % len(cases), at),
+              "--out", path("t%d" % len(cases))], ["sflip%d.safetensors" % len(cases)])
+    smeta, stensors = read_safetensors(state)
+    fields = json.loads(smeta["grain.state"])
+    for description, change, names in [
+            ("step 10^9 (valid digest)", {"step": 10**9}, ["step is 1000000000"]),
+            ("adam_steps not the step (valid digest)", {"adam_steps": fields["adam_steps"] + 3}, ["adam_steps"]),
+            ("a generator that does not parse (valid digest)", {"generator": "12 x"}, ["generator"]),
+            ("a status of failed (valid digest)", {"status": "failed"}, ["status is failed"])]:
+        forged = dict(smeta, **{"grain.state": json.dumps(dict(fields, **change))})
+        case("training state", description,
+             ["train", dataset, "--config", point, "--resume",
+              write_safetensors(path("forged%d.safetensors" % len(cases)), forged, stensors), "--out",
+              path("t%d" % len(cases))], names)
+    case("training state", "a model checkpoint given as the state",
+         ["train", dataset, "--config", point, "--resume", checkpoint, "--out", path("t_ckpt")],
+         ["not a grain training state"])
+
+    def resumed_and_cleaned(code, err):
+        if code != 0:
+            return "the resumed train failed (exit %d)" % code
+        if os.path.exists(os.path.dirname(os.path.dirname(state_file))):
+            return "the killed run's %s is left behind" % os.path.dirname(os.path.dirname(state_file))
+        if "resumed from the training state" not in err:
+            return "not resumed"
+        return None
+    case("training state", "resumed from the killed run's folder, which is then removed",
+         ["train", dataset, "--config", point, "--resume", os.path.dirname(os.path.dirname(state_file)),
+          "--out", killed_out], [], check=resumed_and_cleaned)
+else:
+    print("hostile_inputs: the killed train left no state (it ended first); its cases are not run")
+case("training state", "--resume ''", ["train", dataset, "--config", point, "--resume", "", "--out", path("t_e")],
+     ["--resume"])
+
+
+# --- dataset content (grain rollout on a dataset folder) -------------------------------------
+def modified_split(name, change, split="test"):
+    folder = dataset_with("content_" + name, lambda target: None)
+    target = os.path.join(folder, split + ".h5")
+    with h5py.File(target, "r+") as f:
+        change(f)
+    return folder
+
+
+def set_data(key, edit, group_name="00000"):
+    def change(f):
+        data = f[group_name][key][()]
+        data = edit(data)
+        del f[group_name][key]
+        f[group_name][key] = data
+    return change
+
+
+def at_cup(data, value):
+    data = data.astype("f4")
+    data[5, 0] = value
+    return data
+
+
+with h5py.File(os.path.join(dataset, "test.h5"), "r") as f:
+    types = f["00000"]["particle_type"][()]
+    cup_index, sand_particle = int(np.argmax(types == 1)), int(np.argmax(types == 0))
+content_cases = [
+    ("a NaN cup rotation", set_data("cup_pose", lambda d: at_cup(d, np.nan)), ["cup_pose[5][0]"]),
+    ("an infinite cup rotation", set_data("cup_pose", lambda d: at_cup(d, np.inf)), ["cup_pose[5][0]"]),
+    ("a cup rotation of 10^6 rad", set_data("cup_pose", lambda d: at_cup(d, 1e6)), ["cup_pose[5][0]"]),
+    ("a cup translation of 10^6 m",
+     set_data("cup_pose", lambda d: np.concatenate([d[:, :1], np.full_like(d[:, 1:], 1e6)], 1)), ["cup_pose[0][1]"]),
+    ("particle type 2", set_data("particle_type", lambda d: np.where(np.arange(len(d)) == 3, 2, d).astype("i4")),
+     ["particle_type[3] is 2"]),
+    ("particle type -1", set_data("particle_type", lambda d: np.where(np.arange(len(d)) == 3, -1, d).astype("i4")),
+     ["particle_type[3] is -1"]),
+    ("particle type 7", set_data("particle_type", lambda d: np.full_like(d, 7)), ["particle_type[0] is 7"]),
+    ("particle types stored as floats", set_data("particle_type", lambda d: d.astype("f4") + 0.25),
+     ["must hold integers"]),
+    ("every particle rigid", set_data("particle_type", lambda d: np.ones_like(d)), ["holds no sand"]),
+    ("a cup particle 1 km away for a frame",
+     set_data("position", lambda d: (d.__setitem__((7, cup_index, 0), 1000.0), d)[1]), ["at frame 7"]),
+    ("sand at z = 1e30", set_data("position", lambda d: (d.__setitem__((9, sand_particle, 2), 1e30), d)[1]),
+     ["at frame 9"]),
+    ("groups named trajectory_0, ...",
+     lambda f: [f.move(name, "trajectory_%d" % k) for k, name in enumerate(sorted(f.keys()))], ["is not one"]),
+]
+for description, change, names in content_cases:
+    case("dataset content", description,
+         ["rollout", checkpoint, modified_split(str(len(cases)), change), "--split", "test", "--out",
+          path("d%d.h5" % len(cases))], names)
+for description, key, value, names in [
+        ("trajectory counts of 99", "trajectories", {"train": 99, "valid": 99, "test": 99, "targets": 99},
+         ["'trajectories.test' is 99"]),
+        ("sequence_length 5 for longer trajectories", "sequence_length", 5, ["sequence_length is 5"]),
+        ("dt 0", "dt", 0, ["'dt' is 0"]),
+        ("dim 2", "dim", 2, ["'dim' is 2"])]:
+    folder = with_metadata("content_" + key, set_key(key, value))
+    case("dataset content", description,
+         ["rollout", checkpoint, folder, "--split", "test", "--out", path("d%d.h5" % len(cases))], names + ["metadata"])
+
+
+# --- outputs that do not reach the disk ---------------------------------------------------------
+def nothing_left(name):
+    def check(code, err):
+        if code == 0:
+            return "exit 0 with the write failing"
+        if os.path.exists(path(name)):
+            return "%s was left (%d bytes)" % (name, os.path.getsize(path(name)))
+        return None if name in err else "the message does not name %s" % name
+    return check
+
+
+case("outputs", "a PNG when writes fail past 4 KiB",
+     ["render", os.path.join(dataset, "test.h5"), "--out", path("cut.png")], [], check=nothing_left("cut.png"),
+     file_limit=4096)
+
+
+def render_copy():
+    """An out folder whose store links every stage of the study's but render, which holds all its
+    jobs but the first: `grain job` then renders that one into a store of this battery's own."""
+    out = path("render_out")
+    os.makedirs(os.path.join(out, "studies"))
+    shutil.copytree(study_folder, os.path.join(out, "studies", "smoke"), symlinks=True)
+    store = os.path.join(out, "store")
+    os.mkdir(store)
+    for stage_name in os.listdir(os.path.join(out_folder, "store")):
+        source = os.path.join(out_folder, "store", stage_name)
+        if stage_name != "render":
+            os.symlink(source, os.path.join(store, stage_name))
+    os.mkdir(os.path.join(store, "render"))
+    jobs = sorted(n for n in os.listdir(os.path.join(out_folder, "store", "render")) if not n.startswith("."))
+    for job in jobs[1:]:
+        shutil.copytree(os.path.join(out_folder, "store", "render", job), os.path.join(store, "render", job))
+    return os.path.join(out, "studies", "smoke"), os.path.join(store, "render", jobs[0]), jobs[0]
+
+
+render_study, render_job, render_hash = render_copy()
+
+
+def render_not_stored(code, err):
+    if code == 0:
+        return "exit 0 with the writes failing"
+    if os.path.exists(os.path.join(render_job, "summary.json")):
+        return "the render job was stored as complete"
+    return None if ("not written whole" in err or "did not read back" in err) else "the message names no file"
+
+
+case("outputs", "a render job when writes fail past 16 KiB", ["job", render_study, "render", render_hash], [],
+     check=render_not_stored, file_limit=16384)
+
+# --- scheduler commands that never answer -------------------------------------------------------
+hang_bin = path("hang_bin")
+os.mkdir(hang_bin)
+for command_name in ("sbatch", "squeue", "scancel", "qsub", "qstat", "qdel"):
+    open(os.path.join(hang_bin, command_name), "w").write("#!/bin/sh\nsleep 600\n")
+    os.chmod(os.path.join(hang_bin, command_name), 0o755)
+tiny = ["--set", "dataset.per_family=1", "--set", "dataset.noise_only=0", "--set", "dataset.no_cup=0"]
+for executor_name, command_name in (("slurm", "sbatch"), ("gridengine", "qsub")):
+    case("scheduler commands", command_name + " never answers",
+         ["run", smoke, "--out", path("hang_" + executor_name), "--executor", executor_name, "--set",
+          "executor.command_timeout=2"] + tiny, ["did not answer within 2 s"],
+         env={"PATH": hang_bin + ":" + os.environ["PATH"]})
+
+# --- batch flags ----------------------------------------------------------------------------------
+for description, flags, names in [
+        ("--executor ''", ["--executor", ""], ["--executor"]),
+        ("--time-factor nan", ["--executor", "slurm", "--time-factor", "nan"], ["--time-factor"]),
+        ("--time-factor inf", ["--executor", "slurm", "--time-factor", "inf"], ["--time-factor"]),
+        ("--sbatch-arg that is not an option", ["--executor", "slurm", "--sbatch-arg=job.sh"], ["job.sh"]),
+        ("--sbatch-arg=--array", ["--executor", "slurm", "--sbatch-arg=--array=0-9"], ["--array"]),
+        ("--sbatch-arg=--dependency", ["--executor", "slurm", "--sbatch-arg=--dependency=afterok:1"],
+         ["--dependency"]),
+        ("--sbatch-arg=-d attached", ["--executor", "slurm", "--sbatch-arg=-dafterok:1"], ["-d"]),
+        ("executor.sbatch_args with --wrap", ["--executor", "slurm", "--set", "executor.sbatch_args=--wrap=ls"],
+         ["executor.sbatch_args"]),
+        ("--qsub-arg=-hold_jid", ["--executor", "gridengine", "--qsub-arg=-hold_jid", "--qsub-arg=7"], ["-hold_jid"]),
+        ("--max-minutes below a train that cannot resume",
+         ["--executor", "slurm", "--max-minutes", "10", "--set", "sweep.base.train.steps=100000000", "--set",
+          "sweep.base.train.checkpoint_every=0"], ["cannot resume"]),
+        ("executor.command_timeout 0", ["--executor", "slurm", "--set", "executor.command_timeout=0"],
+         ["executor.command_timeout"])]:
+    case("batch flags", description, ["run", smoke, "--out", path("batch"), "--dry-run"] + flags, names)
+case("batch flags", "grain job STUDY report HASH", ["job", study_folder, "report", "0123456789abcdef"], ["no hash"])
+
+# --- grain compare: tolerances, records, --out -----------------------------------------------------
+def tolerance(name, text):
+    open(path(name), "w").write(text)
+    return path(name)
+
+
+compare_out = lambda: path("cmp%d" % len(cases))  # noqa: E731
+for description, text, names in [
+        ("a tolerance key given twice", "default: 0.5\ndefault: 0.0\n", ["given twice"]),
+        ("a second YAML document", "default: 0.0\n---\ndefault: 0.5\n", ["2 YAML documents"]),
+        ("a key that covers no metric (a typo)", "evaluate/bsae: 0.0\n", ["evaluate/bsae"]),
+        ("a tolerance of .nan", "default: .nan\n", ["default"]),
+        ("a tolerance of -1", "default: -1\n", ["default"])]:
+    name = "tol%d.yaml" % len(cases)
+    case("compare", description,
+         ["compare", study_folder, study_folder, "--tolerance", tolerance(name, text), "--out", compare_out()], [name])
+os.mkdir(path("tol_folder.yaml"))
+case("compare", "a tolerance that is a folder",
+     ["compare", study_folder, study_folder, "--tolerance", path("tol_folder.yaml"), "--out", compare_out()],
+     ["tol_folder.yaml"])
+os.symlink(path("loop_b.yaml"), path("loop_a.yaml"))
+os.symlink(path("loop_a.yaml"), path("loop_b.yaml"))
+case("compare", "a tolerance that is a symlink loop",
+     ["compare", study_folder, study_folder, "--tolerance", path("loop_a.yaml"), "--out", compare_out()],
+     ["loop_a.yaml"])
+case("compare", "--out a file", ["compare", study_folder, study_folder, "--out", path("a_file")], ["a_file"])
+case("compare", "--out read-only", ["compare", study_folder, study_folder, "--out", "/proc/grain_compare"],
+     ["/proc/grain_compare"])
+os.mkdir(path("full_folder"))
+open(path("full_folder/results.csv"), "w").write("x\n")
+case("compare", "--out a folder of other files", ["compare", study_folder, study_folder, "--out",
+                                                  path("full_folder")], ["full_folder"])
+
+
+def moved_study(name, change):
+    """A copy of the study's out folder (store linked) whose run.json `change` edits."""
+    out = path("moved_" + name)
+    os.makedirs(os.path.join(out, "studies"))
+    shutil.copytree(study_folder, os.path.join(out, "studies", "smoke"), symlinks=True)
+    os.symlink(os.path.join(out_folder, "store"), os.path.join(out, "store"))
+    run_path = os.path.join(out, "studies", "smoke", "run.json")
+    value = json.load(open(run_path))
+    change(value)
+    json.dump(value, open(run_path, "w"))
+    return os.path.join(out, "studies", "smoke")
+
+
+def first_model(key, value):
+    def change(run):
+        run["sweep"]["models"][0][key] = value
+    return change
+
+
+for description, value in [("a record path of ../../etc", "../../etc"), ("a record path of /etc", "/etc")]:
+    case("compare", description, ["compare", study_folder, moved_study(str(len(cases)), first_model("evaluate", value)),
+                                  "--out", compare_out()], ["sweep.models.evaluate"])
+case("compare", "a provenance of a newer store schema",
+     ["compare", study_folder, moved_study("schema", lambda run: run["provenance"].__setitem__("schema_version", 99)),
+      "--out", compare_out()], ["schema_version"])
+
+# --- messages that must name the key at fault -------------------------------------------------------
+for description, sets, names in [
+        ("cup spacing 1e-7", ["scene.cup.particle_spacing=1.0e-7"], ["scene.cup.particle_spacing"]),
+        ("frame_rate 1e-300", ["simulator.frame_rate=1.0e-300"], ["simulator.frame_rate"]),
+        ("particles_per_cell 10^9", ["simulator.particles_per_cell=1000000000"], ["simulator.particles_per_cell"]),
+        ("fill_height 10^4 m", ["simulator.fill_height=10000"], ["simulator.fill_height"])]:
+    argv = ["run", smoke, "--out", path("named"), "--dry-run"]
+    for s_ in sets:
+        argv += ["--set", s_]
+    case("messages", description, argv, names)
+huge = npy_raw("big.npy", "{'descr': '<f8', 'fortran_order': False, 'shape': (400000000000, 3), }")
+case("messages", "GRAIN_MEMORY_LIMIT_MB=1e20 and a huge .npy", ["metric", "sinkhorn", huge, good], ["big.npy"],
+     env={"GRAIN_MEMORY_LIMIT_MB": "1e20"})
+case("messages", "--out ''", ["run", smoke, "--out", ""], ["--out"])
+
+# --- environment and names ---------------------------------------------------------------------------
+case("environment", "GRAIN_DISABLE_BF16=yes", ["run", smoke, "--out", path("bf16"), "--dry-run", "--set",
+                                                "sweep.base.model.precision=bf16"], ["GRAIN_DISABLE_BF16"],
+     env={"GRAIN_DISABLE_BF16": "yes"})
+case("environment", "GRAIN_MEMORY_LIMIT_MB=abc", ["metric", "sinkhorn", good, good], ["GRAIN_MEMORY_LIMIT_MB"],
+     env={"GRAIN_MEMORY_LIMIT_MB": "abc"})
+for length in (200, 256, 300):
+    case("environment", "a study name of %d characters" % length,
+         ["run", smoke, "--out", path("names"), "--dry-run", "--set", "name=" + "n" * length], ["name is"])
+
+
 # --- run them --------------------------------------------------------------------------------
-env = dict(os.environ, OMP_NUM_THREADS="1")
+def limited(file_limit):
+    if file_limit is None:
+        return None
+
+    def apply():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails (EFBIG)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (file_limit, file_limit))
+    return apply
+
+
+base_env = dict(os.environ, OMP_NUM_THREADS="1")
 results = {}
 problems = []
-for reader, description, argv, names in cases:
+for reader, description, argv, names, check, extra_env, file_limit in cases:
+    env = dict(base_env, **extra_env)
+    for key in [k for k, v in extra_env.items() if v is None]:
+        env.pop(key, None)
+    command = argv if isinstance(argv, str) else [grain] + argv
     try:
-        done = subprocess.run([grain] + argv, capture_output=True, text=True, errors="replace", timeout=60, env=env,
-                              cwd=work)
+        done = subprocess.run(command, capture_output=True, text=True, errors="replace", timeout=60, env=env,
+                              cwd=work, shell=isinstance(argv, str), preexec_fn=limited(file_limit))
         code, err = done.returncode, done.stderr.strip()
         if code < 0:
             verdict = "crash"
+        elif code == 3 or "internal error" in err:
+            verdict = "internal error"
+        elif check is not None:
+            wrong = check(code, err)
+            verdict = "correct result" if wrong is None else ("accepted" if code == 0 else "unclear error")
+            if wrong is not None:
+                err = wrong + " | " + err
         elif code == 0:
             verdict = "accepted"
         elif code == 2 and any(n in err for n in names) and len(err.splitlines()) <= 3:
@@ -363,10 +775,10 @@ for reader, description, argv, names in cases:
         print("%s | %s | %s: %s" % (reader, description, verdict, err.splitlines()[-1][:220] if err else ""))
     results.setdefault(reader, {}).setdefault(verdict, 0)
     results[reader][verdict] += 1
-    if verdict != "named error":
+    if verdict not in ("named error", "correct result"):
         problems.append((reader, description, verdict, code, err.splitlines()[-1] if err else ""))
 
-kinds = ["named error", "unclear error", "accepted", "crash", "hang"]
+kinds = ["named error", "correct result", "unclear error", "accepted", "internal error", "crash", "hang"]
 print("| reader | inputs | " + " | ".join(kinds) + " |")
 print("|---|---:|" + "---:|" * len(kinds))
 for reader in dict.fromkeys(c[0] for c in cases):

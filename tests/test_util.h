@@ -8,11 +8,13 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <sys/wait.h>
 
+#include "common/error.h"
 #include "common/positions.h"
 
 namespace grain::testing {
@@ -49,6 +51,45 @@ inline std::string ReadText(const std::string& path) {
 }
 
 inline nlohmann::json ReadJson(const std::string& path) { return nlohmann::json::parse(ReadText(path)); }
+
+// Flips one bit of every byte of `path` in turn (bit `byte % 8`, or every bit with
+// `all_bits`), calls `read` on each damaged copy, and returns a description of each copy
+// that `read` took without a UserError naming the file ("" entries are not added): the
+// property of a file guarded by a digest is that this returns nothing.
+template <class Read>
+std::vector<std::string> AcceptedBitFlips(const std::string& path, const Read& read, bool all_bits = false) {
+  const std::string original = ReadText(path);
+  const std::string damaged = path + ".flipped";
+  std::ofstream(damaged, std::ios::binary | std::ios::trunc) << original;
+  std::vector<std::string> accepted;
+  std::fstream file(damaged, std::ios::binary | std::ios::in | std::ios::out);
+  const auto put = [&file](size_t at, char byte) {
+    file.seekp(static_cast<std::streamoff>(at));
+    file.put(byte);
+    file.flush();
+  };
+  for (size_t byte = 0; byte < original.size(); ++byte) {
+    const int first = all_bits ? 0 : static_cast<int>(byte % 8), last = all_bits ? 7 : first;
+    for (int bit = first; bit <= last; ++bit) {
+      put(byte, static_cast<char>(original[byte] ^ (1 << bit)));  // one bit flipped in place
+      const std::string where = "byte " + std::to_string(byte) + " bit " + std::to_string(bit);
+      try {
+        read(damaged);
+        accepted.push_back(where + ": accepted");
+      } catch (const UserError& e) {
+        if (std::string(e.what()).find(damaged) == std::string::npos) {
+          accepted.push_back(where + ": refused without naming the file: " + e.what());
+        }
+      } catch (const std::exception& e) {
+        accepted.push_back(where + ": not a UserError: " + e.what());
+      }
+    }
+    put(byte, original[byte]);
+  }
+  file.close();
+  std::filesystem::remove(damaged);
+  return accepted;
+}
 
 // What a command printed and returned.
 struct Outcome {

@@ -45,12 +45,19 @@ std::string CpuMissing() {
   unsigned eax1 = 0, ebx1 = 0, ecx1 = 0, edx1 = 0;
   __get_cpuid_count(7, 1, &eax1, &ebx1, &ecx1, &edx1);
   const bool avx512_bf16 = (eax1 & (1u << 5)) != 0;
-  return amx && avx512_bf16 ? "" : "this CPU has no AMX-BF16 and AVX512-BF16";
+  if (amx && avx512_bf16) return "";
+  if (avx512_bf16) return "this CPU has AVX512-BF16 but no AMX-BF16, which grain's bf16 kernel needs";
+  if (amx) return "this CPU has AMX-BF16 but no AVX512-BF16, which grain's bf16 kernel needs";
+  return "this CPU has neither AMX-BF16 nor AVX512-BF16";
 }
 
 Support Probe() {
   if (const char* off = std::getenv("GRAIN_DISABLE_BF16"); off != nullptr && *off != '\0') {
-    return {false, "GRAIN_DISABLE_BF16 is set"};
+    const std::string value = off;
+    if (value == "1") return {false, "GRAIN_DISABLE_BF16 is set"};
+    if (value != "0") {
+      throw UserError("GRAIN_DISABLE_BF16=" + value + ": give 1 (bf16 products in fp32) or 0 (as the CPU allows)");
+    }
   }
   if (const std::string missing = CpuMissing(); !missing.empty()) return {false, missing};
   unsigned eax1 = 0, ebx1 = 0, ecx1 = 0, edx1 = 0;

@@ -24,8 +24,9 @@
 namespace grain::bf16 {
 
 // True where this CPU has AMX-BF16 and AVX512-BF16 and the kernel granted the tile state
-// (asked for once per process), unless the environment sets GRAIN_DISABLE_BF16 (to run, or
-// test, the float32 fallback). Otherwise false, and Unavailable() says why.
+// (asked for once per process), unless the environment sets GRAIN_DISABLE_BF16=1 (to run, or
+// test, the float32 fallback; 0 leaves it to the CPU, another value is a UserError). Otherwise false, and Unavailable()
+// says why.
 bool Available();
 const std::string& Unavailable();
 // Whether the CPU itself has AMX-BF16 and AVX512-BF16 (CPUID alone): where it has, the tests

@@ -1,14 +1,20 @@
 #include "models/gns/checkpoint.h"
 
+#include <cmath>
+
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "common/fields.h"
 #include "formats/safetensors.h"
 
 namespace grain {
 namespace {
 
-constexpr const char* kFormat = "gns-checkpoint-1";
+// Version 2 carries a grain.digest (formats/safetensors.h), which reading requires; version 1
+// (without) is still read.
+constexpr const char* kFormat = "gns-checkpoint-2";
+constexpr const char* kFormatWithoutDigest = "gns-checkpoint-1";
 
 // Fields visitors to and from JSON (common/fields.h).
 class JsonWriter {
@@ -242,18 +248,11 @@ void SaveCheckpoint(const std::string& path, const LearnedSimulator& model, cons
   WriteSafetensors(path, checkpoint);
 }
 
-LoadedCheckpoint LoadCheckpoint(const std::string& path) {
-  const Checkpoint checkpoint = ReadSafetensors(path);
-  const auto format = checkpoint.metadata.find("grain.format");
-  if (format == checkpoint.metadata.end() || format->second != kFormat) {
-    throw UserError(path + ": not a grain GNS checkpoint (its metadata has no grain.format \"" + kFormat + "\")");
-  }
-  for (const char* key : {"grain.model", "grain.normalisation"}) {
-    if (!checkpoint.metadata.count(key)) throw UserError(path + ": the checkpoint's metadata has no " + key);
-  }
-  LoadedCheckpoint loaded;
-  loaded.metadata = checkpoint.metadata;
-  loaded.config = ModelConfigFromJson(checkpoint.metadata.at("grain.model"), path);
+namespace {
+
+// The normalisation a rollout divides by and clamps to (grain.normalisation): finite, the
+// stds above 0 and each bound below its upper one, or a model rolls out "ok" far off.
+DatasetMetadata CheckpointNormalisation(const Checkpoint& checkpoint, const std::string& path) {
   DatasetMetadata metadata;
   try {
     const nlohmann::json norm = nlohmann::json::parse(checkpoint.metadata.at("grain.normalisation"));
@@ -266,20 +265,89 @@ LoadedCheckpoint LoadCheckpoint(const std::string& path) {
   } catch (const nlohmann::json::exception& e) {
     throw UserError(path + ": malformed grain.normalisation: " + e.what());
   }
-  CupConfig cup;
-  if (checkpoint.metadata.count("grain.cup")) {
-    nlohmann::json in;
-    try {
-      in = nlohmann::json::parse(checkpoint.metadata.at("grain.cup"));
-    } catch (const nlohmann::json::exception& e) {
-      throw UserError(path + ": malformed grain.cup: " + e.what());
-    }
-    JsonReader reader(in, path + ": grain.cup");
-    CupConfig::Fields(cup, reader);
-    std::string why;
-    if (!cup.IsValid(&why)) throw UserError(path + ": grain.cup: " + why);
+  const auto refuse = [&path](const std::string& key, int d, double value, const char* valid) {
+    throw UserError(path + ": grain.normalisation's " + key + "[" + std::to_string(d) + "] is " + FormatNumber(value) +
+                    "; valid: " + valid);
+  };
+  const MotionStatistics& s = metadata.statistics;
+  for (int d = 0; d < 3; ++d) {
+    const auto& [lower, upper] = metadata.bounds[d];
+    if (!std::isfinite(lower)) refuse("lower", d, lower, "a finite number");
+    if (!std::isfinite(upper) || upper <= lower) refuse("upper", d, upper, "a finite number above lower");
+    if (!std::isfinite(s.vel_mean(d))) refuse("vel_mean", d, s.vel_mean(d), "a finite number");
+    if (!std::isfinite(s.acc_mean(d))) refuse("acc_mean", d, s.acc_mean(d), "a finite number");
+    if (!std::isfinite(s.vel_std(d)) || s.vel_std(d) <= 0) refuse("vel_std", d, s.vel_std(d), "a finite number > 0");
+    if (!std::isfinite(s.acc_std(d)) || s.acc_std(d) <= 0) refuse("acc_std", d, s.acc_std(d), "a finite number > 0");
   }
-  loaded.model = MakeLearnedSimulator(loaded.config, metadata, 0, cup);
+  return metadata;
+}
+
+CupConfig CheckpointCup(const Checkpoint& checkpoint, const std::string& path) {
+  CupConfig cup;
+  if (!checkpoint.metadata.count("grain.cup")) return cup;
+  nlohmann::json in;
+  try {
+    in = nlohmann::json::parse(checkpoint.metadata.at("grain.cup"));
+  } catch (const nlohmann::json::exception& e) {
+    throw UserError(path + ": malformed grain.cup: " + e.what());
+  }
+  JsonReader reader(in, path + ": grain.cup");
+  CupConfig::Fields(cup, reader);
+  std::string why;
+  if (!cup.IsValid(&why)) throw UserError(path + ": grain.cup: " + why);
+  return cup;
+}
+
+// grain.network, when present, is the shape the model config gives (the tensors are then
+// checked against that shape one by one).
+void RequireNetworkOfConfig(const Checkpoint& checkpoint, const ModelConfig& config, const std::string& path) {
+  const auto text = checkpoint.metadata.find("grain.network");
+  if (text == checkpoint.metadata.end()) return;
+  nlohmann::json network;
+  try {
+    network = nlohmann::json::parse(text->second);
+  } catch (const nlohmann::json::exception& e) {
+    throw UserError(path + ": malformed grain.network: " + e.what());
+  }
+  const NetworkShape shape = ShapeOf(config);
+  const std::pair<const char*, int> expected[] = {{"node_in", shape.node_in},
+                                                  {"edge_in", shape.edge_in},
+                                                  {"latent", shape.latent},
+                                                  {"hidden", shape.hidden},
+                                                  {"hidden_layers", shape.hidden_layers},
+                                                  {"K", shape.K},
+                                                  {"out", shape.out}};
+  if (!network.is_object()) throw UserError(path + ": grain.network is not a JSON object");
+  for (const auto& [key, value] : expected) {
+    const auto stored = network.find(key);
+    if (stored == network.end() || !stored->is_number_integer() || stored->get<long long>() != value) {
+      throw UserError(path + ": grain.network's " + key + " is " +
+                      (stored == network.end() ? std::string("absent") : stored->dump()) + " but grain.model gives " +
+                      std::to_string(value) + "; the metadata contradicts itself");
+    }
+  }
+}
+
+}  // namespace
+
+LoadedCheckpoint LoadCheckpoint(const std::string& path) {
+  const Checkpoint checkpoint = ReadSafetensors(path);
+  const auto format = checkpoint.metadata.find("grain.format");
+  if (format == checkpoint.metadata.end() || (format->second != kFormat && format->second != kFormatWithoutDigest)) {
+    throw UserError(path + ": not a grain GNS checkpoint (its metadata has no grain.format \"" + kFormat + "\")");
+  }
+  if (format->second == kFormat && checkpoint.digest.empty()) {
+    throw UserError(path + ": the file is damaged: a " + kFormat + " checkpoint without its grain.digest");
+  }
+  for (const char* key : {"grain.model", "grain.normalisation"}) {
+    if (!checkpoint.metadata.count(key)) throw UserError(path + ": the checkpoint's metadata has no " + key);
+  }
+  LoadedCheckpoint loaded;
+  loaded.metadata = checkpoint.metadata;
+  loaded.config = ModelConfigFromJson(checkpoint.metadata.at("grain.model"), path);
+  RequireNetworkOfConfig(checkpoint, loaded.config, path);
+  loaded.model = MakeLearnedSimulator(loaded.config, CheckpointNormalisation(checkpoint, path), 0,
+                                      CheckpointCup(checkpoint, path));
   ReadNetworkTensors(checkpoint, "", path, &loaded.model.network);
   return loaded;
 }

@@ -3,7 +3,8 @@
 // named "<mlp>.linear<l>.weight|bias" and "<mlp>.norm.weight|bias" for the MLPs
 // node_encoder, edge_encoder, processor.<k>.edge, processor.<k>.node and decoder (the
 // names tests/oracle/gns_torch.py maps onto PyTorch modules), and in the metadata:
-//   grain.format         "gns-checkpoint-1"
+//   grain.format         "gns-checkpoint-2" (with a grain.digest, formats/safetensors.h,
+//                        required on reading; "gns-checkpoint-1", before digests, is read too)
 //   grain.model          the ModelConfig as JSON
 //   grain.network        the network's shape as JSON (widths, K)
 //   grain.normalisation  bounds and velocity/acceleration statistics (JSON, per frame)
@@ -46,8 +47,9 @@ struct LoadedCheckpoint {
   std::map<std::string, std::string> metadata;  // every entry, the grain.* ones included
 };
 
-// Throws UserError naming the file and the problem: not a GNS checkpoint, a missing or
-// misshapen tensor.
+// Throws UserError naming the file and the problem: not a GNS checkpoint, a damaged file (its
+// grain.digest), a missing or misshapen tensor, grain.network contradicting grain.model, a
+// normalisation that is not finite, a std not above 0 or a lower bound not below its upper.
 LoadedCheckpoint LoadCheckpoint(const std::string& path);
 
 // Throws UserError naming the checkpoint, the first key whose value differs and both

@@ -11,7 +11,8 @@
 namespace grain {
 namespace {
 
-constexpr const char* kFormat = "gns-train-state-1";
+// Version 2 carries a grain.digest (formats/safetensors.h), required on reading.
+constexpr const char* kFormat = "gns-train-state-2";
 
 uint64_t Bits(double value) {
   uint64_t bits;
@@ -76,6 +77,9 @@ TrainState LoadTrainState(const std::string& path, const NetworkParameters<float
   const auto format = file.metadata.find("grain.format");
   if (format == file.metadata.end() || format->second != kFormat) {
     throw UserError(path + ": not a grain training state (its metadata has no grain.format \"" + kFormat + "\")");
+  }
+  if (file.digest.empty()) {
+    throw UserError(path + ": the file is damaged: a " + kFormat + " training state without its grain.digest");
   }
   const auto id = file.metadata.find("grain.identity");
   if (id == file.metadata.end() || id->second != identity) {

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "common/error.h"
+#include "common/fields.h"
 #include "models/gns/optimizer.h"
 #include "models/gns/sample.h"
 
@@ -180,6 +181,59 @@ ValidationRecord Validate(const LearnedSimulator& model, const std::vector<Traje
 }
 
 }  // namespace
+
+void RequireResumable(const TrainState& state, const TrainConfig& config, const std::string& path) {
+  const auto refuse = [&path](const std::string& field, const std::string& value, const std::string& valid) {
+    throw UserError(path + ": the training state's " + field + " is " + value + "; valid: " + valid);
+  };
+  const auto count = [](long long n) { return std::to_string(n); };
+  const int step = state.step;
+  if (step < 0 || step > config.steps) refuse("step", count(step), "0 to train.steps = " + count(config.steps));
+  // One Adam step and one weight-average update per optimiser step.
+  if (state.adam_steps != step) refuse("adam_steps", count(state.adam_steps), "the step, " + count(step));
+  if (state.average_sum.has_value() != (config.weight_average > 0)) {
+    refuse("average", state.average_sum ? "present" : "absent",
+           config.weight_average > 0 ? "present (train.weight_average > 0)" : "absent (train.weight_average = 0)");
+  }
+  if (state.average_sum && state.average_updates != step) {
+    refuse("average_updates", count(state.average_updates), "the step, " + count(step));
+  }
+  if (state.observed_steps < 0 || state.observed_steps > step) {
+    refuse("observed_steps", count(state.observed_steps), "0 to the step, " + count(step));
+  }
+  for (const auto& [name, value] : {std::pair<const char*, double>{"epoch_total", state.epoch_total},
+                                    {"observed_total", state.observed_total},
+                                    {"seconds", state.result.seconds}}) {
+    if (!std::isfinite(value) || value < 0) refuse(name, FormatNumber(value), "a finite number >= 0");
+  }
+  if (state.best.has_value() != std::isfinite(state.best_score) ||
+      (state.best && config.keep != KeepWeights::kBestValidation)) {
+    refuse("best", state.best ? "present" : "absent",
+           "present with a finite best_score, and only with train.keep = best_validation");
+  }
+  std::istringstream text(state.generator);
+  std::mt19937_64 generator;
+  text >> generator;
+  if (text.fail()) refuse("generator", "not a std::mt19937_64 state", "the 313 numbers of one");
+  const TrainResult& r = state.result;
+  if (r.status != JobStatus::kOk || !r.reason.empty()) refuse("status", ToString(r.status), "ok (a run going on)");
+  if (r.steps != step) refuse("result's steps", count(r.steps), "the step, " + count(step));
+  if (r.steps_per_epoch != config.steps_per_epoch) {
+    refuse("steps_per_epoch", count(r.steps_per_epoch), "the run's, " + count(config.steps_per_epoch));
+  }
+  const long long epochs_done = step / config.steps_per_epoch + (step == config.steps && step % config.steps_per_epoch);
+  if (static_cast<long long>(r.epoch_loss.size()) != epochs_done) {
+    refuse("epoch_loss", count(static_cast<long long>(r.epoch_loss.size())) + " epochs",
+           count(epochs_done) + " (the epochs in " + count(step) + " steps)");
+  }
+  int last_epoch = 0;
+  for (const ValidationRecord& v : r.validation) {
+    if (v.epoch <= last_epoch || v.epoch > epochs_done) {
+      refuse("validation epoch", count(v.epoch), "increasing, 1 to " + count(epochs_done));
+    }
+    last_epoch = v.epoch;
+  }
+}
 
 TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train, const std::vector<Trajectory>& valid,
                   const TrainConfig& requested, const TrainObserver& observer, int observe_every,

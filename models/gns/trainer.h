@@ -76,6 +76,12 @@ struct TrainCheckpointing {
   const TrainState* resume = nullptr;
 };
 
+// Throws UserError naming `path`, the field, its value and the valid range when `state`
+// cannot be a state Train saved in a run of `resolved` (ResolvedSchedule's config): a step
+// past the run's, counts that disagree with it, a generator that does not parse, records
+// that a run of that many steps does not have.
+void RequireResumable(const TrainState& state, const TrainConfig& resolved, const std::string& path);
+
 // The schedule as trained: steps_per_epoch resolved (when 0, one pass over the training
 // samples: every frame t in [C, T - 2] of every trajectory, `batch` at a time, at least 1),
 // and steps = epochs x steps_per_epoch when epochs > 0.

@@ -115,9 +115,10 @@ double MpmSimulator::SandBytesEstimate() const {
 Positionsd MpmSimulator::SampleSand() const {
   CheckFitsInMemory(SandBytesEstimate(), "simulator: about " + FormatNumber(std::round(SandCountEstimate())) +
                                              " sand particles (simulator.dx " + FormatNumber(dx_) +
-                                             " m, particles_per_cell " + std::to_string(config_.particles_per_cell) +
-                                             ", fill_height " + FormatNumber(config_.fill_height) + " m) over " +
-                                             std::to_string(config_.frames) + " frames");
+                                             " m, simulator.particles_per_cell " +
+                                             std::to_string(config_.particles_per_cell) + ", simulator.fill_height " +
+                                             FormatNumber(config_.fill_height) + " m) over " +
+                                             std::to_string(config_.frames) + " simulator.frames");
   const double spacing = dx_ / std::cbrt(static_cast<double>(config_.particles_per_cell));
   const double radius = cup_.inner_radius() - 0.5 * spacing;
   const double bottom = cup_.bottom_thickness() + 0.5 * spacing;

@@ -26,7 +26,12 @@ struct JobRequest {
 };
 
 int RunJobCommand(const JobRequest& request) {
-  if (request.stage == "report") return FinishSubmittedStudy(request.study_folder);
+  if (request.stage == "report") {
+    if (!request.hash.empty()) {
+      throw UserError("job report " + request.hash + ": the report job takes no hash (it reads the whole study)");
+    }
+    return FinishSubmittedStudy(request.study_folder);
+  }
   const SubmittedStudy submitted(request.study_folder);
   const Store& store = submitted.store;
   const StageGraph& graph = submitted.graph;

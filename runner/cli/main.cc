@@ -1,6 +1,8 @@
 // The `grain` command line (CLI11): builds the app from the subcommands of
 // runner/cli/commands.h, dispatches, and maps errors to exit codes: bad input of any kind ends
-// with a message on stderr and exit code 2 (docs/architecture.md, "Errors").
+// with a message on stderr and exit code 2; anything else that escapes a command (a bug, or a
+// library failing) with "internal error" and exit code 3, which no input should ever cause
+// (docs/architecture.md, "Errors"). Exit 1 is the commands' own: failed jobs, a regression.
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
@@ -19,10 +21,27 @@ namespace grain {
 namespace {
 
 constexpr int kUserErrorExit = 2;
+constexpr int kInternalErrorExit = 3;
 constexpr int kMaxThreads = 1024;  // --threads's range, and OMP_NUM_THREADS's
 
 std::string VersionText() {
   return std::string("grain ") + BuildVersion() + " (commit " + BuildCommit() + ", " + BuildType() + " build)";
+}
+
+// An empty value ('') of an option or argument that takes one is never meant: CLI11 takes it
+// as given, and it would then read as "not given" (--resume '' a fresh start, --executor ''
+// the local one) or as the current folder.
+void RequireNoEmptyValues(const CLI::App& app) {
+  for (const CLI::Option* option : app.get_options()) {
+    if (option->get_items_expected_min() == 0) continue;  // a flag
+    for (const std::string& value : option->results()) {
+      if (value.empty()) {
+        throw UserError(option->get_name() + " '': an empty value; give " +
+                        (option->get_description().empty() ? std::string("one") : option->get_description()));
+      }
+    }
+  }
+  for (const CLI::App* command : app.get_subcommands()) RequireNoEmptyValues(*command);
 }
 
 // CLI11's parse error, or for an unknown command word a message naming the valid ones.
@@ -69,6 +88,7 @@ int Main(int argc, char** argv) {
     return ParseErrorExit(app, e, commands, argc, argv);
   }
   try {
+    RequireNoEmptyValues(app);
     // The OpenMP runtime takes OMP_NUM_THREADS as it is and crashes on a huge one: hold it
     // to the range --threads has.
     if (const char* env = std::getenv("OMP_NUM_THREADS"); env != nullptr && threads == 0) {
@@ -94,7 +114,7 @@ int Main(int argc, char** argv) {
   } catch (const std::exception& e) {
     // Not the user's input: a resource or library failure. Say so, without a stack trace.
     std::cerr << "grain: internal error: " << e.what() << std::endl;
-    return 1;
+    return kInternalErrorExit;
   }
   return 0;
 }

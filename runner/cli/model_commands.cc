@@ -92,6 +92,23 @@ CupContact RequestedCupContact(const ModelCommandRequest& request) {
 
 }  // namespace
 
+// A killed `grain train --out OUT` leaves its half-written folder OUT.tmp.<pid> with the
+// state it saved; once a run resumed from it has written OUT, that folder is spent.
+void RemoveKilledAttempt(const std::string& out, const std::string& state) {
+  const fs::path target = fs::path(out).lexically_normal();
+  const std::string stem = (target.has_filename() ? target : target.parent_path()).string() + ".tmp.";
+  for (fs::path folder = fs::path(state).lexically_normal().parent_path(); folder.has_filename();
+       folder = folder.parent_path()) {
+    const std::string name = folder.string();
+    if (name.rfind(stem, 0) == 0 && name.size() > stem.size() &&
+        name.find_first_not_of("0123456789", stem.size()) == std::string::npos) {
+      std::error_code error;
+      fs::remove_all(folder, error);
+      return;
+    }
+  }
+}
+
 int RunTrainCommand(const ModelCommandRequest& request) {
   RequireNewOut(request, true);
   const SweepPoint point = RequestedPoint(request, true);
@@ -117,23 +134,21 @@ int RunTrainCommand(const ModelCommandRequest& request) {
                       ": holds no training state (resume/state.safetensors, which a train with "
                       "train.checkpoint_every > 0 writes into its folder)");
     }
-    // Asked for by name: one that cannot be resumed is an error, not a fresh start.
-    const DatasetMetadata metadata = ReadMetadata((fs::path(request.dataset) / "metadata.json").string());
-    const LearnedSimulator like =
-        MakeLearnedSimulator(point.config.model, metadata, point.config.train.seed, RequestedCup(request));
-    LoadTrainState(state, like.network, TrainStateIdentity(metadata, request.dataset, point));
   }
   WriteFolderAtomically(request.out, [&](const std::string& folder) {
     if (!state.empty()) {
-      // TrainModel takes up the state it finds in its folder (and checks it is this job's).
+      // TrainModel takes up the state it finds in its folder. Asked for by name, one that
+      // cannot be resumed is an error (the folder is then removed), not a fresh start.
       fs::create_directories(fs::path(folder) / "resume");
       fs::copy_file(state, fs::path(folder) / "resume" / "state.safetensors");
     }
     summary = TrainModel(
         request.dataset, point, folder, RequestedCup(request),
-        [](const std::string& line) { std::fprintf(stderr, "train: %s\n", line.c_str()); }, request.log_every);
+        [](const std::string& line) { std::fprintf(stderr, "train: %s\n", line.c_str()); }, request.log_every,
+        state.empty() ? BadTrainState::kStartOver : BadTrainState::kRefuse);
     WriteSummary(folder, SummaryJson(summary));
   });
+  if (!state.empty()) RemoveKilledAttempt(request.out, state);
   std::printf("%s: %s, %d steps in %.1f s%s\n", (fs::path(request.out) / "model.safetensors").string().c_str(),
               ToString(summary.header.status).c_str(), summary.steps, summary.seconds,
               summary.header.ok() ? "" : (", " + summary.header.reason).c_str());
@@ -146,12 +161,10 @@ int RunRolloutCommand(const ModelCommandRequest& request) {
   loaded.model.precision = RolloutPrecisionFor(loaded.config, RequestedRolloutPrecision(request));
   loaded.model.cup_contact = RequestedCupContact(request);
   const fs::path path = fs::path(request.dataset) / (request.split + ".h5");
-  if (!fs::is_regular_file(fs::path(request.dataset) / "metadata.json")) {
-    throw UserError(request.dataset + ": not a dataset folder: it has no metadata.json");
-  }
+  ReadDatasetMetadata(request.dataset);
   if (!fs::is_regular_file(path))
     throw UserError(request.dataset + ": the dataset has no split '" + request.split + "'");
-  const std::vector<Trajectory> split = ReadSplit(path.string());
+  const std::vector<Trajectory> split = ReadDatasetSplit(request.dataset, request.split);
   if (split.empty()) throw UserError(path.string() + ": the " + request.split + " split has no trajectories");
   if (request.index < 0 || request.index >= static_cast<int>(split.size())) {
     throw UserError("--index " + std::to_string(request.index) + ": the " + request.split + " split has " +

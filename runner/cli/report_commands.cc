@@ -13,6 +13,8 @@
 
 namespace grain {
 
+namespace fs = std::filesystem;
+
 Command AddReportCommand(CLI::App* app) {
   auto folder = std::make_shared<std::string>();
   CLI::App* report = app->add_subcommand("report", "write STUDY_DIR/report.html from a study's run");
@@ -30,7 +32,27 @@ struct CompareFlags {
   std::string base, now, tolerance, out;
 };
 
+// A new or empty folder, or one holding only an earlier compare.html (which is replaced):
+// compare writes into nothing else, as train, evaluate and plan do not.
+void RequireCompareOut(const std::string& out) {
+  std::error_code error;
+  const fs::file_status status = fs::status(out, error);
+  if (error && error != std::errc::no_such_file_or_directory) {
+    throw UserError("--out " + out + ": " + error.message());
+  }
+  if (!fs::exists(status)) return;
+  if (!fs::is_directory(status)) throw UserError("--out " + out + ": is a file; give a folder for compare.html");
+  for (const fs::directory_entry& entry : fs::directory_iterator(out, error)) {
+    if (entry.path().filename() != "compare.html") {
+      throw UserError("--out " + out + ": holds other files (" + entry.path().filename().string() +
+                      "); give a new folder, or one holding only an earlier compare.html");
+    }
+  }
+  if (error) throw UserError("--out " + out + ": cannot be read: " + error.message());
+}
+
 int RunCompareCommand(const CompareFlags& f) {
+  RequireCompareOut(f.out);
   const std::map<std::string, double> tolerances =
       f.tolerance.empty() ? std::map<std::string, double>{} : ReadTolerances(f.tolerance);
   const Comparison result = CompareStudies(f.base, f.now, tolerances, f.out);
@@ -52,17 +74,9 @@ Command AddCompareCommand(CLI::App* app) {
   compare->add_option("--tolerance", f->tolerance,
                       "YAML: metric name or leading '/'-separated segments -> relative tolerance (default 0.1)");
   compare->add_option("--out", f->out, "folder for compare.html")->required();
-  return {compare, [f] {
-            try {
-              return RunCompareCommand(*f);
-            } catch (const UserError&) {
-              throw;  // exit 2
-            } catch (const std::exception& e) {
-              // Not 1: CI reads 1 as "a metric regressed".
-              std::cerr << "grain: internal error: " << e.what() << std::endl;
-              return 3;
-            }
-          }};
+  // Errors as every command's (runner/cli/main.cc): exit 2 for bad input, 3 for a fault of
+  // grain's, never 1, which CI reads as "a metric regressed".
+  return {compare, [f] { return RunCompareCommand(*f); }};
 }
 
 }  // namespace grain

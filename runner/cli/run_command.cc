@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -168,6 +169,7 @@ int RunStudy(const RunRequest& request) {
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const int jobs = request.jobs > 0 ? request.jobs : cores;
   const std::unique_ptr<Executor> executor_impl = MakeExecutor(executor);
+  executor_impl->RequireOptions(request.executor.sbatch_args);
   if (request.dry_run) {
     PrintDryRun(request, file.study, graph, store, jobs);
     executor_impl->Cost(file, graph, store);
@@ -219,7 +221,16 @@ Command AddRunCommand(CLI::App* app) {
   run->add_option("--max-parallel", f.max_parallel, "batch: a stage's tasks running at once (0: no limit)")
       ->check(CLI::Range(0, 1 << 20));
   run->add_option("--time-factor", f.time_factor, "batch: each task's time limit is its estimate x F (default 3)")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Validator(
+          [](std::string& text) {
+            // CLI::PositiveNumber lets NaN through (no comparison with it fails).
+            char* end = nullptr;
+            const double value = std::strtod(text.c_str(), &end);
+            return end != text.c_str() && *end == '\0' && std::isfinite(value) && value > 0
+                       ? std::string()
+                       : "a finite number > 0, not " + text;
+          },
+          "NUMBER > 0"));
   run->add_option("--max-minutes", f.max_minutes,
                   "batch: cap each task's time limit (a partition's MaxTime); longer train jobs resume across "
                   "submissions")

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "common/fields.h"
 #include "common/timestamp.h"
 #include "formats/atomic_file.h"
 
@@ -55,7 +56,22 @@ TaskLimits LimitsOf(const StudyConfig& study, Stage stage, const std::vector<con
   const double wanted = std::ceil(limits.estimate_seconds * config.time_factor / 60);
   limits.minutes = static_cast<int>(std::min<double>(std::max<double>(config.min_minutes, wanted), 1 << 30));
   if (config.max_minutes > 0 && limits.minutes > config.max_minutes) {
-    limits.attempts = static_cast<int>(std::min<double>(std::ceil(wanted / config.max_minutes), 1 << 30));
+    // Only a job that resumes from its saved state can run in attempts; one that cannot must
+    // fit in one time limit by its estimate (the margin of time_factor is then cut).
+    double resumable = 0;
+    for (const StageJob* job : jobs) {
+      if (job->resumable) {
+        resumable = std::max(resumable, job->estimate_seconds);
+      } else if (const double needed = std::ceil(job->estimate_seconds / 60); needed > config.max_minutes) {
+        throw UserError("executor.max_minutes " + std::to_string(config.max_minutes) + ": " + ToString(stage) +
+                        " job " + job->label + " needs about " + FormatNumber(needed) +
+                        " min by its estimate and cannot resume across time limits (only train jobs with "
+                        "train.checkpoint_every > 0 can); give at least " +
+                        FormatNumber(needed) + " (--max-minutes), or 0 for no cap");
+      }
+    }
+    const double attempts = std::ceil(std::ceil(resumable * config.time_factor / 60) / config.max_minutes);
+    limits.attempts = static_cast<int>(std::min<double>(std::max(1.0, attempts), 1 << 30));
     limits.minutes = config.max_minutes;
   }
   limits.memory_mb = std::max<long long>(
@@ -106,8 +122,15 @@ std::string SelfExecutable() {
 
 class BatchExecutor final : public Executor {
  public:
+  // The study's extra options are checked here, the command line's by RequireOptions.
   BatchExecutor(std::unique_ptr<Scheduler> scheduler, const ExecutorConfig& config)
-      : scheduler_(std::move(scheduler)), config_(config) {}
+      : scheduler_(std::move(scheduler)), config_(config) {
+    scheduler_->SetCommandTimeout(config.command_timeout);
+    scheduler_->RequireExtraOptions(Words(config.sbatch_args), "executor.sbatch_args");
+  }
+  void RequireOptions(const std::vector<std::string>& extra) const override {
+    scheduler_->RequireExtraOptions(extra, "--sbatch-arg");
+  }
 
   std::string Name() const override { return scheduler_->Name(); }
   void RequireUsable() const override { scheduler_->RequireCommands(); }

@@ -51,6 +51,9 @@ class Executor {
   virtual std::string Name() const = 0;
   // Throws UserError when this executor cannot run here (a scheduler's commands missing).
   virtual void RequireUsable() const {}
+  // Throws UserError naming the word when the command line's extra submit options
+  // (--sbatch-arg) cannot be given (the batch executors: RequireExtraOptions).
+  virtual void RequireOptions(const std::vector<std::string>& /*extra*/) const {}
   // Runs or submits the jobs the store lacks, and writes the record and the report once they
   // are done (or has that done). Returns the exit code (`grain run`'s).
   virtual int Submit(const Submission& submission) = 0;

@@ -129,6 +129,29 @@ class GridEngineScheduler final : public Scheduler {
   std::string TaskNote() const override {
     return "gridengine job ${JOB_ID} (task ${SGE_TASK_ID}) on $(hostname -s), restart ${RESTARTED:-0}";
   }
+  std::vector<OwnOption> OwnOptions() const override {
+    return {{"-t", ""},
+            {"-tc", ""},
+            {"-hold_jid", ""},
+            {"-hold_jid_ad", ""},
+            {"-N", ""},
+            {"-o", ""},
+            {"-e", ""},
+            {"-j", ""},
+            {"-wd", ""},
+            {"-cwd", ""},
+            {"-terse", ""},
+            {"-S", ""},
+            {"-q", "executor.partition (--partition)"},
+            {"-P", "executor.account (--account)"},
+            {"-pe", "executor.threads_per_job (--threads-per-job)"},
+            {"-r", "executor.requeue (--no-requeue)"}};
+  }
+  std::string SubmitCommand() const override { return "qsub"; }
+  std::string ExampleOption() const override { return "-l h_vmem=4G"; }
+  int MaxOptionValues() const override { return 1; }  // -pe, the one of two values, is grain's
+  bool AttachedShortOptions() const override { return false; }
+
   std::string AttachedLogName() const override { return "gridengine.log"; }
   // "<job>_<task from 0>": Grid Engine's log counts tasks from 1.
   std::string TaskLogName(const std::string& id) const override {

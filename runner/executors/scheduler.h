@@ -58,24 +58,56 @@ class Scheduler {
   // The file name of task `id`'s log ("<job>_<task>") in the log folder.
   virtual std::string TaskLogName(const std::string& id) const = 0;
 
+  // The options grain's submissions set themselves, which extra options may not repeat (the
+  // scheduler would take the later one, and an --array or --dependency of the user's would
+  // undo the stage graph), each with the key that sets it instead ("": none, grain's own).
+  struct OwnOption {
+    std::string name;     // "--array", "-a", "-hold_jid"
+    std::string instead;  // "executor.threads_per_job (--threads-per-job)"
+  };
+  virtual std::vector<OwnOption> OwnOptions() const = 0;
+  virtual std::string SubmitCommand() const = 0;  // "sbatch"
+  virtual std::string ExampleOption() const = 0;  // "--qos=long"
+  // How many words may follow an option word without "=" as its values ("-l h_vmem=4G": 1),
+  // and whether a short option takes its value attached ("-a0-3").
+  virtual int MaxOptionValues() const = 0;
+  virtual bool AttachedShortOptions() const = 0;
+  // Throws UserError naming `source` ("--sbatch-arg", "executor.sbatch_args") and the word
+  // when `words` hold a word that is not an option or a value of one (the submit command
+  // would take it for the script) or an option grain sets itself.
+  void RequireExtraOptions(const std::vector<std::string>& words, const std::string& source) const;
+
+  // How long one scheduler command may take before it is stopped (executor.command_timeout).
+  void SetCommandTimeout(double seconds) { command_timeout_ = seconds; }
+
  protected:
+  static constexpr int kAttempts = 4;  // of a query or a cancel, a few seconds apart
   // What the adaptors share around their commands. Runs the submit command `argv` with the
   // study's and the command line's extra options and the script appended; the job id is
   // the last output line up to `id_end` (messages a site prints come first), digits only.
+  // Asked once: a submission that timed out may have been made.
   std::string RunSubmit(std::vector<std::string> argv, const ExecutorConfig& config,
                         const std::vector<std::string>& extra, const std::string& script, char id_end) const;
-  // The queue command's output, asked up to four times (a busy controller times out now
+  // The queue command's output, asked up to kAttempts times (a busy controller times out now
   // and then); UserError naming `what_runs_it` when it cannot be run at all.
   std::string RunQuery(const std::vector<std::string>& argv, const std::string& what_runs_it) const;
-  // Runs the cancel command on `ids`; a complaint counts only when some of them are still
-  // in the queue (a job that ended in between makes every scheduler complain).
+  // Runs the cancel command on `ids` (again when it timed out, up to kAttempts times); a
+  // complaint counts only when some of them are still in the queue (a job that ended in
+  // between makes every scheduler complain).
   void RunCancel(const std::string& command, const std::vector<std::string>& ids) const;
+
+  double command_timeout_ = 120;
 };
 
-// Shared by the adaptors (and the batch executor): a word quoted for sh; a command run (every word quoted) with its
-// exit code, standard output and standard error; text without trailing blanks; words.
+// Shared by the adaptors (and the batch executor): a word quoted for sh; a command run (every
+// word quoted) with its exit code, standard output and standard error, stopped (its process
+// group) after `timeout_seconds` with the code kTimedOut; a failed command's message (the
+// command, its exit or how long it was waited for, its errors); text without trailing
+// blanks; words.
+constexpr int kTimedOut = -2;
 std::string ShellQuote(const std::string& word);
-int RunCommand(const std::vector<std::string>& argv, std::string* output, std::string* errors);
+int RunCommand(const std::vector<std::string>& argv, std::string* output, std::string* errors, double timeout_seconds);
+std::string CommandFailure(const std::string& command, int code, const std::string& errors, double timeout_seconds);
 std::string Trimmed(std::string text);
 std::vector<std::string> Words(const std::string& text);
 

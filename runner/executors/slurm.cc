@@ -88,6 +88,40 @@ class SlurmScheduler final : public Scheduler {
     return "slurm job ${SLURM_JOB_ID} (array ${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}) on $(hostname -s), "
            "restart ${SLURM_RESTART_COUNT:-0}";
   }
+  std::vector<OwnOption> OwnOptions() const override {
+    return {{"--array", ""},
+            {"-a", ""},
+            {"--dependency", ""},
+            {"-d", ""},
+            {"--kill-on-invalid-dep", ""},
+            {"--job-name", ""},
+            {"-J", ""},
+            {"--output", ""},
+            {"-o", ""},
+            {"--error", ""},
+            {"-e", ""},
+            {"--open-mode", ""},
+            {"--chdir", ""},
+            {"-D", ""},
+            {"--parsable", ""},
+            {"--wrap", ""},
+            {"--partition", "executor.partition (--partition)"},
+            {"-p", "executor.partition (--partition)"},
+            {"--account", "executor.account (--account)"},
+            {"-A", "executor.account (--account)"},
+            {"--cpus-per-task", "executor.threads_per_job (--threads-per-job)"},
+            {"-c", "executor.threads_per_job (--threads-per-job)"},
+            {"--time", "executor.time_factor, min_minutes and max_minutes (--time-factor, --max-minutes)"},
+            {"-t", "executor.time_factor, min_minutes and max_minutes (--time-factor, --max-minutes)"},
+            {"--mem", "executor.memory_factor"},
+            {"--requeue", "executor.requeue"},
+            {"--no-requeue", "executor.requeue (--no-requeue)"}};
+  }
+  std::string SubmitCommand() const override { return "sbatch"; }
+  std::string ExampleOption() const override { return "--qos=long"; }
+  int MaxOptionValues() const override { return 1; }
+  bool AttachedShortOptions() const override { return true; }
+
   std::string AttachedLogName() const override { return "slurm.log"; }
   std::string TaskLogName(const std::string& id) const override { return id + ".log"; }
 };

@@ -104,8 +104,7 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
     std::vector<double> coarse_seconds;
     int coarse_particles = 0;
     for (const char* split : kScoredSplits) {
-      const std::vector<Trajectory> truths =
-          ReadSplit((fs::path(dataset_folder) / (std::string(split) + ".h5")).string());
+      const std::vector<Trajectory> truths = ReadDatasetSplit(dataset_folder, split);
       std::vector<TrajectorySpec> kept;
       for (const auto& [spec, simulated] : inputs) {
         if (spec.split != split) continue;

@@ -32,15 +32,23 @@ void CheckStudyFits(const StudyConfig& study, const std::string& path) {
     const double sand = simulator.SandCountEstimate();
     const double cup = simulator.cup().SurfaceParticleCount(study.scene.cup.particle_spacing);
     const double frames = study.simulator.frames;
-    // One simulate job: its state and recorded frames (SampleSand checks them too).
-    CheckFitsInMemory(simulator.SandBytesEstimate(), "a simulate job of about " + FormatNumber(std::round(sand)) +
-                                                         " sand particles over " + FormatNumber(frames) + " frames");
+    // One simulate job: its state and recorded frames (SampleSand checks them too). The
+    // messages name every key the figure follows from.
+    const std::string sand_keys = FormatNumber(std::round(sand)) + " sand particles (simulator.dx " +
+                                  FormatNumber(study.simulator.dx) + ", simulator.particles_per_cell " +
+                                  std::to_string(study.simulator.particles_per_cell) + ", simulator.fill_height " +
+                                  FormatNumber(study.simulator.fill_height) + ")";
+    CheckFitsInMemory(simulator.SandBytesEstimate(),
+                      "a simulate job of about " + sand_keys + " over " + FormatNumber(frames) + " simulator.frames");
     const DatasetConfig& d = study.dataset;
     const double trajectories = 4.0 * d.per_family + d.noise_only + d.no_cup;
     CheckFitsInMemory(trajectories * frames * (sand + cup) * 3 * sizeof(float),
-                      "the training split (dataset.per_family " + std::to_string(d.per_family) + ": " +
-                          FormatNumber(trajectories) + " trajectories of " + FormatNumber(frames) + " frames of " +
-                          FormatNumber(std::round(sand + cup)) + " particles)");
+                      "the training split: " + FormatNumber(trajectories) + " trajectories (dataset.per_family " +
+                          std::to_string(d.per_family) + ", noise_only " + std::to_string(d.noise_only) + ", no_cup " +
+                          std::to_string(d.no_cup) + ") of " + FormatNumber(frames) + " simulator.frames of about " +
+                          sand_keys + " and " + FormatNumber(std::round(cup)) +
+                          " cup particles (scene.cup.particle_spacing " +
+                          FormatNumber(study.scene.cup.particle_spacing) + ")");
   } catch (const UserError& e) {
     throw UserError(path + ": " + e.what());
   }

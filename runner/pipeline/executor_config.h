@@ -11,6 +11,7 @@
 //     time_factor: 3       # --time = the job's estimate x this, at least min_minutes
 //     threads_per_job: 2   # --cpus-per-task, and the threads each job computes with
 //     sbatch_args: "--qos=normal --constraint=avx512"
+//     command_timeout: 120 # s one scheduler command may take
 #include <string>
 
 #include "common/fields.h"
@@ -27,18 +28,19 @@ struct EnumNames<ExecutorKind> {
 
 struct ExecutorConfig {
   ExecutorKind kind = ExecutorKind::kLocal;
-  std::string partition;     // sbatch --partition, qsub -q ("": the cluster's default)
-  std::string account;       // sbatch --account, qsub -P ("": the user's default)
-  int max_parallel = 0;      // a stage's array tasks running at once (--array=...%N; 0: no limit)
-  double time_factor = 3;    // each task's --time: the stage's largest estimate x this
-  int min_minutes = 10;      // and at least this many minutes
-  int max_minutes = 0;       // and at most this many (a partition's MaxTime; 0: no cap): a longer
-                             // train job runs in attempts, each resuming from the last saved state
-  int threads_per_job = 1;   // --cpus-per-task, and each job's thread count
-  double memory_factor = 2;  // --mem: the job's memory estimate x this, at least 512 MB
-  bool requeue = true;       // --requeue: a task killed by a node failure or preemption runs again
-  std::string sbatch_args;   // more options of the submit command (sbatch, qsub), separated by spaces
-  double poll_seconds = 30;  // --wait: how often the queue is read
+  std::string partition;         // sbatch --partition, qsub -q ("": the cluster's default)
+  std::string account;           // sbatch --account, qsub -P ("": the user's default)
+  int max_parallel = 0;          // a stage's array tasks running at once (--array=...%N; 0: no limit)
+  double time_factor = 3;        // each task's --time: the stage's largest estimate x this
+  int min_minutes = 10;          // and at least this many minutes
+  int max_minutes = 0;           // and at most this many (a partition's MaxTime; 0: no cap): a longer
+                                 // train job runs in attempts, each resuming from the last saved state
+  int threads_per_job = 1;       // --cpus-per-task, and each job's thread count
+  double memory_factor = 2;      // --mem: the job's memory estimate x this, at least 512 MB
+  bool requeue = true;           // --requeue: a task killed by a node failure or preemption runs again
+  std::string sbatch_args;       // more options of the submit command (sbatch, qsub), separated by spaces
+  double poll_seconds = 30;      // --wait: how often the queue is read
+  double command_timeout = 120;  // s one scheduler command (sbatch, squeue, scancel, ...) may take
 
   bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
   template <class Self, class Visitor>
@@ -65,6 +67,10 @@ struct ExecutorConfig {
     v.Field("sbatch_args", self.sbatch_args,
             "further options of the scheduler's submit command (sbatch, qsub), separated by spaces");
     v.Field("poll_seconds", self.poll_seconds, "how often --wait reads the queue, in seconds", Bounds::AtLeast(0.1));
+    v.Field("command_timeout", self.command_timeout,
+            "seconds a scheduler command (sbatch, squeue, scancel, qsub, ...) may take before it is stopped; "
+            "queries and cancels are then asked again (4 times in all), a submission is not",
+            Bounds::Closed(1, 86400));
   }
 };
 

@@ -30,22 +30,6 @@ namespace fs = std::filesystem;
 
 const char* const kEvaluatedSplits[] = {"valid", "test"};
 
-DatasetMetadata ReadDatasetMetadata(const std::string& dataset) {
-  const fs::path path = fs::path(dataset) / "metadata.json";
-  if (!fs::is_regular_file(path)) {
-    throw UserError(dataset +
-                    ": not a dataset folder: it has no metadata.json (a dataset holds train.h5, "
-                    "valid.h5, test.h5 and metadata.json, as `grain run` writes them)");
-  }
-  return ReadMetadata(path.string());
-}
-
-std::vector<Trajectory> ReadDatasetSplit(const std::string& dataset, const std::string& split) {
-  const fs::path path = fs::path(dataset) / (split + ".h5");
-  if (!fs::is_regular_file(path)) throw UserError(dataset + ": the dataset has no " + split + ".h5");
-  return ReadSplit(path.string());
-}
-
 // Bumped when training or the network changes what a stored model would be.
 constexpr int kTrainerVersion = 1;
 
@@ -137,7 +121,7 @@ void RequireTrainable(const std::string& dataset, const std::vector<Trajectory>&
 }  // namespace
 
 TrainSummary TrainModel(const std::string& dataset, const SweepPoint& asked, const std::string& folder,
-                        const CupConfig& cup, const LogLine& log, int log_every) {
+                        const CupConfig& cup, const LogLine& log, int log_every, BadTrainState on_bad_state) {
   // The precision this machine can train in (bf16 without AMX-BF16 is the fp32 job, after a
   // notice): the summary and the checkpoint say what was done.
   SweepPoint point = asked;
@@ -168,8 +152,14 @@ TrainSummary TrainModel(const std::string& dataset, const SweepPoint& asked, con
   if (fs::is_regular_file(state_path)) {
     try {
       resumed = LoadTrainState(state_path.string(), model.network, identity);
+      std::vector<int> frames;
+      for (const Trajectory& t : train) frames.push_back(static_cast<int>(t.position.size()));
+      RequireResumable(*resumed, ResolvedSchedule(point.config.train, point.config.model.C, frames),
+                       state_path.string());
       if (log) log("resumed from the training state at step " + std::to_string(resumed->step));
     } catch (const UserError& e) {
+      if (on_bad_state == BadTrainState::kRefuse) throw;
+      resumed.reset();
       if (log) log(std::string("not resumed, training from step 0: ") + e.what());
     }
   }
@@ -299,6 +289,7 @@ std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, co
     job.estimate_seconds =
         forward * (3.0 * train.steps * train.batch +
                    validations * (train.validation_samples + train.validation_rollouts * study.simulator.frames));
+    job.resumable = point.config.train.checkpoint_every > 0;
     const CupConfig cup = study.scene.cup;
     job.run = [point, dataset_folder, log_every, cup](const std::string& folder) {
       return StageSummary(TrainModel(

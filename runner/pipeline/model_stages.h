@@ -23,12 +23,15 @@ using LogLine = std::function<void(const std::string& line)>;
 // step, loss, learning rate, steps/s and ETA. Every train.checkpoint_every steps it saves
 // the training state to `folder`/resume/state.safetensors, and when `folder` holds one at
 // the start (a killed run's, carried over) it goes on from it, ending as the uninterrupted
-// run would (a state TrainStateIdentity does not match, or a damaged one, is logged and
-// training starts over); resume/ is removed at the end. Throws UserError for a missing or
-// malformed dataset.
+// run would. A state that cannot be resumed (TrainStateIdentity does not match, a damaged
+// file, fields RequireResumable refuses) is, by `on_bad_state`, logged and training starts
+// over, or thrown (UserError naming the file and the fault); resume/ is removed at the end.
+// Throws UserError for a missing or malformed dataset.
 // `cup` is the scene's cup, whose shape model.cup_features reads (the checkpoint keeps it).
+enum class BadTrainState { kStartOver, kRefuse };
 TrainSummary TrainModel(const std::string& dataset, const SweepPoint& point, const std::string& folder,
-                        const CupConfig& cup, const LogLine& log = {}, int log_every = 100);
+                        const CupConfig& cup, const LogLine& log = {}, int log_every = 100,
+                        BadTrainState on_bad_state = BadTrainState::kStartOver);
 
 // The config text a train job's hash covers: the model and training, without
 // train.checkpoint_every and model.rollout_precision (neither changes the model) and without

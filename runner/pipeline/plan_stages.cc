@@ -82,11 +82,7 @@ namespace {
 // The recorded trajectory a plan starts from: the targets split's case (whose last frame is
 // the target), or with a target file the first target or training trajectory.
 Trajectory ReferenceTrajectory(const PlanInputs& inputs) {
-  const fs::path dataset(inputs.dataset);
-  if (!fs::is_regular_file(dataset / "metadata.json")) {
-    throw UserError(inputs.dataset + ": not a dataset folder: it has no metadata.json");
-  }
-  const std::vector<Trajectory> targets = ReadSplit((dataset / "targets.h5").string());
+  const std::vector<Trajectory> targets = ReadDatasetSplit(inputs.dataset, "targets");
   if (targets.empty() && inputs.target_file.empty()) throw UserError(inputs.dataset + ": the targets split is empty");
   if (inputs.target_file.empty() &&
       (inputs.target_case < 0 || inputs.target_case >= static_cast<int>(targets.size()))) {
@@ -94,7 +90,7 @@ Trajectory ReferenceTrajectory(const PlanInputs& inputs) {
                     std::to_string(targets.size()) + " trajectories");
   }
   if (!targets.empty()) return targets[inputs.target_file.empty() ? inputs.target_case : 0];
-  const std::vector<Trajectory> train = ReadSplit((dataset / "train.h5").string());
+  const std::vector<Trajectory> train = ReadDatasetSplit(inputs.dataset, "train");
   if (train.empty()) throw UserError(inputs.dataset + ": the dataset has no trajectory to start from");
   return train.front();
 }

@@ -33,7 +33,7 @@ RenderSummary RenderEvaluation(const std::string& evaluate_folder, const std::st
   if (!evaluated->header.ok()) return Failed("nothing to draw: the evaluation failed: " + evaluated->header.reason);
   const auto start = std::chrono::steady_clock::now();
   const std::vector<Trajectory> rollouts = ReadSplit((fs::path(evaluate_folder) / "rollouts_test.h5").string());
-  const std::vector<Trajectory> truths = ReadSplit((fs::path(dataset) / "test.h5").string());
+  const std::vector<Trajectory> truths = ReadDatasetSplit(dataset, "test");
   RenderSummary summary;
   summary.images.emplace();
   if (rollouts.empty() || truths.empty()) return Failed("the test split is empty");

@@ -19,6 +19,7 @@ struct StageJob {
   std::string hash;             // of its resolved config, its inputs and the schema
   std::string label;            // for progress and logs, e.g. "train/00003 sinusoidal"
   double estimate_seconds = 0;  // expected run time on one core
+  bool resumable = false;       // a killed run goes on from a saved state (train with checkpoint_every > 0)
   // Writes the job's artefacts into `folder` and returns its summary (formats/summaries.h:
   // the executor stores it as summary.json). A numerical failure is a summary with status
   // "failed"; a thrown exception means the job could not be done (it is not stored and is

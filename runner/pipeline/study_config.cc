@@ -31,6 +31,16 @@ bool StudyConfig::IsValid(std::string* why) const {
     if (why) *why = "name must be a plain folder name of letters, digits, '_', '-' and '.' (got '" + shown + "')";
     return false;
   }
+  // The study's folder and the files named after it (a file name holds at most 255 bytes,
+  // and the report's and the batch scripts' names add to the name).
+  constexpr size_t kMaxName = 128;
+  if (name.size() > kMaxName) {
+    if (why) {
+      *why = "name is " + std::to_string(name.size()) + " characters; valid: 1 to " + std::to_string(kMaxName) +
+             " (a folder and file names are made of it)";
+    }
+    return false;
+  }
   return true;
 }
 

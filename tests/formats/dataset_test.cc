@@ -1,10 +1,13 @@
 #include "formats/dataset.h"
 
+#include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <random>
 #include <thread>
+#include <tuple>
 
 #include <gtest/gtest.h>
 
@@ -216,6 +219,116 @@ TEST_F(DatasetTest, AFileThatCrashesTheHdf5LibraryIsANamedErrorAndTheReaderLives
   }
   WriteSplit(Path("after.h5"), {RandomTrajectory(3, 4, 5)});
   EXPECT_EQ(ReadSplit(Path("after.h5")).size(), 1u);
+}
+
+// Refused by name where the split is read, with the valid range: what would otherwise
+// train to a loss of 0 "ok" or roll out from a cup that is not there.
+TEST_F(DatasetTest, ParticleTypesOtherThanSandAndRigidANonFiniteOrHugeCupPoseOrNoSandAreNamedErrors) {
+  const auto refused = [&](const Trajectory& t, const std::string& expected) {
+    const std::string path = Path("bad.h5");
+    WriteSplit(path, {t});
+    try {
+      ReadSplit(path);
+      ADD_FAILURE() << "accepted: " << expected;
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    }
+  };
+  const Trajectory good = RandomTrajectory(4, 6, 5);
+  for (int type : {2, -1, 7}) {
+    Trajectory t = good;
+    t.particle_type[4] = type;
+    refused(t, "particle_type[4] is " + std::to_string(type) + "; valid: 0 (sand) or 1 (rigid)");
+  }
+  Trajectory cup_only = good;
+  std::fill(cup_only.particle_type.begin(), cup_only.particle_type.end(), 1);
+  refused(cup_only, "holds no sand");
+  for (const auto& [value, text] :
+       {std::pair{std::nanf(""), "nan"}, std::pair{INFINITY, "inf"}, std::pair{1e6f, "1e+06"}}) {
+    Trajectory t = good;
+    t.cup_pose[2][0] = value;
+    refused(t, std::string("cup_pose[2][0] (rotation) is ") + text);
+  }
+  Trajectory translation = good;
+  translation.cup_pose[3][1] = std::nanf("");
+  refused(translation, "cup_pose[3][1] (translation) is nan");
+}
+
+// Another tool's file in the same layout but of another naming, or with a gap, is not read as
+// an empty (or shorter) split; a particle_type stored as floats is not truncated to integers.
+TEST_F(DatasetTest, GroupsOfAnotherNamingAGapOrFloatParticleTypesAreNamedErrors) {
+  const std::string script = Path("write.py");
+  std::ofstream(script) << "import h5py, numpy as np, sys\n"
+                           "def group(f, name, types):\n"
+                           "    g = f.create_group(name)\n"
+                           "    g['position'] = np.zeros((4, 3, 3), 'f4')\n"
+                           "    g['particle_type'] = types\n"
+                           "with h5py.File(sys.argv[1] + '/named.h5', 'w') as f:\n"
+                           "    group(f, 'trajectory_0', np.zeros(3, 'i4'))\n"
+                           "with h5py.File(sys.argv[1] + '/gap.h5', 'w') as f:\n"
+                           "    group(f, '00000', np.zeros(3, 'i4'))\n"
+                           "    group(f, '00002', np.zeros(3, 'i4'))\n"
+                           "with h5py.File(sys.argv[1] + '/float.h5', 'w') as f:\n"
+                           "    group(f, '00000', np.array([0.0, 0.7, 1.0], 'f4'))\n";
+  ASSERT_EQ(std::system(("/usr/bin/python3 " + script + " " + Path("")).c_str()), 0);
+  for (const auto& [file, expected] :
+       {std::pair{"named.h5", "'trajectory_0' is not one"}, std::pair{"gap.h5", "'00002' is not one"},
+        std::pair{"float.h5", "'particle_type' must hold integers"}}) {
+    try {
+      ReadSplit(Path(file));
+      ADD_FAILURE() << "accepted: " << file;
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+    }
+  }
+}
+
+// A dataset folder's split read against its metadata: frames, counts and a scene the
+// particles are in; the metadata's own dt, dim and sequence_length.
+TEST_F(DatasetTest, ASplitThatContradictsItsMetadataIsANamedErrorNamingBoth) {
+  DatasetMetadata metadata;
+  metadata.bounds = {{{-0.1, 0.1}, {-0.1, 0.1}, {-0.1, 0.1}}};
+  metadata.sequence_length = 5;
+  metadata.statistics.vel_std = metadata.statistics.acc_std = {1, 1, 1};
+  metadata.extra_json = R"({"trajectories": {"test": 2}})";
+  const std::string folder = Path("data");
+  std::filesystem::create_directories(folder);
+  WriteMetadata(folder + "/metadata.json", metadata);
+  WriteSplit(folder + "/test.h5", {RandomTrajectory(5, 6, 1), RandomTrajectory(6, 6, 2)});
+  EXPECT_EQ(ReadDatasetSplit(folder, "test").size(), 2u);  // 5 frames, or DeepMind's 5 steps + 1
+  const auto refused = [&](const std::vector<Trajectory>& split, const std::string& expected) {
+    WriteSplit(folder + "/test.h5", split);
+    try {
+      ReadDatasetSplit(folder, "test");
+      ADD_FAILURE() << "accepted: " << expected;
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+    }
+  };
+  refused({RandomTrajectory(5, 6, 1), RandomTrajectory(300, 6, 2)}, "300 frames, but");
+  refused({RandomTrajectory(5, 6, 1)}, "'trajectories.test' is 2 but");
+  std::vector<Trajectory> far = {RandomTrajectory(5, 6, 1), RandomTrajectory(5, 6, 2)};
+  far[1].position[3](2, 2) = 1e30f;
+  refused(far, "particle 2 at frame 3 is at (");
+  std::vector<Trajectory> jump = {RandomTrajectory(5, 6, 1), RandomTrajectory(5, 6, 2)};
+  jump[0].position[4](3, 0) += 1000.0f;  // a cup particle 1 km away in one frame
+  refused(jump, "particle 3 at frame 4");
+  std::vector<Trajectory> moved = {RandomTrajectory(5, 6, 1), RandomTrajectory(5, 6, 2)};
+  moved[0].cup_pose[1][1] = 5.0f;
+  refused(moved, "cup_pose[1][1] (translation) is 5 m");
+  for (const auto& [key, value, expected] : {std::tuple{"dt", "0", "'dt' is 0"}, std::tuple{"dim", "2", "'dim' is 2"},
+                                             std::tuple{"sequence_length", "0", "'sequence_length' is 0"}}) {
+    nlohmann::json text = testing::ReadJson(folder + "/metadata.json");
+    text[key] = nlohmann::json::parse(value);
+    std::ofstream(Path("m.json")) << text.dump();
+    try {
+      ReadMetadata(Path("m.json"));
+      ADD_FAILURE() << "accepted: " << key;
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+    }
+  }
 }
 
 }  // namespace

@@ -122,6 +122,32 @@ TEST_F(RecordsTest, ARecordOfANewerSchemaIsRefusedWithTheVersionsThisGrainReads)
   EXPECT_NE(ErrorOf([&] { ReadStudyRecord(Out()); }).find("not a study folder"), std::string::npos);
 }
 
+// A record names job folders of its out folder's store; a path that leaves it is refused by
+// its key instead of being read (or reported as a missing result).
+TEST_F(RecordsTest, ARecordPathThatLeavesTheOutFoldersStoreIsRefusedNamingTheKey) {
+  for (const auto& [path, key] :
+       {std::pair{"../../etc", "stages.evaluate.paths"}, std::pair{"/etc", "stages.evaluate.paths"},
+        std::pair{"store/../../x", "stages.evaluate.paths"}, std::pair{"studies/s", "stages.evaluate.paths"}}) {
+    WriteRun(std::string(R"({"schema": 2, "study": "s", "stages": {"evaluate": {"jobs": 1, "paths": [")") + path +
+             R"("]}}})");
+    const std::string message = ErrorOf([&] { ReadStudyRecord(Study()); });
+    EXPECT_NE(message.find("key '" + std::string(key) + "' is " + path), std::string::npos) << path << ": " << message;
+  }
+  WriteRun(R"({"schema": 2, "study": "s", "stages": {}, "sweep": {"axes": [], "models": [{"name": "b", "axes": [],
+    "train": "store/train/aa", "evaluate": "/etc/passwd"}]}})");
+  EXPECT_NE(ErrorOf([&] { ReadStudyRecord(Study()); }).find("'sweep.models.evaluate' is /etc/passwd"),
+            std::string::npos);
+  // A schema 1 record's absolute store paths are still read (moved whole, or where they are).
+  WriteRun(R"({"study": "s", "stages": {"evaluate": {"jobs": 1, "paths": ["/elsewhere/out/store/evaluate/bb"]}}})");
+  EXPECT_EQ(ErrorOf([&] { ReadStudyRecord(Study()); }), "");
+}
+
+TEST_F(RecordsTest, AProvenanceOfANewerStoreSchemaIsRefused) {
+  WriteRun(R"({"schema": 2, "study": "s", "stages": {}, "provenance": {"schema_version": 99}})");
+  const std::string message = ErrorOf([&] { ReadStudyRecord(Study()); });
+  EXPECT_NE(message.find("'provenance.schema_version' must be a store schema from 0 to"), std::string::npos) << message;
+}
+
 TEST_F(RecordsTest, ASummaryHeaderNeedsStageAndAStatusOfOkOrFailed) {
   const std::string path = (root_ / "summary.json").string();
   std::ofstream(path) << R"({"stage": "train", "status": "failed", "reason": "diverged"})";

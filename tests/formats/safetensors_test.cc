@@ -116,5 +116,34 @@ TEST_F(SafetensorsTest, AByteRangeThatWrapsPastTwoToTheSixtyFourIsRefused) {
   }
 }
 
+// The digest written with every file (formats/safetensors.h): any one bit flipped anywhere
+// in the file (length, header, metadata, data) is refused naming the file, or (a flip in the
+// digest's own key) reads as a file without a digest, which grain's formats then refuse.
+TEST_F(SafetensorsTest, EveryOneBitFlipAnywhereIsRefusedOrLosesTheDigest) {
+  WriteSafetensors(Path("model.safetensors"), Example());
+  const std::vector<std::string> accepted = testing::AcceptedBitFlips(
+      Path("model.safetensors"),
+      [](const std::string& p) {
+        if (ReadSafetensors(p).digest.empty()) throw UserError(p + ": no digest");
+      },
+      true);
+  EXPECT_TRUE(accepted.empty()) << accepted.size() << " accepted, first: " << accepted.front();
+}
+
+TEST_F(SafetensorsTest, TheDigestIsVerifiedAndAFileWithoutOneStillReads) {
+  const Checkpoint checkpoint = Example();
+  WriteSafetensors(Path("model.safetensors"), checkpoint);
+  const Checkpoint back = ReadSafetensors(Path("model.safetensors"));
+  EXPECT_EQ(back.digest, DigestOf(checkpoint));
+  EXPECT_EQ(back.metadata.count("grain.digest"), 0u);
+  // Another tool's file has no digest: read as it is.
+  const std::string header = R"({"w": {"dtype": "F32", "shape": [1], "data_offsets": [0, 4]}})";
+  std::string bytes(8, '\0');
+  for (int i = 0; i < 8; ++i) bytes[i] = static_cast<char>((header.size() >> (8 * i)) & 0xff);
+  bytes += header + std::string(4, '\0');
+  std::ofstream(Path("plain.safetensors"), std::ios::binary) << bytes;
+  EXPECT_EQ(ReadSafetensors(Path("plain.safetensors")).digest, "");
+}
+
 }  // namespace
 }  // namespace grain

@@ -1,11 +1,13 @@
 #include "formats/store.h"
 
+#include <signal.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include <gtest/gtest.h>
 #include <sys/wait.h>
@@ -59,23 +61,31 @@ TEST_F(StoreTest, AStageIsCompleteOnlyOnceItsFolderIsRenamedIntoPlaceWithItsSumm
   EXPECT_NE(testing::ReadText(store.StagePath("train", "abc") + "/summary.json").find("failed"), std::string::npos);
 }
 
-TEST_F(StoreTest, BeginStageRemovesTheFoldersOfKilledRunsAndKeepsThoseOfLiveOnes) {
+// BeginStage is called with the job's claim held (Claim), so every other folder of the job is
+// a run that lost it: one whose process is gone, one killed but not yet reaped by its parent
+// (a zombie, which kill(pid, 0) still finds), or one whose pid a live process now has.
+TEST_F(StoreTest, BeginStageRemovesEveryOtherFolderOfTheJobWhateverItsPidIsNowAndKeepsOtherJobs) {
   const Store store(root_.string());
   fs::create_directories(root_ / "plan");
-  // A dead process: a child that has exited and been reaped.
-  const pid_t child = fork();
-  if (child == 0) _exit(0);
-  waitpid(child, nullptr, 0);
-  const fs::path dead = root_ / "plan" / (".tmp-h-" + std::to_string(child));
-  // A live process: this test's parent.
-  const fs::path live = root_ / "plan" / (".tmp-h-" + std::to_string(getppid()));
-  const fs::path other_job = root_ / "plan" / (".tmp-g-" + std::to_string(child));
-  for (const fs::path& p : {dead, live, other_job}) fs::create_directories(p);
+  const pid_t reaped = fork();
+  if (reaped == 0) _exit(0);
+  waitpid(reaped, nullptr, 0);
+  const pid_t zombie = fork();  // exits, and is reaped only at the end of the test
+  if (zombie == 0) _exit(0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  ASSERT_EQ(::kill(zombie, 0), 0) << "the zombie's pid should still be found";
+  const fs::path dead = root_ / "plan" / (".tmp-h-" + std::to_string(reaped));
+  const fs::path killed = root_ / "plan" / (".tmp-h-" + std::to_string(zombie));
+  const fs::path reused = root_ / "plan" / (".tmp-h-" + std::to_string(getppid()));
+  const fs::path other_job = root_ / "plan" / (".tmp-g-" + std::to_string(reaped));
+  for (const fs::path& p : {dead, killed, reused, other_job}) fs::create_directories(p);
+  const auto claim = store.Claim("plan", "h", false);
+  ASSERT_NE(claim, nullptr);
   const std::string mine = store.BeginStage("plan", "h");
-  EXPECT_FALSE(fs::exists(dead));
-  EXPECT_TRUE(fs::exists(live));
+  for (const fs::path& gone : {dead, killed, reused}) EXPECT_FALSE(fs::exists(gone)) << gone;
   EXPECT_TRUE(fs::exists(other_job));  // another job's folder is not this job's to clean
   EXPECT_TRUE(fs::is_directory(mine));
+  waitpid(zombie, nullptr, 0);
 }
 
 TEST_F(StoreTest, TheNewestResumeFolderOfKilledRunsMovesWithItsLogIntoTheNextAttemptAndTheRestGo) {
@@ -88,8 +98,8 @@ TEST_F(StoreTest, TheNewestResumeFolderOfKilledRunsMovesWithItsLogIntoTheNextAtt
     waitpid(child, nullptr, 0);
     dead_pids.push_back(child);
   }
-  // Two killed attempts with saved states (the second newer), one without; a live run's
-  // state is not taken.
+  // Two killed attempts with saved states (the second newer), one without; one killed while
+  // its pid is alive again (not yet reaped, or reused) whose state is the newest: taken.
   const auto attempt = [&](pid_t pid, const std::string& state, int age_seconds) {
     const fs::path folder = root_ / "train" / (".tmp-h-" + std::to_string(pid));
     fs::create_directories(folder / "resume");
@@ -102,12 +112,11 @@ TEST_F(StoreTest, TheNewestResumeFolderOfKilledRunsMovesWithItsLogIntoTheNextAtt
   const fs::path newer = attempt(dead_pids[1], "step 200", 10);
   const fs::path bare = root_ / "train" / (".tmp-h-" + std::to_string(dead_pids[2]));
   fs::create_directories(bare);
-  const fs::path live = attempt(getppid(), "live", 0);
+  const fs::path live = attempt(getppid(), "step 300", 0);
   const std::string mine = store.BeginStage("train", "h");
-  EXPECT_EQ(testing::ReadText(mine + "/resume/state.safetensors"), "step 200");
-  EXPECT_EQ(testing::ReadText(mine + "/job.log"), "log of step 200\n");
-  for (const fs::path& gone : {older, newer, bare}) EXPECT_FALSE(fs::exists(gone)) << gone;
-  EXPECT_EQ(testing::ReadText((live / "resume" / "state.safetensors").string()), "live");
+  EXPECT_EQ(testing::ReadText(mine + "/resume/state.safetensors"), "step 300");
+  EXPECT_EQ(testing::ReadText(mine + "/job.log"), "log of step 300\n");
+  for (const fs::path& gone : {older, newer, bare, live}) EXPECT_FALSE(fs::exists(gone)) << gone;
   // This process's own earlier folder (a reused pid) with a state: kept, log and all.
   const fs::path own = root_ / "train" / (".tmp-g-" + std::to_string(getpid()));
   fs::create_directories(own / "resume");

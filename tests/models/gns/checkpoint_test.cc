@@ -3,6 +3,7 @@
 #include <filesystem>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "common/error.h"
 #include "formats/safetensors.h"
@@ -94,6 +95,93 @@ TEST_F(CheckpointTest, ASafetensorsFileThatIsNotAGnsCheckpointIsRejected) {
     FAIL() << "accepted";
   } catch (const UserError& e) {
     EXPECT_NE(std::string(e.what()).find("decoder.linear0.weight"), std::string::npos) << e.what();
+  }
+}
+
+ModelConfig TinyConfig() {
+  ModelConfig config;
+  config.K = 1, config.C = 2, config.latent = 4, config.hidden = 4;
+  return config;
+}
+
+// One bit flipped in any byte of a checkpoint (its digest, formats/safetensors.h) is refused
+// naming the file: none rolls out as a model that is not the one trained.
+TEST_F(CheckpointTest, ACheckpointWithOneBitFlippedAnywhereIsRefusedNamingIt) {
+  const ModelConfig config = TinyConfig();
+  SaveCheckpoint(Path("m.safetensors"), MakeLearnedSimulator(config, Metadata(), 3), config, {{"grain.note", "x"}});
+  const std::vector<std::string> accepted =
+      testing::AcceptedBitFlips(Path("m.safetensors"), [](const std::string& p) { LoadCheckpoint(p); });
+  EXPECT_TRUE(accepted.empty()) << accepted.size() << " accepted, first: " << accepted.front();
+}
+
+// Normalisation and shape metadata that a rollout would divide by or clamp to, written with
+// a valid digest (as a tool would): each refused naming the key.
+TEST_F(CheckpointTest, ANormalisationThatCannotBeAModelsOrMetadataContradictingItselfIsRefusedNamingTheKey) {
+  const ModelConfig config = TinyConfig();
+  SaveCheckpoint(Path("m.safetensors"), MakeLearnedSimulator(config, Metadata(), 3), config);
+  const Checkpoint good = ReadSafetensors(Path("m.safetensors"));
+  const auto with = [&](const std::string& key, const std::string& from, const std::string& to) {
+    Checkpoint bad = good;
+    std::string& text = bad.metadata.at(key);
+    const size_t at = text.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    text.replace(at, from.size(), to);
+    return bad;
+  };
+  const nlohmann::json norm = nlohmann::json::parse(good.metadata.at("grain.normalisation"));
+  const std::string vel_std = norm.at("vel_std").dump(), upper = norm.at("upper").dump();
+  const std::vector<std::pair<Checkpoint, std::string>> cases = {
+      {with("grain.normalisation", vel_std, "[0.0,0.002,0.003]"), "vel_std[0] is 0"},
+      {with("grain.normalisation", vel_std, "[0.001,-0.002,0.003]"), "vel_std[1] is -0.002"},
+      {with("grain.normalisation", norm.at("acc_std").dump(), "[0.001,0.002,0.0]"), "acc_std[2] is 0"},
+      {with("grain.normalisation", upper, "[0.0,0.4,0.25]"), "upper[0] is 0"},
+      {with("grain.network", "\"K\":1", "\"K\":3"), "grain.network's K is 3"},
+  };
+  for (size_t k = 0; k < cases.size(); ++k) {
+    const std::string path = Path("bad" + std::to_string(k) + ".safetensors");
+    WriteSafetensors(path, cases[k].first);
+    try {
+      LoadCheckpoint(path);
+      ADD_FAILURE() << "accepted: " << cases[k].second;
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(cases[k].second), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    }
+  }
+}
+
+// A checkpoint of the format before digests (gns-checkpoint-1) still loads; one of the
+// current format whose digest is gone is damaged.
+TEST_F(CheckpointTest, ACheckpointFromBeforeDigestsLoadsAndACurrentOneWithoutItsDigestIsRefused) {
+  const ModelConfig config = TinyConfig();
+  SaveCheckpoint(Path("m.safetensors"), MakeLearnedSimulator(config, Metadata(), 3), config);
+  Checkpoint old = ReadSafetensors(Path("m.safetensors"));
+  old.metadata["grain.format"] = "gns-checkpoint-1";
+  WriteSafetensors(Path("old.safetensors"), old);
+  // Without the digest WriteSafetensors adds: rewrite the header by hand.
+  std::string bytes = testing::ReadText(Path("old.safetensors"));
+  uint64_t length = 0;
+  for (int i = 0; i < 8; ++i) length |= static_cast<uint64_t>(static_cast<unsigned char>(bytes[i])) << (8 * i);
+  nlohmann::ordered_json header = nlohmann::ordered_json::parse(bytes.substr(8, length));
+  header["__metadata__"].erase("grain.digest");
+  std::string text = header.dump();
+  text.append((8 - text.size() % 8) % 8, ' ');
+  std::string out(8, '\0');
+  for (int i = 0; i < 8; ++i) out[i] = static_cast<char>((text.size() >> (8 * i)) & 0xff);
+  const std::string data = bytes.substr(8 + length);
+  std::ofstream(Path("old.safetensors"), std::ios::binary | std::ios::trunc) << out << text << data;
+  EXPECT_EQ(ReadSafetensors(Path("old.safetensors")).digest, "");
+  EXPECT_NO_THROW(LoadCheckpoint(Path("old.safetensors")));
+  header["__metadata__"]["grain.format"] = "gns-checkpoint-2";
+  text = header.dump();
+  text.append((8 - text.size() % 8) % 8, ' ');
+  for (int i = 0; i < 8; ++i) out[i] = static_cast<char>((text.size() >> (8 * i)) & 0xff);
+  std::ofstream(Path("stripped.safetensors"), std::ios::binary | std::ios::trunc) << out << text << data;
+  try {
+    LoadCheckpoint(Path("stripped.safetensors"));
+    FAIL() << "accepted";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("without its grain.digest"), std::string::npos) << e.what();
   }
 }
 

@@ -1,9 +1,12 @@
 #include "models/gns/trainer.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 #include <map>
+#include <optional>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -38,6 +41,12 @@ std::vector<Trajectory> FallingSand() {
     trajectories.push_back(trajectory);
   }
   return trajectories;
+}
+
+std::vector<int> FramesOf(const std::vector<Trajectory>& trajectories) {
+  std::vector<int> frames;
+  for (const Trajectory& t : trajectories) frames.push_back(static_cast<int>(t.position.size()));
+  return frames;
 }
 
 LearnedSimulator TinyModel() {
@@ -221,6 +230,8 @@ TEST_F(TrainResumeTest, ARunResumedFromAnySavedStateEndsBitIdenticalToTheUninter
     for (int step : saved_at) {
       const TrainState state = LoadTrainState(Path("state-" + std::to_string(step)), TinyModel().network, "job");
       EXPECT_EQ(state.step, step);
+      // Every state a run saved passes the field checks a resumed run makes.
+      EXPECT_NO_THROW(RequireResumable(state, ResolvedSchedule(options, 2, FramesOf(data)), "state"));
       TrainCheckpointing resuming;
       resuming.resume = &state;
       LearnedSimulator resumed = TinyModel();
@@ -245,6 +256,75 @@ TEST_F(TrainResumeTest, ARunResumedFromAnySavedStateEndsBitIdenticalToTheUninter
     }
   }
   SetThreadCount(1);
+}
+
+// A saved state's digest: one bit flipped anywhere in the file is refused naming it (a
+// resumed run is never silently another run).
+TEST_F(TrainResumeTest, AStateWithOneBitFlippedAnywhereIsRefusedNamingIt) {
+  const std::vector<Trajectory> data = FallingSand();
+  TrainConfig options;
+  options.steps = 12;
+  options.steps_per_epoch = 5;
+  options.validate_every = 1;
+  options.validation_samples = 1;
+  options.validation_rollouts = 0;
+  options.weight_average = 0.9;
+  TrainCheckpointing checkpointing;
+  checkpointing.every = 6;
+  checkpointing.save = [&](const TrainState& state) { SaveTrainState(Path("state"), state, "job"); };
+  LearnedSimulator model = TinyModel();
+  ASSERT_EQ(Train(&model, data, data, options, {}, 100, checkpointing).status, JobStatus::kOk);
+  const NetworkParameters<float> like = TinyModel().network;
+  const std::vector<std::string> accepted =
+      testing::AcceptedBitFlips(Path("state"), [&like](const std::string& p) { LoadTrainState(p, like, "job"); });
+  EXPECT_TRUE(accepted.empty()) << accepted.size() << " accepted, first: " << accepted.front();
+}
+
+// States whose fields cannot be a saved run's (a tool or a bug wrote them, with a valid
+// digest): each refused naming the field, before Train's own invariants could abort.
+TEST_F(TrainResumeTest, AStateWhoseFieldsCannotBeThisRunsIsRefusedNamingTheField) {
+  const std::vector<Trajectory> data = FallingSand();
+  TrainConfig options;
+  options.steps = 12;
+  options.steps_per_epoch = 5;
+  options.validate_every = 1;
+  options.validation_samples = 1;
+  options.validation_rollouts = 0;
+  options.weight_average = 0.9;
+  std::optional<TrainState> saved;
+  TrainCheckpointing checkpointing;
+  checkpointing.every = 6;
+  checkpointing.save = [&](const TrainState& state) { saved = state; };
+  LearnedSimulator model = TinyModel();
+  ASSERT_EQ(Train(&model, data, data, options, {}, 100, checkpointing).status, JobStatus::kOk);
+  ASSERT_TRUE(saved.has_value());
+  const TrainConfig resolved = ResolvedSchedule(options, 2, FramesOf(data));
+  EXPECT_NO_THROW(RequireResumable(*saved, resolved, "s"));
+  const std::vector<std::pair<std::function<void(TrainState*)>, std::string>> faults = {
+      {[](TrainState* s) { s->step = 1000000000; }, "step is 1000000000"},
+      {[](TrainState* s) { s->step = -1; }, "step is -1"},
+      {[](TrainState* s) { s->adam_steps = 5; }, "adam_steps is 5"},
+      {[](TrainState* s) { s->average_sum.reset(); }, "average is absent"},
+      {[](TrainState* s) { s->average_updates = 2; }, "average_updates is 2"},
+      {[](TrainState* s) { s->observed_steps = 7; }, "observed_steps is 7"},
+      {[](TrainState* s) { s->epoch_total = std::nan(""); }, "epoch_total is nan"},
+      {[](TrainState* s) { s->generator = "not a generator"; }, "generator is not"},
+      {[](TrainState* s) { s->result.epoch_loss.push_back(1); }, "epoch_loss is 2 epochs"},
+      {[](TrainState* s) { s->result.steps_per_epoch = 4; }, "steps_per_epoch is 4"},
+      {[](TrainState* s) { s->result.status = JobStatus::kFailed; }, "status is failed"},
+      {[](TrainState* s) { s->best = s->network; }, "best is present"},
+  };
+  for (const auto& [fault, expected] : faults) {
+    TrainState bad = *saved;
+    fault(&bad);
+    try {
+      RequireResumable(bad, resolved, "state.safetensors");
+      ADD_FAILURE() << "accepted: " << expected;
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("state.safetensors"), std::string::npos) << e.what();
+    }
+  }
 }
 
 }  // namespace

@@ -144,9 +144,9 @@ TEST_F(CliTest, AHugeOmpNumThreadsOrAnEmptyStudyIsAnErrorNotACrashOrHoursOfDefau
   // Sizes no memory holds, refused at once even under --dry-run (they hung, or allocated
   // until killed): counted, not sampled.
   for (const auto& [set, expected] :
-       {std::pair{"dataset.per_family=100000000", "the training split (dataset.per_family 100000000: 400000002"},
-        std::pair{"scene.cup.particle_spacing=1e-7", "the training split"},
-        std::pair{"simulator.frames=2147483647", "a simulate job of about 190 sand particles over 2147483647"},
+       {std::pair{"dataset.per_family=100000000", "the training split: 400000002 trajectories (dataset.per_family"},
+        std::pair{"scene.cup.particle_spacing=1e-7", "cup particles (scene.cup.particle_spacing 1e-07)"},
+        std::pair{"simulator.frames=2147483647", "over 2147483647 simulator.frames"},
         std::pair{"simulator.dx=1e-6 --set simulator.dt=0.001", "simulator.dx 1e-06 m: its grid of"}}) {
     const auto start = std::chrono::steady_clock::now();
     const Outcome big = Run("run " + std::string(GRAIN_SOURCE_DIR) + "/configs/smoke.yaml --out " + Path("out") +
@@ -190,7 +190,7 @@ TEST_F(CliTest, BadInputsExitTwoWithAMessageNamingTheProblem) {
   ExpectUserError("metric sinkhorn " + ab + " --set sinkhorn.blr=1", "unknown key 'sinkhorn.blr'");
   ExpectUserError("metric sinkhorn " + ab + " --threads 0", "--threads");
   ExpectUserError("metric sinkhorn " + ab + " --threads 100000", "--threads");
-  ExpectUserError("metric sinkhorn " + ab + " --blur ''", "expects a number, got nothing");
+  ExpectUserError("metric sinkhorn " + ab + " --blur ''", "--blur '': an empty value");
   ExpectUserError("metric sinkhorn " + ab + " --config " + Path("absent.yaml"), "absent.yaml: no such config file");
   ExpectUserError("frobnicate", "unknown command 'frobnicate'");
 

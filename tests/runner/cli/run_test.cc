@@ -639,7 +639,10 @@ TEST_F(RunTest, TrainRolloutAndEvaluateRunByHandAndRejectBadInputs) {
   // A dataset whose evaluated splits are empty is nothing to evaluate (it reported ok), and
   // a study that would make one is refused before any work.
   fs::create_directories(Path("hollow"));
-  fs::copy_file(fs::path(dataset) / "metadata.json", Path("hollow/metadata.json"));
+  // Its metadata without the counts of the splits it had (which would contradict these).
+  nlohmann::json hollow_metadata = testing::ReadJson((fs::path(dataset) / "metadata.json").string());
+  hollow_metadata.erase("trajectories");
+  std::ofstream(Path("hollow/metadata.json")) << hollow_metadata.dump();
   for (const char* split : {"train", "valid", "test"}) WriteSplit(Path(std::string("hollow/") + split + ".h5"), {});
   const testing::Outcome hollow =
       Run("evaluate " + checkpoint + " " + Path("hollow") + " --config " + Path("point.yaml") + " --out " + Path("e3"));
@@ -769,7 +772,7 @@ TEST_F(RunTest, CompareFindsNoChangeBetweenIdenticalStudiesAndNamesAMetricThatGo
   fs::copy(study, worse, fs::copy_options::recursive | fs::copy_options::copy_symlinks);
   nlohmann::json run = testing::ReadJson((worse / "run.json").string());
   const fs::path evaluated = ReadStudyRecord(worse.string()).models[0].evaluate;
-  const fs::path copy = Path("worse_evaluate");
+  const fs::path copy = fs::path(out) / "store/evaluate/worse";  // a job folder of the store, as records name
   fs::copy(evaluated, copy, fs::copy_options::recursive);
   nlohmann::json summary = testing::ReadJson((copy / "summary.json").string());
   summary["splits"]["test"]["mean_sinkhorn"] = 1.5 * summary["splits"]["test"]["mean_sinkhorn"].get<double>();

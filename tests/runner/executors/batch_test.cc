@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <regex>
 #include <thread>
 
@@ -315,6 +316,69 @@ TEST_F(ExecutorCliTest, BadExecutorSettingsAndBadJobAddressesAreNamedErrorsWithE
   const std::string local = Run("status " + Path("out") + "/studies/smoke").out;
   EXPECT_EQ(StatusRow(local, "train"), (std::vector<int>{3, 3, 0, 0, 0, 0, 0})) << local;
   EXPECT_NE(local.find("run here (no batch submission)"), std::string::npos) << local;
+}
+
+// The submit command's options and the batch flags: what sbatch would take for the script, or
+// what would undo grain's own array and dependencies, is refused by name before anything is
+// submitted (the dry run included); a job that cannot resume is not priced as attempts.
+TEST_F(ExecutorCliTest, SubmitOptionsThatAreNotOptionsOrRepeatGrainsOwnAndBadBatchFlagsAreNamedErrors) {
+  const std::string run = "run " + SmokeStudy() + " --out " + Path("out") + kTiny + " --dry-run ";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"--executor slurm --sbatch-arg=script.sh", "--sbatch-arg script.sh: not an option of sbatch"},
+      {"--executor slurm --sbatch-arg=--array=0-99", "grain sets --array itself"},
+      {"--executor slurm --sbatch-arg=--dependency=afterok:1", "grain sets --dependency itself"},
+      {"--executor slurm --sbatch-arg=-a3", "grain sets -a itself"},
+      {"--executor slurm --sbatch-arg=--mem=4G", "use executor.memory_factor"},
+      {"--executor gridengine --qsub-arg=-hold_jid --qsub-arg=1", "grain sets -hold_jid itself"},
+      {"--executor gridengine --qsub-arg=-l --qsub-arg=h_vmem=4G --qsub-arg=stray", "stray: not an option of qsub"},
+      {"--executor gridengine --qsub-arg=-pe --qsub-arg=smp --qsub-arg=4", "use executor.threads_per_job"},
+      {"--executor slurm --set executor.sbatch_args=--wrap=hostname", "executor.sbatch_args --wrap=hostname"},
+      {"--executor slurm --time-factor nan", "--time-factor"},
+      {"--executor slurm --time-factor inf", "--time-factor"},
+      {"--executor ''", "--executor '': an empty value"},
+      {"--executor slurm --set executor.command_timeout=0", "executor.command_timeout"},
+  };
+  for (const auto& [flags, expected] : cases) {
+    const testing::Outcome outcome = Run(run + flags);
+    EXPECT_EQ(outcome.exit_code, 2) << flags << ": " << outcome.err;
+    EXPECT_NE(outcome.err.find(expected), std::string::npos) << flags << ": " << outcome.err;
+  }
+  // A train job that cannot resume (checkpoint_every 0) and needs more than the cap is refused,
+  // not priced as attempts.
+  const testing::Outcome train =
+      Run(run +
+          "--executor slurm --set sweep.base.train.steps=100000000 --set sweep.base.train.checkpoint_every=0 "
+          "--max-minutes 60");
+  EXPECT_EQ(train.exit_code, 2) << train.err;
+  EXPECT_NE(train.err.find("train job"), std::string::npos) << train.err;
+  EXPECT_NE(train.err.find("checkpoint_every > 0"), std::string::npos) << train.err;
+  const testing::Outcome report = Run("job " + Path("out") + "/studies/smoke report 0123456789abcdef");
+  EXPECT_EQ(report.exit_code, 2);
+  EXPECT_NE(report.err.find("the report job takes no hash"), std::string::npos) << report.err;
+}
+
+// A scheduler command that never answers: grain stops it after executor.command_timeout and
+// says which command and how long it waited (a submission is not asked twice).
+TEST_F(ExecutorCliTest, ASubmitCommandThatNeverAnswersIsStoppedAndNamedWithItsWait) {
+  const std::string bin = Path("bin");
+  fs::create_directories(bin);
+  for (const char* name : {"sbatch", "squeue", "scancel"}) {
+    std::ofstream(bin + "/" + name) << "#!/bin/sh\nsleep 300\n";
+    fs::permissions(bin + "/" + name, fs::perms::owner_all);
+  }
+  const auto start = std::chrono::steady_clock::now();
+  const int status =
+      std::system(("PATH=" + bin + ":$PATH " + GRAIN_EXECUTABLE + " run " + SmokeStudy() + " --out " + Path("out") +
+                   kTiny + " --executor slurm --set executor.command_timeout=2 2>" + Path("err.txt") + " >/dev/null")
+                      .c_str());
+  testing::Outcome outcome;
+  outcome.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  outcome.err = testing::ReadText(Path("err.txt"));
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  EXPECT_EQ(outcome.exit_code, 2) << outcome.err;
+  EXPECT_NE(outcome.err.find("did not answer within 2 s (executor.command_timeout)"), std::string::npos) << outcome.err;
+  EXPECT_NE(outcome.err.find("sbatch"), std::string::npos) << outcome.err;
+  EXPECT_LT(seconds, 60) << "the command was waited for";
 }
 
 #endif  // GRAIN_WITH_CLI_TESTS

@@ -2,10 +2,12 @@
 #include <filesystem>
 #include <fstream>
 #include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 
 #include "runner/executors/local.h"
+#include "runner/executors/scheduler.h"
 #include "tests/test_util.h"
 
 namespace grain {
@@ -62,6 +64,30 @@ TEST_F(ExecutorTest, NoProgressLinesWhenTheIntervalIsZero) {
   RunStage(Stage::kSimulate, {SlowJob("only", "c3")}, store, options);
   const std::string err = ::testing::internal::GetCapturedStderr();
   EXPECT_EQ(err.find("running only"), std::string::npos) << err;
+}
+
+// The scheduler commands' runner: output, errors and exit code as the command gave them, and
+// a command past its time stopped with everything it started (its process group), whatever
+// it does with its output.
+TEST_F(ExecutorTest, ACommandIsRunWithItsOutputAndOneThatHangsIsStoppedWithItsChildrenAtItsTimeout) {
+  std::string output, errors;
+  EXPECT_EQ(RunCommand({"sh", "-c", "echo out; echo err >&2; exit 3"}, &output, &errors, 10), 3);
+  EXPECT_EQ(output, "out\n");
+  EXPECT_EQ(errors, "err\n");
+  EXPECT_EQ(RunCommand({"echo", "a b", "'c'"}, &output, &errors, 10), 0);
+  EXPECT_EQ(output, "a b 'c'\n");  // every word quoted: none split or expanded
+  const std::string marker = Path("child-ran");
+  const std::vector<std::string> hangs = {"sleep 300", "sleep 300 & wait", "exec >/dev/null; sleep 300",
+                                          "(sleep 2; touch " + marker + ") & sleep 300"};
+  for (const std::string& hang : hangs) {
+    const auto start = std::chrono::steady_clock::now();
+    EXPECT_EQ(RunCommand({"sh", "-c", hang}, &output, &errors, 0.5), kTimedOut) << hang;
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    EXPECT_LT(seconds, 3) << hang;
+  }
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  EXPECT_FALSE(std::filesystem::exists(marker)) << "a child of the stopped command lived on";
+  EXPECT_NE(CommandFailure("sbatch x", kTimedOut, "", 120).find("did not answer within 120 s"), std::string::npos);
 }
 
 }  // namespace
