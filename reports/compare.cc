@@ -166,7 +166,7 @@ namespace {
 // A tolerance key that covers no metric of either study is a typo: the tolerance it meant to
 // set would silently stay the default.
 void RequireTolerancesCoverMetrics(const std::map<std::string, double>& tolerances, const StudyMetrics& a,
-                                   const StudyMetrics& b) {
+                                   const StudyMetrics& b, const std::string& file) {
   for (const auto& [key, value] : tolerances) {
     if (key == "default") continue;
     bool covers = false;
@@ -182,7 +182,7 @@ void RequireTolerancesCoverMetrics(const std::map<std::string, double>& toleranc
       }
     }
     if (!covers) {
-      throw UserError("--tolerance: key '" + key + "' covers no metric of either study (valid: 'default', a metric " +
+      throw UserError(file + ": key '" + key + "' covers no metric of either study (valid: 'default', a metric " +
                       "name or its leading '/'-separated segments" +
                       (closest.empty() ? std::string(")") : "; the closest metric is '" + closest + "')"));
     }
@@ -192,7 +192,8 @@ void RequireTolerancesCoverMetrics(const std::map<std::string, double>& toleranc
 }  // namespace
 
 Comparison CompareStudies(const std::string& base, const std::string& now,
-                          const std::map<std::string, double>& tolerances, const std::string& out) {
+                          const std::map<std::string, double>& tolerances, const std::string& out,
+                          const std::string& tolerance_file) {
   StudyMetrics a, b;
   try {
     a = Collect(base);
@@ -205,7 +206,7 @@ Comparison CompareStudies(const std::string& base, const std::string& now,
       throw UserError(*folder + ": the study has no metrics to compare (no evaluated model or plan summaries found)");
     }
   }
-  RequireTolerancesCoverMetrics(tolerances, a, b);
+  RequireTolerancesCoverMetrics(tolerances, a, b, tolerance_file);
   Comparison comparison;
   std::map<std::string, bool> names;
   for (auto& [name, v] : a.values) names[name] = true;

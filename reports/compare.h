@@ -33,8 +33,10 @@ double ToleranceOf(const std::string& name, const std::map<std::string, double>&
 
 // Compares the studies' metrics (lower is better: Sinkhorn divergences, W2, diverged
 // rollouts; a change within 1e-12 absolute is no change) and writes
-// `out`/compare.html. Throws UserError for a folder that is not a study.
+// `out`/compare.html. Throws UserError for a folder that is not a study, or a tolerance key
+// (of the file `tolerance_file`, named in the message) that covers no metric of either study.
 Comparison CompareStudies(const std::string& base, const std::string& now,
-                          const std::map<std::string, double>& tolerances, const std::string& out);
+                          const std::map<std::string, double>& tolerances, const std::string& out,
+                          const std::string& tolerance_file = "--tolerance");
 
 }  // namespace grain

@@ -204,7 +204,7 @@ void WriteVideoFrame(void* video, const Image& image) { static_cast<cv::VideoWri
 void CloseVideo(void* video) { delete static_cast<cv::VideoWriter*>(video); }
 
 int CountVideoFrames(const std::string& path) {
-  cv::VideoCapture capture(path);
+  cv::VideoCapture capture(path, cv::CAP_FFMPEG);  // the writer's own backend (GStreamer would print on a bad file)
   if (!capture.isOpened()) return -1;
   int frames = 0;
   for (cv::Mat frame; capture.read(frame) && !frame.empty();) ++frames;

@@ -432,7 +432,8 @@ case("checkpoint content", "grain.network contradicting grain.model (valid diges
 no_digest = dict(meta)
 raw_ckpt = open(checkpoint, "rb").read()
 hdr = json.loads(raw_ckpt[8:8 + header_length])
-hdr["__metadata__"].pop("grain.digest")
+hdr["__metadata__"].pop("grain.digest", None)
+hdr["__metadata__"]["grain.format"] = "gns-checkpoint-2"  # the current format, whose digest is required
 text = json.dumps(hdr, separators=(",", ":"))
 text += " " * ((8 - len(text) % 8) % 8)
 open(path("stripped.safetensors"), "wb").write(struct.pack("<Q", len(text)) + text.encode() +
@@ -605,7 +606,8 @@ def render_not_stored(code, err):
         return "exit 0 with the writes failing"
     if os.path.exists(os.path.join(render_job, "summary.json")):
         return "the render job was stored as complete"
-    return None if ("not written whole" in err or "did not read back" in err) else "the message names no file"
+    # The failed write named by its file in the job's folder (a PNG or the video, whichever failed first).
+    return None if (render_hash in err and "not stored" in err) else "the message names no file of the job"
 
 
 case("outputs", "a render job when writes fail past 16 KiB", ["job", render_study, "render", render_hash], [],
@@ -726,6 +728,25 @@ case("environment", "GRAIN_DISABLE_BF16=yes", ["run", smoke, "--out", path("bf16
      env={"GRAIN_DISABLE_BF16": "yes"})
 case("environment", "GRAIN_MEMORY_LIMIT_MB=abc", ["metric", "sinkhorn", good, good], ["GRAIN_MEMORY_LIMIT_MB"],
      env={"GRAIN_MEMORY_LIMIT_MB": "abc"})
+cpu_flags = open("/proc/cpuinfo").read().split()
+
+
+def bf16_notice(code, err):
+    if code != 0:
+        return "the train failed (exit %d)" % code
+    if "GRAIN_DISABLE_BF16 is set" in err:
+        return "GRAIN_DISABLE_BF16=0 disabled bf16"
+    if "avx512_bf16" in cpu_flags and "amx_bf16" not in cpu_flags and "but no AMX-BF16" not in err:
+        return "the notice does not say the CPU lacks only AMX-BF16"
+    return None
+
+
+bf16_point = path("bf16_point.yaml")
+open(bf16_point, "w").write("model: {K: 1, C: 2, latent: 8, hidden: 8, precision: bf16}\n"
+                            "train: {steps: 4, steps_per_epoch: 2, validate_every: 100}\n")
+case("environment", "GRAIN_DISABLE_BF16=0 leaves bf16 to the CPU, whose notice names what it lacks",
+     ["train", dataset, "--config", bf16_point, "--out", path("bf16_train")], [], check=bf16_notice,
+     env={"GRAIN_DISABLE_BF16": "0"})
 for length in (200, 256, 300):
     case("environment", "a study name of %d characters" % length,
          ["run", smoke, "--out", path("names"), "--dry-run", "--set", "name=" + "n" * length], ["name is"])

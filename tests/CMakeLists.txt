@@ -91,6 +91,14 @@ target_link_libraries(write_gns_case PRIVATE grain_gns grain_formats)
 add_test(NAME GnsTorchOracle.AccelerationsAndLossGradientsMatchPyTorch
          COMMAND sh -c "d=$(mktemp -d) && $<TARGET_FILE:write_gns_case> $d && /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/oracle/gns_torch_oracle.py $d; r=$?; rm -rf $d; exit $r")
 
+# The hostile-input battery (scripts/hostile_inputs.py, docs/robustness.md) on a tiny smoke
+# study: every input a named error (exit 2, naming the fault) or the right result; it fails
+# on any internal error (exit 3), signal, silent acceptance, unclear message or run past 60 s.
+add_test(NAME HostileInputs.EveryInputIsANamedErrorOrTheRightResultAndNoneAnInternalErrorCrashOrHang
+         COMMAND sh -c "d=$(mktemp -d) && $<TARGET_FILE:grain> --threads 1 run ${PROJECT_SOURCE_DIR}/configs/smoke.yaml --out $d/out --set simulator.settle_frames=5 --set simulator.frames=10 --set sweep.base.train.steps=20 --set sweep.base.train.steps_per_epoch=10 --set planning.problem.horizon=6 --set planning.planner.iterations=1 --set planning.planner.budget=9 >/dev/null 2>&1 && /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/hostile_inputs.py --grain $<TARGET_FILE:grain> --study $d/out/studies/smoke; r=$?; rm -rf $d; exit $r")
+set_tests_properties(HostileInputs.EveryInputIsANamedErrorOrTheRightResultAndNoneAnInternalErrorCrashOrHang
+                     PROPERTIES TIMEOUT 900)
+
 grain_test(planning_cmaes_test planning/cmaes_test.cc grain_planning)
 grain_test(planning_planner_test planning/planner_test.cc grain_planning)
 grain_test(planning_problem_test planning/problem_test.cc grain_planning)

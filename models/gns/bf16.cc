@@ -51,13 +51,21 @@ std::string CpuMissing() {
   return "this CPU has neither AMX-BF16 nor AVX512-BF16";
 }
 
+}  // namespace
+
+void RequireValidSetting() {
+  const char* off = std::getenv("GRAIN_DISABLE_BF16");
+  if (off == nullptr || *off == '\0' || std::string(off) == "0" || std::string(off) == "1") return;
+  throw UserError(std::string("GRAIN_DISABLE_BF16=") + off +
+                  ": give 1 (bf16 products in fp32) or 0 (as the CPU allows)");
+}
+
+namespace {
+
 Support Probe() {
-  if (const char* off = std::getenv("GRAIN_DISABLE_BF16"); off != nullptr && *off != '\0') {
-    const std::string value = off;
-    if (value == "1") return {false, "GRAIN_DISABLE_BF16 is set"};
-    if (value != "0") {
-      throw UserError("GRAIN_DISABLE_BF16=" + value + ": give 1 (bf16 products in fp32) or 0 (as the CPU allows)");
-    }
+  RequireValidSetting();
+  if (const char* off = std::getenv("GRAIN_DISABLE_BF16"); off != nullptr && std::string(off) == "1") {
+    return {false, "GRAIN_DISABLE_BF16 is set"};
   }
   if (const std::string missing = CpuMissing(); !missing.empty()) return {false, missing};
   unsigned eax1 = 0, ebx1 = 0, ecx1 = 0, edx1 = 0;

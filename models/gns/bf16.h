@@ -29,6 +29,9 @@ namespace grain::bf16 {
 // says why.
 bool Available();
 const std::string& Unavailable();
+// Throws UserError naming GRAIN_DISABLE_BF16 when it is set to anything but "", 0 or 1 (the
+// command line checks it at start, whether or not bf16 is asked for).
+void RequireValidSetting();
 // Whether the CPU itself has AMX-BF16 and AVX512-BF16 (CPUID alone): where it has, the tests
 // require Available() rather than skip, so a refused tile state or a broken probe fails them.
 bool CpuHasBf16Units();

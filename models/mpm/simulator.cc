@@ -66,10 +66,15 @@ MpmSimulator::MpmSimulator(const MpmConfig& config, const MpmScene& scene)
   constexpr double kMaxSubstepsPerFrame = 1e5;
   const double substeps = std::ceil(frame / wanted - 1e-9);
   if (!(substeps <= kMaxSubstepsPerFrame)) {
-    throw UserError(std::string(config.dt > 0 ? "simulator.dt " + FormatNumber(config.dt) + " s"
-                                              : "simulator.dx " + FormatNumber(dx_) + " m (its stable substep)") +
+    // Both keys the count follows from: a frame of 1/frame_rate s in substeps of dt (or of
+    // dx's stable substep).
+    throw UserError("simulator.frame_rate " + FormatNumber(config.frame_rate) + " (a frame of " + FormatNumber(frame) +
+                    " s) in substeps of " +
+                    (config.dt > 0
+                         ? "simulator.dt " + FormatNumber(config.dt) + " s"
+                         : "simulator.dx " + FormatNumber(dx_) + " m's stable " + FormatNumber(stable) + " s") +
                     " needs " + FormatNumber(substeps) + " substeps per frame; at most " +
-                    std::to_string(static_cast<int>(kMaxSubstepsPerFrame)) + " (raise dt or dx)");
+                    std::to_string(static_cast<int>(kMaxSubstepsPerFrame)) + " (raise frame_rate, dt or dx)");
   }
   substeps_ = std::max(1, static_cast<int>(substeps));
   dt_ = frame / substeps_;

@@ -10,6 +10,7 @@
 
 #include "common/error.h"
 #include "common/parallel.h"
+#include "formats/atomic_file.h"
 #include "formats/records.h"
 #include "runner/cli/commands.h"
 #include "runner/executors/executor.h"
@@ -61,6 +62,20 @@ int RunJobCommand(const JobRequest& request) {
   return report.errors > 0 ? 1 : 0;
 }
 
+// The counts are of the last submitted run's config; when a later run was killed (or is
+// still going) with other settings, the finished run's config, whose results run.json and
+// the report hold, is another: said, so that they are not taken for the finished run's.
+void PrintUnfinishedConfigNote(const std::string& study_folder) {
+  const fs::path finished = fs::path(study_folder) / "study.yaml";
+  if (fs::is_regular_file(finished) &&
+      ReadWholeFile(finished.string()) != ReadWholeFile(SubmittedStudyPath(study_folder))) {
+    std::printf(
+        "  (the jobs of the last run started, with the config in submitted.yaml; it has not finished (killed, or "
+        "still running), and the last finished run, whose results run.json and the report hold, had the config "
+        "in study.yaml)\n");
+  }
+}
+
 int RunStatusCommand(const std::string& study_folder) {
   const SubmittedStudy submitted(study_folder);
   const StudyFile& file = submitted.file;
@@ -71,6 +86,7 @@ int RunStatusCommand(const std::string& study_folder) {
   const bool batch = executor->Name() != "local";
   std::printf("study %s (%s): %s\n", file.study.name.c_str(), study_folder.c_str(),
               batch ? ("on " + executor->Name()).c_str() : "run here (no batch submission)");
+  PrintUnfinishedConfigNote(study_folder);
   std::printf("  %-9s %5s %9s %7s %8s %7s %9s %14s\n", "stage", "jobs", "complete", "failed", "running", "queued",
               "no result", "not submitted");
   std::vector<std::string> failures, ended;

@@ -15,6 +15,7 @@
 #include "common/error.h"
 #include "common/memory.h"
 #include "common/parallel.h"
+#include "models/gns/bf16.h"
 #include "runner/cli/commands.h"
 
 namespace grain {
@@ -99,6 +100,9 @@ int Main(int argc, char** argv) {
                         std::to_string(kMaxThreads) + " (or --threads N)");
       }
     }
+    // grain's own variables, checked whatever the command reads of them.
+    bf16::RequireValidSetting();
+    CheckFitsInMemory(0, "");  // GRAIN_MEMORY_LIMIT_MB
     if (threads > 0) SetThreadCount(threads);
     for (const Command& command : commands) {
       if (command.app->parsed()) return command.run();

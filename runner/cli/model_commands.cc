@@ -142,10 +142,20 @@ int RunTrainCommand(const ModelCommandRequest& request) {
       fs::create_directories(fs::path(folder) / "resume");
       fs::copy_file(state, fs::path(folder) / "resume" / "state.safetensors");
     }
-    summary = TrainModel(
-        request.dataset, point, folder, RequestedCup(request),
-        [](const std::string& line) { std::fprintf(stderr, "train: %s\n", line.c_str()); }, request.log_every,
-        state.empty() ? BadTrainState::kStartOver : BadTrainState::kRefuse);
+    try {
+      summary = TrainModel(
+          request.dataset, point, folder, RequestedCup(request),
+          [](const std::string& line) { std::fprintf(stderr, "train: %s\n", line.c_str()); }, request.log_every,
+          state.empty() ? BadTrainState::kStartOver : BadTrainState::kRefuse);
+    } catch (const UserError& e) {
+      // A refused state is named as the user gave it, not as its copy in the folder.
+      std::string message = e.what();
+      const std::string copy = (fs::path(folder) / "resume" / "state.safetensors").string();
+      for (size_t at; !state.empty() && (at = message.find(copy)) != std::string::npos;) {
+        message.replace(at, copy.size(), state);
+      }
+      throw UserError(message);
+    }
     WriteSummary(folder, SummaryJson(summary));
   });
   if (!state.empty()) RemoveKilledAttempt(request.out, state);

@@ -55,7 +55,7 @@ int RunCompareCommand(const CompareFlags& f) {
   RequireCompareOut(f.out);
   const std::map<std::string, double> tolerances =
       f.tolerance.empty() ? std::map<std::string, double>{} : ReadTolerances(f.tolerance);
-  const Comparison result = CompareStudies(f.base, f.now, tolerances, f.out);
+  const Comparison result = CompareStudies(f.base, f.now, tolerances, f.out, f.tolerance);
   int changed = 0;
   for (const MetricChange& m : result.metrics) changed += m.relative != 0 || m.missing;
   std::cout << result.metrics.size() << " metrics, " << changed << " changed, " << result.regressions.size()

@@ -1,9 +1,15 @@
 #include "reports/render.h"
 
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <fstream>
 
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include "common/error.h"
+#include "reports/render_plugin.h"
 
 namespace grain {
 namespace {
@@ -158,7 +164,46 @@ TEST(RenderTest, AVideoOfATrajectoryIsAnMp4File) {
   const std::string bytes((std::istreambuf_iterator<char>(in)), {});
   ASSERT_GT(bytes.size(), 1000u);
   EXPECT_EQ(bytes.substr(4, 4), "ftyp");  // an ISO media (MP4) file
+  // It reads back with every frame it was given (the check WriteVideo makes).
+  EXPECT_EQ(RenderPlugin().count_video_frames(path), 12);
   std::remove(path.c_str());
+}
+
+// Where writes fail part way (a full disk; here the file size limit), OpenCV's writer says
+// nothing: the video is refused, and removed, since it does not read back whole. The write
+// runs in this test binary started again under `ulimit -f` (a fork of this process, whose
+// renderer has threads, could block on a lock one of them held).
+TEST(RenderTest, AVideoWhoseWritesFailPartWayIsRefusedAndRemoved) {
+  const std::string cut = ::testing::TempDir() + "/grain_render_cut.mp4";
+  if (std::getenv("GRAIN_RENDER_TEST_CUT") != nullptr) {  // the process started below
+    Trajectory trajectory;
+    trajectory.particle_type = {0, 1};
+    for (int t = 0; t < 40; ++t) {
+      Positionsf p(2, 3);
+      p << 0.05f, 0.05f + 0.003f * t, 0.1f, 0.05f, 0.15f, 0.2f;
+      trajectory.position.push_back(p);
+      trajectory.cup_pose.push_back({0, 0});
+    }
+    RenderOptions options = NoContainer();
+    options.width = 320, options.height = 240;
+    try {
+      WriteVideo(cut, trajectory, View::kFront, options, 10, 1);
+      FAIL() << "a video cut short by the file size limit was taken as written";
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find("not written whole"), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(std::filesystem::exists(cut));
+    return;
+  }
+  const std::string self = std::filesystem::read_symlink("/proc/self/exe").string();
+  const std::string command = "trap '' XFSZ; ulimit -f 4; GRAIN_RENDER_TEST_CUT=1 '" + self +
+                              "' --gtest_filter=RenderTest.AVideoWhoseWritesFailPartWayIsRefusedAndRemoved >" +
+                              ::testing::TempDir() + "/grain_render_cut.log 2>&1";
+  const int status = std::system(command.c_str());
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "status " << status << ": " << [&] {
+    std::ifstream in(::testing::TempDir() + "/grain_render_cut.log");
+    return std::string((std::istreambuf_iterator<char>(in)), {});
+  }();
 }
 
 }  // namespace

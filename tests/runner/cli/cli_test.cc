@@ -139,7 +139,8 @@ TEST_F(CliTest, AHugeOmpNumThreadsOrAnEmptyStudyIsAnErrorNotACrashOrHoursOfDefau
   const Outcome dt = Run("run " + std::string(GRAIN_SOURCE_DIR) + "/configs/smoke.yaml --out " + Path("out") +
                          " --dry-run --set simulator.dt=1e-300");
   EXPECT_EQ(dt.exit_code, 2);
-  EXPECT_NE(dt.err.find("simulator.dt 1e-300 s needs 1e+298 substeps per frame; at most 100000"), std::string::npos)
+  EXPECT_NE(dt.err.find("in substeps of simulator.dt 1e-300 s needs 1e+298 substeps per frame; at most 100000"),
+            std::string::npos)
       << dt.err;
   // Sizes no memory holds, refused at once even under --dry-run (they hung, or allocated
   // until killed): counted, not sampled.

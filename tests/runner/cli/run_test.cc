@@ -175,6 +175,32 @@ TEST_F(RunTest, TwoRunsOnOneStoreAtOnceDoEachJobOnceAndBothComplete) {
   }
 }
 
+// Of two runs on one store, the one killed in a train job (and not yet reaped by its parent:
+// its pid is still found) leaves its saved state, which the other run takes up when it claims
+// the job, rather than training from step 0 beside the dead folder.
+TEST_F(RunTest, WhenOneOfTwoRunsIsKilledInATrainJobTheOtherResumesItFromItsSavedState) {
+  const std::string out = Path("out");
+  const std::string command = std::string(GRAIN_EXECUTABLE) + " --threads 1 run " + Study() + " --out " + out +
+                              " --jobs 1" + kTiny +
+                              " --set sweep.base.train.steps=1000 --set sweep.base.train.checkpoint_every=20";
+  const pid_t killed = Spawn(command + " >/dev/null 2>&1");
+  ASSERT_GE(killed, 0);
+  const std::string log = testing::WaitForRunningLog(out, "train", "saved the training state at step");
+  ASSERT_FALSE(log.empty()) << "the first run saved no training state";
+  kill(killed, SIGKILL);  // not reaped until the other run is done: a zombie, as under a busy parent
+  const testing::Outcome survivor = Run(command.substr(std::string(GRAIN_EXECUTABLE).size() + 1));
+  waitpid(killed, nullptr, 0);
+  ASSERT_EQ(survivor.exit_code, 0) << survivor.err;
+  int resumed = 0;
+  for (const auto& entry : fs::directory_iterator(fs::path(out) / "store/train")) {
+    const std::string name = entry.path().filename().string();
+    EXPECT_NE(name.rfind(".tmp-", 0), 0u) << "a temporary folder is left: " << name;
+    resumed += testing::ReadText((entry.path() / "job.log").string()).find("resumed from the training state at step") !=
+               std::string::npos;
+  }
+  EXPECT_EQ(resumed, 1) << "the killed run's train job was not resumed from its state";
+}
+
 // A run killed during its stages with new --set values leaves the last finished run's
 // config and record together (the config was rewritten first, and the report showed old
 // results under it); a config that is not the record's is refused by the report.
@@ -190,6 +216,9 @@ TEST_F(RunTest, AKilledRunLeavesTheFinishedRunsConfigAndAReportRefusesAConfigIts
   const int simulated = KillWhenComplete(child, out, "simulate", 10);
   ASSERT_GE(simulated, 10) << "the second run never got going";
   EXPECT_EQ(testing::ReadText((folder / "study.yaml").string()), config);
+  // Status counts the killed run's jobs, and says that it is not the finished run's config.
+  const testing::Outcome status = Run("status " + folder.string());
+  EXPECT_NE(status.out.find("it has not finished (killed, or still running)"), std::string::npos) << status.out;
   ASSERT_EQ(Run("report " + folder.string()).exit_code, 0);
   EXPECT_EQ(testing::ReadText((folder / "report.html").string()), report);
   std::ofstream(folder / "study.yaml", std::ios::app) << "# another run's config\n";
