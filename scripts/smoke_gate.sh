@@ -15,4 +15,4 @@ rm -rf "$out"
 # given thread count on one CPU; the tolerances allow for other CPUs.
 "$grain" --threads 2 run configs/smoke.yaml --out "$out" --jobs 2 >/dev/null
 "$grain" compare results/smoke/studies/smoke "$out/studies/smoke" \
-  --tolerance results/smoke/tolerance.yaml --out "$build_dir/Testing"
+  --tolerance results/smoke/tolerance.yaml --out "$out/compare"
