@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # grain's own regression gate (issue 11): runs the smoke study from an empty store and
 # compares it with the committed one (results/smoke) under results/smoke/tolerance.yaml.
-# Exits 1 on a regression; compare.html is written beside the test log (build/Testing/).
+# Exits 1 on a regression; compare.html is written to build/smoke_gate/compare/ (a folder of its
+# own: grain compare writes only into a new one or an earlier comparison's).
 #   scripts/smoke_gate.sh            # after scripts/test.sh has built build/
 #   BUILD_DIR=out scripts/smoke_gate.sh
 set -euo pipefail
