@@ -1,7 +1,8 @@
 // One tile's Linear product in the three ways issue 14 weighs (bench/README.md, "bfloat16
 // products"): y = x w^T for a tile of 128 rows, x [128, K] float32, w [N, K], single thread.
 //   BM_TileProduct/K/N/0: Eigen in float32 (grain's fp32 path);
-//   BM_TileProduct/K/N/1: grain's AMX kernel (bf16.h), x packed to bf16 in the loop, w^T packed once;
+//   BM_TileProduct/K/N/1: grain's bf16 kernel (bf16.h: AMX's, else AVX512-BF16's, the label), x packed to
+//     bf16 in the loop, w^T packed once;
 //   BM_TileProduct/K/N/2: oneDNN's matmul (Debian libdnnl-dev; built in where CMake finds it),
 //     x reordered to bf16 in the loop, w^T in the layout oneDNN picks, reordered once; the
 //     implementation it chose is the label (brg:avx512_core_amx_bf16 on an AMX CPU).
@@ -75,6 +76,7 @@ void BM_TileProduct(benchmark::State& state) {
     }
   } else if (state.range(2) == 1) {
     if (!bf16::Available()) return state.SkipWithError(bf16::Unavailable().c_str());
+    state.SetLabel(bf16::KernelName(bf16::KernelInUse()));
     bf16::PackedB w_t;
     bf16::PackBTransposed(w, &w_t);
     for (auto _ : state) {

@@ -75,7 +75,11 @@ const GnsProblem& ProblemOfSize(int n) {
 // Args 4: 0 fp32, 1 bf16 (skipped with the reason where the CPU cannot run bf16 products).
 bool UseBf16(benchmark::State& state) {
   if (state.range(4) == 0) return false;
-  if (!bf16::Available()) state.SkipWithError(("no bf16 products here: " + bf16::Unavailable()).c_str());
+  if (!bf16::Available()) {
+    state.SkipWithError(("no bf16 products here: " + bf16::Unavailable()).c_str());
+  } else {
+    state.SetLabel(bf16::KernelName(bf16::KernelInUse()));
+  }
   return true;
 }
 

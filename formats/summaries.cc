@@ -150,6 +150,7 @@ json Write(const TrainSummary& s) {
   out["axes"] = s.axes;
   out["config"] = s.config;
   out["precision"] = s.precision;
+  if (!s.bf16_kernel.empty()) out["bf16_kernel"] = s.bf16_kernel;
   out["steps"] = s.steps;
   out["steps_per_epoch"] = s.steps_per_epoch;
   out["kept_epoch"] = s.kept_epoch;
@@ -177,6 +178,7 @@ json Write(const EvaluateSummary& s) {
   out["checkpoint"] = s.checkpoint;
   out["name"] = s.name;
   out["precision"] = s.precision;
+  if (!s.bf16_kernel.empty()) out["bf16_kernel"] = s.bf16_kernel;
   out["cup_contact"] = s.cup_contact;
   out["splits"] = Splits(s.splits);
   PutProvenance(s.provenance, &out);
@@ -217,6 +219,7 @@ json Write(const PlanSummary& s) {
   out["checkpoint"] = s.checkpoint;
   if (s.precision) {
     out["precision"] = *s.precision;
+    if (!s.bf16_kernel.empty()) out["bf16_kernel"] = s.bf16_kernel;
     out["cup_contact"] = s.cup_contact.value_or("");
   }
   out["sinkhorn_initial_state"] = s.sinkhorn_initial_state;
@@ -435,6 +438,7 @@ void Read(const Reader& r, TrainSummary* s) {
   s->axes = StringsOr(r, "axes");
   s->config = r.StringOr("config", "");
   s->precision = r.StringOr("precision", "");
+  s->bf16_kernel = r.StringOr("bf16_kernel", "");
   s->steps = r.IntOr("steps", 0);
   s->steps_per_epoch = r.IntOr("steps_per_epoch", 0);
   s->kept_epoch = r.IntOr("kept_epoch", 0);
@@ -455,6 +459,7 @@ void Read(const Reader& r, EvaluateSummary* s) {
   s->checkpoint = r.StringOr("checkpoint", "");
   s->name = r.StringOr("name", "");
   s->precision = r.StringOr("precision", "");
+  s->bf16_kernel = r.StringOr("bf16_kernel", "");
   s->cup_contact = r.StringOr("cup_contact", "");
   s->splits = SplitsOf(r);
   s->provenance = ProvenanceOr(r);
@@ -489,6 +494,7 @@ void Read(const Reader& r, PlanSummary* s) {
   s->dynamics = r.StringOr("dynamics", "");
   s->checkpoint = r.StringOr("checkpoint", "");
   if (r.Has("precision")) s->precision = r.At("precision").String();
+  s->bf16_kernel = r.StringOr("bf16_kernel", "");
   if (r.Has("cup_contact")) s->cup_contact = r.At("cup_contact").String();
   s->sinkhorn_initial_state = NumberOrNull(r, "sinkhorn_initial_state");
   s->sinkhorn_initial_trajectory = OptionalNumber(r, "sinkhorn_initial_trajectory");

@@ -108,6 +108,7 @@ struct TrainSummary {
   std::vector<std::string> axes;  // the axes it moves off the base
   std::string config;             // its resolved config (YAML)
   std::string precision;          // of the products it trained with
+  std::string bf16_kernel;        // of those products in bf16 ("amx", "avx512_bf16"; absent in fp32)
   int steps = 0, steps_per_epoch = 0, kept_epoch = 0;
   double seconds = 0;
   std::vector<double> epoch_loss;  // per epoch; null where non-finite
@@ -126,6 +127,7 @@ struct EvaluateSummary {
   std::string checkpoint;
   std::string name;                    // the sweep point
   std::string precision, cup_contact;  // of the rollouts
+  std::string bf16_kernel;             // of their products in bf16 (absent in fp32)
   NamedSplits splits;                  // valid, test
   Provenance provenance;
   // Written by the study's evaluate stage (not by `grain evaluate`):
@@ -161,6 +163,7 @@ struct PlanSummary {
   uint64_t seed = 0;
   std::string planner, dynamics, checkpoint;
   std::optional<std::string> precision, cup_contact;  // a GNS's (absent for the MPM)
+  std::string bf16_kernel;                            // of the GNS's products in bf16 (absent otherwise)
   double sinkhorn_initial_state = kNull;
   std::optional<double> sinkhorn_initial_trajectory, sinkhorn_optimal, J_initial, J_optimal;
   long long rollouts = 0;

@@ -736,15 +736,19 @@ def bf16_notice(code, err):
         return "the train failed (exit %d)" % code
     if "GRAIN_DISABLE_BF16 is set" in err:
         return "GRAIN_DISABLE_BF16=0 disabled bf16"
-    if "avx512_bf16" in cpu_flags and "amx_bf16" not in cpu_flags and "but no AMX-BF16" not in err:
-        return "the notice does not say the CPU lacks only AMX-BF16"
+    if "avx512_bf16" in cpu_flags:
+        kernel = "amx" if "amx_bf16" in cpu_flags else "avx512_bf16"
+        if "bf16 products on the %s kernel" % kernel not in err:
+            return "bf16 did not run on the %s kernel this CPU has" % kernel
+    elif "neither AVX512-BF16 nor AMX-BF16" not in err:
+        return "the notice does not say what the CPU lacks"
     return None
 
 
 bf16_point = path("bf16_point.yaml")
 open(bf16_point, "w").write("model: {K: 1, C: 2, latent: 8, hidden: 8, precision: bf16}\n"
                             "train: {steps: 4, steps_per_epoch: 2, validate_every: 100}\n")
-case("environment", "GRAIN_DISABLE_BF16=0 leaves bf16 to the CPU, whose notice names what it lacks",
+case("environment", "GRAIN_DISABLE_BF16=0 leaves bf16 to the CPU: its kernel, or what it lacks, is said",
      ["train", dataset, "--config", bf16_point, "--out", path("bf16_train")], [], check=bf16_notice,
      env={"GRAIN_DISABLE_BF16": "0"})
 for length in (200, 256, 300):

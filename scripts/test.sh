@@ -24,8 +24,13 @@ fi
 if [ -f sge/unavailable ]; then
   echo "test: the Grid Engine tests were skipped: Grid Engine cannot start here: $(cat sge/unavailable)"
 fi
-# The bf16 kernel's tests skip only on a CPU without AMX-BF16 (on one with it they must pass).
-if ! grep -qw amx_bf16 /proc/cpuinfo 2>/dev/null; then
-  echo "test: the bf16 kernel tests were skipped: this CPU has no AMX-BF16 (bf16 runs in fp32 here)"
+# The bf16 kernel's tests skip only on a CPU without AVX512-BF16; on one with it they must
+# pass, on AMX's kernel where the CPU has AMX-BF16, else on AVX512-BF16's.
+if grep -qw amx_bf16 /proc/cpuinfo 2>/dev/null && grep -qw avx512_bf16 /proc/cpuinfo 2>/dev/null; then
+  echo "test: the bf16 tests ran the amx kernel (and the avx512_bf16 kernel beside it)"
+elif grep -qw avx512_bf16 /proc/cpuinfo 2>/dev/null; then
+  echo "test: the bf16 tests ran the avx512_bf16 kernel (this CPU has no AMX-BF16)"
+else
+  echo "test: the bf16 kernel tests were skipped: this CPU has no AVX512-BF16 (bf16 runs in fp32 here)"
 fi
 exit $status

@@ -32,23 +32,24 @@ constexpr int kArchRequestPermission = 0x1023;
 constexpr int kTileDataFeature = 18;
 
 struct Support {
-  bool ok = false;
-  std::string why;
+  Kernel kernel = Kernel::kNone;
+  std::string why;  // why none, or why not AMX
 };
 
-// The CPU's side: AMX-BF16 and AVX512-BF16 in CPUID ("" when both are there, else why not).
-std::string CpuMissing() {
+// The CPU's bf16 units in CPUID.
+struct Units {
+  bool amx = false, avx512_bf16 = false;
+};
+Units CpuUnits() {
+  Units units;
   unsigned eax = 0, ebx = 0, ecx = 0, edx = 0;
-  if (!__get_cpuid_count(7, 0, &eax, &ebx, &ecx, &edx)) return "this CPU reports no extended features";
+  if (!__get_cpuid_count(7, 0, &eax, &ebx, &ecx, &edx)) return units;
   constexpr unsigned kAmxBf16 = 1u << 22, kAmxTile = 1u << 24;  // CPUID.(7, 0):EDX (not in every cpuid.h)
-  const bool amx = (edx & kAmxTile) && (edx & kAmxBf16);
+  units.amx = (edx & kAmxTile) && (edx & kAmxBf16);
   unsigned eax1 = 0, ebx1 = 0, ecx1 = 0, edx1 = 0;
   __get_cpuid_count(7, 1, &eax1, &ebx1, &ecx1, &edx1);
-  const bool avx512_bf16 = (eax1 & (1u << 5)) != 0;
-  if (amx && avx512_bf16) return "";
-  if (avx512_bf16) return "this CPU has AVX512-BF16 but no AMX-BF16, which grain's bf16 kernel needs";
-  if (amx) return "this CPU has AMX-BF16 but no AVX512-BF16, which grain's bf16 kernel needs";
-  return "this CPU has neither AMX-BF16 nor AVX512-BF16";
+  units.avx512_bf16 = (eax1 & (1u << 5)) != 0;  // CPUID.(7, 1):EAX bit 5
+  return units;
 }
 
 }  // namespace
@@ -62,23 +63,30 @@ void RequireValidSetting() {
 
 namespace {
 
+// The kernel this process uses: AMX where the CPU has it and the kernel grants the tile state,
+// else AVX512-BF16 (vdpbf16ps; also what packs the operands, so AMX needs it too), else none.
 Support Probe() {
   RequireValidSetting();
   if (const char* off = std::getenv("GRAIN_DISABLE_BF16"); off != nullptr && std::string(off) == "1") {
-    return {false, "GRAIN_DISABLE_BF16 is set"};
+    return {Kernel::kNone, "GRAIN_DISABLE_BF16 is set"};
   }
-  if (const std::string missing = CpuMissing(); !missing.empty()) return {false, missing};
+  const Units units = CpuUnits();
+  if (!units.avx512_bf16) {
+    return {Kernel::kNone, units.amx ? "this CPU has AMX-BF16 but no AVX512-BF16, which packs the operands"
+                                     : "this CPU has neither AVX512-BF16 nor AMX-BF16"};
+  }
   unsigned eax1 = 0, ebx1 = 0, ecx1 = 0, edx1 = 0;
   // The operating system saves the AVX-512 state (XCR0 bits 5-7; xgetbv needs OSXSAVE).
   __get_cpuid(1, &eax1, &ebx1, &ecx1, &edx1);
-  if (!(ecx1 & bit_OSXSAVE)) return {false, "the operating system does not enable XSAVE"};
+  if (!(ecx1 & bit_OSXSAVE)) return {Kernel::kNone, "the operating system does not enable XSAVE"};
   unsigned xcr0_low = 0, xcr0_high = 0;
   __asm__("xgetbv" : "=a"(xcr0_low), "=d"(xcr0_high) : "c"(0));
-  if ((xcr0_low & 0xe6) != 0xe6) return {false, "the operating system does not enable the AVX-512 state"};
+  if ((xcr0_low & 0xe6) != 0xe6) return {Kernel::kNone, "the operating system does not enable the AVX-512 state"};
+  if (!units.amx) return {Kernel::kAvx512Bf16, "this CPU has no AMX-BF16"};
   if (syscall(SYS_arch_prctl, kArchRequestPermission, kTileDataFeature) != 0) {
-    return {false, "the kernel does not grant the AMX tile state (arch_prctl)"};
+    return {Kernel::kAvx512Bf16, "the kernel does not grant the AMX tile state (arch_prctl)"};
   }
-  return {true, ""};
+  return {Kernel::kAmx, ""};
 }
 
 const Support& Supported() {
@@ -110,10 +118,10 @@ void Zero(uint16_t* from, Index count) {
   if (count > 0) std::memset(from, 0, static_cast<size_t>(count) * sizeof(uint16_t));
 }
 
-// The kernel: c [m_pad, n_pad] float32 (row stride ldc floats) = A B, or += A B when
+// The AMX kernel: c [m_pad, n_pad] float32 (row stride ldc floats) = A B, or += A B when
 // `load_c`, over whole tiles, in blocks of 2 x 2 C tiles (tiles 0-3) from 2 A tiles (4, 5)
 // and 2 B tiles (6, 7).
-GRAIN_AMX void Kernel(const PackedA& a, const PackedB& b, float* c, Index ldc, bool load_c) {
+GRAIN_AMX void AmxKernel(const PackedA& a, const PackedB& b, float* c, Index ldc, bool load_c) {
   // Loaded on every call: another library on this thread may have configured the tiles.
   TileConfig config;
   for (int t = 0; t < 8; ++t) {
@@ -162,6 +170,53 @@ GRAIN_AMX void Kernel(const PackedA& a, const PackedB& b, float* c, Index ldc, b
       if (two_m) _tile_stored(2, c_tile + kTileRows * ldc_bytes, ldc_bytes);
       if (two_m && two_n) _tile_stored(3, c_tile + kTileRows * ldc_bytes + kTileRows * 4, ldc_bytes);
     }
+  }
+}
+
+// The AVX512-BF16 kernel over the same packed operands: c [m_pad, n_pad] float32 (row stride
+// ldc floats) = A B, or += A B when `load_c`. Each bf16 pair (a[i][2p], a[i][2p + 1]) is
+// broadcast against B's pair row p, 16 pairs a vector, and vdpbf16ps adds the pair's two
+// products to the float32 sums (round to nearest even, denormals flushed, as AMX). Blocks of
+// kRows rows x kBlocks vectors of 16 columns: kRows x kBlocks accumulators in registers.
+template <int kRows, int kBlocks>
+GRAIN_AVX512 void KernelBlock(const uint32_t* a_pairs, Index pairs, const uint16_t* b, Index n_pad, float* c, Index ldc,
+                              bool load_c) {
+  __m512 acc[kRows][kBlocks];
+  for (int r = 0; r < kRows; ++r) {
+    for (int q = 0; q < kBlocks; ++q) acc[r][q] = load_c ? _mm512_loadu_ps(c + r * ldc + 16 * q) : _mm512_setzero_ps();
+  }
+  for (Index p = 0; p < pairs; ++p) {
+    __m512bh bv[kBlocks];
+    for (int q = 0; q < kBlocks; ++q) {
+      bv[q] = reinterpret_cast<__m512bh>(_mm512_loadu_si512(b + p * 2 * n_pad + 32 * q));
+    }
+    for (int r = 0; r < kRows; ++r) {
+      const __m512bh av = reinterpret_cast<__m512bh>(_mm512_set1_epi32(static_cast<int>(a_pairs[r * pairs + p])));
+      for (int q = 0; q < kBlocks; ++q) acc[r][q] = _mm512_dpbf16_ps(acc[r][q], av, bv[q]);
+    }
+  }
+  for (int r = 0; r < kRows; ++r) {
+    for (int q = 0; q < kBlocks; ++q) _mm512_storeu_ps(c + r * ldc + 16 * q, acc[r][q]);
+  }
+}
+
+GRAIN_AVX512 void KernelAvx512(const PackedA& a, const PackedB& b, float* c, Index ldc, bool load_c) {
+  constexpr int kRows = 4;  // m_pad is a multiple of 16
+  const Index pairs = a.k_pad / 2;
+  const auto* a_pairs = reinterpret_cast<const uint32_t*>(a.data.data());
+  for (Index i0 = 0; i0 < a.m_pad; i0 += kRows) {
+    const uint32_t* a_rows = a_pairs + i0 * pairs;
+    float* c_rows = c + i0 * ldc;
+    Index j0 = 0;
+    for (; j0 + 64 <= b.n_pad; j0 += 64) {
+      KernelBlock<kRows, 4>(a_rows, pairs, b.data.data() + 2 * j0, b.n_pad, c_rows + j0, ldc, load_c);
+    }
+    // n_pad is a multiple of 16: 1 to 3 vectors left.
+    const Index left = (b.n_pad - j0) / 16;
+    const uint16_t* b_left = b.data.data() + 2 * j0;
+    if (left == 3) KernelBlock<kRows, 3>(a_rows, pairs, b_left, b.n_pad, c_rows + j0, ldc, load_c);
+    if (left == 2) KernelBlock<kRows, 2>(a_rows, pairs, b_left, b.n_pad, c_rows + j0, ldc, load_c);
+    if (left == 1) KernelBlock<kRows, 1>(a_rows, pairs, b_left, b.n_pad, c_rows + j0, ldc, load_c);
   }
 }
 
@@ -289,9 +344,22 @@ Scratch& ThreadScratch() {
 
 }  // namespace
 
-bool Available() { return Supported().ok; }
-bool CpuHasBf16Units() { return CpuMissing().empty(); }
+bool Available() { return Supported().kernel != Kernel::kNone; }
+bool CpuHasBf16Units() { return CpuUnits().avx512_bf16; }
+bool CpuHasAmx() { return CpuUnits().amx && CpuUnits().avx512_bf16; }
 const std::string& Unavailable() { return Supported().why; }
+Kernel KernelInUse() { return Supported().kernel; }
+std::string KernelName(Kernel kernel) {
+  switch (kernel) {
+    case Kernel::kAmx:
+      return "amx";
+    case Kernel::kAvx512Bf16:
+      return "avx512_bf16";
+    case Kernel::kNone:
+      break;
+  }
+  return "none";
+}
 
 float Round(float x) {
   const uint32_t bits = static_cast<uint32_t>(RoundBits(x)) << 16;
@@ -318,16 +386,30 @@ void PackBTransposed(ConstRowsRef<float> src, PackedB* out) {
 }
 
 void Multiply(const PackedA& a, const PackedB& b, RowsRef<float> c, bool accumulate) {
+  // The one dispatch point: the kernel Probe chose, once per process (it also asks the
+  // operating system for the tile state).
+  MultiplyWith(KernelInUse(), a, b, c, accumulate);
+}
+
+void MultiplyWith(Kernel kernel, const PackedA& a, const PackedB& b, RowsRef<float> c, bool accumulate) {
   GRAIN_CHECK(a.k == b.k && a.k_pad == b.k_pad && c.rows() == a.m && c.cols() == b.n);
-  GRAIN_CHECK(Available());  // also asks the kernel for the tile state, once per process
+  GRAIN_CHECK(kernel != Kernel::kNone && (kernel != Kernel::kAmx || KernelInUse() == Kernel::kAmx) &&
+              CpuHasBf16Units());
+  const auto run = [kernel, &a, &b](float* out, Index ldc, bool load_c) {
+    if (kernel == Kernel::kAmx) {
+      AmxKernel(a, b, out, ldc, load_c);
+    } else {
+      KernelAvx512(a, b, out, ldc, load_c);
+    }
+  };
   if (a.m == a.m_pad && b.n == b.n_pad && c.innerStride() == 1) {
     // Whole tiles: straight into c (and from it, accumulating).
-    Kernel(a, b, c.data(), c.outerStride(), accumulate);
+    run(c.data(), c.outerStride(), accumulate);
     return;
   }
   std::vector<float>& tiles = ThreadScratch().c;
   tiles.resize(static_cast<size_t>(a.m_pad * b.n_pad));
-  Kernel(a, b, tiles.data(), b.n_pad, false);
+  run(tiles.data(), b.n_pad, false);
   const Eigen::Map<const MatrixRows<float>, 0, Eigen::OuterStride<>> product(tiles.data(), a.m, b.n,
                                                                              Eigen::OuterStride<>(b.n_pad));
   if (accumulate) {

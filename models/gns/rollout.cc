@@ -24,7 +24,17 @@ bool Diverged(const LearnedSimulator& model, const Positionsf& frame) {
 }  // namespace
 
 Precision UsablePrecision(Precision requested) {
-  if (requested != Precision::kBf16 || bf16::Available()) return requested;
+  if (requested != Precision::kBf16) return requested;
+  if (bf16::Available()) {
+    // The kernel, said once per process (the summaries record the precision).
+    static std::once_flag said;
+    std::call_once(said, [] {
+      const std::string& why = bf16::Unavailable();
+      std::fprintf(stderr, "grain: bf16 products on the %s kernel%s\n", bf16::KernelName(bf16::KernelInUse()).c_str(),
+                   why.empty() ? "" : (" (" + why + ")").c_str());
+    });
+    return requested;
+  }
   static std::once_flag noticed;
   std::call_once(noticed, [] {
     std::fprintf(stderr, "grain: bf16 products run in fp32 here: %s\n", bf16::Unavailable().c_str());

@@ -14,6 +14,7 @@
 #include "common/parallel.h"
 #include "formats/atomic_file.h"
 #include "formats/dataset.h"
+#include "models/gns/bf16.h"
 #include "models/gns/checkpoint.h"
 #include "models/gns/train_state.h"
 #include "models/gns/trainer.h"
@@ -69,6 +70,10 @@ std::string TrainedConfigText(const ModelPoint& config) {
   return ConfigToYaml(config, omit);
 }
 
+std::string Bf16KernelOf(const std::string& precision) {
+  return precision == ToString(Precision::kBf16) ? bf16::KernelName(bf16::KernelInUse()) : "";
+}
+
 std::string RolloutPrecisionKey(RolloutPrecision precision) {
   // As configured, whatever this machine can run (the summary records that).
   return "rollouts " + ToString(precision == RolloutPrecision::kBf16 ? Precision::kBf16 : Precision::kFp32);
@@ -91,8 +96,15 @@ std::string TrainStateIdentity(const DatasetMetadata& metadata, const std::strin
   // state is resumed only in the arithmetic it was saved in, whoever asks for it.
   ModelPoint trained = point.config;
   trained.model.precision = UsablePrecision(point.config.model.precision);
-  return ContentHash({"train", TrainedConfigText(trained), data, std::to_string(kTrainerVersion),
-                      "threads " + std::to_string(ThreadCount()), BuildCommit()});
+  // In bf16, the kernel too: AMX and AVX512-BF16 may sum a pair's products in another order.
+  std::vector<std::string> parts = {"train",
+                                    TrainedConfigText(trained),
+                                    data,
+                                    std::to_string(kTrainerVersion),
+                                    "threads " + std::to_string(ThreadCount()),
+                                    BuildCommit()};
+  if (trained.model.precision == Precision::kBf16) parts.push_back("kernel " + bf16::KernelName(bf16::KernelInUse()));
+  return ContentHash(parts);
 }
 
 void AppendJobLog(const std::string& folder, const std::string& line) {
@@ -180,6 +192,7 @@ TrainSummary TrainModel(const std::string& dataset, const SweepPoint& asked, con
   summary.axes = point.axes;
   summary.config = ConfigToYaml(point.config);
   summary.precision = ToString(point.config.model.precision);  // of the products it trained with
+  summary.bf16_kernel = Bf16KernelOf(summary.precision);
   summary.steps = result.steps;
   summary.steps_per_epoch = result.steps_per_epoch;
   summary.kept_epoch = result.kept_epoch;
@@ -214,7 +227,8 @@ EvaluateSummary EvaluateModel(const std::string& checkpoint, const std::string& 
   summary.checkpoint = fs::absolute(checkpoint).string();
   summary.name = loaded.metadata.count("grain.name") ? loaded.metadata.at("grain.name") : "";
   summary.precision = ToString(loaded.model.precision);  // of the rollouts' products
-  summary.cup_contact = ToString(contact);               // the rollouts' contact constraint
+  summary.bf16_kernel = Bf16KernelOf(summary.precision);
+  summary.cup_contact = ToString(contact);  // the rollouts' contact constraint
   size_t simulated = 0;
   int failed = 0;
   for (const char* split : kEvaluatedSplits) {

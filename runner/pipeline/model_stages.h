@@ -33,6 +33,10 @@ TrainSummary TrainModel(const std::string& dataset, const SweepPoint& point, con
                         const CupConfig& cup, const LogLine& log = {}, int log_every = 100,
                         BadTrainState on_bad_state = BadTrainState::kStartOver);
 
+// The bf16 kernel a job of `precision` ("bf16", "fp32") multiplied with, for its summary
+// ("amx", "avx512_bf16"; "" in fp32): recorded, never part of a hash.
+std::string Bf16KernelOf(const std::string& precision);
+
 // The config text a train job's hash covers: the model and training, without
 // train.checkpoint_every and model.rollout_precision (neither changes the model) and without
 // model.precision at fp32 (its default, so that models from before it keep their hashes).

@@ -181,6 +181,7 @@ PlanSummary RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   summary.checkpoint = inputs.mpm ? "" : fs::absolute(inputs.checkpoint).string();
   if (!inputs.mpm) {
     summary.precision = precision;
+    summary.bf16_kernel = Bf16KernelOf(precision);
     summary.cup_contact = ToString(inputs.cup_contact);
   }
   // Table I's columns (paper Sec. IV-E), S_eps with the problem's settings.

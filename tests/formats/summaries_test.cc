@@ -139,6 +139,9 @@ TEST_F(SummariesTest, EveryStagesSummaryReadsBackToTheSameTextWithItsNullsAndAbs
   t.epoch_loss = {0.5, kNull};
   t.validation = {{5, 0.4, 0.01, 0.02, 1e-5}, {10, kNull, kNull, kNull, kNull}};
   ExpectRoundTrip(t);
+  t.precision = "bf16";
+  t.bf16_kernel = "avx512_bf16";  // written only in bf16
+  ExpectRoundTrip(t);
 
   BaselineSummary b;
   b.start_frame = 5;
@@ -159,6 +162,7 @@ TEST_F(SummariesTest, EveryStagesSummaryReadsBackToTheSameTextWithItsNullsAndAbs
   ExpectRoundTrip(p);
   p.target_case = "\"targets/a \\\"b\\\".npy\"";  // a target file, as JSON text
   p.precision = "bf16";
+  p.bf16_kernel = "amx";
   p.cup_contact = "none";
   ExpectRoundTrip(p);
   PlanSummary unplanned;

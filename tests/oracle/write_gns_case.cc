@@ -79,7 +79,7 @@ int Run(const std::string& dir) {
     SaveCheckpoint(dir + "/gradient_bf16.safetensors", gradient16, config, {{"loss", std::to_string(loss16)}});
     WriteRows(dir + "/prediction_bf16.npy", prediction16.cast<double>());
   } else if (bf16::CpuHasBf16Units()) {
-    std::fprintf(stderr, "this CPU has AMX-BF16 but the bf16 kernel is not usable: %s\n", bf16::Unavailable().c_str());
+    std::fprintf(stderr, "this CPU has AVX512-BF16 but no bf16 kernel is usable: %s\n", bf16::Unavailable().c_str());
     return 1;
   } else {
     std::printf("no bf16 case: %s\n", bf16::Unavailable().c_str());

@@ -38,7 +38,7 @@ class Bf16Test : public ::testing::Test {
  protected:
   void SetUp() override {
     // Skipped only on a CPU without the units; on one with them the kernel must be usable.
-    if (!bf16::CpuHasBf16Units()) GTEST_SKIP() << "this CPU has no AMX-BF16: " << bf16::Unavailable();
+    if (!bf16::CpuHasBf16Units()) GTEST_SKIP() << "this CPU has no AVX512-BF16: " << bf16::Unavailable();
     ASSERT_TRUE(bf16::Available()) << bf16::Unavailable();
   }
 };
@@ -108,6 +108,52 @@ TEST_F(Bf16Test, TheWeightGradientProductEqualsBruteForceOnStridedBlocks) {
     MatrixRows<float> outside = g_wide - g_before;
     outside.block(1, 4, out, in).setZero();
     EXPECT_EQ(outside.cwiseAbs().maxCoeff(), 0.0f);
+  }
+}
+
+// The kernel is the best the CPU has, and never none where it has AVX512-BF16: AMX's where it
+// has AMX-BF16, else AVX512-BF16's (fails rather than skips on either).
+TEST_F(Bf16Test, TheKernelInUseIsAmxWhereTheCpuHasItElseAvx512Bf16) {
+  EXPECT_EQ(bf16::KernelInUse(), bf16::CpuHasAmx() ? bf16::Kernel::kAmx : bf16::Kernel::kAvx512Bf16)
+      << bf16::KernelName(bf16::KernelInUse()) << ": " << bf16::Unavailable();
+  std::printf("the bf16 kernel tested here: %s\n", bf16::KernelName(bf16::KernelInUse()).c_str());
+}
+
+// float32 a + b with denormal results flushed to zero, as the bf16 units sum.
+float SumFlushed(float a, float b) {
+  const float sum = a + b;
+  return std::fpclassify(sum) == FP_SUBNORMAL ? std::copysign(0.0f, sum) : sum;
+}
+
+// The AVX512-BF16 kernel's products, bit for bit, against a model of vdpbf16ps: per bf16 pair,
+// the two exact products added to the float32 sum one after the other, each sum rounded to
+// nearest even (Intel's pseudocode adds the odd element first), over the rounded operands.
+TEST_F(Bf16Test, TheAvx512Bf16KernelEqualsAModelOfVdpbf16psBitForBit) {
+  std::mt19937_64 generator(13);
+  for (auto [m, k, n] : {std::tuple<int, int, int>{16, 32, 16}, {37, 45, 19}, {64, 130, 80}, {3, 7, 70}}) {
+    const MatrixRows<float> a = Random(m, k, &generator), b = Random(k, n, &generator);
+    bf16::PackedA pa;
+    bf16::PackedB pb;
+    bf16::PackA(a, &pa);
+    bf16::PackB(b, &pb);
+    MatrixRows<float> got(m, n);
+    bf16::MultiplyWith(bf16::Kernel::kAvx512Bf16, pa, pb, got, false);
+    int equal = 0, even_first = 0;  // even_first: the order of AMX's pseudocode, for the message
+    for (int i = 0; i < m; ++i) {
+      for (int j = 0; j < n; ++j) {
+        float x = 0, y = 0;
+        for (int p = 0; 2 * p < k; ++p) {
+          const float e = bf16::Round(a(i, 2 * p)) * bf16::Round(b(2 * p, j));  // exact in float32
+          const float o = 2 * p + 1 < k ? bf16::Round(a(i, 2 * p + 1)) * bf16::Round(b(2 * p + 1, j)) : 0.0f;
+          x = SumFlushed(SumFlushed(x, o), e);
+          y = SumFlushed(SumFlushed(y, e), o);
+        }
+        equal += std::memcmp(&x, &got(i, j), sizeof x) == 0;
+        even_first += std::memcmp(&y, &got(i, j), sizeof y) == 0;
+      }
+    }
+    EXPECT_EQ(equal, m * n) << m << "x" << k << "x" << n << " (the even element first would give " << even_first
+                            << " equal)";
   }
 }
 

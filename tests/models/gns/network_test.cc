@@ -261,7 +261,7 @@ void ForEachTensorPair(const NetworkParameters<A>& a, const NetworkParameters<B>
 // grain's against it: the same mean). Forward rows are the same bits at any thread count.
 TEST(NetworkTest, Bf16ProductsGiveTheDoubleNetworksOutputAndGradientsToBf16Rounding) {
   // Skipped only on a CPU without the units; on one with them the kernel must be usable.
-  if (!bf16::CpuHasBf16Units()) GTEST_SKIP() << "this CPU has no AMX-BF16: " << bf16::Unavailable();
+  if (!bf16::CpuHasBf16Units()) GTEST_SKIP() << "this CPU has no AVX512-BF16: " << bf16::Unavailable();
   ASSERT_TRUE(bf16::Available()) << bf16::Unavailable();
   std::mt19937_64 generator(21);
   NetworkShape shape;
