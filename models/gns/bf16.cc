@@ -36,11 +36,12 @@ struct Support {
   std::string why;  // why none, or why not AMX
 };
 
-// The CPU's bf16 units in CPUID.
+// The CPU's bf16 units in CPUID, asked once (CPUID is slow, and in a virtual machine it traps
+// to the hypervisor: asked per product it took two thirds of a bf16 forward pass).
 struct Units {
   bool amx = false, avx512_bf16 = false;
 };
-Units CpuUnits() {
+Units AskCpuUnits() {
   Units units;
   unsigned eax = 0, ebx = 0, ecx = 0, edx = 0;
   if (!__get_cpuid_count(7, 0, &eax, &ebx, &ecx, &edx)) return units;
@@ -49,6 +50,10 @@ Units CpuUnits() {
   unsigned eax1 = 0, ebx1 = 0, ecx1 = 0, edx1 = 0;
   __get_cpuid_count(7, 1, &eax1, &ebx1, &ecx1, &edx1);
   units.avx512_bf16 = (eax1 & (1u << 5)) != 0;  // CPUID.(7, 1):EAX bit 5
+  return units;
+}
+const Units& CpuUnits() {
+  static const Units units = AskCpuUnits();
   return units;
 }
 
@@ -70,7 +75,7 @@ Support Probe() {
   if (const char* off = std::getenv("GRAIN_DISABLE_BF16"); off != nullptr && std::string(off) == "1") {
     return {Kernel::kNone, "GRAIN_DISABLE_BF16 is set"};
   }
-  const Units units = CpuUnits();
+  const Units& units = CpuUnits();
   if (!units.avx512_bf16) {
     return {Kernel::kNone, units.amx ? "this CPU has AMX-BF16 but no AVX512-BF16, which packs the operands"
                                      : "this CPU has neither AVX512-BF16 nor AMX-BF16"};
@@ -200,24 +205,27 @@ GRAIN_AVX512 void KernelBlock(const uint32_t* a_pairs, Index pairs, const uint16
   }
 }
 
-GRAIN_AVX512 void KernelAvx512(const PackedA& a, const PackedB& b, float* c, Index ldc, bool load_c) {
-  constexpr int kRows = 4;  // m_pad is a multiple of 16
+// Rows [0, m_pad) of columns [j0, j0 + 16 kBlocks), kRows rows at a time.
+template <int kRows, int kBlocks>
+GRAIN_AVX512 void KernelColumns(const PackedA& a, const PackedB& b, Index j0, float* c, Index ldc, bool load_c) {
   const Index pairs = a.k_pad / 2;
   const auto* a_pairs = reinterpret_cast<const uint32_t*>(a.data.data());
   for (Index i0 = 0; i0 < a.m_pad; i0 += kRows) {
-    const uint32_t* a_rows = a_pairs + i0 * pairs;
-    float* c_rows = c + i0 * ldc;
-    Index j0 = 0;
-    for (; j0 + 64 <= b.n_pad; j0 += 64) {
-      KernelBlock<kRows, 4>(a_rows, pairs, b.data.data() + 2 * j0, b.n_pad, c_rows + j0, ldc, load_c);
-    }
-    // n_pad is a multiple of 16: 1 to 3 vectors left.
-    const Index left = (b.n_pad - j0) / 16;
-    const uint16_t* b_left = b.data.data() + 2 * j0;
-    if (left == 3) KernelBlock<kRows, 3>(a_rows, pairs, b_left, b.n_pad, c_rows + j0, ldc, load_c);
-    if (left == 2) KernelBlock<kRows, 2>(a_rows, pairs, b_left, b.n_pad, c_rows + j0, ldc, load_c);
-    if (left == 1) KernelBlock<kRows, 1>(a_rows, pairs, b_left, b.n_pad, c_rows + j0, ldc, load_c);
+    KernelBlock<kRows, kBlocks>(a_pairs + i0 * pairs, pairs, b.data.data() + 2 * j0, b.n_pad, c + i0 * ldc + j0, ldc,
+                                load_c);
   }
+}
+
+// Blocks of 16 accumulators whatever the width: 4 rows x 4 vectors of columns, and for the
+// last 1 to 3 vectors (n_pad is a multiple of 16) more rows at once, so that the sums are
+// never one long chain of dependent vdpbf16ps (m_pad is a multiple of 16).
+GRAIN_AVX512 void KernelAvx512(const PackedA& a, const PackedB& b, float* c, Index ldc, bool load_c) {
+  Index j0 = 0;
+  for (; j0 + 64 <= b.n_pad; j0 += 64) KernelColumns<4, 4>(a, b, j0, c, ldc, load_c);
+  const Index left = (b.n_pad - j0) / 16;
+  if (left == 3) KernelColumns<4, 3>(a, b, j0, c, ldc, load_c);
+  if (left == 2) KernelColumns<8, 2>(a, b, j0, c, ldc, load_c);
+  if (left == 1) KernelColumns<16, 1>(a, b, j0, c, ldc, load_c);
 }
 
 // Converts n <= 16 floats to bf16 at dst (the rest of dst untouched).
