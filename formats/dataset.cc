@@ -501,11 +501,17 @@ std::vector<Trajectory> ReadDatasetSplit(const std::string& folder, const std::s
                       " holds " + std::to_string(trajectories.size()) + " trajectories");
     }
   }
+  // The bounds are the container's walls (the boundary features'); sand spills past them and
+  // the cup reaches beyond, anywhere in the simulation's domain, which the metadata does not
+  // hold. So the check is for what no scene holds: a particle farther out than ten times the
+  // scene's largest extent (a corrupt file, 1 km or 1e30 m off, not a spill).
+  double largest = 0;
+  for (int d = 0; d < 3; ++d) largest = std::max(largest, metadata.bounds[d][1] - metadata.bounds[d][0]);
+  const double margin = 10 * largest;
   Eigen::Array3d lower, upper;
   for (int d = 0; d < 3; ++d) {
-    const double extent = metadata.bounds[d][1] - metadata.bounds[d][0];
-    lower(d) = metadata.bounds[d][0] - extent;
-    upper(d) = metadata.bounds[d][1] + extent;
+    lower(d) = metadata.bounds[d][0] - margin;
+    upper(d) = metadata.bounds[d][1] + margin;
   }
   for (size_t k = 0; k < trajectories.size(); ++k) {
     const Trajectory& t = trajectories[k];
@@ -523,13 +529,12 @@ std::vector<Trajectory> ReadDatasetSplit(const std::string& folder, const std::s
         throw UserError(where + ": particle " + std::to_string(i) + " at frame " + std::to_string(f) + " is at (" +
                         FormatNumber(x(0)) + ", " + FormatNumber(x(1)) + ", " + FormatNumber(x(2)) +
                         "), far outside the scene's bounds in " + metadata_path +
-                        " (valid: within them, widened by the scene's size on each side)");
+                        " (valid: within them, widened by ten times the scene's largest extent)");
       }
-      const double y_extent = metadata.bounds[1][1] - metadata.bounds[1][0];
-      if (std::abs(t.cup_pose[f][1]) > y_extent) {
+      if (std::abs(t.cup_pose[f][1]) > margin) {
         throw UserError(where + ": cup_pose[" + std::to_string(f) + "][1] (translation) is " +
-                        FormatNumber(t.cup_pose[f][1]) + " m; valid: within the scene's extent along y, " +
-                        FormatNumber(y_extent) + " m");
+                        FormatNumber(t.cup_pose[f][1]) + " m; valid: within ten times the scene's largest extent, " +
+                        FormatNumber(margin) + " m");
       }
     }
   }

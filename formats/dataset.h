@@ -56,9 +56,10 @@ DatasetMetadata ReadMetadata(const std::string& path);
 // A dataset folder as a study's dataset stage writes it (metadata.json and <split>.h5):
 // its metadata, and one split checked against it. Every trajectory has sequence_length
 // frames (or one more, DeepMind's count of steps), every position and cup translation lies
-// in the scene (the bounds, widened by the scene's extent on each side: a particle beyond is
-// a corrupt file, not a fast one), and metadata's "trajectories" counts, where given, are the
-// split's. UserError naming the folder, the file, the trajectory and the value otherwise.
+// within the bounds widened by ten times the scene's largest extent (sand spills past the
+// container and the cup reaches beyond it; a particle farther out is a corrupt file), and
+// metadata's "trajectories" counts, where given, are the split's. UserError naming the folder, the file, the trajectory
+// and the value otherwise.
 DatasetMetadata ReadDatasetMetadata(const std::string& folder);
 std::vector<Trajectory> ReadDatasetSplit(const std::string& folder, const std::string& split);
 

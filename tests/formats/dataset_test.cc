@@ -314,6 +314,13 @@ TEST_F(DatasetTest, ASplitThatContradictsItsMetadataIsANamedErrorNamingBoth) {
   std::vector<Trajectory> jump = {RandomTrajectory(5, 6, 1), RandomTrajectory(5, 6, 2)};
   jump[0].position[4](3, 0) += 1000.0f;  // a cup particle 1 km away in one frame
   refused(jump, "particle 3 at frame 4");
+  // Sand spilled past the container, and a cup reaching beyond it, are data (a repro study
+  // spills 0.2 m past its 0.2 m wide container): taken.
+  std::vector<Trajectory> spilled = {RandomTrajectory(5, 6, 1), RandomTrajectory(5, 6, 2)};
+  spilled[0].position[4](1, 1) = 0.5f;
+  spilled[1].cup_pose[2][1] = 0.4f;
+  WriteSplit(folder + "/test.h5", spilled);
+  EXPECT_NO_THROW(ReadDatasetSplit(folder, "test"));
   std::vector<Trajectory> moved = {RandomTrajectory(5, 6, 1), RandomTrajectory(5, 6, 2)};
   moved[0].cup_pose[1][1] = 5.0f;
   refused(moved, "cup_pose[1][1] (translation) is 5 m");
