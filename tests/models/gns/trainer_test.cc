@@ -258,10 +258,8 @@ TEST_F(TrainResumeTest, ARunResumedFromAnySavedStateEndsBitIdenticalToTheUninter
   SetThreadCount(1);
 }
 
-// A saved state's digest: one bit flipped anywhere in the file is refused naming it (a
-// resumed run is never silently another run).
-TEST_F(TrainResumeTest, AStateWithOneBitFlippedAnywhereIsRefusedNamingIt) {
-  const std::vector<Trajectory> data = FallingSand();
+// A short run that saves its state at step 6 of 12, with the moving average in it.
+TrainConfig SavedStateRun() {
   TrainConfig options;
   options.steps = 12;
   options.steps_per_epoch = 5;
@@ -269,6 +267,14 @@ TEST_F(TrainResumeTest, AStateWithOneBitFlippedAnywhereIsRefusedNamingIt) {
   options.validation_samples = 1;
   options.validation_rollouts = 0;
   options.weight_average = 0.9;
+  return options;
+}
+
+// A saved state's digest: one bit flipped anywhere in the file is refused naming it (a
+// resumed run is never silently another run).
+TEST_F(TrainResumeTest, AStateWithOneBitFlippedAnywhereIsRefusedNamingIt) {
+  const std::vector<Trajectory> data = FallingSand();
+  const TrainConfig options = SavedStateRun();
   TrainCheckpointing checkpointing;
   checkpointing.every = 6;
   checkpointing.save = [&](const TrainState& state) { SaveTrainState(Path("state"), state, "job"); };
@@ -284,13 +290,7 @@ TEST_F(TrainResumeTest, AStateWithOneBitFlippedAnywhereIsRefusedNamingIt) {
 // digest): each refused naming the field, before Train's own invariants could abort.
 TEST_F(TrainResumeTest, AStateWhoseFieldsCannotBeThisRunsIsRefusedNamingTheField) {
   const std::vector<Trajectory> data = FallingSand();
-  TrainConfig options;
-  options.steps = 12;
-  options.steps_per_epoch = 5;
-  options.validate_every = 1;
-  options.validation_samples = 1;
-  options.validation_rollouts = 0;
-  options.weight_average = 0.9;
+  const TrainConfig options = SavedStateRun();
   std::optional<TrainState> saved;
   TrainCheckpointing checkpointing;
   checkpointing.every = 6;
