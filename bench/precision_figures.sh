@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Issue 14's speed figures, side by side in one run on this machine (results/precision/):
+# Issues 14's and 26's speed figures, side by side in one run on this machine (results/precision/):
 #   1. BM_GnsForward and BM_GnsTrainStep in fp32 and bf16 at N/latent 285/32 (repro's scale),
 #      600/64 and 1945/128, K = 10, 1 and 2 threads (medians of 5);
-#   2. one tile's products: Eigen fp32, grain's AMX kernel and oneDNN's matmul
+#   2. one tile's products: Eigen fp32, grain's bf16 kernels (AMX's where the CPU has it,
+#      AVX512-BF16's wherever it has that) and oneDNN's matmul
 #      (BM_TileProduct, BM_TileWeightGradient), and the cores' peaks (BM_Peak*);
 #   3. PyTorch's GNS on the same graphs, fp32 (OpenBLAS) and bf16 autocast (oneDNN), 1 and 2
 #      threads (bench/peers/gns_torch.py; needs scripts/setup.sh --peers).

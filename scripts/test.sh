@@ -29,7 +29,8 @@ fi
 if grep -qw amx_bf16 /proc/cpuinfo 2>/dev/null && grep -qw avx512_bf16 /proc/cpuinfo 2>/dev/null; then
   echo "test: the bf16 tests ran the amx kernel (and the avx512_bf16 kernel beside it)"
 elif grep -qw avx512_bf16 /proc/cpuinfo 2>/dev/null; then
-  echo "test: the bf16 tests ran the avx512_bf16 kernel (this CPU has no AMX-BF16)"
+  echo "test: the bf16 tests ran the avx512_bf16 kernel (this CPU has no AMX-BF16, so the test comparing" \
+    "the two kernels was skipped)"
 else
   echo "test: the bf16 kernel tests were skipped: this CPU has no AVX512-BF16 (bf16 runs in fp32 here)"
 fi

@@ -1,8 +1,10 @@
-// The AMX bf16 products against brute force in double over the same bf16-rounded operands,
-// and the rounding against Eigen's bfloat16 (round to nearest, ties to even).
+// The bf16 products (by the kernel in use, AMX's or AVX512-BF16's) against brute force in double
+// over the same bf16-rounded operands, each kernel against a model of its instruction, and the
+// rounding against Eigen's bfloat16 (round to nearest, ties to even).
 #include "models/gns/bf16.h"
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <random>
 #include <tuple>
@@ -125,12 +127,33 @@ float SumFlushed(float a, float b) {
   return std::fpclassify(sum) == FP_SUBNORMAL ? std::copysign(0.0f, sum) : sum;
 }
 
-// The AVX512-BF16 kernel's products, bit for bit, against a model of vdpbf16ps: per bf16 pair,
-// the two exact products added to the float32 sum one after the other, each sum rounded to
-// nearest even (Intel's pseudocode adds the odd element first), over the rounded operands.
+// Element (i, j) of a b over the rounded operands, summed per bf16 pair as the units do: the
+// pair's two exact products added to the float32 sum one after the other, each sum rounded to
+// nearest even and flushed. `odd_first` is vdpbf16ps's order in Intel's pseudocode; the other
+// (even first) is tdpbf16ps's.
+float PairwiseSum(const MatrixRows<float>& a, const MatrixRows<float>& b, int i, int j, bool odd_first) {
+  float sum = 0;
+  for (Eigen::Index p = 0; 2 * p < a.cols(); ++p) {
+    const float e = bf16::Round(a(i, 2 * p)) * bf16::Round(b(2 * p, j));  // exact in float32
+    const float o = 2 * p + 1 < a.cols() ? bf16::Round(a(i, 2 * p + 1)) * bf16::Round(b(2 * p + 1, j)) : 0.0f;
+    sum = odd_first ? SumFlushed(SumFlushed(sum, o), e) : SumFlushed(SumFlushed(sum, e), o);
+  }
+  return sum;
+}
+
+bool SameBits(float x, float y) { return std::memcmp(&x, &y, sizeof x) == 0; }
+
+const std::tuple<int, int, int> kModelShapes[] = {{16, 32, 16}, {37, 45, 19}, {64, 130, 80}, {3, 7, 70}};
+
+// How far two sums of the same k exact products, in different orders, can be apart: each of
+// the k float32 additions rounds by at most half an ulp of a value <= scale (= sum |products|).
+double OrderBound(int k, double scale) { return 2 * (k + 1) * 0x1p-24 * scale + 1e-30; }
+
+// The AVX512-BF16 kernel's products, bit for bit, against the model of vdpbf16ps (odd element
+// first), over the rounded operands.
 TEST_F(Bf16Test, TheAvx512Bf16KernelEqualsAModelOfVdpbf16psBitForBit) {
   std::mt19937_64 generator(13);
-  for (auto [m, k, n] : {std::tuple<int, int, int>{16, 32, 16}, {37, 45, 19}, {64, 130, 80}, {3, 7, 70}}) {
+  for (auto [m, k, n] : kModelShapes) {
     const MatrixRows<float> a = Random(m, k, &generator), b = Random(k, n, &generator);
     bf16::PackedA pa;
     bf16::PackedB pb;
@@ -138,22 +161,58 @@ TEST_F(Bf16Test, TheAvx512Bf16KernelEqualsAModelOfVdpbf16psBitForBit) {
     bf16::PackB(b, &pb);
     MatrixRows<float> got(m, n);
     bf16::MultiplyWith(bf16::Kernel::kAvx512Bf16, pa, pb, got, false);
+    const MatrixRows<double> scale = Rounded(a).cwiseAbs() * Rounded(b).cwiseAbs();
     int equal = 0, even_first = 0;  // even_first: the order of AMX's pseudocode, for the message
     for (int i = 0; i < m; ++i) {
       for (int j = 0; j < n; ++j) {
-        float x = 0, y = 0;
-        for (int p = 0; 2 * p < k; ++p) {
-          const float e = bf16::Round(a(i, 2 * p)) * bf16::Round(b(2 * p, j));  // exact in float32
-          const float o = 2 * p + 1 < k ? bf16::Round(a(i, 2 * p + 1)) * bf16::Round(b(2 * p + 1, j)) : 0.0f;
-          x = SumFlushed(SumFlushed(x, o), e);
-          y = SumFlushed(SumFlushed(y, e), o);
-        }
-        equal += std::memcmp(&x, &got(i, j), sizeof x) == 0;
-        even_first += std::memcmp(&y, &got(i, j), sizeof y) == 0;
+        equal += SameBits(PairwiseSum(a, b, i, j, /*odd_first=*/true), got(i, j));
+        const float even = PairwiseSum(a, b, i, j, /*odd_first=*/false);
+        even_first += SameBits(even, got(i, j));
+        // The bound the two-kernel test holds AMX to, here against AMX's documented order.
+        EXPECT_LE(std::abs(double{even} - got(i, j)), OrderBound(k, scale(i, j)));
       }
     }
     EXPECT_EQ(equal, m * n) << m << "x" << k << "x" << n << " (the even element first would give " << even_first
                             << " equal)";
+  }
+}
+
+// Where the CPU has both kernels, their products of the same packed operands agree to the
+// rounding of one float32 sum per pair, the most the two pseudocodes' orders (odd first for
+// vdpbf16ps, even first for tdpbf16ps) can part them by. Bit-for-bit equality is what the
+// issue asked for, but Intel documents the two orders differently, and on the AMD CPU of
+// issue 26 the even-first order differs from vdpbf16ps on 1-10 % of elements; so the test
+// asserts the bound and prints how many elements agree bit for bit, with each kernel and
+// with each order's model, for the first session on such a CPU to read.
+TEST_F(Bf16Test, WhereTheCpuHasBothKernelsTheirProductsAgreeToTheRoundingOfTheSums) {
+  if (bf16::KernelInUse() != bf16::Kernel::kAmx) {
+    GTEST_SKIP() << "this CPU runs the avx512_bf16 kernel only (" << bf16::Unavailable() << ")";
+  }
+  std::mt19937_64 generator(17);
+  for (auto [m, k, n] : kModelShapes) {
+    const MatrixRows<float> a = Random(m, k, &generator), b = Random(k, n, &generator);
+    bf16::PackedA pa;
+    bf16::PackedB pb;
+    bf16::PackA(a, &pa);
+    bf16::PackB(b, &pb);
+    MatrixRows<float> amx(m, n), avx(m, n);
+    bf16::MultiplyWith(bf16::Kernel::kAmx, pa, pb, amx, false);
+    bf16::MultiplyWith(bf16::Kernel::kAvx512Bf16, pa, pb, avx, false);
+    const MatrixRows<double> scale = Rounded(a).cwiseAbs() * Rounded(b).cwiseAbs();
+    int kernels_equal = 0, amx_even_first = 0, amx_odd_first = 0;
+    for (int i = 0; i < m; ++i) {
+      for (int j = 0; j < n; ++j) {
+        EXPECT_LE(std::abs(double{amx(i, j)} - avx(i, j)), OrderBound(k, scale(i, j)))
+            << m << "x" << k << "x" << n << " at (" << i << ", " << j << ")";
+        kernels_equal += SameBits(amx(i, j), avx(i, j));
+        amx_even_first += SameBits(amx(i, j), PairwiseSum(a, b, i, j, /*odd_first=*/false));
+        amx_odd_first += SameBits(amx(i, j), PairwiseSum(a, b, i, j, /*odd_first=*/true));
+      }
+    }
+    std::printf(
+        "%dx%dx%d: amx and avx512_bf16 bit-equal on %d of %d; amx equals the even-first model on %d, "
+        "the odd-first on %d\n",
+        m, k, n, kernels_equal, m * n, amx_even_first, amx_odd_first);
   }
 }
 
