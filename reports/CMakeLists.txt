@@ -13,7 +13,7 @@ find_library(OSMESA_LIBRARY OSMesa REQUIRED)
 add_library(grain_render MODULE render_gl.cc)
 target_include_directories(grain_render PRIVATE ${PROJECT_SOURCE_DIR} ${OPENCV_INCLUDE_DIR})
 target_link_libraries(grain_render PRIVATE Eigen3::Eigen ${OSMESA_LIBRARY} ${OPENCV_LIBRARIES})
-add_library(grain_reports render.cc report.cc compare.cc report_files.cc)
+add_library(grain_reports render.cc report.cc compare.cc report_files.cc statistics.cc perf_compare.cc)
 add_dependencies(grain_reports grain_render)
 target_link_libraries(grain_reports PUBLIC grain_common grain_formats nlohmann_json::nlohmann_json
                       PRIVATE ${CMAKE_DL_LIBS} yaml-cpp)

@@ -11,6 +11,7 @@
 
 #include "common/error.h"
 #include "common/yaml_documents.h"
+#include "formats/benchmark_results.h"
 #include "formats/summaries.h"
 #include "reports/report_files.h"
 
@@ -108,7 +109,97 @@ std::string Format(const char* format, double value) {
   return text;
 }
 
+// The page's head: its title, style and the two sides' names.
+std::string PageHead(const std::string& base, const std::string& now) {
+  return "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>grain compare</title><style>"
+         "body{font-family:sans-serif;max-width:1300px;margin:auto}table{border-collapse:collapse}"
+         "td,th{border:1px solid #ccc;padding:3px 8px;font-size:90%}.worse{background:#fdd}.better{background:#dfd}"
+         "img{max-width:600px;border:1px solid #ddd}</style></head><body>\n<h1>grain: comparison</h1>\n<p>base: " +
+         Escape(base) + "<br>new: " + Escape(now) + "</p>\n";
+}
+
+std::string MachineOf(const Provenance& p) { return p.cpu + ", " + std::to_string(p.threads) + " threads"; }
+
+// A sample of timing `name`, and the machine it ran on.
+void AddSample(StudyTimings* t, const std::string& name, double value, const Provenance& provenance) {
+  t->samples[name].push_back(value);
+  std::vector<std::string>& machines = t->machines[name];
+  const std::string machine = MachineOf(provenance);
+  if (std::find(machines.begin(), machines.end(), machine) == machines.end()) machines.push_back(machine);
+}
+
+// The machines a timing's samples ran on, for a note.
+std::string MachinesOf(const StudyTimings& t, const std::string& name) {
+  std::string list;
+  if (t.machines.count(name)) {
+    for (const std::string& m : t.machines.at(name)) list += (list.empty() ? "" : "; ") + m;
+  }
+  return list.empty() ? "?" : list;
+}
+
+// The timings of both sides compared: a verdict where each side's samples of a timing ran
+// on one machine and it is the same, information otherwise.
+std::vector<PerfChange> CompareTimings(const StudyTimings& a, const StudyTimings& b, const PerfOptions& perf) {
+  std::map<std::string, bool> names;
+  for (const auto& [name, unused] : a.samples) names[name] = true;
+  for (const auto& [name, unused] : b.samples) names[name] = true;
+  std::vector<PerfChange> out;
+  for (const auto& entry : names) {
+    const std::string& name = entry.first;
+    const auto samples = [&name](const StudyTimings& t) {
+      return t.samples.count(name) ? t.samples.at(name) : std::vector<double>{};
+    };
+    PerfChange c = ComparePerf(name, samples(a), samples(b), perf);
+    if (c.verdict != PerfVerdict::kOneSideOnly) {
+      const std::string machines = "base on " + MachinesOf(a, name) + ", new on " + MachinesOf(b, name);
+      const bool same_machine = a.machines.at(name).size() == 1 && a.machines.at(name) == b.machines.at(name);
+      if (perf.timings_information) {
+        c.information = true;
+        c.note = "information only (--timings information; " + machines + ")";
+      } else if (!same_machine) {
+        c.information = true;
+        c.note = "measured on different machines (" + machines + ")";
+      }
+    }
+    out.push_back(c);
+  }
+  return out;
+}
+
 }  // namespace
+
+StudyTimings CollectStudyTimings(const std::string& study) {
+  const StudyRecord run = ReadStudyRecord(study);
+  StudyTimings t;
+  if (const StageRecord* simulate = run.Stage("simulate")) {
+    for (const std::string& path : simulate->paths) {
+      const std::optional<SimulateSummary> s = ReadSimulateSummary(path);
+      if (!s || !s->header.ok() || s->frames_recorded <= 0 || !(s->seconds > 0)) continue;
+      AddSample(&t, "simulate/seconds_per_frame", s->seconds / static_cast<double>(s->frames_recorded), s->provenance);
+    }
+  }
+  for (const ModelRecord& model : run.models) {
+    if (const std::optional<TrainSummary> train = ReadTrainSummary(model.train)) {
+      if (train->header.ok() && train->steps > 0 && train->seconds > 0) {
+        AddSample(&t, "train/seconds_per_step", train->seconds / train->steps, train->provenance);
+      }
+    }
+    const std::optional<EvaluateSummary> e = ReadEvaluateSummary(model.evaluate);
+    if (!e || !e->evaluated) continue;
+    for (const auto& [split, scores] : e->splits) {
+      for (const TrajectoryRecord& r : scores.per_trajectory) {
+        if (!r.ok() || !r.gns_seconds_per_step || !(*r.gns_seconds_per_step > 0)) continue;
+        AddSample(&t, "evaluate/" + model.name + "/gns_seconds_per_step", *r.gns_seconds_per_step, e->provenance);
+      }
+    }
+  }
+  for (const PlanEntry& p : run.plans) {
+    const std::optional<PlanSummary> plan = ReadPlanSummary(p.plan);
+    if (!plan || !plan->planned || plan->rollouts <= 0 || !(plan->seconds > 0)) continue;
+    AddSample(&t, "plan/seconds_per_rollout", plan->seconds / static_cast<double>(plan->rollouts), plan->provenance);
+  }
+  return t;
+}
 
 double ToleranceOf(const std::string& name, const std::map<std::string, double>& tolerances) {
   size_t best = 0;
@@ -193,13 +284,18 @@ void RequireTolerancesCoverMetrics(const std::map<std::string, double>& toleranc
 
 Comparison CompareStudies(const std::string& base, const std::string& now,
                           const std::map<std::string, double>& tolerances, const std::string& out,
-                          const std::string& tolerance_file) {
+                          const std::string& tolerance_file, const PerfOptions& perf) {
   StudyMetrics a, b;
+  Comparison comparison;
   try {
     a = Collect(base);
     b = Collect(now);
+    comparison.timings = CompareTimings(CollectStudyTimings(base), CollectStudyTimings(now), perf);
   } catch (const nlohmann::json::exception& e) {
     throw UserError("a summary of " + base + " or " + now + " is not as grain writes it (" + e.what() + ")");
+  }
+  for (const PerfChange& c : comparison.timings) {
+    if (!c.information && c.verdict == PerfVerdict::kSlower) comparison.slower.push_back(c.name);
   }
   for (const auto& [folder, metrics] : {std::pair{&base, &a}, std::pair{&now, &b}}) {
     if (metrics->values.empty()) {
@@ -207,7 +303,6 @@ Comparison CompareStudies(const std::string& base, const std::string& now,
     }
   }
   RequireTolerancesCoverMetrics(tolerances, a, b, tolerance_file);
-  Comparison comparison;
   std::map<std::string, bool> names;
   for (auto& [name, v] : a.values) names[name] = true;
   for (auto& [name, v] : b.values) names[name] = true;
@@ -231,15 +326,12 @@ Comparison CompareStudies(const std::string& base, const std::string& now,
     comparison.metrics.push_back(change);
   }
   // The page.
-  std::string html =
-      "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>grain compare</title><style>"
-      "body{font-family:sans-serif;max-width:1300px;margin:auto}table{border-collapse:collapse}"
-      "td,th{border:1px solid #ccc;padding:3px 8px;font-size:90%}.worse{background:#fdd}.better{background:#dfd}"
-      "img{max-width:600px;border:1px solid #ddd}</style></head><body>\n<h1>grain: comparison</h1>\n";
-  html += "<p>base: " + Escape(base) + "<br>new: " + Escape(now) + "</p>\n<p>" +
-          std::to_string(comparison.regressions.size()) +
-          " regression(s). Lower is better for every metric.</p>\n<table><tr><th>metric</th><th>base</th><th>new</th>"
-          "<th>change</th><th>direction</th><th>tolerance</th><th>verdict</th></tr>\n";
+  std::string html = PageHead(base, now);
+  html +=
+      "<p>" + std::to_string(comparison.regressions.size()) + " regression(s), " +
+      std::to_string(comparison.slower.size()) +
+      " timing(s) slower. Lower is better for every metric.</p>\n<table><tr><th>metric</th><th>base</th><th>new</th>"
+      "<th>change</th><th>direction</th><th>tolerance</th><th>verdict</th></tr>\n";
   for (const MetricChange& c : comparison.metrics) {
     html += std::string("<tr class=\"") + (c.worse ? "worse" : (c.relative < 0 ? "better" : "")) + "\"><td>" +
             Escape(c.name) + "</td><td>" + Format("%.4g", c.base) + "</td><td>" + Format("%.4g", c.now) + "</td><td>" +
@@ -251,7 +343,9 @@ Comparison CompareStudies(const std::string& base, const std::string& now,
             "</td><td>" + Format("%.0f %%", 100 * c.tolerance) + "</td><td>" + (c.worse ? "REGRESSION" : "ok") +
             "</td></tr>\n";
   }
-  html += "</table>\n<h2>Images</h2>\n";
+  html += "</table>\n";
+  html += PerfSectionHtml("Timings (seconds)", comparison.timings, "s", perf);
+  html += "<h2>Images</h2>\n";
   for (auto& [key, path] : a.images) {
     html += "<h3>" + Escape(key) + "</h3><p>base <img src=\"data:image/png;base64," + Base64(Read(path)) + "\"> ";
     if (b.images.count(key)) html += "new <img src=\"data:image/png;base64," + Base64(Read(b.images.at(key))) + "\">";
@@ -262,6 +356,48 @@ Comparison CompareStudies(const std::string& base, const std::string& now,
   const std::string target = (fs::path(out) / "compare.html").string();
   WriteFileAtomically(target, html);
 
+  return comparison;
+}
+
+Comparison CompareBenchmarks(const std::string& base, const std::string& now, const std::string& out,
+                             const PerfOptions& perf) {
+  const BenchmarkResults a = ReadBenchmarkResults(base), b = ReadBenchmarkResults(now);
+  std::map<std::string, bool> names;
+  for (const auto& [name, unused] : a.series) names[name] = true;
+  for (const auto& [name, unused] : b.series) names[name] = true;
+  Comparison comparison;
+  for (const auto& entry : names) {
+    const std::string& name = entry.first;
+    const auto samples = [&name, &perf](const BenchmarkResults& r) {
+      const auto found = r.series.find(name);
+      if (found == r.series.end()) return std::vector<double>{};
+      return perf.cpu_time ? found->second.cpu_ns : found->second.real_ns;
+    };
+    PerfChange c = ComparePerf(name, samples(a), samples(b), perf);
+    for (const auto& [side, r] : {std::pair{"base", &a}, std::pair{"new", &b}}) {
+      const auto found = r->series.find(name);
+      if (found != r->series.end() && !found->second.error.empty()) {
+        c.note +=
+            std::string(c.note.empty() ? "" : "; ") + "failed in the " + side + " results: " + found->second.error;
+      }
+    }
+    if (c.verdict == PerfVerdict::kSlower) comparison.slower.push_back(name);
+    comparison.timings.push_back(c);
+  }
+  std::string html = PageHead(base, now);
+  const auto context = [](const BenchmarkResults& r) {
+    std::string text = std::to_string(r.files.size()) + " file(s)";
+    for (const std::string& h : r.hosts) text += ", host " + h;
+    for (const std::string& e : r.executables) text += ", " + e;
+    return Escape(text);
+  };
+  html += "<p>base: " + context(a) + "<br>new: " + context(b) + "</p>\n<p>" + std::to_string(comparison.slower.size()) +
+          " of " + std::to_string(comparison.timings.size()) + " benchmark(s) slower; " +
+          (perf.cpu_time ? "CPU" : "wall") + " time per iteration.</p>\n";
+  html += PerfSectionHtml("Benchmarks", comparison.timings, "ns", perf);
+  html += "</body></html>\n";
+  fs::create_directories(out);
+  WriteFileAtomically((fs::path(out) / "compare.html").string(), html);
   return comparison;
 }
 

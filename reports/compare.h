@@ -1,9 +1,12 @@
 #pragma once
 // Run-to-run comparison for CI (issue 6): the metrics of two studies side by side, the
-// change and its direction, each judged against a tolerance, and the two sets of images.
+// change and its direction, each judged against a tolerance, and the two sets of images;
+// their timings, and benchmark results, compared with statistics (issue 27, perf_compare.h).
 #include <map>
 #include <string>
 #include <vector>
+
+#include "reports/perf_compare.h"
 
 namespace grain {
 
@@ -19,6 +22,8 @@ struct MetricChange {
 struct Comparison {
   std::vector<MetricChange> metrics;
   std::vector<std::string> regressions;  // names of the metrics worse than their tolerance
+  std::vector<PerfChange> timings;       // benchmarks, or the studies' timings
+  std::vector<std::string> slower;       // names of the timings with the verdict "slower"
 };
 
 // Per-metric relative tolerances: the longest key that is a metric's name or its leading
@@ -35,8 +40,28 @@ double ToleranceOf(const std::string& name, const std::map<std::string, double>&
 // rollouts; a change within 1e-12 absolute is no change) and writes
 // `out`/compare.html. Throws UserError for a folder that is not a study, or a tolerance key
 // (of the file `tolerance_file`, named in the message) that covers no metric of either study.
+// The studies' timings are compared too (StudyTimings): each with a verdict where both
+// studies' samples of it ran on one CPU with one thread count, as information otherwise.
 Comparison CompareStudies(const std::string& base, const std::string& now,
                           const std::map<std::string, double>& tolerances, const std::string& out,
-                          const std::string& tolerance_file = "--tolerance");
+                          const std::string& tolerance_file = "--tolerance", const PerfOptions& perf = PerfOptions());
+
+// Two benchmark results (Google Benchmark's JSON, a file or a folder of files:
+// formats/benchmark_results.h), matched by benchmark name: every benchmark's verdict, and
+// `out`/compare.html. A benchmark on one side only, or failed on one, is listed, not an error.
+Comparison CompareBenchmarks(const std::string& base, const std::string& now, const std::string& out,
+                             const PerfOptions& perf = PerfOptions());
+
+// The per-step timings a study's summaries hold, as samples per name: the MPM's seconds per
+// frame per simulated trajectory ("simulate/seconds_per_frame"), the GNS's seconds per step
+// per rollout of each model ("evaluate/<model>/gns_seconds_per_step"), the seconds per
+// training step of the sweep's models ("train/seconds_per_step") and per planner rollout
+// of the plans ("plan/seconds_per_rollout"); and per name, the machines its samples ran on
+// (the CPU and threads of their jobs' provenance, each once).
+struct StudyTimings {
+  std::map<std::string, std::vector<double>> samples;
+  std::map<std::string, std::vector<std::string>> machines;
+};
+StudyTimings CollectStudyTimings(const std::string& study);
 
 }  // namespace grain

@@ -707,6 +707,65 @@ case("compare", "a provenance of a newer store schema",
      ["compare", study_folder, moved_study("schema", lambda run: run["provenance"].__setitem__("schema_version", 99)),
       "--out", compare_out()], ["schema_version"])
 
+# --- grain compare on benchmark results (issue 27) ------------------------------------------------
+os.mkdir(path("bench"))  # of its own: the battery's folder stays one that is neither a study nor benchmarks
+
+
+def bench_file(name, benchmarks, context=True):
+    value = {"benchmarks": benchmarks}
+    if context:
+        value["context"] = {"host_name": "h", "executable": "grain_bench"}
+    json.dump(value, open(path("bench/" + name), "w"))
+    return path("bench/" + name)
+
+
+def bench_run(name, real=1.0, unit="us", **extra):
+    run = {"name": name, "run_name": name, "run_type": "iteration", "threads": 1, "iterations": 10,
+           "real_time": real, "cpu_time": real, "time_unit": unit}
+    run.update(extra)
+    return run
+
+
+good_bench = bench_file("bench_good.json", [bench_run("BM_x", 1.0 + 0.01 * k) for k in range(6)])
+for description, benchmarks, argv_tail, names in [
+        ("aggregates only", [dict(bench_run("BM_x"), run_type="aggregate", aggregate_name="median")], [],
+         ["--benchmark_report_aggregates_only"]),
+        ("no benchmark runs (a filter that matched none)", [], [], ["no benchmark runs"]),
+        ("a time unit of hours", [bench_run("BM_x", unit="h")], [], ["time_unit"]),
+        ("a real time of 0", [bench_run("BM_x", real=0.0)], [], ["real_time"]),
+        ("a real time that is a string", [bench_run("BM_x", real="fast")], [], ["real_time"]),
+        ("a run type of 'warmup'", [dict(bench_run("BM_x"), run_type="warmup")], [], ["run_type"]),
+        ("one benchmark on 1 and 2 threads", [bench_run("BM_x"), dict(bench_run("BM_x"), threads=2)], [],
+         ["threads"])]:
+    name = "bench%d.json" % len(cases)
+    case("benchmark compare", description,
+         ["compare", good_bench, bench_file(name, benchmarks), "--out", compare_out()] + argv_tail, [name])
+open(path("bench/bench_not.json"), "w").write("{\"benchmarks\": [")
+case("benchmark compare", "a file that is not JSON",
+     ["compare", good_bench, path("bench/bench_not.json"), "--out", compare_out()], ["bench_not.json"])
+for description, flags, names in [
+        ("--perf-alpha 0", ["--perf-alpha", "0"], ["--perf-alpha"]),
+        ("--perf-alpha 1.5", ["--perf-alpha", "1.5"], ["--perf-alpha"]),
+        ("--perf-alpha nan", ["--perf-alpha", "nan"], ["--perf-alpha"]),
+        ("--perf-min-effect -0.1", ["--perf-min-effect", "-0.1"], ["--perf-min-effect"]),
+        ("--perf-min-effect inf", ["--perf-min-effect", "inf"], ["--perf-min-effect"]),
+        ("--perf-time gpu", ["--perf-time", "gpu"], ["--perf-time"]),
+        ("--timings maybe", ["--timings", "maybe"], ["--timings"]),
+        ("--tolerance with benchmarks", ["--tolerance", tolerance("tol_bench.yaml", "default: 0.1\n")],
+         ["--tolerance"])]:
+    case("benchmark compare", description, ["compare", good_bench, good_bench, "--out", compare_out()] + flags,
+         names)
+case("benchmark compare", "a study against benchmark results",
+     ["compare", study_folder, good_bench, "--out", compare_out()], [study_folder])
+
+
+def identical_no_change(code, err):
+    return None if code == 0 else "identical benchmark results must compare with exit 0"
+
+
+case("benchmark compare", "the same results on both sides (no change, exit 0)",
+     ["compare", good_bench, good_bench, "--out", compare_out()], [], check=identical_no_change)
+
 # --- messages that must name the key at fault -------------------------------------------------------
 for description, sets, names in [
         ("cup spacing 1e-7", ["scene.cup.particle_spacing=1.0e-7"], ["scene.cup.particle_spacing"]),

@@ -15,5 +15,7 @@ rm -rf "$out"
 # Two threads and two jobs, as results/smoke was made: the smoke study is bit-identical at a
 # given thread count on one CPU; the tolerances allow for other CPUs.
 "$grain" --threads 2 run configs/smoke.yaml --out "$out" --jobs 2 >/dev/null
+# The committed study was timed on another day, perhaps on another machine: its timings are
+# shown, not judged (scripts/perf_gate.sh is CI's speed check, both sides side by side).
 "$grain" compare results/smoke/studies/smoke "$out/studies/smoke" \
-  --tolerance results/smoke/tolerance.yaml --out "$out/compare"
+  --tolerance results/smoke/tolerance.yaml --timings information --out "$out/compare"

@@ -106,3 +106,4 @@ grain_test(planning_mpm_planning_test planning/mpm_planning_test.cc grain_planni
 grain_test(reports_render_test reports/render_test.cc grain_reports)
 grain_test(reports_report_files_test reports/report_files_test.cc grain_reports)
 grain_test(reports_compare_test reports/compare_test.cc grain_reports)
+grain_test(reports_statistics_test reports/statistics_test.cc grain_reports)

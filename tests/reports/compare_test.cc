@@ -4,10 +4,13 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "tests/test_util.h"
 
 namespace grain {
 namespace {
@@ -69,6 +72,133 @@ TEST(ReadTolerancesTest, ADuplicateKeyASecondDocumentOrABadValueIsRefusedNamingT
     EXPECT_NE(std::string(e.what()).find("not a file"), std::string::npos) << e.what();
   }
   std::filesystem::remove_all(folder);
+}
+
+// --- Performance (issue 27) ---
+
+namespace fs = std::filesystem;
+
+fs::path TempFolder(const std::string& name) {
+  const fs::path folder = fs::temp_directory_path() / ("grain_perf_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(folder);
+  fs::create_directories(folder);
+  return folder;
+}
+
+// Google Benchmark's JSON with one repetition per benchmark: name -> real time (us).
+void WriteBenchmarkFile(const fs::path& file, const std::vector<std::pair<std::string, double>>& runs) {
+  nlohmann::json root = {{"context", {{"host_name", "test"}, {"executable", "grain_bench"}}}};
+  root["benchmarks"] = nlohmann::json::array();
+  for (const auto& [name, us] : runs) {
+    root["benchmarks"].push_back({{"name", name},
+                                  {"run_name", name},
+                                  {"run_type", "iteration"},
+                                  {"repetitions", 1},
+                                  {"threads", 1},
+                                  {"iterations", 100},
+                                  {"real_time", us},
+                                  {"cpu_time", us},
+                                  {"time_unit", "us"}});
+  }
+  std::ofstream(file) << root.dump(1);
+}
+
+TEST(CompareBenchmarksTest, EachBenchmarksVerdictFollowsItsSamplesAndOneSidedOnesAreListed) {
+  const fs::path folder = TempFolder("verdicts");
+  fs::create_directories(folder / "base");
+  fs::create_directories(folder / "new");
+  // 10 repetitions, one file each, as scripts/perf_gate.sh writes them: "slow" 30 % slower,
+  // "fast" twice as fast, "same" shifted by far less than its spread, "tiny" 3 % slower
+  // with little spread (p is small, the change below the 5 % minimum).
+  for (int i = 0; i < 10; ++i) {
+    const double jitter = (i * 7 % 10) - 4.5;
+    WriteBenchmarkFile(folder / "base" / (std::to_string(i) + ".json"), {{"slow", 100 + jitter},
+                                                                         {"fast", 100 + jitter},
+                                                                         {"same", 100 + 4 * jitter},
+                                                                         {"tiny", 100 + 0.1 * jitter},
+                                                                         {"gone", 50}});
+    WriteBenchmarkFile(folder / "new" / (std::to_string(i) + ".json"), {{"slow", 130 + jitter},
+                                                                        {"fast", 50 + jitter},
+                                                                        {"same", 101 - 4 * jitter},
+                                                                        {"tiny", 103 + 0.1 * jitter},
+                                                                        {"added", 60}});
+  }
+  const Comparison c =
+      CompareBenchmarks((folder / "base").string(), (folder / "new").string(), (folder / "out").string());
+  std::map<std::string, PerfChange> by_name;
+  for (const PerfChange& change : c.timings) by_name[change.name] = change;
+  ASSERT_EQ(by_name.size(), 6u);
+  EXPECT_EQ(by_name["slow"].verdict, PerfVerdict::kSlower);
+  EXPECT_NEAR(by_name["slow"].relative, 0.30, 0.01);
+  EXPECT_LT(by_name["slow"].interval.low, 0.30);
+  EXPECT_GT(by_name["slow"].interval.high, 0.30);
+  EXPECT_EQ(by_name["fast"].verdict, PerfVerdict::kFaster);
+  EXPECT_EQ(by_name["same"].verdict, PerfVerdict::kNoChange);
+  EXPECT_EQ(by_name["tiny"].verdict, PerfVerdict::kNoChange);
+  EXPECT_LT(by_name["tiny"].p, 0.01);
+  EXPECT_EQ(by_name["gone"].verdict, PerfVerdict::kOneSideOnly);
+  EXPECT_EQ(by_name["added"].verdict, PerfVerdict::kOneSideOnly);
+  EXPECT_EQ(c.slower, std::vector<std::string>{"slow"});
+  const std::string html = testing::ReadText((folder / "out" / "compare.html").string());
+  EXPECT_NE(html.find("<svg"), std::string::npos);
+  EXPECT_NE(html.find("in the base results only"), std::string::npos);
+  fs::remove_all(folder);
+}
+
+TEST(CompareBenchmarksTest, ThreeSamplesASideGiveNoVerdictBecauseNoPBelowTheThresholdIsPossible) {
+  EXPECT_NEAR(SmallestPossibleP(3, 3), 0.1, 1e-12);  // 2 / C(6, 3)
+  const PerfChange c = ComparePerf("x", {1, 1.01, 1.02}, {2, 2.01, 2.02}, PerfOptions());
+  EXPECT_EQ(c.verdict, PerfVerdict::kTooFewSamples);
+  EXPECT_NEAR(c.p, 0.1, 1e-12);
+  PerfOptions loose;
+  loose.alpha = 0.2;
+  EXPECT_EQ(ComparePerf("x", {1, 1.01, 1.02}, {2, 2.01, 2.02}, loose).verdict, PerfVerdict::kSlower);
+}
+
+TEST(CompareBenchmarksTest, AFileOfAggregatesOnlyOrNotBenchmarkOutputIsRefusedNamingIt) {
+  const fs::path folder = TempFolder("refused");
+  const fs::path aggregates = folder / "aggregates.json";
+  std::ofstream(aggregates) << R"({"benchmarks": [{"name": "x_median", "run_name": "x", "run_type": "aggregate",
+    "aggregate_name": "median", "real_time": 1, "cpu_time": 1, "time_unit": "ns"}]})";
+  const fs::path other = folder / "other.json";
+  std::ofstream(other) << R"({"stage": "train"})";
+  for (const auto& [file, expected] :
+       {std::pair{aggregates, "--benchmark_report_aggregates_only"}, std::pair{other, "no 'benchmarks' key"}}) {
+    try {
+      CompareBenchmarks(file.string(), file.string(), (folder / "out").string());
+      ADD_FAILURE() << "accepted " << file;
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(file.string()), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+    }
+  }
+  fs::remove_all(folder);
+}
+
+// The committed smoke study's summaries hold every kind of timing; compared with itself, on
+// one machine, nothing is slower, and as information nothing has a verdict.
+TEST(StudyTimingsTest, TheSmokeStudyHasEveryTimingAndComparedWithItselfNothingIsSlower) {
+  const std::string smoke = std::string(GRAIN_SOURCE_DIR) + "/results/smoke/studies/smoke";
+  const StudyTimings t = CollectStudyTimings(smoke);
+  for (const char* name : {"simulate/seconds_per_frame", "train/seconds_per_step", "plan/seconds_per_rollout",
+                           "evaluate/base/gns_seconds_per_step"}) {
+    ASSERT_TRUE(t.samples.count(name)) << name;
+    for (double v : t.samples.at(name)) EXPECT_GT(v, 0) << name;
+  }
+  EXPECT_EQ(t.samples.at("simulate/seconds_per_frame").size(), 9u) << "one per simulated trajectory";
+  for (const auto& [name, machines] : t.machines) EXPECT_EQ(machines.size(), 1u) << name;
+  const fs::path folder = TempFolder("smoke");
+  const Comparison c = CompareStudies(smoke, smoke, {}, (folder / "out").string());
+  EXPECT_TRUE(c.slower.empty());
+  for (const PerfChange& change : c.timings) {
+    EXPECT_FALSE(change.information) << change.name;
+    EXPECT_EQ(change.p, 1.0) << change.name;
+  }
+  PerfOptions information;
+  information.timings_information = true;
+  const Comparison shown = CompareStudies(smoke, smoke, {}, (folder / "out").string(), "--tolerance", information);
+  for (const PerfChange& change : shown.timings) EXPECT_TRUE(change.information) << change.name;
+  fs::remove_all(folder);
 }
 
 }  // namespace
