@@ -25,6 +25,7 @@ Standard library only; reads the store through scripts/study_tables.py's helpers
 import argparse
 import math
 import os
+import re
 import statistics
 import sys
 
@@ -65,6 +66,15 @@ def train_seconds(model):
     return t.get("seconds") if t else None
 
 
+def seed_of(model):
+    """The training seed of a replicate: its name's ",seed=N", else its train summary's config's."""
+    name = model["name"]
+    if ",seed=" in name:
+        return name.rsplit(",seed=", 1)[1]
+    found = re.search(r"^\s*seed:\s*(\d+)", (summary(model["train"]) or {}).get("config", ""), re.M)
+    return found.group(1) if found else "train.seed"
+
+
 def fmt(x):
     return "n/a" if x is None else "%.5f" % x
 
@@ -100,7 +110,6 @@ def main():
         sys.exit("precision_seeds: %s: the sweep's points are %s; it needs one fp32 and one bf16 point"
                  % (args.study, sorted(table)))
     seeds = sorted(set(table["fp32"]) & set(table["bf16"]))
-    train_seed = run.get("config", {}).get("sweep", {}).get("base", {}).get("train", {}).get("seed", 1)
     print("### Per training seed\n")
     header = "| training seed |" + "".join(" %s fp32 | bf16 | bf16 / fp32 |" % label for _, _, label in METRICS)
     print(header + " train s fp32 | bf16 |")
@@ -116,7 +125,7 @@ def main():
                 values[("bf16", key, split)].append(b)
             cells.append("%s | %s | %s" % (fmt(a), fmt(b), "%.2f" % (b / a) if a and b is not None else "n/a"))
         times = [train_seconds(table[p][s]) for p in ("fp32", "bf16")]
-        print("| %d | %s | %s |" % (train_seed + s, " | ".join(cells),
+        print("| %s | %s | %s |" % (seed_of(table["fp32"][s]), " | ".join(cells),
                                     " | ".join("n/a" if t is None else "%.0f" % t for t in times)))
     print("\n### Over the seeds: mean, standard deviation [min, max]\n")
     print("| measure | fp32 | bf16 | bf16 / fp32 (means) | fp32's max / min |")
