@@ -46,7 +46,14 @@ void ReadFile(const std::string& file, BenchmarkResults* out) {
     if (type != "iteration") b.At("run_type").Fail("\"iteration\" or \"aggregate\"");
     const std::string name = b.Has("run_name") ? b.At("run_name").String() : b.At("name").String();
     BenchmarkSeries& s = out->series[name];
-    const int threads = b.IntOr("threads", 1);
+    // A number, not necessarily an integer: a benchmark's own counter named "threads" comes
+    // after the key of Google Benchmark in the same object, as 1.0, and JSON keeps the last.
+    int threads = 1;
+    if (b.Has("threads")) {
+      const double value = b.At("threads").Number();
+      if (!(value >= 1 && value == std::floor(value) && value < 1e6)) b.At("threads").Fail("a thread count");
+      threads = static_cast<int>(value);
+    }
     if (!s.real_ns.empty() || !s.error.empty()) {
       if (threads != s.threads) {
         throw UserError(file + ": benchmark '" + name + "' ran on " + std::to_string(threads) +

@@ -175,6 +175,26 @@ TEST(CompareBenchmarksTest, AFileOfAggregatesOnlyOrNotBenchmarkOutputIsRefusedNa
   fs::remove_all(folder);
 }
 
+// grain_bench's metrics benchmarks set a counter named "threads", which Google Benchmark
+// writes after its own key as 1.0: the file is read (JSON keeps the last value).
+TEST(CompareBenchmarksTest, ABenchmarksOwnThreadsCounterWrittenAsAFloatIsRead) {
+  const fs::path folder = TempFolder("threads");
+  std::string runs;
+  for (int i = 0; i < 5; ++i) {
+    runs += std::string(i ? "," : "") + R"({"name": "x", "run_name": "x", "run_type": "iteration", "threads": 1,
+      "real_time": )" +
+            std::to_string(10 + i) + R"(, "cpu_time": 10, "time_unit": "ms", "threads": 1.0e+00})";
+  }
+  std::ofstream(folder / "b.json") << R"({"benchmarks": [)" + runs + "]}";
+  const Comparison c =
+      CompareBenchmarks((folder / "b.json").string(), (folder / "b.json").string(), (folder / "out").string());
+  ASSERT_EQ(c.timings.size(), 1u);
+  EXPECT_EQ(c.timings[0].base.size(), 5u);
+  EXPECT_DOUBLE_EQ(c.timings[0].median_base, 12e6);  // ns
+  EXPECT_EQ(c.timings[0].verdict, PerfVerdict::kNoChange);
+  fs::remove_all(folder);
+}
+
 // The committed smoke study's summaries hold every kind of timing; compared with itself, on
 // one machine, nothing is slower, and as information nothing has a verdict.
 TEST(StudyTimingsTest, TheSmokeStudyHasEveryTimingAndComparedWithItselfNothingIsSlower) {
