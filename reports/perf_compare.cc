@@ -94,10 +94,16 @@ PerfChange ComparePerf(const std::string& name, const std::vector<double>& base,
   }
   c.median_base = stats::Median(base);
   c.median_now = stats::Median(now);
-  c.relative = c.median_base > 0 ? c.median_now / c.median_base - 1 : 0;
-  if (c.median_base > 0) c.interval = stats::BootstrapRelativeChange(base, now, options.resamples, 0.95, options.seed);
   const stats::UTest test = stats::MannWhitneyU(base, now);
   c.p = test.p;
+  // A relative change needs base times above 0 (CPU time can be 0 for a benchmark that waits).
+  if (*std::min_element(base.begin(), base.end()) <= 0) {
+    c.note = "a base time of 0: no relative change, no verdict";
+    c.verdict = PerfVerdict::kNoChange;
+    return c;
+  }
+  c.relative = c.median_now / c.median_base - 1;
+  c.interval = stats::BootstrapRelativeChange(base, now, options.resamples, 0.95, options.seed);
   if (SmallestPossibleP(base.size(), now.size()) >= options.alpha) {
     c.verdict = PerfVerdict::kTooFewSamples;
     c.note = std::to_string(base.size()) + " and " + std::to_string(now.size()) + " samples cannot give p < " +

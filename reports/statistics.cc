@@ -107,15 +107,14 @@ UTest MannWhitneyU(const std::vector<double>& x, const std::vector<double>& y, U
 Interval BootstrapRelativeChange(const std::vector<double>& base, const std::vector<double>& now, int resamples,
                                  double level, uint64_t seed) {
   GRAIN_CHECK(!base.empty() && !now.empty() && resamples >= 1 && level > 0 && level < 1);
+  GRAIN_CHECK(*std::min_element(base.begin(), base.end()) > 0);
   std::mt19937_64 generator(seed);
   std::uniform_int_distribution<size_t> pick_base(0, base.size() - 1), pick_now(0, now.size() - 1);
   std::vector<double> changes(static_cast<size_t>(resamples)), a(base.size()), b(now.size());
   for (double& change : changes) {
     for (double& v : a) v = base[pick_base(generator)];
     for (double& v : b) v = now[pick_now(generator)];
-    const double median_base = Median(a);
-    GRAIN_CHECK(median_base > 0);
-    change = Median(b) / median_base - 1;
+    change = Median(b) / Median(a) - 1;
   }
   std::sort(changes.begin(), changes.end());
   // numpy's default (linear) quantile.

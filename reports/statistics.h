@@ -31,7 +31,8 @@ struct Interval {
 
 // The percentile bootstrap interval (at `level`, e.g. 0.95) of median(now) / median(base) - 1,
 // from `resamples` resamplings of each sample with replacement, by a generator seeded with
-// `seed` (the same samples give the same interval). Requires non-empty samples, positive medians.
+// `seed` (the same samples give the same interval). Requires non-empty samples, the base's all
+// above 0.
 Interval BootstrapRelativeChange(const std::vector<double>& base, const std::vector<double>& now, int resamples,
                                  double level, uint64_t seed);
 

@@ -155,6 +155,14 @@ TEST(CompareBenchmarksTest, ThreeSamplesASideGiveNoVerdictBecauseNoPBelowTheThre
   EXPECT_EQ(ComparePerf("x", {1, 1.01, 1.02}, {2, 2.01, 2.02}, loose).verdict, PerfVerdict::kSlower);
 }
 
+// CPU time can be 0 (a benchmark that waits): no relative change, no verdict, no abort.
+TEST(CompareBenchmarksTest, ABaseTimeOfZeroGivesNoRelativeChangeAndNoVerdict) {
+  const PerfChange c = ComparePerf("x", {0, 0, 0, 1e-9, 0, 0}, {1, 1, 1, 1, 1, 1}, PerfOptions());
+  EXPECT_EQ(c.verdict, PerfVerdict::kNoChange);
+  EXPECT_EQ(c.relative, 0.0);
+  EXPECT_NE(c.note.find("base time of 0"), std::string::npos);
+}
+
 TEST(CompareBenchmarksTest, AFileOfAggregatesOnlyOrNotBenchmarkOutputIsRefusedNamingIt) {
   const fs::path folder = TempFolder("refused");
   const fs::path aggregates = folder / "aggregates.json";
