@@ -118,7 +118,12 @@ std::string PageHead(const std::string& base, const std::string& now) {
          Escape(base) + "<br>new: " + Escape(now) + "</p>\n";
 }
 
-std::string MachineOf(const Provenance& p) { return p.cpu + ", " + std::to_string(p.threads) + " threads"; }
+// The machine a timing ran on, as its provenance says: CPU, threads and build type ("" when
+// the CPU is not recorded: then no verdict).
+std::string MachineOf(const Provenance& p) {
+  if (p.cpu.empty()) return "";
+  return p.cpu + ", " + std::to_string(p.threads) + " threads, " + (p.build_type.empty() ? "?" : p.build_type);
+}
 
 // A sample of timing `name`, and the machine it ran on.
 void AddSample(StudyTimings* t, const std::string& name, double value, const Provenance& provenance) {
@@ -152,7 +157,8 @@ std::vector<PerfChange> CompareTimings(const StudyTimings& a, const StudyTimings
     PerfChange c = ComparePerf(name, samples(a), samples(b), perf);
     if (c.verdict != PerfVerdict::kOneSideOnly) {
       const std::string machines = "base on " + MachinesOf(a, name) + ", new on " + MachinesOf(b, name);
-      const bool same_machine = a.machines.at(name).size() == 1 && a.machines.at(name) == b.machines.at(name);
+      const bool same_machine = a.machines.at(name).size() == 1 && a.machines.at(name) == b.machines.at(name) &&
+                                !a.machines.at(name).front().empty();
       if (perf.timings_information) {
         c.information = true;
         c.note = "information only (--timings information; " + machines + ")";
@@ -374,11 +380,18 @@ Comparison CompareBenchmarks(const std::string& base, const std::string& now, co
       return perf.cpu_time ? found->second.cpu_ns : found->second.real_ns;
     };
     PerfChange c = ComparePerf(name, samples(a), samples(b), perf);
-    for (const auto& [side, r] : {std::pair{"base", &a}, std::pair{"new", &b}}) {
-      const auto found = r->series.find(name);
-      if (found != r->series.end() && !found->second.error.empty()) {
-        c.note +=
-            std::string(c.note.empty() ? "" : "; ") + "failed in the " + side + " results: " + found->second.error;
+    const auto error_of = [&name](const BenchmarkResults& r) {
+      const auto found = r.series.find(name);
+      return found == r.series.end() ? std::string() : found->second.error;
+    };
+    const std::string base_error = error_of(a), now_error = error_of(b);
+    if (!base_error.empty() || !now_error.empty()) {
+      c.note.clear();
+      if (!base_error.empty()) c.note = "failed in the base results: " + base_error;
+      if (!now_error.empty()) {
+        c.note += std::string(c.note.empty() ? "" : "; ") + "failed in the new results: " + now_error;
+        c.verdict = PerfVerdict::kFailed;
+        if (base_error.empty()) comparison.failed.push_back(name);
       }
     }
     if (c.verdict == PerfVerdict::kSlower) comparison.slower.push_back(name);

@@ -24,6 +24,7 @@ struct Comparison {
   std::vector<std::string> regressions;  // names of the metrics worse than their tolerance
   std::vector<PerfChange> timings;       // benchmarks, or the studies' timings
   std::vector<std::string> slower;       // names of the timings with the verdict "slower"
+  std::vector<std::string> failed;       // benchmarks that failed in the new results only
 };
 
 // Per-metric relative tolerances: the longest key that is a metric's name or its leading
@@ -48,7 +49,8 @@ Comparison CompareStudies(const std::string& base, const std::string& now,
 
 // Two benchmark results (Google Benchmark's JSON, a file or a folder of files:
 // formats/benchmark_results.h), matched by benchmark name: every benchmark's verdict, and
-// `out`/compare.html. A benchmark on one side only, or failed on one, is listed, not an error.
+// `out`/compare.html. A benchmark on one side only is listed, not an error; one that reported
+// an error in the new results is "failed", and in `failed` where the base ran it cleanly.
 Comparison CompareBenchmarks(const std::string& base, const std::string& now, const std::string& out,
                              const PerfOptions& perf = PerfOptions());
 

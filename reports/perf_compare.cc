@@ -48,7 +48,7 @@ std::string ChartSvg(const PerfChange& c, const std::string& unit) {
            Format("y2=\"%.0f\" stroke=\"", y + 8) + colour + "\" stroke-width=\"2\"/>";
   };
   strip(c.base, 18, "#555", "base", c.median_base);
-  strip(c.now, 42, c.verdict == PerfVerdict::kSlower ? "#c00" : "#06c", "new", c.median_now);
+  strip(c.now, 42, c.verdict == PerfVerdict::kSlower && !c.information ? "#c00" : "#06c", "new", c.median_now);
   svg += Format("<text x=\"%.0f\" y=\"66\" font-size=\"10\">", left) + EscapeHtml(FormatTime(low, unit)) +
          Format("</text><text x=\"%.0f\" y=\"66\" font-size=\"10\" text-anchor=\"end\">", left + width) +
          EscapeHtml(FormatTime(high, unit)) + "</text></svg>";
@@ -69,6 +69,8 @@ std::string ToString(PerfVerdict verdict) {
       return "too few samples";
     case PerfVerdict::kOneSideOnly:
       return "one side only";
+    case PerfVerdict::kFailed:
+      return "failed";
   }
   return "?";
 }
@@ -103,11 +105,12 @@ PerfChange ComparePerf(const std::string& name, const std::vector<double>& base,
     return c;
   }
   c.relative = c.median_now / c.median_base - 1;
+  c.has_relative = true;
   c.interval = stats::BootstrapRelativeChange(base, now, options.resamples, 0.95, options.seed);
-  if (SmallestPossibleP(base.size(), now.size()) >= options.alpha) {
+  if (test.smallest_p >= options.alpha) {
     c.verdict = PerfVerdict::kTooFewSamples;
-    c.note = std::to_string(base.size()) + " and " + std::to_string(now.size()) + " samples cannot give p < " +
-             Format("%g", options.alpha);
+    c.note = std::to_string(base.size()) + " and " + std::to_string(now.size()) + " samples" +
+             (test.exact ? "" : " (with their ties)") + " cannot give p < " + Format("%g", options.alpha);
   } else if (c.p < options.alpha && c.relative > options.min_effect) {
     c.verdict = PerfVerdict::kSlower;
   } else if (c.p < options.alpha && c.relative < -options.min_effect) {
@@ -126,7 +129,7 @@ std::string PerfSectionHtml(const std::string& title, const std::vector<PerfChan
                      "<th>base median</th><th>new median</th><th>change [95 % interval]</th><th>p</th>" +
                      "<th>verdict</th><th>samples, base and new</th></tr>\n";
   for (const PerfChange& c : changes) {
-    const bool compared = c.verdict != PerfVerdict::kOneSideOnly;
+    const bool compared = !c.base.empty() && !c.now.empty();
     const std::string verdict = c.information ? "information" : ToString(c.verdict);
     const char* css = c.information                       ? ""
                       : c.verdict == PerfVerdict::kSlower ? "worse"
@@ -136,9 +139,9 @@ std::string PerfSectionHtml(const std::string& title, const std::vector<PerfChan
             std::to_string(c.base.size()) + " / " + std::to_string(c.now.size()) + "</td><td>" +
             (c.base.empty() ? "–" : FormatTime(c.median_base, unit)) + "</td><td>" +
             (c.now.empty() ? "–" : FormatTime(c.median_now, unit)) + "</td><td>" +
-            (compared ? Format("%+.1f %%", 100 * c.relative) + Format(" [%+.1f, ", 100 * c.interval.low) +
-                            Format("%+.1f] %%", 100 * c.interval.high)
-                      : "–") +
+            (c.has_relative ? Format("%+.1f %%", 100 * c.relative) + Format(" [%+.1f, ", 100 * c.interval.low) +
+                                  Format("%+.1f] %%", 100 * c.interval.high)
+                            : "–") +
             "</td><td>" + (compared ? Format("%.2g", c.p) : "–") + "</td><td>" + EscapeHtml(verdict) +
             (c.note.empty() ? "" : "<br><small>" + EscapeHtml(c.note) + "</small>") + "</td><td>" +
             (compared ? ChartSvg(c, unit) : "") + "</td></tr>\n";

@@ -29,8 +29,9 @@ enum class PerfVerdict {
   kNoChange,
   kSlower,
   kFaster,
-  kTooFewSamples,  // no p below alpha is possible with so few (or one side failed)
+  kTooFewSamples,  // no p below alpha is possible with so few samples (and such ties)
   kOneSideOnly,    // listed, not compared
+  kFailed,         // a benchmark that reported an error in the new results
 };
 std::string ToString(PerfVerdict verdict);
 
@@ -38,7 +39,8 @@ struct PerfChange {
   std::string name;
   std::vector<double> base, now;  // the samples (seconds, or nanoseconds for benchmarks)
   double median_base = 0, median_now = 0;
-  double relative = 0;  // median_now / median_base - 1: above 0 is slower
+  double relative = 0;        // median_now / median_base - 1: above 0 is slower
+  bool has_relative = false;  // false where a side is empty or a base time is 0
   stats::Interval interval;
   double p = 1;
   PerfVerdict verdict = PerfVerdict::kNoChange;
@@ -48,11 +50,12 @@ struct PerfChange {
 
 // The verdict of two samples: kSlower when p < alpha and relative > min_effect, kFaster when
 // p < alpha and relative < -min_effect, kTooFewSamples when even the most extreme ordering
-// of so many samples could not give p < alpha, else kNoChange.
+// of so many samples (with their ties) could not give p < alpha, else kNoChange.
 PerfChange ComparePerf(const std::string& name, const std::vector<double>& base, const std::vector<double>& now,
                        const PerfOptions& options);
 
-// The smallest two-sided p the exact U test can give with n1 and n2 samples: 2 / C(n1+n2, n1).
+// The smallest two-sided p the exact U test can give with n1 and n2 untied samples:
+// 2 / C(n1+n2, n1) (ties or larger samples take the asymptotic test, whose smallest is higher).
 double SmallestPossibleP(size_t n1, size_t n2);
 
 // The performance table and, per compared row, a chart of its samples, base against new

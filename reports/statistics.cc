@@ -93,14 +93,19 @@ UTest MannWhitneyU(const std::vector<double>& x, const std::vector<double>& y, U
       if (static_cast<double>(k) >= u - 1e-9) upper += counts[k];
     }
     t.p = std::min(1.0, 2 * static_cast<double>(upper) / static_cast<double>(total));
+    t.smallest_p = std::min(1.0, 2 / static_cast<double>(total));  // only U = m n is as extreme
     t.exact = true;
     return t;
   }
   const double mu = n1 * n2 / 2, total = n1 + n2;
   const double s = std::sqrt(n1 * n2 / 12 * ((total + 1) - ranks.tie_term / (total * (total - 1))));
   if (!(s > 0)) return t;  // every value tied: nothing tells the samples apart, p = 1
-  const double z = (u - mu - 0.5) / s;
-  t.p = std::clamp(std::erfc(z / std::sqrt(2.0)), 0.0, 1.0);  // 2 x the normal's survival at z
+  // 2 x the normal's survival at z, at the observed U and at the most extreme one.
+  const auto p_at = [&](double extreme) {
+    return std::clamp(std::erfc((extreme - mu - 0.5) / s / std::sqrt(2.0)), 0.0, 1.0);
+  };
+  t.p = p_at(u);
+  t.smallest_p = p_at(n1 * n2);
   return t;
 }
 

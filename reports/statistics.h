@@ -19,6 +19,9 @@ enum class UMethod {
 struct UTest {
   double u = 0;  // U of the first sample: pairs (x_i, y_j) with x_i > y_j, ties counting 1/2
   double p = 1;  // two-sided p-value
+  // The smallest p the method used could give with samples of these sizes (and these ties):
+  // its p at the most extreme U, n1 n2. Where it is not below a threshold, no data could be.
+  double smallest_p = 1;
   bool exact = false;
 };
 

@@ -60,7 +60,9 @@ void RequireCompareOut(const std::string& out) {
 PerfOptions CheckedPerfOptions(const CompareFlags& f) {
   PerfOptions perf = f.perf;
   if (!(perf.alpha > 0 && perf.alpha < 1)) {
-    throw UserError("--perf-alpha " + std::to_string(perf.alpha) + ": must lie between 0 and 1 (default 0.01)");
+    char value[32];
+    std::snprintf(value, sizeof value, "%g", perf.alpha);
+    throw UserError(std::string("--perf-alpha ") + value + ": must lie between 0 and 1 (default 0.01)");
   }
   if (!(perf.min_effect >= 0) || !std::isfinite(perf.min_effect)) {
     throw UserError("--perf-min-effect must be a finite relative change >= 0 (0.05 = 5 %; default 0.05)");
@@ -104,9 +106,10 @@ int RunCompareCommand(const CompareFlags& f) {
     int changed = 0;
     for (const PerfChange& c : result.timings) changed += c.verdict == PerfVerdict::kFaster;
     std::cout << result.timings.size() << " benchmarks, " << result.slower.size() << " slower, " << changed
-              << " faster; " << page << std::endl;
+              << " faster, " << result.failed.size() << " failed; " << page << std::endl;
     PrintSlower(result);
-    return result.slower.empty() ? 0 : 1;
+    for (const std::string& name : result.failed) std::cout << "failed: " << name << std::endl;
+    return result.slower.empty() && result.failed.empty() ? 0 : 1;
   }
   const std::map<std::string, double> tolerances =
       f.tolerance.empty() ? std::map<std::string, double>{} : ReadTolerances(f.tolerance);

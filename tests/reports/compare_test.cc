@@ -155,6 +155,58 @@ TEST(CompareBenchmarksTest, ThreeSamplesASideGiveNoVerdictBecauseNoPBelowTheThre
   EXPECT_EQ(ComparePerf("x", {1, 1.01, 1.02}, {2, 2.01, 2.02}, loose).verdict, PerfVerdict::kSlower);
 }
 
+// With a tie the test is asymptotic, whose smallest p is higher than the exact one's: five
+// separated values a side with one tie cannot reach p < 0.01 (scipy: p = 0.0119), so there
+// is no verdict rather than "no change".
+TEST(CompareBenchmarksTest, TiedSamplesTooFewForTheAsymptoticTestGiveTooFewSamples) {
+  const std::vector<double> tied = {1, 2, 3, 4, 4}, apart = {5, 6, 7, 8, 9};
+  const stats::UTest t = stats::MannWhitneyU(tied, apart);
+  EXPECT_FALSE(t.exact);
+  EXPECT_NEAR(t.p, 0.011925, 1e-5);
+  EXPECT_DOUBLE_EQ(t.smallest_p, t.p) << "fully separated samples are the most extreme ordering";
+  EXPECT_EQ(ComparePerf("x", tied, apart, PerfOptions()).verdict, PerfVerdict::kTooFewSamples);
+  const stats::UTest untied = stats::MannWhitneyU({1, 2, 3, 4, 4.5}, apart);
+  EXPECT_TRUE(untied.exact);
+  EXPECT_DOUBLE_EQ(untied.smallest_p, untied.p);
+  EXPECT_EQ(ComparePerf("x", {1, 2, 3, 4, 4.5}, apart, PerfOptions()).verdict, PerfVerdict::kSlower);
+}
+
+// A benchmark that reports an error in the new build fails the comparison where the base
+// ran it cleanly; one that failed on both sides is listed as failed, not counted against
+// the change.
+TEST(CompareBenchmarksTest, ABenchmarkThatFailsInTheNewResultsOnlyIsAFailureOfTheComparison) {
+  const fs::path folder = TempFolder("failed");
+  const auto write = [](const fs::path& file, bool broken, bool also_broken) {
+    nlohmann::json root;
+    root["benchmarks"] = nlohmann::json::array();
+    for (int i = 0; i < 6; ++i) {
+      nlohmann::json ok = {
+          {"name", "ok"}, {"run_type", "iteration"}, {"real_time", 10 + i}, {"cpu_time", 10}, {"time_unit", "ns"}};
+      root["benchmarks"].push_back(ok);
+      nlohmann::json b = ok, c = ok;
+      b["name"] = "broken";
+      c["name"] = "always";
+      if (broken) b["error_occurred"] = true, b["error_message"] = "no bf16 here";
+      if (also_broken) c["error_occurred"] = true, c["error_message"] = "never ran";
+      root["benchmarks"].push_back(b);
+      root["benchmarks"].push_back(c);
+    }
+    std::ofstream(file) << root.dump();
+  };
+  write(folder / "base.json", false, true);
+  write(folder / "new.json", true, true);
+  const Comparison c =
+      CompareBenchmarks((folder / "base.json").string(), (folder / "new.json").string(), (folder / "out").string());
+  std::map<std::string, PerfChange> by_name;
+  for (const PerfChange& change : c.timings) by_name[change.name] = change;
+  EXPECT_EQ(by_name["broken"].verdict, PerfVerdict::kFailed);
+  EXPECT_NE(by_name["broken"].note.find("failed in the new results: no bf16 here"), std::string::npos);
+  EXPECT_EQ(by_name["always"].verdict, PerfVerdict::kFailed);
+  EXPECT_EQ(by_name["ok"].verdict, PerfVerdict::kNoChange);
+  EXPECT_EQ(c.failed, std::vector<std::string>{"broken"});
+  fs::remove_all(folder);
+}
+
 // CPU time can be 0 (a benchmark that waits): no relative change, no verdict, no abort.
 TEST(CompareBenchmarksTest, ABaseTimeOfZeroGivesNoRelativeChangeAndNoVerdict) {
   const PerfChange c = ComparePerf("x", {0, 0, 0, 1e-9, 0, 0}, {1, 1, 1, 1, 1, 1}, PerfOptions());
@@ -199,7 +251,8 @@ TEST(CompareBenchmarksTest, ABenchmarksOwnThreadsCounterWrittenAsAFloatIsRead) {
   ASSERT_EQ(c.timings.size(), 1u);
   EXPECT_EQ(c.timings[0].base.size(), 5u);
   EXPECT_DOUBLE_EQ(c.timings[0].median_base, 12e6);  // ns
-  EXPECT_EQ(c.timings[0].verdict, PerfVerdict::kNoChange);
+  // A file against itself: every value tied with its copy, too few for the asymptotic test.
+  EXPECT_EQ(c.timings[0].verdict, PerfVerdict::kTooFewSamples);
   fs::remove_all(folder);
 }
 
