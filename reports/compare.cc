@@ -405,8 +405,9 @@ Comparison CompareBenchmarks(const std::string& base, const std::string& now, co
     return Escape(text);
   };
   html += "<p>base: " + context(a) + "<br>new: " + context(b) + "</p>\n<p>" + std::to_string(comparison.slower.size()) +
-          " of " + std::to_string(comparison.timings.size()) + " benchmark(s) slower; " +
-          (perf.cpu_time ? "CPU" : "wall") + " time per iteration.</p>\n";
+          " of " + std::to_string(comparison.timings.size()) + " benchmark(s) slower, " +
+          std::to_string(comparison.failed.size()) + " failed; " + (perf.cpu_time ? "CPU" : "wall") +
+          " time per iteration.</p>\n";
   html += PerfSectionHtml("Benchmarks", comparison.timings, "ns", perf);
   html += "</body></html>\n";
   fs::create_directories(out);

@@ -204,6 +204,8 @@ TEST(CompareBenchmarksTest, ABenchmarkThatFailsInTheNewResultsOnlyIsAFailureOfTh
   EXPECT_EQ(by_name["always"].verdict, PerfVerdict::kFailed);
   EXPECT_EQ(by_name["ok"].verdict, PerfVerdict::kNoChange);
   EXPECT_EQ(c.failed, std::vector<std::string>{"broken"});
+  EXPECT_NE(testing::ReadText((folder / "out" / "compare.html").string()).find("0 of 3 benchmark(s) slower, 1 failed"),
+            std::string::npos);
   fs::remove_all(folder);
 }
 
