@@ -149,18 +149,24 @@ const std::tuple<int, int, int> kModelShapes[] = {{16, 32, 16}, {37, 45, 19}, {6
 // the k float32 additions rounds by at most half an ulp of a value <= scale (= sum |products|).
 double OrderBound(int k, double scale) { return 2 * (k + 1) * 0x1p-24 * scale + 1e-30; }
 
+// a b by `kernel`, both operands packed as the network packs them.
+MatrixRows<float> ProductBy(bf16::Kernel kernel, const MatrixRows<float>& a, const MatrixRows<float>& b) {
+  bf16::PackedA pa;
+  bf16::PackedB pb;
+  bf16::PackA(a, &pa);
+  bf16::PackB(b, &pb);
+  MatrixRows<float> c(a.rows(), b.cols());
+  bf16::MultiplyWith(kernel, pa, pb, c, false);
+  return c;
+}
+
 // The AVX512-BF16 kernel's products, bit for bit, against the model of vdpbf16ps (odd element
 // first), over the rounded operands.
 TEST_F(Bf16Test, TheAvx512Bf16KernelEqualsAModelOfVdpbf16psBitForBit) {
   std::mt19937_64 generator(13);
   for (auto [m, k, n] : kModelShapes) {
     const MatrixRows<float> a = Random(m, k, &generator), b = Random(k, n, &generator);
-    bf16::PackedA pa;
-    bf16::PackedB pb;
-    bf16::PackA(a, &pa);
-    bf16::PackB(b, &pb);
-    MatrixRows<float> got(m, n);
-    bf16::MultiplyWith(bf16::Kernel::kAvx512Bf16, pa, pb, got, false);
+    const MatrixRows<float> got = ProductBy(bf16::Kernel::kAvx512Bf16, a, b);
     const MatrixRows<double> scale = Rounded(a).cwiseAbs() * Rounded(b).cwiseAbs();
     int equal = 0, even_first = 0;  // even_first: the order of AMX's pseudocode, for the message
     for (int i = 0; i < m; ++i) {
@@ -191,13 +197,8 @@ TEST_F(Bf16Test, WhereTheCpuHasBothKernelsTheirProductsAgreeToTheRoundingOfTheSu
   std::mt19937_64 generator(17);
   for (auto [m, k, n] : kModelShapes) {
     const MatrixRows<float> a = Random(m, k, &generator), b = Random(k, n, &generator);
-    bf16::PackedA pa;
-    bf16::PackedB pb;
-    bf16::PackA(a, &pa);
-    bf16::PackB(b, &pb);
-    MatrixRows<float> amx(m, n), avx(m, n);
-    bf16::MultiplyWith(bf16::Kernel::kAmx, pa, pb, amx, false);
-    bf16::MultiplyWith(bf16::Kernel::kAvx512Bf16, pa, pb, avx, false);
+    const MatrixRows<float> amx = ProductBy(bf16::Kernel::kAmx, a, b);
+    const MatrixRows<float> avx = ProductBy(bf16::Kernel::kAvx512Bf16, a, b);
     const MatrixRows<double> scale = Rounded(a).cwiseAbs() * Rounded(b).cwiseAbs();
     int kernels_equal = 0, amx_even_first = 0, amx_odd_first = 0;
     for (int i = 0; i < m; ++i) {
