@@ -66,7 +66,7 @@ void RestingBias(const LearnedSimulator& trained, const Trajectory& truth, const
   for (int t = C; t <= last; ++t) {
     const std::vector<Positionsf> history(truth.position.begin() + (t - C), truth.position.begin() + t + 1);
     CupMotion motion;
-    const bool has_cup = CupMotionAt(truth, t, &motion);
+    const bool has_cup = CupMotionAt(truth, t, &motion, model.PastPoses());
     const Positionsf next =
         PredictNext(model, history, truth.position[t + 1], truth.particle_type, nullptr, has_cup ? &motion : nullptr);
     // The stiffness probe: every sand frame of the history lowered by probe_shift.

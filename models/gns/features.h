@@ -22,7 +22,8 @@ struct FeatureSpec {
   Eigen::Vector3d vel_mean = Eigen::Vector3d::Zero(), vel_std = Eigen::Vector3d::Ones();  // per frame
   bool cup_distance = false;  // the cup's shape as input (model.cup_features: distance)
   double cup_range = 0;       // m, scales the cup distance; 0: radius
-  CupConfig cup;              // the cup's shape and rest pose, for the cup features
+  CupConfig cup;              // the cup's shape and rest pose, for the cup features and frame
+  bool cup_frame = false;     // the sand's motion relative to the cup's (model.frame: cup)
 
   static constexpr int kCupWidth = 7;  // signed distance, normal, displacement of the surface
   // 3 C velocities + 6 boundary distances + 1 type + 3 control (when on) + 7 cup (when on).
@@ -31,10 +32,15 @@ struct FeatureSpec {
   static constexpr int kEdgeWidth = 4;  // displacement / R and its norm
 };
 
-struct Features {
-  MatrixRows<float> node;  // [N, NodeWidth]
-  MatrixRows<float> edge;  // [E, 4]
+template <class T>
+struct FeaturesOf {
+  MatrixRows<T> node;  // [N, NodeWidth]
+  MatrixRows<T> edge;  // [E, 4]
+  // model.frame: cup (with a cup): per particle w times the glued grain's acceleration
+  // (cup_frame.h), which the predicted relative acceleration is added to; else empty.
+  Positions<T> carried;
 };
+using Features = FeaturesOf<float>;
 
 // `history` holds the positions of C + 1 consecutive frames, oldest first, the last being
 // the current frame t; `next` the positions at t + 1, of which only the rigid particles are
@@ -52,17 +58,40 @@ struct Features {
 // material at q over the step being predicted (`cup->next`, as the control input is), where
 // w = clamp(1 - s, 0, 1) fades both to 0 at cup_range. Rigid particles get zeros; without a
 // cup (`cup` null: a trajectory without one) sand gets s = 1 and zeros.
+// With spec.cup_frame and a cup, each sand particle's velocities are taken less w times the
+// velocities of a grain glued to the cup where it is (cup_frame.h), and `carried` holds w
+// times that grain's acceleration; `cup->past` must then hold the C poses before t.
 // Requires: history.size() == C + 1, all of N rows; particle_type of size N.
 struct CupMotion {
-  CupPose now, next;  // the cup's pose at t and t + 1
+  CupPose now, next;           // the cup's pose at t and t + 1
+  std::vector<CupPose> past;   // at t - C .. t - 1, oldest first (read by model.frame: cup)
 };
-Features BuildFeatures(const std::vector<Positionsf>& history, const Positionsf& next,
-                       const std::vector<int>& particle_type, const Graph& graph, const FeatureSpec& spec,
-                       const CupMotion* cup = nullptr);
+// In float (training, rollouts) or double (the gradient checks of unroll.h).
+template <class T>
+FeaturesOf<T> BuildFeatures(const std::vector<Positions<T>>& history, const Positions<T>& next,
+                            const std::vector<int>& particle_type, const Graph& graph, const FeatureSpec& spec,
+                            const CupMotion* cup = nullptr);
+
+// The features' adjoint: given dL/d(node features) and dL/d(edge features) of the
+// BuildFeatures call with these arguments, adds dL/d(history[k]) to (*d_history)[k] (each
+// [N, 3], sized by the caller) and dL/d(next) of the rigid rows (their control inputs) to
+// *d_next. Clipped boundary features and the cup features where clipped have gradient 0;
+// the cup features' Jacobian in a particle's position is taken by central differences in
+// double (their closed form has kinks at the wall's edges); the cup frame's carry is
+// differentiated in the particle's position, never in the cup's poses.
+template <class T>
+void BuildFeaturesBackward(const std::vector<Positions<T>>& history, const std::vector<int>& particle_type,
+                           const Graph& graph, const FeatureSpec& spec, const CupMotion* cup,
+                           const MatrixRows<T>& d_node, const MatrixRows<T>& d_edge,
+                           std::vector<Positions<T>>* d_history, Positions<T>* d_next);
 
 // The cup features of one point (world, m) when the cup moves `motion`: {s, w n, w d / vel_std},
 // as BuildFeatures gives a sand particle.
 Eigen::Matrix<float, FeatureSpec::kCupWidth, 1> CupFeaturesAt(const Cup& cup, const PosedCup& now, const PosedCup& next,
                                                               const Eigen::Vector3d& point, const FeatureSpec& spec);
+// The same in double (CupFeaturesAt is this, rounded).
+Eigen::Matrix<double, FeatureSpec::kCupWidth, 1> CupFeaturesAtDouble(const Cup& cup, const PosedCup& now,
+                                                                     const PosedCup& next, const Eigen::Vector3d& point,
+                                                                     const FeatureSpec& spec);
 
 }  // namespace grain

@@ -45,6 +45,17 @@ struct EnumNames<CupContact> {
                                                                   {CupContact::kProject, "project"}};
 };
 
+// The frame the sand's motion is predicted in (issue 35; docs/reference.md, "The cup frame"):
+// world (the paper), or cup: sand within the cup's envelope (fading to 0 over cup_range
+// outside it) is predicted relative to the cup's rigid motion: its velocity features less
+// the velocities of a grain glued to the cup where it is, its target less that grain's
+// acceleration, which a rollout adds back.
+enum class Frame { kWorld, kCup };
+template <>
+struct EnumNames<Frame> {
+  static constexpr std::pair<Frame, const char*> kNames[] = {{Frame::kWorld, "world"}, {Frame::kCup, "cup"}};
+};
+
 struct ModelConfig {
   int K = 10;                              // message-passing steps (paper ablation: 1..10)
   int C = 5;                               // velocities in the history (paper ablation: 1..5)
@@ -71,6 +82,8 @@ struct ModelConfig {
                                                                   // surface; 0: the connectivity radius R
   CupContact cup_contact = CupContact::kNone;                     // rollouts only: not part of the train job's
                                                                   // hash; of the evaluate and plan ones when on
+  Frame frame = Frame::kWorld;                                    // world (paper) or cup; part of the train
+                                                                  // job's hash only when cup
 
   bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
   template <class Self, class Visitor>
@@ -102,6 +115,11 @@ struct ModelConfig {
     v.Field("cup_contact", self.cup_contact,
             "rollouts: none (the learned dynamics alone) or project (after each step, sand that crossed the cup's "
             "wall is put back on the side it came from); the model is trained the same");
+    v.Field("frame", self.frame,
+            "world (the paper) or cup: sand within the cup's envelope, fading to 0 over cup_range outside it, is "
+            "predicted relative to the cup's rigid motion (velocity features less a grain glued to the cup's, target "
+            "less that grain's acceleration, added back in rollouts; normalised by the training split's statistics "
+            "in that frame)");
   }
   // The precision rollouts use.
   Precision RolloutArithmetic() const {
@@ -193,6 +211,8 @@ struct TrainConfig {
   OffsetAxes offset_axes = OffsetAxes::kIsotropic;    // the offset's spread per axis
   double cup_weight = 1;                              // the loss weight of sand within R of the cup's solid (1: as
                                                       // the rest, paper)
+  double rest_weight = 1;   // the loss weight of sand at rest (in the model's frame; issue 35); 1: as the rest
+  double rest_speed = 1e-4; // m/frame: sand at rest has true speeds at t and t + 1 below this
 
   bool RigidLoss() const { return loss == Loss::kGranularRigid; }
   bool SquaredLoss() const { return loss_norm == LossNorm::kL2; }
@@ -262,6 +282,12 @@ struct TrainConfig {
     v.Field("cup_weight", self.cup_weight,
             "the loss weight of each sand particle within the connectivity radius R of the cup's solid at its "
             "sample's frame, the others 1 (1: all alike, the paper)",
+            Bounds::Positive());
+    v.Field("rest_weight", self.rest_weight,
+            "the loss weight of each sand particle at rest, whose true speed at t and at t + 1 (relative to the cup's "
+            "carry with model.frame: cup) is below rest_speed, the others 1 (1: all alike, the paper)",
+            Bounds::Positive());
+    v.Field("rest_speed", self.rest_speed, "m per frame below which a sand particle is at rest, for rest_weight",
             Bounds::Positive());
     v.Field("checkpoint_every", self.checkpoint_every,
             "steps between saved training states a killed job resumes from (0: none); the model is the same either "

@@ -186,7 +186,8 @@ MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& g
 
 template <class T>
 void NetworkBackward(const NetworkParameters<T>& network, const Graph& graph, const NetworkTape<T>& tape,
-                     const MatrixRows<T>& d_out, NetworkParameters<T>* grad, const NetworkPack* pack) {
+                     const MatrixRows<T>& d_out, NetworkParameters<T>* grad, const NetworkPack* pack,
+                     MatrixRows<T>* d_node_features, MatrixRows<T>* d_edge_features) {
   GRAIN_CHECK(pack == nullptr || !pack->decoder.backward.empty());  // packed for backward
   const size_t K = network.edge_update.size();
   GRAIN_CHECK(tape.edge_update.size() == K && tape.nodes.size() == K + 1);
@@ -256,10 +257,12 @@ void NetworkBackward(const NetworkParameters<T>& network, const Graph& graph, co
     SumPartials(edge_partials, &grad->edge_update[k]);
     d_nodes = std::move(d_v);
   }
-  MlpBackward(network.node_encoder, tape.node_encoder, d_nodes, &grad->node_encoder,
-              pack ? &pack->node_encoder : nullptr);
-  MlpBackward(network.edge_encoder, tape.edge_encoder, d_edges, &grad->edge_encoder,
-              pack ? &pack->edge_encoder : nullptr);
+  MatrixRows<T> d_node_in = MlpBackward(network.node_encoder, tape.node_encoder, d_nodes, &grad->node_encoder,
+                                        pack ? &pack->node_encoder : nullptr);
+  MatrixRows<T> d_edge_in = MlpBackward(network.edge_encoder, tape.edge_encoder, d_edges, &grad->edge_encoder,
+                                        pack ? &pack->edge_encoder : nullptr);
+  if (d_node_features) *d_node_features = std::move(d_node_in);
+  if (d_edge_features) *d_edge_features = std::move(d_edge_in);
 }
 
 template struct NetworkParameters<float>;
@@ -270,8 +273,10 @@ template MatrixRows<float> NetworkForward(const NetworkParameters<float>&, const
 template MatrixRows<double> NetworkForward(const NetworkParameters<double>&, const Graph&, const MatrixRows<double>&,
                                            const MatrixRows<double>&, NetworkTape<double>*, const NetworkPack*);
 template void NetworkBackward(const NetworkParameters<float>&, const Graph&, const NetworkTape<float>&,
-                              const MatrixRows<float>&, NetworkParameters<float>*, const NetworkPack*);
+                              const MatrixRows<float>&, NetworkParameters<float>*, const NetworkPack*,
+                              MatrixRows<float>*, MatrixRows<float>*);
 template void NetworkBackward(const NetworkParameters<double>&, const Graph&, const NetworkTape<double>&,
-                              const MatrixRows<double>&, NetworkParameters<double>*, const NetworkPack*);
+                              const MatrixRows<double>&, NetworkParameters<double>*, const NetworkPack*,
+                              MatrixRows<double>*, MatrixRows<double>*);
 
 }  // namespace grain

@@ -82,9 +82,11 @@ MatrixRows<T> NetworkForward(const NetworkParameters<T>& network, const Graph& g
 double NetworkForwardFlops(const NetworkShape& shape, double nodes, double edges);
 
 // Adds dL/dparameters to *grad, given dL/d(accelerations); in bf16 with `pack` (packed for
-// backward).
+// backward). With `d_node_features` and `d_edge_features`, also writes dL/d(the node and
+// edge features) there (the adjoint of a rollout step, unroll.h).
 template <class T>
 void NetworkBackward(const NetworkParameters<T>& network, const Graph& graph, const NetworkTape<T>& tape,
-                     const MatrixRows<T>& d_out, NetworkParameters<T>* grad, const NetworkPack* pack = nullptr);
+                     const MatrixRows<T>& d_out, NetworkParameters<T>* grad, const NetworkPack* pack = nullptr,
+                     MatrixRows<T>* d_node_features = nullptr, MatrixRows<T>* d_edge_features = nullptr);
 
 }  // namespace grain

@@ -117,13 +117,59 @@ std::vector<CupPose> CupPosesOf(const Trajectory& trajectory) {
   return poses;
 }
 
-bool CupMotionAt(const Trajectory& trajectory, int t, CupMotion* motion) {
+bool CupMotionAt(const Trajectory& trajectory, int t, CupMotion* motion, int past) {
   const bool has_cup = HasCupParticles(trajectory);
   if (!has_cup || t < 0 || t + 1 >= static_cast<int>(trajectory.cup_pose.size())) return false;
-  motion->now = {trajectory.cup_pose[t][0], trajectory.cup_pose[t][1]};
-  motion->next = {trajectory.cup_pose[t + 1][0], trajectory.cup_pose[t + 1][1]};
+  const auto pose = [&](int j) { return CupPose{trajectory.cup_pose[j][0], trajectory.cup_pose[j][1]}; };
+  motion->now = pose(t);
+  motion->next = pose(t + 1);
+  motion->past.clear();
+  for (int j = std::max(0, t - past); j < t; ++j) motion->past.push_back(pose(j));
   return true;
 }
+
+CupMotion CupMotionOf(const std::vector<CupPose>& poses, int t, int past) {
+  GRAIN_CHECK(t >= 0 && t + 1 < static_cast<int>(poses.size()));
+  CupMotion motion{poses[t], poses[t + 1], {}};
+  motion.past.assign(poses.begin() + std::max(0, t - past), poses.begin() + t);
+  return motion;
+}
+
+template <class T>
+Positions<T> IntegrateStep(const LearnedSimulator& model, const std::vector<Positions<T>>& history,
+                           const Positions<T>& next_rigid, const std::vector<int>& particle_type,
+                           const MatrixRows<T>& normalized, const Positions<T>& carried, std::vector<char>* clamped) {
+  const int C = model.features.C;
+  const Positions<T>& current = history.back();
+  Positions<T> next = current;
+  if (clamped) clamped->assign(static_cast<size_t>(current.rows()) * 3, 0);
+  for (Eigen::Index i = 0; i < current.rows(); ++i) {
+    if (particle_type[i] != 0) {
+      next.row(i) = next_rigid.row(i);
+      continue;
+    }
+    for (int d = 0; d < 3; ++d) {
+      T acceleration = static_cast<T>(normalized(i, d) * model.acc_std(d) + model.acc_mean(d));
+      if (carried.rows() > 0) acceleration += carried(i, d);  // model.frame: cup
+      const T velocity = current(i, d) - history[C - 1](i, d) + acceleration;  // Eq. (4)
+      next(i, d) = current(i, d) + velocity;
+      if (model.clamp_to_bounds) {
+        const T held = std::clamp(next(i, d), static_cast<T>(model.features.lower(d)),
+                                  static_cast<T>(model.features.upper(d)));
+        if (clamped && held != next(i, d)) (*clamped)[i * 3 + d] = 1;
+        next(i, d) = held;
+      }
+    }
+  }
+  return next;
+}
+
+template Positionsf IntegrateStep(const LearnedSimulator&, const std::vector<Positionsf>&, const Positionsf&,
+                                  const std::vector<int>&, const MatrixRows<float>&, const Positionsf&,
+                                  std::vector<char>*);
+template Positionsd IntegrateStep(const LearnedSimulator&, const std::vector<Positionsd>&, const Positionsd&,
+                                  const std::vector<int>&, const MatrixRows<double>&, const Positionsd&,
+                                  std::vector<char>*);
 
 Positionsf PredictNext(const LearnedSimulator& model, const std::vector<Positionsf>& history,
                        const Positionsf& next_rigid, const std::vector<int>& particle_type, const NetworkPack* pack,
@@ -134,22 +180,7 @@ Positionsf PredictNext(const LearnedSimulator& model, const std::vector<Position
   const Graph graph = BuildRadiusGraph(current, model.graph, &particle_type);
   const Features features = BuildFeatures(history, next_rigid, particle_type, graph, model.features, cup_motion);
   const MatrixRows<float> normalized = PredictAccelerations(model, graph, features.node, features.edge, pack);
-  Positionsf next = current;
-  for (Eigen::Index i = 0; i < current.rows(); ++i) {
-    if (particle_type[i] != 0) {
-      next.row(i) = next_rigid.row(i);
-      continue;
-    }
-    for (int d = 0; d < 3; ++d) {
-      const float acceleration = static_cast<float>(normalized(i, d) * model.acc_std(d) + model.acc_mean(d));
-      const float velocity = current(i, d) - history[C - 1](i, d) + acceleration;  // Eq. (4)
-      next(i, d) = current(i, d) + velocity;
-      if (model.clamp_to_bounds) {
-        next(i, d) = std::clamp(next(i, d), static_cast<float>(model.features.lower(d)),
-                                static_cast<float>(model.features.upper(d)));
-      }
-    }
-  }
+  Positionsf next = IntegrateStep(model, history, next_rigid, particle_type, normalized, features.carried);
   if (model.cup_contact == CupContact::kProject && cup_motion != nullptr) {
     const Cup cup(model.features.cup);
     const PosedCup before = cup.At(cup_motion->now), after = cup.At(cup_motion->next);
@@ -175,7 +206,7 @@ std::vector<Positionsf> Rollout(const LearnedSimulator& model, const std::vector
   if (model.precision == Precision::kBf16) pack.emplace(PackNetwork(model.network, false));
   for (size_t t = C; t + 1 < frames.size(); ++t) {
     const std::vector<Positionsf> history(out.end() - (C + 1), out.end());
-    const CupMotion motion = poses.empty() ? CupMotion{} : CupMotion{poses[t], poses[t + 1]};
+    const CupMotion motion = poses.empty() ? CupMotion{} : CupMotionOf(poses, static_cast<int>(t), model.PastPoses());
     Positionsf next = PredictNext(model, history, frames[t + 1], particle_type, pack ? &*pack : nullptr,
                                   poses.empty() ? nullptr : &motion);
     if (Diverged(model, next)) break;

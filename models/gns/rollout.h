@@ -24,6 +24,8 @@ struct LearnedSimulator {
   Precision precision = Precision::kFp32;      // of the network's products in training and rollouts
                                                // (bf16 only where bf16::Available())
   CupContact cup_contact = CupContact::kNone;  // rollouts: sand that crossed the cup's wall put back
+  // The model's frame (model.frame: cup sets features.cup_frame): the C poses before t it reads.
+  int PastPoses() const { return features.cup_frame ? features.C : 0; }
 };
 
 // The cup contact constraint (model.cup_contact: project) for one sand particle over one
@@ -50,6 +52,16 @@ MatrixRows<float> PredictAccelerations(const LearnedSimulator& model, const Grap
                                        const MatrixRows<float>& nodes, const MatrixRows<float>& edges,
                                        const NetworkPack* pack = nullptr);
 
+// Eq. (4) for the sand, given the network's normalised accelerations at t: a = out std + mean
+// (+ `carried`, model.frame: cup, when not empty), v = p[t] - p[t-1] + a, p[t+1] = p[t] + v,
+// held within the bounds with clamp_to_bounds; the rigid rows are `next_rigid`'s. With
+// `clamped` ([N x 3], row-major), marks the components the bounds held (their gradient is 0).
+template <class T>
+Positions<T> IntegrateStep(const LearnedSimulator& model, const std::vector<Positions<T>>& history,
+                           const Positions<T>& next_rigid, const std::vector<int>& particle_type,
+                           const MatrixRows<T>& normalized, const Positions<T>& carried,
+                           std::vector<char>* clamped = nullptr);
+
 // Positions at t + 1 from the C + 1 frames ending at t; rigid rows are taken from
 // `next_rigid` (the trajectory's positions at t + 1), sand rows predicted and, with
 // clamp_to_bounds, held within the scene bounds (the next velocity, p[t+1] - p[t], then
@@ -65,8 +77,11 @@ bool HasCupParticles(const Trajectory& trajectory);
 // The cup's pose per frame of a trajectory, or none when it has no cup particles (or no
 // recorded poses): what Rollout's `poses` takes.
 std::vector<CupPose> CupPosesOf(const Trajectory& trajectory);
-// The cup's poses at frames t and t + 1 of a trajectory; false when it has no cup.
-bool CupMotionAt(const Trajectory& trajectory, int t, CupMotion* motion);
+// The cup's poses at frames t and t + 1 of a trajectory, and the `past` ones before t (at
+// most t: model.frame: cup reads C); false when it has no cup.
+bool CupMotionAt(const Trajectory& trajectory, int t, CupMotion* motion, int past = 0);
+// The same from a rollout's poses of every frame.
+CupMotion CupMotionOf(const std::vector<CupPose>& poses, int t, int past);
 
 // Starts from frames[0..C] and predicts the sand of every later frame, the rigid particles
 // following `frames` exactly. Returns all frames (the first C + 1 as given), or, when a

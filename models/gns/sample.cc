@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "common/error.h"
+#include "models/gns/cup_frame.h"
 
 namespace grain {
 
@@ -55,6 +56,31 @@ void OffsetSample(TrainingSample* sample, const std::vector<int>& particle_type,
       sample->acceleration(i, d) -= f * o;
     }
   }
+}
+
+std::vector<char> SandAtRest(const Trajectory& trajectory, int t, double speed, const Cup* cup, double range) {
+  const auto& p = trajectory.position;
+  GRAIN_CHECK(t >= 1 && t + 1 < static_cast<int>(p.size()));
+  const Eigen::Index n = p[t].rows();
+  GRAIN_CHECK(static_cast<Eigen::Index>(trajectory.particle_type.size()) == n);
+  Positionsf before = p[t] - p[t - 1], after = p[t + 1] - p[t];
+  if (cup != nullptr && trajectory.cup_pose.size() == p.size()) {
+    const auto pose = [&](int j) { return CupPose{trajectory.cup_pose[j][0], trajectory.cup_pose[j][1]}; };
+    const CupMotion motion{pose(t), pose(t + 1), {pose(t - 1)}};
+    const CupCarry carry = CupCarryAt(*cup, motion, p[t], trajectory.particle_type, 1, range);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      // The glued grain's velocity into t, and out of it: its acceleration plus that.
+      const Eigen::RowVector3d in = carry.velocity[0].row(i), out = in + carry.acceleration.row(i);
+      before.row(i) -= (carry.weight[i] * in).cast<float>();
+      after.row(i) -= (carry.weight[i] * out).cast<float>();
+    }
+  }
+  std::vector<char> rest(n, 0);
+  const float limit = static_cast<float>(speed);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    rest[i] = trajectory.particle_type[i] == 0 && before.row(i).norm() < limit && after.row(i).norm() < limit;
+  }
+  return rest;
 }
 
 }  // namespace grain

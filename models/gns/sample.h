@@ -8,6 +8,8 @@
 #include <Eigen/Core>
 
 #include "common/positions.h"
+#include "formats/dataset.h"
+#include "scene/cup.h"
 
 namespace grain {
 
@@ -44,5 +46,12 @@ Positionsf PositionRestoringTarget(const TrainingSample& sample, const Positions
 // offset_std is 0.
 void OffsetSample(TrainingSample* sample, const std::vector<int>& particle_type, double offset_std, double fraction,
                   std::mt19937_64* generator, const Eigen::Vector3d& axis_scale = Eigen::Vector3d::Ones());
+
+// train.rest_weight (issue 35): per particle of `trajectory`, whether it is sand at rest at
+// frame t: its true velocities p[t] - p[t-1] and p[t+1] - p[t] both shorter than `speed`
+// (m/frame). With `cup` (model.frame: cup, a trajectory with a cup), relative to the cup:
+// each velocity less w times that of the grain glued to the cup where the particle is at t
+// (cup_frame.h, `range` its fade). Requires: 1 <= t, t + 1 < frames.
+std::vector<char> SandAtRest(const Trajectory& trajectory, int t, double speed, const Cup* cup, double range);
 
 }  // namespace grain

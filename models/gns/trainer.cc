@@ -10,6 +10,7 @@
 
 #include "common/error.h"
 #include "common/fields.h"
+#include "models/gns/cup_frame.h"
 #include "models/gns/optimizer.h"
 #include "models/gns/sample.h"
 
@@ -32,7 +33,7 @@ TrainingSample PushedForwardSample(const LearnedSimulator& model, const Trajecto
   for (int j = 0; j < steps; ++j) {
     const int now = t - steps + j;
     CupMotion motion;
-    const bool has_cup = CupMotionAt(trajectory, now, &motion);
+    const bool has_cup = CupMotionAt(trajectory, now, &motion, model.PastPoses());
     Positionsf next = PredictNext(step_model, sample.history, trajectory.position[now + 1], trajectory.particle_type,
                                   pack, has_cup ? &motion : nullptr);
     if (!next.allFinite() || next.cwiseAbs().maxCoeff() > 1e3f) {
@@ -46,6 +47,37 @@ TrainingSample PushedForwardSample(const LearnedSimulator& model, const Trajecto
   const Positionsf& previous = sample.history[C - 1];
   sample.acceleration = (trajectory.position[t + 1] - trajectory.position[t]) - (current - previous);
   return sample;
+}
+
+// The loss weight of each particle of the sample at t (empty: all 1): train.cup_weight for
+// sand within R of the cup's solid at `current` (the input's last frame), times
+// train.rest_weight for sand at rest in the model's frame (SandAtRest, from the truth).
+std::vector<float> LossWeights(const LearnedSimulator& model, const Trajectory& trajectory, int t,
+                               const TrainConfig& config, const Positionsf& current) {
+  std::vector<float> weight;
+  const size_t n = trajectory.particle_type.size();
+  CupMotion motion;
+  const bool has_cup = CupMotionAt(trajectory, t, &motion, 1);
+  const Cup cup(model.features.cup);
+  if (config.cup_weight != 1 && has_cup) {
+    const PosedCup posed = cup.At(motion.now);
+    weight.assign(n, 1.0f);
+    for (size_t i = 0; i < n; ++i) {
+      if (trajectory.particle_type[i] != 0) continue;
+      const Eigen::Vector3d p = current.row(static_cast<Eigen::Index>(i)).cast<double>().transpose();
+      if (cup.SignedDistanceLocal(posed.ToLocal(p)) < model.graph.radius) weight[i] = static_cast<float>(config.cup_weight);
+    }
+  }
+  if (config.rest_weight != 1) {
+    const bool in_cup_frame = model.features.cup_frame && has_cup;
+    const std::vector<char> rest = SandAtRest(trajectory, t, config.rest_speed, in_cup_frame ? &cup : nullptr,
+                                              model.features.CupRange());
+    if (weight.empty()) weight.assign(n, 1.0f);
+    for (size_t i = 0; i < n; ++i) {
+      if (rest[i]) weight[i] *= static_cast<float>(config.rest_weight);
+    }
+  }
+  return weight;
 }
 
 // Loss and, when `grad` is given, its gradient (added) for one sample, pushed forward by
@@ -73,9 +105,11 @@ double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, i
   OffsetSample(&sample, trajectory.particle_type, config.offset_std, config.offset_restore, generator, axis_scale);
   const Graph graph = BuildRadiusGraph(sample.history.back(), model.graph, &trajectory.particle_type);
   CupMotion motion;
-  const bool has_cup = CupMotionAt(trajectory, t, &motion);
+  const bool has_cup = CupMotionAt(trajectory, t, &motion, model.PastPoses());
   const Features features = BuildFeatures(sample.history, sample.next, trajectory.particle_type, graph, model.features,
                                           has_cup ? &motion : nullptr);
+  // model.frame: cup: the target relative to the glued grain's acceleration (the rollout adds it back).
+  if (features.carried.rows() > 0) sample.acceleration -= features.carried;
   NetworkTape<float> tape;
   const MatrixRows<float> prediction = NetworkForward(model.network, graph, features.node, features.edge, &tape, pack);
   MatrixRows<float> target(sample.acceleration.rows(), 3);
@@ -86,20 +120,7 @@ double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, i
   }
   std::vector<char> mask(trajectory.particle_type.size());
   for (size_t i = 0; i < mask.size(); ++i) mask[i] = rigid_loss || trajectory.particle_type[i] == 0;
-  // train.cup_weight: sand within R of the cup's solid (at the input's last frame) weighs more.
-  std::vector<float> weight;
-  if (config.cup_weight != 1 && has_cup) {
-    const Cup cup(model.features.cup);
-    const PosedCup posed = cup.At(motion.now);
-    weight.assign(mask.size(), 1.0f);
-    for (size_t i = 0; i < mask.size(); ++i) {
-      if (trajectory.particle_type[i] != 0) continue;
-      const auto row = static_cast<Eigen::Index>(i);
-      const Eigen::Vector3d p = sample.history.back().row(row).cast<double>().transpose();
-      if (cup.SignedDistanceLocal(posed.ToLocal(p)) < model.graph.radius)
-        weight[i] = static_cast<float>(config.cup_weight);
-    }
-  }
+  const std::vector<float> weight = LossWeights(model, trajectory, t, config, sample.history.back());
   const std::vector<float>* weights = weight.empty() ? nullptr : &weight;
   MatrixRows<float> d_prediction;
   const float loss = squared_loss ? L2Loss(prediction, target, mask, &d_prediction, weights)

@@ -16,6 +16,7 @@
 #include "formats/dataset.h"
 #include "models/gns/bf16.h"
 #include "models/gns/checkpoint.h"
+#include "models/gns/cup_frame.h"
 #include "models/gns/train_state.h"
 #include "models/gns/trainer.h"
 #include "models/mpm/simulator.h"
@@ -53,7 +54,10 @@ std::string TrainedConfigText(const ModelPoint& config) {
   std::vector<std::string> omit = {"checkpoint_every", "rollout_precision", "cup_contact"};
   if (config.model.precision == Precision::kFp32) omit.push_back("precision");
   if (config.model.cup_features == CupFeatures::kNone) omit.push_back("cup_features");
-  if (config.model.cup_features == CupFeatures::kNone || config.model.cup_range == 0) omit.push_back("cup_range");
+  // The range is read by the cup features and the cup frame.
+  const bool reads_range = config.model.cup_features != CupFeatures::kNone || config.model.frame == Frame::kCup;
+  if (!reads_range || config.model.cup_range == 0) omit.push_back("cup_range");
+  if (config.model.frame == Frame::kWorld) omit.push_back("frame");
   if (config.model.graph.rigid_radius == 0) omit.push_back("rigid_radius");
   if (!config.model.graph.rigid_uncapped) omit.push_back("rigid_uncapped");
   if (config.train.pushforward == 0) omit.push_back("pushforward");
@@ -62,6 +66,10 @@ std::string TrainedConfigText(const ModelPoint& config) {
   if (config.train.offset_std == 0) omit.push_back("offset_std");
   if (config.train.offset_std == 0 || config.train.offset_restore == 1) omit.push_back("offset_restore");
   if (config.train.cup_weight == 1) omit.push_back("cup_weight");
+  if (config.train.rest_weight == 1) omit.push_back("rest_weight");
+  if (config.train.rest_weight == 1 || config.train.rest_speed == TrainConfig{}.rest_speed) {
+    omit.push_back("rest_speed");
+  }
   if (config.train.offset_std == 0 || config.train.offset_axes == OffsetAxes::kIsotropic) {
     omit.push_back("offset_axes");
   }
@@ -143,6 +151,12 @@ TrainSummary TrainModel(const std::string& dataset, const SweepPoint& asked, con
   const std::vector<Trajectory> valid = ReadDatasetSplit(dataset, "valid");
   RequireTrainable(dataset, train, valid, point.config.model.C);
   DatasetMetadata statistics = metadata;
+  if (point.config.model.frame == Frame::kCup) {
+    // model.frame: cup: the inputs and targets are relative to the cup's carry, and so are
+    // their statistics (of the training split, as the dataset's are).
+    const double range = point.config.model.cup_range > 0 ? point.config.model.cup_range : point.config.model.graph.radius;
+    statistics.statistics = CupFrameStatistics(train, Cup(cup), range);
+  }
   if (point.config.train.normalize_with_noise) {
     // The inputs and targets the network sees carry the training noise: their spread is
     // the data's and the noise's together (DeepMind's GNS, learning_to_simulate/train.py).

@@ -1,0 +1,155 @@
+#include "models/gns/unroll.h"
+
+#include <type_traits>
+
+#include "common/error.h"
+#include "models/gns/cup_frame.h"
+
+namespace grain {
+
+template <class T>
+Positions<T> StepForward(const LearnedSimulator& model, const NetworkParameters<T>& network,
+                         const std::vector<Positions<T>>& history, const Positions<T>& next_rigid,
+                         const std::vector<int>& particle_type, const CupMotion* cup, StepTape<T>* tape,
+                         const NetworkPack* pack) {
+  GRAIN_CHECK(static_cast<int>(history.size()) == model.features.C + 1);
+  GRAIN_CHECK((pack == nullptr || std::is_same_v<T, float>));
+  const Positions<T>& current = history.back();
+  // The graph from the positions as float, as a rollout builds it; held fixed in the backward pass.
+  tape->graph = BuildRadiusGraph(current.template cast<float>(), model.graph, &particle_type);
+  tape->features = BuildFeatures(history, next_rigid, particle_type, tape->graph, model.features, cup);
+  const MatrixRows<T> normalized =
+      NetworkForward(network, tape->graph, tape->features.node, tape->features.edge, &tape->network, pack);
+  return IntegrateStep(model, history, next_rigid, particle_type, normalized, tape->features.carried, &tape->clamped);
+}
+
+template <class T>
+void StepBackward(const LearnedSimulator& model, const NetworkParameters<T>& network,
+                  const std::vector<Positions<T>>& history, const std::vector<int>& particle_type,
+                  const CupMotion* cup, const StepTape<T>& tape, const Positions<T>& d_next,
+                  std::vector<Positions<T>>* d_history, NetworkParameters<T>* grad, const NetworkPack* pack) {
+  const int C = model.features.C;
+  const Positions<T>& current = history.back();
+  const Eigen::Index n = current.rows();
+  GRAIN_CHECK(static_cast<int>(d_history->size()) == C + 1 && d_next.rows() == n);
+  // Eq. (4): p[t+1] = 2 p[t] - p[t-1] + out s + mean (+ w a_glued(p[t])), for the sand's
+  // components the bounds did not hold.
+  Positions<T> g = d_next;
+  MatrixRows<T> d_out = MatrixRows<T>::Zero(n, 3);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    for (int d = 0; d < 3; ++d) {
+      if (particle_type[i] != 0 || tape.clamped[i * 3 + d]) g(i, d) = 0;
+      d_out(i, d) = g(i, d) * static_cast<T>(model.acc_std(d));
+    }
+  }
+  (*d_history)[C] += 2 * g;
+  (*d_history)[C - 1] -= g;
+  if (tape.features.carried.rows() > 0) {
+    // d(w A)/dp = A (grad w)^T + w (J_(t+1) + J_(t-1) - 2 I), A the glued grain's acceleration.
+    const Cup posed_cup(model.features.cup);
+    const CupCarry carry = CupCarryAt(posed_cup, *cup, current, particle_type, C, model.features.CupRange());
+    const Eigen::Matrix3d m = carry.jacobian[C + 1] + carry.jacobian[C - 1] - 2 * Eigen::Matrix3d::Identity();
+    for (Eigen::Index i = 0; i < n; ++i) {
+      if (carry.weight[i] == 0) continue;
+      const Eigen::Vector3d gi = g.row(i).transpose().template cast<double>();
+      const Eigen::Vector3d a = carry.acceleration.row(i).transpose();
+      const Eigen::Vector3d d = carry.weight_gradient[i] * a.dot(gi) + carry.weight[i] * m.transpose() * gi;
+      (*d_history)[C].row(i) += d.transpose().template cast<T>();
+    }
+  }
+  NetworkParameters<T> own;
+  if (grad == nullptr) {
+    own = network.ZerosLike();
+    grad = &own;
+  }
+  MatrixRows<T> d_node, d_edge;
+  NetworkBackward(network, tape.graph, tape.network, d_out, grad, pack, &d_node, &d_edge);
+  Positions<T> d_next_rigid = Positions<T>::Zero(n, 3);  // the cup's positions are given, not predicted
+  BuildFeaturesBackward(history, particle_type, tape.graph, model.features, cup, d_node, d_edge, d_history,
+                        &d_next_rigid);
+}
+
+template <class T>
+T UnrolledLoss(const LearnedSimulator& model, const NetworkParameters<T>& network, const Trajectory& trajectory, int t,
+               const std::vector<Positions<T>>& history, int k, const Positions<T>& offset,
+               const std::vector<float>& weight, NetworkParameters<T>* grad, std::vector<Positions<T>>* d_history,
+               const NetworkPack* pack) {
+  const int C = model.features.C;
+  const std::vector<int>& type = trajectory.particle_type;
+  const Eigen::Index n = static_cast<Eigen::Index>(type.size());
+  GRAIN_CHECK(k >= 1 && t >= 0 && t + k < static_cast<int>(trajectory.position.size()));
+  GRAIN_CHECK(static_cast<int>(history.size()) == C + 1 && offset.rows() == n);
+  GRAIN_CHECK(weight.empty() || static_cast<Eigen::Index>(weight.size()) == n);
+  // The frames: the given C + 1, then the model's own k.
+  std::vector<Positions<T>> frames = history;
+  std::vector<StepTape<T>> tapes(k);
+  std::vector<CupMotion> motions(k);
+  std::vector<char> has_cup(k);
+  for (int j = 0; j < k; ++j) {
+    const std::vector<Positions<T>> input(frames.begin() + j, frames.begin() + j + C + 1);
+    has_cup[j] = CupMotionAt(trajectory, t + j, &motions[j], model.PastPoses());
+    const Positions<T> next_rigid = trajectory.position[t + j + 1].template cast<T>();
+    frames.push_back(StepForward(model, network, input, next_rigid, type,
+                                 has_cup[j] ? &motions[j] : nullptr, &tapes[j], pack));
+  }
+  double sand = 0;
+  for (int i : type) sand += i == 0;
+  if (sand == 0) return T(0);
+  const double scale = 1.0 / (k * 3.0 * sand);
+  const Eigen::Array3d s = model.acc_std.array();
+  std::vector<Positions<T>> d_frames(frames.size(), Positions<T>::Zero(n, 3));
+  double loss = 0;
+  for (int j = 1; j <= k; ++j) {
+    const Positions<T>& p = frames[C + j];
+    const Positions<T>& before = frames[C + j - 1];
+    const Positionsf& truth = trajectory.position[t + j];
+    const Positionsf& truth_before = trajectory.position[t + j - 1];
+    const double c = j * (j + 1) / 2.0;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      if (type[i] != 0) continue;
+      const double w = weight.empty() ? 1.0 : weight[i];
+      for (int d = 0; d < 3; ++d) {
+        const double ep = static_cast<double>(p(i, d)) - truth(i, d) - static_cast<double>(offset(i, d));
+        const double ev = static_cast<double>(p(i, d) - before(i, d)) - (truth(i, d) - truth_before(i, d));
+        const double sp = c * s(d), sv = j * s(d);
+        loss += 0.5 * w * (ep * ep / (sp * sp) + ev * ev / (sv * sv));
+        const double dp = scale * w * ep / (sp * sp), dv = scale * w * ev / (sv * sv);
+        d_frames[C + j](i, d) += static_cast<T>(dp + dv);
+        d_frames[C + j - 1](i, d) -= static_cast<T>(dv);
+      }
+    }
+  }
+  loss *= scale;
+  if (grad != nullptr || d_history != nullptr) {
+    for (int j = k; j-- > 0;) {
+      const std::vector<Positions<T>> input(frames.begin() + j, frames.begin() + j + C + 1);
+      std::vector<Positions<T>> d_input(d_frames.begin() + j, d_frames.begin() + j + C + 1);
+      StepBackward(model, network, input, type, has_cup[j] ? &motions[j] : nullptr, tapes[j], d_frames[C + 1 + j],
+                   &d_input, grad, pack);
+      for (int m = 0; m <= C; ++m) d_frames[j + m] = std::move(d_input[m]);
+    }
+    if (d_history) d_history->assign(d_frames.begin(), d_frames.begin() + C + 1);
+  }
+  return static_cast<T>(loss);
+}
+
+template Positionsf StepForward(const LearnedSimulator&, const NetworkParameters<float>&,
+                                const std::vector<Positionsf>&, const Positionsf&, const std::vector<int>&,
+                                const CupMotion*, StepTape<float>*, const NetworkPack*);
+template Positionsd StepForward(const LearnedSimulator&, const NetworkParameters<double>&,
+                                const std::vector<Positionsd>&, const Positionsd&, const std::vector<int>&,
+                                const CupMotion*, StepTape<double>*, const NetworkPack*);
+template void StepBackward(const LearnedSimulator&, const NetworkParameters<float>&, const std::vector<Positionsf>&,
+                           const std::vector<int>&, const CupMotion*, const StepTape<float>&, const Positionsf&,
+                           std::vector<Positionsf>*, NetworkParameters<float>*, const NetworkPack*);
+template void StepBackward(const LearnedSimulator&, const NetworkParameters<double>&, const std::vector<Positionsd>&,
+                           const std::vector<int>&, const CupMotion*, const StepTape<double>&, const Positionsd&,
+                           std::vector<Positionsd>*, NetworkParameters<double>*, const NetworkPack*);
+template float UnrolledLoss(const LearnedSimulator&, const NetworkParameters<float>&, const Trajectory&, int,
+                            const std::vector<Positionsf>&, int, const Positionsf&, const std::vector<float>&,
+                            NetworkParameters<float>*, std::vector<Positionsf>*, const NetworkPack*);
+template double UnrolledLoss(const LearnedSimulator&, const NetworkParameters<double>&, const Trajectory&, int,
+                             const std::vector<Positionsd>&, int, const Positionsd&, const std::vector<float>&,
+                             NetworkParameters<double>*, std::vector<Positionsd>*, const NetworkPack*);
+
+}  // namespace grain

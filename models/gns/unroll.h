@@ -1,0 +1,69 @@
+#pragma once
+// The adjoint of the learned simulator's rollout (issue 35; docs/reference.md, "The unrolled
+// loss"): one step forward with what its backward pass needs, the step's backward pass to its
+// input frames and the network's parameters, and the loss of a k-step unroll against the
+// simulator's frames with its gradient through the model's own predictions. Templated on the
+// scalar: float for training, double for the gradient checks.
+//
+// What is differentiated: the network, Eq. (4), the node features (velocities, boundary
+// distances, control inputs, the cup features, the cup frame's carry) and the edge features,
+// in the sand's positions. What is held fixed: the radius graph within a step (piecewise
+// constant in the positions), and the cup's poses (the cup features and the carry are
+// differentiated in the particle's position only). clamp_to_bounds has gradient 0 where it
+// held a component; cup_contact is never applied (training uses the learned dynamics alone).
+#include <vector>
+
+#include "common/positions.h"
+#include "formats/dataset.h"
+#include "models/gns/features.h"
+#include "models/gns/network.h"
+#include "models/gns/rollout.h"
+
+namespace grain {
+
+// What one step's backward pass needs.
+template <class T>
+struct StepTape {
+  Graph graph;
+  FeaturesOf<T> features;
+  NetworkTape<T> network;
+  std::vector<char> clamped;  // [N x 3]: 1 where clamp_to_bounds held the component
+};
+
+// PredictNext without the contact constraint, with `network` (the model's weights, or a
+// double copy of them) and a tape.
+template <class T>
+Positions<T> StepForward(const LearnedSimulator& model, const NetworkParameters<T>& network,
+                         const std::vector<Positions<T>>& history, const Positions<T>& next_rigid,
+                         const std::vector<int>& particle_type, const CupMotion* cup, StepTape<T>* tape,
+                         const NetworkPack* pack = nullptr);
+
+// Given dL/d(the step's output positions) (`d_next`; its rigid rows are not read: they are
+// the trajectory's), adds dL/d(history[k]) to (*d_history)[k] and dL/dparameters to *grad.
+template <class T>
+void StepBackward(const LearnedSimulator& model, const NetworkParameters<T>& network,
+                  const std::vector<Positions<T>>& history, const std::vector<int>& particle_type,
+                  const CupMotion* cup, const StepTape<T>& tape, const Positions<T>& d_next,
+                  std::vector<Positions<T>>* d_history, NetworkParameters<T>* grad, const NetworkPack* pack = nullptr);
+
+// The unrolled loss (train.unroll): from `history` (C + 1 frames ending at t, e.g. the
+// truth with its training noise) the model predicts frames t + 1 .. t + k itself, the cup
+// following `trajectory`, and each step j is scored against the truth shifted by `offset`
+// (the last input frame's displacement, which the velocity target keeps: zero for the true
+// frames) in position and velocity:
+//   L = 1/k sum_j 1/(3 M) sum_(sand i, d) w_i/2 [((p^_j - p_j - o)_id / (c_j s_d))^2
+//                                                + ((v^_j - v_j)_id / (j s_d))^2],
+// c_j = j (j + 1) / 2, s = the model's acceleration std, M the sand's count, w_i `weight`
+// (empty: 1). A constant acceleration error b gives position error b c_j and velocity
+// error b j, so every term of it is (b / s)^2, the one-step L2 loss's; errors that do not
+// persist (the data's jitter) shrink with j: the loss weighs persistent errors above them.
+// At k = 1 it is the one-step L2 loss of the normalised acceleration. Returns L; with
+// `grad`, adds dL/dparameters; with `d_history` (C + 1 of [N, 3]), sets dL/d(history).
+// Requires: t + k < the trajectory's frames, k >= 1.
+template <class T>
+T UnrolledLoss(const LearnedSimulator& model, const NetworkParameters<T>& network, const Trajectory& trajectory, int t,
+               const std::vector<Positions<T>>& history, int k, const Positions<T>& offset,
+               const std::vector<float>& weight, NetworkParameters<T>* grad,
+               std::vector<Positions<T>>* d_history = nullptr, const NetworkPack* pack = nullptr);
+
+}  // namespace grain

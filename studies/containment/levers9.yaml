@@ -1,0 +1,46 @@
+# Containment (issue 35), round 9: the cup frame and a loss that weighs rest. repro's recipe
+# with the cup features (round 1's best), the sand predicted relative to the cup's rigid
+# motion (model.frame: cup), and the loss of sand at rest relative to the cup weighed 100
+# times (the base) or 30 times.
+name: containment9
+scene:
+  cup: {particle_spacing: 0.0124}
+simulator:
+  dx: 0.015625
+dataset:
+  per_family: 5
+  noise_only: 1
+  no_cup: 1
+  valid: 4
+  test: 4
+  targets: 4
+  seed: 1
+sweep:
+  mode: one_at_a_time
+  base:
+    model:
+      K: 10
+      C: 5
+      control_inputs: true
+      latent: 32
+      hidden: 32
+      graph: {radius: 0.015, max_neighbours: 20}
+      clamp_to_bounds: true
+      cup_features: distance
+      frame: cup
+    train:
+      loss: granular
+      loss_norm: l2
+      steps: 16000
+      steps_per_epoch: 200
+      batch: 2
+      learning_rate: 0.001
+      noise_std: 0.0001
+      rest_weight: 100
+      constant_epochs: 40
+      decay: 0.93
+      validate_every: 5
+      validation_rollouts: 4
+      keep: best_validation
+  axes:
+    train.rest_weight: [30]
