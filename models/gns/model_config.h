@@ -213,6 +213,12 @@ struct TrainConfig {
                                                       // the rest, paper)
   double rest_weight = 1;   // the loss weight of sand at rest (in the model's frame; issue 35); 1: as the rest
   double rest_speed = 1e-4; // m/frame: sand at rest has true speeds at t and t + 1 below this
+  int target_average = 0;   // > 0: one-step targets are the sand's acceleration averaged over frames
+                            // t - m .. t + m (the data's jitter taken out); 0: frame t's (paper)
+  int unroll = 0;           // > 0: samples are k-step unrolls of the model scored in position and
+                            // velocity at each step, the gradient through its own predictions
+                            // (models/gns/unroll.h); 0: one-step samples (paper)
+  int unroll_from = 0;      // the optimiser step from which samples are unrolled
 
   bool RigidLoss() const { return loss == Loss::kGranularRigid; }
   bool SquaredLoss() const { return loss_norm == LossNorm::kL2; }
@@ -220,6 +226,14 @@ struct TrainConfig {
     if (!FieldsValid(*this, why)) return false;
     if (restore_fraction != 1 && noise_target != NoiseTarget::kPosition) {
       if (why) *why = "restore_fraction applies with noise_target: position (noise_target is velocity)";
+      return false;
+    }
+    if (unroll > 0 && (loss_norm != LossNorm::kL2 || noise_target != NoiseTarget::kVelocity || offset_std != 0 ||
+                       pushforward != 0)) {
+      if (why) {
+        *why = "unroll > 0 scores squared errors of the unrolled frames from the noisy truth: it needs loss_norm: l2, "
+               "noise_target: velocity, offset_std: 0 and pushforward: 0";
+      }
       return false;
     }
     return true;
@@ -289,6 +303,16 @@ struct TrainConfig {
             Bounds::Positive());
     v.Field("rest_speed", self.rest_speed, "m per frame below which a sand particle is at rest, for rest_weight",
             Bounds::Positive());
+    v.Field("target_average", self.target_average,
+            "m > 0: each one-step target is the sand's true acceleration averaged over frames t - m .. t + m instead "
+            "of frame t's (the simulator's frame-to-frame jitter taken out); 0: frame t's (the paper)",
+            Bounds::Closed(0, 32));
+    v.Field("unroll", self.unroll,
+            "> 0: each sample is a k-step unroll of the model from the noisy true frames, its squared position and "
+            "velocity errors at every step scored (normalised so that a constant acceleration error weighs as in the "
+            "one-step loss) with the gradient through its own predictions; 0: one-step samples (the paper)",
+            Bounds::Closed(0, 64));
+    v.Field("unroll_from", self.unroll_from, "the optimiser step from which samples are unrolled", Bounds::AtLeast(0));
     v.Field("checkpoint_every", self.checkpoint_every,
             "steps between saved training states a killed job resumes from (0: none); the model is the same either "
             "way",

@@ -1,5 +1,6 @@
 #include "models/gns/sample.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "common/error.h"
@@ -81,6 +82,25 @@ std::vector<char> SandAtRest(const Trajectory& trajectory, int t, double speed, 
     rest[i] = trajectory.particle_type[i] == 0 && before.row(i).norm() < limit && after.row(i).norm() < limit;
   }
   return rest;
+}
+
+Positionsf AveragedAccelerationShift(const Trajectory& trajectory, int t, int m) {
+  const auto& p = trajectory.position;
+  const int frames = static_cast<int>(p.size());
+  GRAIN_CHECK(m >= 0 && t >= 1 && t + 1 < frames);
+  const Eigen::Index n = p[t].rows();
+  Positionsd mean = Positionsd::Zero(n, 3);
+  int count = 0;
+  for (int j = std::max(1, t - m); j <= std::min(frames - 2, t + m); ++j) {
+    mean += (p[j + 1] - 2 * p[j] + p[j - 1]).cast<double>();
+    ++count;
+  }
+  mean /= count;
+  Positionsf shift = (mean - (p[t + 1] - 2 * p[t] + p[t - 1]).cast<double>()).cast<float>();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (trajectory.particle_type[i] != 0) shift.row(i).setZero();
+  }
+  return shift;
 }
 
 }  // namespace grain

@@ -54,4 +54,11 @@ void OffsetSample(TrainingSample* sample, const std::vector<int>& particle_type,
 // (cup_frame.h, `range` its fade). Requires: 1 <= t, t + 1 < frames.
 std::vector<char> SandAtRest(const Trajectory& trajectory, int t, double speed, const Cup* cup, double range);
 
+// train.target_average (issue 35): how much the sand's acceleration at t differs from its
+// mean over the frames t - m .. t + m (those the trajectory has: frames 1 .. T - 2), per
+// particle (rigid rows 0): added to a target, it replaces the acceleration of one frame by
+// the window's mean, without the simulator's frame-to-frame jitter. m = 0 gives zeros.
+// Requires: 1 <= t, t + 1 < frames.
+Positionsf AveragedAccelerationShift(const Trajectory& trajectory, int t, int m);
+
 }  // namespace grain

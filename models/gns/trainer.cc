@@ -13,6 +13,7 @@
 #include "models/gns/cup_frame.h"
 #include "models/gns/optimizer.h"
 #include "models/gns/sample.h"
+#include "models/gns/unroll.h"
 
 namespace grain {
 namespace {
@@ -103,6 +104,8 @@ double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, i
                                          ? Eigen::Vector3d(model.acc_std / model.acc_std.maxCoeff())
                                          : Eigen::Vector3d::Ones();
   OffsetSample(&sample, trajectory.particle_type, config.offset_std, config.offset_restore, generator, axis_scale);
+  // train.target_average: the acceleration of the window around t instead of frame t's.
+  if (config.target_average > 0) sample.acceleration += AveragedAccelerationShift(trajectory, t, config.target_average);
   const Graph graph = BuildRadiusGraph(sample.history.back(), model.graph, &trajectory.particle_type);
   CupMotion motion;
   const bool has_cup = CupMotionAt(trajectory, t, &motion, model.PastPoses());
@@ -127,6 +130,19 @@ double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, i
                                   : L1Loss(prediction, target, mask, &d_prediction, weights);
   if (grad) NetworkBackward(model.network, graph, tape, d_prediction, grad, pack);
   return loss;
+}
+
+// train.unroll: the loss of a k-step unroll from the sample at t with its random-walk noise
+// (models/gns/unroll.h), its gradient added to *grad; the target keeps the last input frame's
+// displacement, as the one-step velocity target does.
+double UnrolledSampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, int t, int k,
+                          const TrainConfig& config, std::mt19937_64* generator, NetworkParameters<float>* grad,
+                          const NetworkPack* pack) {
+  const TrainingSample sample = MakeTrainingSample(trajectory.position, trajectory.particle_type, t, model.features.C,
+                                                   config.noise_std, generator);
+  const Positionsf offset = sample.history.back() - trajectory.position[t];
+  const std::vector<float> weight = LossWeights(model, trajectory, t, config, sample.history.back());
+  return UnrolledLoss(model, model.network, trajectory, t, sample.history, k, offset, weight, grad, nullptr, pack);
 }
 
 std::pair<size_t, int> RandomFrame(const std::vector<Trajectory>& trajectories, int C, std::mt19937_64* generator) {
@@ -331,6 +347,12 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
       int pushed = 0;
       if (config.pushforward > 0 && step >= config.pushforward_from) {
         pushed = std::min(std::uniform_int_distribution<int>(0, config.pushforward)(generator), t - model->features.C);
+      }
+      if (config.unroll > 0 && step >= config.unroll_from) {
+        // As many steps as the trajectory has after t, at most train.unroll.
+        const int steps = std::min(config.unroll, static_cast<int>(train[k].position.size()) - 1 - t);
+        loss += UnrolledSampleLoss(*model, train[k], t, steps, config, &generator, &grad, pack ? &*pack : nullptr);
+        continue;
       }
       loss += SampleLoss(*model, train[k], t, config.noise_std, config.RigidLoss(), config.SquaredLoss(), &generator,
                          &grad, pack ? &*pack : nullptr, pushed, &config);

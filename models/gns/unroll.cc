@@ -72,8 +72,8 @@ void StepBackward(const LearnedSimulator& model, const NetworkParameters<T>& net
 template <class T>
 T UnrolledLoss(const LearnedSimulator& model, const NetworkParameters<T>& network, const Trajectory& trajectory, int t,
                const std::vector<Positions<T>>& history, int k, const Positions<T>& offset,
-               const std::vector<float>& weight, NetworkParameters<T>* grad, std::vector<Positions<T>>* d_history,
-               const NetworkPack* pack) {
+               const std::vector<float>& weight, std::type_identity_t<NetworkParameters<T>>* grad,
+               std::type_identity_t<std::vector<Positions<T>>>* d_history, const NetworkPack* pack) {
   const int C = model.features.C;
   const std::vector<int>& type = trajectory.particle_type;
   const Eigen::Index n = static_cast<Eigen::Index>(type.size());

@@ -11,6 +11,7 @@
 // constant in the positions), and the cup's poses (the cup features and the carry are
 // differentiated in the particle's position only). clamp_to_bounds has gradient 0 where it
 // held a component; cup_contact is never applied (training uses the learned dynamics alone).
+#include <type_traits>
 #include <vector>
 
 #include "common/positions.h"
@@ -63,7 +64,7 @@ void StepBackward(const LearnedSimulator& model, const NetworkParameters<T>& net
 template <class T>
 T UnrolledLoss(const LearnedSimulator& model, const NetworkParameters<T>& network, const Trajectory& trajectory, int t,
                const std::vector<Positions<T>>& history, int k, const Positions<T>& offset,
-               const std::vector<float>& weight, NetworkParameters<T>* grad,
-               std::vector<Positions<T>>* d_history = nullptr, const NetworkPack* pack = nullptr);
+               const std::vector<float>& weight, std::type_identity_t<NetworkParameters<T>>* grad,
+               std::type_identity_t<std::vector<Positions<T>>>* d_history = nullptr, const NetworkPack* pack = nullptr);
 
 }  // namespace grain

@@ -67,6 +67,9 @@ std::string TrainedConfigText(const ModelPoint& config) {
   if (config.train.offset_std == 0 || config.train.offset_restore == 1) omit.push_back("offset_restore");
   if (config.train.cup_weight == 1) omit.push_back("cup_weight");
   if (config.train.rest_weight == 1) omit.push_back("rest_weight");
+  if (config.train.unroll == 0) omit.push_back("unroll");
+  if (config.train.target_average == 0) omit.push_back("target_average");
+  if (config.train.unroll == 0 || config.train.unroll_from == 0) omit.push_back("unroll_from");
   if (config.train.rest_weight == 1 || config.train.rest_speed == TrainConfig{}.rest_speed) {
     omit.push_back("rest_speed");
   }
@@ -314,8 +317,11 @@ std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, co
     const double forward = ForwardSeconds(point.config.model, particles);
     const double validations =
         std::ceil(static_cast<double>(train.steps) / train.steps_per_epoch / train.validate_every);
+    // An unrolled sample is k forward and backward steps.
+    const double unrolled = train.unroll > 0 ? std::max(0, train.steps - train.unroll_from) : 0;
+    const double graphs = train.batch * (train.steps - unrolled + unrolled * std::max(1, train.unroll));
     job.estimate_seconds =
-        forward * (3.0 * train.steps * train.batch +
+        forward * (3.0 * graphs +
                    validations * (train.validation_samples + train.validation_rollouts * study.simulator.frames));
     job.resumable = point.config.train.checkpoint_every > 0;
     const CupConfig cup = study.scene.cup;

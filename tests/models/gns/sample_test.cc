@@ -146,5 +146,30 @@ TEST(SampleTest, AnOffsetScaledPerAxisHasThatSpreadOnEachAxis) {
   }
 }
 
+TEST(SampleTest, TheAveragedTargetShiftIsTheHandComputedMeanOfAJitteringConstantAcceleration) {
+  // z = a t^2 / 2 + e (-1)^t: each frame's acceleration is a - 4 e (-1)^t; over three
+  // frames around t the mean is a + (4 e / 3) (-1)^t, so the shift is (16 e / 3) (-1)^t; over
+  // five, a - (4 e / 5) (-1)^t and a shift of (16 e / 5) (-1)^t. The rigid row is not moved.
+  Trajectory trajectory;
+  trajectory.particle_type = {0, 1};
+  const double a = 2e-4, e = 1e-5;
+  for (int t = 0; t < 12; ++t) {
+    Positionsf p = Positionsf::Zero(2, 3);
+    p(0, 2) = static_cast<float>(0.05 + a * t * t / 2 + e * (t % 2 ? -1 : 1));
+    p(1, 1) = 0.001f * t * t;
+    trajectory.position.push_back(p);
+  }
+  for (int t : {4, 5}) {
+    const double sign = t % 2 ? -1 : 1;
+    EXPECT_NEAR(AveragedAccelerationShift(trajectory, t, 1)(0, 2), 16 * e / 3 * sign, 3e-8) << t;  // float positions near 0.05 m
+    EXPECT_NEAR(AveragedAccelerationShift(trajectory, t, 2)(0, 2), 16 * e / 5 * sign, 3e-8) << t;
+    EXPECT_EQ(AveragedAccelerationShift(trajectory, t, 0).cwiseAbs().maxCoeff(), 0.0f);
+    EXPECT_EQ(AveragedAccelerationShift(trajectory, t, 2).row(1).cwiseAbs().maxCoeff(), 0.0f);
+  }
+  // At the trajectory's start the window is the frames it has: t = 1, m = 2 averages frames 1 .. 3,
+  // a + 4 e / 3, against frame 1's a + 4 e: a shift of -8 e / 3.
+  EXPECT_NEAR(AveragedAccelerationShift(trajectory, 1, 2)(0, 2), -8 * e / 3, 3e-8);
+}
+
 }  // namespace
 }  // namespace grain

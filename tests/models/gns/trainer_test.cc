@@ -15,6 +15,7 @@
 #include "common/parallel.h"
 #include "models/gns/checkpoint.h"
 #include "models/gns/train_state.h"
+#include "models/gns/unroll.h"
 #include "tests/test_util.h"
 
 namespace grain {
@@ -99,6 +100,54 @@ TEST(TrainerTest, TrainingOnATinyDatasetLowersTheOneStepLossTenfold) {
   EXPECT_LT(after, before / 10) << "before " << before << " after " << after;
   EXPECT_EQ(result.epoch_loss.size(), 8u);
   EXPECT_LT(result.epoch_loss.back(), result.epoch_loss.front());
+}
+
+// The mean unrolled loss (unroll.h) of `k` steps from every fourth frame of the data, true frames.
+double MeanUnrolledLoss(const LearnedSimulator& model, const std::vector<Trajectory>& data, int k) {
+  double total = 0;
+  int count = 0;
+  for (const Trajectory& trajectory : data) {
+    for (int t = model.features.C; t + k < static_cast<int>(trajectory.position.size()); t += 4) {
+      const std::vector<Positionsf> history(trajectory.position.begin() + t - model.features.C,
+                                            trajectory.position.begin() + t + 1);
+      const Positionsf offset = Positionsf::Zero(trajectory.position[t].rows(), 3);
+      total += UnrolledLoss<float>(model, model.network, trajectory, t, history, k, offset, {}, nullptr);
+      ++count;
+    }
+  }
+  return total / count;
+}
+
+TEST(TrainerTest, UnrolledTrainingLowersTheFiveStepUnrolledLossTenfold) {
+  const std::vector<Trajectory> data = FallingSand();
+  LearnedSimulator model = TinyModel();
+  const double before = MeanUnrolledLoss(model, data, 5);
+  TrainConfig options;
+  options.steps = 300;
+  options.steps_per_epoch = 50;
+  options.learning_rate = 3e-3;
+  options.noise_std = 0;
+  options.loss_norm = LossNorm::kL2;
+  options.unroll = 5;
+  std::string why;
+  ASSERT_TRUE(options.IsValid(&why)) << why;
+  const TrainResult result = Train(&model, data, {}, options);
+  ASSERT_EQ(result.status, JobStatus::kOk) << result.reason;
+  const double after = MeanUnrolledLoss(model, data, 5);
+  EXPECT_LT(after, before / 10) << "before " << before << " after " << after;
+}
+
+TEST(TrainerTest, AnUnrollIsRefusedWithTheOptionsItCannotScoreNamingThem) {
+  TrainConfig options;
+  options.unroll = 4;
+  std::string why;
+  EXPECT_FALSE(options.IsValid(&why));  // l1, the default
+  EXPECT_NE(why.find("loss_norm: l2"), std::string::npos) << why;
+  options.loss_norm = LossNorm::kL2;
+  EXPECT_TRUE(options.IsValid(&why)) << why;
+  options.pushforward = 2;
+  EXPECT_FALSE(options.IsValid(&why));
+  EXPECT_NE(why.find("pushforward: 0"), std::string::npos) << why;
 }
 
 TEST(TrainerTest, TheSameSeedAndThreadCountTrainTheSameWeights) {
@@ -256,6 +305,36 @@ TEST_F(TrainResumeTest, ARunResumedFromAnySavedStateEndsBitIdenticalToTheUninter
     }
   }
   SetThreadCount(1);
+}
+
+// An unrolled run (one-step samples, then 3-step unrolls from step 20) resumed from a state
+// saved before and one after the switch ends as the uninterrupted run, bit for bit.
+TEST_F(TrainResumeTest, AnUnrolledRunResumedFromASavedStateEndsBitIdenticalToTheUninterruptedRun) {
+  const std::vector<Trajectory> data = FallingSand();
+  TrainConfig options;
+  options.steps = 40;
+  options.steps_per_epoch = 10;
+  options.learning_rate = 3e-3;
+  options.loss_norm = LossNorm::kL2;
+  options.unroll = 3;
+  options.unroll_from = 20;
+  std::map<int, TrainState> states;
+  TrainCheckpointing checkpointing;
+  checkpointing.every = 15;
+  checkpointing.save = [&](const TrainState& state) {
+    SaveTrainState(Path("unrolled-" + std::to_string(state.step)), state, "job");
+    states[state.step] = LoadTrainState(Path("unrolled-" + std::to_string(state.step)), TinyModel().network, "job");
+  };
+  LearnedSimulator whole = TinyModel();
+  ASSERT_EQ(Train(&whole, data, {}, options, {}, 100, checkpointing).status, JobStatus::kOk);
+  ASSERT_EQ(states.size(), 2u);  // steps 15 and 30
+  for (const auto& [step, state] : states) {
+    TrainCheckpointing resuming;
+    resuming.resume = &state;
+    LearnedSimulator resumed = TinyModel();
+    ASSERT_EQ(Train(&resumed, data, {}, options, {}, 100, resuming).status, JobStatus::kOk);
+    EXPECT_TRUE(BitIdentical(resumed.network, whole.network)) << "resumed at step " << step;
+  }
 }
 
 // A short run that saves its state at step 6 of 12, with the moving average in it.
