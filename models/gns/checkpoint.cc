@@ -197,6 +197,7 @@ LearnedSimulator MakeLearnedSimulator(const ModelConfig& config, const DatasetMe
   model.features.cup_range = config.cup_range;
   model.features.cup = cup;
   model.features.cup_frame = config.frame == Frame::kCup;
+  model.frame_seconds = metadata.dt;
   // The contact constraint is how a rollout is run, set by whoever rolls out (evaluation,
   // planning, grain rollout): training and its validation use the learned dynamics alone,
   // as the train job's hash leaves it out.

@@ -213,6 +213,8 @@ struct TrainConfig {
                                                       // the rest, paper)
   double rest_weight = 1;   // the loss weight of sand at rest (in the model's frame; issue 35); 1: as the rest
   double rest_speed = 1e-4; // m/frame: sand at rest has true speeds at t and t + 1 below this
+  double rest_tilt = 0;     // degrees > 0 (model.frame: cup): and the effective gravity in the cup
+                            // frame within this of the cup's axis; 0: the speeds alone
   int target_average = 0;   // > 0: one-step targets are the sand's acceleration averaged over frames
                             // t - m .. t + m (the data's jitter taken out); 0: frame t's (paper)
   int unroll = 0;           // > 0: samples are k-step unrolls of the model scored in position and
@@ -303,6 +305,11 @@ struct TrainConfig {
             Bounds::Positive());
     v.Field("rest_speed", self.rest_speed, "m per frame below which a sand particle is at rest, for rest_weight",
             Bounds::Positive());
+    v.Field("rest_tilt", self.rest_tilt,
+            "degrees > 0 (with model.frame: cup): sand counts at rest for rest_weight only where the effective "
+            "gravity in the cup frame (gravity less the cup's acceleration there) is within this angle of the cup's "
+            "axis, so that sand in a cup tilted past it, about to slide, is not (0: the speeds alone)",
+            Bounds::Closed(0, 180));
     v.Field("target_average", self.target_average,
             "m > 0: each one-step target is the sand's true acceleration averaged over frames t - m .. t + m instead "
             "of frame t's (the simulator's frame-to-frame jitter taken out); 0: frame t's (the paper)",

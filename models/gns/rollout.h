@@ -24,6 +24,7 @@ struct LearnedSimulator {
   Precision precision = Precision::kFp32;      // of the network's products in training and rollouts
                                                // (bf16 only where bf16::Available())
   CupContact cup_contact = CupContact::kNone;  // rollouts: sand that crossed the cup's wall put back
+  double frame_seconds = 0.01;                 // s per frame (the dataset's dt), for gravity per frame^2
   // The model's frame (model.frame: cup sets features.cup_frame): the C poses before t it reads.
   int PastPoses() const { return features.cup_frame ? features.C : 0; }
 };

@@ -59,12 +59,14 @@ void OffsetSample(TrainingSample* sample, const std::vector<int>& particle_type,
   }
 }
 
-std::vector<char> SandAtRest(const Trajectory& trajectory, int t, double speed, const Cup* cup, double range) {
+std::vector<char> SandAtRest(const Trajectory& trajectory, int t, double speed, const Cup* cup, double range,
+                             double max_tilt, double gravity) {
   const auto& p = trajectory.position;
   GRAIN_CHECK(t >= 1 && t + 1 < static_cast<int>(p.size()));
   const Eigen::Index n = p[t].rows();
   GRAIN_CHECK(static_cast<Eigen::Index>(trajectory.particle_type.size()) == n);
   Positionsf before = p[t] - p[t - 1], after = p[t + 1] - p[t];
+  std::vector<char> upright(n, 1);  // the effective gravity within max_tilt of the cup's axis
   if (cup != nullptr && trajectory.cup_pose.size() == p.size()) {
     const auto pose = [&](int j) { return CupPose{trajectory.cup_pose[j][0], trajectory.cup_pose[j][1]}; };
     const CupMotion motion{pose(t), pose(t + 1), {pose(t - 1)}};
@@ -75,11 +77,21 @@ std::vector<char> SandAtRest(const Trajectory& trajectory, int t, double speed, 
       before.row(i) -= (carry.weight[i] * in).cast<float>();
       after.row(i) -= (carry.weight[i] * out).cast<float>();
     }
+    if (max_tilt > 0) {
+      const Eigen::Vector3d down = -(cup->At(motion.now).rotation * Eigen::Vector3d::UnitZ());
+      for (Eigen::Index i = 0; i < n; ++i) {
+        const Eigen::Vector3d effective =
+            Eigen::Vector3d(0, 0, -gravity) - carry.weight[i] * carry.acceleration.row(i).transpose();
+        const double cosine = effective.dot(down) / std::max(effective.norm(), 1e-300);
+        upright[i] = cosine > std::cos(max_tilt);
+      }
+    }
   }
   std::vector<char> rest(n, 0);
   const float limit = static_cast<float>(speed);
   for (Eigen::Index i = 0; i < n; ++i) {
-    rest[i] = trajectory.particle_type[i] == 0 && before.row(i).norm() < limit && after.row(i).norm() < limit;
+    rest[i] = trajectory.particle_type[i] == 0 && upright[i] && before.row(i).norm() < limit &&
+              after.row(i).norm() < limit;
   }
   return rest;
 }

@@ -51,8 +51,13 @@ void OffsetSample(TrainingSample* sample, const std::vector<int>& particle_type,
 // frame t: its true velocities p[t] - p[t-1] and p[t+1] - p[t] both shorter than `speed`
 // (m/frame). With `cup` (model.frame: cup, a trajectory with a cup), relative to the cup:
 // each velocity less w times that of the grain glued to the cup where the particle is at t
-// (cup_frame.h, `range` its fade). Requires: 1 <= t, t + 1 < frames.
-std::vector<char> SandAtRest(const Trajectory& trajectory, int t, double speed, const Cup* cup, double range);
+// (cup_frame.h, `range` its fade). With `cup` and max_tilt > 0 (rad; train.rest_tilt), only
+// where the effective gravity in the cup frame, (0, 0, -gravity) less w times the glued
+// grain's acceleration (m/frame^2), is within max_tilt of the cup's axis pointing down: sand
+// in a cup tilted past it, about to slide, is not counted at rest.
+// Requires: 1 <= t, t + 1 < frames.
+std::vector<char> SandAtRest(const Trajectory& trajectory, int t, double speed, const Cup* cup, double range,
+                             double max_tilt = 0, double gravity = 0);
 
 // train.target_average (issue 35): how much the sand's acceleration at t differs from its
 // mean over the frames t - m .. t + m (those the trajectory has: frames 1 .. T - 2), per

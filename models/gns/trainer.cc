@@ -71,8 +71,9 @@ std::vector<float> LossWeights(const LearnedSimulator& model, const Trajectory& 
   }
   if (config.rest_weight != 1) {
     const bool in_cup_frame = model.features.cup_frame && has_cup;
+    const double gravity = 9.81 * model.frame_seconds * model.frame_seconds;  // m per frame^2
     const std::vector<char> rest = SandAtRest(trajectory, t, config.rest_speed, in_cup_frame ? &cup : nullptr,
-                                              model.features.CupRange());
+                                              model.features.CupRange(), config.rest_tilt * M_PI / 180, gravity);
     if (weight.empty()) weight.assign(n, 1.0f);
     for (size_t i = 0; i < n; ++i) {
       if (rest[i]) weight[i] *= static_cast<float>(config.rest_weight);

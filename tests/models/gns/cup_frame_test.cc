@@ -178,6 +178,21 @@ TEST(CupFrameTest, SandAtRestIsTheHandComputedSetInTheWorldAndRelativeToTheCup) 
   const Trajectory glued = GluedTrajectory(cup, 10, 4, 2);
   EXPECT_EQ(SandAtRest(glued, 5, 1e-4, &cup, 0.015), (std::vector<char>{1, 1, 1, 1, 0, 0}));
   EXPECT_EQ(SandAtRest(glued, 5, 1e-4, nullptr, 0.015), (std::vector<char>{0, 0, 0, 0, 0, 0}));
+  // The tilt criterion: the effective gravity of each glued grain, gravity less its own
+  // acceleration in the recorded frames, against the cup's axis at frame 5 (tilted 0.025 rad);
+  // a grain counts at rest under a criterion 0.1 degree above its tilt, not 0.1 below.
+  const double gravity = 9.81e-4;  // m per frame^2 at dt = 0.01 s
+  const Eigen::Vector3d down = -(cup.At(PoseAt(5)).rotation * Eigen::Vector3d::UnitZ());
+  for (int i = 0; i < 4; ++i) {
+    const Eigen::Vector3d a =
+        (glued.position[6].row(i) - 2 * glued.position[5].row(i) + glued.position[4].row(i)).transpose().cast<double>();
+    const Eigen::Vector3d effective = Eigen::Vector3d(0, 0, -gravity) - a;
+    const double tilt = std::acos(effective.dot(down) / effective.norm());
+    EXPECT_GT(tilt, 0.02) << "grain " << i;  // about the cup's own tilt
+    const double margin = 0.1 * M_PI / 180;
+    EXPECT_TRUE(SandAtRest(glued, 5, 1e-4, &cup, 0.015, tilt + margin, gravity)[i]) << i << " tilt " << tilt;
+    EXPECT_FALSE(SandAtRest(glued, 5, 1e-4, &cup, 0.015, tilt - margin, gravity)[i]) << i << " tilt " << tilt;
+  }
 }
 
 TEST(CupFrameTest, StatisticsOfGluedSandCountItsMotionAsZero) {
