@@ -154,7 +154,7 @@ void BuildFeaturesBackward(const std::vector<Positions<T>>& history, const std::
       (*d_history)[k].row(i) += q.transpose();
       (*d_history)[k - 1].row(i) -= q.transpose();
       if (carry && carry->weight[i] > 0) {
-        const Eigen::Vector3d qd = q.template cast<double>();
+        const Eigen::Vector3d qd(q(0), q(1), q(2));
         const Eigen::Vector3d u = carry->velocity[k - 1].row(i).transpose();
         const Eigen::Matrix3d du = carry->jacobian[k] - carry->jacobian[k - 1];
         const Eigen::Vector3d d = carry->weight_gradient[i] * u.dot(qd) + carry->weight[i] * du.transpose() * qd;

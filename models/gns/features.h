@@ -63,8 +63,8 @@ using Features = FeaturesOf<float>;
 // times that grain's acceleration; `cup->past` must then hold the C poses before t.
 // Requires: history.size() == C + 1, all of N rows; particle_type of size N.
 struct CupMotion {
-  CupPose now, next;           // the cup's pose at t and t + 1
-  std::vector<CupPose> past;   // at t - C .. t - 1, oldest first (read by model.frame: cup)
+  CupPose now, next;          // the cup's pose at t and t + 1
+  std::vector<CupPose> past;  // at t - C .. t - 1, oldest first (read by model.frame: cup)
 };
 // In float (training, rollouts) or double (the gradient checks of unroll.h).
 template <class T>

@@ -211,16 +211,16 @@ struct TrainConfig {
   OffsetAxes offset_axes = OffsetAxes::kIsotropic;    // the offset's spread per axis
   double cup_weight = 1;                              // the loss weight of sand within R of the cup's solid (1: as
                                                       // the rest, paper)
-  double rest_weight = 1;   // the loss weight of sand at rest (in the model's frame; issue 35); 1: as the rest
-  double rest_speed = 1e-4; // m/frame: sand at rest has true speeds at t and t + 1 below this
-  double rest_tilt = 0;     // degrees > 0 (model.frame: cup): and the effective gravity in the cup
-                            // frame within this of the cup's axis; 0: the speeds alone
-  int target_average = 0;   // > 0: one-step targets are the sand's acceleration averaged over frames
-                            // t - m .. t + m (the data's jitter taken out); 0: frame t's (paper)
-  int unroll = 0;           // > 0: samples are k-step unrolls of the model scored in position and
-                            // velocity at each step, the gradient through its own predictions
-                            // (models/gns/unroll.h); 0: one-step samples (paper)
-  int unroll_from = 0;      // the optimiser step from which samples are unrolled
+  double rest_weight = 1;    // the loss weight of sand at rest (in the model's frame; issue 35); 1: as the rest
+  double rest_speed = 1e-4;  // m/frame: sand at rest has true speeds at t and t + 1 below this
+  double rest_tilt = 0;      // degrees > 0 (model.frame: cup): and the effective gravity in the cup
+                             // frame within this of the cup's axis; 0: the speeds alone
+  int target_average = 0;    // > 0: one-step targets are the sand's acceleration averaged over frames
+                             // t - m .. t + m (the data's jitter taken out); 0: frame t's (paper)
+  int unroll = 0;            // > 0: samples are k-step unrolls of the model scored in position and
+                             // velocity at each step, the gradient through its own predictions
+                             // (models/gns/unroll.h); 0: one-step samples (paper)
+  int unroll_from = 0;       // the optimiser step from which samples are unrolled
 
   bool RigidLoss() const { return loss == Loss::kGranularRigid; }
   bool SquaredLoss() const { return loss_norm == LossNorm::kL2; }
@@ -230,11 +230,12 @@ struct TrainConfig {
       if (why) *why = "restore_fraction applies with noise_target: position (noise_target is velocity)";
       return false;
     }
-    if (unroll > 0 && (loss_norm != LossNorm::kL2 || noise_target != NoiseTarget::kVelocity || offset_std != 0 ||
-                       pushforward != 0)) {
+    if (unroll > 0 &&
+        (loss_norm != LossNorm::kL2 || noise_target != NoiseTarget::kVelocity || offset_std != 0 || pushforward != 0)) {
       if (why) {
-        *why = "unroll > 0 scores squared errors of the unrolled frames from the noisy truth: it needs loss_norm: l2, "
-               "noise_target: velocity, offset_std: 0 and pushforward: 0";
+        *why =
+            "unroll > 0 scores squared errors of the unrolled frames from the noisy truth: it needs loss_norm: l2, "
+            "noise_target: velocity, offset_std: 0 and pushforward: 0";
       }
       return false;
     }

@@ -150,12 +150,12 @@ Positions<T> IntegrateStep(const LearnedSimulator& model, const std::vector<Posi
     }
     for (int d = 0; d < 3; ++d) {
       T acceleration = static_cast<T>(normalized(i, d) * model.acc_std(d) + model.acc_mean(d));
-      if (carried.rows() > 0) acceleration += carried(i, d);  // model.frame: cup
+      if (carried.rows() > 0) acceleration += carried(i, d);                   // model.frame: cup
       const T velocity = current(i, d) - history[C - 1](i, d) + acceleration;  // Eq. (4)
       next(i, d) = current(i, d) + velocity;
       if (model.clamp_to_bounds) {
-        const T held = std::clamp(next(i, d), static_cast<T>(model.features.lower(d)),
-                                  static_cast<T>(model.features.upper(d)));
+        const T held =
+            std::clamp(next(i, d), static_cast<T>(model.features.lower(d)), static_cast<T>(model.features.upper(d)));
         if (clamped && held != next(i, d)) (*clamped)[i * 3 + d] = 1;
         next(i, d) = held;
       }

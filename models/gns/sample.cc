@@ -90,8 +90,8 @@ std::vector<char> SandAtRest(const Trajectory& trajectory, int t, double speed, 
   std::vector<char> rest(n, 0);
   const float limit = static_cast<float>(speed);
   for (Eigen::Index i = 0; i < n; ++i) {
-    rest[i] = trajectory.particle_type[i] == 0 && upright[i] && before.row(i).norm() < limit &&
-              after.row(i).norm() < limit;
+    rest[i] =
+        trajectory.particle_type[i] == 0 && upright[i] && before.row(i).norm() < limit && after.row(i).norm() < limit;
   }
   return rest;
 }

@@ -66,7 +66,8 @@ std::vector<float> LossWeights(const LearnedSimulator& model, const Trajectory& 
     for (size_t i = 0; i < n; ++i) {
       if (trajectory.particle_type[i] != 0) continue;
       const Eigen::Vector3d p = current.row(static_cast<Eigen::Index>(i)).cast<double>().transpose();
-      if (cup.SignedDistanceLocal(posed.ToLocal(p)) < model.graph.radius) weight[i] = static_cast<float>(config.cup_weight);
+      if (cup.SignedDistanceLocal(posed.ToLocal(p)) < model.graph.radius)
+        weight[i] = static_cast<float>(config.cup_weight);
     }
   }
   if (config.rest_weight != 1) {

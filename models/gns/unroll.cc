@@ -25,9 +25,9 @@ Positions<T> StepForward(const LearnedSimulator& model, const NetworkParameters<
 
 template <class T>
 void StepBackward(const LearnedSimulator& model, const NetworkParameters<T>& network,
-                  const std::vector<Positions<T>>& history, const std::vector<int>& particle_type,
-                  const CupMotion* cup, const StepTape<T>& tape, const Positions<T>& d_next,
-                  std::vector<Positions<T>>* d_history, NetworkParameters<T>* grad, const NetworkPack* pack) {
+                  const std::vector<Positions<T>>& history, const std::vector<int>& particle_type, const CupMotion* cup,
+                  const StepTape<T>& tape, const Positions<T>& d_next, std::vector<Positions<T>>* d_history,
+                  NetworkParameters<T>* grad, const NetworkPack* pack) {
   const int C = model.features.C;
   const Positions<T>& current = history.back();
   const Eigen::Index n = current.rows();
@@ -89,8 +89,8 @@ T UnrolledLoss(const LearnedSimulator& model, const NetworkParameters<T>& networ
     const std::vector<Positions<T>> input(frames.begin() + j, frames.begin() + j + C + 1);
     has_cup[j] = CupMotionAt(trajectory, t + j, &motions[j], model.PastPoses());
     const Positions<T> next_rigid = trajectory.position[t + j + 1].template cast<T>();
-    frames.push_back(StepForward(model, network, input, next_rigid, type,
-                                 has_cup[j] ? &motions[j] : nullptr, &tapes[j], pack));
+    frames.push_back(
+        StepForward(model, network, input, next_rigid, type, has_cup[j] ? &motions[j] : nullptr, &tapes[j], pack));
   }
   double sand = 0;
   for (int i : type) sand += i == 0;

@@ -43,9 +43,9 @@ Positions<T> StepForward(const LearnedSimulator& model, const NetworkParameters<
 // the trajectory's), adds dL/d(history[k]) to (*d_history)[k] and dL/dparameters to *grad.
 template <class T>
 void StepBackward(const LearnedSimulator& model, const NetworkParameters<T>& network,
-                  const std::vector<Positions<T>>& history, const std::vector<int>& particle_type,
-                  const CupMotion* cup, const StepTape<T>& tape, const Positions<T>& d_next,
-                  std::vector<Positions<T>>* d_history, NetworkParameters<T>* grad, const NetworkPack* pack = nullptr);
+                  const std::vector<Positions<T>>& history, const std::vector<int>& particle_type, const CupMotion* cup,
+                  const StepTape<T>& tape, const Positions<T>& d_next, std::vector<Positions<T>>* d_history,
+                  NetworkParameters<T>* grad, const NetworkPack* pack = nullptr);
 
 // The unrolled loss (train.unroll): from `history` (C + 1 frames ending at t, e.g. the
 // truth with its training noise) the model predicts frames t + 1 .. t + k itself, the cup

@@ -142,6 +142,28 @@ void RequireTrainable(const std::string& dataset, const std::vector<Trajectory>&
   if (train.empty()) throw UserError(dataset + ": the training split is empty");
 }
 
+// The normalisation a model of `config` is trained with: the dataset's statistics, in the
+// cup frame with model.frame: cup, widened by the noise with normalize_with_noise.
+DatasetMetadata TrainingStatistics(const DatasetMetadata& metadata, const std::vector<Trajectory>& train,
+                                   const ModelPoint& config, const CupConfig& cup) {
+  DatasetMetadata statistics = metadata;
+  if (config.model.frame == Frame::kCup) {
+    // model.frame: cup: the inputs and targets are relative to the cup's carry, and so are
+    // their statistics (of the training split, as the dataset's are).
+    const double range = config.model.cup_range > 0 ? config.model.cup_range : config.model.graph.radius;
+    statistics.statistics = CupFrameStatistics(train, Cup(cup), range);
+  }
+  if (config.train.normalize_with_noise) {
+    // The inputs and targets the network sees carry the training noise: their spread is
+    // the data's and the noise's together (DeepMind's GNS, learning_to_simulate/train.py).
+    const double noise = config.train.noise_std;
+    for (Eigen::Vector3d* std : {&statistics.statistics.vel_std, &statistics.statistics.acc_std}) {
+      *std = (std->array().square() + noise * noise).sqrt().matrix();
+    }
+  }
+  return statistics;
+}
+
 }  // namespace
 
 TrainSummary TrainModel(const std::string& dataset, const SweepPoint& asked, const std::string& folder,
@@ -154,21 +176,7 @@ TrainSummary TrainModel(const std::string& dataset, const SweepPoint& asked, con
   const std::vector<Trajectory> train = ReadDatasetSplit(dataset, "train");
   const std::vector<Trajectory> valid = ReadDatasetSplit(dataset, "valid");
   RequireTrainable(dataset, train, valid, point.config.model.C);
-  DatasetMetadata statistics = metadata;
-  if (point.config.model.frame == Frame::kCup) {
-    // model.frame: cup: the inputs and targets are relative to the cup's carry, and so are
-    // their statistics (of the training split, as the dataset's are).
-    const double range = point.config.model.cup_range > 0 ? point.config.model.cup_range : point.config.model.graph.radius;
-    statistics.statistics = CupFrameStatistics(train, Cup(cup), range);
-  }
-  if (point.config.train.normalize_with_noise) {
-    // The inputs and targets the network sees carry the training noise: their spread is
-    // the data's and the noise's together (DeepMind's GNS, learning_to_simulate/train.py).
-    const double noise = point.config.train.noise_std;
-    for (Eigen::Vector3d* std : {&statistics.statistics.vel_std, &statistics.statistics.acc_std}) {
-      *std = (std->array().square() + noise * noise).sqrt().matrix();
-    }
-  }
+  const DatasetMetadata statistics = TrainingStatistics(metadata, train, point.config, cup);
   LearnedSimulator model = MakeLearnedSimulator(point.config.model, statistics, point.config.train.seed, cup);
   TrainObserver observer;
   if (log) observer = [&log](const TrainProgress& progress) { log(ProgressLine(progress)); };
@@ -322,8 +330,8 @@ std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, co
     const double unrolled = train.unroll > 0 ? std::max(0, train.steps - train.unroll_from) : 0;
     const double graphs = train.batch * (train.steps - unrolled + unrolled * std::max(1, train.unroll));
     job.estimate_seconds =
-        forward * (3.0 * graphs +
-                   validations * (train.validation_samples + train.validation_rollouts * study.simulator.frames));
+        forward *
+        (3.0 * graphs + validations * (train.validation_samples + train.validation_rollouts * study.simulator.frames));
     job.resumable = point.config.train.checkpoint_every > 0;
     const CupConfig cup = study.scene.cup;
     job.run = [point, dataset_folder, log_every, cup](const std::string& folder) {

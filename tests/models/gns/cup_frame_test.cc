@@ -41,8 +41,8 @@ Trajectory GluedTrajectory(const Cup& cup, int frames, int sand, int rigid) {
 TEST(CupFrameTest, EnvelopeWeightIsOneInsideAndFallsLinearlyToZeroAtTheRange) {
   const Cup cup{CupConfig{}};
   const double R = cup.outer_radius(), h = cup.height(), range = 0.02;
-  EXPECT_EQ(EnvelopeWeight(cup, Eigen::Vector3d(0, 0, 0.05), range), 1);           // in the cavity
-  EXPECT_EQ(EnvelopeWeight(cup, Eigen::Vector3d(R - 1e-4, 0, 0.001), range), 1);  // in the wall
+  EXPECT_EQ(EnvelopeWeight(cup, Eigen::Vector3d(0, 0, 0.05), range), 1);                      // in the cavity
+  EXPECT_EQ(EnvelopeWeight(cup, Eigen::Vector3d(R - 1e-4, 0, 0.001), range), 1);              // in the wall
   EXPECT_NEAR(EnvelopeWeight(cup, Eigen::Vector3d(R + 0.005, 0, 0.05), range), 0.75, 1e-12);  // 5 mm beside
   EXPECT_NEAR(EnvelopeWeight(cup, Eigen::Vector3d(0, 0, h + 0.01), range), 0.5, 1e-12);       // 1 cm above
   EXPECT_NEAR(EnvelopeWeight(cup, Eigen::Vector3d(0, 0, -0.015), range), 0.25, 1e-12);        // below
@@ -154,7 +154,8 @@ TEST(CupFrameTest, VelocityFeaturesOfGluedSandAreTheNormalisedZero) {
   for (int i = 0; i < 5; ++i) {
     for (int c = 0; c < 9; ++c) EXPECT_NEAR(f.node(i, c), -spec.vel_mean(c % 3) / 1e-3, 2e-3) << i << " " << c;
     // The carried acceleration is the glued grain's own.
-    const Eigen::RowVector3f a = truth.position[t + 1].row(i) - 2 * truth.position[t].row(i) + truth.position[t - 1].row(i);
+    const Eigen::RowVector3f a =
+        truth.position[t + 1].row(i) - 2 * truth.position[t].row(i) + truth.position[t - 1].row(i);
     EXPECT_LT((f.carried.row(i) - a).norm(), 1e-6f) << i;
   }
   for (int i = 5; i < 8; ++i) EXPECT_EQ(f.carried.row(i).norm(), 0.0f) << "a cup particle is not carried";

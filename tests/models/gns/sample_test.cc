@@ -161,7 +161,8 @@ TEST(SampleTest, TheAveragedTargetShiftIsTheHandComputedMeanOfAJitteringConstant
   }
   for (int t : {4, 5}) {
     const double sign = t % 2 ? -1 : 1;
-    EXPECT_NEAR(AveragedAccelerationShift(trajectory, t, 1)(0, 2), 16 * e / 3 * sign, 3e-8) << t;  // float positions near 0.05 m
+    EXPECT_NEAR(AveragedAccelerationShift(trajectory, t, 1)(0, 2), 16 * e / 3 * sign, 3e-8)
+        << t;  // float positions near 0.05 m
     EXPECT_NEAR(AveragedAccelerationShift(trajectory, t, 2)(0, 2), 16 * e / 5 * sign, 3e-8) << t;
     EXPECT_EQ(AveragedAccelerationShift(trajectory, t, 0).cwiseAbs().maxCoeff(), 0.0f);
     EXPECT_EQ(AveragedAccelerationShift(trajectory, t, 2).row(1).cwiseAbs().maxCoeff(), 0.0f);

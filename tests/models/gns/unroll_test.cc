@@ -125,16 +125,16 @@ void CheckGradients(bool cup_frame, bool cup_features) {
   NetworkParameters<double> network = c.model.network.Cast<double>();
   NetworkParameters<double> grad = network.ZerosLike();
   std::vector<Positionsd> d_history;
-  const double loss = UnrolledLoss(c.model, network, c.truth, c.t, c.history, c.k, c.offset, c.weight, &grad,
-                                   &d_history);
+  const double loss =
+      UnrolledLoss(c.model, network, c.truth, c.t, c.history, c.k, c.offset, c.weight, &grad, &d_history);
   ASSERT_TRUE(std::isfinite(loss));
   ASSERT_GT(loss, 0.1) << "the unrolled frames should be far enough from the truth to be scored";
   int checked = 0;
   for (auto* pair : {&network.node_encoder, &network.edge_encoder, &network.decoder, &network.edge_update[1],
                      &network.node_update[0]}) {
-    const MlpParameters<double>& g = pair == &network.node_encoder   ? grad.node_encoder
-                                     : pair == &network.edge_encoder ? grad.edge_encoder
-                                     : pair == &network.decoder      ? grad.decoder
+    const MlpParameters<double>& g = pair == &network.node_encoder     ? grad.node_encoder
+                                     : pair == &network.edge_encoder   ? grad.edge_encoder
+                                     : pair == &network.decoder        ? grad.decoder
                                      : pair == &network.edge_update[1] ? grad.edge_update[1]
                                                                        : grad.node_update[0];
     for (size_t layer = 0; layer < pair->weight.size(); ++layer) {
@@ -188,8 +188,8 @@ TEST(UnrollTest, OneUnrolledStepIsTheOneStepSquaredLossOfTheNormalisedAccelerati
     mask[i] = c.truth.particle_type[i] == 0;
     for (int d = 0; d < 3; ++d) {
       // The target keeps the last input's displacement: p[t+1] + o - 2 p~[t] + p~[t-1], less the carry.
-      const double a = c.truth.position[c.t + 1](i, d) + c.offset(i, d) - 2 * c.history[2](i, d) +
-                       c.history[1](i, d) - tape.features.carried(i, d);
+      const double a = c.truth.position[c.t + 1](i, d) + c.offset(i, d) - 2 * c.history[2](i, d) + c.history[1](i, d) -
+                       tape.features.carried(i, d);
       target(i, d) = (a - c.model.acc_mean(d)) / c.model.acc_std(d);
     }
   }
