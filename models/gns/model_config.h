@@ -169,6 +169,16 @@ struct EnumNames<OffsetAxes> {
                                                                   {OffsetAxes::kAcceleration, "acceleration"}};
 };
 
+// Which frame's loss weights (rest_weight, cup_weight) an unrolled sample's steps take
+// (issue 35): those of its first frame for every step (start), or each step its own from the
+// truth (each_step: a grain weighs as at rest only over the steps it is at rest).
+enum class UnrollWeights { kStart, kEachStep };
+template <>
+struct EnumNames<UnrollWeights> {
+  static constexpr std::pair<UnrollWeights, const char*> kNames[] = {{UnrollWeights::kStart, "start"},
+                                                                     {UnrollWeights::kEachStep, "each_step"}};
+};
+
 struct TrainConfig {
   Loss loss = Loss::kGranular;         // granular: L_g (sand only); granular_rigid: L_g+r
   LossNorm loss_norm = LossNorm::kL1;  // l1: mean absolute error (paper); l2: mean squared
@@ -221,6 +231,7 @@ struct TrainConfig {
                              // velocity at each step, the gradient through its own predictions
                              // (models/gns/unroll.h); 0: one-step samples (paper)
   int unroll_from = 0;       // the optimiser step from which samples are unrolled
+  UnrollWeights unroll_weights = UnrollWeights::kStart;  // the loss weights of each unrolled step
 
   bool RigidLoss() const { return loss == Loss::kGranularRigid; }
   bool SquaredLoss() const { return loss_norm == LossNorm::kL2; }
@@ -321,6 +332,9 @@ struct TrainConfig {
             "one-step loss) with the gradient through its own predictions; 0: one-step samples (the paper)",
             Bounds::Closed(0, 64));
     v.Field("unroll_from", self.unroll_from, "the optimiser step from which samples are unrolled", Bounds::AtLeast(0));
+    v.Field("unroll_weights", self.unroll_weights,
+            "the loss weights (rest_weight, cup_weight) of an unrolled sample's steps: start (its first frame's for "
+            "every step) or each_step (each step's own, from the truth at the step's start)");
     v.Field("checkpoint_every", self.checkpoint_every,
             "steps between saved training states a killed job resumes from (0: none); the model is the same either "
             "way",

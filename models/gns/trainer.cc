@@ -143,8 +143,14 @@ double UnrolledSampleLoss(const LearnedSimulator& model, const Trajectory& traje
   const TrainingSample sample = MakeTrainingSample(trajectory.position, trajectory.particle_type, t, model.features.C,
                                                    config.noise_std, generator);
   const Positionsf offset = sample.history.back() - trajectory.position[t];
-  const std::vector<float> weight = LossWeights(model, trajectory, t, config, sample.history.back());
-  return UnrolledLoss(model, model.network, trajectory, t, sample.history, k, offset, weight, grad, nullptr, pack);
+  // The weights of the first step, and with unroll_weights: each_step those of every later
+  // step from the truth at its start.
+  std::vector<std::vector<float>> weights = {LossWeights(model, trajectory, t, config, sample.history.back())};
+  if (config.unroll_weights == UnrollWeights::kEachStep) {
+    for (int j = 1; j < k; ++j)
+      weights.push_back(LossWeights(model, trajectory, t + j, config, trajectory.position[t + j]));
+  }
+  return UnrolledLoss(model, model.network, trajectory, t, sample.history, k, offset, weights, grad, nullptr, pack);
 }
 
 std::pair<size_t, int> RandomFrame(const std::vector<Trajectory>& trajectories, int C, std::mt19937_64* generator) {

@@ -72,14 +72,15 @@ void StepBackward(const LearnedSimulator& model, const NetworkParameters<T>& net
 template <class T>
 T UnrolledLoss(const LearnedSimulator& model, const NetworkParameters<T>& network, const Trajectory& trajectory, int t,
                const std::vector<Positions<T>>& history, int k, const Positions<T>& offset,
-               const std::vector<float>& weight, std::type_identity_t<NetworkParameters<T>>* grad,
+               const std::vector<std::vector<float>>& weights, std::type_identity_t<NetworkParameters<T>>* grad,
                std::type_identity_t<std::vector<Positions<T>>>* d_history, const NetworkPack* pack) {
   const int C = model.features.C;
   const std::vector<int>& type = trajectory.particle_type;
   const Eigen::Index n = static_cast<Eigen::Index>(type.size());
   GRAIN_CHECK(k >= 1 && t >= 0 && t + k < static_cast<int>(trajectory.position.size()));
   GRAIN_CHECK(static_cast<int>(history.size()) == C + 1 && offset.rows() == n);
-  GRAIN_CHECK(weight.empty() || static_cast<Eigen::Index>(weight.size()) == n);
+  GRAIN_CHECK(weights.empty() || static_cast<int>(weights.size()) == 1 || static_cast<int>(weights.size()) == k);
+  for (const std::vector<float>& w : weights) GRAIN_CHECK(w.empty() || static_cast<Eigen::Index>(w.size()) == n);
   // The frames: the given C + 1, then the model's own k.
   std::vector<Positions<T>> frames = history;
   std::vector<StepTape<T>> tapes(k);
@@ -105,9 +106,11 @@ T UnrolledLoss(const LearnedSimulator& model, const NetworkParameters<T>& networ
     const Positionsf& truth = trajectory.position[t + j];
     const Positionsf& truth_before = trajectory.position[t + j - 1];
     const double c = j * (j + 1) / 2.0;
+    const std::vector<float>* weight = weights.empty() ? nullptr : &weights[weights.size() == 1 ? 0 : j - 1];
+    if (weight && weight->empty()) weight = nullptr;
     for (Eigen::Index i = 0; i < n; ++i) {
       if (type[i] != 0) continue;
-      const double w = weight.empty() ? 1.0 : weight[i];
+      const double w = weight ? (*weight)[i] : 1.0;
       for (int d = 0; d < 3; ++d) {
         const double ep = static_cast<double>(p(i, d)) - truth(i, d) - static_cast<double>(offset(i, d));
         const double ev = static_cast<double>(p(i, d) - before(i, d)) - (truth(i, d) - truth_before(i, d));
@@ -146,10 +149,12 @@ template void StepBackward(const LearnedSimulator&, const NetworkParameters<doub
                            const std::vector<int>&, const CupMotion*, const StepTape<double>&, const Positionsd&,
                            std::vector<Positionsd>*, NetworkParameters<double>*, const NetworkPack*);
 template float UnrolledLoss(const LearnedSimulator&, const NetworkParameters<float>&, const Trajectory&, int,
-                            const std::vector<Positionsf>&, int, const Positionsf&, const std::vector<float>&,
-                            NetworkParameters<float>*, std::vector<Positionsf>*, const NetworkPack*);
+                            const std::vector<Positionsf>&, int, const Positionsf&,
+                            const std::vector<std::vector<float>>&, NetworkParameters<float>*, std::vector<Positionsf>*,
+                            const NetworkPack*);
 template double UnrolledLoss(const LearnedSimulator&, const NetworkParameters<double>&, const Trajectory&, int,
-                             const std::vector<Positionsd>&, int, const Positionsd&, const std::vector<float>&,
-                             NetworkParameters<double>*, std::vector<Positionsd>*, const NetworkPack*);
+                             const std::vector<Positionsd>&, int, const Positionsd&,
+                             const std::vector<std::vector<float>>&, NetworkParameters<double>*,
+                             std::vector<Positionsd>*, const NetworkPack*);
 
 }  // namespace grain

@@ -54,8 +54,9 @@ void StepBackward(const LearnedSimulator& model, const NetworkParameters<T>& net
 // frames) in position and velocity:
 //   L = 1/k sum_j 1/(3 M) sum_(sand i, d) w_i/2 [((p^_j - p_j - o)_id / (c_j s_d))^2
 //                                                + ((v^_j - v_j)_id / (j s_d))^2],
-// c_j = j (j + 1) / 2, s = the model's acceleration std, M the sand's count, w_i `weight`
-// (empty: 1). A constant acceleration error b gives position error b c_j and velocity
+// c_j = j (j + 1) / 2, s = the model's acceleration std, M the sand's count, w_i step j's
+// weights: `weights[j - 1]`, or `weights[0]` for every step when it holds one (none, or an
+// empty one: 1). A constant acceleration error b gives position error b c_j and velocity
 // error b j, so every term of it is (b / s)^2, the one-step L2 loss's; errors that do not
 // persist (the data's jitter) shrink with j: the loss weighs persistent errors above them.
 // At k = 1 it is the one-step L2 loss of the normalised acceleration. Returns L; with
@@ -64,7 +65,7 @@ void StepBackward(const LearnedSimulator& model, const NetworkParameters<T>& net
 template <class T>
 T UnrolledLoss(const LearnedSimulator& model, const NetworkParameters<T>& network, const Trajectory& trajectory, int t,
                const std::vector<Positions<T>>& history, int k, const Positions<T>& offset,
-               const std::vector<float>& weight, std::type_identity_t<NetworkParameters<T>>* grad,
+               const std::vector<std::vector<float>>& weights, std::type_identity_t<NetworkParameters<T>>* grad,
                std::type_identity_t<std::vector<Positions<T>>>* d_history = nullptr, const NetworkPack* pack = nullptr);
 
 }  // namespace grain

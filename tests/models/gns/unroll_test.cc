@@ -71,7 +71,7 @@ struct Case {
   Trajectory truth;
   std::vector<Positionsd> history;
   Positionsd offset;
-  std::vector<float> weight;
+  std::vector<std::vector<float>> weights;  // one per step
   int t = 4, k = 4;
 };
 
@@ -89,13 +89,16 @@ Case MakeCase(bool cup_frame, bool cup_features) {
   }
   c.offset = c.history.back() - c.truth.position[c.t].cast<double>();
   c.offset.bottomRows(8).setZero();
-  c.weight.assign(22, 1.0f);
-  for (int i = 0; i < 14; i += 3) c.weight[i] = 5.0f;  // weights enter each step's terms
+  // Weights of their own per step enter each step's terms.
+  for (int j = 0; j < c.k; ++j) {
+    c.weights.emplace_back(22, 1.0f);
+    for (int i = j % 3; i < 14; i += 3) c.weights[j][i] = 2.0f + j;
+  }
   return c;
 }
 
 double Loss(const Case& c, const NetworkParameters<double>& network, const std::vector<Positionsd>& history) {
-  return UnrolledLoss(c.model, network, c.truth, c.t, history, c.k, c.offset, c.weight,
+  return UnrolledLoss(c.model, network, c.truth, c.t, history, c.k, c.offset, c.weights,
                       static_cast<NetworkParameters<double>*>(nullptr));
 }
 
@@ -126,7 +129,7 @@ void CheckGradients(bool cup_frame, bool cup_features) {
   NetworkParameters<double> grad = network.ZerosLike();
   std::vector<Positionsd> d_history;
   const double loss =
-      UnrolledLoss(c.model, network, c.truth, c.t, c.history, c.k, c.offset, c.weight, &grad, &d_history);
+      UnrolledLoss(c.model, network, c.truth, c.t, c.history, c.k, c.offset, c.weights, &grad, &d_history);
   ASSERT_TRUE(std::isfinite(loss));
   ASSERT_GT(loss, 0.1) << "the unrolled frames should be far enough from the truth to be scored";
   int checked = 0;
@@ -173,6 +176,7 @@ TEST(UnrollTest, OneUnrolledStepIsTheOneStepSquaredLossOfTheNormalisedAccelerati
   // L2 loss (optimizer.h) of the network's output against (a - mean) / std, with the weights.
   Case c = MakeCase(true, true);
   c.k = 1;
+  c.weights.resize(1);
   const double unrolled = Loss(c, c.model.network.Cast<double>(), c.history);
   const NetworkParameters<double> network = c.model.network.Cast<double>();
   StepTape<double> tape;
@@ -194,7 +198,7 @@ TEST(UnrollTest, OneUnrolledStepIsTheOneStepSquaredLossOfTheNormalisedAccelerati
     }
   }
   MatrixRows<double> gradient;
-  const double one_step = L2Loss(output, target, mask, &gradient, &c.weight);
+  const double one_step = L2Loss(output, target, mask, &gradient, &c.weights[0]);
   EXPECT_NEAR(unrolled, one_step, 1e-9 * one_step);
 }
 
