@@ -332,26 +332,7 @@ std::vector<Trajectory> ReadSplit(const std::string& path) {
   return ReadSplitInProcess(path);
 }
 
-MotionStatistics ComputeMotionStatistics(const std::vector<Trajectory>& trajectories) {
-  // Sums in double over every particle and frame.
-  Eigen::Vector3d vel_sum = Eigen::Vector3d::Zero(), vel_squares = Eigen::Vector3d::Zero();
-  Eigen::Vector3d acc_sum = Eigen::Vector3d::Zero(), acc_squares = Eigen::Vector3d::Zero();
-  double vel_count = 0, acc_count = 0;
-  for (const Trajectory& trajectory : trajectories) {
-    const auto& p = trajectory.position;
-    for (size_t t = 1; t < p.size(); ++t) {
-      const Eigen::MatrixX3d vel = (p[t] - p[t - 1]).cast<double>();
-      vel_sum += vel.colwise().sum().transpose();
-      vel_squares += vel.array().square().colwise().sum().matrix().transpose();
-      vel_count += static_cast<double>(vel.rows());
-      if (t + 1 < p.size()) {
-        const Eigen::MatrixX3d acc = (p[t + 1] - 2 * p[t] + p[t - 1]).cast<double>();
-        acc_sum += acc.colwise().sum().transpose();
-        acc_squares += acc.array().square().colwise().sum().matrix().transpose();
-        acc_count += static_cast<double>(acc.rows());
-      }
-    }
-  }
+MotionStatistics MotionMoments::Statistics() const {
   MotionStatistics statistics;
   if (vel_count > 0) {
     statistics.vel_mean = vel_sum / vel_count;
@@ -362,6 +343,27 @@ MotionStatistics ComputeMotionStatistics(const std::vector<Trajectory>& trajecto
     statistics.acc_std = (acc_squares / acc_count - statistics.acc_mean.cwiseAbs2()).cwiseMax(0).cwiseSqrt();
   }
   return statistics;
+}
+
+MotionStatistics ComputeMotionStatistics(const std::vector<Trajectory>& trajectories) {
+  // Sums in double over every particle and frame.
+  MotionMoments m;
+  for (const Trajectory& trajectory : trajectories) {
+    const auto& p = trajectory.position;
+    for (size_t t = 1; t < p.size(); ++t) {
+      const Eigen::MatrixX3d vel = (p[t] - p[t - 1]).cast<double>();
+      m.vel_sum += vel.colwise().sum().transpose();
+      m.vel_squares += vel.array().square().colwise().sum().matrix().transpose();
+      m.vel_count += static_cast<double>(vel.rows());
+      if (t + 1 < p.size()) {
+        const Eigen::MatrixX3d acc = (p[t + 1] - 2 * p[t] + p[t - 1]).cast<double>();
+        m.acc_sum += acc.colwise().sum().transpose();
+        m.acc_squares += acc.array().square().colwise().sum().matrix().transpose();
+        m.acc_count += static_cast<double>(acc.rows());
+      }
+    }
+  }
+  return m.Statistics();
 }
 
 namespace {

@@ -36,6 +36,14 @@ struct MotionStatistics {
   Eigen::Vector3d acc_mean = Eigen::Vector3d::Zero(), acc_std = Eigen::Vector3d::Zero();
 };
 MotionStatistics ComputeMotionStatistics(const std::vector<Trajectory>& trajectories);
+// Sums (in double) of velocities and accelerations and of their squares per axis, and
+// their counts: Statistics() gives the means and population stds (zeros where no sample).
+struct MotionMoments {
+  Eigen::Vector3d vel_sum = Eigen::Vector3d::Zero(), vel_squares = Eigen::Vector3d::Zero();
+  Eigen::Vector3d acc_sum = Eigen::Vector3d::Zero(), acc_squares = Eigen::Vector3d::Zero();
+  double vel_count = 0, acc_count = 0;
+  MotionStatistics Statistics() const;
+};
 
 // metadata.json of a dataset in the DeepMind/GNS schema.
 struct DatasetMetadata {

@@ -64,9 +64,7 @@ template CupCarry CupCarryAt(const Cup&, const CupMotion&, const Positionsf&, co
 template CupCarry CupCarryAt(const Cup&, const CupMotion&, const Positionsd&, const std::vector<int>&, int, double);
 
 MotionStatistics CupFrameStatistics(const std::vector<Trajectory>& trajectories, const Cup& cup, double range) {
-  Eigen::Vector3d vel_sum = Eigen::Vector3d::Zero(), vel_squares = Eigen::Vector3d::Zero();
-  Eigen::Vector3d acc_sum = Eigen::Vector3d::Zero(), acc_squares = Eigen::Vector3d::Zero();
-  double vel_count = 0, acc_count = 0;
+  MotionMoments m;
   for (const Trajectory& trajectory : trajectories) {
     const auto& p = trajectory.position;
     const bool has_cup = std::find(trajectory.particle_type.begin(), trajectory.particle_type.end(), 1) !=
@@ -92,27 +90,18 @@ MotionStatistics CupFrameStatistics(const std::vector<Trajectory>& trajectories,
           vel -= w * (x - g_before);
           if (with_next) acc -= w * (g_after - 2 * x + g_before);
         }
-        vel_sum += vel;
-        vel_squares += vel.cwiseAbs2();
-        ++vel_count;
+        m.vel_sum += vel;
+        m.vel_squares += vel.cwiseAbs2();
+        ++m.vel_count;
         if (with_next) {
-          acc_sum += acc;
-          acc_squares += acc.cwiseAbs2();
-          ++acc_count;
+          m.acc_sum += acc;
+          m.acc_squares += acc.cwiseAbs2();
+          ++m.acc_count;
         }
       }
     }
   }
-  MotionStatistics statistics;
-  if (vel_count > 0) {
-    statistics.vel_mean = vel_sum / vel_count;
-    statistics.vel_std = (vel_squares / vel_count - statistics.vel_mean.cwiseAbs2()).cwiseMax(0).cwiseSqrt();
-  }
-  if (acc_count > 0) {
-    statistics.acc_mean = acc_sum / acc_count;
-    statistics.acc_std = (acc_squares / acc_count - statistics.acc_mean.cwiseAbs2()).cwiseMax(0).cwiseSqrt();
-  }
-  return statistics;
+  return m.Statistics();
 }
 
 }  // namespace grain
