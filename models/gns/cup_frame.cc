@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "common/error.h"
+#include "models/gns/rollout.h"
 
 namespace grain {
 
@@ -67,16 +68,14 @@ MotionStatistics CupFrameStatistics(const std::vector<Trajectory>& trajectories,
   MotionMoments m;
   for (const Trajectory& trajectory : trajectories) {
     const auto& p = trajectory.position;
-    const bool has_cup = std::find(trajectory.particle_type.begin(), trajectory.particle_type.end(), 1) !=
-                             trajectory.particle_type.end() &&
-                         trajectory.cup_pose.size() == p.size();
-    const auto pose = [&](size_t t) { return CupPose{trajectory.cup_pose[t][0], trajectory.cup_pose[t][1]}; };
+    const std::vector<CupPose> poses = CupPosesOf(trajectory);  // none without a cup
+    const bool has_cup = !poses.empty();
     for (size_t t = 1; t < p.size(); ++t) {
       const bool with_next = t + 1 < p.size();
       PosedCup before, now, after;
       if (has_cup) {
-        before = cup.At(pose(t - 1)), now = cup.At(pose(t));
-        after = cup.At(pose(with_next ? t + 1 : t));
+        before = cup.At(poses[t - 1]), now = cup.At(poses[t]);
+        after = cup.At(poses[with_next ? t + 1 : t]);
       }
       for (Eigen::Index i = 0; i < p[t].rows(); ++i) {
         Eigen::Vector3d vel = (p[t].row(i) - p[t - 1].row(i)).transpose().cast<double>();

@@ -5,6 +5,7 @@
 
 #include "common/error.h"
 #include "models/gns/cup_frame.h"
+#include "models/gns/rollout.h"
 
 namespace grain {
 
@@ -67,9 +68,8 @@ std::vector<char> SandAtRest(const Trajectory& trajectory, int t, double speed, 
   GRAIN_CHECK(static_cast<Eigen::Index>(trajectory.particle_type.size()) == n);
   Positionsf before = p[t] - p[t - 1], after = p[t + 1] - p[t];
   std::vector<char> upright(n, 1);  // the effective gravity within max_tilt of the cup's axis
-  if (cup != nullptr && trajectory.cup_pose.size() == p.size()) {
-    const auto pose = [&](int j) { return CupPose{trajectory.cup_pose[j][0], trajectory.cup_pose[j][1]}; };
-    const CupMotion motion{pose(t), pose(t + 1), {pose(t - 1)}};
+  CupMotion motion;
+  if (cup != nullptr && CupMotionAt(trajectory, t, &motion, 1)) {
     const CupCarry carry = CupCarryAt(*cup, motion, p[t], trajectory.particle_type, 1, range);
     for (Eigen::Index i = 0; i < n; ++i) {
       // The glued grain's velocity into t, and out of it: its acceleration plus that.
