@@ -47,6 +47,19 @@ void MlpParameters<T>::Scale(T factor) {
 }
 
 template <class T>
+double MlpParameters<T>::SquaredNorm() const {
+  double sum = 0;
+  const auto add = [&sum](const auto& block) {
+    for (Eigen::Index i = 0; i < block.size(); ++i) sum += static_cast<double>(block.data()[i]) * block.data()[i];
+  };
+  for (const auto& w : weight) add(w);
+  for (const auto& b : bias) add(b);
+  add(norm_scale);
+  add(norm_shift);
+  return sum;
+}
+
+template <class T>
 void MlpTape<T>::Resize(const MlpParameters<T>& mlp, Eigen::Index rows) {
   hidden.resize(mlp.weight.size() - 1);
   for (size_t layer = 0; layer + 1 < mlp.weight.size(); ++layer) hidden[layer].resize(rows, mlp.weight[layer].rows());

@@ -41,6 +41,8 @@ struct MlpParameters {
   // *this += other (same shapes).
   void Add(const MlpParameters& other);
   void Scale(T factor);
+  // The sum of the squares of every parameter, accumulated in double.
+  double SquaredNorm() const;
   int OutputWidth() const { return static_cast<int>(weight.back().rows()); }
 };
 

@@ -179,6 +179,16 @@ struct EnumNames<UnrollWeights> {
                                                                      {UnrollWeights::kEachStep, "each_step"}};
 };
 
+// What an unrolled step is scored against (issue 35): the simulator's frames as they are
+// (truth), or clamped to the scene bounds a model with clamp_to_bounds is held to (bounded:
+// sand the simulator spilled past them scores only what a clamped rollout can follow).
+enum class UnrollTarget { kTruth, kBounded };
+template <>
+struct EnumNames<UnrollTarget> {
+  static constexpr std::pair<UnrollTarget, const char*> kNames[] = {{UnrollTarget::kTruth, "truth"},
+                                                                    {UnrollTarget::kBounded, "bounded"}};
+};
+
 struct TrainConfig {
   Loss loss = Loss::kGranular;         // granular: L_g (sand only); granular_rigid: L_g+r
   LossNorm loss_norm = LossNorm::kL1;  // l1: mean absolute error (paper); l2: mean squared
@@ -232,6 +242,9 @@ struct TrainConfig {
                              // (models/gns/unroll.h); 0: one-step samples (paper)
   int unroll_from = 0;       // the optimiser step from which samples are unrolled
   UnrollWeights unroll_weights = UnrollWeights::kStart;  // the loss weights of each unrolled step
+  UnrollTarget unroll_target = UnrollTarget::kTruth;     // what an unrolled step is scored against
+  double max_grad_norm = 0;  // > 0: a minibatch gradient longer than this (L2 over every parameter)
+                             // is scaled to it; 0: never (paper)
 
   bool RigidLoss() const { return loss == Loss::kGranularRigid; }
   bool SquaredLoss() const { return loss_norm == LossNorm::kL2; }
@@ -239,6 +252,10 @@ struct TrainConfig {
     if (!FieldsValid(*this, why)) return false;
     if (restore_fraction != 1 && noise_target != NoiseTarget::kPosition) {
       if (why) *why = "restore_fraction applies with noise_target: position (noise_target is velocity)";
+      return false;
+    }
+    if (unroll == 0 && unroll_target != UnrollTarget::kTruth) {
+      if (why) *why = "unroll_target: bounded applies with unroll > 0 (unroll is 0)";
       return false;
     }
     if (unroll > 0 &&
@@ -335,6 +352,14 @@ struct TrainConfig {
     v.Field("unroll_weights", self.unroll_weights,
             "the loss weights (rest_weight, cup_weight) of an unrolled sample's steps: start (its first frame's for "
             "every step) or each_step (each step's own, from the truth at the step's start)");
+    v.Field("unroll_target", self.unroll_target,
+            "what an unrolled step is scored against: truth (the simulator's frames) or bounded (those frames "
+            "clamped to the scene bounds, as a model with clamp_to_bounds is: sand the simulator spilled past them "
+            "scores only what a clamped rollout can follow)");
+    v.Field("max_grad_norm", self.max_grad_norm,
+            "> 0: a minibatch gradient whose L2 norm over every parameter exceeds this is scaled to it before Adam's "
+            "step; 0: never (the paper)",
+            Bounds::AtLeast(0));
     v.Field("checkpoint_every", self.checkpoint_every,
             "steps between saved training states a killed job resumes from (0: none); the model is the same either "
             "way",

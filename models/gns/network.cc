@@ -36,6 +36,14 @@ void NetworkParameters<T>::Scale(T factor) {
 }
 
 template <class T>
+double NetworkParameters<T>::SquaredNorm() const {
+  double sum = node_encoder.SquaredNorm() + edge_encoder.SquaredNorm() + decoder.SquaredNorm();
+  for (const auto& m : edge_update) sum += m.SquaredNorm();
+  for (const auto& m : node_update) sum += m.SquaredNorm();
+  return sum;
+}
+
+template <class T>
 template <class U>
 NetworkParameters<U> NetworkParameters<T>::Cast() const {
   NetworkParameters<U> out;

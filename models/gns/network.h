@@ -29,6 +29,8 @@ struct NetworkParameters {
   std::vector<MlpParameters<T>> edge_update, node_update;  // [K] each
   NetworkParameters ZerosLike() const;
   void Scale(T factor);
+  // The sum of the squares of every parameter (the squared L2 norm of the whole), in double.
+  double SquaredNorm() const;
   template <class U>
   NetworkParameters<U> Cast() const;
 };

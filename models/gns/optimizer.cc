@@ -69,6 +69,12 @@ T L2Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std
       prediction, target, mask, gradient, weight, [](T e) { return e * e; }, [](T e) { return 2 * e; });
 }
 
+double ClipGradientNorm(NetworkParameters<float>* gradient, double max_norm) {
+  const double norm = std::sqrt(gradient->SquaredNorm());
+  if (max_norm > 0 && norm > max_norm) gradient->Scale(static_cast<float>(max_norm / norm));
+  return norm;
+}
+
 double LearningRate(double rate, int constant_epochs, double decay, int epoch) {
   return epoch < constant_epochs ? rate : rate * std::pow(decay, epoch - constant_epochs + 1);
 }

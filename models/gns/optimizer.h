@@ -27,6 +27,10 @@ template <class T>
 T L2Loss(const MatrixRows<T>& prediction, const MatrixRows<T>& target, const std::vector<char>& mask,
          MatrixRows<T>* gradient, const std::vector<float>* weight = nullptr);
 
+// train.max_grad_norm: scales *gradient so that its L2 norm over every parameter is at most
+// `max_norm` (> 0; 0: left as it is), the direction kept. Returns the norm before.
+double ClipGradientNorm(NetworkParameters<float>* gradient, double max_norm);
+
 // The learning rate of an epoch: `rate` for the first `constant_epochs`, then times `decay`
 // per epoch (paper: 1e-4 for 500 epochs, then x 0.997).
 double LearningRate(double rate, int constant_epochs, double decay, int epoch);

@@ -150,7 +150,8 @@ double UnrolledSampleLoss(const LearnedSimulator& model, const Trajectory& traje
     for (int j = 1; j < k; ++j)
       weights.push_back(LossWeights(model, trajectory, t + j, config, trajectory.position[t + j]));
   }
-  return UnrolledLoss(model, model.network, trajectory, t, sample.history, k, offset, weights, grad, nullptr, pack);
+  return UnrolledLoss(model, model.network, trajectory, t, sample.history, k, offset, weights, grad, nullptr, pack,
+                      config.unroll_target == UnrollTarget::kBounded);
 }
 
 std::pair<size_t, int> RandomFrame(const std::vector<Trajectory>& trajectories, int C, std::mt19937_64* generator) {
@@ -298,6 +299,10 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
   std::optional<WeightAverage> average;
   if (config.weight_average > 0) average.emplace(model->network, config.weight_average);
   int observed_steps = 0;
+  // The gradients' norms since the last report (for the log only: not in the saved state, so
+  // a resumed run's first report averages the steps since it resumed).
+  double observed_grad_norm = 0;
+  int grad_norm_steps = 0;
   int first_step = 0;
   double seconds_before = 0;
   if (const TrainState* state = checkpointing.resume) {
@@ -372,6 +377,9 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
       break;
     }
     grad.Scale(1.0f / static_cast<float>(config.batch));  // the mean over the minibatch
+    const double grad_norm = ClipGradientNorm(&grad, config.max_grad_norm);
+    observed_grad_norm += grad_norm;
+    ++grad_norm_steps;
     const int epoch = step / config.steps_per_epoch;
     const double rate = LearningRate(config.learning_rate, config.constant_epochs, config.decay, epoch);
     adam.Step(grad, rate, &model->network);
@@ -386,11 +394,14 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
       progress.steps = config.steps;
       progress.loss = observed_total / observed_steps;
       progress.learning_rate = rate;
+      progress.grad_norm = observed_grad_norm / grad_norm_steps;
       const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       progress.steps_per_second = (result.steps - first_step) / std::max(elapsed, 1e-9);
       progress.eta_seconds = (config.steps - result.steps) / std::max(progress.steps_per_second, 1e-9);
       observer(progress);
       observed_total = 0;
+      observed_grad_norm = 0;
+      grad_norm_steps = 0;
       observed_steps = 0;
     }
     // The state is saved after the step's epoch bookkeeping (below), so that a resumed run

@@ -43,6 +43,8 @@ struct TrainProgress {
   int steps = 0;                // of these in all
   double loss = 0;              // mean training loss over the steps since the last report
   double learning_rate = 0;     // of the last step
+  double grad_norm = 0;         // mean L2 norm of the minibatch gradients since the last report,
+                                // before train.max_grad_norm
   double steps_per_second = 0;  // since training started (validation included)
   double eta_seconds = 0;       // at that rate, for the steps left
 };

@@ -1,5 +1,6 @@
 #include "models/gns/unroll.h"
 
+#include <algorithm>
 #include <type_traits>
 
 #include "common/error.h"
@@ -73,7 +74,8 @@ template <class T>
 T UnrolledLoss(const LearnedSimulator& model, const NetworkParameters<T>& network, const Trajectory& trajectory, int t,
                const std::vector<Positions<T>>& history, int k, const Positions<T>& offset,
                const std::vector<std::vector<float>>& weights, std::type_identity_t<NetworkParameters<T>>* grad,
-               std::type_identity_t<std::vector<Positions<T>>>* d_history, const NetworkPack* pack) {
+               std::type_identity_t<std::vector<Positions<T>>>* d_history, const NetworkPack* pack,
+               bool bounded_truth) {
   const int C = model.features.C;
   const std::vector<int>& type = trajectory.particle_type;
   const Eigen::Index n = static_cast<Eigen::Index>(type.size());
@@ -81,8 +83,37 @@ T UnrolledLoss(const LearnedSimulator& model, const NetworkParameters<T>& networ
   GRAIN_CHECK(static_cast<int>(history.size()) == C + 1 && offset.rows() == n);
   GRAIN_CHECK(weights.empty() || static_cast<int>(weights.size()) == 1 || static_cast<int>(weights.size()) == k);
   for (const std::vector<float>& w : weights) GRAIN_CHECK(w.empty() || static_cast<Eigen::Index>(w.size()) == n);
-  // The frames: the given C + 1, then the model's own k.
+  // train.unroll_target: bounded (with clamp_to_bounds): the sand of the input frames and of
+  // the targets (the truth shifted by the offset) clamped to the scene bounds, as a clamped
+  // rollout's sand always is; a grain the simulator spilled past them starts and is scored
+  // where the rollout can have it.
+  const bool bounded = bounded_truth && model.clamp_to_bounds;
+  const auto clamp = [&model](double v, int d) {
+    return std::clamp(v, model.features.lower(d), model.features.upper(d));
+  };
   std::vector<Positions<T>> frames = history;
+  std::vector<std::vector<char>> held;  // [C + 1][N x 3]: 1 where an input frame's component was clamped
+  std::vector<Positionsd> target;       // [k + 1]: frames t .. t + k, clamped, offset included
+  if (bounded) {
+    held.assign(C + 1, std::vector<char>(static_cast<size_t>(n) * 3, 0));
+    for (int m = 0; m <= C; ++m) {
+      for (Eigen::Index i = 0; i < n; ++i) {
+        for (int d = 0; type[i] == 0 && d < 3; ++d) {
+          const T v = static_cast<T>(clamp(static_cast<double>(frames[m](i, d)), d));
+          held[m][i * 3 + d] = v != frames[m](i, d);
+          frames[m](i, d) = v;
+        }
+      }
+    }
+    for (int j = 0; j <= k; ++j) {
+      Positionsd frame = trajectory.position[t + j].template cast<double>();
+      for (Eigen::Index i = 0; i < n; ++i) {
+        for (int d = 0; type[i] == 0 && d < 3; ++d) frame(i, d) = clamp(frame(i, d) + offset(i, d), d);
+      }
+      target.push_back(std::move(frame));
+    }
+  }
+  // The frames: the given C + 1, then the model's own k.
   std::vector<StepTape<T>> tapes(k);
   std::vector<CupMotion> motions(k);
   std::vector<char> has_cup(k);
@@ -112,8 +143,10 @@ T UnrolledLoss(const LearnedSimulator& model, const NetworkParameters<T>& networ
       if (type[i] != 0) continue;
       const double w = weight ? (*weight)[i] : 1.0;
       for (int d = 0; d < 3; ++d) {
-        const double ep = static_cast<double>(p(i, d)) - truth(i, d) - static_cast<double>(offset(i, d));
-        const double ev = static_cast<double>(p(i, d) - before(i, d)) - (truth(i, d) - truth_before(i, d));
+        const double ep = bounded ? static_cast<double>(p(i, d)) - target[j](i, d)
+                                  : static_cast<double>(p(i, d)) - truth(i, d) - static_cast<double>(offset(i, d));
+        const double ev = static_cast<double>(p(i, d) - before(i, d)) -
+                          (bounded ? target[j](i, d) - target[j - 1](i, d) : truth(i, d) - truth_before(i, d));
         const double sp = c * s(d), sv = j * s(d);
         loss += 0.5 * w * (ep * ep / (sp * sp) + ev * ev / (sv * sv));
         const double dp = scale * w * ep / (sp * sp), dv = scale * w * ev / (sv * sv);
@@ -131,7 +164,17 @@ T UnrolledLoss(const LearnedSimulator& model, const NetworkParameters<T>& networ
                    &d_input, grad, pack);
       for (int m = 0; m <= C; ++m) d_frames[j + m] = std::move(d_input[m]);
     }
-    if (d_history) d_history->assign(d_frames.begin(), d_frames.begin() + C + 1);
+    if (d_history) {
+      d_history->assign(d_frames.begin(), d_frames.begin() + C + 1);
+      // A clamped input component does not move with the given one.
+      for (size_t m = 0; m < held.size(); ++m) {
+        for (Eigen::Index i = 0; i < n; ++i) {
+          for (int d = 0; d < 3; ++d) {
+            if (held[m][i * 3 + d]) (*d_history)[m](i, d) = 0;
+          }
+        }
+      }
+    }
   }
   return static_cast<T>(loss);
 }
@@ -151,10 +194,10 @@ template void StepBackward(const LearnedSimulator&, const NetworkParameters<doub
 template float UnrolledLoss(const LearnedSimulator&, const NetworkParameters<float>&, const Trajectory&, int,
                             const std::vector<Positionsf>&, int, const Positionsf&,
                             const std::vector<std::vector<float>>&, NetworkParameters<float>*, std::vector<Positionsf>*,
-                            const NetworkPack*);
+                            const NetworkPack*, bool);
 template double UnrolledLoss(const LearnedSimulator&, const NetworkParameters<double>&, const Trajectory&, int,
                              const std::vector<Positionsd>&, int, const Positionsd&,
                              const std::vector<std::vector<float>>&, NetworkParameters<double>*,
-                             std::vector<Positionsd>*, const NetworkPack*);
+                             std::vector<Positionsd>*, const NetworkPack*, bool);
 
 }  // namespace grain

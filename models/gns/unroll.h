@@ -59,13 +59,20 @@ void StepBackward(const LearnedSimulator& model, const NetworkParameters<T>& net
 // empty one: 1). A constant acceleration error b gives position error b c_j and velocity
 // error b j, so every term of it is (b / s)^2, the one-step L2 loss's; errors that do not
 // persist (the data's jitter) shrink with j: the loss weighs persistent errors above them.
-// At k = 1 it is the one-step L2 loss of the normalised acceleration. Returns L; with
-// `grad`, adds dL/dparameters; with `d_history` (C + 1 of [N, 3]), sets dL/d(history).
+// At k = 1 it is the one-step L2 loss of the normalised acceleration. With `bounded_truth`
+// (train.unroll_target: bounded) and a model with clamp_to_bounds, the sand of the input
+// frames and of the targets (truth + offset) is first clamped to the scene bounds, as a
+// clamped rollout's always is: a grain the simulator spilled past them starts and is scored
+// where a rollout can have it (in the raw truth it enters far outside, the first step's
+// clamp moves it centimetres, and the next steps score that jump). Returns L; with
+// `grad`, adds dL/dparameters; with `d_history` (C + 1 of [N, 3]), sets dL/d(history) (0
+// for a component the bounded mode clamped).
 // Requires: t + k < the trajectory's frames, k >= 1.
 template <class T>
 T UnrolledLoss(const LearnedSimulator& model, const NetworkParameters<T>& network, const Trajectory& trajectory, int t,
                const std::vector<Positions<T>>& history, int k, const Positions<T>& offset,
                const std::vector<std::vector<float>>& weights, std::type_identity_t<NetworkParameters<T>>* grad,
-               std::type_identity_t<std::vector<Positions<T>>>* d_history = nullptr, const NetworkPack* pack = nullptr);
+               std::type_identity_t<std::vector<Positions<T>>>* d_history = nullptr, const NetworkPack* pack = nullptr,
+               bool bounded_truth = false);
 
 }  // namespace grain

@@ -36,9 +36,9 @@ const char* const kEvaluatedSplits[] = {"valid", "test"};
 constexpr int kTrainerVersion = 1;
 
 std::string ProgressLine(const TrainProgress& p) {
-  char line[160];
-  std::snprintf(line, sizeof(line), "step %d/%d loss %.5g lr %.3g %.2f steps/s ETA %.0f s", p.step, p.steps, p.loss,
-                p.learning_rate, p.steps_per_second, p.eta_seconds);
+  char line[200];
+  std::snprintf(line, sizeof(line), "step %d/%d loss %.5g lr %.3g |grad| %.3g %.2f steps/s ETA %.0f s", p.step, p.steps,
+                p.loss, p.learning_rate, p.grad_norm, p.steps_per_second, p.eta_seconds);
   return line;
 }
 
@@ -71,6 +71,8 @@ std::string TrainedConfigText(const ModelPoint& config) {
   if (config.train.unroll == 0 || config.train.unroll_weights == UnrollWeights::kStart) {
     omit.push_back("unroll_weights");
   }
+  if (config.train.unroll_target == UnrollTarget::kTruth) omit.push_back("unroll_target");
+  if (config.train.max_grad_norm == 0) omit.push_back("max_grad_norm");
   if (config.train.rest_weight == 1 || config.train.rest_tilt == 0) omit.push_back("rest_tilt");
   if (config.train.target_average == 0) omit.push_back("target_average");
   if (config.train.unroll == 0 || config.train.unroll_from == 0) omit.push_back("unroll_from");

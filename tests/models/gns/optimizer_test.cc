@@ -138,5 +138,40 @@ TEST(OptimizerTest, AdamsFirstStepMovesEachParameterByTheRateAgainstItsGradientS
   EXPECT_EQ(network.node_encoder.weight[0], before.node_encoder.weight[0]);  // zero gradient: no move
 }
 
+TEST(OptimizerTest, ClippingScalesTheGradientToTheCapAlongItsDirection) {
+  NetworkShape shape;
+  shape.latent = shape.hidden = 4;
+  shape.K = 2;
+  std::mt19937_64 generator(5);
+  const NetworkParameters<float> gradient = MakeNetwork(shape, &generator);
+  // The norm by brute force over every block of every MLP.
+  double sum = 0;
+  std::vector<const MlpParameters<float>*> mlps = {&gradient.node_encoder, &gradient.edge_encoder, &gradient.decoder};
+  for (const auto& m : gradient.edge_update) mlps.push_back(&m);
+  for (const auto& m : gradient.node_update) mlps.push_back(&m);
+  for (const MlpParameters<float>* m : mlps) {
+    for (const auto& w : m->weight) sum += w.cast<double>().squaredNorm();
+    for (const auto& b : m->bias) sum += b.cast<double>().squaredNorm();
+    sum += m->norm_scale.cast<double>().squaredNorm() + m->norm_shift.cast<double>().squaredNorm();
+  }
+  const double norm = std::sqrt(sum);
+  ASSERT_GT(norm, 1);
+  EXPECT_NEAR(gradient.SquaredNorm(), sum, 1e-9 * sum);
+  // Above the norm, or 0: left bit for bit.
+  for (double cap : {0.0, 2 * norm}) {
+    NetworkParameters<float> same = gradient;
+    EXPECT_NEAR(ClipGradientNorm(&same, cap), norm, 1e-9 * norm);
+    EXPECT_EQ(same.decoder.weight[0], gradient.decoder.weight[0]);
+    EXPECT_EQ(same.node_update[1].bias[0], gradient.node_update[1].bias[0]);
+  }
+  // Below it: the norm is the cap, every entry scaled by cap / norm.
+  NetworkParameters<float> clipped = gradient;
+  const double cap = norm / 4;
+  EXPECT_NEAR(ClipGradientNorm(&clipped, cap), norm, 1e-9 * norm);
+  EXPECT_NEAR(std::sqrt(clipped.SquaredNorm()), cap, 1e-5 * cap);
+  EXPECT_NEAR(clipped.edge_update[0].weight[1](2, 3), gradient.edge_update[0].weight[1](2, 3) / 4, 1e-6);
+  EXPECT_NEAR(clipped.decoder.weight[0](0, 0), gradient.decoder.weight[0](0, 0) / 4, 1e-6);
+}
+
 }  // namespace
 }  // namespace grain

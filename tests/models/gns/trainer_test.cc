@@ -148,6 +148,11 @@ TEST(TrainerTest, AnUnrollIsRefusedWithTheOptionsItCannotScoreNamingThem) {
   options.pushforward = 2;
   EXPECT_FALSE(options.IsValid(&why));
   EXPECT_NE(why.find("pushforward: 0"), std::string::npos) << why;
+  // A bounded target has nothing to score without an unroll.
+  TrainConfig one_step;
+  one_step.unroll_target = UnrollTarget::kBounded;
+  EXPECT_FALSE(one_step.IsValid(&why));
+  EXPECT_NE(why.find("unroll_target: bounded"), std::string::npos) << why;
 }
 
 TEST(TrainerTest, TheSameSeedAndThreadCountTrainTheSameWeights) {
@@ -318,6 +323,8 @@ TEST_F(TrainResumeTest, AnUnrolledRunResumedFromASavedStateEndsBitIdenticalToThe
   options.loss_norm = LossNorm::kL2;
   options.unroll = 3;
   options.unroll_from = 20;
+  options.unroll_target = UnrollTarget::kBounded;
+  options.max_grad_norm = 0.5;  // the cap keeps nothing between steps
   std::map<int, TrainState> states;
   TrainCheckpointing checkpointing;
   checkpointing.every = 15;
@@ -404,6 +411,21 @@ TEST_F(TrainResumeTest, AStateWhoseFieldsCannotBeThisRunsIsRefusedNamingTheField
       EXPECT_NE(std::string(e.what()).find("state.safetensors"), std::string::npos) << e.what();
     }
   }
+}
+
+TEST(TrainerTest, AGradientCapAboveEveryStepsNormTrainsTheSameWeightsAndOneBelowThemOthers) {
+  const std::vector<Trajectory> data = FallingSand();
+  TrainConfig options;
+  options.steps = 20;
+  options.noise_std = 3e-4;
+  LearnedSimulator none = TinyModel(), above = TinyModel(), below = TinyModel();
+  ASSERT_EQ(Train(&none, data, {}, options).status, JobStatus::kOk);
+  options.max_grad_norm = 1e30;
+  ASSERT_EQ(Train(&above, data, {}, options).status, JobStatus::kOk);
+  EXPECT_TRUE(BitIdentical(none.network, above.network));
+  options.max_grad_norm = 1e-3;
+  ASSERT_EQ(Train(&below, data, {}, options).status, JobStatus::kOk);
+  EXPECT_FALSE(BitIdentical(none.network, below.network));
 }
 
 }  // namespace

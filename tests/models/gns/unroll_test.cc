@@ -1,5 +1,6 @@
 #include "models/gns/unroll.h"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -73,6 +74,7 @@ struct Case {
   Positionsd offset;
   std::vector<std::vector<float>> weights;  // one per step
   int t = 4, k = 4;
+  bool bounded = false;  // train.unroll_target: bounded
 };
 
 Case MakeCase(bool cup_frame, bool cup_features) {
@@ -99,7 +101,7 @@ Case MakeCase(bool cup_frame, bool cup_features) {
 
 double Loss(const Case& c, const NetworkParameters<double>& network, const std::vector<Positionsd>& history) {
   return UnrolledLoss(c.model, network, c.truth, c.t, history, c.k, c.offset, c.weights,
-                      static_cast<NetworkParameters<double>*>(nullptr));
+                      static_cast<NetworkParameters<double>*>(nullptr), nullptr, nullptr, c.bounded);
 }
 
 // Central differences of the loss in every entry of `block` (every `stride`-th), held to
@@ -123,13 +125,32 @@ int CheckBlock(const Case& c, NetworkParameters<double>* network, Block* block, 
   return checked;
 }
 
-void CheckGradients(bool cup_frame, bool cup_features) {
-  const Case c = MakeCase(cup_frame, cup_features);
+// A z bound between the sand's heights in the input frames, at least 1 mm from each (central
+// differences must not cross it), with sand on both sides.
+double BoundBetweenTheSand(const Case& c) {
+  std::vector<double> z;
+  for (const Positionsd& frame : c.history)
+    for (Eigen::Index i = 0; i < 14; ++i) z.push_back(frame(i, 2));
+  std::sort(z.begin(), z.end());
+  for (size_t i = z.size() / 2; i + 1 < z.size(); ++i) {
+    if (z[i + 1] - z[i] > 2e-3) return (z[i] + z[i + 1]) / 2;
+  }
+  ADD_FAILURE() << "no gap of 2 mm in the sand's heights";
+  return z.back();
+}
+
+void CheckGradients(bool cup_frame, bool cup_features, bool bounded = false) {
+  Case c = MakeCase(cup_frame, cup_features);
+  if (bounded) {
+    c.bounded = true;
+    c.model.clamp_to_bounds = true;
+    c.model.features.upper(2) = BoundBetweenTheSand(c);
+  }
   NetworkParameters<double> network = c.model.network.Cast<double>();
   NetworkParameters<double> grad = network.ZerosLike();
   std::vector<Positionsd> d_history;
-  const double loss =
-      UnrolledLoss(c.model, network, c.truth, c.t, c.history, c.k, c.offset, c.weights, &grad, &d_history);
+  const double loss = UnrolledLoss(c.model, network, c.truth, c.t, c.history, c.k, c.offset, c.weights, &grad,
+                                   &d_history, nullptr, c.bounded);
   ASSERT_TRUE(std::isfinite(loss));
   ASSERT_GT(loss, 0.1) << "the unrolled frames should be far enough from the truth to be scored";
   int checked = 0;
@@ -200,6 +221,58 @@ TEST(UnrollTest, OneUnrolledStepIsTheOneStepSquaredLossOfTheNormalisedAccelerati
   MatrixRows<double> gradient;
   const double one_step = L2Loss(output, target, mask, &gradient, &c.weights[0]);
   EXPECT_NEAR(unrolled, one_step, 1e-9 * one_step);
+}
+
+TEST(UnrollTest, TheBoundedTargetIsTheTruthClampedToTheScenesBounds) {
+  // train.unroll_target: bounded starts the unroll from the input frames' sand clamped to the
+  // bounds a clamped model is held to and scores it against the truth + offset clamped
+  // alike: the same loss as the default mode from frames clamped by hand with no offset, and
+  // another than the default mode's from the raw frames when the sand leaves the bounds.
+  Case c = MakeCase(true, true);
+  c.model.clamp_to_bounds = true;
+  c.model.features.upper(2) = BoundBetweenTheSand(c);
+  const auto clamped = [&](double v, int d) {
+    return std::clamp(v, c.model.features.lower(d), c.model.features.upper(d));
+  };
+  Trajectory truth = c.truth;
+  std::vector<Positionsd> history = c.history;
+  int outside = 0;
+  for (int j = 0; j < static_cast<int>(truth.position.size()); ++j) {
+    for (Eigen::Index i = 0; i < 14; ++i) {  // the sand's rows (the cup's are given, not scored)
+      for (int d = 0; d < 3; ++d) {
+        const double v = truth.position[j](i, d) + (j >= c.t ? c.offset(i, d) : 0.0);
+        outside += j > c.t && clamped(v, d) != v;
+        truth.position[j](i, d) = static_cast<float>(clamped(v, d));
+      }
+    }
+  }
+  for (Positionsd& frame : history) {
+    for (Eigen::Index i = 0; i < 14; ++i) {
+      for (int d = 0; d < 3; ++d) {
+        outside += clamped(frame(i, d), d) != frame(i, d);
+        frame(i, d) = clamped(frame(i, d), d);
+      }
+    }
+  }
+  ASSERT_GT(outside, 10) << "the case should have sand outside the bounds";
+  const NetworkParameters<double> network = c.model.network.Cast<double>();
+  const auto loss = [&](const Trajectory& frames, const std::vector<Positionsd>& input, const Positionsd& offset,
+                        bool bounded) {
+    return UnrolledLoss(c.model, network, frames, c.t, input, c.k, offset, c.weights,
+                        static_cast<NetworkParameters<double>*>(nullptr), nullptr, nullptr, bounded);
+  };
+  const Positionsd none = Positionsd::Zero(22, 3);
+  const double bounded = loss(c.truth, c.history, c.offset, true);
+  // The hand-clamped truth is float: equal to its rounding.
+  EXPECT_NEAR(bounded, loss(truth, history, none, false), 1e-5 * bounded);
+  EXPECT_GT(std::abs(bounded - loss(c.truth, c.history, c.offset, false)), 1e-3 * bounded);
+  // Without clamp_to_bounds there is nothing to clamp to: the default mode.
+  c.model.clamp_to_bounds = false;
+  EXPECT_EQ(loss(c.truth, c.history, c.offset, true), loss(c.truth, c.history, c.offset, false));
+}
+
+TEST(UnrollTest, TheBoundedUnrolledLossGradientEqualsCentralDifferencesAndIsZeroWhereTheInputWasClamped) {
+  CheckGradients(true, true, /*bounded=*/true);
 }
 
 }  // namespace

@@ -461,7 +461,7 @@ TEST_F(RunTest, ATrainJobLogsStepLossRateSpeedAndEta) {
   const StudyRecord run = ReadStudyRecord((fs::path(out) / "studies/smoke").string());
   std::ifstream log(fs::path(run.models[0].train) / "job.log");
   const std::string text((std::istreambuf_iterator<char>(log)), {});
-  const std::regex line(R"(step (\d+)/20 loss [0-9.e+-]+ lr [0-9.e+-]+ [0-9.]+ steps/s ETA \d+ s)");
+  const std::regex line(R"(step (\d+)/20 loss [0-9.e+-]+ lr [0-9.e+-]+ \|grad\| [0-9.e+-]+ [0-9.]+ steps/s ETA \d+ s)");
   std::vector<int> steps;
   for (std::sregex_iterator it(text.begin(), text.end(), line), end; it != end; ++it)
     steps.push_back(std::stoi((*it)[1]));
