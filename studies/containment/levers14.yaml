@@ -1,10 +1,12 @@
 # Containment (issue 35), round 14: the unrolled loss measuring only what a rollout can do,
 # from a holding model at a lower rate. Round 9's holding recipe (cup frame, rest weighed
 # 100) trained one-step to step 12,000 (the rate already x 0.93^20 = 0.23 of its start),
-# then 3-step unrolls scored against the truth clamped to the scene bounds (train.
-# unroll_target: bounded; rounds 10 and 12 scored against the raw truth, whose spilled sand
-# dominated the loss), each step weighed by its own rest, minibatch gradients capped at
-# 60 (train.max_grad_norm; the one-step phase's norms are 20-40). The weights after the last
+# then 3-step unrolls started from and scored against the sand clamped to the scene bounds
+# (train.unroll_target: bounded; in rounds 10 and 12 sand the simulator spilled past them
+# entered the unroll outside, the first step's clamp moved it centimetres, and that jump
+# dominated the loss: 103 raw against 0.12 bounded for round 9's model over 40 samples),
+# each step weighed by its own rest, minibatch gradients capped at 60 (train.max_grad_norm;
+# the one-step phase's norms fall from 40 to 15 by step 12,000). The weights after the last
 # step are kept, so that the table shows what the unroll made. Beside it: the raw truth, no
 # cap, and no rest weight (round 10's pouring model with this unroll).
 name: containment14
