@@ -59,6 +59,14 @@ def final_cavity_shares(rollouts_path, truth_path, cup):
     return (float(np.mean(model)), float(np.mean(truth))) if model else (None, None)
 
 
+def sand_count(truth_path):
+    """The split's sand particles summed over its trajectories (None without the file)."""
+    if not os.path.exists(truth_path):
+        return None
+    with h5py.File(truth_path, "r") as t:
+        return int(sum((np.asarray(t[name]["particle_type"]) == 0).sum() for name in t.keys()))
+
+
 def number(x, digits=4):
     return "-" if x is None else f"{x:.{digits}g}"
 
@@ -107,6 +115,7 @@ def main():
             }
             rollouts = os.path.join(folder(model["evaluate"]), f"rollouts_{s}.h5")
             truth = os.path.join(dataset, f"{s}.h5")
+            cells[s]["sand"] = sand_count(truth)
             if os.path.exists(rollouts) and os.path.exists(truth):
                 cells[s]["cavity"] = final_cavity_shares(rollouts, truth, cup)
             else:
@@ -115,7 +124,7 @@ def main():
         steps_per_epoch = train.get("steps_per_epoch", 0)
         kept = train.get("kept_epoch", 0) * steps_per_epoch
         print(f"| {model['name']} | {number(t['mean'])} | {number(v['mean'])} | {number(t['final'])}, "
-              f"{number(v['final'])} | {t['leaked']}, {v['leaked']} of {125 * 4} | {t['most']}, {v['most']} | "
+              f"{number(v['final'])} | {t['leaked']} of {t['sand'] or '?'}, {v['leaked']} of {v['sand'] or '?'} | {t['most']}, {v['most']} | "
               f"{number(t['outside'], 2)}, {number(v['outside'], 2)} | {number(t['cavity'][0], 2)} / "
               f"{number(t['cavity'][1], 2)}; {number(v['cavity'][0], 2)} / {number(v['cavity'][1], 2)} | "
               f"{number(t['bias'], 2)}, {number(v['bias'], 2)} | {number(t['stiffness'], 2)}, "
