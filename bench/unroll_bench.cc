@@ -120,8 +120,8 @@ void BM_UnrolledSample(benchmark::State& state) {
   const Positionsf offset = Positionsf::Zero(history.back().rows(), 3);
   NetworkParameters<float> grad = model.network.ZerosLike();
   for (auto _ : state) {
-    const float loss = UnrolledLoss(model, model.network, scene.trajectory, t, history, k, offset, {}, &grad, nullptr,
-                                    nullptr, true);
+    const float loss =
+        UnrolledLoss(model, model.network, scene.trajectory, t, history, k, offset, {}, &grad, nullptr, nullptr, true);
     benchmark::DoNotOptimize(loss);
     benchmark::DoNotOptimize(grad.decoder.bias[0].data());
   }
@@ -131,9 +131,6 @@ void BM_UnrolledSample(benchmark::State& state) {
 
 BENCHMARK(BM_OneStepSample)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 // Args: k, threads.
-BENCHMARK(BM_UnrolledSample)
-    ->ArgsProduct({{1, 3, 5, 10}, {1, 2}})
-    ->Unit(benchmark::kMillisecond)
-    ->UseRealTime();
+BENCHMARK(BM_UnrolledSample)->ArgsProduct({{1, 3, 5, 10}, {1, 2}})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace grain

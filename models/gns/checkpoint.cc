@@ -77,6 +77,7 @@ NetworkShape ShapeOf(const ModelConfig& config) {
   features.C = config.C;
   features.control_inputs = config.control_inputs;
   features.cup_distance = config.cup_features == CupFeatures::kDistance;
+  features.rest_flag = config.rest_statistics;
   NetworkShape shape;
   shape.node_in = features.NodeWidth();
   shape.edge_in = FeatureSpec::kEdgeWidth;
@@ -197,6 +198,8 @@ LearnedSimulator MakeLearnedSimulator(const ModelConfig& config, const DatasetMe
   model.features.cup_range = config.cup_range;
   model.features.cup = cup;
   model.features.cup_frame = config.frame == Frame::kCup;
+  model.features.rest_flag = config.rest_statistics;
+  model.features.rest_speed = config.rest_speed;
   model.frame_seconds = metadata.dt;
   // The contact constraint is how a rollout is run, set by whoever rolls out (evaluation,
   // planning, grain rollout): training and its validation use the learned dynamics alone,
@@ -237,12 +240,15 @@ void SaveCheckpoint(const std::string& path, const LearnedSimulator& model, cons
       {"hidden_layers", shape.hidden_layers},
       {"K", shape.K},
       {"out", shape.out}}.dump();
-  checkpoint.metadata["grain.normalisation"] =
-      nlohmann::ordered_json{
-          {"lower", Vector3Json(model.features.lower)},       {"upper", Vector3Json(model.features.upper)},
-          {"vel_mean", Vector3Json(model.features.vel_mean)}, {"vel_std", Vector3Json(model.features.vel_std)},
-          {"acc_mean", Vector3Json(model.acc_mean)},          {"acc_std", Vector3Json(model.acc_std)}}
-          .dump();
+  nlohmann::ordered_json normalisation{
+      {"lower", Vector3Json(model.features.lower)},       {"upper", Vector3Json(model.features.upper)},
+      {"vel_mean", Vector3Json(model.features.vel_mean)}, {"vel_std", Vector3Json(model.features.vel_std)},
+      {"acc_mean", Vector3Json(model.acc_mean)},          {"acc_std", Vector3Json(model.acc_std)}};
+  if (config.rest_statistics) {
+    normalisation["rest_acc_mean"] = Vector3Json(model.rest_acc_mean);
+    normalisation["rest_acc_std"] = Vector3Json(model.rest_acc_std);
+  }
+  checkpoint.metadata["grain.normalisation"] = normalisation.dump();
   nlohmann::ordered_json cup = nlohmann::ordered_json::object();
   JsonWriter cup_writer(&cup);
   CupConfig::Fields(model.features.cup, cup_writer);
@@ -282,6 +288,44 @@ DatasetMetadata CheckpointNormalisation(const Checkpoint& checkpoint, const std:
     if (!std::isfinite(s.acc_std(d)) || s.acc_std(d) <= 0) refuse("acc_std", d, s.acc_std(d), "a finite number > 0");
   }
   return metadata;
+}
+
+// model.rest_statistics: the resting sand's acceleration statistics, which such a model's
+// grain.normalisation must hold (finite, the std above 0) and any other must not.
+void ReadRestNormalisation(const Checkpoint& checkpoint, const ModelConfig& config, const std::string& path,
+                           LearnedSimulator* model) {
+  nlohmann::json norm;
+  try {
+    norm = nlohmann::json::parse(checkpoint.metadata.at("grain.normalisation"));
+  } catch (const nlohmann::json::exception& e) {
+    throw UserError(path + ": malformed grain.normalisation: " + e.what());
+  }
+  const bool has = norm.contains("rest_acc_mean") || norm.contains("rest_acc_std");
+  if (!config.rest_statistics) {
+    if (has) {
+      throw UserError(path + ": grain.normalisation has rest_acc_mean or rest_acc_std but grain.model's " +
+                      "rest_statistics is false; valid: both with rest_statistics: true, neither without");
+    }
+    return;
+  }
+  if (!norm.contains("rest_acc_mean") || !norm.contains("rest_acc_std")) {
+    throw UserError(path + ": grain.model has rest_statistics: true but grain.normalisation lacks " +
+                    (norm.contains("rest_acc_mean") ? "rest_acc_std" : "rest_acc_mean"));
+  }
+  try {
+    model->rest_acc_mean = Vector3FromJson(norm.at("rest_acc_mean"));
+    model->rest_acc_std = Vector3FromJson(norm.at("rest_acc_std"));
+  } catch (const nlohmann::json::exception& e) {
+    throw UserError(path + ": malformed grain.normalisation: " + e.what());
+  }
+  for (int d = 0; d < 3; ++d) {
+    if (!std::isfinite(model->rest_acc_mean(d)) || !std::isfinite(model->rest_acc_std(d)) ||
+        model->rest_acc_std(d) <= 0) {
+      throw UserError(path + ": grain.normalisation's rest_acc_mean[" + std::to_string(d) + "] " +
+                      FormatNumber(model->rest_acc_mean(d)) + " or rest_acc_std[" + std::to_string(d) + "] " +
+                      FormatNumber(model->rest_acc_std(d)) + "; valid: finite numbers, the std > 0");
+    }
+  }
 }
 
 CupConfig CheckpointCup(const Checkpoint& checkpoint, const std::string& path) {
@@ -350,6 +394,7 @@ LoadedCheckpoint LoadCheckpoint(const std::string& path) {
   RequireNetworkOfConfig(checkpoint, loaded.config, path);
   loaded.model = MakeLearnedSimulator(loaded.config, CheckpointNormalisation(checkpoint, path), 0,
                                       CheckpointCup(checkpoint, path));
+  ReadRestNormalisation(checkpoint, loaded.config, path, &loaded.model);
   ReadNetworkTensors(checkpoint, "", path, &loaded.model.network);
   return loaded;
 }

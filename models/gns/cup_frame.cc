@@ -64,18 +64,23 @@ CupCarry CupCarryAt(const Cup& cup, const CupMotion& motion, const Positions<T>&
 template CupCarry CupCarryAt(const Cup&, const CupMotion&, const Positionsf&, const std::vector<int>&, int, double);
 template CupCarry CupCarryAt(const Cup&, const CupMotion&, const Positionsd&, const std::vector<int>&, int, double);
 
-MotionStatistics CupFrameStatistics(const std::vector<Trajectory>& trajectories, const Cup& cup, double range) {
-  MotionMoments m;
+namespace {
+
+// Calls visit(type, velocity at t, acceleration at t, has a next frame) for every particle
+// and frame t >= 1 of the trajectories, the sand's motion less w times the carry of the grain
+// glued to the cup where it is at t when `cup` is given (and the trajectory has a cup).
+template <class Visit>
+void ForEachMotion(const std::vector<Trajectory>& trajectories, const Cup* cup, double range, const Visit& visit) {
   for (const Trajectory& trajectory : trajectories) {
     const auto& p = trajectory.position;
     const std::vector<CupPose> poses = CupPosesOf(trajectory);  // none without a cup
-    const bool has_cup = !poses.empty();
+    const bool has_cup = cup != nullptr && !poses.empty();
     for (size_t t = 1; t < p.size(); ++t) {
       const bool with_next = t + 1 < p.size();
       PosedCup before, now, after;
       if (has_cup) {
-        before = cup.At(poses[t - 1]), now = cup.At(poses[t]);
-        after = cup.At(poses[with_next ? t + 1 : t]);
+        before = cup->At(poses[t - 1]), now = cup->At(poses[t]);
+        after = cup->At(poses[with_next ? t + 1 : t]);
       }
       for (Eigen::Index i = 0; i < p[t].rows(); ++i) {
         Eigen::Vector3d vel = (p[t].row(i) - p[t - 1].row(i)).transpose().cast<double>();
@@ -84,22 +89,45 @@ MotionStatistics CupFrameStatistics(const std::vector<Trajectory>& trajectories,
         if (has_cup && trajectory.particle_type[i] == 0) {
           const Eigen::Vector3d x = p[t].row(i).transpose().cast<double>();
           const Eigen::Vector3d local = now.ToLocal(x);
-          const double w = EnvelopeWeight(cup, local, range);
+          const double w = EnvelopeWeight(*cup, local, range);
           const Eigen::Vector3d g_before = before.ToWorld(local), g_after = after.ToWorld(local);
           vel -= w * (x - g_before);
           if (with_next) acc -= w * (g_after - 2 * x + g_before);
         }
-        m.vel_sum += vel;
-        m.vel_squares += vel.cwiseAbs2();
-        ++m.vel_count;
-        if (with_next) {
-          m.acc_sum += acc;
-          m.acc_squares += acc.cwiseAbs2();
-          ++m.acc_count;
-        }
+        visit(trajectory.particle_type[i], vel, acc, with_next);
       }
     }
   }
+}
+
+}  // namespace
+
+MotionStatistics CupFrameStatistics(const std::vector<Trajectory>& trajectories, const Cup& cup, double range) {
+  MotionMoments m;
+  ForEachMotion(trajectories, &cup, range,
+                [&m](int, const Eigen::Vector3d& vel, const Eigen::Vector3d& acc, bool with_next) {
+                  m.vel_sum += vel;
+                  m.vel_squares += vel.cwiseAbs2();
+                  ++m.vel_count;
+                  if (with_next) {
+                    m.acc_sum += acc;
+                    m.acc_squares += acc.cwiseAbs2();
+                    ++m.acc_count;
+                  }
+                });
+  return m.Statistics();
+}
+
+MotionStatistics RestAccelerationStatistics(const std::vector<Trajectory>& trajectories, const Cup* cup, double range,
+                                            double rest_speed) {
+  MotionMoments m;
+  ForEachMotion(trajectories, cup, range,
+                [&m, rest_speed](int type, const Eigen::Vector3d& vel, const Eigen::Vector3d& acc, bool with_next) {
+                  if (type != 0 || !with_next || vel.norm() >= rest_speed) return;
+                  m.acc_sum += acc;
+                  m.acc_squares += acc.cwiseAbs2();
+                  ++m.acc_count;
+                });
   return m.Statistics();
 }
 

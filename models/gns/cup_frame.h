@@ -48,4 +48,11 @@ CupCarry CupCarryAt(const Cup& cup, const CupMotion& motion, const Positions<T>&
 // particles' and, without a cup, everything as in the world).
 MotionStatistics CupFrameStatistics(const std::vector<Trajectory>& trajectories, const Cup& cup, double range);
 
+// model.rest_statistics: the acceleration mean and std (acc_mean, acc_std; the velocity
+// fields unset) of the training split's sand samples at rest, those whose velocity at t is
+// shorter than `rest_speed`, in the cup frame as CupFrameStatistics takes them when `cup`
+// is given, in the world otherwise; as a rollout's features flag them (features.h).
+MotionStatistics RestAccelerationStatistics(const std::vector<Trajectory>& trajectories, const Cup* cup, double range,
+                                            double rest_speed);
+
 }  // namespace grain

@@ -76,6 +76,7 @@ FeaturesOf<T> BuildFeatures(const std::vector<Positions<T>>& history, const Posi
     for (Eigen::Index i = 0; i < n; ++i)
       features.carried.row(i) = (carry->weight[i] * carry->acceleration.row(i)).template cast<T>();
   }
+  if (spec.rest_flag) features.resting.assign(static_cast<size_t>(n), 0);
   for (Eigen::Index i = 0; i < n; ++i) {
     int column = 0;
     for (int k = 1; k <= spec.C; ++k) {
@@ -83,6 +84,9 @@ FeaturesOf<T> BuildFeatures(const std::vector<Positions<T>>& history, const Posi
       if (carry) velocity -= (carry->weight[i] * carry->velocity[k - 1].row(i)).transpose().array().template cast<T>();
       features.node.row(i).template segment<3>(column) = ((velocity - mean) * inverse_std).matrix().transpose();
       column += 3;
+      if (spec.rest_flag && k == spec.C && particle_type[i] == 0) {
+        features.resting[i] = static_cast<double>(velocity.matrix().norm()) < spec.rest_speed;
+      }
     }
     for (int d = 0; d < 3; ++d) {
       features.node(i, column + d) =
@@ -113,7 +117,10 @@ FeaturesOf<T> BuildFeatures(const std::vector<Positions<T>>& history, const Posi
           cup_columns(0) = 1;
         }
       }
+      column += FeatureSpec::kCupWidth;
     }
+    // The flag is piecewise constant in the positions: it has no gradient.
+    if (spec.rest_flag) features.node(i, column) = static_cast<T>(features.resting[i]);
   }
   features.edge.resize(static_cast<Eigen::Index>(graph.edges()), FeatureSpec::kEdgeWidth);
   for (size_t e = 0; e < graph.edges(); ++e) {
@@ -192,6 +199,7 @@ void BuildFeaturesBackward(const std::vector<Positions<T>>& history, const std::
         d_current(i, d) += static_cast<T>(slope.dot(g));
       }
     }
+    // The rest flag (spec.rest_flag, the last column) is piecewise constant: no gradient.
   }
   for (size_t e = 0; e < graph.edges(); ++e) {
     const int sender = graph.senders[e], receiver = graph.receivers[e];

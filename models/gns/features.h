@@ -24,10 +24,15 @@ struct FeatureSpec {
   double cup_range = 0;       // m, scales the cup distance; 0: radius
   CupConfig cup;              // the cup's shape and rest pose, for the cup features and frame
   bool cup_frame = false;     // the sand's motion relative to the cup's (model.frame: cup)
+  bool rest_flag = false;     // model.rest_statistics: a node feature, 1 for sand at rest
+  double rest_speed = 1e-4;   // m/frame: at rest, the last input velocity (in the model's frame) shorter
 
   static constexpr int kCupWidth = 7;  // signed distance, normal, displacement of the surface
-  // 3 C velocities + 6 boundary distances + 1 type + 3 control (when on) + 7 cup (when on).
-  int NodeWidth() const { return 3 * C + 7 + (control_inputs ? 3 : 0) + (cup_distance ? kCupWidth : 0); }
+  // 3 C velocities + 6 boundary distances + 1 type + 3 control (when on) + 7 cup (when on) + 1
+  // at rest (when on).
+  int NodeWidth() const {
+    return 3 * C + 7 + (control_inputs ? 3 : 0) + (cup_distance ? kCupWidth : 0) + (rest_flag ? 1 : 0);
+  }
   double CupRange() const { return cup_range > 0 ? cup_range : radius; }
   static constexpr int kEdgeWidth = 4;  // displacement / R and its norm
 };
@@ -39,6 +44,9 @@ struct FeaturesOf {
   // model.frame: cup (with a cup): per particle w times the glued grain's acceleration
   // (cup_frame.h), which the predicted relative acceleration is added to; else empty.
   Positions<T> carried;
+  // spec.rest_flag: per particle 1 for sand at rest (its last input velocity, in the model's
+  // frame, shorter than spec.rest_speed), the last node column; else empty.
+  std::vector<char> resting;
 };
 using Features = FeaturesOf<float>;
 

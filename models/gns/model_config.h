@@ -84,6 +84,9 @@ struct ModelConfig {
                                                                   // hash; of the evaluate and plan ones when on
   Frame frame = Frame::kWorld;                                    // world (paper) or cup; part of the train
                                                                   // job's hash only when cup
+  bool rest_statistics = false;  // sand at rest in the model's frame (last input velocity shorter than
+                                 // rest_speed) normalised by its own acceleration statistics (issue 35)
+  double rest_speed = 1e-4;      // m/frame, for rest_statistics
 
   bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
   template <class Self, class Visitor>
@@ -120,6 +123,13 @@ struct ModelConfig {
             "predicted relative to the cup's rigid motion (velocity features less a grain glued to the cup's, target "
             "less that grain's acceleration, added back in rollouts; normalised by the training split's statistics "
             "in that frame)");
+    v.Field("rest_statistics", self.rest_statistics,
+            "false (the paper) or true: sand whose last input velocity in the model's frame is shorter than "
+            "rest_speed (at rest: a node feature says so) has its acceleration normalised by the training split's "
+            "statistics of such sand instead of all particles': the decoder's output is scaled by their std and "
+            "shifted by their mean, and the one-step target normalised alike");
+    v.Field("rest_speed", self.rest_speed, "m per frame below which sand is at rest for rest_statistics",
+            Bounds::Positive());
   }
   // The precision rollouts use.
   Precision RolloutArithmetic() const {

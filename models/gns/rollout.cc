@@ -138,7 +138,8 @@ CupMotion CupMotionOf(const std::vector<CupPose>& poses, int t, int past) {
 template <class T>
 Positions<T> IntegrateStep(const LearnedSimulator& model, const std::vector<Positions<T>>& history,
                            const Positions<T>& next_rigid, const std::vector<int>& particle_type,
-                           const MatrixRows<T>& normalized, const Positions<T>& carried, std::vector<char>* clamped) {
+                           const MatrixRows<T>& normalized, const FeaturesOf<T>& features, std::vector<char>* clamped) {
+  const Positions<T>& carried = features.carried;
   const int C = model.features.C;
   const Positions<T>& current = history.back();
   Positions<T> next = current;
@@ -148,8 +149,9 @@ Positions<T> IntegrateStep(const LearnedSimulator& model, const std::vector<Posi
       next.row(i) = next_rigid.row(i);
       continue;
     }
+    const auto [mean, std] = AccelerationScale(model, features, i);
     for (int d = 0; d < 3; ++d) {
-      T acceleration = static_cast<T>(normalized(i, d) * model.acc_std(d) + model.acc_mean(d));
+      T acceleration = static_cast<T>(normalized(i, d) * (*std)(d) + (*mean)(d));
       if (carried.rows() > 0) acceleration += carried(i, d);                   // model.frame: cup
       const T velocity = current(i, d) - history[C - 1](i, d) + acceleration;  // Eq. (4)
       next(i, d) = current(i, d) + velocity;
@@ -165,10 +167,10 @@ Positions<T> IntegrateStep(const LearnedSimulator& model, const std::vector<Posi
 }
 
 template Positionsf IntegrateStep(const LearnedSimulator&, const std::vector<Positionsf>&, const Positionsf&,
-                                  const std::vector<int>&, const MatrixRows<float>&, const Positionsf&,
+                                  const std::vector<int>&, const MatrixRows<float>&, const FeaturesOf<float>&,
                                   std::vector<char>*);
 template Positionsd IntegrateStep(const LearnedSimulator&, const std::vector<Positionsd>&, const Positionsd&,
-                                  const std::vector<int>&, const MatrixRows<double>&, const Positionsd&,
+                                  const std::vector<int>&, const MatrixRows<double>&, const FeaturesOf<double>&,
                                   std::vector<char>*);
 
 Positionsf PredictNext(const LearnedSimulator& model, const std::vector<Positionsf>& history,
@@ -180,7 +182,7 @@ Positionsf PredictNext(const LearnedSimulator& model, const std::vector<Position
   const Graph graph = BuildRadiusGraph(current, model.graph, &particle_type);
   const Features features = BuildFeatures(history, next_rigid, particle_type, graph, model.features, cup_motion);
   const MatrixRows<float> normalized = PredictAccelerations(model, graph, features.node, features.edge, pack);
-  Positionsf next = IntegrateStep(model, history, next_rigid, particle_type, normalized, features.carried);
+  Positionsf next = IntegrateStep(model, history, next_rigid, particle_type, normalized, features);
   if (model.cup_contact == CupContact::kProject && cup_motion != nullptr) {
     const Cup cup(model.features.cup);
     const PosedCup before = cup.At(cup_motion->now), after = cup.At(cup_motion->next);

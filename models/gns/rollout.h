@@ -2,6 +2,7 @@
 // The learned simulator's step and rollout (paper Eq. 4, dt = 1 frame): the network predicts
 // normalised sand accelerations; v = v_last + a, p = p_last + v. The rigid (cup) particles
 // are never predicted: their positions come from the known trajectory.
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -20,6 +21,9 @@ struct LearnedSimulator {
   FeatureSpec features;  // C, control inputs, R, bounds, velocity statistics
   GraphOptions graph;
   Eigen::Vector3d acc_mean = Eigen::Vector3d::Zero(), acc_std = Eigen::Vector3d::Ones();  // per frame^2
+  // model.rest_statistics (features.rest_flag): those of the sand at rest, which its outputs
+  // are decoded with instead.
+  Eigen::Vector3d rest_acc_mean = Eigen::Vector3d::Zero(), rest_acc_std = Eigen::Vector3d::Ones();
   bool clamp_to_bounds = false;                // predicted sand held within features.lower .. upper
   Precision precision = Precision::kFp32;      // of the network's products in training and rollouts
                                                // (bf16 only where bf16::Available())
@@ -54,14 +58,27 @@ MatrixRows<float> PredictAccelerations(const LearnedSimulator& model, const Grap
                                        const NetworkPack* pack = nullptr);
 
 // Eq. (4) for the sand, given the network's normalised accelerations at t: a = out std + mean
-// (+ `carried`, model.frame: cup, when not empty), v = p[t] - p[t-1] + a, p[t+1] = p[t] + v,
+// (the resting sand's with model.rest_statistics, AccelerationScale) (+ the features'
+// `carried`, model.frame: cup, when not empty), v = p[t] - p[t-1] + a, p[t+1] = p[t] + v,
 // held within the bounds with clamp_to_bounds; the rigid rows are `next_rigid`'s. With
 // `clamped` ([N x 3], row-major), marks the components the bounds held (their gradient is 0).
 template <class T>
 Positions<T> IntegrateStep(const LearnedSimulator& model, const std::vector<Positions<T>>& history,
                            const Positions<T>& next_rigid, const std::vector<int>& particle_type,
-                           const MatrixRows<T>& normalized, const Positions<T>& carried,
+                           const MatrixRows<T>& normalized, const FeaturesOf<T>& features,
                            std::vector<char>* clamped = nullptr);
+
+// The mean and std particle i's normalised acceleration is decoded with: the resting sand's
+// where the features flag it at rest (model.rest_statistics), all particles' otherwise.
+template <class T>
+std::pair<const Eigen::Vector3d*, const Eigen::Vector3d*> AccelerationScale(const LearnedSimulator& model,
+                                                                            const FeaturesOf<T>& features,
+                                                                            Eigen::Index i) {
+  if (!features.resting.empty() && features.resting[static_cast<size_t>(i)]) {
+    return {&model.rest_acc_mean, &model.rest_acc_std};
+  }
+  return {&model.acc_mean, &model.acc_std};
+}
 
 // Positions at t + 1 from the C + 1 frames ending at t; rigid rows are taken from
 // `next_rigid` (the trajectory's positions at t + 1), sand rows predicted and, with

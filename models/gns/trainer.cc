@@ -119,8 +119,10 @@ double SampleLoss(const LearnedSimulator& model, const Trajectory& trajectory, i
   const MatrixRows<float> prediction = NetworkForward(model.network, graph, features.node, features.edge, &tape, pack);
   MatrixRows<float> target(sample.acceleration.rows(), 3);
   for (Eigen::Index i = 0; i < target.rows(); ++i) {
+    // model.rest_statistics: resting sand by its own statistics, as the rollout decodes it.
+    const auto [mean, std] = AccelerationScale(model, features, i);
     for (int d = 0; d < 3; ++d) {
-      target(i, d) = static_cast<float>((sample.acceleration(i, d) - model.acc_mean(d)) / model.acc_std(d));
+      target(i, d) = static_cast<float>((sample.acceleration(i, d) - (*mean)(d)) / (*std)(d));
     }
   }
   std::vector<char> mask(trajectory.particle_type.size());

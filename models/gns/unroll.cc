@@ -21,7 +21,7 @@ Positions<T> StepForward(const LearnedSimulator& model, const NetworkParameters<
   tape->features = BuildFeatures(history, next_rigid, particle_type, tape->graph, model.features, cup);
   const MatrixRows<T> normalized =
       NetworkForward(network, tape->graph, tape->features.node, tape->features.edge, &tape->network, pack);
-  return IntegrateStep(model, history, next_rigid, particle_type, normalized, tape->features.carried, &tape->clamped);
+  return IntegrateStep(model, history, next_rigid, particle_type, normalized, tape->features, &tape->clamped);
 }
 
 template <class T>
@@ -38,9 +38,10 @@ void StepBackward(const LearnedSimulator& model, const NetworkParameters<T>& net
   Positions<T> g = d_next;
   MatrixRows<T> d_out = MatrixRows<T>::Zero(n, 3);
   for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Vector3d& std = *AccelerationScale(model, tape.features, i).second;
     for (int d = 0; d < 3; ++d) {
       if (particle_type[i] != 0 || tape.clamped[i * 3 + d]) g(i, d) = 0;
-      d_out(i, d) = g(i, d) * static_cast<T>(model.acc_std(d));
+      d_out(i, d) = g(i, d) * static_cast<T>(std(d));
     }
   }
   (*d_history)[C] += 2 * g;

@@ -58,6 +58,10 @@ std::string TrainedConfigText(const ModelPoint& config) {
   const bool reads_range = config.model.cup_features != CupFeatures::kNone || config.model.frame == Frame::kCup;
   if (!reads_range || config.model.cup_range == 0) omit.push_back("cup_range");
   if (config.model.frame == Frame::kWorld) omit.push_back("frame");
+  if (!config.model.rest_statistics) omit.push_back("rest_statistics");
+  if (!config.model.rest_statistics || config.model.rest_speed == ModelConfig{}.rest_speed) {
+    omit.push_back("rest_speed");
+  }
   if (config.model.graph.rigid_radius == 0) omit.push_back("rigid_radius");
   if (!config.model.graph.rigid_uncapped) omit.push_back("rigid_uncapped");
   if (config.train.pushforward == 0) omit.push_back("pushforward");
@@ -169,6 +173,22 @@ DatasetMetadata TrainingStatistics(const DatasetMetadata& metadata, const std::v
   return statistics;
 }
 
+// model.rest_statistics: the resting sand's acceleration statistics of the training split,
+// in the model's frame (floored like the others: a component that never moves at rest would
+// divide by zero), widened by the noise with normalize_with_noise.
+void SetRestStatistics(const std::vector<Trajectory>& train, const ModelPoint& config, const CupConfig& cup,
+                       LearnedSimulator* model) {
+  const Cup posed(cup);
+  const MotionStatistics rest = RestAccelerationStatistics(train, config.model.frame == Frame::kCup ? &posed : nullptr,
+                                                           model->features.CupRange(), config.model.rest_speed);
+  model->rest_acc_mean = rest.acc_mean;
+  model->rest_acc_std = rest.acc_std.cwiseMax(1e-12);
+  if (config.train.normalize_with_noise) {
+    const double noise = config.train.noise_std;
+    model->rest_acc_std = (model->rest_acc_std.array().square() + noise * noise).sqrt().matrix();
+  }
+}
+
 }  // namespace
 
 TrainSummary TrainModel(const std::string& dataset, const SweepPoint& asked, const std::string& folder,
@@ -183,6 +203,7 @@ TrainSummary TrainModel(const std::string& dataset, const SweepPoint& asked, con
   RequireTrainable(dataset, train, valid, point.config.model.C);
   const DatasetMetadata statistics = TrainingStatistics(metadata, train, point.config, cup);
   LearnedSimulator model = MakeLearnedSimulator(point.config.model, statistics, point.config.train.seed, cup);
+  if (point.config.model.rest_statistics) SetRestStatistics(train, point.config, cup, &model);
   TrainObserver observer;
   if (log) observer = [&log](const TrainProgress& progress) { log(ProgressLine(progress)); };
   // The training state of a killed run of this job, if its folder kept one (Store::BeginStage

@@ -185,5 +185,60 @@ TEST_F(CheckpointTest, ACheckpointFromBeforeDigestsLoadsAndACurrentOneWithoutIts
   }
 }
 
+TEST_F(CheckpointTest, RestStatisticsRoundTripAndACheckpointMissingOrContradictingThemIsRefused) {
+  ModelConfig config;
+  config.K = 2, config.C = 2, config.latent = 8, config.hidden = 8;
+  config.rest_statistics = true;
+  config.rest_speed = 2e-4;
+  LearnedSimulator model = MakeLearnedSimulator(config, Metadata(), 3);
+  EXPECT_EQ(model.features.NodeWidth(), 3 * 2 + 7 + 3 + 1);
+  EXPECT_EQ(model.network.node_encoder.weight[0].cols(), model.features.NodeWidth());
+  model.rest_acc_mean = Eigen::Vector3d(1e-7, -2e-7, 3e-7);
+  model.rest_acc_std = Eigen::Vector3d(4e-6, 5e-6, 6e-6);
+  const std::string path = Path("rest.safetensors");
+  SaveCheckpoint(path, model, config);
+  const LoadedCheckpoint loaded = LoadCheckpoint(path);
+  EXPECT_TRUE(BitwiseEqual(loaded.model.rest_acc_mean, model.rest_acc_mean));
+  EXPECT_TRUE(BitwiseEqual(loaded.model.rest_acc_std, model.rest_acc_std));
+  EXPECT_TRUE(loaded.model.features.rest_flag);
+  EXPECT_EQ(loaded.model.features.rest_speed, 2e-4);
+  // Rewritten with a valid digest (as a tool would): the normalisation's rest std removed,
+  // or rest statistics added to a model without rest_statistics.
+  const auto rewritten = [&](const std::string& from, const std::string& name, const auto& edit) {
+    Checkpoint checkpoint = ReadSafetensors(from);
+    edit(&checkpoint);
+    const std::string out = Path(name);
+    WriteSafetensors(out, checkpoint);
+    return out;
+  };
+  const std::string without = rewritten(path, "without.safetensors", [](Checkpoint* c) {
+    nlohmann::json norm = nlohmann::json::parse(c->metadata.at("grain.normalisation"));
+    norm.erase("rest_acc_std");
+    c->metadata["grain.normalisation"] = norm.dump();
+  });
+  try {
+    LoadCheckpoint(without);
+    ADD_FAILURE() << "a rest_statistics model without rest_acc_std loaded";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("lacks rest_acc_std"), std::string::npos) << e.what();
+  }
+  ModelConfig plain_config = config;
+  plain_config.rest_statistics = false;
+  SaveCheckpoint(Path("plain.safetensors"), MakeLearnedSimulator(plain_config, Metadata(), 3), plain_config);
+  const std::string contradicting =
+      rewritten(Path("plain.safetensors"), "contradicting.safetensors", [](Checkpoint* c) {
+        nlohmann::json norm = nlohmann::json::parse(c->metadata.at("grain.normalisation"));
+        norm["rest_acc_mean"] = {0.0, 0.0, 0.0};
+        norm["rest_acc_std"] = {1.0, 1.0, 1.0};
+        c->metadata["grain.normalisation"] = norm.dump();
+      });
+  try {
+    LoadCheckpoint(contradicting);
+    ADD_FAILURE() << "rest statistics without rest_statistics loaded";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("rest_statistics"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace grain

@@ -1,5 +1,6 @@
 #include "models/gns/cup_frame.h"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -211,6 +212,92 @@ TEST(CupFrameTest, StatisticsOfGluedSandCountItsMotionAsZero) {
     EXPECT_NEAR(actual.vel_std(d), expected.vel_std(d), 1e-7);
     EXPECT_NEAR(actual.acc_mean(d), expected.acc_mean(d), 1e-8);
     EXPECT_NEAR(actual.acc_std(d), expected.acc_std(d), 1e-7);
+  }
+}
+
+TEST(CupFrameTest, RestStatisticsAreTheMomentsOfTheSandSlowerThanTheSpeedByBruteForce) {
+  // In the world (no cup given): sand samples whose velocity p[t] - p[t-1] is shorter than
+  // the speed, their accelerations' mean and std by a direct sum; in the cup frame, glued
+  // sand is at rest with acceleration 0 whatever the cup does.
+  const Cup cup{CupConfig{}};
+  const int sand = 6, rigid = 4;
+  Trajectory trajectory = GluedTrajectory(cup, 20, sand, rigid);
+  // Half the sand drifts on its own (some fast, some slow, some at rest).
+  for (size_t t = 0; t < trajectory.position.size(); ++t) {
+    for (int i = 0; i < sand; i += 2) {
+      trajectory.position[t](i, 2) += static_cast<float>(2e-5 * i * t + 1e-6 * t * t);
+    }
+  }
+  // The speed: the median of the sand's, so that about half its samples count.
+  std::vector<double> speeds;
+  for (size_t t = 1; t + 1 < trajectory.position.size(); ++t)
+    for (int i = 0; i < sand; ++i)
+      speeds.push_back((trajectory.position[t].row(i) - trajectory.position[t - 1].row(i)).cast<double>().norm());
+  std::nth_element(speeds.begin(), speeds.begin() + speeds.size() / 2, speeds.end());
+  const double speed = speeds[speeds.size() / 2];
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero(), squares = Eigen::Vector3d::Zero();
+  double count = 0;
+  const auto& p = trajectory.position;
+  for (size_t t = 1; t + 1 < p.size(); ++t) {
+    for (int i = 0; i < sand; ++i) {
+      const Eigen::Vector3d v = (p[t].row(i) - p[t - 1].row(i)).transpose().cast<double>();
+      if (v.norm() >= speed) continue;
+      const Eigen::Vector3d a = (p[t + 1].row(i) - 2 * p[t].row(i) + p[t - 1].row(i)).transpose().cast<double>();
+      sum += a, squares += a.cwiseAbs2(), ++count;
+    }
+  }
+  ASSERT_GT(count, 5);
+  ASSERT_LT(count, sand * 18.0) << "some sand should be moving";
+  const Eigen::Vector3d mean = sum / count;
+  const Eigen::Vector3d std = (squares / count - mean.cwiseAbs2()).cwiseMax(0).cwiseSqrt();
+  const MotionStatistics world = RestAccelerationStatistics({trajectory}, nullptr, 0.015, speed);
+  for (int d = 0; d < 3; ++d) {
+    EXPECT_NEAR(world.acc_mean(d), mean(d), 1e-12) << d;
+    EXPECT_NEAR(world.acc_std(d), std(d), 1e-9) << d;
+  }
+  const Trajectory glued = GluedTrajectory(cup, 20, sand, rigid);
+  const MotionStatistics relative = RestAccelerationStatistics({glued}, &cup, 0.015, 1e-6);
+  EXPECT_LT(relative.acc_mean.norm(), 1e-8);
+  EXPECT_LT(relative.acc_std.norm(), 1e-7);
+}
+
+TEST(CupFrameTest, RestingSandIsFlaggedAndDecodedWithTheRestingStatistics) {
+  // model.rest_statistics: a zero network's output decodes to the resting mean for sand whose
+  // last velocity (relative to the cup) is below the speed, to all particles' mean otherwise.
+  const Cup cup{CupConfig{}};
+  const int sand = 6, rigid = 4, C = 2, t = 6;
+  Trajectory trajectory = GluedTrajectory(cup, 12, sand, rigid);
+  for (size_t j = 0; j < trajectory.position.size(); ++j) trajectory.position[j](1, 2) += 1e-3f * j;  // grain 1 moves
+  LearnedSimulator model;
+  model.features.C = C;
+  model.features.cup = CupConfig{};
+  model.features.cup_frame = true;
+  model.features.rest_flag = true;
+  model.features.rest_speed = 1e-4;
+  model.acc_mean = Eigen::Vector3d(1e-5, 2e-5, -3e-5);
+  model.rest_acc_mean = Eigen::Vector3d(-4e-6, 5e-6, 6e-6);
+  model.rest_acc_std = Eigen::Vector3d(1e-6, 1e-6, 1e-6);
+  const std::vector<Positionsf> history(trajectory.position.begin() + t - C, trajectory.position.begin() + t + 1);
+  CupMotion motion;
+  ASSERT_TRUE(CupMotionAt(trajectory, t, &motion, model.PastPoses()));
+  const Graph graph = BuildRadiusGraph(history.back(), model.graph, &trajectory.particle_type);
+  const Features features =
+      BuildFeatures(history, trajectory.position[t + 1], trajectory.particle_type, graph, model.features, &motion);
+  ASSERT_EQ(features.node.cols(), model.features.NodeWidth());
+  for (int i = 0; i < sand + rigid; ++i) {
+    const bool resting = i < sand && i != 1;
+    EXPECT_EQ(features.resting[i], resting) << i;
+    EXPECT_EQ(features.node(i, features.node.cols() - 1), resting ? 1.0f : 0.0f) << i;
+  }
+  const MatrixRows<float> zero = MatrixRows<float>::Zero(sand + rigid, 3);
+  const Positionsf next =
+      IntegrateStep(model, history, trajectory.position[t + 1], trajectory.particle_type, zero, features);
+  for (int i = 0; i < sand; ++i) {
+    const Eigen::Vector3d mean = i == 1 ? model.acc_mean : model.rest_acc_mean;
+    for (int d = 0; d < 3; ++d) {
+      const double expected = 2.0 * history[C](i, d) - history[C - 1](i, d) + mean(d) + features.carried(i, d);
+      EXPECT_NEAR(next(i, d), expected, 2e-7) << i << " " << d;
+    }
   }
 }
 

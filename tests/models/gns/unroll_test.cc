@@ -139,12 +139,25 @@ double BoundBetweenTheSand(const Case& c) {
   return z.back();
 }
 
-void CheckGradients(bool cup_frame, bool cup_features, bool bounded = false) {
+void CheckGradients(bool cup_frame, bool cup_features, bool bounded = false, bool rest_statistics = false) {
   Case c = MakeCase(cup_frame, cup_features);
   if (bounded) {
     c.bounded = true;
     c.model.clamp_to_bounds = true;
     c.model.features.upper(2) = BoundBetweenTheSand(c);
+  }
+  if (rest_statistics) {
+    // Every grain at rest (a speed no grain reaches, so that no difference crosses it): the
+    // flag's column and the resting statistics in the decoder, forward and backward.
+    c.model.features.rest_flag = true;
+    c.model.features.rest_speed = 1.0;
+    c.model.rest_acc_mean = Eigen::Vector3d(2e-5, -1e-5, 3e-5);
+    c.model.rest_acc_std = Eigen::Vector3d(4e-4, 3e-4, 8e-4);
+    NetworkShape shape;
+    shape.node_in = c.model.features.NodeWidth(), shape.latent = 8, shape.hidden = 8, shape.K = 2;
+    std::mt19937_64 generator(7);
+    c.model.network = MakeNetwork(shape, &generator);
+    c.model.network.decoder.weight.back() *= 3.0f;
   }
   NetworkParameters<double> network = c.model.network.Cast<double>();
   NetworkParameters<double> grad = network.ZerosLike();
@@ -269,6 +282,10 @@ TEST(UnrollTest, TheBoundedTargetIsTheTruthClampedToTheScenesBounds) {
   // Without clamp_to_bounds there is nothing to clamp to: the default mode.
   c.model.clamp_to_bounds = false;
   EXPECT_EQ(loss(c.truth, c.history, c.offset, true), loss(c.truth, c.history, c.offset, false));
+}
+
+TEST(UnrollTest, TheUnrolledLossGradientEqualsCentralDifferencesWithTheRestingSandsStatistics) {
+  CheckGradients(true, true, false, /*rest_statistics=*/true);
 }
 
 TEST(UnrollTest, TheBoundedUnrolledLossGradientEqualsCentralDifferencesAndIsZeroWhereTheInputWasClamped) {
