@@ -243,6 +243,8 @@ struct TrainConfig {
                                                       // the rest, paper)
   double rest_weight = 1;    // the loss weight of sand at rest (in the model's frame; issue 35); 1: as the rest
   double rest_speed = 1e-4;  // m/frame: sand at rest has true speeds at t and t + 1 below this
+  double onset_weight = 1;   // the loss weight of sand starting to move (below rest_speed at t, not at
+                             // t + 1; issue 35); 1: as the rest
   double rest_tilt = 0;      // degrees > 0 (model.frame: cup): and the effective gravity in the cup
                              // frame within this of the cup's axis; 0: the speeds alone
   int target_average = 0;    // > 0: one-step targets are the sand's acceleration averaged over frames
@@ -344,6 +346,10 @@ struct TrainConfig {
             Bounds::Positive());
     v.Field("rest_speed", self.rest_speed, "m per frame below which a sand particle is at rest, for rest_weight",
             Bounds::Positive());
+    v.Field("onset_weight", self.onset_weight,
+            "the loss weight of sand starting to move: its true speed (relative to the cup with model.frame: cup) "
+            "below rest_speed into t and not out of it, the onset of a slide (1: as the rest)",
+            Bounds::AtLeast(0));
     v.Field("rest_tilt", self.rest_tilt,
             "degrees > 0 (with model.frame: cup): sand counts at rest for rest_weight only where the effective "
             "gravity in the cup frame (gravity less the cup's acceleration there) is within this angle of the cup's "

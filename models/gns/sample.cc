@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "common/error.h"
 #include "models/gns/cup_frame.h"
@@ -60,40 +61,67 @@ void OffsetSample(TrainingSample* sample, const std::vector<int>& particle_type,
   }
 }
 
-std::vector<char> SandAtRest(const Trajectory& trajectory, int t, double speed, const Cup* cup, double range,
-                             double max_tilt, double gravity) {
+namespace {
+
+// The sand's true velocities into frame t and out of it, p[t] - p[t-1] and p[t+1] - p[t],
+// relative to the cup with `cup` (less w times the glued grain's; *carry and *motion then set).
+struct VelocitiesAround {
+  Positionsf before, after;
+  std::optional<CupCarry> carry;
+  CupMotion motion;
+};
+
+VelocitiesAround TrueVelocitiesAround(const Trajectory& trajectory, int t, const Cup* cup, double range) {
   const auto& p = trajectory.position;
   GRAIN_CHECK(t >= 1 && t + 1 < static_cast<int>(p.size()));
   const Eigen::Index n = p[t].rows();
   GRAIN_CHECK(static_cast<Eigen::Index>(trajectory.particle_type.size()) == n);
-  Positionsf before = p[t] - p[t - 1], after = p[t + 1] - p[t];
-  std::vector<char> upright(n, 1);  // the effective gravity within max_tilt of the cup's axis
-  CupMotion motion;
-  if (cup != nullptr && CupMotionAt(trajectory, t, &motion, 1)) {
-    const CupCarry carry = CupCarryAt(*cup, motion, p[t], trajectory.particle_type, 1, range);
+  VelocitiesAround v{p[t] - p[t - 1], p[t + 1] - p[t], std::nullopt, CupMotion{}};
+  if (cup != nullptr && CupMotionAt(trajectory, t, &v.motion, 1)) {
+    v.carry.emplace(CupCarryAt(*cup, v.motion, p[t], trajectory.particle_type, 1, range));
     for (Eigen::Index i = 0; i < n; ++i) {
       // The glued grain's velocity into t, and out of it: its acceleration plus that.
-      const Eigen::RowVector3d in = carry.velocity[0].row(i), out = in + carry.acceleration.row(i);
-      before.row(i) -= (carry.weight[i] * in).cast<float>();
-      after.row(i) -= (carry.weight[i] * out).cast<float>();
+      const Eigen::RowVector3d in = v.carry->velocity[0].row(i), out = in + v.carry->acceleration.row(i);
+      v.before.row(i) -= (v.carry->weight[i] * in).cast<float>();
+      v.after.row(i) -= (v.carry->weight[i] * out).cast<float>();
     }
-    if (max_tilt > 0) {
-      const Eigen::Vector3d down = -(cup->At(motion.now).rotation * Eigen::Vector3d::UnitZ());
-      for (Eigen::Index i = 0; i < n; ++i) {
-        const Eigen::Vector3d effective =
-            Eigen::Vector3d(0, 0, -gravity) - carry.weight[i] * carry.acceleration.row(i).transpose();
-        const double cosine = effective.dot(down) / std::max(effective.norm(), 1e-300);
-        upright[i] = cosine > std::cos(max_tilt);
-      }
+  }
+  return v;
+}
+
+}  // namespace
+
+std::vector<char> SandAtRest(const Trajectory& trajectory, int t, double speed, const Cup* cup, double range,
+                             double max_tilt, double gravity) {
+  const VelocitiesAround v = TrueVelocitiesAround(trajectory, t, cup, range);
+  const Eigen::Index n = v.before.rows();
+  std::vector<char> upright(n, 1);  // the effective gravity within max_tilt of the cup's axis
+  if (v.carry && max_tilt > 0) {
+    const Eigen::Vector3d down = -(cup->At(v.motion.now).rotation * Eigen::Vector3d::UnitZ());
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const Eigen::Vector3d effective =
+          Eigen::Vector3d(0, 0, -gravity) - v.carry->weight[i] * v.carry->acceleration.row(i).transpose();
+      const double cosine = effective.dot(down) / std::max(effective.norm(), 1e-300);
+      upright[i] = cosine > std::cos(max_tilt);
     }
   }
   std::vector<char> rest(n, 0);
   const float limit = static_cast<float>(speed);
   for (Eigen::Index i = 0; i < n; ++i) {
-    rest[i] =
-        trajectory.particle_type[i] == 0 && upright[i] && before.row(i).norm() < limit && after.row(i).norm() < limit;
+    rest[i] = trajectory.particle_type[i] == 0 && upright[i] && v.before.row(i).norm() < limit &&
+              v.after.row(i).norm() < limit;
   }
   return rest;
+}
+
+std::vector<char> SandStartingToMove(const Trajectory& trajectory, int t, double speed, const Cup* cup, double range) {
+  const VelocitiesAround v = TrueVelocitiesAround(trajectory, t, cup, range);
+  std::vector<char> onset(v.before.rows(), 0);
+  const float limit = static_cast<float>(speed);
+  for (Eigen::Index i = 0; i < v.before.rows(); ++i) {
+    onset[i] = trajectory.particle_type[i] == 0 && v.before.row(i).norm() < limit && v.after.row(i).norm() >= limit;
+  }
+  return onset;
 }
 
 Positionsf AveragedAccelerationShift(const Trajectory& trajectory, int t, int m) {

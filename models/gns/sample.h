@@ -59,6 +59,12 @@ void OffsetSample(TrainingSample* sample, const std::vector<int>& particle_type,
 std::vector<char> SandAtRest(const Trajectory& trajectory, int t, double speed, const Cup* cup, double range,
                              double max_tilt = 0, double gravity = 0);
 
+// train.onset_weight (issue 35): per particle, whether it is sand starting to move at t: its
+// true velocity p[t] - p[t-1] shorter than `speed` and p[t+1] - p[t] not (relative to the
+// cup with `cup`, as SandAtRest takes them): the onset of a slide, which the rest criterion
+// leaves out. Requires: 1 <= t, t + 1 < frames.
+std::vector<char> SandStartingToMove(const Trajectory& trajectory, int t, double speed, const Cup* cup, double range);
+
 // train.target_average (issue 35): how much the sand's acceleration at t differs from its
 // mean over the frames t - m .. t + m (those the trajectory has: frames 1 .. T - 2), per
 // particle (rigid rows 0): added to a target, it replaces the acceleration of one frame by

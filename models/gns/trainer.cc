@@ -52,7 +52,8 @@ TrainingSample PushedForwardSample(const LearnedSimulator& model, const Trajecto
 
 // The loss weight of each particle of the sample at t (empty: all 1): train.cup_weight for
 // sand within R of the cup's solid at `current` (the input's last frame), times
-// train.rest_weight for sand at rest in the model's frame (SandAtRest, from the truth).
+// train.rest_weight for sand at rest in the model's frame (SandAtRest, from the truth), times
+// train.onset_weight for sand starting to move (SandStartingToMove).
 std::vector<float> LossWeights(const LearnedSimulator& model, const Trajectory& trajectory, int t,
                                const TrainConfig& config, const Positionsf& current) {
   std::vector<float> weight;
@@ -68,6 +69,15 @@ std::vector<float> LossWeights(const LearnedSimulator& model, const Trajectory& 
       const Eigen::Vector3d p = current.row(static_cast<Eigen::Index>(i)).cast<double>().transpose();
       if (cup.SignedDistanceLocal(posed.ToLocal(p)) < model.graph.radius)
         weight[i] = static_cast<float>(config.cup_weight);
+    }
+  }
+  if (config.onset_weight != 1) {
+    const bool in_cup_frame = model.features.cup_frame && has_cup;
+    const std::vector<char> onset =
+        SandStartingToMove(trajectory, t, config.rest_speed, in_cup_frame ? &cup : nullptr, model.features.CupRange());
+    if (weight.empty()) weight.assign(n, 1.0f);
+    for (size_t i = 0; i < n; ++i) {
+      if (onset[i]) weight[i] *= static_cast<float>(config.onset_weight);
     }
   }
   if (config.rest_weight != 1) {

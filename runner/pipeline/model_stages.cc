@@ -71,6 +71,7 @@ std::string TrainedConfigText(const ModelPoint& config) {
   if (config.train.offset_std == 0 || config.train.offset_restore == 1) omit.push_back("offset_restore");
   if (config.train.cup_weight == 1) omit.push_back("cup_weight");
   if (config.train.rest_weight == 1) omit.push_back("rest_weight");
+  if (config.train.onset_weight == 1) omit.push_back("onset_weight");
   if (config.train.unroll == 0) omit.push_back("unroll");
   if (config.train.unroll == 0 || config.train.unroll_weights == UnrollWeights::kStart) {
     omit.push_back("unroll_weights");
@@ -80,7 +81,8 @@ std::string TrainedConfigText(const ModelPoint& config) {
   if (config.train.rest_weight == 1 || config.train.rest_tilt == 0) omit.push_back("rest_tilt");
   if (config.train.target_average == 0) omit.push_back("target_average");
   if (config.train.unroll == 0 || config.train.unroll_from == 0) omit.push_back("unroll_from");
-  if (config.train.rest_weight == 1 || config.train.rest_speed == TrainConfig{}.rest_speed) {
+  if ((config.train.rest_weight == 1 && config.train.onset_weight == 1) ||
+      config.train.rest_speed == TrainConfig{}.rest_speed) {
     omit.push_back("rest_speed");
   }
   if (config.train.offset_std == 0 || config.train.offset_axes == OffsetAxes::kIsotropic) {

@@ -197,6 +197,32 @@ TEST(CupFrameTest, SandAtRestIsTheHandComputedSetInTheWorldAndRelativeToTheCup) 
   }
 }
 
+TEST(CupFrameTest, SandStartingToMoveIsTheHandComputedSetInTheWorldAndRelativeToTheCup) {
+  // World: grain 0 still, grain 1 moves 5e-5 then 2e-4 m/frame (starting to move at a speed
+  // of 1e-4), grain 2 5e-5 both frames (at rest), grain 3 2e-4 then 5e-5 (stopping), grain 4
+  // the cup's.
+  Trajectory world;
+  world.particle_type = {0, 0, 0, 0, 1};
+  Positionsf p0 = Positionsf::Zero(5, 3);
+  Positionsf p1 = p0, p2 = p0;
+  p1(1, 2) = 5e-5f, p2(1, 2) = 2.5e-4f;
+  p1(2, 0) = 5e-5f, p2(2, 0) = 1e-4f;
+  p1(3, 1) = 2e-4f, p2(3, 1) = 2.5e-4f;
+  p1(4, 1) = 0, p2(4, 1) = 3e-4f;
+  world.position = {p0, p1, p2};
+  EXPECT_EQ(SandStartingToMove(world, 1, 1e-4, nullptr, 0.015), (std::vector<char>{0, 1, 0, 0, 0}));
+  // At 4e-5 grain 2 moves both frames: not starting either.
+  EXPECT_EQ(SandStartingToMove(world, 1, 4e-5, nullptr, 0.015), (std::vector<char>{0, 0, 0, 0, 0}));
+  // Glued sand is at rest relative to the cup, so none of it starts to move; one grain that
+  // leaves the glue at frame 6 (2 mm in the world, far above the speed) does.
+  const Cup cup{CupConfig{}};
+  Trajectory glued = GluedTrajectory(cup, 10, 4, 2);
+  EXPECT_EQ(SandStartingToMove(glued, 5, 1e-4, &cup, 0.015), (std::vector<char>{0, 0, 0, 0, 0, 0}));
+  for (size_t j = 6; j < glued.position.size(); ++j) glued.position[j](2, 2) += 2e-3f;
+  EXPECT_EQ(SandStartingToMove(glued, 5, 1e-4, &cup, 0.015), (std::vector<char>{0, 0, 1, 0, 0, 0}));
+  EXPECT_EQ(SandAtRest(glued, 5, 1e-4, &cup, 0.015), (std::vector<char>{1, 1, 0, 1, 0, 0}));
+}
+
 TEST(CupFrameTest, StatisticsOfGluedSandCountItsMotionAsZero) {
   // Every sand grain glued: its relative velocity and acceleration are 0, so the statistics
   // are those of the cup's particles' world motion with the sand's rows as zeros.
