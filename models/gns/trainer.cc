@@ -71,8 +71,8 @@ std::vector<float> LossWeights(const LearnedSimulator& model, const Trajectory& 
         weight[i] = static_cast<float>(config.cup_weight);
     }
   }
+  const bool in_cup_frame = model.features.cup_frame && has_cup;
   if (config.onset_weight != 1) {
-    const bool in_cup_frame = model.features.cup_frame && has_cup;
     const std::vector<char> onset =
         SandStartingToMove(trajectory, t, config.rest_speed, in_cup_frame ? &cup : nullptr, model.features.CupRange());
     if (weight.empty()) weight.assign(n, 1.0f);
@@ -81,7 +81,6 @@ std::vector<float> LossWeights(const LearnedSimulator& model, const Trajectory& 
     }
   }
   if (config.rest_weight != 1) {
-    const bool in_cup_frame = model.features.cup_frame && has_cup;
     const double gravity = 9.81 * model.frame_seconds * model.frame_seconds;  // m per frame^2
     const std::vector<char> rest = SandAtRest(trajectory, t, config.rest_speed, in_cup_frame ? &cup : nullptr,
                                               model.features.CupRange(), config.rest_tilt * M_PI / 180, gravity);

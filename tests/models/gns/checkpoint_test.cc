@@ -216,12 +216,15 @@ TEST_F(CheckpointTest, RestStatisticsRoundTripAndACheckpointMissingOrContradicti
     norm.erase("rest_acc_std");
     c->metadata["grain.normalisation"] = norm.dump();
   });
-  try {
-    LoadCheckpoint(without);
-    ADD_FAILURE() << "a rest_statistics model without rest_acc_std loaded";
-  } catch (const UserError& e) {
-    EXPECT_NE(std::string(e.what()).find("lacks rest_acc_std"), std::string::npos) << e.what();
-  }
+  const auto expect_refused = [](const std::string& file, const std::string& naming) {
+    try {
+      LoadCheckpoint(file);
+      ADD_FAILURE() << file << " loaded; expected an error naming " << naming;
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(naming), std::string::npos) << e.what();
+    }
+  };
+  expect_refused(without, "lacks rest_acc_std");
   ModelConfig plain_config = config;
   plain_config.rest_statistics = false;
   SaveCheckpoint(Path("plain.safetensors"), MakeLearnedSimulator(plain_config, Metadata(), 3), plain_config);
@@ -232,12 +235,7 @@ TEST_F(CheckpointTest, RestStatisticsRoundTripAndACheckpointMissingOrContradicti
         norm["rest_acc_std"] = {1.0, 1.0, 1.0};
         c->metadata["grain.normalisation"] = norm.dump();
       });
-  try {
-    LoadCheckpoint(contradicting);
-    ADD_FAILURE() << "rest statistics without rest_statistics loaded";
-  } catch (const UserError& e) {
-    EXPECT_NE(std::string(e.what()).find("rest_statistics"), std::string::npos) << e.what();
-  }
+  expect_refused(contradicting, "rest_statistics");
 }
 
 }  // namespace
