@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "common/error.h"
+#include "scene/pchip.h"
 #include "scene/trajectory.h"
 
 namespace grain {
@@ -136,6 +137,91 @@ PlanCost PlanningProblem::Evaluate(const Eigen::VectorXd& z, Positionsd* final_s
     cost.J = cost.sinkhorn = std::numeric_limits<double>::infinity();
     sand.resize(0, 3);
   }
+  if (final_sand) *final_sand = std::move(sand);
+  return cost;
+}
+
+Eigen::VectorXd PlanningProblem::RateViolationGradient(const Eigen::VectorXd& z) const {
+  const int q = config_.via_points;
+  const std::array<double, 2> limits = ScaledRateLimits();
+  Eigen::VectorXd gradient = Eigen::VectorXd::Zero(z.size());
+  for (int channel = 0; channel < 2; ++channel) {
+    for (int k = 0; k < q; ++k) {
+      const int i = channel * q + k;
+      const double step = z(i) - (k == 0 ? 0.0 : z(i - 1));
+      const double excess = std::abs(step) - limits[channel];
+      if (excess <= 1e-12) continue;
+      const double d = 2 * excess * (step > 0 ? 1.0 : -1.0);
+      gradient(i) += d;
+      if (k > 0) gradient(i - 1) -= d;
+    }
+  }
+  return gradient;
+}
+
+Eigen::MatrixXd PlanningProblem::DenseJacobian(const Eigen::VectorXd& z, int channel) const {
+  const int q = config_.via_points, H = config_.horizon;
+  GRAIN_CHECK(z.size() == 2 * q && (channel == 0 || channel == 1));
+  // As ViaPointTrajectory: knots every H / Q frames, the start pose (0) first.
+  std::vector<double> knots_x(q + 1), knots_y(q + 1, 0.0), at(H + 1);
+  const double scale = channel == 0 ? config_.rotation_scale : config_.translation_scale;
+  for (int k = 0; k <= q; ++k) knots_x[k] = static_cast<double>(k * (H / q));
+  for (int k = 1; k <= q; ++k) knots_y[k] = z(channel * q + k - 1) * scale;
+  for (int t = 0; t <= H; ++t) at[t] = t;
+  return PchipJacobian(knots_x, knots_y, at).rightCols(q) * scale;
+}
+
+std::vector<CupPose> PlanningProblem::SmoothnessGradient(const std::vector<CupPose>& poses) {
+  std::vector<CupPose> gradient(poses.size());
+  const std::vector<CupPose> second = SecondDifferences(poses);
+  for (size_t k = 0; k < second.size(); ++k) {
+    const size_t t = k + 2;
+    for (const auto& [at, weight] : {std::pair{t, 2.0}, std::pair{t - 1, -4.0}, std::pair{t - 2, 2.0}}) {
+      gradient[at].rotation += weight * second[k].rotation;
+      gradient[at].translation += weight * second[k].translation;
+    }
+  }
+  return gradient;
+}
+
+PlanCost PlanningProblem::EvaluateWithGradient(const Eigen::VectorXd& z, Eigen::VectorXd* gradient,
+                                               Positionsd* final_sand) const {
+  GRAIN_CHECK(HasGradient() && gradient != nullptr);
+  const std::vector<CupPose> poses = Dense(z);
+  PlanCost cost;
+  cost.smoothness = Smoothness(poses);
+  std::vector<CupPose> d_poses;
+  Positionsd sand;
+  try {
+    // The final sand's share: alpha dS_eps/dx, the envelope gradient (metrics/sinkhorn.h) of
+    // the divergence from the sand to the target; its value is Evaluate's, S_eps(target, sand).
+    sand = dynamics_->FinalSandAndGradient(
+        poses,
+        [&](const Positionsd& x) {
+          if (!x.allFinite()) throw UserError("the final sand is not finite");
+          cost.sinkhorn = SinkhornTo(x);
+          return (config_.alpha * SinkhornDivergence(x, target_, config_.sinkhorn, true).gradient).eval();
+        },
+        &d_poses);
+    cost.ok = sand.rows() > 0 && sand.allFinite();
+  } catch (const std::exception&) {
+    cost.ok = false;
+  }
+  if (!cost.ok) {
+    if (final_sand) final_sand->resize(0, 3);
+    return PlanCost::Failed();
+  }
+  cost.J = config_.alpha * cost.sinkhorn + config_.beta * cost.smoothness;
+  const std::vector<CupPose> d_smooth = SmoothnessGradient(poses);
+  Eigen::VectorXd d_rotation(poses.size()), d_translation(poses.size());
+  for (size_t t = 0; t < poses.size(); ++t) {
+    d_rotation(static_cast<Eigen::Index>(t)) = d_poses[t].rotation + config_.beta * d_smooth[t].rotation;
+    d_translation(static_cast<Eigen::Index>(t)) = d_poses[t].translation + config_.beta * d_smooth[t].translation;
+  }
+  const int q = config_.via_points;
+  gradient->resize(2 * q);
+  gradient->head(q) = DenseJacobian(z, 0).transpose() * d_rotation;
+  gradient->tail(q) = DenseJacobian(z, 1).transpose() * d_translation;
   if (final_sand) *final_sand = std::move(sand);
   return cost;
 }

@@ -113,6 +113,21 @@ class PlanningProblem {
   static std::vector<CupPose> SecondDifferences(const std::vector<CupPose>& poses);
   // One rollout of the dynamics and the cost.
   PlanCost Evaluate(const Eigen::VectorXd& z, Positionsd* final_sand = nullptr) const;
+  // Whether EvaluateWithGradient can run: the dynamics has an adjoint (the GNS).
+  bool HasGradient() const { return dynamics_->HasGradient(); }
+  // Evaluate's cost and, when it is ok, dJ/dz (issue 36; docs/reference.md, "Planning by
+  // gradients"): alpha times the Sinkhorn divergence's envelope gradient in the final sand,
+  // taken back to every frame's pose by the dynamics' adjoint, plus beta times the
+  // smoothness term's, taken to z through PCHIP's Jacobian. Without the rate limits' penalty
+  // (RateViolationGradient). Requires HasGradient().
+  PlanCost EvaluateWithGradient(const Eigen::VectorXd& z, Eigen::VectorXd* gradient,
+                                Positionsd* final_sand = nullptr) const;
+  // d RateViolation / dz.
+  Eigen::VectorXd RateViolationGradient(const Eigen::VectorXd& z) const;
+  // d Dense(z) / dz of one channel (0 rotation in rad, 1 translation in m): [H + 1, Q].
+  Eigen::MatrixXd DenseJacobian(const Eigen::VectorXd& z, int channel) const;
+  // d Smoothness / d poses.
+  static std::vector<CupPose> SmoothnessGradient(const std::vector<CupPose>& poses);
   // S_eps(target, sand) for any sand.
   double SinkhornTo(const Positionsd& sand) const;
   const PlanningConfig& config() const { return config_; }

@@ -5,6 +5,8 @@
 // Sec. IV-C: Q = 6 via-points, "piecewise cubic hermite interpolating polynomial").
 #include <vector>
 
+#include <Eigen/Core>
+
 namespace grain {
 
 // Slopes at the knots. Requires: knots_x strictly increasing, sizes equal and >= 2.
@@ -14,5 +16,12 @@ std::vector<double> PchipSlopes(const std::vector<double>& knots_x, const std::v
 // extended, as scipy does). Requires as PchipSlopes.
 std::vector<double> PchipInterpolate(const std::vector<double>& knots_x, const std::vector<double>& knots_y,
                                      const std::vector<double>& x);
+
+// d values / d knots_y of PchipInterpolate: [x.size(), knots]. The slopes are differentiated
+// where they are smooth (a harmonic mean, an end's three-point estimate, or 3 delta where
+// that limit holds); a slope set to 0 by a sign change has derivative 0. Requires as
+// PchipSlopes.
+Eigen::MatrixXd PchipJacobian(const std::vector<double>& knots_x, const std::vector<double>& knots_y,
+                              const std::vector<double>& x);
 
 }  // namespace grain

@@ -46,6 +46,85 @@ struct PosedMotion {
   }
 };
 
+// Pose j of a motion, in the order past (oldest first), now, next; its rotation (c = 0) or
+// translation (c = 1).
+template <class Motion>
+double& PoseScalar(Motion& motion, size_t j, int c) {
+  CupPose& pose = j < motion.past.size() ? motion.past[j] : j == motion.past.size() ? motion.now : motion.next;
+  return c == 0 ? pose.rotation : pose.translation;
+}
+
+// Adds to *d_motion the central differences of value(motion) in each scalar of the poses
+// from the `first`-th on (the past's poses come first).
+template <class Value>
+void AddPoseDifferences(const CupMotion& motion, size_t first, const Value& value, CupMotionGradient* d_motion) {
+  constexpr double kStep = 1e-7;  // rad, m
+  for (size_t j = first; j < motion.past.size() + 2; ++j) {
+    for (int c = 0; c < 2; ++c) {
+      CupMotion plus = motion, minus = motion;
+      PoseScalar(plus, j, c) += kStep;
+      PoseScalar(minus, j, c) -= kStep;
+      PoseScalar(*d_motion, j, c) += (value(plus) - value(minus)) / (2 * kStep);
+    }
+  }
+}
+
+// The cup features' and the carry's share of dL/d(the cup's poses) (BuildFeaturesBackward's
+// d_motion): central differences of the features that read the poses, each weighted by its
+// upstream gradient (held fixed).
+template <class T>
+void AddPoseGradient(const Positions<T>& current, const std::vector<int>& particle_type, const FeatureSpec& spec,
+                     const CupMotion& motion, const MatrixRows<T>& d_node, const Positions<T>* d_carried,
+                     CupMotionGradient* d_motion) {
+  const Eigen::Index n = current.rows();
+  const Cup cup(spec.cup);
+  GRAIN_CHECK(d_motion->past.size() == motion.past.size());
+  if (spec.cup_distance) {
+    const int column = 3 * spec.C + 7 + (spec.control_inputs ? 3 : 0);
+    AddPoseDifferences(
+        motion, motion.past.size(),
+        [&](const CupMotion& m) {
+          const PosedCup now = cup.At(m.now), then = cup.At(m.next);
+          double total = 0;
+          for (Eigen::Index i = 0; i < n; ++i) {
+            if (particle_type[i] != 0) continue;
+            const auto g =
+                d_node.row(i).template segment<FeatureSpec::kCupWidth>(column).transpose().template cast<double>();
+            total +=
+                g.dot(CupFeaturesAtDouble(cup, now, then, current.row(i).template cast<double>().transpose(), spec));
+          }
+          return total;
+        },
+        d_motion);
+  }
+  if (spec.cup_frame) {
+    // Phi = sum_i w_i (-sum_k q_ik . u_ik + d_carried_i . a_i), q the velocity features' gradient / std.
+    const Eigen::Array3d inverse_std = spec.vel_std.array().inverse();
+    AddPoseDifferences(
+        motion, motion.past.size() - spec.C,
+        [&](const CupMotion& m) {
+          const CupCarry carry = CupCarryAt(cup, m, current, particle_type, spec.C, spec.CupRange());
+          double total = 0;
+          for (Eigen::Index i = 0; i < n; ++i) {
+            if (carry.weight[i] == 0) continue;
+            double sum = 0;
+            for (int k = 1; k <= spec.C; ++k) {
+              const Eigen::Vector3d q =
+                  (d_node.row(i).template segment<3>(3 * (k - 1)).transpose().template cast<double>().array() *
+                   inverse_std)
+                      .matrix();
+              sum -= q.dot(carry.velocity[k - 1].row(i).transpose());
+            }
+            if (d_carried && d_carried->rows() == n)
+              sum += d_carried->row(i).template cast<double>().dot(carry.acceleration.row(i));
+            total += carry.weight[i] * sum;
+          }
+          return total;
+        },
+        d_motion);
+  }
+}
+
 template <class T>
 T InverseBoundaryRange(const FeatureSpec& spec) {
   return static_cast<T>(1.0 / (spec.boundary_range > 0 ? spec.boundary_range : spec.radius));
@@ -137,7 +216,8 @@ template <class T>
 void BuildFeaturesBackward(const std::vector<Positions<T>>& history, const std::vector<int>& particle_type,
                            const Graph& graph, const FeatureSpec& spec, const CupMotion* cup_motion,
                            const MatrixRows<T>& d_node, const MatrixRows<T>& d_edge,
-                           std::vector<Positions<T>>* d_history, Positions<T>* d_next) {
+                           std::vector<Positions<T>>* d_history, Positions<T>* d_next, CupMotionGradient* d_motion,
+                           const Positions<T>* d_carried) {
   using Vector3 = Eigen::Matrix<T, 3, 1>;
   const int C = spec.C;
   GRAIN_CHECK(static_cast<int>(history.size()) == C + 1 && static_cast<int>(d_history->size()) == C + 1);
@@ -212,6 +292,9 @@ void BuildFeaturesBackward(const std::vector<Positions<T>>& history, const std::
     d_current.row(sender) += dx * inverse_radius;
     d_current.row(receiver) -= dx * inverse_radius;
   }
+  if (d_motion != nullptr && posed.cup) {
+    AddPoseGradient(current, particle_type, spec, *cup_motion, d_node, d_carried, d_motion);
+  }
 }
 
 template FeaturesOf<float> BuildFeatures(const std::vector<Positionsf>&, const Positionsf&, const std::vector<int>&,
@@ -220,9 +303,11 @@ template FeaturesOf<double> BuildFeatures(const std::vector<Positionsd>&, const 
                                           const Graph&, const FeatureSpec&, const CupMotion*);
 template void BuildFeaturesBackward(const std::vector<Positionsf>&, const std::vector<int>&, const Graph&,
                                     const FeatureSpec&, const CupMotion*, const MatrixRows<float>&,
-                                    const MatrixRows<float>&, std::vector<Positionsf>*, Positionsf*);
+                                    const MatrixRows<float>&, std::vector<Positionsf>*, Positionsf*, CupMotionGradient*,
+                                    const Positionsf*);
 template void BuildFeaturesBackward(const std::vector<Positionsd>&, const std::vector<int>&, const Graph&,
                                     const FeatureSpec&, const CupMotion*, const MatrixRows<double>&,
-                                    const MatrixRows<double>&, std::vector<Positionsd>*, Positionsd*);
+                                    const MatrixRows<double>&, std::vector<Positionsd>*, Positionsd*,
+                                    CupMotionGradient*, const Positionsd*);
 
 }  // namespace grain

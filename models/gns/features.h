@@ -74,6 +74,11 @@ struct CupMotion {
   CupPose now, next;          // the cup's pose at t and t + 1
   std::vector<CupPose> past;  // at t - C .. t - 1, oldest first (read by model.frame: cup)
 };
+// dL/d(each pose of a CupMotion), in rad and m (issue 36: planning by gradients).
+struct CupMotionGradient {
+  CupPose now, next;
+  std::vector<CupPose> past;  // as CupMotion::past
+};
 // In float (training, rollouts) or double (the gradient checks of unroll.h).
 template <class T>
 FeaturesOf<T> BuildFeatures(const std::vector<Positions<T>>& history, const Positions<T>& next,
@@ -86,12 +91,17 @@ FeaturesOf<T> BuildFeatures(const std::vector<Positions<T>>& history, const Posi
 // *d_next. Clipped boundary features and the cup features where clipped have gradient 0;
 // the cup features' Jacobian in a particle's position is taken by central differences in
 // double (their closed form has kinks at the wall's edges); the cup frame's carry is
-// differentiated in the particle's position, never in the cup's poses.
+// differentiated in the particle's position.
+// With `d_motion` (sized as `cup`), also adds dL/d(the cup's poses) of the features that read
+// them beyond the cup's particles (the cup features, the cup frame's carry, and with
+// `d_carried`, dL/d(features.carried), the carried acceleration), by central differences of
+// those features in each pose's rotation and translation, in double (issue 36).
 template <class T>
 void BuildFeaturesBackward(const std::vector<Positions<T>>& history, const std::vector<int>& particle_type,
                            const Graph& graph, const FeatureSpec& spec, const CupMotion* cup,
                            const MatrixRows<T>& d_node, const MatrixRows<T>& d_edge,
-                           std::vector<Positions<T>>* d_history, Positions<T>* d_next);
+                           std::vector<Positions<T>>* d_history, Positions<T>* d_next,
+                           CupMotionGradient* d_motion = nullptr, const Positions<T>* d_carried = nullptr);
 
 // The cup features of one point (world, m) when the cup moves `motion`: {s, w n, w d / vel_std},
 // as BuildFeatures gives a sand particle.

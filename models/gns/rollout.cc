@@ -13,6 +13,8 @@ namespace {
 
 constexpr float kDivergenceMargin = 1.0f;  // m outside the scene bounds
 
+}  // namespace
+
 bool Diverged(const LearnedSimulator& model, const Positionsf& frame) {
   if (!frame.allFinite()) return true;
   const Eigen::RowVector3f low = model.features.lower.cast<float>().transpose().array() - kDivergenceMargin;
@@ -20,8 +22,6 @@ bool Diverged(const LearnedSimulator& model, const Positionsf& frame) {
   return ((frame.colwise().minCoeff().array() < low.array()) || (frame.colwise().maxCoeff().array() > high.array()))
       .any();
 }
-
-}  // namespace
 
 Precision UsablePrecision(Precision requested) {
   if (requested != Precision::kBf16) return requested;

@@ -101,6 +101,10 @@ bool CupMotionAt(const Trajectory& trajectory, int t, CupMotion* motion, int pas
 // The same from a rollout's poses of every frame.
 CupMotion CupMotionOf(const std::vector<CupPose>& poses, int t, int past);
 
+// Whether a predicted frame ends a rollout: non-finite, or sand farther than 1 m outside the
+// scene bounds.
+bool Diverged(const LearnedSimulator& model, const Positionsf& frame);
+
 // Starts from frames[0..C] and predicts the sand of every later frame, the rigid particles
 // following `frames` exactly. Returns all frames (the first C + 1 as given), or, when a
 // predicted frame is non-finite or has sand farther than 1 m outside the scene bounds (a

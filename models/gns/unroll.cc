@@ -12,30 +12,95 @@ template <class T>
 Positions<T> StepForward(const LearnedSimulator& model, const NetworkParameters<T>& network,
                          const std::vector<Positions<T>>& history, const Positions<T>& next_rigid,
                          const std::vector<int>& particle_type, const CupMotion* cup, StepTape<T>* tape,
-                         const NetworkPack* pack) {
+                         const NetworkPack* pack, bool contact, const Graph* graph) {
   GRAIN_CHECK(static_cast<int>(history.size()) == model.features.C + 1);
   GRAIN_CHECK((pack == nullptr || std::is_same_v<T, float>));
   const Positions<T>& current = history.back();
   // The graph from the positions as float, as a rollout builds it; held fixed in the backward pass.
-  tape->graph = BuildRadiusGraph(current.template cast<float>(), model.graph, &particle_type);
+  tape->graph = graph ? *graph : BuildRadiusGraph(current.template cast<float>(), model.graph, &particle_type);
   tape->features = BuildFeatures(history, next_rigid, particle_type, tape->graph, model.features, cup);
   const MatrixRows<T> normalized =
       NetworkForward(network, tape->graph, tape->features.node, tape->features.edge, &tape->network, pack);
-  return IntegrateStep(model, history, next_rigid, particle_type, normalized, tape->features, &tape->clamped);
+  Positions<T> next =
+      IntegrateStep(model, history, next_rigid, particle_type, normalized, tape->features, &tape->clamped);
+  tape->projected.clear();
+  tape->unprojected.clear();
+  if (contact && model.cup_contact == CupContact::kProject && cup != nullptr) {
+    // As PredictNext: in double, each moved grain rounded to T.
+    const Cup posed_cup(model.features.cup);
+    const PosedCup before = posed_cup.At(cup->now), after = posed_cup.At(cup->next);
+    for (Eigen::Index i = 0; i < current.rows(); ++i) {
+      if (particle_type[i] != 0) continue;
+      const Eigen::Vector3d from = current.row(i).template cast<double>().transpose();
+      Eigen::Vector3d to = next.row(i).template cast<double>().transpose();
+      const Eigen::Vector3d learned = to;
+      if (ProjectCupContact(posed_cup, before, after, from, &to)) {
+        tape->projected.push_back(i);
+        tape->unprojected.push_back(learned);
+        next.row(i) = to.transpose().template cast<T>();
+      }
+    }
+  }
+  return next;
 }
+
+namespace {
+
+// The contact constraint's adjoint (StepBackward): for each grain it moved, the projection
+// p = P(from, to, pose at t, pose at t + 1) differentiated by central differences in double
+// (it is piecewise smooth: the wall's faces and edges); replaces d_next's row of the grain by
+// dL/d(to), adds dL/d(from) to *d_current and the poses' share to *d_motion.
+template <class T>
+void ContactBackward(const LearnedSimulator& model, const Positions<T>& current, const CupMotion& cup,
+                     const StepTape<T>& tape, Positions<T>* g, Positions<T>* d_current, CupMotionGradient* d_motion) {
+  constexpr double kStep = 1e-7;  // m, rad
+  const Cup posed_cup(model.features.cup);
+  for (size_t k = 0; k < tape.projected.size(); ++k) {
+    const Eigen::Index i = tape.projected[k];
+    const Eigen::Vector3d upstream = g->row(i).transpose().template cast<double>();
+    // The 10 inputs: from (3), to (3), the pose at t (2), at t + 1 (2).
+    Eigen::Matrix<double, 10, 1> x;
+    x.head<3>() = current.row(i).transpose().template cast<double>();
+    x.segment<3>(3) = tape.unprojected[k];
+    x.tail<4>() << cup.now.rotation, cup.now.translation, cup.next.rotation, cup.next.translation;
+    const auto project = [&](const Eigen::Matrix<double, 10, 1>& in) {
+      Eigen::Vector3d to = in.segment<3>(3);
+      ProjectCupContact(posed_cup, posed_cup.At({in(6), in(7)}), posed_cup.At({in(8), in(9)}), in.head<3>(), &to);
+      return to;
+    };
+    Eigen::Matrix<double, 10, 1> d;
+    for (int j = 0; j < 10; ++j) {
+      Eigen::Matrix<double, 10, 1> plus = x, minus = x;
+      plus(j) += kStep, minus(j) -= kStep;
+      d(j) = upstream.dot(project(plus) - project(minus)) / (2 * kStep);
+    }
+    d_current->row(i) += d.head<3>().transpose().template cast<T>();
+    g->row(i) = d.segment<3>(3).transpose().template cast<T>();
+    if (d_motion != nullptr) {
+      d_motion->now.rotation += d(6), d_motion->now.translation += d(7);
+      d_motion->next.rotation += d(8), d_motion->next.translation += d(9);
+    }
+  }
+}
+
+}  // namespace
 
 template <class T>
 void StepBackward(const LearnedSimulator& model, const NetworkParameters<T>& network,
                   const std::vector<Positions<T>>& history, const std::vector<int>& particle_type, const CupMotion* cup,
                   const StepTape<T>& tape, const Positions<T>& d_next, std::vector<Positions<T>>* d_history,
-                  NetworkParameters<T>* grad, const NetworkPack* pack) {
+                  NetworkParameters<T>* grad, const NetworkPack* pack, Positions<T>* d_next_rigid,
+                  CupMotionGradient* d_motion) {
   const int C = model.features.C;
   const Positions<T>& current = history.back();
   const Eigen::Index n = current.rows();
   GRAIN_CHECK(static_cast<int>(d_history->size()) == C + 1 && d_next.rows() == n);
+  GRAIN_CHECK(d_motion == nullptr || cup != nullptr);
+  Positions<T> g = d_next;
+  // The contact constraint, applied last in the forward step, first here.
+  if (!tape.projected.empty()) ContactBackward(model, current, *cup, tape, &g, &(*d_history)[C], d_motion);
   // Eq. (4): p[t+1] = 2 p[t] - p[t-1] + out s + mean (+ w a_glued(p[t])), for the sand's
   // components the bounds did not hold.
-  Positions<T> g = d_next;
   MatrixRows<T> d_out = MatrixRows<T>::Zero(n, 3);
   for (Eigen::Index i = 0; i < n; ++i) {
     const Eigen::Vector3d& std = *AccelerationScale(model, tape.features, i).second;
@@ -66,9 +131,13 @@ void StepBackward(const LearnedSimulator& model, const NetworkParameters<T>& net
   }
   MatrixRows<T> d_node, d_edge;
   NetworkBackward(network, tape.graph, tape.network, d_out, grad, pack, &d_node, &d_edge);
-  Positions<T> d_next_rigid = Positions<T>::Zero(n, 3);  // the cup's positions are given, not predicted
+  Positions<T> own_rigid;
+  if (d_next_rigid == nullptr) {
+    own_rigid = Positions<T>::Zero(n, 3);  // the cup's positions are given, not predicted
+    d_next_rigid = &own_rigid;
+  }
   BuildFeaturesBackward(history, particle_type, tape.graph, model.features, cup, d_node, d_edge, d_history,
-                        &d_next_rigid);
+                        d_next_rigid, d_motion, &g);
 }
 
 template <class T>
@@ -182,16 +251,18 @@ T UnrolledLoss(const LearnedSimulator& model, const NetworkParameters<T>& networ
 
 template Positionsf StepForward(const LearnedSimulator&, const NetworkParameters<float>&,
                                 const std::vector<Positionsf>&, const Positionsf&, const std::vector<int>&,
-                                const CupMotion*, StepTape<float>*, const NetworkPack*);
+                                const CupMotion*, StepTape<float>*, const NetworkPack*, bool, const Graph*);
 template Positionsd StepForward(const LearnedSimulator&, const NetworkParameters<double>&,
                                 const std::vector<Positionsd>&, const Positionsd&, const std::vector<int>&,
-                                const CupMotion*, StepTape<double>*, const NetworkPack*);
+                                const CupMotion*, StepTape<double>*, const NetworkPack*, bool, const Graph*);
 template void StepBackward(const LearnedSimulator&, const NetworkParameters<float>&, const std::vector<Positionsf>&,
                            const std::vector<int>&, const CupMotion*, const StepTape<float>&, const Positionsf&,
-                           std::vector<Positionsf>*, NetworkParameters<float>*, const NetworkPack*);
+                           std::vector<Positionsf>*, NetworkParameters<float>*, const NetworkPack*, Positionsf*,
+                           CupMotionGradient*);
 template void StepBackward(const LearnedSimulator&, const NetworkParameters<double>&, const std::vector<Positionsd>&,
                            const std::vector<int>&, const CupMotion*, const StepTape<double>&, const Positionsd&,
-                           std::vector<Positionsd>*, NetworkParameters<double>*, const NetworkPack*);
+                           std::vector<Positionsd>*, NetworkParameters<double>*, const NetworkPack*, Positionsd*,
+                           CupMotionGradient*);
 template float UnrolledLoss(const LearnedSimulator&, const NetworkParameters<float>&, const Trajectory&, int,
                             const std::vector<Positionsf>&, int, const Positionsf&,
                             const std::vector<std::vector<float>>&, NetworkParameters<float>*, std::vector<Positionsf>*,

@@ -1,16 +1,19 @@
 #pragma once
 // The adjoint of the learned simulator's rollout (issue 35; docs/reference.md, "The unrolled
 // loss"): one step forward with what its backward pass needs, the step's backward pass to its
-// input frames and the network's parameters, and the loss of a k-step unroll against the
-// simulator's frames with its gradient through the model's own predictions. Templated on the
-// scalar: float for training, double for the gradient checks.
+// input frames, the network's parameters and the cup's poses, and the loss of a k-step
+// unroll against the simulator's frames with its gradient through the model's own
+// predictions. Templated on the scalar: float for training, double for the gradient checks.
 //
 // What is differentiated: the network, Eq. (4), the node features (velocities, boundary
 // distances, control inputs, the cup features, the cup frame's carry) and the edge features,
-// in the sand's positions. What is held fixed: the radius graph within a step (piecewise
-// constant in the positions), and the cup's poses (the cup features and the carry are
-// differentiated in the particle's position only). clamp_to_bounds has gradient 0 where it
-// held a component; cup_contact is never applied (training uses the learned dynamics alone).
+// in the particles' positions; with a CupMotionGradient (issue 36), the cup features, the
+// carry and the contact constraint in the cup's poses too. What is held fixed: the radius
+// graph within a step (piecewise constant in the positions). clamp_to_bounds has gradient 0
+// where it held a component; cup_contact, when the step applies it (StepForward's
+// `contact`), is differentiated by central differences where it moved a grain (elsewhere it
+// is the identity). The unrolled loss never applies it (training uses the learned dynamics
+// alone).
 #include <type_traits>
 #include <vector>
 
@@ -29,23 +32,34 @@ struct StepTape {
   FeaturesOf<T> features;
   NetworkTape<T> network;
   std::vector<char> clamped;  // [N x 3]: 1 where clamp_to_bounds held the component
+  // The contact constraint (StepForward's `contact`): the grains it moved and where the
+  // learned step had put them.
+  std::vector<Eigen::Index> projected;
+  std::vector<Eigen::Vector3d> unprojected;
 };
 
-// PredictNext without the contact constraint, with `network` (the model's weights, or a
-// double copy of them) and a tape.
+// PredictNext with `network` (the model's weights, or a double copy of them) and a tape;
+// the contact constraint only with `contact` (and model.cup_contact: project, and a cup).
+// In float it gives PredictNext's positions bit for bit. `graph`: this radius graph instead
+// of the one of history.back() (the gradient checks hold it fixed, as the adjoint does).
 template <class T>
 Positions<T> StepForward(const LearnedSimulator& model, const NetworkParameters<T>& network,
                          const std::vector<Positions<T>>& history, const Positions<T>& next_rigid,
                          const std::vector<int>& particle_type, const CupMotion* cup, StepTape<T>* tape,
-                         const NetworkPack* pack = nullptr);
+                         const NetworkPack* pack = nullptr, bool contact = false, const Graph* graph = nullptr);
 
 // Given dL/d(the step's output positions) (`d_next`; its rigid rows are not read: they are
-// the trajectory's), adds dL/d(history[k]) to (*d_history)[k] and dL/dparameters to *grad.
+// the trajectory's), adds dL/d(history[k]) to (*d_history)[k] and dL/dparameters to *grad
+// (null: not wanted). With `d_next_rigid` ([N, 3]), adds dL/d(next_rigid)'s rigid rows (the
+// control inputs'); with `d_motion` (sized as *cup), dL/d(the cup's poses) of the cup
+// features, the carry and the contact constraint (the poses' share through the cup's
+// particles is the caller's: they are positions).
 template <class T>
 void StepBackward(const LearnedSimulator& model, const NetworkParameters<T>& network,
                   const std::vector<Positions<T>>& history, const std::vector<int>& particle_type, const CupMotion* cup,
                   const StepTape<T>& tape, const Positions<T>& d_next, std::vector<Positions<T>>* d_history,
-                  NetworkParameters<T>* grad, const NetworkPack* pack = nullptr);
+                  NetworkParameters<T>* grad, const NetworkPack* pack = nullptr, Positions<T>* d_next_rigid = nullptr,
+                  CupMotionGradient* d_motion = nullptr);
 
 // The unrolled loss (train.unroll): from `history` (C + 1 frames ending at t, e.g. the
 // truth with its training noise) the model predicts frames t + 1 .. t + k itself, the cup

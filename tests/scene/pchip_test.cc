@@ -38,5 +38,33 @@ TEST(PchipTest, MonotoneDataGiveMonotoneValuesWithoutOvershoot) {
   EXPECT_DOUBLE_EQ(values.back(), 9);
 }
 
+TEST(PchipTest, TheJacobianInTheKnotValuesEqualsCentralDifferences) {
+  // Harmonic-mean slopes, a sign change (slope 0), both ends' three-point estimates and an
+  // end held at 3 delta; the reference cases besides.
+  std::vector<std::vector<double>> cases_y = {
+      {0, 0.3, 0.5, 0.2, -0.4, -0.5, 0.1}, {0, 0.1, 0.9, 1.0, 1.05, 1.3, 1.31}, {0, -0.2, 0.5, 0.55, 0.45, 0.2, 0.6}};
+  const std::vector<double> knots_x = {0, 50, 100, 150, 200, 250, 300};
+  std::vector<double> x;
+  for (int t = 0; t <= 300; t += 7) x.push_back(t);
+  int checked = 0;
+  for (const auto& knots_y : cases_y) {
+    const Eigen::MatrixXd jacobian = PchipJacobian(knots_x, knots_y, x);
+    ASSERT_EQ(jacobian.rows(), static_cast<Eigen::Index>(x.size()));
+    ASSERT_EQ(jacobian.cols(), 7);
+    const double h = 1e-7;
+    for (size_t k = 0; k < knots_y.size(); ++k) {
+      std::vector<double> plus = knots_y, minus = knots_y;
+      plus[k] += h, minus[k] -= h;
+      const std::vector<double> a = PchipInterpolate(knots_x, plus, x), b = PchipInterpolate(knots_x, minus, x);
+      for (size_t i = 0; i < x.size(); ++i) {
+        EXPECT_NEAR(jacobian(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(k)), (a[i] - b[i]) / (2 * h), 1e-6)
+            << "knot " << k << " at " << x[i];
+        ++checked;
+      }
+    }
+  }
+  EXPECT_EQ(checked, 3 * 7 * 43);
+}
+
 }  // namespace
 }  // namespace grain
