@@ -1,5 +1,5 @@
 # Google Benchmark microbenchmarks: BM_<What>/<size>. Run build/bench/grain_bench.
-add_executable(grain_bench metrics_bench.cc mpm_bench.cc gns_bench.cc unroll_bench.cc planning_bench.cc render_bench.cc
+add_executable(grain_bench metrics_bench.cc mpm_bench.cc gns_bench.cc unroll_bench.cc pose_gradient_bench.cc planning_bench.cc render_bench.cc
                            peak_bench.cc bf16_bench.cc)
 target_link_libraries(grain_bench PRIVATE grain_metrics grain_formats grain_mpm grain_gns grain_planning grain_runner grain_reports benchmark::benchmark)
 

@@ -228,6 +228,8 @@ json Write(const PlanSummary& s) {
   out["J_initial"] = Nullable(s.J_initial);
   out["J_optimal"] = Nullable(s.J_optimal);
   out["rollouts"] = s.rollouts;
+  if (s.gradients) out["gradients"] = *s.gradients;
+  if (s.rollout_equivalents) out["rollout_equivalents"] = *s.rollout_equivalents;
   out["seconds"] = s.seconds;
   out["stop"] = s.stop;
   out["z"] = s.z;
@@ -237,14 +239,13 @@ json Write(const PlanSummary& s) {
   out["dense_initial"] = Poses(s.dense_initial);
   json history = json::array();
   for (const PlanSummary::Step& r : s.history) {
-    history.push_back({{"iteration", r.iteration},
-                       {"best", r.best},
-                       {"median", r.median},
-                       {"best_so_far", Nullable(r.best_so_far)},
-                       {"sigma", r.sigma},
-                       {"condition", r.condition},
-                       {"rollouts", r.rollouts},
-                       {"seconds", r.seconds}});
+    json step = {{"iteration", r.iteration}, {"best", r.best},
+                 {"median", r.median},       {"best_so_far", Nullable(r.best_so_far)},
+                 {"sigma", r.sigma},         {"condition", r.condition},
+                 {"rollouts", r.rollouts},   {"seconds", r.seconds}};
+    if (r.gradients) step["gradients"] = *r.gradients;
+    if (r.equivalents) step["equivalents"] = *r.equivalents;
+    history.push_back(step);
   }
   out["history"] = history;
   out["problem"] = s.problem;
@@ -502,6 +503,8 @@ void Read(const Reader& r, PlanSummary* s) {
   s->J_initial = OptionalNumber(r, "J_initial");
   s->J_optimal = OptionalNumber(r, "J_optimal");
   if (r.Has("rollouts")) s->rollouts = CountOf(r.At("rollouts"));
+  if (r.Has("gradients")) s->gradients = CountOf(r.At("gradients"));
+  s->rollout_equivalents = OptionalNumber(r, "rollout_equivalents");
   s->seconds = NumberOr(r, "seconds", 0);
   s->stop = r.StringOr("stop", "");
   if (r.Has("z")) s->z = r.At("z").Numbers();
@@ -520,6 +523,8 @@ void Read(const Reader& r, PlanSummary* s) {
       step.condition = NumberOr(h, "condition", 0);
       step.rollouts = CountOf(h.At("rollouts"));
       step.seconds = NumberOr(h, "seconds", 0);
+      if (h.Has("gradients")) step.gradients = CountOf(h.At("gradients"));
+      step.equivalents = OptionalNumber(h, "equivalents");
       s->history.push_back(step);
     }
   }

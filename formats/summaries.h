@@ -167,6 +167,10 @@ struct PlanSummary {
   double sinkhorn_initial_state = kNull;
   std::optional<double> sinkhorn_initial_trajectory, sinkhorn_optimal, J_initial, J_optimal;
   long long rollouts = 0;
+  // The gradient planners' count (issue 36) and what the budget counted (rollouts +
+  // gradients x gradient_cost); absent in plans from before them.
+  std::optional<long long> gradients;
+  std::optional<double> rollout_equivalents;
   double seconds = 0;
   std::string stop;
   std::vector<double> z, z_initial;
@@ -178,6 +182,8 @@ struct PlanSummary {
     double sigma = 0, condition = 0;
     long long rollouts = 0;  // rollouts so far
     double seconds = 0;
+    std::optional<long long> gradients;  // gradients so far (absent before issue 36)
+    std::optional<double> equivalents;   // rollout-equivalents so far (absent before issue 36)
   };
   std::vector<Step> history;
   std::string problem, planner_config;  // YAML

@@ -44,6 +44,8 @@ struct SearchRecord {
   double condition = 0;       // CMA-ES only: condition number of C (max / min eigenvalue)
   long long evaluations = 0;  // in all, so far (the planners: rollouts, the start included)
   double seconds = 0;         // since the start
+  long long gradients = 0;    // the planners: gradients so far
+  double equivalents = 0;     // the planners: rollout-equivalents so far (what the budget counts)
 };
 
 struct CmaesResult {

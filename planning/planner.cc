@@ -60,7 +60,27 @@ PlannerMethod PlannerMethodFromString(const std::string& method, std::string* al
     if (algorithm) *algorithm = name;
     return PlannerMethod::kNlopt;
   }
-  throw UserError("method must be cmaes, ceres or nlopt:<ALGORITHM> (got '" + method + "')");
+  throw UserError("method must be cmaes, ceres, nlopt:<ALGORITHM>, lbfgs, adam or cmaes+lbfgs (got '" + method + "')");
+}
+
+bool UsesGradients(PlannerMethod method) {
+  return method == PlannerMethod::kLbfgs || method == PlannerMethod::kAdam || method == PlannerMethod::kCmaesLbfgs;
+}
+
+std::vector<std::string> UnreadPlannerKeys(const PlannerConfig& config) {
+  PlannerMethod method = PlannerMethod::kCmaes;
+  try {
+    method = PlannerMethodFromString(config.method);
+  } catch (const UserError&) {
+    return {};  // IsValid names the method
+  }
+  std::vector<std::string> unread;
+  if (!UsesGradients(method)) unread = {"gradient_cost", "checkpoint_every"};
+  if (method != PlannerMethod::kAdam) unread.push_back("step");
+  if (method != PlannerMethod::kCmaesLbfgs) unread.push_back("cmaes_share");
+  // The adjoint's checkpoints give the same bits: never a different plan.
+  if (UsesGradients(method)) unread.push_back("checkpoint_every");
+  return unread;
 }
 
 bool PlannerConfig::IsValid(std::string* why) const {
@@ -75,6 +95,21 @@ bool PlannerConfig::IsValid(std::string* why) const {
     if (why)
       *why = "budget " + std::to_string(budget) + " is less than the start and one CMA-ES population (" +
              std::to_string(population + 1) + " rollouts)";
+    return false;
+  }
+  const PlannerMethod named = PlannerMethodFromString(method);
+  if (UsesGradients(named) && static_cast<double>(budget) < 1 + gradient_cost) {
+    if (why)
+      *why = "budget " + std::to_string(budget) + " is less than the start and one gradient (1 + gradient_cost " +
+             FormatNumber(gradient_cost) + " rollouts)";
+    return false;
+  }
+  if (named == PlannerMethod::kCmaesLbfgs && (cmaes_share * static_cast<double>(budget) < population + 1 ||
+                                              (1 - cmaes_share) * static_cast<double>(budget) < gradient_cost)) {
+    if (why)
+      *why = "budget " + std::to_string(budget) + " with cmaes_share " + FormatNumber(cmaes_share) +
+             " leaves CMA-ES less than one population and the start (" + std::to_string(population + 1) +
+             " rollouts) or L-BFGS less than one gradient (" + FormatNumber(gradient_cost) + ")";
     return false;
   }
   return true;
@@ -219,6 +254,24 @@ struct Search {
   double start_J = 0;
   PlanResult result;
 
+  // What the budget has counted so far: rollouts, and gradients at their cost.
+  double Spent() const {
+    return static_cast<double>(result.rollouts) + config.gradient_cost * static_cast<double>(result.gradients);
+  }
+  // One record of the history at the spent budget.
+  void Record(int iteration, double best, double median) {
+    SearchRecord record;
+    record.iteration = iteration;
+    record.best = best;
+    record.median = median;
+    record.best_so_far = result.cost.J;
+    record.evaluations = result.rollouts;
+    record.gradients = result.gradients;
+    record.equivalents = Spent();
+    record.seconds = Since(start);
+    result.history.push_back(record);
+  }
+
   // Keeps `z` when it is feasible and better than the best so far.
   void Consider(const Eigen::VectorXd& z, const PlanCost& cost) {
     if (cost.ok && problem.MeetsRateLimits(z) && (z.array() >= lower.array()).all() &&
@@ -233,13 +286,14 @@ struct Search {
 // CMA-ES (paper Sec. III-C, Alg. 1): populations rolled out in parallel; the rate limits
 // repaired (the nearest feasible plan rolled out, the distance penalised), penalised or
 // resampled as the problem says.
-void PlanWithCmaes(Search& s) {
+// `budget`: the rollouts it may have in all, the start's included.
+void PlanWithCmaes(Search& s, long long budget) {
   const PlanningConfig& pc = s.problem.config();
   CmaesOptions options;
   options.population = s.config.population;
   options.sigma0 = s.config.sigma0;
   options.max_iterations = s.config.iterations;
-  options.max_evaluations = s.config.budget - 1;
+  options.max_evaluations = budget - 1;
   options.tol_fun = s.config.tolerance;
   options.tol_x = 1e-12;
   options.seed = s.config.seed;
@@ -270,12 +324,17 @@ void PlanWithCmaes(Search& s) {
   for (SearchRecord record : cmaes.history) {
     record.best_so_far = std::min(record.best_so_far, s.start_J);
     record.evaluations += 1;  // the start
+    record.equivalents = static_cast<double>(record.evaluations);
     s.result.history.push_back(record);
   }
 }
 
+void PlanWithCmaes(Search& s) { PlanWithCmaes(s, s.config.budget); }
+
 // Ceres (issue 5): Levenberg-Marquardt on the transport residuals, Jacobians by forward
-// differences; the result projected onto the rate limits the penalty nearly meets.
+// differences; the result projected onto the rate limits the penalty nearly meets. (The
+// residuals' analytic Jacobian, d(final sand)/dz, would take one adjoint sweep per residual,
+// 3 x the sand's count of them, where forward differences take one rollout per component of z.)
 void PlanWithCeres(Search& s) {
   const long long budget = s.config.budget;
   const int n = s.problem.dimension();
@@ -384,6 +443,121 @@ void PlanWithNlopt(Search& s) {
   }
 }
 
+// The gradient planners' objective (issue 36; docs/reference.md, "Planning by gradients"):
+// J plus the rate limits' penalty (rate_penalty x RateViolation, the penalty mode whatever the
+// problem's mode: repair has no gradient), and its gradient through the adjoint; one call is
+// one gradient. The best feasible point is kept (Consider); `*best` keeps the best penalised
+// one, which the planner repairs at the end.
+struct GradientObjective {
+  Search& s;
+  Eigen::VectorXd best;
+  double best_value = std::numeric_limits<double>::infinity();
+
+  double operator()(const Eigen::VectorXd& z, Eigen::VectorXd* gradient) {
+    const PlanCost cost = s.problem.EvaluateWithGradient(z, gradient);
+    ++s.result.gradients;
+    s.Consider(z, cost);
+    double value = std::numeric_limits<double>::infinity();
+    if (cost.ok) {
+      const double rate = s.problem.config().rate_penalty;
+      value = cost.J + rate * s.problem.RateViolation(z);
+      *gradient += rate * s.problem.RateViolationGradient(z);
+      if (value < best_value) best_value = value, best = z;
+    }
+    s.Record(static_cast<int>(s.result.gradients), value, value);
+    return value;
+  }
+  // Gradients the rest of the budget affords, one rollout kept for the repaired end.
+  long long Affordable() const {
+    return static_cast<long long>(
+        std::floor((static_cast<double>(s.config.budget) - 1 - s.Spent()) / s.config.gradient_cost));
+  }
+  // The best penalised point, repaired onto the rate limits and rolled out, when it is not
+  // already feasible (one rollout).
+  void Finish() {
+    if (best.size() == 0 || s.problem.MeetsRateLimits(best)) return;
+    const Eigen::VectorXd feasible = s.problem.RepairRateLimits(best);
+    s.Consider(feasible, s.problem.Evaluate(feasible));
+    ++s.result.rollouts;
+    s.Record(static_cast<int>(s.result.gradients), s.result.cost.J, s.result.cost.J);
+  }
+};
+
+// Bounded L-BFGS on the penalised J from `from` (NLopt LD_LBFGS), within the budget.
+void LbfgsFrom(Search& s, const Eigen::VectorXd& from) {
+  GradientObjective objective{s, {}};
+  const long long gradients = objective.Affordable();
+  if (gradients < 1) return;
+  nlopt::opt opt(nlopt::LD_LBFGS, static_cast<unsigned>(s.problem.dimension()));
+  opt.set_lower_bounds(std::vector<double>(s.lower.data(), s.lower.data() + s.lower.size()));
+  opt.set_upper_bounds(std::vector<double>(s.upper.data(), s.upper.data() + s.upper.size()));
+  opt.set_maxeval(static_cast<int>(gradients));
+  opt.set_ftol_rel(s.config.tolerance > 0 ? s.config.tolerance : 0);
+  opt.set_min_objective(
+      [](const std::vector<double>& x, std::vector<double>& grad, void* data) {
+        auto* o = static_cast<GradientObjective*>(data);
+        if (o->Affordable() < 1) throw nlopt::forced_stop();  // NLopt's maxeval may pass by one
+        const Eigen::VectorXd z = Eigen::Map<const Eigen::VectorXd>(x.data(), static_cast<Eigen::Index>(x.size()));
+        Eigen::VectorXd gradient = Eigen::VectorXd::Zero(z.size());
+        const double value = (*o)(z, &gradient);
+        if (!grad.empty()) Eigen::Map<Eigen::VectorXd>(grad.data(), z.size()) = gradient;
+        // A failed rollout: a value L-BFGS's line search backs off from.
+        return std::isfinite(value) ? value : std::numeric_limits<double>::max();
+      },
+      &objective);
+  std::vector<double> x(from.data(), from.data() + from.size());
+  double value = 0;
+  try {
+    const nlopt::result r = opt.optimize(x, value);
+    s.result.stop = r == nlopt::MAXEVAL_REACHED ? "budget" : "converged (" + std::to_string(static_cast<int>(r)) + ")";
+  } catch (const nlopt::roundoff_limited&) {
+    s.result.stop = "roundoff limited";
+  } catch (const nlopt::forced_stop&) {
+    s.result.stop = "budget";
+  } catch (const std::exception& e) {
+    s.result.stop = std::string("lbfgs stopped: ") + e.what();  // the best so far stands
+  }
+  objective.Finish();
+}
+
+void PlanWithLbfgs(Search& s) { LbfgsFrom(s, s.start_z); }
+
+// CMA-ES for cmaes_share of the budget, then L-BFGS from its best.
+void PlanWithCmaesThenLbfgs(Search& s) {
+  PlanWithCmaes(s, static_cast<long long>(std::floor(s.config.cmaes_share * static_cast<double>(s.config.budget))));
+  const std::string cmaes_stop = s.result.stop;
+  LbfgsFrom(s, s.result.feasible ? s.result.z : s.start_z);
+  s.result.stop = "cmaes: " + cmaes_stop + "; lbfgs: " + s.result.stop;
+}
+
+// Adam (Kingma and Ba 2015) on the penalised J, projected onto the bounds after each step;
+// a failed rollout halves the step and returns to the best point.
+void PlanWithAdam(Search& s) {
+  GradientObjective objective{s, {}};
+  const Eigen::Index n = s.start_z.size();
+  Eigen::VectorXd z = s.start_z, m = Eigen::VectorXd::Zero(n), v = Eigen::VectorXd::Zero(n);
+  constexpr double kBeta1 = 0.9, kBeta2 = 0.999, kEpsilon = 1e-8;
+  double step = s.config.step;
+  int t = 0;
+  s.result.stop = "budget";
+  while (objective.Affordable() >= 1) {
+    Eigen::VectorXd gradient = Eigen::VectorXd::Zero(n);
+    if (!std::isfinite(objective(z, &gradient))) {
+      step /= 2;
+      if (objective.best.size() == 0) break;
+      z = objective.best;
+      continue;
+    }
+    ++t;
+    m = kBeta1 * m + (1 - kBeta1) * gradient;
+    v = kBeta2 * v + (1 - kBeta2) * gradient.cwiseProduct(gradient);
+    const Eigen::VectorXd m_hat = m / (1 - std::pow(kBeta1, t)), v_hat = v / (1 - std::pow(kBeta2, t));
+    z = (z.array() - step * m_hat.array() / (v_hat.array().sqrt() + kEpsilon)).matrix();
+    z = z.cwiseMax(s.lower).cwiseMin(s.upper);
+  }
+  objective.Finish();
+}
+
 using Planner = void (*)(Search&);
 
 // The planner of a method (the factory every method goes through).
@@ -395,6 +569,12 @@ Planner PlannerFor(PlannerMethod method) {
       return PlanWithCeres;
     case PlannerMethod::kNlopt:
       return PlanWithNlopt;
+    case PlannerMethod::kLbfgs:
+      return PlanWithLbfgs;
+    case PlannerMethod::kAdam:
+      return PlanWithAdam;
+    case PlannerMethod::kCmaesLbfgs:
+      return PlanWithCmaesThenLbfgs;
   }
   GRAIN_CHECK(false);
   return nullptr;
@@ -413,8 +593,14 @@ PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const
   s.Consider(s.start_z, start_cost ? *start_cost : problem.Evaluate(s.start_z));
   s.result.rollouts = 1;
   s.start_J = s.result.cost.J;
-  PlannerFor(PlannerMethodFromString(config.method))(s);
+  const PlannerMethod method = PlannerMethodFromString(config.method);
+  if (UsesGradients(method) && !problem.HasGradient()) {
+    throw UserError("planner " + config.method + " plans by gradients; the " + problem.dynamics().Name() +
+                    " dynamics has none (plan through the GNS, or with cmaes, ceres or nlopt:<ALGORITHM>)");
+  }
+  PlannerFor(method)(s);
   s.result.seconds = Since(s.start);
+  s.result.rollout_equivalents = s.Spent();
   return s.result;
 }
 

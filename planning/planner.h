@@ -15,7 +15,8 @@ namespace grain {
 
 struct PlannerConfig {
   std::string method = "cmaes";  // cmaes, ceres (Levenberg-Marquardt on transport residuals),
-                                 // or nlopt:<ALGORITHM> (e.g. nlopt:LN_BOBYQA)
+                                 // nlopt:<ALGORITHM> (e.g. nlopt:LN_BOBYQA), or by gradients
+                                 // (issue 36): lbfgs, adam, cmaes+lbfgs
   int population = 20;           // CMA-ES lambda
   double sigma0 = 1.5;           // CMA-ES initial step, scaled units
   int iterations = 150;          // CMA-ES iterations
@@ -23,6 +24,13 @@ struct PlannerConfig {
   double tolerance = 1e-9;       // CMA-ES stops when J's recent best values and the current
                                  // population lie within this range (0: never)
   uint64_t seed = 1;
+  // The gradient planners (issue 36; docs/reference.md, "Planning by gradients"):
+  double gradient_cost = 3.7;  // rollouts one gradient (its rollout and the adjoint) is charged
+                               // from the budget, as measured (bench/README.md, "Planning by
+                               // gradients")
+  double step = 0.05;          // adam: the step size, scaled units
+  double cmaes_share = 0.5;    // cmaes+lbfgs: the share of the budget CMA-ES spends first
+  int checkpoint_every = 1;    // the adjoint's stored windows (pose_adjoint.h); the same bits
 
   bool IsValid(std::string* why) const;
   template <class Self, class Visitor>
@@ -34,19 +42,35 @@ struct PlannerConfig {
     v.Field("budget", self.budget, "rollouts at most, the start included", Bounds::AtLeast(1));
     v.Field("tolerance", self.tolerance, "CMA-ES: stop when J is flat to within this (0: never)", Bounds::AtLeast(0));
     v.Field("seed", self.seed, "seed of the planner", Bounds::AtLeast(0));
+    v.Field("gradient_cost", self.gradient_cost,
+            "lbfgs, adam, cmaes+lbfgs: rollouts one gradient is charged from the budget", Bounds::AtLeast(1));
+    v.Field("step", self.step, "adam: step size in scaled units", Bounds::Positive());
+    v.Field("cmaes_share", self.cmaes_share, "cmaes+lbfgs: share of the budget CMA-ES spends before L-BFGS",
+            Bounds::Open(0, 1));
+    v.Field("checkpoint_every", self.checkpoint_every,
+            "gradient planners: steps between the adjoint's stored frames (1: every frame; the same result)",
+            Bounds::AtLeast(1));
   }
 };
+
+// The keys of `config` its method does not read (the gradient planners' for the others,
+// adam's step for the rest, ...): left out of a plan job's hash and its summary's config, so
+// that plans from before the gradient planners keep their addresses.
+std::vector<std::string> UnreadPlannerKeys(const PlannerConfig& config);
 
 // Derivative-free NLopt algorithms by name ("LN_BOBYQA", ...).
 std::vector<std::string> NloptAlgorithms();
 
 // The planners by family; PlannerConfig::method names one ("nlopt:<ALGORITHM>" for NLopt).
-enum class PlannerMethod { kCmaes, kCeres, kNlopt };
+enum class PlannerMethod { kCmaes, kCeres, kNlopt, kLbfgs, kAdam, kCmaesLbfgs };
 template <>
 struct EnumNames<PlannerMethod> {
   static constexpr std::pair<PlannerMethod, const char*> kNames[] = {
-      {PlannerMethod::kCmaes, "cmaes"}, {PlannerMethod::kCeres, "ceres"}, {PlannerMethod::kNlopt, "nlopt"}};
+      {PlannerMethod::kCmaes, "cmaes"}, {PlannerMethod::kCeres, "ceres"}, {PlannerMethod::kNlopt, "nlopt"},
+      {PlannerMethod::kLbfgs, "lbfgs"}, {PlannerMethod::kAdam, "adam"},   {PlannerMethod::kCmaesLbfgs, "cmaes+lbfgs"}};
 };
+// Whether a method plans by gradients (the dynamics must have them: the GNS).
+bool UsesGradients(PlannerMethod method);
 // Throws UserError naming the valid methods. `algorithm` (may be null) gets the NLopt
 // algorithm's name.
 PlannerMethod PlannerMethodFromString(const std::string& method, std::string* algorithm = nullptr);
@@ -56,6 +80,8 @@ struct PlanResult {
   PlanCost cost;          // its cost
   bool feasible = false;  // within the bounds and rate limits
   long long rollouts = 0;
+  long long gradients = 0;         // the gradient planners' (each with its own rollout)
+  double rollout_equivalents = 0;  // rollouts + gradients x gradient_cost: what the budget counts
   double seconds = 0;
   std::string stop;
   std::string error;                  // the planner could not run (an NLopt failure): the plan failed
@@ -64,7 +90,8 @@ struct PlanResult {
 
 // Plans from z0, first projected onto the feasible set (RepairRateLimits; it counts as the
 // first rollout), so the result is feasible unless every rollout failed. Populations are evaluated
-// in parallel over the threads.
+// in parallel over the threads. The budget counts rollout-equivalents: a rollout 1, a gradient
+// config.gradient_cost. A gradient planner on a dynamics without gradients throws UserError.
 // `start_cost` (may be null): the cost of RepairRateLimits(z0), when the caller has it.
 PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const PlannerConfig& config,
                 const PlanCost* start_cost = nullptr);

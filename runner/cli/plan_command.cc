@@ -78,7 +78,9 @@ Command AddPlanCommand(CLI::App* app) {
   plan->add_option("--target", f->inputs.target_file, "a target sand distribution instead, .npy [N, 3]");
   plan->add_option("--checkpoint", f->inputs.checkpoint, "plan through this GNS checkpoint");
   plan->add_option("--dynamics", f->dynamics, "mpm: plan through the simulator itself");
-  plan->add_option("--planner", f->method, "cmaes, ceres or nlopt:<ALGORITHM> (default cmaes)");
+  plan->add_option("--planner", f->method,
+                   "cmaes, ceres, nlopt:<ALGORITHM>, or by gradients through the GNS: lbfgs, adam, cmaes+lbfgs "
+                   "(default cmaes)");
   plan->add_option("--seed", f->seed, "planner seed (default 1)");
   plan->add_option("--start", f->inputs.start,
                    "start from these scaled via-points (2 Q values: rotations / pi, then translations / 0.11) "

@@ -63,6 +63,14 @@ bool PlanningSection::IsValid(std::string* why) const {
     if (why) *why = "planners is empty; e.g. cmaes or cmaes,nlopt:LN_BOBYQA";
     return false;
   }
+  for (const std::string& method : Planners()) {
+    if (dynamics == PlanningDynamics::kMpm && UsesGradients(PlannerMethodFromString(method))) {
+      if (why)
+        *why = "planners: " + method + " plans by gradients and the MPM dynamics has none (dynamics: gns, or " +
+               "cmaes, ceres, nlopt:<ALGORITHM>)";
+      return false;
+    }
+  }
   return true;
 }
 
@@ -98,7 +106,8 @@ Trajectory ReferenceTrajectory(const PlanInputs& inputs) {
 // The dynamics a plan rolls out: the MPM, or the checkpoint's GNS from `reference`'s first
 // frame (*precision: its rollouts' products).
 std::unique_ptr<Dynamics> PlanDynamics(const StudyConfig& study, const PlanningSection& planning,
-                                       const PlanInputs& inputs, const Trajectory& reference, std::string* precision) {
+                                       const PlannerConfig& planner, const PlanInputs& inputs,
+                                       const Trajectory& reference, std::string* precision) {
   if (inputs.mpm) return MakeMpmDynamics(study.simulator, StudyScene(study));
   if (!fs::is_regular_file(inputs.checkpoint)) throw UserError(inputs.checkpoint + ": no such checkpoint");
   LoadedCheckpoint loaded = LoadCheckpoint(inputs.checkpoint);
@@ -110,7 +119,10 @@ std::unique_ptr<Dynamics> PlanDynamics(const StudyConfig& study, const PlanningS
                     " is not longer than the model's history C = " + std::to_string(loaded.config.C));
   }
   // The start: the sand at rest in the cup, the first frame of a recorded trajectory.
-  return MakeGnsDynamics(loaded.model, reference.position.front(), reference.particle_type, study.scene.cup);
+  GnsArithmetic arithmetic;
+  arithmetic.checkpoint_every = planner.checkpoint_every;
+  return MakeGnsDynamics(loaded.model, reference.position.front(), reference.particle_type, study.scene.cup,
+                         arithmetic);
 }
 
 // The decision vector a plan starts from: --start as given, or the study's initial
@@ -127,13 +139,18 @@ Eigen::VectorXd StartingPoint(const StudyConfig& study, const PlanningSection& p
   return Eigen::Map<const Eigen::VectorXd>(inputs.start.data(), problem.dimension());
 }
 
-std::vector<PlanSummary::Step> History(const std::vector<SearchRecord>& records) {
+// `gradients`: the planner's records carry its gradients and rollout-equivalents (issue 36).
+std::vector<PlanSummary::Step> History(const std::vector<SearchRecord>& records, bool gradients) {
   std::vector<PlanSummary::Step> history;
   for (const SearchRecord& r : records) {
     // best_so_far is infinite while no rollout is feasible: null in the summary.
     history.push_back({r.iteration, r.best, r.median,
                        std::isfinite(r.best_so_far) ? std::optional<double>(r.best_so_far) : std::nullopt, r.sigma,
                        r.condition, r.evaluations, r.seconds});
+    if (gradients) {
+      history.back().gradients = r.gradients;
+      history.back().equivalents = r.equivalents > 0 ? r.equivalents : static_cast<double>(r.evaluations);
+    }
   }
   return history;
 }
@@ -144,7 +161,7 @@ PlanSummary RunPlan(const StudyConfig& study, const PlanningSection& planning, c
                     const PlanInputs& inputs, const std::string& folder) {
   const Trajectory reference = ReferenceTrajectory(inputs);
   std::string precision;  // of the GNS rollouts' products
-  const std::unique_ptr<Dynamics> dynamics = PlanDynamics(study, planning, inputs, reference, &precision);
+  const std::unique_ptr<Dynamics> dynamics = PlanDynamics(study, planning, planner, inputs, reference, &precision);
   const Positionsd initial_sand = dynamics->InitialSand();
   const Positionsd target = inputs.target_file.empty() ? SandOf(reference.position.back(), reference.particle_type)
                                                        : ReadPositions(inputs.target_file);
@@ -194,6 +211,12 @@ PlanSummary RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   // The planner's rollouts (the start's included) and the optimum's, rolled out again for
   // its final sand.
   summary.rollouts = result.rollouts + (result.feasible && !(result.z == z0) ? 1 : 0);
+  const bool by_gradients = UsesGradients(PlannerMethodFromString(planner.method));
+  if (by_gradients) {
+    summary.gradients = result.gradients;
+    summary.rollout_equivalents =
+        result.rollout_equivalents + (summary.rollouts > result.rollouts ? 1.0 : 0.0);  // the optimum's final rollout
+  }
   summary.seconds = result.seconds;
   summary.stop = result.stop;
   summary.z.assign(result.z.data(), result.z.data() + result.z.size());
@@ -203,9 +226,9 @@ PlanSummary RunPlan(const StudyConfig& study, const PlanningSection& planning, c
     summary.dense = PoseRecords(problem.Dense(result.z));
   }
   summary.dense_initial = PoseRecords(problem.Dense(z0));
-  summary.history = History(result.history);
+  summary.history = History(result.history, by_gradients);
   summary.problem = ConfigToYaml(planning.problem);
-  summary.planner_config = ConfigToYaml(planner);
+  summary.planner_config = ConfigToYaml(planner, UnreadPlannerKeys(planner));
   summary.provenance = CurrentProvenance(ThreadCount(), planner.seed);
   return summary;
 }
@@ -270,8 +293,9 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
         planner.seed = static_cast<uint64_t>(seed);
         StageJob job;
         job.stage = Stage::kPlan;
-        job.hash = ContentHash({"plan", ConfigToYaml(planning.problem), ConfigToYaml(planner), std::to_string(c),
-                                dataset.hash, dynamics_key + precision_key, std::to_string(kStoreSchemaVersion)});
+        job.hash = ContentHash({"plan", ConfigToYaml(planning.problem),
+                                ConfigToYaml(planner, UnreadPlannerKeys(planner)), std::to_string(c), dataset.hash,
+                                dynamics_key + precision_key, std::to_string(kStoreSchemaVersion)});
         job.label = "case " + std::to_string(c) + " " + method + " seed " + std::to_string(seed);
         job.estimate_seconds = rollout_seconds * planner.budget;
         job.run = [=](const std::string& folder) {

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include "common/error.h"
 #include "common/parallel.h"
 #include "scene/trajectory.h"
 
@@ -36,6 +37,20 @@ class SyntheticDynamics : public Dynamics {
   }
   Positionsd InitialSand() const override { return FinalSand(std::vector<CupPose>(horizon_ + 1)); }
   std::string Name() const override { return "synthetic"; }
+  // The gradient planners': the sand is linear in the poses it records.
+  bool HasGradient() const override { return true; }
+  Positionsd FinalSandAndGradient(const std::vector<CupPose>& poses,
+                                  const std::function<Positionsd(const Positionsd&)>& d_loss,
+                                  std::vector<CupPose>* d_poses) const override {
+    const Positionsd sand = FinalSand(poses);
+    const Positionsd d = d_loss(sand);
+    d_poses->assign(poses.size(), CupPose{});
+    for (Eigen::Index i = 0; i < sand.rows(); ++i) {
+      (*d_poses)[5 * i].translation += d(i, 1);
+      (*d_poses)[5 * i].rotation += 0.03 * d(i, 2);
+    }
+    return sand;
+  }
   mutable std::atomic<int> outside_{0}, calls_{0};
 
  private:
@@ -114,6 +129,10 @@ void ExpectRecovers(const std::string& method, long long budget, double toleranc
 }
 
 TEST(PlannerTest, CmaesRecoversKnownViaPointsOnASmoothSyntheticDynamics) { ExpectRecovers("cmaes", 6000, 1e-3); }
+// The gradient planners, on a tenth of CMA-ES's budget or less in rollout-equivalents.
+TEST(PlannerTest, LbfgsRecoversKnownViaPointsFromTheGradient) { ExpectRecovers("lbfgs", 400, 1e-3); }
+TEST(PlannerTest, AdamRecoversKnownViaPointsFromTheGradient) { ExpectRecovers("adam", 600, 2e-3); }
+TEST(PlannerTest, CmaesThenLbfgsRecoversKnownViaPoints) { ExpectRecovers("cmaes+lbfgs", 600, 1e-3); }
 TEST(PlannerTest, CeresOnTransportResidualsRecoversKnownViaPoints) { ExpectRecovers("ceres", 400, 1e-3); }
 TEST(PlannerTest, NloptBobyqaRecoversKnownViaPoints) { ExpectRecovers("nlopt:LN_BOBYQA", 3000, 1e-3); }
 TEST(PlannerTest, NloptCobylaWithRateConstraintsRecoversKnownViaPoints) {
@@ -186,6 +205,55 @@ TEST(PlannerTest, EveryPlannerStaysWithinItsRolloutBudgetAndItsBestSoFarNeverRis
       }
       EXPECT_LE(result.cost.J, result.history.front().best_so_far) << method;
     }
+  }
+}
+
+TEST(PlannerTest, EveryGradientPlannerStaysWithinItsBudgetInRolloutEquivalentsAndUsesIt) {
+  PlanningConfig config = SmallConfig();
+  SyntheticDynamics dynamics(config.horizon, config.max_rotation, config.max_translation);
+  Positionsd target = dynamics.InitialSand();
+  target.col(1).array() += 0.03;
+  const PlanningProblem problem(config, target, &dynamics);
+  for (const std::string method : {"lbfgs", "adam", "cmaes+lbfgs"}) {
+    for (long long budget : {40LL, 101LL}) {
+      PlannerConfig planner;
+      planner.method = method;
+      planner.population = 8;
+      planner.iterations = 1000;
+      planner.tolerance = 0;  // the budget must stop it
+      planner.budget = budget;
+      dynamics.calls_ = 0;
+      const PlanResult result = Plan(problem, Eigen::VectorXd::Zero(12), planner);
+      const double spent = result.rollouts + planner.gradient_cost * result.gradients;
+      EXPECT_EQ(result.rollout_equivalents, spent) << method;
+      EXPECT_LE(spent, budget) << method << " " << budget;
+      EXPECT_LE(dynamics.calls_.load(), result.rollouts + result.gradients) << method;  // each gradient one rollout
+      EXPECT_GT(result.gradients, 0) << method;
+      ASSERT_FALSE(result.history.empty()) << method;
+      for (size_t i = 1; i < result.history.size(); ++i) {
+        EXPECT_LE(result.history[i].best_so_far, result.history[i - 1].best_so_far) << method;
+        EXPECT_GE(result.history[i].equivalents, result.history[i - 1].equivalents) << method;
+      }
+      EXPECT_TRUE(result.feasible) << method;
+    }
+  }
+}
+
+TEST(PlannerTest, AGradientPlannerOnADynamicsWithoutGradientsIsANamedError) {
+  const PlanningConfig config = SmallConfig();
+  class NoGradient : public SyntheticDynamics {
+   public:
+    using SyntheticDynamics::SyntheticDynamics;
+    bool HasGradient() const override { return false; }
+  } dynamics(config.horizon, config.max_rotation, config.max_translation);
+  const PlanningProblem problem(config, dynamics.InitialSand(), &dynamics);
+  PlannerConfig planner;
+  planner.method = "lbfgs";
+  try {
+    Plan(problem, Eigen::VectorXd::Zero(12), planner);
+    FAIL() << "planned by gradients without them";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("synthetic dynamics has none"), std::string::npos) << e.what();
   }
 }
 
