@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <random>
 
 #include <ceres/ceres.h>
 #include <ceres/dynamic_numeric_diff_cost_function.h>
@@ -78,6 +79,7 @@ std::vector<std::string> UnreadPlannerKeys(const PlannerConfig& config) {
   if (!UsesGradients(method)) unread = {"gradient_cost", "checkpoint_every"};
   if (method != PlannerMethod::kAdam) unread.push_back("step");
   if (method != PlannerMethod::kCmaesLbfgs) unread.push_back("cmaes_share");
+  if (method != PlannerMethod::kLbfgs && method != PlannerMethod::kAdam) unread.push_back("start_spread");
   // The adjoint's checkpoints give the same bits: never a different plan.
   if (UsesGradients(method)) unread.push_back("checkpoint_every");
   return unread;
@@ -520,7 +522,22 @@ void LbfgsFrom(Search& s, const Eigen::VectorXd& from) {
   objective.Finish();
 }
 
-void PlanWithLbfgs(Search& s) { LbfgsFrom(s, s.start_z); }
+// The start of a deterministic planner: z0 for seed 1; for seed s > 1 z0 moved by
+// N(0, start_spread^2) per component, within the bounds, repaired, rolled out (one rollout),
+// kept when better.
+Eigen::VectorXd MultiStart(Search& s) {
+  if (s.config.seed <= 1 || s.config.start_spread == 0) return s.start_z;
+  std::mt19937_64 generator(s.config.seed);
+  std::normal_distribution<double> normal(0, s.config.start_spread);
+  Eigen::VectorXd z = s.start_z;
+  for (Eigen::Index i = 0; i < z.size(); ++i) z(i) += normal(generator);
+  z = s.problem.RepairRateLimits(z.cwiseMax(s.lower).cwiseMin(s.upper));
+  s.Consider(z, s.problem.Evaluate(z));
+  ++s.result.rollouts;
+  return z;
+}
+
+void PlanWithLbfgs(Search& s) { LbfgsFrom(s, MultiStart(s)); }
 
 // CMA-ES for cmaes_share of the budget, then L-BFGS from its best.
 void PlanWithCmaesThenLbfgs(Search& s) {
@@ -535,7 +552,7 @@ void PlanWithCmaesThenLbfgs(Search& s) {
 void PlanWithAdam(Search& s) {
   GradientObjective objective{s, {}};
   const Eigen::Index n = s.start_z.size();
-  Eigen::VectorXd z = s.start_z, m = Eigen::VectorXd::Zero(n), v = Eigen::VectorXd::Zero(n);
+  Eigen::VectorXd z = MultiStart(s), m = Eigen::VectorXd::Zero(n), v = Eigen::VectorXd::Zero(n);
   constexpr double kBeta1 = 0.9, kBeta2 = 0.999, kEpsilon = 1e-8;
   double step = s.config.step;
   int t = 0;

@@ -30,6 +30,9 @@ struct PlannerConfig {
                                // gradients")
   double step = 0.05;          // adam: the step size, scaled units
   double cmaes_share = 0.5;    // cmaes+lbfgs: the share of the budget CMA-ES spends first
+  double start_spread = 0.1;   // lbfgs, adam (deterministic from a start): seed 1 starts at z0,
+                               // seed s > 1 at z0 + N(0, start_spread^2) per component (scaled
+                               // units; repaired): a multi-start
   int checkpoint_every = 1;    // the adjoint's stored windows (pose_adjoint.h); the same bits
 
   bool IsValid(std::string* why) const;
@@ -47,6 +50,8 @@ struct PlannerConfig {
     v.Field("step", self.step, "adam: step size in scaled units", Bounds::Positive());
     v.Field("cmaes_share", self.cmaes_share, "cmaes+lbfgs: share of the budget CMA-ES spends before L-BFGS",
             Bounds::Open(0, 1));
+    v.Field("start_spread", self.start_spread,
+            "lbfgs, adam: seeds after the first start this far (std, scaled units) from the start", Bounds::AtLeast(0));
     v.Field("checkpoint_every", self.checkpoint_every,
             "gradient planners: steps between the adjoint's stored frames (1: every frame; the same result)",
             Bounds::AtLeast(1));

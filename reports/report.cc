@@ -547,15 +547,17 @@ std::string ContainmentSection(const SweepData& d, Charts* charts) {
 std::string PlanningSection(const StudyRecord& run, json* convergence) {
   std::string html;
   html += "<h2>3. Planning (paper Table I)</h2>\n";
-  std::map<std::string, std::map<std::string, std::vector<double>>> table;  // case -> column -> values
+  // (case, planner) -> column -> values: one row per case and planner.
+  std::map<std::pair<std::string, std::string>, std::map<std::string, std::vector<double>>> table;
   {
     for (const PlanEntry& p : run.plans) {
       const std::optional<PlanSummary> plan = ReadPlanSummary(p.plan);
       if (!plan || !plan->header.ok()) continue;
       const std::optional<ExecuteSummary> executed = ReadExecuteSummary(p.execute);
       const std::string& c = plan->target_case;
+      const std::pair<std::string, std::string> row{c, plan->planner};
       const auto add = [&](const char* column, const std::optional<double>& value) {
-        if (value) table[c][column].push_back(*value);
+        if (value) table[row][column].push_back(*value);
       };
       if (!std::isnan(plan->sinkhorn_initial_state)) add("sinkhorn_initial_state", plan->sinkhorn_initial_state);
       add("sinkhorn_initial_trajectory", plan->sinkhorn_initial_trajectory);
@@ -564,12 +566,21 @@ std::string PlanningSection(const StudyRecord& run, json* convergence) {
         add("executed", executed->sinkhorn_executed_optimal);
         add("executed_initial", executed->sinkhorn_executed_initial);
       }
-      table[c]["rollouts"].push_back(static_cast<double>(plan->rollouts));
+      // The budget spent: rollout-equivalents (a gradient at its cost), plain rollouts for the
+      // sampling planners.
+      table[row]["rollouts"].push_back(plan->rollout_equivalents ? *plan->rollout_equivalents
+                                                                 : static_cast<double>(plan->rollouts));
+      add("J_initial", plan->J_initial);
+      add("J_optimal", plan->J_optimal);
+      add("seconds", plan->seconds);
       for (const PlanSummary::Step& h : plan->history) {
-        convergence->push_back({{"run", plan->planner + " case " + c + " seed " + std::to_string(plan->seed)},
-                                {"planner", plan->planner},
-                                {"rollouts", h.rollouts},
-                                {"best_J", h.best_so_far ? json(*h.best_so_far) : json(nullptr)}});
+        convergence->push_back(
+            {{"run", plan->planner + " case " + c + " seed " + std::to_string(plan->seed)},
+             {"planner", plan->planner},
+             {"rollouts", h.rollouts},
+             {"rollout_equivalents", h.equivalents ? *h.equivalents : static_cast<double>(h.rollouts)},
+             {"seconds", h.seconds},
+             {"best_J", h.best_so_far ? json(*h.best_so_far) : json(nullptr)}});
       }
     }
   }
@@ -577,13 +588,15 @@ std::string PlanningSection(const StudyRecord& run, json* convergence) {
     html += "<p>No plans.</p>\n";
   } else {
     html +=
-        "<table class=\"table1\"><tr><th>case</th><th>S(target, initial state)</th><th>S(target, initial "
-        "trajectory), predicted</th><th>S(target, initial trajectory), executed in the MPM</th>"
+        "<table class=\"table1\"><tr><th>case</th><th>planner</th><th>S(target, initial state)</th><th>S(target, "
+        "initial trajectory), predicted</th><th>S(target, initial trajectory), executed in the MPM</th>"
         "<th>S(target, optimal), predicted</th><th>S(target, optimal), executed in the MPM</th>"
-        "<th>rollouts per seed (paper: 3,000)</th>"
+        "<th>J initial</th><th>J optimal</th><th>rollout-equivalents per seed (paper: 3,000 rollouts)</th>"
+        "<th>seconds per seed</th>"
         "<th>paper: initial state</th><th>paper: initial trajectory</th><th>paper: optimal</th></tr>\n";
     for (const auto& entry : table) {
-      const std::string& c = entry.first;
+      const std::string& c = entry.first.first;
+      const std::string& planner = entry.first.second;
       const auto& columns = entry.second;  // a lambda may not capture a structured binding in C++17 tools
       const auto get = [&](const char* k) { return columns.count(k) ? columns.at(k) : std::vector<double>{}; };
       const int k = std::atoi(c.c_str());
@@ -596,10 +609,12 @@ std::string PlanningSection(const StudyRecord& run, json* convergence) {
       }
       const std::vector<double> rollouts = get("rollouts");
       const std::string budget = rollouts.empty() ? "–" : Number(*std::max_element(rollouts.begin(), rollouts.end()));
-      html += "<tr><td>" + Escape(c) + "</td><td>" + MeanStd(get("sinkhorn_initial_state")) + "</td><td>" +
-              MeanStd(get("sinkhorn_initial_trajectory")) + "</td><td>" + MeanStd(get("executed_initial")) +
-              "</td><td>" + MeanStd(get("sinkhorn_optimal")) + "</td><td>" + MeanStd(get("executed")) + "</td><td>" +
-              budget + "</td>" + paper + "</tr>\n";
+      html += "<tr><td>" + Escape(c) + "</td><td>" + Escape(planner) + "</td><td>" +
+              MeanStd(get("sinkhorn_initial_state")) + "</td><td>" + MeanStd(get("sinkhorn_initial_trajectory")) +
+              "</td><td>" + MeanStd(get("executed_initial")) + "</td><td>" + MeanStd(get("sinkhorn_optimal")) +
+              "</td><td>" + MeanStd(get("executed")) + "</td><td>" + MeanStd(get("J_initial")) + "</td><td>" +
+              MeanStd(get("J_optimal")) + "</td><td>" + budget + "</td><td>" + MeanStd(get("seconds")) + "</td>" +
+              paper + "</tr>\n";
     }
     html +=
         "</table>\n<p>Mean ± standard deviation over seeds. \"Predicted\" is the planning dynamics' final sand, "
@@ -658,7 +673,9 @@ std::string CurvesSection(const SweepData& d, const json& convergence, Charts* c
       "Rollout position MSE against step (test trajectory 0; mpm_coarse has no MSE: its particles are not the "
       "simulator's)",
       d.error, "step", "mse", "model", true);
-  html += line("Planner convergence: best J against rollouts", convergence, "rollouts", "best_J", "run", true);
+  html += line("Planner convergence: best J against rollout-equivalents (a gradient at its cost)", convergence,
+               "rollout_equivalents", "best_J", "run", true);
+  html += line("Planner convergence: best J against seconds", convergence, "seconds", "best_J", "run", true);
   return html;
 }
 

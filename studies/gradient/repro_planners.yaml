@@ -3,6 +3,8 @@
 # rollout-equivalents (a gradient charged planner.gradient_cost = 3.7 rollouts, measured:
 # bench/README.md, "Planning by gradients"). The base model alone: its train job, and the
 # CMA-ES plans, are configs/repro.yaml's (the same hashes), without the ablation's 12 others.
+# lbfgs and adam are deterministic from their start: seed 1 starts at CMA-ES's start, seeds
+# 2-5 from it moved by N(0, 0.1^2) per scaled component (planner.start_spread).
 name: repro_planners
 scene:
   cup: {particle_spacing: 0.0124}   # about the sand's lattice spacing at this grid
