@@ -41,6 +41,7 @@ struct GnsArithmetic {
   int checkpoint_every = 1;
   // The gradient checks: every step's radius graph given (PoseRolloutOptions::graphs, one per
   // step of the horizon), so that central differences of J hold it as the adjoint does.
+  // Such a dynamics is not safe to call from several threads.
   std::vector<Graph>* graphs = nullptr;
 };
 

@@ -100,18 +100,25 @@ bool PlannerConfig::IsValid(std::string* why) const {
     return false;
   }
   const PlannerMethod named = PlannerMethodFromString(method);
-  if (UsesGradients(named) && static_cast<double>(budget) < 1 + gradient_cost) {
+  // The start, one gradient, the repaired end, and a multi-start's own start (seeds > 1).
+  const bool multi_start =
+      (named == PlannerMethod::kLbfgs || named == PlannerMethod::kAdam) && seed > 1 && start_spread > 0;
+  const double least = 2 + gradient_cost + (multi_start ? 1 : 0);
+  if (UsesGradients(named) && named != PlannerMethod::kCmaesLbfgs && static_cast<double>(budget) < least) {
     if (why)
-      *why = "budget " + std::to_string(budget) + " is less than the start and one gradient (1 + gradient_cost " +
-             FormatNumber(gradient_cost) + " rollouts)";
+      *why = "budget " + std::to_string(budget) + " is less than the start, one gradient (gradient_cost " +
+             FormatNumber(gradient_cost) + ") and the end's rollout" + (multi_start ? " and this seed's start" : "") +
+             " (" + FormatNumber(least) + " rollouts)";
     return false;
   }
-  if (named == PlannerMethod::kCmaesLbfgs && (cmaes_share * static_cast<double>(budget) < population + 1 ||
-                                              (1 - cmaes_share) * static_cast<double>(budget) < gradient_cost)) {
+  const double cmaes_budget = std::floor(cmaes_share * static_cast<double>(budget));
+  if (named == PlannerMethod::kCmaesLbfgs &&
+      (cmaes_budget < population + 1 || static_cast<double>(budget) - cmaes_budget < gradient_cost + 1)) {
     if (why)
       *why = "budget " + std::to_string(budget) + " with cmaes_share " + FormatNumber(cmaes_share) +
              " leaves CMA-ES less than one population and the start (" + std::to_string(population + 1) +
-             " rollouts) or L-BFGS less than one gradient (" + FormatNumber(gradient_cost) + ")";
+             " rollouts) or L-BFGS less than one gradient and the end's rollout (" + FormatNumber(gradient_cost + 1) +
+             ")";
     return false;
   }
   return true;
@@ -489,6 +496,7 @@ struct GradientObjective {
 void LbfgsFrom(Search& s, const Eigen::VectorXd& from) {
   GradientObjective objective{s, {}};
   const long long gradients = objective.Affordable();
+  s.result.stop = "budget";
   if (gradients < 1) return;
   nlopt::opt opt(nlopt::LD_LBFGS, static_cast<unsigned>(s.problem.dimension()));
   opt.set_lower_bounds(std::vector<double>(s.lower.data(), s.lower.data() + s.lower.size()));
@@ -560,9 +568,14 @@ void PlanWithAdam(Search& s) {
   while (objective.Affordable() >= 1) {
     Eigen::VectorXd gradient = Eigen::VectorXd::Zero(n);
     if (!std::isfinite(objective(z, &gradient))) {
+      // Back to the best point with half the step and fresh moments.
       step /= 2;
-      if (objective.best.size() == 0) break;
+      if (objective.best.size() == 0) {
+        s.result.stop = "the start's rollout or gradient failed";
+        break;
+      }
       z = objective.best;
+      m.setZero(), v.setZero(), t = 0;
       continue;
     }
     ++t;
@@ -605,16 +618,16 @@ PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const
   GRAIN_CHECK(config.IsValid(&why));
   Search s{problem, config, std::chrono::steady_clock::now(), problem.Lower(), problem.Upper(), {}, 0, {}};
   s.result.cost.J = std::numeric_limits<double>::infinity();
-  // The start, made feasible: a plan is always returned, and never worse than it.
-  s.start_z = problem.RepairRateLimits(z0);
-  s.Consider(s.start_z, start_cost ? *start_cost : problem.Evaluate(s.start_z));
-  s.result.rollouts = 1;
-  s.start_J = s.result.cost.J;
   const PlannerMethod method = PlannerMethodFromString(config.method);
   if (UsesGradients(method) && !problem.HasGradient()) {
     throw UserError("planner " + config.method + " plans by gradients; the " + problem.dynamics().Name() +
                     " dynamics has none (plan through the GNS, or with cmaes, ceres or nlopt:<ALGORITHM>)");
   }
+  // The start, made feasible: a plan is always returned, and never worse than it.
+  s.start_z = problem.RepairRateLimits(z0);
+  s.Consider(s.start_z, start_cost ? *start_cost : problem.Evaluate(s.start_z));
+  s.result.rollouts = 1;
+  s.start_J = s.result.cost.J;
   PlannerFor(method)(s);
   s.result.seconds = Since(s.start);
   s.result.rollout_equivalents = s.Spent();

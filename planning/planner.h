@@ -43,6 +43,7 @@ struct PlannerConfig {
     v.Field("sigma0", self.sigma0, "CMA-ES initial step size (scaled units)", Bounds::Positive());
     v.Field("iterations", self.iterations, "CMA-ES iterations", Bounds::AtLeast(1));
     v.Field("budget", self.budget, "rollouts at most, the start included", Bounds::AtLeast(1));
+    // Also lbfgs's relative tolerance on J. (The text enters every plan's hash: unchanged.)
     v.Field("tolerance", self.tolerance, "CMA-ES: stop when J is flat to within this (0: never)", Bounds::AtLeast(0));
     v.Field("seed", self.seed, "seed of the planner", Bounds::AtLeast(0));
     v.Field("gradient_cost", self.gradient_cost,

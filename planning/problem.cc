@@ -222,6 +222,10 @@ PlanCost PlanningProblem::EvaluateWithGradient(const Eigen::VectorXd& z, Eigen::
   gradient->resize(2 * q);
   gradient->head(q) = DenseJacobian(z, 0).transpose() * d_rotation;
   gradient->tail(q) = DenseJacobian(z, 1).transpose() * d_translation;
+  if (!gradient->allFinite()) {  // the adjoint overflowed: no step can be taken from it
+    if (final_sand) final_sand->resize(0, 3);
+    return PlanCost::Failed();
+  }
   if (final_sand) *final_sand = std::move(sand);
   return cost;
 }

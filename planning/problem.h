@@ -119,7 +119,8 @@ class PlanningProblem {
   // gradients"): alpha times the Sinkhorn divergence's envelope gradient in the final sand,
   // taken back to every frame's pose by the dynamics' adjoint, plus beta times the
   // smoothness term's, taken to z through PCHIP's Jacobian. Without the rate limits' penalty
-  // (RateViolationGradient). Requires HasGradient().
+  // (RateViolationGradient). A failed cost (not ok) also when the gradient is not finite.
+  // Requires HasGradient().
   PlanCost EvaluateWithGradient(const Eigen::VectorXd& z, Eigen::VectorXd* gradient,
                                 Positionsd* final_sand = nullptr) const;
   // d RateViolation / dz.

@@ -72,7 +72,10 @@ class PoseRollout {
     for (int s = C_; s + 1 < frames_; ++s) {
       Positions<T> next = Step(recent, s, nullptr);
       ++cost_->forward_steps;
-      if (Diverged(model_, next.template cast<float>())) return Positions<T>(0, 3);
+      if (Diverged(model_, next.template cast<float>())) {
+        if (record_) graphs_->clear();
+        return Positions<T>(0, 3);
+      }
       recent.erase(recent.begin());
       recent.push_back(std::move(next));
       // The window of C + 1 frames ending at the next checkpoint's step is stored.

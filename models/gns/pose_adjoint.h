@@ -52,6 +52,8 @@ struct PoseRolloutOptions {
   // The gradient checks' fixed graphs: when empty, the forward sweep records each step's
   // radius graph here; when it holds one per step, the steps use them instead of building
   // their own, so that central differences of the rollout hold the graph as the adjoint does.
+  // Not for concurrent calls (one vector, written when recording); a rollout that diverges
+  // while recording leaves it empty.
   std::vector<Graph>* graphs = nullptr;
 };
 

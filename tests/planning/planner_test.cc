@@ -257,6 +257,25 @@ TEST(PlannerTest, AGradientPlannerOnADynamicsWithoutGradientsIsANamedError) {
   }
 }
 
+TEST(PlannerTest, AGradientPlannersBudgetBelowTheStartOneGradientAndTheEndIsRejected) {
+  PlannerConfig planner;
+  planner.method = "lbfgs";
+  planner.budget = 5;  // 1 + 3.7 + 1 > 5
+  std::string why;
+  EXPECT_FALSE(planner.IsValid(&why));
+  EXPECT_NE(why.find("one gradient"), std::string::npos) << why;
+  planner.budget = 6;
+  EXPECT_TRUE(planner.IsValid(&why)) << why;
+  planner.seed = 2;  // a multi-start rolls out its own start too
+  EXPECT_FALSE(planner.IsValid(&why));
+  planner.method = "cmaes+lbfgs";
+  planner.population = 8;
+  planner.budget = 22;  // CMA-ES 11 >= 9, L-BFGS 11 >= 4.7
+  EXPECT_TRUE(planner.IsValid(&why)) << why;
+  planner.cmaes_share = 0.9;  // L-BFGS 3 < 4.7
+  EXPECT_FALSE(planner.IsValid(&why));
+}
+
 TEST(PlannerTest, ABudgetBelowOnePopulationIsRejected) {
   PlannerConfig planner;
   planner.population = 20;
