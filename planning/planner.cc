@@ -525,7 +525,9 @@ void LbfgsFrom(Search& s, const Eigen::VectorXd& from) {
   } catch (const nlopt::forced_stop&) {
     s.result.stop = "budget";
   } catch (const std::exception& e) {
-    s.result.stop = std::string("lbfgs stopped: ") + e.what();  // the best so far stands
+    // NLopt reports the budget's forced stop as a generic failure; anything else stops it
+    // early, the best so far standing.
+    s.result.stop = objective.Affordable() < 1 ? "budget" : std::string("lbfgs stopped: ") + e.what();
   }
   objective.Finish();
 }

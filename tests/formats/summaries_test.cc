@@ -165,6 +165,12 @@ TEST_F(SummariesTest, EveryStagesSummaryReadsBackToTheSameTextWithItsNullsAndAbs
   p.bf16_kernel = "amx";
   p.cup_contact = "none";
   ExpectRoundTrip(p);
+  p.planner = "lbfgs";  // a gradient planner's counts (issue 36)
+  p.gradients = 10;
+  p.rollout_equivalents = 40.5;
+  p.history[1].gradients = 3;
+  p.history[1].equivalents = 12.1;
+  ExpectRoundTrip(p);
   PlanSummary unplanned;
   unplanned.header = {"plan", JobStatus::kFailed, "the dynamics' training failed: x"};
   unplanned.planned = false;
