@@ -145,18 +145,19 @@ std::vector<hsize_t> ReadArray(hid_t group, const std::string& name, hid_t type,
 
 void WriteSplit(const std::string& path, const std::vector<Trajectory>& trajectories) {
   const std::lock_guard<std::mutex> lock(Hdf5Lock());
-  const std::string temporary = TemporaryPath(path);
   SilenceHdf5();
-  // A write that fails half-way leaves no temporary file behind.
-  struct RemoveUnlessCommitted {
-    const std::string& file;
-    bool committed = false;
-    ~RemoveUnlessCommitted() {
-      if (!committed) std::remove(file.c_str());
-    }
-  } cleanup{temporary};
+  // The file is built in memory (HDF5's core driver without a backing store) and written by
+  // grain's atomic writer: HDF5 never writes to the disk itself, so a write that fails (a
+  // full disk, a file-size limit) fails in one place, named, with nothing left open in the
+  // library (a file whose close failed to flush stayed open in it, and its flush at exit
+  // crashed the process) and no temporary file left behind.
+  std::string image;
   {
-    Handle file(H5Fcreate(temporary.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
+    Handle access(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+    if (!access.ok() || H5Pset_fapl_core(access.get(), 1 << 20, 0) < 0) {
+      throw UserError(path + ": cannot set up the HDF5 file in memory" + Hdf5Reason());
+    }
+    Handle file(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, access.get()), H5Fclose);
     if (!file.ok()) throw UserError(path + ": cannot create the HDF5 file" + Hdf5Reason());
     for (size_t index = 0; index < trajectories.size(); ++index) {
       const Trajectory& trajectory = trajectories[index];
@@ -177,12 +178,18 @@ void WriteSplit(const std::string& path, const std::vector<Trajectory>& trajecto
       WriteArray(group.get(), "particle_type", H5T_NATIVE_INT, {particles}, trajectory.particle_type.data(), path);
       WriteArray(group.get(), "cup_pose", H5T_NATIVE_FLOAT, {frames, 2}, trajectory.cup_pose.data(), path);
     }
-    // The final flush happens at close: a failure there (a full disk) must not be renamed
-    // into place as if complete.
-    if (file.Close() < 0) throw UserError(path + ": cannot finish writing the HDF5 file" + Hdf5Reason());
+    if (H5Fflush(file.get(), H5F_SCOPE_GLOBAL) < 0) {
+      throw UserError(path + ": cannot finish the HDF5 file" + Hdf5Reason());
+    }
+    const ssize_t size = H5Fget_file_image(file.get(), nullptr, 0);
+    if (size < 0) throw UserError(path + ": cannot finish the HDF5 file" + Hdf5Reason());
+    image.resize(static_cast<size_t>(size));
+    if (H5Fget_file_image(file.get(), image.data(), image.size()) != size) {
+      throw UserError(path + ": cannot finish the HDF5 file" + Hdf5Reason());
+    }
+    if (file.Close() < 0) throw UserError(path + ": cannot finish the HDF5 file" + Hdf5Reason());
   }
-  CommitFile(temporary, path);
-  cleanup.committed = true;
+  WriteFileAtomically(path, image);
 }
 
 namespace {

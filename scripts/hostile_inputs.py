@@ -570,10 +570,21 @@ def nothing_left(name):
             return "exit 0 with the write failing"
         if os.path.exists(path(name)):
             return "%s was left (%d bytes)" % (name, os.path.getsize(path(name)))
+        left = [f for f in os.listdir(work) if f.startswith(name + ".tmp")]
+        if left:
+            return "%s was left" % left[0]
         return None if name in err else "the message does not name %s" % name
     return check
 
 
+# HDF5 outputs past a file-size limit (issue 37): a named error and a clean exit (HDF5 once kept
+# the file whose close failed open, and crashed flushing it at exit).
+case("outputs", "a rollout's HDF5 when writes fail past 4 KiB",
+     ["rollout", checkpoint, dataset, "--out", path("cut_rollout.h5")], [], check=nothing_left("cut_rollout.h5"),
+     file_limit=4096)
+case("outputs", "an evaluation's rollouts when writes fail past 4 KiB",
+     ["evaluate", checkpoint, dataset, "--out", path("cut_evaluation")], [], check=nothing_left("cut_evaluation"),
+     file_limit=4096)
 case("outputs", "a PNG when writes fail past 4 KiB",
      ["render", os.path.join(dataset, "test.h5"), "--out", path("cut.png")], [], check=nothing_left("cut.png"),
      file_limit=4096)

@@ -16,7 +16,7 @@ endfunction()
 
 grain_test(common_fields_test common/fields_test.cc grain_common)
 grain_test(formats_npy_test formats/npy_test.cc grain_formats)
-grain_test(formats_dataset_test formats/dataset_test.cc grain_formats)
+grain_test(formats_dataset_test formats/dataset_test.cc grain_formats HDF5::HDF5)  # H5Fget_obj_count: no file left open
 grain_test(formats_safetensors_test formats/safetensors_test.cc grain_formats)
 grain_test(formats_records_test formats/records_test.cc grain_formats)
 grain_test(formats_summaries_test formats/summaries_test.cc grain_formats)

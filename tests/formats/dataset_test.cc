@@ -1,5 +1,7 @@
 #include "formats/dataset.h"
 
+#include <signal.h>
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -10,6 +12,8 @@
 #include <tuple>
 
 #include <gtest/gtest.h>
+#include <hdf5.h>
+#include <sys/resource.h>
 
 #include "common/error.h"
 #include "tests/test_util.h"
@@ -46,6 +50,36 @@ TEST_F(DatasetTest, WrittenSplitReadsBackIdentically) {
     EXPECT_EQ(back[k].particle_type, split[k].particle_type);
     EXPECT_EQ(back[k].cup_pose, split[k].cup_pose);
   }
+}
+
+// Issue 37: a write past a file-size limit (EFBIG, as a full disk) is one named error, leaves
+// neither the file nor a temporary one, and leaves no file open in the HDF5 library (one
+// whose close failed to flush stayed open, and its flush at exit crashed the process).
+TEST_F(DatasetTest, AWritePastAFileSizeLimitIsANamedErrorThatLeavesNoFileBehindOrOpen) {
+  const std::vector<Trajectory> split = {RandomTrajectory(300, 285, 4)};  // about 1 MB
+  rlimit saved{};
+  ASSERT_EQ(getrlimit(RLIMIT_FSIZE, &saved), 0);
+  const auto previous = signal(SIGXFSZ, SIG_IGN);  // the write fails instead of the process
+  rlimit limit = saved;
+  limit.rlim_cur = 64 * 1024;
+  ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &limit), 0);
+  std::string message;
+  try {
+    WriteSplit(Path("cut.h5"), split);
+  } catch (const UserError& e) {
+    message = e.what();
+  }
+  setrlimit(RLIMIT_FSIZE, &saved);
+  signal(SIGXFSZ, previous);
+  EXPECT_NE(message.find(Path("cut.h5")), std::string::npos) << message;
+  EXPECT_NE(message.find("File too large"), std::string::npos) << message;
+  for (const auto& entry : std::filesystem::directory_iterator(Path(""))) {
+    EXPECT_EQ(entry.path().filename().string().rfind("cut.h5", 0), std::string::npos) << entry.path() << " was left";
+  }
+  EXPECT_EQ(H5Fget_obj_count(H5F_OBJ_ALL, H5F_OBJ_FILE), 0) << "an HDF5 file stayed open";
+  // And the next write goes through.
+  WriteSplit(Path("whole.h5"), split);
+  EXPECT_EQ(ReadSplit(Path("whole.h5")).front().position.back(), split.front().position.back());
 }
 
 TEST_F(DatasetTest, H5pyReadsTheLagrangeBenchLayout) {
