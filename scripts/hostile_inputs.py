@@ -585,6 +585,11 @@ case("outputs", "a rollout's HDF5 when writes fail past 4 KiB",
 case("outputs", "an evaluation's rollouts when writes fail past 4 KiB",
      ["evaluate", checkpoint, dataset, "--out", path("cut_evaluation")], [], check=nothing_left("cut_evaluation"),
      file_limit=4096)
+# Standard output into a full device (issue 37): every command's, not only those that checked.
+for description, command in [("the dry run's table", "run %s --dry-run --out %s" % (smoke, path("dry"))),
+                             ("the study's status", "status %s" % study_folder)]:
+    case("outputs", description + " into a full device", "%s %s > /dev/full" % (grain, command),
+         ["standard output: cannot write"])
 case("outputs", "a PNG when writes fail past 4 KiB",
      ["render", os.path.join(dataset, "test.h5"), "--out", path("cut.png")], [], check=nothing_left("cut.png"),
      file_limit=4096)

@@ -3,7 +3,10 @@
 // with a message on stderr and exit code 2; anything else that escapes a command (a bug, or a
 // library failing) with "internal error" and exit code 3, which no input should ever cause
 // (docs/architecture.md, "Errors"). Exit 1 is the commands' own: failed jobs, a regression.
+#include <cerrno>
+#include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <iostream>
 #include <string>
@@ -105,7 +108,17 @@ int Main(int argc, char** argv) {
     CheckFitsInMemory(0, "");  // GRAIN_MEMORY_LIMIT_MB
     if (threads > 0) SetThreadCount(threads);
     for (const Command& command : commands) {
-      if (command.app->parsed()) return command.run();
+      if (!command.app->parsed()) continue;
+      const int code = command.run();
+      // Whatever the command printed must have reached its reader: a full device or a failed
+      // pipe is an error of every command, not of those that check (issue 37).
+      errno = 0;
+      std::cout.flush();
+      if (!std::cout || std::fflush(stdout) != 0 || std::ferror(stdout)) {
+        throw UserError(std::string("standard output: cannot write (") +
+                        (errno != 0 ? std::strerror(errno) : "the stream failed") + ")");
+      }
+      return code;
     }
   } catch (const UserError& e) {
     std::cerr << "grain: error: " << e.what() << std::endl;
