@@ -549,9 +549,12 @@ content_cases = [
      lambda f: [f.move(name, "trajectory_%d" % k) for k, name in enumerate(sorted(f.keys()))], ["is not one"]),
 ]
 for description, change, names in content_cases:
+    folder = modified_split(str(len(cases)), change)
     case("dataset content", description,
-         ["rollout", checkpoint, modified_split(str(len(cases)), change), "--split", "test", "--out",
-          path("d%d.h5" % len(cases))], names)
+         ["rollout", checkpoint, folder, "--split", "test", "--out", path("d%d.h5" % len(cases))], names)
+    # render reads a dataset's split with the same checks (issue 37: it drew a cup 1 km away)
+    case("dataset content", description + ", rendered",
+         ["render", folder, "--out", path("d%d.png" % len(cases))], names)
 for description, key, value, names in [
         ("trajectory counts of 99", "trajectories", {"train": 99, "valid": 99, "test": 99, "targets": 99},
          ["'trajectories.test' is 99"]),

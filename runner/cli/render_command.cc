@@ -26,7 +26,14 @@ int RunRenderCommand(RenderFlags f) {
   // A dataset folder means its test split.
   if (std::filesystem::is_directory(f.input)) f.input = (std::filesystem::path(f.input) / "test.h5").string();
   if (!std::filesystem::is_regular_file(f.input)) throw UserError(f.input + ": no such split or rollout file");
-  const std::vector<Trajectory> split = ReadSplit(f.input);
+  // A split of a dataset folder (metadata.json beside it) is read with the dataset's checks, as
+  // rollout and evaluate read it (issue 37); a rollout file on its own as written.
+  const std::filesystem::path file(f.input);
+  const std::string name = file.stem().string();
+  const bool in_dataset = std::filesystem::is_regular_file(file.parent_path() / "metadata.json") &&
+                          (name == "train" || name == "valid" || name == "test" || name == "targets");
+  const std::vector<Trajectory> split =
+      in_dataset ? ReadDatasetSplit(file.parent_path().string(), name) : ReadSplit(f.input);
   if (f.index < 0 || f.index >= static_cast<int>(split.size())) {
     throw UserError("--index " + std::to_string(f.index) + ": " + f.input + " has " + std::to_string(split.size()) +
                     " trajectories");
