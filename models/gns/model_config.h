@@ -296,7 +296,10 @@ struct TrainConfig {
     v.Field("learning_rate", self.learning_rate, "Adam's initial learning rate", Bounds::Positive());
     v.Field("constant_epochs", self.constant_epochs, "epochs before the rate decays", Bounds::AtLeast(0));
     v.Field("decay", self.decay, "learning-rate factor per epoch after that", Bounds::Closed(0, 1));
-    v.Field("noise_std", self.noise_std, "random-walk noise std of the last velocity, m per frame", Bounds::AtLeast(0));
+    // Upper bounds (issue 37): the sand moves about 1e-3 m a frame; past these a training
+    // only learns its own noise (a loss of 4e12 at noise_std 1e9).
+    v.Field("noise_std", self.noise_std, "random-walk noise std of the last velocity, m per frame",
+            Bounds::Closed(0, 0.1));
     v.Field("normalize_with_noise", self.normalize_with_noise,
             "normalise velocities and accelerations by sqrt(std^2 + noise_std^2) (DeepMind's GNS) rather than the "
             "dataset's std (paper)");
@@ -329,7 +332,7 @@ struct TrainConfig {
     v.Field("offset_std", self.offset_std,
             "m: each sand particle's whole input history displaced by one N(0, offset_std^2) draw per axis, its "
             "velocities unchanged, so that only the geometry shows it (0: none, the paper)",
-            Bounds::AtLeast(0));
+            Bounds::Closed(0, 1));
     v.Field("offset_restore", self.offset_restore,
             "the share of that displacement the target undoes in one step (a spring of offset_restore per frame^2)",
             Bounds::Closed(0, 1));
@@ -339,17 +342,17 @@ struct TrainConfig {
     v.Field("cup_weight", self.cup_weight,
             "the loss weight of each sand particle within the connectivity radius R of the cup's solid at its "
             "sample's frame, the others 1 (1: all alike, the paper)",
-            Bounds::Positive());
+            Bounds::Open(0, 1e6));
     v.Field("rest_weight", self.rest_weight,
             "the loss weight of each sand particle at rest, whose true speed at t and at t + 1 (relative to the cup's "
             "carry with model.frame: cup) is below rest_speed, the others 1 (1: all alike, the paper)",
-            Bounds::Positive());
+            Bounds::Open(0, 1e6));
     v.Field("rest_speed", self.rest_speed, "m per frame below which a sand particle is at rest, for rest_weight",
             Bounds::Positive());
     v.Field("onset_weight", self.onset_weight,
             "the loss weight of sand starting to move: its true speed (relative to the cup with model.frame: cup) "
             "below rest_speed into t and not out of it, the onset of a slide (1: as the rest)",
-            Bounds::AtLeast(0));
+            Bounds::Closed(0, 1e6));
     v.Field("rest_tilt", self.rest_tilt,
             "degrees > 0 (with model.frame: cup): sand counts at rest for rest_weight only where the effective "
             "gravity in the cup frame (gravity less the cup's acceleration there) is within this angle of the cup's "

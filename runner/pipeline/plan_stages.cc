@@ -136,6 +136,17 @@ Eigen::VectorXd StartingPoint(const StudyConfig& study, const PlanningSection& p
                     " (via_points rotations / rotation_scale, then translations"
                     " / translation_scale)");
   }
+  // Within the box of the decision vector (issue 37: --start 1e300 was clamped into it
+  // without a word).
+  const Eigen::VectorXd lower = problem.Lower(), upper = problem.Upper();
+  for (int i = 0; i < problem.dimension(); ++i) {
+    const double v = inputs.start[static_cast<size_t>(i)];
+    if (!(v >= lower(i) && v <= upper(i))) {
+      throw UserError("--start value " + std::to_string(i + 1) + " is " + FormatNumber(v) +
+                      "; valid: " + FormatNumber(lower(i)) + " to " + FormatNumber(upper(i)) +
+                      " (max_rotation / rotation_scale, " + "then max_translation / translation_scale)");
+    }
+  }
   return Eigen::Map<const Eigen::VectorXd>(inputs.start.data(), problem.dimension());
 }
 
