@@ -75,13 +75,12 @@ std::vector<std::string> UnreadPlannerKeys(const PlannerConfig& config) {
   } catch (const UserError&) {
     return {};  // IsValid names the method
   }
-  std::vector<std::string> unread;
-  if (!UsesGradients(method)) unread = {"gradient_cost", "checkpoint_every"};
+  // The adjoint's checkpoints give the same bits: never a different plan.
+  std::vector<std::string> unread = {"checkpoint_every"};
+  if (!UsesGradients(method)) unread.push_back("gradient_cost");
   if (method != PlannerMethod::kAdam) unread.push_back("step");
   if (method != PlannerMethod::kCmaesLbfgs) unread.push_back("cmaes_share");
   if (method != PlannerMethod::kLbfgs && method != PlannerMethod::kAdam) unread.push_back("start_spread");
-  // The adjoint's checkpoints give the same bits: never a different plan.
-  if (UsesGradients(method)) unread.push_back("checkpoint_every");
   return unread;
 }
 
@@ -614,6 +613,13 @@ Planner PlannerFor(PlannerMethod method) {
 
 }  // namespace
 
+void RequireDynamicsFor(const PlannerConfig& config, const PlanningProblem& problem) {
+  if (UsesGradients(PlannerMethodFromString(config.method)) && !problem.HasGradient()) {
+    throw UserError("planner " + config.method + " plans by gradients; the " + problem.dynamics().Name() +
+                    " dynamics has none (plan through the GNS, or with cmaes, ceres or nlopt:<ALGORITHM>)");
+  }
+}
+
 PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const PlannerConfig& config,
                 const PlanCost* start_cost) {
   std::string why;
@@ -621,10 +627,7 @@ PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const
   Search s{problem, config, std::chrono::steady_clock::now(), problem.Lower(), problem.Upper(), {}, 0, {}};
   s.result.cost.J = std::numeric_limits<double>::infinity();
   const PlannerMethod method = PlannerMethodFromString(config.method);
-  if (UsesGradients(method) && !problem.HasGradient()) {
-    throw UserError("planner " + config.method + " plans by gradients; the " + problem.dynamics().Name() +
-                    " dynamics has none (plan through the GNS, or with cmaes, ceres or nlopt:<ALGORITHM>)");
-  }
+  RequireDynamicsFor(config, problem);
   // The start, made feasible: a plan is always returned, and never worse than it.
   s.start_z = problem.RepairRateLimits(z0);
   s.Consider(s.start_z, start_cost ? *start_cost : problem.Evaluate(s.start_z));

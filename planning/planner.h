@@ -101,6 +101,9 @@ struct PlanResult {
 // `start_cost` (may be null): the cost of RepairRateLimits(z0), when the caller has it.
 PlanResult Plan(const PlanningProblem& problem, const Eigen::VectorXd& z0, const PlannerConfig& config,
                 const PlanCost* start_cost = nullptr);
+// The UserError Plan throws when `config` plans by gradients and the problem's dynamics has
+// none, for callers that would roll out before planning.
+void RequireDynamicsFor(const PlannerConfig& config, const PlanningProblem& problem);
 
 // The via-points whose PCHIP trajectory is closest (least squares over frames 0..H) to
 // `dense` (at least H + 1 poses), within the bounds, by Ceres (Levenberg-Marquardt through

@@ -182,10 +182,7 @@ PlanSummary RunPlan(const StudyConfig& study, const PlanningSection& planning, c
                     std::to_string(initial_sand.rows()) + " (a target must be a distribution of the same sand)");
   }
   const PlanningProblem problem(planning.problem, target, dynamics.get());
-  if (UsesGradients(PlannerMethodFromString(planner.method)) && !problem.HasGradient()) {
-    throw UserError("planner " + planner.method + " plans by gradients; the " + dynamics->Name() +
-                    " dynamics has none (plan through the GNS, or with cmaes, ceres or nlopt:<ALGORITHM>)");
-  }
+  RequireDynamicsFor(planner, problem);  // before the start's rollout
   const Eigen::VectorXd z0 = problem.RepairRateLimits(StartingPoint(study, planning, inputs, problem));
   Positionsd initial_final, optimal_final;
   const PlanCost initial_cost = problem.Evaluate(z0, &initial_final);

@@ -257,6 +257,37 @@ TEST(PlannerTest, AGradientPlannerOnADynamicsWithoutGradientsIsANamedError) {
   }
 }
 
+TEST(PlannerTest, ANonFiniteGradientIsAFailedEvaluationAndAdamPlansOnFromTheBest) {
+  const PlanningConfig config = SmallConfig();
+  // The adjoint overflows wherever the plan tilts past 0.2 (scaled): J is finite there.
+  class Overflowing : public SyntheticDynamics {
+   public:
+    using SyntheticDynamics::SyntheticDynamics;
+    Positionsd FinalSandAndGradient(const std::vector<CupPose>& poses,
+                                    const std::function<Positionsd(const Positionsd&)>& d_loss,
+                                    std::vector<CupPose>* d_poses) const override {
+      const Positionsd sand = SyntheticDynamics::FinalSandAndGradient(poses, d_loss, d_poses);
+      if (poses.back().rotation > 0.2 * 3.141592653589793) d_poses->back().rotation = std::nan("");
+      return sand;
+    }
+  } dynamics(config.horizon, config.max_rotation, config.max_translation);
+  Positionsd target = dynamics.InitialSand();
+  target.col(2).array() += 0.05;  // a tilt lowers J
+  const PlanningProblem problem(config, target, &dynamics);
+  Eigen::VectorXd tilted = Eigen::VectorXd::Zero(12), gradient;
+  tilted.head(6).setConstant(0.3);
+  EXPECT_TRUE(std::isfinite(problem.Evaluate(tilted).J));
+  EXPECT_FALSE(problem.EvaluateWithGradient(tilted, &gradient).ok);
+  PlannerConfig planner;
+  planner.method = "adam";
+  planner.step = 0.2;
+  planner.budget = 80;
+  const PlanResult result = Plan(problem, Eigen::VectorXd::Zero(12), planner);
+  ASSERT_TRUE(result.feasible);
+  EXPECT_TRUE(result.z.allFinite());
+  EXPECT_LT(result.cost.J, problem.Evaluate(Eigen::VectorXd::Zero(12)).J);
+}
+
 TEST(PlannerTest, AGradientPlannersBudgetBelowTheStartOneGradientAndTheEndIsRejected) {
   PlannerConfig planner;
   planner.method = "lbfgs";
