@@ -11,10 +11,14 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
+#include <set>
 
 #include <sys/file.h>
 
 #include "common/error.h"
+#include "common/timestamp.h"
+#include "formats/manifest.h"
 
 namespace grain {
 
@@ -52,7 +56,12 @@ double StoredJobSeconds(const std::string& folder) {
 
 JobClaim::~JobClaim() { close(fd_); }  // closing the descriptor releases the flock
 
-Store::Store(std::string root) : root_(std::move(root)) {}
+struct Store::Verified {
+  std::mutex mutex;
+  std::set<std::string> whole;  // "<stage>/<hash>"
+};
+
+Store::Store(std::string root) : root_(std::move(root)), verified_(std::make_shared<Verified>()) {}
 
 std::unique_ptr<JobClaim> Store::Claim(const std::string& stage, const std::string& hash, bool wait) const {
   const fs::path folder = fs::path(root_) / stage;
@@ -79,8 +88,125 @@ std::string Store::StagePath(const std::string& stage, const std::string& hash) 
   return (fs::path(root_) / stage / hash).string();
 }
 
+StoredJob Store::Check(const std::string& stage, const std::string& hash) const {
+  const std::string key = stage + "/" + hash;
+  {
+    std::lock_guard<std::mutex> lock(verified_->mutex);
+    if (verified_->whole.count(key) > 0) return {StoredState::kWhole, ""};
+  }
+  const fs::path folder = StagePath(stage, hash);
+  std::error_code error;
+  if (!fs::exists(fs::symlink_status(folder, error))) return {StoredState::kAbsent, ""};
+  if (!fs::is_directory(fs::symlink_status(folder, error))) return {StoredState::kDamaged, "not a folder"};
+  const bool summary = fs::is_regular_file(folder / "summary.json", error);
+  Manifest manifest;
+  try {
+    if (!ReadManifest(folder.string(), &manifest)) {
+      // Written before manifests (or its manifest deleted): its summary is all it vouches for.
+      if (!summary) return {StoredState::kDamaged, "no summary.json and no manifest"};
+      return {StoredState::kRecordsOnly, "no manifest (written before manifests, or pruned by hand)"};
+    }
+  } catch (const UserError& e) {
+    return {StoredState::kDamaged, e.what()};
+  }
+  const bool lists_summary = std::any_of(manifest.files.begin(), manifest.files.end(),
+                                         [](const ManifestEntry& e) { return e.path == "summary.json"; });
+  if (!lists_summary) return {StoredState::kDamaged, "its manifest does not list summary.json"};
+  const std::string wrong = VerifyManifest(folder.string(), manifest);
+  if (!wrong.empty()) return {StoredState::kDamaged, wrong};
+  if (manifest.pruned) {
+    std::string left;
+    for (const ManifestEntry& e : manifest.left_out) left += (left.empty() ? "" : ", ") + e.path;
+    return {StoredState::kRecordsOnly, "pruned: " + (left.empty() ? "its outputs were left out" : left + " left out")};
+  }
+  std::lock_guard<std::mutex> lock(verified_->mutex);
+  verified_->whole.insert(key);
+  return {StoredState::kWhole, ""};
+}
+
 bool Store::IsComplete(const std::string& stage, const std::string& hash) const {
-  return fs::is_regular_file(fs::path(StagePath(stage, hash)) / "summary.json");
+  const StoredState state = Check(stage, hash).state;
+  return state == StoredState::kWhole || state == StoredState::kRecordsOnly;
+}
+
+bool Store::IsWhole(const std::string& stage, const std::string& hash) const {
+  return Check(stage, hash).state == StoredState::kWhole;
+}
+
+std::string Store::SetAside(const std::string& stage, const std::string& hash) const {
+  const fs::path folder = StagePath(stage, hash);
+  std::string stamp = UtcTimestamp();
+  std::replace(stamp.begin(), stamp.end(), ':', '-');
+  fs::path aside = fs::path(root_) / stage / (".damaged-" + hash + "-" + stamp);
+  std::error_code error;
+  for (int n = 1; fs::exists(aside, error); ++n) {
+    aside = fs::path(root_) / stage / (".damaged-" + hash + "-" + stamp + "-" + std::to_string(n));
+  }
+  fs::rename(folder, aside, error);
+  if (error) throw UserError(folder.string() + ": cannot set the damaged job aside: " + error.message());
+  std::lock_guard<std::mutex> lock(verified_->mutex);
+  verified_->whole.erase(stage + "/" + hash);
+  return aside.string();
+}
+
+uint64_t Store::Prune(const std::string& stage, const std::string& hash) const {
+  const fs::path folder = StagePath(stage, hash);
+  const StoredJob stored = Check(stage, hash);
+  if (stored.state == StoredState::kAbsent || stored.state == StoredState::kDamaged) {
+    throw UserError(folder.string() + ": not pruned: " +
+                    (stored.state == StoredState::kAbsent ? std::string("no such job") : "damaged: " + stored.why));
+  }
+  Manifest manifest;
+  const bool listed = ReadManifest(folder.string(), &manifest);
+  // What it holds now (a folder from before manifests: what it holds is all that is known).
+  const Manifest present = ManifestOf(folder.string());
+  Manifest pruned;
+  pruned.pruned = true;
+  if (listed) pruned.left_out = manifest.left_out;
+  uint64_t removed = 0;
+  for (const ManifestEntry& e : present.files) {
+    if (e.path == "summary.json") {
+      pruned.files.push_back(e);
+      continue;
+    }
+    std::error_code error;
+    fs::remove(folder / e.path, error);
+    if (error) throw UserError((folder / e.path).string() + ": cannot remove it: " + error.message());
+    pruned.left_out.push_back(e);
+    removed += e.bytes;
+  }
+  std::sort(pruned.left_out.begin(), pruned.left_out.end(),
+            [](const ManifestEntry& a, const ManifestEntry& b) { return a.path < b.path; });
+  // Folders the removed files leave empty go too.
+  std::vector<fs::path> folders;
+  for (const auto& entry : fs::recursive_directory_iterator(folder)) {
+    if (entry.is_directory()) folders.push_back(entry.path());
+  }
+  std::error_code ignored;
+  for (auto it = folders.rbegin(); it != folders.rend(); ++it) {
+    if (fs::is_empty(*it, ignored)) fs::remove(*it, ignored);
+  }
+  WriteManifest(folder.string(), pruned);
+  std::lock_guard<std::mutex> lock(verified_->mutex);
+  verified_->whole.erase(stage + "/" + hash);
+  return removed;
+}
+
+std::vector<std::pair<std::string, std::string>> Store::JobFolders() const {
+  std::vector<std::pair<std::string, std::string>> out;
+  std::error_code error;
+  for (const auto& stage : fs::directory_iterator(root_, error)) {
+    if (!stage.is_directory() || stage.path().filename().string().front() == '.') continue;
+    for (const auto& job : fs::directory_iterator(stage.path(), error)) {
+      const std::string name = job.path().filename().string();
+      if (!job.is_directory() || name.size() != 16 || name.find_first_not_of("0123456789abcdef") != std::string::npos) {
+        continue;
+      }
+      out.emplace_back(stage.path().filename().string(), name);
+    }
+  }
+  std::sort(out.begin(), out.end());
+  return out;
 }
 
 std::string Store::BeginStage(const std::string& stage, const std::string& hash) const {
@@ -144,6 +270,8 @@ void Store::CompleteStage(const std::string& stage, const std::string& hash, con
     out.close();
     if (!out) throw UserError(summary.string() + ": cannot write the stage summary");
   }
+  // Last: the manifest of what the job wrote, which a later run checks before serving it.
+  WriteManifest(temporary, ManifestOf(temporary));
   const fs::path final_path = StagePath(stage, hash);
   std::error_code error;
   // A forced rerun replaces the complete folder: move it aside first, so that the stage
@@ -163,6 +291,8 @@ void Store::CompleteStage(const std::string& stage, const std::string& hash, con
     throw UserError(final_path.string() + ": cannot complete the stage: " + error.message());
   }
   if (!previous.empty()) fs::remove_all(previous, error);
+  std::lock_guard<std::mutex> lock(verified_->mutex);
+  verified_->whole.insert(stage + "/" + hash);
 }
 
 }  // namespace grain

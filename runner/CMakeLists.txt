@@ -18,7 +18,8 @@ add_library(grain_executors executors/executor.cc executors/local.cc executors/b
 target_link_libraries(grain_executors PUBLIC grain_pipeline)
 
 add_library(grain_cli cli/run_command.cc cli/model_commands.cc cli/plan_command.cc cli/render_command.cc
-            cli/report_commands.cc cli/metric_command.cc cli/config_command.cc cli/job_commands.cc)
+            cli/report_commands.cc cli/metric_command.cc cli/config_command.cc cli/job_commands.cc
+            cli/prune_command.cc)
 target_link_libraries(grain_cli PUBLIC grain_executors grain_pipeline PRIVATE CLI11::CLI11 HDF5::HDF5)
 
 add_library(grain_runner INTERFACE)

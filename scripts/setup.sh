@@ -19,6 +19,8 @@ packages=(
   libosmesa6-dev
   # config, files, logging, CLI
   libyaml-cpp-dev libhdf5-dev nlohmann-json3-dev libcli11-dev libspdlog-dev
+  # the store's manifests: SHA-256 (formats/manifest.h)
+  libssl-dev
   # spatial search
   libnanoflann-dev
   # tests and benchmarks

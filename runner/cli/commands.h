@@ -33,6 +33,7 @@ Command AddConfigCommand(CLI::App* app);
 Command AddJobCommand(CLI::App* app);
 Command AddStatusCommand(CLI::App* app);
 Command AddCancelCommand(CLI::App* app);
+Command AddPruneCommand(CLI::App* app);
 
 // --config FILE and --set KEY=VALUE..., shared by the commands that read one config.
 struct ConfigFlags {

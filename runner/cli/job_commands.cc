@@ -55,6 +55,9 @@ int RunJobCommand(const JobRequest& request) {
   options.note = request.note;
   options.attach_log = request.attach_log;
   options.attach_as = request.attach_as;
+  // A job held as records only is asked for by name because a job after it reads its
+  // outputs (the submission's JobsToRun): it is done again.
+  if (store.Check(ToString(stage), job->hash).state == StoredState::kRecordsOnly) options.redo.insert(job->hash);
   const StageRecord report = RunStage(stage, {*job}, store, options);
   for (const std::string& message : report.messages) std::fprintf(stderr, "%s\n", message.c_str());
   // A numerical failure is a result (stored, the stages after go on without it); an error

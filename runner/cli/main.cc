@@ -83,7 +83,7 @@ int Main(int argc, char** argv) {
                                          AddEvaluateCommand(&app), AddPlanCommand(&app),    AddRenderCommand(&app),
                                          AddReportCommand(&app),   AddCompareCommand(&app), AddMetricCommand(&app),
                                          AddConfigCommand(&app),   AddJobCommand(&app),     AddStatusCommand(&app),
-                                         AddCancelCommand(&app)};
+                                         AddCancelCommand(&app),   AddPruneCommand(&app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {

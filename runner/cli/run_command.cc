@@ -44,24 +44,30 @@ void RequireWritableOut(const std::string& out) {
   }
 }
 
-bool Forced(const RunRequest& request, Stage stage) {
-  return std::find(request.force.begin(), request.force.end(), ToString(stage)) != request.force.end();
-}
-
 // --dry-run: per stage, its jobs, how many the store holds, and the work left.
 void PrintDryRun(const RunRequest& request, const StudyConfig& study, const StageGraph& graph, const Store& store,
                  int jobs) {
   std::printf("study %s: %s\n", study.name.c_str(), request.study_path.c_str());
   double wall = 0, core_seconds = 0;
+  const WorkList work = JobsToRun(graph, store, request.force);
+  std::vector<std::string> notes;
   for (Stage stage : graph.stages) {
     const std::vector<StageJob>& stage_jobs = graph.Of(stage);
     int complete = 0;
     double remaining = 0;
     for (const StageJob& job : stage_jobs) {
-      if (JobComplete(store, job) && !Forced(request, stage)) {
+      if (!work.Runs(stage, job.hash)) {
         ++complete;
-      } else {
-        remaining += job.estimate_seconds;
+        continue;
+      }
+      remaining += job.estimate_seconds;
+      const WorkList::Entry& entry = work.jobs[static_cast<size_t>(stage)].at(job.hash);
+      if (entry.stored.state == StoredState::kDamaged) {
+        notes.push_back(ToString(stage) + " " + job.label + ": damaged in the store (" + entry.stored.why +
+                        "): set aside and redone when run");
+      } else if (entry.needed_outputs) {
+        notes.push_back(ToString(stage) + " " + job.label + ": the store holds its records only (" + entry.stored.why +
+                        "), and a job that runs reads its outputs: redone");
       }
     }
     const double stage_wall = remaining / std::max<size_t>(1, std::min<size_t>(jobs, stage_jobs.size()));
@@ -73,6 +79,7 @@ void PrintDryRun(const RunRequest& request, const StudyConfig& study, const Stag
   // Estimates are seconds on one core per job; a stage's jobs share the cores evenly.
   std::printf("  total     about %.2f hours of wall time on %d jobs at once, %.2f core-hours of work\n", wall / 3600,
               jobs, core_seconds / 3600);
+  for (const std::string& note : notes) std::printf("  %s\n", note.c_str());
 }
 
 }  // namespace

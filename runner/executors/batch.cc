@@ -79,13 +79,14 @@ TaskLimits LimitsOf(const StudyConfig& study, Stage stage, const std::vector<con
   return limits;
 }
 
-// The jobs of a stage a submission sends: not complete, and not queued or running from an
-// earlier submission.
-std::vector<const StageJob*> ToSubmit(const std::vector<StageJob>& jobs, const Store& store,
+// The jobs of a stage a submission sends: those the run does (JobsToRun: not stored, damaged,
+// or held as records only with outputs a job that runs reads), and not queued or running
+// from an earlier submission.
+std::vector<const StageJob*> ToSubmit(const std::vector<StageJob>& jobs, const WorkList& work,
                                       const std::map<std::string, QueuedTask>& earlier) {
   std::vector<const StageJob*> out;
   for (const StageJob& job : jobs) {
-    if (JobComplete(store, job)) continue;
+    if (!work.Runs(job.stage, job.hash)) continue;
     const auto it = earlier.find(ToString(job.stage) + "/" + job.hash);
     if (it != earlier.end() && it->second.state != QueueState::kGone) continue;
     out.push_back(&job);
@@ -242,8 +243,9 @@ void BatchExecutor::Cost(const StudyFile& file, const StageGraph& graph, const S
   std::map<Stage, double> finish_estimate, finish_limit;  // the longest chain ending at each stage
   int tasks = 0;
   double requested = 0, estimated = 0;
+  const WorkList work = JobsToRun(graph, store);
   for (Stage stage : graph.stages) {
-    const std::vector<const StageJob*> submit = ToSubmit(graph.Of(stage), store, {});
+    const std::vector<const StageJob*> submit = ToSubmit(graph.Of(stage), work, {});
     double start_estimate = 0, start_limit = 0;
     for (Stage input : SpecOf(stage).inputs) {
       start_estimate = std::max(start_estimate, finish_estimate[input]);
@@ -306,10 +308,11 @@ int BatchExecutor::Submit(const Submission& submission) {
   const auto save = [&] { SaveSubmissions(study_folder, submissions, record); };
   int submitted_tasks = 0;
   std::vector<std::string> all;
+  const WorkList work = JobsToRun(graph, store);
   for (Stage stage_id : graph.stages) {
     const std::string stage = ToString(stage_id);
     for (const std::string& id : awaited_earlier[stage]) all.push_back(id);
-    const std::vector<const StageJob*> submit = ToSubmit(graph.Of(stage_id), store, earlier);
+    const std::vector<const StageJob*> submit = ToSubmit(graph.Of(stage_id), work, earlier);
     if (submit.empty()) continue;
     const TaskLimits limits = LimitsOf(file.study, stage_id, submit, config);
     const fs::path logs = fs::path(store.root()) / stage / ("." + Name());

@@ -21,6 +21,7 @@
 #include "common/error.h"
 #include "common/timestamp.h"
 #include "runner/pipeline/provenance.h"
+#include "runner/pipeline/stage_graph.h"
 
 namespace grain {
 namespace {
@@ -53,7 +54,7 @@ class StageRun {
       GRAIN_CHECK(job.stage == stage);
       report_.paths.push_back(JobFolder(store, job));
       // A forced job is redone; its complete folder is replaced only when the new one is.
-      if (!options.force && store.IsComplete(stage_, job.hash)) {
+      if (Held(job)) {
         ++report_.skipped;
       } else {
         pending_.push_back(&job);
@@ -61,6 +62,13 @@ class StageRun {
     }
     workers_ = std::max(1, std::min<int>(options.jobs, static_cast<int>(pending_.size())));
     threads_per_job_ = std::max(1, options.threads / workers_);
+  }
+
+  // The store holds the job as this run needs it: its records, or its outputs too when a
+  // later job reads them (`redo`). A forced job is never held.
+  bool Held(const StageJob& job) const {
+    if (options_.force) return false;
+    return options_.redo.count(job.hash) > 0 ? store_.IsWhole(stage_, job.hash) : store_.IsComplete(stage_, job.hash);
   }
 
   StageRecord Run() {
@@ -175,11 +183,20 @@ class StageRun {
     std::string status, message;
     try {
       if (!claim) claim = store_.Claim(stage_, job.hash, /*wait=*/true);
-      if (!options_.force && store_.IsComplete(stage_, job.hash)) {
+      if (Held(job)) {
         std::lock_guard<std::mutex> lock(mutex_);
         ++report_.skipped;
         Show(job, "done by another run");
         return;
+      }
+      // Never served, never lost: a damaged folder moves aside (with the claim held) for a
+      // person to look at, and the job is done again.
+      const StoredJob stored = store_.Check(stage_, job.hash);
+      if (stored.state == StoredState::kDamaged) {
+        const std::string aside = store_.SetAside(stage_, job.hash);
+        std::lock_guard<std::mutex> lock(mutex_);
+        report_.messages.push_back("damaged in the store (" + stored.why + "), set aside as " + aside +
+                                   " and redone: " + job.label);
       }
       status = RunInFolder(index, &message);
     } catch (const std::exception& e) {
@@ -277,6 +294,7 @@ class LocalExecutor final : public Executor {
     record.provenance = CurrentProvenance(submission.threads, file.study.dataset.seed);
     int exit_code = 0;
     bool forcing = false;
+    const WorkList work = JobsToRun(graph, store, submission.force);
     for (Stage stage : graph.stages) {
       const std::vector<StageJob>& jobs = graph.Of(stage);
       ExecutorOptions options;
@@ -285,6 +303,9 @@ class LocalExecutor final : public Executor {
       // Forcing a stage forces the stages after it, which read its outputs.
       forcing = forcing || Forced(submission, stage);
       options.force = forcing;
+      for (const auto& [hash, entry] : work.jobs[static_cast<size_t>(stage)]) {
+        if (entry.needed_outputs) options.redo.insert(hash);
+      }
       options.progress_bar = isatty(fileno(stderr));
       StageRecord ran = RunStage(stage, jobs, store, options);
       std::fprintf(stderr, "%s: %d jobs, %d already in the store, %d ok, %d failed, %d errors, %.1f s\n",

@@ -1,9 +1,11 @@
 #pragma once
 // The local executor (docs/architecture.md, "Executors"): a stage's jobs, `jobs` at a time, each
 // with its share of the threads (threads / min(jobs, the jobs pending), at least 1), skipping
-// what the store holds complete. `RunStage` is also what a batch task runs on its one job
+// what the store holds complete (a damaged job is set aside and redone). `RunStage` is also what a batch task runs on
+// its one job
 // (`grain job`).
 #include <memory>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -18,6 +20,8 @@ struct ExecutorOptions {
   int jobs = 1;                        // jobs at once
   int threads = 1;                     // threads in all, shared by the jobs running
   bool force = false;                  // redo complete jobs of this stage
+  std::set<std::string> redo;          // hashes of jobs held as records only (pruned) to do again:
+                                       // a job that runs reads their outputs (JobsToRun)
   bool progress_bar = false;           // a redrawn bar (a terminal) rather than a line per job
   double progress_seconds = 30;        // how often the last line of each running job's job.log
                                        // is shown, when it changed (0: never)

@@ -92,8 +92,12 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
   // The dataset's valid and test trajectories are the simulate jobs of those splits that
   // completed, in order.
   std::vector<std::pair<TrajectorySpec, std::string>> inputs;
-  for (size_t k = 0; k < specs.size(); ++k) inputs.emplace_back(specs[k], JobFolder(store, simulate[k]));
+  for (size_t k = 0; k < specs.size(); ++k) {
+    inputs.emplace_back(specs[k], JobFolder(store, simulate[k]));
+    job.inputs.push_back(InputOf(simulate[k], /*outputs=*/false));
+  }
   const std::string dataset_folder = JobFolder(store, dataset);
+  job.inputs.push_back(InputOf(dataset));
   job.run = [study, C, inputs, dataset_folder](const std::string& /*folder: the baselines write only their summary*/) {
     const Cup cup(study.scene.cup);
     const EvaluationOptions options;

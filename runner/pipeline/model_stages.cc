@@ -361,6 +361,7 @@ std::vector<StageJob> TrainJobs(const StudyConfig& study, const Sweep& sweep, co
         forward *
         (3.0 * graphs + validations * (train.validation_samples + train.validation_rollouts * study.simulator.frames));
     job.resumable = point.config.train.checkpoint_every > 0;
+    job.inputs = {InputOf(dataset)};
     const CupConfig cup = study.scene.cup;
     job.run = [point, dataset_folder, log_every, cup](const std::string& folder) {
       return StageSummary(TrainModel(
@@ -410,6 +411,12 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
         rollouts * study.simulator.frames *
         (ForwardSeconds(sweep.points[p].config.model, size.particles()) + SinkhornSeconds(size.sand));
     const std::string train_folder = JobFolder(store, train[p]);
+    job.inputs = {InputOf(train[p]), InputOf(dataset)};
+    for (const StageJob& s : simulate) {  // their summaries: the MPM's time per frame
+      if (std::find(simulated.begin(), simulated.end(), JobFolder(store, s)) != simulated.end()) {
+        job.inputs.push_back(InputOf(s, /*outputs=*/false));
+      }
+    }
     const CupConfig cup = study.scene.cup;
     job.run = [=](const std::string& folder) {
       const std::optional<TrainSummary> trained = ReadTrainSummary(train_folder);

@@ -310,6 +310,8 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
                                 dynamics_key + precision_key, std::to_string(kStoreSchemaVersion)});
         job.label = "case " + std::to_string(c) + " " + method + " seed " + std::to_string(seed);
         job.estimate_seconds = rollout_seconds * planner.budget;
+        job.inputs = {InputOf(dataset)};
+        if (!mpm) job.inputs.push_back(InputOf(train.front()));
         job.run = [=](const std::string& folder) {
           PlanInputs inputs;
           inputs.dataset = dataset_folder;
@@ -353,6 +355,7 @@ std::vector<StageJob> ExecuteJobs(const StudyConfig& study, const PlanningSectio
     job.label = p.label;
     job.estimate_seconds = estimate;
     const std::string plan_folder = JobFolder(store, p);
+    job.inputs = {InputOf(p)};
     job.run = [=](const std::string& folder) {
       return StageSummary(ExecutePlan(study, planning, plan_folder, folder));
     };

@@ -152,16 +152,20 @@ StageJob RenderJob(const std::string& kind, const StageJob& from, double seconds
 }  // namespace
 
 std::vector<StageJob> RenderJobs(const std::vector<StageJob>& evaluate, const std::vector<StageJob>& execute,
-                                 const std::string& dataset_folder, const Store& store) {
+                                 const StageJob& dataset, const Store& store) {
   std::vector<StageJob> jobs;
+  const std::string dataset_folder = JobFolder(store, dataset);
   for (const StageJob& e : evaluate) {
     const std::string input = JobFolder(store, e);
     jobs.push_back(RenderJob(
         "evaluate", e, 3, [=](const std::string& folder) { return RenderEvaluation(input, dataset_folder, folder); }));
+    jobs.back().inputs = {InputOf(e), InputOf(dataset)};
   }
   for (const StageJob& x : execute) {
     const std::string input = JobFolder(store, x);
     jobs.push_back(RenderJob("plan", x, 1, [=](const std::string& folder) { return RenderPlan(input, folder); }));
+    jobs.back().inputs = {InputOf(x)};  // and the plan it executed: its target and predicted sand
+    jobs.back().inputs.insert(jobs.back().inputs.end(), x.inputs.begin(), x.inputs.end());
   }
   return jobs;
 }

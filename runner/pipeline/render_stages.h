@@ -14,6 +14,6 @@ namespace grain {
 // Execute job: the planned final sand (as the dynamics predicted) and the executed one, each
 // over the target, front and top.
 std::vector<StageJob> RenderJobs(const std::vector<StageJob>& evaluate, const std::vector<StageJob>& execute,
-                                 const std::string& dataset_folder, const Store& store);
+                                 const StageJob& dataset, const Store& store);
 
 }  // namespace grain

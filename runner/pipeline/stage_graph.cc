@@ -98,6 +98,40 @@ void ValidateStudy(const StudyFile& file, const std::string& path) {
   }
 }
 
+std::set<std::string> WorkList::Hashes(Stage stage) const {
+  std::set<std::string> out;
+  for (const auto& [hash, entry] : jobs[static_cast<size_t>(stage)]) out.insert(hash);
+  return out;
+}
+
+WorkList JobsToRun(const StageGraph& graph, const Store& store, const std::vector<std::string>& forced) {
+  WorkList work;
+  bool forcing = false;
+  for (Stage stage : graph.stages) {
+    forcing = forcing || std::find(forced.begin(), forced.end(), ToString(stage)) != forced.end();
+    for (const StageJob& job : graph.Of(stage)) {
+      const StoredJob stored = store.Check(ToString(stage), job.hash);
+      const bool held = stored.state == StoredState::kWhole || stored.state == StoredState::kRecordsOnly;
+      if (forcing || !held) work.jobs[static_cast<size_t>(stage)][job.hash] = {stored, false};
+    }
+  }
+  // Backwards: a job that runs needs the outputs of its inputs; a job of an earlier stage
+  // held as records only is then redone (and needs its own inputs' outputs in turn).
+  for (auto stage = graph.stages.rbegin(); stage != graph.stages.rend(); ++stage) {
+    for (const StageJob& job : graph.Of(*stage)) {
+      if (!work.Runs(*stage, job.hash)) continue;
+      for (const JobInput& input : job.inputs) {
+        if (!input.outputs || work.Runs(input.stage, input.hash)) continue;
+        const StoredJob stored = store.Check(ToString(input.stage), input.hash);
+        if (stored.state == StoredState::kRecordsOnly) {
+          work.jobs[static_cast<size_t>(input.stage)][input.hash] = {stored, true};
+        }
+      }
+    }
+  }
+  return work;
+}
+
 StageGraph BuildStageGraph(const StudyFile& file, const Store& store, int log_every,
                            std::vector<std::vector<Stage>>* read) {
   StageGraph graph;

@@ -3,6 +3,8 @@
 // before anything runs, since each job's hash follows from its config and its inputs'
 // hashes. `grain run` hands it to an executor; `grain job` finds one job in it by address;
 // `grain status` counts it against the store.
+#include <map>
+#include <set>
 #include <string>
 #include <utility>
 #include <vector>
@@ -23,6 +25,22 @@ struct StageGraph {
   bool Has(Stage stage) const;
   const StageJob* Job(Stage stage, const std::string& hash) const;  // nullptr when absent
 };
+
+// The jobs a run does, and why the store's own copy is not served (docs/architecture.md,
+// "The store and the records"): those the store does not hold (absent, or damaged: set aside
+// when run), every job of a forced stage and of the stages after it, and the jobs the store
+// holds as records only (pruned) whose outputs a job that runs reads, redone first.
+struct WorkList {
+  struct Entry {
+    StoredJob stored;             // what the store holds of it
+    bool needed_outputs = false;  // records only, redone for a job that reads its outputs
+  };
+  std::vector<std::map<std::string, Entry>> jobs = std::vector<std::map<std::string, Entry>>(kStageCount);  // hash ->
+  bool Runs(Stage stage, const std::string& hash) const { return jobs[static_cast<size_t>(stage)].count(hash) > 0; }
+  std::set<std::string> Hashes(Stage stage) const;
+};
+// `forced`: stage names (`grain run --force`).
+WorkList JobsToRun(const StageGraph& graph, const Store& store, const std::vector<std::string>& forced = {});
 
 // Checks across sections, and those that need the simulator: sizes that fit, a scene the
 // sand can start in. Throws UserError naming `path`.

@@ -48,8 +48,7 @@ std::vector<StageJob> BuildExecute(const StageContext& c) {
 }
 
 std::vector<StageJob> BuildRender(const StageContext& c) {
-  return RenderJobs(c.inputs(Stage::kEvaluate), c.inputs(Stage::kExecute),
-                    c.store.StagePath(ToString(Stage::kDataset), Dataset(c).hash), c.store);
+  return RenderJobs(c.inputs(Stage::kEvaluate), c.inputs(Stage::kExecute), Dataset(c), c.store);
 }
 
 }  // namespace

@@ -137,7 +137,10 @@ StageJob DatasetJob(const StudyConfig& study, const std::vector<StageJob>& simul
   job.label = "train, valid, test, targets";
   job.estimate_seconds = 1;
   std::vector<std::string> inputs;
-  for (const StageJob& s : simulate) inputs.push_back(JobFolder(store, s));
+  for (const StageJob& s : simulate) {
+    inputs.push_back(JobFolder(store, s));
+    job.inputs.push_back(InputOf(s));
+  }
   job.run = [study, specs, inputs](const std::string& folder) {
     std::map<std::string, std::vector<Trajectory>> splits;
     DatasetSummary summary;

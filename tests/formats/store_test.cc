@@ -5,13 +5,17 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include "formats/manifest.h"
 #include "tests/test_util.h"
 
 namespace grain {
@@ -59,6 +63,130 @@ TEST_F(StoreTest, AStageIsCompleteOnlyOnceItsFolderIsRenamedIntoPlaceWithItsSumm
   store.CompleteStage("train", "abc", again, R"({"status": "failed"})");
   EXPECT_FALSE(fs::exists(store.StagePath("train", "abc") + "/model.bin"));
   EXPECT_NE(testing::ReadText(store.StagePath("train", "abc") + "/summary.json").find("failed"), std::string::npos);
+}
+
+// NIST's SHA-256 test vectors (FIPS 180-2, appendix B): "abc", the 448-bit message, and
+// the empty file; and one that spans the reader's 1 MiB buffer, against sha256sum.
+TEST(FileSha256Test, MatchesNistsVectorsAndSha256sum) {
+  const fs::path dir = fs::temp_directory_path() / ("grain_sha_" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  const auto digest = [&dir](const std::string& bytes) {
+    const fs::path file = dir / "f";
+    std::ofstream(file, std::ios::binary) << bytes;
+    return FileSha256(file.string());
+  };
+  EXPECT_EQ(digest("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  EXPECT_EQ(digest("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
+            "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
+  EXPECT_EQ(digest(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  std::string large(3 * (1 << 20) + 17, '\0');
+  for (size_t k = 0; k < large.size(); ++k) large[k] = static_cast<char>((k * 2654435761u) >> 13);
+  const std::string ours = digest(large);
+  std::string theirs(64, ' ');
+  FILE* pipe = popen(("sha256sum " + (dir / "f").string()).c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  ASSERT_EQ(std::fread(theirs.data(), 1, 64, pipe), 64u);
+  pclose(pipe);
+  EXPECT_EQ(ours, theirs);
+  EXPECT_THROW(FileSha256((dir / "absent").string()), UserError);
+  fs::remove_all(dir);
+}
+
+// A job is served only as its manifest says it was written: each way of damaging one of its
+// outputs (deleted, cut short, replaced by another job's, one bit flipped), its summary or
+// its manifest makes it damaged, with the file named; nothing else is.
+TEST_F(StoreTest, AStoredJobDamagedInAnyOutputIsNotServedAndTheFileIsNamed) {
+  const auto complete = [this](const std::string& hash, const std::string& weights) {
+    const Store store(root_.string());
+    const std::string temporary = store.BeginStage("train", hash);
+    std::ofstream(fs::path(temporary) / "model.bin") << weights;
+    fs::create_directories(fs::path(temporary) / "resume");
+    std::ofstream(fs::path(temporary) / "resume" / "state.bin") << "state";
+    store.CompleteStage("train", hash, temporary, R"({"status": "ok"})");
+    return store.StagePath("train", hash);
+  };
+  const fs::path other = complete("0000000000000000", "Weights, a false one!!");
+  struct Damage {
+    std::string name, file;
+    std::function<void(const fs::path&)> apply;
+  };
+  const std::vector<Damage> damages = {
+      {"deleted", "model.bin", [](const fs::path& f) { fs::remove(f / "model.bin"); }},
+      {"cut short", "model.bin", [](const fs::path& f) { fs::resize_file(f / "model.bin", 3); }},
+      {"replaced by another job's", "model.bin",
+       [&other](const fs::path& f) {
+         fs::copy_file(other / "model.bin", f / "model.bin", fs::copy_options::overwrite_existing);
+       }},
+      {"a bit flipped", "model.bin",
+       [](const fs::path& f) {
+         std::fstream io(f / "model.bin", std::ios::in | std::ios::out | std::ios::binary);
+         io.seekg(2);
+         const char byte = static_cast<char>(io.get());
+         io.seekp(2);
+         io.put(static_cast<char>(byte ^ 0x04));
+       }},
+      {"a nested output deleted", "resume/state.bin", [](const fs::path& f) { fs::remove(f / "resume/state.bin"); }},
+      {"summary deleted", "summary.json", [](const fs::path& f) { fs::remove(f / "summary.json"); }},
+      {"summary edited", "summary.json",
+       [](const fs::path& f) { std::ofstream(f / "summary.json") << R"({"status": "ok" })"; }},
+      {"manifest garbled", "manifest.json", [](const fs::path& f) { std::ofstream(f / "manifest.json") << "{"; }},
+  };
+  for (const Damage& damage : damages) {
+    const fs::path folder = complete("abc", "Weights, the real ones");
+    EXPECT_EQ(Store(root_.string()).Check("train", "abc").state, StoredState::kWhole) << damage.name;
+    damage.apply(folder);
+    const StoredJob found = Store(root_.string()).Check("train", "abc");
+    EXPECT_EQ(found.state, StoredState::kDamaged) << damage.name;
+    EXPECT_NE(found.why.find(damage.file), std::string::npos) << damage.name << ": " << found.why;
+    EXPECT_FALSE(Store(root_.string()).IsComplete("train", "abc")) << damage.name;
+    // Set aside, not lost: the damaged folder is kept beside, and the job is absent.
+    const Store store(root_.string());
+    const std::string aside = store.SetAside("train", "abc");
+    EXPECT_TRUE(fs::is_directory(aside)) << damage.name;
+    EXPECT_NE(fs::path(aside).filename().string().find(".damaged-abc-"), std::string::npos) << aside;
+    EXPECT_EQ(store.Check("train", "abc").state, StoredState::kAbsent) << damage.name;
+    fs::remove_all(aside);
+  }
+  // Logs are appended to after the job ends (a batch task's log keeps growing): not outputs.
+  const fs::path folder = complete("abc", "Weights");
+  std::ofstream(folder / "job.log", std::ios::app) << "more\n";
+  std::ofstream(folder / "task.log", std::ios::app) << "a scheduler's lines\n";
+  EXPECT_EQ(Store(root_.string()).Check("train", "abc").state, StoredState::kWhole);
+  // A folder from before manifests serves its summary only.
+  fs::remove(folder / kManifestFile);
+  const StoredJob legacy = Store(root_.string()).Check("train", "abc");
+  EXPECT_EQ(legacy.state, StoredState::kRecordsOnly);
+  EXPECT_TRUE(Store(root_.string()).IsComplete("train", "abc"));
+  EXPECT_FALSE(Store(root_.string()).IsWhole("train", "abc"));
+}
+
+// Pruned to its records, a job keeps its summary and logs, lists what it left out (sizes
+// and digests of the removed files), and is served as records only.
+TEST_F(StoreTest, APrunedJobListsWhatItLeftOutAndServesItsRecordsOnly) {
+  const Store store(root_.string());
+  const std::string temporary = store.BeginStage("train", "abcdef0123456789");
+  std::ofstream(fs::path(temporary) / "model.bin") << "weights";
+  std::ofstream(fs::path(temporary) / "job.log") << "log\n";
+  store.CompleteStage("train", "abcdef0123456789", temporary, R"({"status": "ok"})");
+  const std::string folder = store.StagePath("train", "abcdef0123456789");
+  const std::string model_digest = FileSha256(folder + "/model.bin");
+  EXPECT_EQ(store.JobFolders(), (std::vector<std::pair<std::string, std::string>>{{"train", "abcdef0123456789"}}));
+  EXPECT_EQ(store.Prune("train", "abcdef0123456789"), 7u);
+  EXPECT_FALSE(fs::exists(folder + "/model.bin"));
+  EXPECT_TRUE(fs::exists(folder + "/job.log"));
+  Manifest manifest;
+  ASSERT_TRUE(ReadManifest(folder, &manifest));
+  EXPECT_TRUE(manifest.pruned);
+  ASSERT_EQ(manifest.left_out.size(), 1u);
+  EXPECT_EQ(manifest.left_out[0].path, "model.bin");
+  EXPECT_EQ(manifest.left_out[0].bytes, 7u);
+  EXPECT_EQ(manifest.left_out[0].sha256, model_digest);
+  const StoredJob found = Store(root_.string()).Check("train", "abcdef0123456789");
+  EXPECT_EQ(found.state, StoredState::kRecordsOnly);
+  EXPECT_NE(found.why.find("model.bin left out"), std::string::npos) << found.why;
+  // Its summary is still checked: pruned is no licence to change it.
+  std::ofstream(folder + "/summary.json") << R"({"status": "failed"})";
+  EXPECT_EQ(Store(root_.string()).Check("train", "abcdef0123456789").state, StoredState::kDamaged);
 }
 
 // BeginStage is called with the job's claim held (Claim), so every other folder of the job is

@@ -3,6 +3,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -17,6 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include "formats/dataset.h"
+#include "formats/manifest.h"
 #include "formats/npy.h"
 #include "formats/records.h"
 #include "formats/store.h"
@@ -856,6 +858,80 @@ TEST_F(RunTest, ForcingAStageRedoesItAndTheStagesAfterIt) {
   EXPECT_NE(forced.err.find("simulate: 9 jobs, 0 already in the store, 9 ok"), std::string::npos) << forced.err;
   EXPECT_NE(forced.err.find("dataset: 1 jobs, 0 already in the store, 1 ok"), std::string::npos) << forced.err;
   EXPECT_EQ(ReadSplit((fs::path(out) / "studies/smoke/dataset/train.h5").string()).size(), 6u);
+}
+
+// Issue 37: a stored job whose model had one byte changed is never served. The next run
+// names it and the file, sets the folder aside (kept), trains it again to the same bytes
+// (one thread, one machine) and reuses the rest.
+TEST_F(RunTest, AStoredJobDamagedInItsOutputsIsNamedSetAsideAndRedoneToTheSameBytes) {
+  const std::string out = Path("out");
+  ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + out + kTiny).exit_code, 0);
+  const StudyRecord run = ReadStudyRecord((fs::path(out) / "studies/smoke").string());
+  const fs::path model = fs::path(out) / run.models[0].train / "model.safetensors";
+  const std::string before = FileSha256(model.string());
+  {
+    std::fstream io(model, std::ios::in | std::ios::out | std::ios::binary);
+    io.seekg(static_cast<std::streamoff>(fs::file_size(model) / 2));
+    const char byte = static_cast<char>(io.get());
+    io.seekp(static_cast<std::streamoff>(fs::file_size(model) / 2));
+    io.put(static_cast<char>(byte ^ 0x10));
+  }
+  const testing::Outcome again = Run("--threads 1 run " + Study() + " --out " + out + kTiny);
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_NE(again.err.find("train: 3 jobs, 2 already in the store, 1 ok"), std::string::npos) << again.err;
+  EXPECT_NE(again.err.find("damaged in the store (model.safetensors: its content differs from the manifest's digest)"),
+            std::string::npos)
+      << again.err;
+  EXPECT_NE(again.err.find("evaluate: 3 jobs, 3 already in the store"), std::string::npos) << again.err;
+  EXPECT_EQ(FileSha256(model.string()), before);
+  int aside = 0;
+  for (const auto& entry : fs::directory_iterator(fs::path(out) / "store/train")) {
+    aside += entry.path().filename().string().rfind(".damaged-", 0) == 0;
+  }
+  EXPECT_EQ(aside, 1);
+  const testing::Outcome third = Run("--threads 1 run " + Study() + " --out " + out + kTiny);
+  EXPECT_NE(third.err.find("train: 3 jobs, 3 already in the store, 0 ok"), std::string::npos) << third.err;
+}
+
+// A store pruned to its records (what results/ holds) still serves a dry run and the
+// report; a run redoes a pruned job only when a job that runs reads its outputs, and the
+// job redone gives the file its manifest said was left out.
+TEST_F(RunTest, APrunedStoreServesItsRecordsAndRedoesAJobOnlyForAJobThatReadsItsOutputs) {
+  const std::string out = Path("out");
+  ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + out + kTiny).exit_code, 0);
+  const testing::Outcome pruned = Run("prune " + out);
+  ASSERT_EQ(pruned.exit_code, 0) << pruned.err;
+  EXPECT_NE(pruned.out.find("jobs pruned to their records"), std::string::npos) << pruned.out;
+  for (const auto& entry : fs::recursive_directory_iterator(fs::path(out) / "store")) {
+    const std::string name = entry.path().filename().string();
+    EXPECT_TRUE(!entry.is_regular_file() || name == "summary.json" || name == kManifestFile || name == "job.log" ||
+                name.rfind(".lock-", 0) == 0)
+        << entry.path();
+  }
+  const testing::Outcome dry = Run("run " + Study() + " --out " + out + " --dry-run" + kTiny);
+  ASSERT_EQ(dry.exit_code, 0) << dry.err;
+  EXPECT_NE(dry.out.find("simulate    9 jobs,   9 in the store"), std::string::npos) << dry.out;
+  EXPECT_NE(dry.out.find("render      4 jobs,   4 in the store"), std::string::npos) << dry.out;
+  EXPECT_EQ(Run("report " + out + "/studies/smoke").exit_code, 0);
+  // One evaluation gone: it reads its model and the dataset, which read the simulations.
+  const StudyRecord run = ReadStudyRecord((fs::path(out) / "studies/smoke").string());
+  Manifest left;
+  ASSERT_TRUE(ReadManifest((fs::path(out) / run.models[0].train).string(), &left));
+  fs::remove_all(fs::path(out) / run.models[0].evaluate);
+  const testing::Outcome dry_again = Run("run " + Study() + " --out " + out + " --dry-run" + kTiny);
+  EXPECT_NE(dry_again.out.find("the store holds its records only"), std::string::npos) << dry_again.out;
+  const testing::Outcome again = Run("--threads 1 run " + Study() + " --out " + out + kTiny);
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_NE(again.err.find("simulate: 9 jobs, 0 already in the store, 9 ok"), std::string::npos) << again.err;
+  EXPECT_NE(again.err.find("train: 3 jobs, 2 already in the store, 1 ok"), std::string::npos) << again.err;
+  EXPECT_NE(again.err.find("evaluate: 3 jobs, 2 already in the store, 1 ok"), std::string::npos) << again.err;
+  EXPECT_NE(again.err.find("plan: "), std::string::npos);
+  EXPECT_EQ(OkCount(again.err, "plan"), 0) << again.err;
+  EXPECT_EQ(OkCount(again.err, "render"), 0) << again.err;
+  const auto model = std::find_if(left.left_out.begin(), left.left_out.end(),
+                                  [](const ManifestEntry& e) { return e.path == "model.safetensors"; });
+  ASSERT_NE(model, left.left_out.end());
+  EXPECT_EQ(FileSha256((fs::path(out) / run.models[0].train / "model.safetensors").string()), model->sha256);
 }
 
 TEST_F(RunTest, DryRunPrintsTheGraphAndDoesNothing) {
