@@ -5,6 +5,9 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <set>
+#include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -108,10 +111,26 @@ Checkpoint ReadSafetensors(const std::string& path) {
     throw UserError(path + ": not a safetensors file (a NUL byte at header offset " + std::to_string(nul) + ")");
   }
   nlohmann::json header;
+  // JSON keeps the last of a key given twice: a tensor or metadata key named twice would
+  // be half read without a word. The parser's callback sees every key of every object.
+  std::vector<std::set<std::string>> keys;  // of the objects being parsed, innermost last
+  std::string twice;
+  const auto each = [&keys, &twice](int, nlohmann::json::parse_event_t event, nlohmann::json& parsed) {
+    if (event == nlohmann::json::parse_event_t::object_start) keys.emplace_back();
+    if (event == nlohmann::json::parse_event_t::object_end && !keys.empty()) keys.pop_back();
+    if (event == nlohmann::json::parse_event_t::key && !keys.empty() && twice.empty() &&
+        !keys.back().insert(parsed.get<std::string>()).second) {
+      twice = parsed.get<std::string>();
+    }
+    return true;
+  };
   try {
-    header = nlohmann::json::parse(text);
+    header = nlohmann::json::parse(text, each);
   } catch (const nlohmann::json::exception& e) {
     throw UserError(path + ": not a safetensors file (header is not JSON: " + e.what() + ")");
+  }
+  if (!twice.empty()) {
+    throw UserError(path + ": not a safetensors file grain reads: the header names '" + twice + "' twice");
   }
   if (!header.is_object()) throw UserError(path + ": not a safetensors file (header is not a JSON object)");
   const uint64_t data_start = 8 + length;

@@ -1,6 +1,12 @@
 #include "models/gns/checkpoint.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <mutex>
+#include <set>
+#include <utility>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -40,11 +46,14 @@ class JsonWriter {
   nlohmann::ordered_json& out_;
 };
 
+// Strict: a key the visited fields do not name (a newer grain's option, a typo) is an error
+// (Finish), not dropped without a word: the model read would not be the model written.
 class JsonReader {
  public:
   JsonReader(const nlohmann::json& in, std::string where) : in_(in), where_(std::move(where)) {}
   template <class T>
   void Field(const char* key, T& value, const char*, const Bounds& = Bounds::Any()) {
+    known_.insert(key);
     if (!in_.contains(key)) return;
     try {
       if constexpr (std::is_enum_v<T>) {
@@ -60,14 +69,29 @@ class JsonReader {
   }
   template <class S>
   void Section(const char* key, S& section, const char*) {
+    known_.insert(key);
     if (!in_.contains(key)) return;
-    JsonReader reader(in_.at(key), where_);
+    JsonReader reader(in_.at(key), where_ + " " + key);
     S::Fields(section, reader);
+    reader.Finish();
+  }
+  // Throws UserError naming the first key no field named.
+  void Finish() const {
+    if (!in_.is_object()) throw UserError(where_ + ": not a JSON object: " + in_.dump().substr(0, 60));
+    for (const auto& [key, unused] : in_.items()) {
+      if (known_.count(key) == 0) {
+        std::string valid;
+        for (const std::string& k : known_) valid += (valid.empty() ? "" : ", ") + k;
+        throw UserError(where_ + ": unknown key '" + key +
+                        "' (written by another version of grain? this one reads: " + valid + ")");
+      }
+    }
   }
 
  private:
   const nlohmann::json& in_;
   std::string where_;
+  std::set<std::string> known_;
 };
 
 }  // namespace
@@ -132,6 +156,12 @@ void FromTensor(const Checkpoint& checkpoint, const std::string& name, const std
                     (tensor.shape.size() > 1 ? ", " + std::to_string(tensor.shape[1]) : std::string()) +
                     "]; its model config wants [" + std::to_string(m->rows()) + ", " + std::to_string(m->cols()) + "]");
   }
+  // A weight that is not finite makes every rollout diverge, far from the file that caused it.
+  const auto bad = std::find_if(tensor.data.begin(), tensor.data.end(), [](float v) { return !std::isfinite(v); });
+  if (bad != tensor.data.end()) {
+    throw UserError(path + ": tensor '" + name + "' holds " + FormatNumber(*bad) + " at index " +
+                    std::to_string(bad - tensor.data.begin()) + "; every value must be finite");
+  }
   std::copy(tensor.data.begin(), tensor.data.end(), m->data());
 }
 
@@ -167,6 +197,20 @@ void ReadNetworkTensors(const Checkpoint& in, const std::string& prefix, const s
   });
 }
 
+void RequireOnlyTensors(const Checkpoint& in,
+                        const std::vector<std::pair<std::string, const NetworkParameters<float>*>>& parts,
+                        const std::string& path) {
+  Checkpoint expected;
+  for (const auto& [prefix, network] : parts) AddNetworkTensors(*network, prefix, &expected);
+  for (const auto& [name, tensor] : in.tensors) {
+    if (expected.tensors.count(name) == 0) {
+      throw UserError(path + ": tensor '" + name + "' is not one of the model's (" +
+                      std::to_string(expected.tensors.size()) +
+                      " tensors, named as its config gives them): the file is of another model or damaged");
+    }
+  }
+}
+
 std::string ModelConfigJson(const ModelConfig& config) {
   nlohmann::ordered_json out = nlohmann::ordered_json::object();
   JsonWriter writer(&out);
@@ -182,8 +226,9 @@ ModelConfig ModelConfigFromJson(const std::string& json, const std::string& wher
     throw UserError(where + ": the model config is not JSON: " + e.what());
   }
   ModelConfig config;
-  JsonReader reader(in, where);
+  JsonReader reader(in, where + ": grain.model");
   ModelConfig::Fields(config, reader);
+  reader.Finish();
   std::string why;
   if (!config.IsValid(&why)) throw UserError(where + ": model config: " + why);
   return config;
@@ -339,6 +384,7 @@ CupConfig CheckpointCup(const Checkpoint& checkpoint, const std::string& path) {
   }
   JsonReader reader(in, path + ": grain.cup");
   CupConfig::Fields(cup, reader);
+  reader.Finish();
   std::string why;
   if (!cup.IsValid(&why)) throw UserError(path + ": grain.cup: " + why);
   return cup;
@@ -376,6 +422,26 @@ void RequireNetworkOfConfig(const Checkpoint& checkpoint, const ModelConfig& con
 
 }  // namespace
 
+namespace {
+
+// A file from before digests (gns-checkpoint-1) is read when named (the store holds none:
+// its train jobs write version 2, and its manifests cover them) with the checks a file
+// without a digest allows: the tensors its config names and no other, their shapes,
+// finite values, the normalisation. A flipped bit that leaves a weight finite cannot be
+// found in it, and grain says so once per file.
+void NoteWithoutDigest(const std::string& path) {
+  static std::mutex mutex;
+  static std::set<std::string> noted;
+  std::lock_guard<std::mutex> lock(mutex);
+  if (!noted.insert(path).second) return;
+  std::fprintf(stderr,
+               "note: %s is a gns-checkpoint-1 file, from before digests: its tensors, shapes and values were checked, "
+               "but damage that leaves them finite cannot be found (write it again with a current grain to add one)\n",
+               path.c_str());
+}
+
+}  // namespace
+
 LoadedCheckpoint LoadCheckpoint(const std::string& path) {
   const Checkpoint checkpoint = ReadSafetensors(path);
   const auto format = checkpoint.metadata.find("grain.format");
@@ -396,6 +462,8 @@ LoadedCheckpoint LoadCheckpoint(const std::string& path) {
                                       CheckpointCup(checkpoint, path));
   ReadRestNormalisation(checkpoint, loaded.config, path, &loaded.model);
   ReadNetworkTensors(checkpoint, "", path, &loaded.model.network);
+  RequireOnlyTensors(checkpoint, {{"", &loaded.model.network}}, path);
+  if (format->second == kFormatWithoutDigest) NoteWithoutDigest(path);
   return loaded;
 }
 

@@ -15,6 +15,8 @@
 #include <cstdint>
 #include <map>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "formats/dataset.h"
 #include "formats/safetensors.h"
@@ -33,10 +35,15 @@ LearnedSimulator MakeLearnedSimulator(const ModelConfig& config, const DatasetMe
 
 // A network's tensors, named as above after `prefix` ("" in a checkpoint), into `out`; and
 // back into `network`, which has the shape wanted (UserError naming `path` and the tensor
-// when one is missing or misshapen).
+// when one is missing, misshapen or holds a value that is not finite).
 void AddNetworkTensors(const NetworkParameters<float>& network, const std::string& prefix, Checkpoint* out);
 void ReadNetworkTensors(const Checkpoint& in, const std::string& prefix, const std::string& path,
                         NetworkParameters<float>* network);
+// A reader takes every tensor of a file or refuses it: UserError naming `path` and the first
+// tensor that is none of `parts`' (each network's names after its prefix).
+void RequireOnlyTensors(const Checkpoint& in,
+                        const std::vector<std::pair<std::string, const NetworkParameters<float>*>>& parts,
+                        const std::string& path);
 
 void SaveCheckpoint(const std::string& path, const LearnedSimulator& model, const ModelConfig& config,
                     const std::map<std::string, std::string>& extra_metadata = {});
@@ -48,8 +55,10 @@ struct LoadedCheckpoint {
 };
 
 // Throws UserError naming the file and the problem: not a GNS checkpoint, a damaged file (its
-// grain.digest), a missing or misshapen tensor, grain.network contradicting grain.model, a
+// grain.digest), a missing, misshapen, extra or non-finite tensor, a key of grain.model or
+// grain.cup this grain does not know, grain.network contradicting grain.model, a
 // normalisation that is not finite, a std not above 0 or a lower bound not below its upper.
+// A version-1 file (no digest) is read with those checks and a note on stderr.
 LoadedCheckpoint LoadCheckpoint(const std::string& path);
 
 // Throws UserError naming the checkpoint, the first key whose value differs and both

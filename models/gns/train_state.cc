@@ -1,6 +1,10 @@
 #include "models/gns/train_state.h"
 
 #include <cstring>
+#include <set>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -92,6 +96,16 @@ TrainState LoadTrainState(const std::string& path, const NetworkParameters<float
   TrainState state;
   try {
     const nlohmann::json json = nlohmann::json::parse(text->second);
+    // Every key read, and no other: a key this grain does not know is a state it cannot
+    // resume faithfully.
+    static const std::set<std::string> keys = {
+        "step",       "adam_steps", "generator",   "epoch_total",     "observed_total", "observed_steps",
+        "best_score", "has_best",   "has_average", "average_updates", "status",         "reason",
+        "epoch_loss", "validation", "steps",       "steps_per_epoch", "kept_epoch",     "seconds"};
+    if (!json.is_object()) throw UserError(path + ": grain.state is not a JSON object");
+    for (const auto& [key, unused] : json.items()) {
+      if (keys.count(key) == 0) throw UserError(path + ": grain.state has an unknown key '" + key + "'");
+    }
     state.step = json.at("step").get<int>();
     state.adam_steps = json.at("adam_steps").get<long long>();
     state.generator = json.at("generator").get<std::string>();
@@ -128,12 +142,18 @@ TrainState LoadTrainState(const std::string& path, const NetworkParameters<float
       state.average_sum = like;
       ReadNetworkTensors(file, "average.", path, &*state.average_sum);
     }
+    std::vector<std::pair<std::string, const NetworkParameters<float>*>> parts = {
+        {"network.", &state.network}, {"adam_first.", &state.adam_first}, {"adam_second.", &state.adam_second}};
+    if (state.best) parts.emplace_back("best.", &*state.best);
+    if (state.average_sum) parts.emplace_back("average.", &*state.average_sum);
+    RequireOnlyTensors(file, parts, path);
   } catch (const nlohmann::json::exception& e) {
     throw UserError(path + ": malformed grain.state: " + e.what());
   }
   if (state.step < 0 || state.observed_steps < 0 || state.adam_steps < 0) {
     throw UserError(path + ": grain.state has a negative step count");
   }
+
   return state;
 }
 

@@ -239,6 +239,13 @@ ValidationRecord Validate(const LearnedSimulator& model, const std::vector<Traje
 
 }  // namespace
 
+// A minibatch loss above this has diverged. The loss is in units of the normalised targets
+// (about 1 at the start): 1e10 is a target 1e5 standard deviations off in every component,
+// beyond what the largest loss weights (cup_weight, rest_weight < 1e6) give a sane model.
+// Fixed, not relative to a first step, so that a resumed run fails where the uninterrupted
+// one does.
+constexpr double kDivergedLoss = 1e10;
+
 void RequireResumable(const TrainState& state, const TrainConfig& config, const std::string& path) {
   const auto refuse = [&path](const std::string& field, const std::string& value, const std::string& valid) {
     throw UserError(path + ": the training state's " + field + " is " + value + "; valid: " + valid);
@@ -289,6 +296,18 @@ void RequireResumable(const TrainState& state, const TrainConfig& config, const 
       refuse("validation epoch", count(v.epoch), "increasing, 1 to " + count(epochs_done));
     }
     last_epoch = v.epoch;
+    // A state is saved only while training goes on: its losses are finite (a NaN here would
+    // surface epochs later as "loss became nan", far from this file).
+    if (!std::isfinite(v.one_step_loss) || v.one_step_loss < 0) {
+      refuse("validation one-step loss of epoch " + count(v.epoch), FormatNumber(v.one_step_loss),
+             "a finite number >= 0");
+    }
+  }
+  for (size_t e = 0; e < r.epoch_loss.size(); ++e) {
+    if (!std::isfinite(r.epoch_loss[e]) || r.epoch_loss[e] < 0) {
+      refuse("epoch_loss[" + count(static_cast<long long>(e)) + "]", FormatNumber(r.epoch_loss[e]),
+             "a finite number >= 0");
+    }
   }
 }
 
@@ -385,6 +404,14 @@ TrainResult Train(LearnedSimulator* model, const std::vector<Trajectory>& train,
     if (!std::isfinite(loss)) {
       result.status = JobStatus::kFailed;
       result.reason = "the training loss became " + std::to_string(loss) + " at step " + std::to_string(step);
+      break;
+    }
+    // Finite but past any sane range (docs/reference.md, "Training"): diverged, recorded as
+    // a numerical failure rather than stored as a model.
+    if (loss > kDivergedLoss) {
+      result.status = JobStatus::kFailed;
+      result.reason = "the training loss left the sane range: " + FormatNumber(loss) + " at step " +
+                      std::to_string(step) + ", above " + FormatNumber(kDivergedLoss) + " (diverged)";
       break;
     }
     grad.Scale(1.0f / static_cast<float>(config.batch));  // the mean over the minibatch

@@ -1,6 +1,8 @@
 #include "models/gns/checkpoint.h"
 
 #include <filesystem>
+#include <fstream>
+#include <limits>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -147,6 +149,78 @@ TEST_F(CheckpointTest, ANormalisationThatCannotBeAModelsOrMetadataContradictingI
       EXPECT_NE(std::string(e.what()).find(cases[k].second), std::string::npos) << e.what();
       EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
     }
+  }
+}
+
+// Issue 37: a reader takes all of a file or refuses it. Written with a valid digest (as a
+// newer grain or another tool would): an unknown grain.model or grain.cup key, a tensor the
+// config does not name, a weight that is not finite; and a header naming a tensor twice
+// (JSON keeps the last). Each refused naming the file and what is wrong.
+TEST_F(CheckpointTest, AReaderRefusesWhatItDoesNotKnowAnExtraOrDuplicateTensorAndANonFiniteWeight) {
+  const ModelConfig config = TinyConfig();
+  SaveCheckpoint(Path("m.safetensors"), MakeLearnedSimulator(config, Metadata(), 3), config);
+  const Checkpoint good = ReadSafetensors(Path("m.safetensors"));
+  std::vector<std::pair<Checkpoint, std::string>> cases;
+  {
+    Checkpoint bad = good;
+    nlohmann::json model = nlohmann::json::parse(bad.metadata.at("grain.model"));
+    model["attention_heads"] = 4;
+    bad.metadata["grain.model"] = model.dump();
+    cases.emplace_back(bad, "grain.model: unknown key 'attention_heads'");
+  }
+  {
+    Checkpoint bad = good;
+    nlohmann::json cup = bad.metadata.count("grain.cup") ? nlohmann::json::parse(bad.metadata.at("grain.cup"))
+                                                         : nlohmann::json::object();
+    cup["handle"] = true;
+    bad.metadata["grain.cup"] = cup.dump();
+    cases.emplace_back(bad, "grain.cup: unknown key 'handle'");
+  }
+  {
+    Checkpoint bad = good;
+    bad.tensors["decoder.linear9.weight"] = bad.tensors.begin()->second;
+    cases.emplace_back(bad, "tensor 'decoder.linear9.weight' is not one of the model's");
+  }
+  {
+    Checkpoint bad = good;
+    bad.tensors.at("decoder.linear0.bias").data[1] = std::numeric_limits<float>::quiet_NaN();
+    cases.emplace_back(bad, "tensor 'decoder.linear0.bias' holds nan at index 1");
+  }
+  {
+    Checkpoint bad = good;
+    bad.tensors.at("node_encoder.linear0.weight").data[0] = std::numeric_limits<float>::infinity();
+    cases.emplace_back(bad, "tensor 'node_encoder.linear0.weight' holds inf at index 0");
+  }
+  for (size_t k = 0; k < cases.size(); ++k) {
+    const std::string path = Path("bad" + std::to_string(k) + ".safetensors");
+    WriteSafetensors(path, cases[k].first);
+    try {
+      LoadCheckpoint(path);
+      ADD_FAILURE() << "accepted: " << cases[k].second;
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(cases[k].second), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    }
+  }
+  // A tensor named twice in the header: the file as a tool would write it by hand.
+  std::string bytes = testing::ReadText(Path("m.safetensors"));
+  uint64_t length = 0;
+  for (int i = 0; i < 8; ++i) length |= static_cast<uint64_t>(static_cast<unsigned char>(bytes[i])) << (8 * i);
+  std::string header = bytes.substr(8, length);
+  const size_t entry = header.find("\"decoder.linear0.bias\"");
+  ASSERT_NE(entry, std::string::npos);
+  const size_t end = header.find('}', entry);
+  header.insert(1, header.substr(entry, end + 1 - entry) + ",");
+  header.append((8 - header.size() % 8) % 8, ' ');
+  std::string out(8, '\0');
+  for (int i = 0; i < 8; ++i) out[i] = static_cast<char>((header.size() >> (8 * i)) & 0xff);
+  std::ofstream(Path("twice.safetensors"), std::ios::binary | std::ios::trunc)
+      << out << header << bytes.substr(8 + length);
+  try {
+    ReadSafetensors(Path("twice.safetensors"));
+    ADD_FAILURE() << "accepted a tensor named twice";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("names 'decoder.linear0.bias' twice"), std::string::npos) << e.what();
   }
 }
 

@@ -10,9 +10,11 @@
 #include <random>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "common/error.h"
 #include "common/parallel.h"
+#include "formats/safetensors.h"
 #include "models/gns/checkpoint.h"
 #include "models/gns/train_state.h"
 #include "models/gns/unroll.h"
@@ -372,6 +374,51 @@ TEST_F(TrainResumeTest, AStateWithOneBitFlippedAnywhereIsRefusedNamingIt) {
   EXPECT_TRUE(accepted.empty()) << accepted.size() << " accepted, first: " << accepted.front();
 }
 
+// Issue 37: a state file written with a valid digest but holding what this grain does not
+// write (a key of grain.state it does not know, a tensor of no part of the state) or what no
+// saved run holds (a NaN Adam moment) is refused naming the file and the key or tensor,
+// before training could end epochs later in "loss became nan".
+TEST_F(TrainResumeTest, AStateWithAnUnknownKeyAnExtraTensorOrANanMomentIsRefusedNamingIt) {
+  const std::vector<Trajectory> data = FallingSand();
+  const TrainConfig options = SavedStateRun();
+  TrainCheckpointing checkpointing;
+  checkpointing.every = 6;
+  checkpointing.save = [&](const TrainState& state) { SaveTrainState(Path("state"), state, "job"); };
+  LearnedSimulator model = TinyModel();
+  ASSERT_EQ(Train(&model, data, data, options, {}, 100, checkpointing).status, JobStatus::kOk);
+  const NetworkParameters<float> like = TinyModel().network;
+  const Checkpoint good = ReadSafetensors(Path("state"));
+  std::vector<std::pair<Checkpoint, std::string>> cases;
+  {
+    Checkpoint bad = good;
+    nlohmann::json state = nlohmann::json::parse(bad.metadata.at("grain.state"));
+    state["momentum"] = 0.9;
+    bad.metadata["grain.state"] = state.dump();
+    cases.emplace_back(bad, "grain.state has an unknown key 'momentum'");
+  }
+  {
+    Checkpoint bad = good;
+    bad.tensors["ema.decoder.linear0.bias"] = bad.tensors.at("network.decoder.linear0.bias");
+    cases.emplace_back(bad, "tensor 'ema.decoder.linear0.bias' is not one of the model's");
+  }
+  {
+    Checkpoint bad = good;
+    bad.tensors.at("adam_second.decoder.linear0.bias").data[0] = std::nanf("");
+    cases.emplace_back(bad, "tensor 'adam_second.decoder.linear0.bias' holds nan");
+  }
+  for (size_t k = 0; k < cases.size(); ++k) {
+    const std::string path = Path("bad" + std::to_string(k));
+    WriteSafetensors(path, cases[k].first);
+    try {
+      LoadTrainState(path, like, "job");
+      ADD_FAILURE() << "accepted: " << cases[k].second;
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(cases[k].second), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    }
+  }
+}
+
 // States whose fields cannot be a saved run's (a tool or a bug wrote them, with a valid
 // digest): each refused naming the field, before Train's own invariants could abort.
 TEST_F(TrainResumeTest, AStateWhoseFieldsCannotBeThisRunsIsRefusedNamingTheField) {
@@ -399,6 +446,7 @@ TEST_F(TrainResumeTest, AStateWhoseFieldsCannotBeThisRunsIsRefusedNamingTheField
       {[](TrainState* s) { s->result.steps_per_epoch = 4; }, "steps_per_epoch is 4"},
       {[](TrainState* s) { s->result.status = JobStatus::kFailed; }, "status is failed"},
       {[](TrainState* s) { s->best = s->network; }, "best is present"},
+      {[](TrainState* s) { s->result.epoch_loss[0] = std::nan(""); }, "epoch_loss[0] is nan"},
   };
   for (const auto& [fault, expected] : faults) {
     TrainState bad = *saved;
