@@ -45,7 +45,19 @@ void ReadFile(const std::string& file, BenchmarkResults* out) {
     }
     if (type != "iteration") b.At("run_type").Fail("\"iteration\" or \"aggregate\"");
     const std::string name = b.Has("run_name") ? b.At("run_name").String() : b.At("name").String();
+    if (name.empty()) b.At(b.Has("run_name") ? "run_name" : "name").Fail("a benchmark's name, not empty");
     BenchmarkSeries& s = out->series[name];
+    // One name, one benchmark: two families (two registrations) of one name would pool
+    // their repetitions into one sample.
+    if (b.Has("family_index")) {
+      const long long family = b.At("family_index").Long();
+      if (s.family >= 0 && s.family != family) {
+        throw UserError(file + ": benchmark '" + name + "' is the name of two benchmarks (family_index " +
+                        std::to_string(s.family) + " and " + std::to_string(family) +
+                        "): their repetitions would be pooled as one sample; give each its own name");
+      }
+      s.family = family;
+    }
     // A number, not necessarily an integer: a benchmark's own counter named "threads" comes
     // after the key of Google Benchmark in the same object, as 1.0, and JSON keeps the last.
     int threads = 1;
@@ -57,7 +69,7 @@ void ReadFile(const std::string& file, BenchmarkResults* out) {
     if (!s.real_ns.empty() || !s.error.empty()) {
       if (threads != s.threads) {
         throw UserError(file + ": benchmark '" + name + "' ran on " + std::to_string(threads) +
-                        " threads here and on " + std::to_string(s.threads) + " in another file");
+                        " threads here and on " + std::to_string(s.threads) + " in another repetition");
       }
     }
     s.threads = threads;
@@ -67,7 +79,11 @@ void ReadFile(const std::string& file, BenchmarkResults* out) {
       s.error = b.StringOr("error_message", "an error");
       continue;
     }
-    const double scale = NanosecondsPer(b.StringOr("time_unit", "ns"), b.Has("time_unit") ? b.At("time_unit") : b);
+    // Google Benchmark writes both for every run: a unit taken on trust would scale a
+    // sample by 1,000 without a word.
+    const double scale = NanosecondsPer(b.At("time_unit").String(), b.At("time_unit"));
+    if (b.At("iterations").Long() < 1)
+      b.At("iterations").Fail("a count of at least 1 (a run of no iterations has no time)");
     const double real = b.At("real_time").Number() * scale, cpu = b.At("cpu_time").Number() * scale;
     if (!(std::isfinite(real) && real > 0 && std::isfinite(cpu) && cpu >= 0)) {
       b.At("real_time").Fail("a time above 0 (with cpu_time at least 0)");

@@ -12,6 +12,7 @@ namespace grain {
 struct BenchmarkSeries {
   std::vector<double> real_ns, cpu_ns;  // per repetition: time per iteration, nanoseconds
   int threads = 1;
+  long long family = -1;     // Google Benchmark's family_index (-1: not written, before v1.6)
   std::string label, error;  // the last repetition's label; why it failed, when one did
 };
 
@@ -28,8 +29,9 @@ bool IsBenchmarkOutput(const std::string& path);
 
 // Every repetition ("run_type": "iteration") of every benchmark in `path`. Throws UserError
 // naming the file for one that is not Google Benchmark's JSON, holds no runs or aggregates only
-// (--benchmark_report_aggregates_only keeps no repetitions to compare), or disagrees with
-// another on a benchmark's thread count; and for a folder without .json files.
+// (--benchmark_report_aggregates_only keeps no repetitions to compare), disagrees with
+// another on a benchmark's thread count, names two families alike, or has a run with an
+// empty name, no time_unit or no iterations; and for a folder without .json files.
 BenchmarkResults ReadBenchmarkResults(const std::string& path);
 
 }  // namespace grain

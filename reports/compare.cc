@@ -379,6 +379,15 @@ Comparison CompareBenchmarks(const std::string& base, const std::string& now, co
       if (found == r.series.end()) return std::vector<double>{};
       return perf.cpu_time ? found->second.cpu_ns : found->second.real_ns;
     };
+    // A benchmark on other thread counts is another benchmark (Google Benchmark's names
+    // carry /threads:N only where the count is registered with it).
+    const auto base_series = a.series.find(name), now_series = b.series.find(name);
+    if (base_series != a.series.end() && now_series != b.series.end() &&
+        base_series->second.threads != now_series->second.threads) {
+      throw UserError(now + ": benchmark '" + name + "' ran on " + std::to_string(now_series->second.threads) +
+                      " threads, and on " + std::to_string(base_series->second.threads) + " in " + base +
+                      ": not one benchmark; run both on the same thread count");
+    }
     PerfChange c = ComparePerf(name, samples(a), samples(b), perf);
     const auto error_of = [&name](const BenchmarkResults& r) {
       const auto found = r.series.find(name);

@@ -35,6 +35,7 @@ struct CompareFlags {
   std::string base, now, tolerance, out;
   PerfOptions perf;
   std::string perf_time = "real", timings = "verdict";
+  bool timings_given = false;
 };
 
 // A new or empty folder, or one holding only an earlier compare.html (which is replaced):
@@ -102,6 +103,9 @@ int RunCompareCommand(const CompareFlags& f) {
   }
   if (bench_base) {
     if (!f.tolerance.empty()) throw UserError("--tolerance is for studies' metrics, not benchmark results");
+    if (f.timings_given) {
+      throw UserError("--timings is for studies' timings, not benchmark results (a benchmark's verdict is its own)");
+    }
     const Comparison result = CompareBenchmarks(f.base, f.now, f.out, perf);
     int changed = 0;
     for (const PerfChange& c : result.timings) changed += c.verdict == PerfVerdict::kFaster;
@@ -141,8 +145,10 @@ Command AddCompareCommand(CLI::App* app) {
   compare->add_option("--perf-min-effect", f->perf.min_effect,
                       "... and a change of its median past this relative amount (default 0.05)");
   compare->add_option("--perf-time", f->perf_time, "benchmarks' time to compare: real (wall, default) or cpu");
-  compare->add_option("--timings", f->timings,
-                      "studies' timings: verdict (default; where both ran on one machine) or information");
+  compare
+      ->add_option("--timings", f->timings,
+                   "studies' timings: verdict (default; where both ran on one machine) or information")
+      ->each([f](const std::string&) { f->timings_given = true; });
   // Errors as every command's (runner/cli/main.cc): exit 2 for bad input, 3 for a fault of
   // grain's, never 1, which CI reads as "a metric regressed".
   return {compare, [f] { return RunCompareCommand(*f); }};

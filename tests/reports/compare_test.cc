@@ -180,8 +180,8 @@ TEST(CompareBenchmarksTest, ABenchmarkThatFailsInTheNewResultsOnlyIsAFailureOfTh
     nlohmann::json root;
     root["benchmarks"] = nlohmann::json::array();
     for (int i = 0; i < 6; ++i) {
-      nlohmann::json ok = {
-          {"name", "ok"}, {"run_type", "iteration"}, {"real_time", 10 + i}, {"cpu_time", 10}, {"time_unit", "ns"}};
+      nlohmann::json ok = {{"name", "ok"},        {"run_type", "iteration"}, {"iterations", 10},
+                           {"real_time", 10 + i}, {"cpu_time", 10},          {"time_unit", "ns"}};
       root["benchmarks"].push_back(ok);
       nlohmann::json b = ok, c = ok;
       b["name"] = "broken";
@@ -237,13 +237,58 @@ TEST(CompareBenchmarksTest, AFileOfAggregatesOnlyOrNotBenchmarkOutputIsRefusedNa
   fs::remove_all(folder);
 }
 
+// Issue 37: benchmark results read strictly. One name given to two families (their
+// repetitions would pool), a run of no iterations, a run without a time unit (taken as ns it
+// would be off by 1,000), an empty name, and one benchmark run on 1 thread in the base and 2
+// in the new results: each refused naming the file and the benchmark or key.
+TEST(CompareBenchmarksTest, PooledFamiliesZeroIterationsAMissingUnitAnEmptyNameOrOtherThreadCountsAreRefused) {
+  const fs::path folder = TempFolder("strict");
+  const auto run = [](const std::string& name, nlohmann::json extra) {
+    nlohmann::json r = {{"name", name},      {"run_name", name}, {"run_type", "iteration"},
+                        {"family_index", 0}, {"iterations", 10}, {"threads", 1},
+                        {"real_time", 5.0},  {"cpu_time", 5.0},  {"time_unit", "us"}};
+    for (const auto& [key, value] : extra.items()) {
+      if (value.is_null()) {
+        r.erase(key);
+      } else {
+        r[key] = value;
+      }
+    }
+    return r;
+  };
+  const auto file = [&folder](const std::string& name, const std::vector<nlohmann::json>& runs) {
+    std::ofstream(folder / name) << nlohmann::json{{"benchmarks", runs}}.dump();
+    return (folder / name).string();
+  };
+  const std::string good = file("good.json", {run("BM_x", {}), run("BM_x", {})});
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {file("families.json", {run("BM_x", {}), run("BM_x", {{"family_index", 1}})}), "is the name of two benchmarks"},
+      {file("iterations.json", {run("BM_x", {{"iterations", 0}})}), "iterations"},
+      {file("unit.json", {run("BM_x", {{"time_unit", nullptr}})}), "time_unit"},
+      {file("empty.json", {run("", {})}), "not empty"},
+      {file("threads.json", {run("BM_x", {{"threads", 2}}), run("BM_x", {{"threads", 2}})}),
+       "ran on 2 threads, and on 1"},
+  };
+  for (const auto& [path, expected] : cases) {
+    try {
+      CompareBenchmarks(good, path, (folder / "out").string());
+      ADD_FAILURE() << "accepted " << path;
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+    }
+  }
+  fs::remove_all(folder);
+}
+
 // grain_bench's metrics benchmarks set a counter named "threads", which Google Benchmark
 // writes after its own key as 1.0: the file is read (JSON keeps the last value).
 TEST(CompareBenchmarksTest, ABenchmarksOwnThreadsCounterWrittenAsAFloatIsRead) {
   const fs::path folder = TempFolder("threads");
   std::string runs;
   for (int i = 0; i < 5; ++i) {
-    runs += std::string(i ? "," : "") + R"({"name": "x", "run_name": "x", "run_type": "iteration", "threads": 1,
+    runs += std::string(i ? "," : "") +
+            R"({"name": "x", "run_name": "x", "run_type": "iteration", "threads": 1, "iterations": 10,
       "real_time": )" +
             std::to_string(10 + i) + R"(, "cpu_time": 10, "time_unit": "ms", "threads": 1.0e+00})";
   }
