@@ -74,8 +74,10 @@ TaskLimits LimitsOf(const StudyConfig& study, Stage stage, const std::vector<con
     limits.attempts = static_cast<int>(std::min<double>(std::max(1.0, attempts), 1 << 30));
     limits.minutes = config.max_minutes;
   }
-  limits.memory_mb = std::max<long long>(
-      512, static_cast<long long>(std::ceil(JobMemoryBytes(study, stage) * config.memory_factor / (1 << 20))));
+  // Clamped before the cast (a double past 2^63 has no long long): 1e9 MB is no node's.
+  limits.memory_mb =
+      std::max<long long>(512, static_cast<long long>(std::min(
+                                   1e9, std::ceil(JobMemoryBytes(study, stage) * config.memory_factor / (1 << 20)))));
   return limits;
 }
 
@@ -265,7 +267,8 @@ void BatchExecutor::Cost(const StudyFile& file, const StageGraph& graph, const S
     double work = 0;
     for (const StageJob* job : submit) work += job->estimate_seconds;
     tasks += n;
-    requested += n * config.threads_per_job * limits.attempts * limits.minutes / 60.0;
+    // In double from the first factor: the product of four ints can pass 2^31.
+    requested += static_cast<double>(n) * config.threads_per_job * limits.attempts * limits.minutes / 60.0;
     estimated += work / 3600;
     std::printf("    %-9s %3d tasks x %d core(s), time limit %d min, memory %lld MB%s\n", ToString(stage).c_str(), n,
                 config.threads_per_job, limits.minutes, limits.memory_mb, AttemptsNote(limits).c_str());

@@ -103,14 +103,25 @@ class GridEngineScheduler final : public Scheduler {
     const char* user = std::getenv("USER");
     const std::string output = RunQuery({"qstat", "-xml", "-u", user != nullptr && *user != '\0' ? user : "*"},
                                         "the Grid Engine executor needs its commands on PATH");
+    // Read strictly: a queue misread as empty would have `grain status` advise submitting
+    // again, and a second submission would run the running tasks twice.
+    const auto unreadable = [&output](const std::string& why) {
+      return UserError("qstat -xml printed what grain cannot read (" + why + "): \"" + Excerpt(Trimmed(output)) +
+                       "\"; the queue cannot be read, and is not taken for empty");
+    };
+    if (output.find("<job_info") == std::string::npos || output.find("</job_info>") == std::string::npos) {
+      throw unreadable("no <job_info> document");
+    }
     std::map<std::string, QueueState> states;
     for (size_t at = output.find("<job_list"); at != std::string::npos; at = output.find("<job_list", at + 1)) {
       const size_t end = output.find("</job_list>", at);
-      if (end == std::string::npos) break;
+      if (end == std::string::npos) throw unreadable("a <job_list> without its end");
       const std::string block = output.substr(at, end - at);
       const std::string job = Element(block, "JB_job_number"), tasks = Element(block, "tasks");
       const QueueState state = FromQstat(Element(block, "state"));
-      if (job.empty()) continue;
+      if (job.empty() || !std::all_of(job.begin(), job.end(), [](char c) { return c >= '0' && c <= '9'; })) {
+        throw unreadable("a job whose JB_job_number is not a number");
+      }
       if (tasks.empty()) {
         states[job] = state;
         continue;
@@ -151,6 +162,8 @@ class GridEngineScheduler final : public Scheduler {
   std::string ExampleOption() const override { return "-l h_vmem=4G"; }
   int MaxOptionValues() const override { return 1; }  // -pe, the one of two values, is grain's
   bool AttachedShortOptions() const override { return false; }
+  // grain's -l h_rt=...,mem_free=... (and their shortcuts in Grid Engine's complex).
+  std::vector<std::string> OwnResources() const override { return {"h_rt", "mem_free", "mf"}; }
 
   std::string AttachedLogName() const override { return "gridengine.log"; }
   // "<job>_<task from 0>": Grid Engine's log counts tasks from 1.

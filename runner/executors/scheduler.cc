@@ -114,7 +114,21 @@ std::string CommandFailure(const std::string& command, int code, const std::stri
     return command + " did not answer within " + FormatNumber(timeout_seconds) +
            " s (executor.command_timeout) and was stopped";
   }
-  return command + " failed (exit " + std::to_string(code) + "): " + Trimmed(errors);
+  return command + " failed (exit " + std::to_string(code) + "): " + Excerpt(Trimmed(errors));
+}
+
+std::string Excerpt(const std::string& text) {
+  constexpr size_t kShown = 600;  // a message is read on one screen
+  std::string shown = text.size() <= kShown
+                          ? text
+                          : text.substr(0, kShown / 2) + " [... " + std::to_string(text.size() - kShown) +
+                                " bytes left out ...] " + text.substr(text.size() - kShown / 2);
+  // A NUL would end the message where it is read as a C string; other control bytes garble
+  // the terminal.
+  for (char& c : shown) {
+    if (static_cast<unsigned char>(c) < 0x20 && c != '\n' && c != '\t') c = '?';
+  }
+  return shown;
 }
 
 std::string Trimmed(std::string text) {
@@ -175,24 +189,41 @@ void Scheduler::RunCancel(const std::string& command, const std::vector<std::str
 
 void Scheduler::RequireExtraOptions(const std::vector<std::string>& words, const std::string& source) const {
   const std::vector<OwnOption> own = OwnOptions();
+  const std::vector<std::string> resources = OwnResources();
   int values = 0;  // words after the last option word that takes one
   bool takes_value = false;
+  std::string option_word;  // the last option word
   for (const std::string& word : words) {
     if (word.empty() || word[0] != '-') {
       if (!takes_value || ++values > MaxOptionValues()) {
         throw UserError(source + " " + word + ": not an option of " + SubmitCommand() +
                         " (it would be taken as the script); give options, e.g. " + source + "=" + ExampleOption());
       }
+      if (option_word == "-l" && !resources.empty()) {
+        std::istringstream list(word);
+        for (std::string item; std::getline(list, item, ',');) {
+          const std::string resource = item.substr(0, item.find('='));
+          if (std::find(resources.begin(), resources.end(), resource) != resources.end()) {
+            throw UserError(source + " -l " + word + ": grain requests " + resource +
+                            " itself (from the estimates: executor.time_factor, min_minutes, max_minutes and "
+                            "memory_factor); request other resources with -l");
+          }
+        }
+      }
       continue;
     }
     const std::string name = word.substr(0, word.find('='));
     takes_value = name == word;
+    option_word = name;
     values = 0;
     for (const OwnOption& option : own) {
       const bool attached = AttachedShortOptions() && option.name.size() == 2 && option.name[1] != '-' &&
                             word.size() > 2 && word.compare(0, 2, option.name) == 0;
-      if (name != option.name && !attached) continue;
+      const bool prefix = ExpandsLongOptionPrefixes() && name.size() > 2 && name.compare(0, 2, "--") == 0 &&
+                          option.name.size() > name.size() && option.name.compare(0, name.size(), name) == 0;
+      if (name != option.name && !attached && !prefix) continue;
       throw UserError(source + " " + word + ": grain sets " + option.name + " itself" +
+                      (prefix ? " (" + SubmitCommand() + " takes " + name + " for it)" : "") +
                       (option.instead.empty() ? " (from the stage graph)" : "; use " + option.instead));
     }
   }

@@ -72,6 +72,12 @@ class Scheduler {
   // and whether a short option takes its value attached ("-a0-3").
   virtual int MaxOptionValues() const = 0;
   virtual bool AttachedShortOptions() const = 0;
+  // Whether the submit command takes an unambiguous prefix of a long option for the option
+  // (sbatch: "--arr" is "--array"), so a prefix of grain's own is grain's own.
+  virtual bool ExpandsLongOptionPrefixes() const { return false; }
+  // The resources grain requests itself in "-l name=value,...", and their short names
+  // (Grid Engine: h_rt, mem_free): another -l may not name them.
+  virtual std::vector<std::string> OwnResources() const { return {}; }
   // Throws UserError naming `source` ("--sbatch-arg", "executor.sbatch_args") and the word
   // when `words` hold a word that is not an option or a value of one (the submit command
   // would take it for the script) or an option grain sets itself.
@@ -109,6 +115,9 @@ std::string ShellQuote(const std::string& word);
 int RunCommand(const std::vector<std::string>& argv, std::string* output, std::string* errors, double timeout_seconds);
 std::string CommandFailure(const std::string& command, int code, const std::string& errors, double timeout_seconds);
 std::string Trimmed(std::string text);
+// A command's output for a message: whole up to 600 bytes, else its start and end around
+// how much was left out (a scheduler that prints megabytes does not fill the terminal).
+std::string Excerpt(const std::string& text);
 std::vector<std::string> Words(const std::string& text);
 
 }  // namespace grain

@@ -1,6 +1,7 @@
 #include "runner/executors/slurm.h"
 
 #include <algorithm>
+#include <set>
 #include <sstream>
 
 #include "common/error.h"
@@ -13,6 +14,23 @@ namespace {
 QueueState FromSqueue(const std::string& state) {
   if (state == "R" || state == "CG" || state == "CF") return QueueState::kRunning;
   return QueueState::kQueued;
+}
+
+// "123" or an array task's "123_4".
+bool IsJobId(const std::string& id) {
+  const size_t underscore = id.find('_');
+  const auto digits = [](const std::string& s) {
+    return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
+  };
+  if (underscore == std::string::npos) return digits(id);
+  return digits(id.substr(0, underscore)) && digits(id.substr(underscore + 1));
+}
+
+// squeue's compact job state codes (squeue(1), JOB STATE CODES).
+bool IsSqueueState(const std::string& state) {
+  static const std::set<std::string> codes = {"BF", "CA", "CD", "CF", "CG", "DL", "F",  "NF", "OOM", "PD", "PR", "R",
+                                              "RD", "RF", "RH", "RQ", "RS", "RV", "SI", "SE", "SO",  "ST", "S",  "TO"};
+  return codes.count(state) > 0;
 }
 
 std::string Joined(const std::vector<std::string>& ids) {
@@ -72,9 +90,21 @@ class SlurmScheduler final : public Scheduler {
     // -a: jobs in hidden partitions too; -r: one line per array task.
     const std::string output = RunQuery({"squeue", "--me", "-a", "-h", "-r", "-o", "%i %t"},
                                         "the Slurm executor needs Slurm's commands on PATH");
+    // Read strictly: a queue misread as empty would have `grain status` advise submitting
+    // again, and a second submission would run the running tasks twice.
     std::map<std::string, QueueState> states;
     std::istringstream lines(output);
-    for (std::string id, state; lines >> id >> state;) states[id] = FromSqueue(state);
+    for (std::string line; std::getline(lines, line);) {
+      std::istringstream words(line);
+      std::string id, state, more;
+      if (!(words >> id)) continue;  // a blank line
+      const bool read = static_cast<bool>(words >> state) && !(words >> more) && IsJobId(id) && IsSqueueState(state);
+      if (!read) {
+        throw UserError("squeue printed a line that is not \"<job id> <state>\": \"" + Excerpt(line) +
+                        "\"; the queue cannot be read, and is not taken for empty");
+      }
+      states[id] = FromSqueue(state);
+    }
     return states;
   }
 
@@ -121,6 +151,7 @@ class SlurmScheduler final : public Scheduler {
   std::string ExampleOption() const override { return "--qos=long"; }
   int MaxOptionValues() const override { return 1; }
   bool AttachedShortOptions() const override { return true; }
+  bool ExpandsLongOptionPrefixes() const override { return true; }
 
   std::string AttachedLogName() const override { return "slurm.log"; }
   std::string TaskLogName(const std::string& id) const override { return id + ".log"; }

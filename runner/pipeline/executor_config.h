@@ -53,7 +53,7 @@ struct ExecutorConfig {
     v.Field("max_parallel", self.max_parallel, "array tasks of a stage running at once (0: no limit)",
             Bounds::AtLeast(0));
     v.Field("time_factor", self.time_factor, "each task's time limit is its stage's largest estimate times this",
-            Bounds::Positive());
+            Bounds::Open(0, 1000));
     v.Field("min_minutes", self.min_minutes, "the shortest time limit a task is given, in minutes", Bounds::AtLeast(1));
     v.Field("max_minutes", self.max_minutes,
             "the longest time limit a task is given, in minutes (0: no cap); a train job that needs longer is "
@@ -62,7 +62,7 @@ struct ExecutorConfig {
     v.Field("threads_per_job", self.threads_per_job, "cores per task (--cpus-per-task) and each job's threads",
             Bounds::Closed(1, 1024));
     v.Field("memory_factor", self.memory_factor, "each task's --mem is its memory estimate times this",
-            Bounds::AtLeast(1));
+            Bounds::Closed(1, 1000));
     v.Field("requeue", self.requeue, "let the scheduler run a task again after a node failure or preemption");
     v.Field("sbatch_args", self.sbatch_args,
             "further options of the scheduler's submit command (sbatch, qsub), separated by spaces");

@@ -337,6 +337,14 @@ TEST_F(ExecutorCliTest, SubmitOptionsThatAreNotOptionsOrRepeatGrainsOwnAndBadBat
       {"--executor slurm --time-factor inf", "--time-factor"},
       {"--executor ''", "--executor '': an empty value"},
       {"--executor slurm --set executor.command_timeout=0", "executor.command_timeout"},
+      // Issue 37: a resource grain requests itself, an abbreviation sbatch expands to one of
+      // grain's options, and factors whose arithmetic overflowed (negative core-hours, 512 MB).
+      {"--executor gridengine --qsub-arg=-l --qsub-arg=h_rt=100", "grain requests h_rt itself"},
+      {"--executor gridengine --qsub-arg=-l --qsub-arg=h_vmem=4G,mf=2G", "grain requests mf itself"},
+      {"--executor slurm --sbatch-arg=--arr=0-3", "grain sets --array itself (sbatch takes --arr for it)"},
+      {"--executor slurm --sbatch-arg=--depend=afterok:1", "grain sets --dependency itself"},
+      {"--executor slurm --time-factor 1e308", "time_factor"},
+      {"--executor slurm --set executor.memory_factor=1e300", "memory_factor"},
   };
   for (const auto& [flags, expected] : cases) {
     const testing::Outcome outcome = Run(run + flags);

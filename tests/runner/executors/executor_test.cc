@@ -1,13 +1,17 @@
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
+#include "runner/executors/gridengine.h"
 #include "runner/executors/local.h"
 #include "runner/executors/scheduler.h"
+#include "runner/executors/slurm.h"
 #include "tests/test_util.h"
 
 namespace grain {
@@ -88,6 +92,62 @@ TEST_F(ExecutorTest, ACommandIsRunWithItsOutputAndOneThatHangsIsStoppedWithItsCh
   std::this_thread::sleep_for(std::chrono::seconds(3));
   EXPECT_FALSE(std::filesystem::exists(marker)) << "a child of the stopped command lived on";
   EXPECT_NE(CommandFailure("sbatch x", kTimedOut, "", 120).find("did not answer within 120 s"), std::string::npos);
+}
+
+// Issue 37: a queue command's output grain cannot read is an error, never an empty queue
+// (`grain status` would advise submitting again, and running tasks would run twice); a
+// command's failure quotes a megabyte of output by its ends only.
+TEST_F(ExecutorTest, AQueueThatCannotBeReadIsAnErrorNotAnEmptyQueueAndHugeOutputIsQuotedByItsEnds) {
+  const std::string bin = Path("bin");
+  std::filesystem::create_directories(bin);
+  const auto script = [&bin](const std::string& name, const std::string& body) {
+    std::ofstream(bin + "/" + name) << "#!/bin/sh\n" << body << "\n";
+    chmod((bin + "/" + name).c_str(), 0755);
+  };
+  const std::string path = std::getenv("PATH");
+  setenv("PATH", (bin + ":" + path).c_str(), 1);
+  const std::unique_ptr<Scheduler> slurm = MakeSlurmScheduler();
+  const std::unique_ptr<Scheduler> sge = MakeGridEngineScheduler();
+  // What each reads right: two tasks, one running and one pending; an empty queue.
+  script("squeue", "echo '41_0 R'; echo '41_1 PD'");
+  EXPECT_EQ(slurm->Queue().size(), 2u);
+  script("squeue", "true");
+  EXPECT_TRUE(slurm->Queue().empty());
+  script("qstat", "echo \"<?xml version='1.0'?><job_info><queue_info></queue_info><job_info></job_info></job_info>\"");
+  EXPECT_TRUE(sge->Queue().empty());
+  const std::vector<std::pair<std::string, std::string>> garbage = {
+      {"echo 'Welcome to the cluster!'", "not \"<job id> <state>\""},
+      {"echo '41_0 RUNNING'", "41_0 RUNNING"},
+      {"echo '41_0 R extra'", "41_0 R extra"},
+      {"echo 'slurm_load_jobs error: Socket timed out'", "Socket timed out"},
+  };
+  for (const auto& [body, expected] : garbage) {
+    script("squeue", body);
+    try {
+      slurm->Queue();
+      ADD_FAILURE() << "read as a queue: " << body;
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("is not taken for empty"), std::string::npos) << e.what();
+    }
+  }
+  for (const std::string& body : {std::string("echo 'qstat: service unavailable'"),
+                                  std::string("echo '<job_info><job_list><JB_job_number>7</JB_job_number>'")}) {
+    script("qstat", body);
+    EXPECT_THROW(sge->Queue(), UserError) << body;
+  }
+  // A failing query that prints 2 MB: the message holds its start, its end and the count.
+  script("squeue", "yes x | head -c 2000000; printf '\\\\000'; echo; echo THE-END; exit 1");
+  try {
+    slurm->Queue();
+    ADD_FAILURE() << "a failing squeue was read";
+  } catch (const UserError& e) {
+    const std::string message = e.what();
+    EXPECT_LT(message.size(), 2000u);
+    EXPECT_NE(message.find("THE-END"), std::string::npos) << message.substr(0, 200);
+    EXPECT_NE(message.find("bytes left out"), std::string::npos) << message.substr(0, 200);
+  }
+  setenv("PATH", path.c_str(), 1);
 }
 
 }  // namespace
