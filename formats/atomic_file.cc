@@ -72,6 +72,29 @@ void WriteFolderAtomically(const std::string& folder, const std::function<void(c
   }
 }
 
+void RequireReadableFile(const std::string& path, const std::string& what) {
+  std::error_code error;
+  const std::filesystem::file_status status = std::filesystem::status(path, error);
+  if (!std::filesystem::exists(status)) {
+    if (error && error != std::errc::no_such_file_or_directory) {
+      throw UserError(path + ": cannot be read (" + error.message() + "), not " + what);
+    }
+    throw UserError(path + ": no such file (" + what + ")");
+  }
+  if (std::filesystem::is_directory(status)) throw UserError(path + ": is a folder, not " + what);
+  if (!std::filesystem::is_regular_file(status)) {
+    const char* kind = std::filesystem::is_fifo(status)             ? "a FIFO"
+                       : std::filesystem::is_character_file(status) ? "a character device"
+                       : std::filesystem::is_block_file(status)     ? "a block device"
+                       : std::filesystem::is_socket(status)         ? "a socket"
+                                                                    : "something other than a file";
+    throw UserError(path + ": is " + std::string(kind) + ", not " + what + " (grain reads regular files)");
+  }
+  if (access(path.c_str(), R_OK) != 0) {
+    throw UserError(path + ": cannot be read (" + std::strerror(errno) + "), not " + what);
+  }
+}
+
 std::string ReadWholeFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   std::stringstream text;

@@ -32,4 +32,9 @@ void WriteFolderAtomically(const std::string& folder, const std::function<void(c
 // The bytes of `path`; "" when it cannot be read.
 std::string ReadWholeFile(const std::string& path);
 
+// Throws UserError("<path>: <why>, not <what>") unless `path` is a regular file (a symbolic
+// link to one included) that this process may read: no such file, a folder, a FIFO or a
+// device (reading one would block or never end), or unreadable, each said as it is.
+void RequireReadableFile(const std::string& path, const std::string& what);
+
 }  // namespace grain

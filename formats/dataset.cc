@@ -240,7 +240,7 @@ void RequireOnlyTrajectoryGroups(hid_t file, size_t read, const std::string& pat
 }
 
 std::vector<Trajectory> ReadSplitInProcess(const std::string& path) {
-  if (!std::filesystem::is_regular_file(path)) throw UserError(path + ": no such dataset file");
+  RequireReadableFile(path, "a dataset split (HDF5)");
   SilenceHdf5();
   if (H5Fis_hdf5(path.c_str()) <= 0) throw UserError(path + ": not an HDF5 file" + Hdf5Reason());
   Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
@@ -409,7 +409,7 @@ void WriteMetadata(const std::string& path, const DatasetMetadata& metadata) {
 }
 
 DatasetMetadata ReadMetadata(const std::string& path) {
-  if (!std::ifstream(path)) throw UserError(path + ": no such metadata file");
+  RequireReadableFile(path, "a dataset's metadata.json");
   nlohmann::json value;
   try {
     value = nlohmann::json::parse(ReadWholeFile(path));

@@ -99,7 +99,7 @@ class Reader {
 // The JSON of `file`; a UserError naming it (and `what` it should be) when it is missing or
 // not JSON.
 inline json ParseFile(const std::string& file, const std::string& what) {
-  if (!std::filesystem::is_regular_file(file)) throw UserError(file + ": no such file (" + what + ")");
+  RequireReadableFile(file, what);
   try {
     return json::parse(ReadWholeFile(file));
   } catch (const json::exception& e) {

@@ -150,9 +150,7 @@ std::string ShapeText(const std::vector<size_t>& shape) {
 }  // namespace
 
 NpyArray ReadNpy(const std::string& path) {
-  std::error_code error;
-  if (!std::filesystem::exists(path, error)) Fail(path, "no such file");
-  if (std::filesystem::is_directory(path, error)) Fail(path, "is a directory, not an .npy file");
+  RequireReadableFile(path, "an .npy file");
   std::ifstream in(path, std::ios::binary);
   if (!in) Fail(path, "cannot open for reading");
   in.seekg(0, std::ios::end);

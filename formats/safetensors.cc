@@ -94,6 +94,7 @@ void WriteSafetensors(const std::string& path, const Checkpoint& checkpoint) {
 }
 
 Checkpoint ReadSafetensors(const std::string& path) {
+  RequireReadableFile(path, "a safetensors checkpoint");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw UserError(path + ": no such checkpoint");
   in.seekg(0, std::ios::end);

@@ -96,8 +96,9 @@ StoredJob Store::Check(const std::string& stage, const std::string& hash) const 
   }
   const fs::path folder = StagePath(stage, hash);
   std::error_code error;
-  if (!fs::exists(fs::symlink_status(folder, error))) return {StoredState::kAbsent, ""};
-  if (!fs::is_directory(fs::symlink_status(folder, error))) return {StoredState::kDamaged, "not a folder"};
+  const fs::file_status status = fs::status(folder, error);  // a link to a job's folder is one
+  if (!fs::exists(status)) return {StoredState::kAbsent, ""};
+  if (!fs::is_directory(status)) return {StoredState::kDamaged, "not a folder"};
   const bool summary = fs::is_regular_file(folder / "summary.json", error);
   Manifest manifest;
   try {

@@ -7,6 +7,7 @@
 
 #include "common/error.h"
 #include "formats/json_reader.h"
+#include "formats/manifest.h"
 
 namespace grain {
 namespace {
@@ -571,11 +572,27 @@ S ParseSummary(const json& value, const std::string& file) {
 
 std::string SummaryFile(const std::string& folder) { return (fs::path(folder) / "summary.json").string(); }
 
-// The summary of `folder` read as S; nothing when the job is not stored.
+// The summary of `folder` read as S; nothing when the job is not stored. In a job folder
+// with a manifest (formats/manifest.h), the summary must be the bytes its job wrote: one
+// with a key stripped or a value changed would otherwise read as a result that lacks it
+// (compare would call it a regression).
 template <class S>
 std::optional<S> ReadStored(const std::string& folder) {
   const std::string file = SummaryFile(folder);
   if (!fs::is_regular_file(file)) return std::nullopt;
+  Manifest manifest;
+  if (ReadManifest(folder, &manifest)) {
+    for (const ManifestEntry& entry : manifest.files) {
+      if (entry.path != "summary.json") continue;
+      Manifest summary_only;
+      summary_only.files = {entry};
+      const std::string wrong = VerifyManifest(folder, summary_only);
+      if (!wrong.empty()) {
+        throw UserError(file + ": damaged: " + wrong + " (" + (fs::path(folder) / kManifestFile).string() +
+                        "); run the study again to redo the job");
+      }
+    }
+  }
   return ParseSummary<S>(record_json::ParseFile(file, "a stage summary"), file);
 }
 

@@ -11,6 +11,7 @@
 
 #include "common/error.h"
 #include "common/yaml_documents.h"
+#include "formats/atomic_file.h"
 #include "formats/benchmark_results.h"
 #include "formats/summaries.h"
 #include "reports/report_files.h"
@@ -225,11 +226,7 @@ double ToleranceOf(const std::string& name, const std::map<std::string, double>&
 }
 
 std::map<std::string, double> ReadTolerances(const std::string& path) {
-  std::error_code error;
-  if (!fs::is_regular_file(path, error)) {
-    throw UserError(path + ": " + (fs::exists(path, error) ? "not a file" : "no such file") +
-                    " (--tolerance takes a YAML file of metric name or prefix -> relative tolerance)");
-  }
+  RequireReadableFile(path, "a --tolerance file (YAML: metric name or prefix -> relative tolerance)");
   const std::string text = ReadWholeFile(path);
   if (const int documents = CountYamlDocuments(text); documents > 1) {
     throw UserError(path + ": holds " + std::to_string(documents) +

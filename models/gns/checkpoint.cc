@@ -467,6 +467,26 @@ LoadedCheckpoint LoadCheckpoint(const std::string& path) {
   return loaded;
 }
 
+void RequireSameCup(const LoadedCheckpoint& loaded, const CupConfig& scene, const std::string& path,
+                    const std::string& scene_source) {
+  if (loaded.metadata.count("grain.cup") == 0) return;  // from before grain.cup: nothing to hold it to
+  nlohmann::ordered_json trained = nlohmann::ordered_json::object(), asked = nlohmann::ordered_json::object();
+  JsonWriter trained_writer(&trained), asked_writer(&asked);
+  CupConfig::Fields(loaded.model.features.cup, trained_writer);
+  CupConfig::Fields(scene, asked_writer);
+  const nlohmann::json a = nlohmann::json::parse(trained.dump()), b = nlohmann::json::parse(asked.dump());
+  const nlohmann::json difference = nlohmann::json::diff(b, a);
+  if (difference.empty()) return;
+  const std::string pointer = difference.front().at("path").get<std::string>();
+  const nlohmann::json::json_pointer at(pointer);
+  std::string key = pointer.substr(1);
+  std::replace(key.begin(), key.end(), '/', '.');
+  throw UserError(path + ": the model was trained with another cup: scene.cup." + key + " is " +
+                  (a.contains(at) ? a.at(at).dump() : "absent") + " in the checkpoint but " +
+                  (b.contains(at) ? b.at(at).dump() : "absent") + " in " + scene_source +
+                  " (its cup features, contact and records would be of a cup it never saw)");
+}
+
 void RequireSameModel(const ModelConfig& checkpoint, const ModelConfig& wanted, const std::string& path) {
   // How the model is rolled out is not the model.
   ModelConfig trained = checkpoint, asked = wanted;

@@ -61,6 +61,12 @@ struct LoadedCheckpoint {
 // A version-1 file (no digest) is read with those checks and a note on stderr.
 LoadedCheckpoint LoadCheckpoint(const std::string& path);
 
+// Throws UserError naming the checkpoint, the first scene.cup key whose value differs and
+// both values when the checkpoint (with its grain.cup) was trained with another cup than
+// `scene`, the cup of `scene_source` (e.g. "the study configs/smoke.yaml").
+void RequireSameCup(const LoadedCheckpoint& loaded, const CupConfig& scene, const std::string& path,
+                    const std::string& scene_source);
+
 // Throws UserError naming the checkpoint, the first key whose value differs and both
 // values when `checkpoint` is not the model `wanted` describes.
 void RequireSameModel(const ModelConfig& checkpoint, const ModelConfig& wanted, const std::string& path);

@@ -25,6 +25,10 @@ namespace fs = std::filesystem;
 
 // The model point of a request: --study with --point, or --config (and --set).
 SweepPoint RequestedPoint(const ModelCommandRequest& request, bool required) {
+  if (!request.point.empty() && !request.config.empty()) {
+    throw UserError("--point " + request.point + " and --config " + request.config +
+                    ": give one model, a study's sweep point (--study with --point) or a config of its own (--config)");
+  }
   if (!request.point.empty()) {
     if (request.study.empty()) throw UserError("--point " + request.point + " needs --study, the study it is from");
     if (!request.sets.empty()) {
@@ -68,7 +72,7 @@ void RequireNewOut(const ModelCommandRequest& request, bool folder) {
 }
 
 LoadedCheckpoint CheckedCheckpoint(const ModelCommandRequest& request) {
-  if (!fs::is_regular_file(request.checkpoint)) throw UserError(request.checkpoint + ": no such checkpoint");
+  RequireReadableFile(request.checkpoint, "a GNS checkpoint");
   LoadedCheckpoint loaded = LoadCheckpoint(request.checkpoint);
   if (!request.config.empty() || !request.point.empty()) {
     RequireSameModel(loaded.config, RequestedPoint(request, false).config.model, request.checkpoint);
@@ -197,10 +201,12 @@ int RunRolloutCommand(const ModelCommandRequest& request) {
 
 int RunEvaluateCommand(const ModelCommandRequest& request) {
   RequireNewOut(request, true);
-  CheckedCheckpoint(request);
+  const LoadedCheckpoint loaded = CheckedCheckpoint(request);
+  // The scene's cup: --study's (which must be the checkpoint's), else the one it was trained with.
+  const CupConfig cup = request.study.empty() ? loaded.model.features.cup : RequestedCup(request);
   EvaluateSummary summary;
   WriteFolderAtomically(request.out, [&](const std::string& folder) {
-    summary = EvaluateModel(request.checkpoint, request.dataset, RequestedCup(request), {}, EvaluationOptions{}, folder,
+    summary = EvaluateModel(request.checkpoint, request.dataset, cup, {}, EvaluationOptions{}, folder,
                             RequestedRolloutPrecision(request), RequestedCupContact(request));
     WriteSummary(folder, SummaryJson(summary));
   });

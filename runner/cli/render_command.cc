@@ -7,6 +7,7 @@
 #include <CLI/CLI.hpp>
 
 #include "common/error.h"
+#include "formats/atomic_file.h"
 #include "formats/dataset.h"
 #include "reports/render.h"
 #include "runner/cli/commands.h"
@@ -25,7 +26,7 @@ int RunRenderCommand(RenderFlags f) {
   if (f.view != "front" && f.view != "top") throw UserError("--view " + f.view + ": valid: front, top");
   // A dataset folder means its test split.
   if (std::filesystem::is_directory(f.input)) f.input = (std::filesystem::path(f.input) / "test.h5").string();
-  if (!std::filesystem::is_regular_file(f.input)) throw UserError(f.input + ": no such split or rollout file");
+  RequireReadableFile(f.input, "a split or rollout file (HDF5)");
   // A split of a dataset folder (metadata.json beside it) is read with the dataset's checks, as
   // rollout and evaluate read it (issue 37); a rollout file on its own as written.
   const std::filesystem::path file(f.input);

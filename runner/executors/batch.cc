@@ -132,7 +132,7 @@ class BatchExecutor final : public Executor {
     scheduler_->RequireExtraOptions(Words(config.sbatch_args), "executor.sbatch_args");
   }
   void RequireOptions(const std::vector<std::string>& extra) const override {
-    scheduler_->RequireExtraOptions(extra, "--sbatch-arg");
+    scheduler_->RequireExtraOptions(extra, "--" + scheduler_->SubmitCommand() + "-arg");  // its own flag
   }
 
   std::string Name() const override { return scheduler_->Name(); }

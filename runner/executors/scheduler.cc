@@ -124,11 +124,16 @@ std::string Excerpt(const std::string& text) {
                           : text.substr(0, kShown / 2) + " [... " + std::to_string(text.size() - kShown) +
                                 " bytes left out ...] " + text.substr(text.size() - kShown / 2);
   // A NUL would end the message where it is read as a C string; other control bytes garble
-  // the terminal.
-  for (char& c : shown) {
-    if (static_cast<unsigned char>(c) < 0x20 && c != '\n' && c != '\t') c = '?';
+  // the terminal; lines are joined, so that the message stays one line.
+  std::string line;
+  for (char c : shown) {
+    if (c == '\n') {
+      line += " | ";
+    } else {
+      line += static_cast<unsigned char>(c) < 0x20 && c != '\t' ? '?' : c;
+    }
   }
-  return shown;
+  return line;
 }
 
 std::string Trimmed(std::string text) {

@@ -91,10 +91,7 @@ YAML::Node LoadYamlWithOverrides(const std::string& path, const std::vector<std:
   origin->file = path;
   YAML::Node root;
   if (!path.empty()) {
-    std::error_code error;
-    if (!std::filesystem::is_regular_file(path, error)) {
-      throw UserError(path + ": no such config file");
-    }
+    RequireReadableFile(path, "a config file (YAML)");
     if (!std::ifstream(path)) throw UserError(path + ": cannot open the config file");
     const std::string text = ReadWholeFile(path);
     const int documents = CountYamlDocuments(text);

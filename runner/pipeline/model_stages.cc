@@ -5,12 +5,15 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <optional>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "common/build_info.h"
 #include "common/error.h"
+#include "common/memory.h"
 #include "common/parallel.h"
 #include "formats/atomic_file.h"
 #include "formats/dataset.h"
@@ -191,6 +194,22 @@ void SetRestStatistics(const std::vector<Trajectory>& train, const ModelPoint& c
   }
 }
 
+// The memory a job holds of the splits it reads (the model of DatasetReaderMemoryBytes,
+// runner/pipeline/estimates.h: each split as stored, held once more while converted),
+// checked against the machine's memory or GRAIN_MEMORY_LIMIT_MB before any is read.
+void CheckSplitsFit(const std::string& dataset, const std::vector<std::string>& splits, const std::string& job) {
+  double bytes = 0;
+  std::string names;
+  for (const std::string& split : splits) {
+    std::error_code error;
+    const uintmax_t size = fs::file_size(fs::path(dataset) / (split + ".h5"), error);
+    if (!error) bytes += 2.0 * static_cast<double>(size);
+    names += (names.empty() ? "" : " and ") + split;
+  }
+  CheckFitsInMemory(bytes, job + " of " + dataset + ": its " + names + " splits (" + FormatNumber(bytes / 2e6) +
+                               " MB as stored, held twice while read)");
+}
+
 }  // namespace
 
 TrainSummary TrainModel(const std::string& dataset, const SweepPoint& asked, const std::string& folder,
@@ -200,6 +219,7 @@ TrainSummary TrainModel(const std::string& dataset, const SweepPoint& asked, con
   SweepPoint point = asked;
   point.config.model.precision = UsablePrecision(asked.config.model.precision);
   const DatasetMetadata metadata = ReadDatasetMetadata(dataset);
+  CheckSplitsFit(dataset, {"train", "valid"}, "training");
   const std::vector<Trajectory> train = ReadDatasetSplit(dataset, "train");
   const std::vector<Trajectory> valid = ReadDatasetSplit(dataset, "valid");
   RequireTrainable(dataset, train, valid, point.config.model.C);
@@ -270,12 +290,14 @@ EvaluateSummary EvaluateModel(const std::string& checkpoint, const std::string& 
                               const std::vector<double>& simulator_seconds_per_frame,
                               const EvaluationOptions& asked_options, const std::string& folder,
                               RolloutPrecision precision, CupContact contact) {
-  if (!fs::is_regular_file(checkpoint)) throw UserError(checkpoint + ": no such checkpoint");
+  RequireReadableFile(checkpoint, "a GNS checkpoint");
   LoadedCheckpoint loaded = LoadCheckpoint(checkpoint);
+  RequireSameCup(loaded, cup_config, checkpoint, "the scene evaluated");
   loaded.model.precision = RolloutPrecisionFor(loaded.config, precision);
   loaded.model.cup_contact = contact;
   EvaluationOptions options = asked_options;
   options.frame_seconds = ReadDatasetMetadata(dataset).dt;  // a dataset folder, or a clear error
+  CheckSplitsFit(dataset, {std::begin(kEvaluatedSplits), std::end(kEvaluatedSplits)}, "evaluating");
   const Cup cup(cup_config);
   EvaluateSummary summary;
   summary.checkpoint = fs::absolute(checkpoint).string();

@@ -109,8 +109,9 @@ std::unique_ptr<Dynamics> PlanDynamics(const StudyConfig& study, const PlanningS
                                        const PlannerConfig& planner, const PlanInputs& inputs,
                                        const Trajectory& reference, std::string* precision) {
   if (inputs.mpm) return MakeMpmDynamics(study.simulator, StudyScene(study));
-  if (!fs::is_regular_file(inputs.checkpoint)) throw UserError(inputs.checkpoint + ": no such checkpoint");
+  RequireReadableFile(inputs.checkpoint, "a GNS checkpoint");
   LoadedCheckpoint loaded = LoadCheckpoint(inputs.checkpoint);
+  RequireSameCup(loaded, study.scene.cup, inputs.checkpoint, "the study's scene");
   loaded.model.precision = RolloutPrecisionFor(loaded.config, inputs.precision);
   loaded.model.cup_contact = inputs.cup_contact;
   *precision = ToString(loaded.model.precision);

@@ -69,7 +69,7 @@ TEST(ReadTolerancesTest, ADuplicateKeyASecondDocumentOrABadValueIsRefusedNamingT
     ReadTolerances(folder.string());
     ADD_FAILURE() << "a folder was read";
   } catch (const UserError& e) {
-    EXPECT_NE(std::string(e.what()).find("not a file"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("is a folder, not a --tolerance file"), std::string::npos) << e.what();
   }
   std::filesystem::remove_all(folder);
 }

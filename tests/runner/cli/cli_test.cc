@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <sys/stat.h>
 #include <sys/wait.h>
 
 #include "formats/npy.h"
@@ -192,7 +193,15 @@ TEST_F(CliTest, BadInputsExitTwoWithAMessageNamingTheProblem) {
   ExpectUserError("metric sinkhorn " + ab + " --threads 0", "--threads");
   ExpectUserError("metric sinkhorn " + ab + " --threads 100000", "--threads");
   ExpectUserError("metric sinkhorn " + ab + " --blur ''", "--blur '': an empty value");
-  ExpectUserError("metric sinkhorn " + ab + " --config " + Path("absent.yaml"), "absent.yaml: no such config file");
+  ExpectUserError("metric sinkhorn " + ab + " --config " + Path("absent.yaml"), "absent.yaml: no such file");
+  // Issue 37: what is there, said as it is, never "no such file"; a FIFO is not opened (the
+  // read would block until a writer came), /dev/zero not read (it never ends).
+  ASSERT_EQ(mkfifo(Path("fifo.npy").c_str(), 0644), 0);
+  ExpectUserError("metric sinkhorn " + Path("fifo.npy") + " " + b_, "fifo.npy: is a FIFO, not an .npy file");
+  ExpectUserError("metric sinkhorn /dev/zero " + b_, "/dev/zero: is a character device, not an .npy file");
+  ExpectUserError("metric sinkhorn " + Path("") + " " + b_, "is a folder, not an .npy file");
+  ExpectUserError("metric sinkhorn " + ab + " --config " + Path("fifo.npy"), "is a FIFO, not a config file");
+  ExpectUserError("metric sinkhorn " + ab + " --config /dev/zero", "/dev/zero: is a character device");
   ExpectUserError("frobnicate", "unknown command 'frobnicate'");
 
   // Files numpy can write that grain does not read.

@@ -808,6 +808,7 @@ TEST_F(RunTest, CompareFindsNoChangeBetweenIdenticalStudiesAndNamesAMetricThatGo
   nlohmann::json summary = testing::ReadJson((copy / "summary.json").string());
   summary["splits"]["test"]["mean_sinkhorn"] = 1.5 * summary["splits"]["test"]["mean_sinkhorn"].get<double>();
   std::ofstream(copy / "summary.json") << summary.dump(1);
+  WriteManifest(copy.string(), ManifestOf(copy.string()));  // as the job would have written it
   run["sweep"]["models"][0]["evaluate"] = copy.string();
   std::ofstream(worse / "run.json") << run.dump(1);
   const testing::Outcome regressed = Run("compare " + study.string() + " " + worse.string() + " --out " + Path("c2"));
@@ -891,6 +892,26 @@ TEST_F(RunTest, AStoredJobDamagedInItsOutputsIsNamedSetAsideAndRedoneToTheSameBy
   EXPECT_EQ(aside, 1);
   const testing::Outcome third = Run("--threads 1 run " + Study() + " --out " + out + kTiny);
   EXPECT_NE(third.err.find("train: 3 jobs, 3 already in the store, 0 ok"), std::string::npos) << third.err;
+}
+
+// Issue 37: a summary stripped of a metric is not a result that lacks it. Its job's
+// manifest says what it was: compare names the file (exit 2, an input error), never a
+// regression (exit 1, which CI reads as a slower or worse build).
+TEST_F(RunTest, CompareNamesASummaryDamagedSinceItsJobWroteItInsteadOfReportingARegression) {
+  const std::string out = Path("out");
+  ASSERT_EQ(Run("--threads 1 run " + Study() + " --out " + out + kTiny).exit_code, 0);
+  const StudyRecord run = ReadStudyRecord((fs::path(out) / "studies/smoke").string());
+  const fs::path summary = fs::path(out) / run.models[0].evaluate / "summary.json";
+  nlohmann::json json = nlohmann::json::parse(testing::ReadText(summary.string()));
+  ASSERT_TRUE(json["splits"]["test"].contains("mean_sinkhorn"));
+  json["splits"]["test"].erase("mean_sinkhorn");
+  std::ofstream(summary) << json.dump(1) << "\n";
+  const testing::Outcome compared =
+      Run("compare " + out + "/studies/smoke " + out + "/studies/smoke --out " + Path("compare"));
+  EXPECT_EQ(compared.exit_code, 2) << compared.out << compared.err;
+  EXPECT_NE(compared.err.find(summary.filename().string()), std::string::npos) << compared.err;
+  EXPECT_NE(compared.err.find("damaged"), std::string::npos) << compared.err;
+  EXPECT_EQ(compared.out.find("regression"), std::string::npos) << compared.out;
 }
 
 // A store pruned to its records (what results/ holds) still serves a dry run and the
