@@ -9,6 +9,9 @@
 #   scripts/drills.sh diskfull     # a 6 MB tmpfs as --out (DISK_MB) (needs root): a clear error, exit
 #                                  # non-zero, nothing half-written complete, then the rerun
 #                                  # on a roomy disk completes and matches
+#   scripts/drills.sh filesize     # a file-size limit (ulimit -f FILE_KB, 256; SIGXFSZ ignored, so
+#                                  # writes past it fail): no crash, a clear error, nothing
+#                                  # incomplete stored, the rerun without it completes and matches
 #   scripts/drills.sh all
 # Work goes to ${DRILL_DIR:-build/drills}.
 set -euo pipefail
@@ -39,12 +42,13 @@ reference() {
   fi
 }
 
-# Metric values identical to the reference (grain compare at tolerance 0, both ways).
+# Metric values identical to the reference (grain compare at tolerance 0, both ways). The
+# timings are information: a drill's rerun shares the machine with whatever else runs.
 identical() {
   local out=$1
   local line
   line=$("$grain" compare "$dir/ref/studies/smoke" "$out/studies/smoke" --tolerance "$dir/identical.yaml" \
-    --out "$out/compare" 2>&1 | tail -1)
+    --timings information --out "$out/compare" 2>&1 | tail -1)
   [[ "$line" == *" 0 changed"* ]] || fail "$out differs from the uninterrupted run: $line"
   echo "$line"
 }
@@ -56,6 +60,9 @@ clean() {
   local left
   left=$(find "$out/store" "$out/studies" \( -name '.tmp-*' -o -name '*.tmp.*' -o -name '*.old-*' \) | head -5)
   [ -z "$left" ] || fail "temporaries left behind in $out: $left"
+  # A job set aside as damaged was stored incomplete or changed by the fault.
+  left=$(find "$out/store" -name '.damaged-*' | head -5)
+  [ -z "$left" ] || fail "a stored job was damaged in $out: $left"
   for folder in "$out"/store/*/*/; do
     [ -f "$folder/summary.json" ] || fail "$folder is in the store without its summary"
   done
@@ -139,10 +146,33 @@ drill_diskfull() {
   echo "  $complete jobs were complete on the full disk; the rerun on a roomy disk: $(identical "$roomy")"
 }
 
+drill_filesize() {
+  reference
+  local out="$dir/filesize"
+  rm -rf "$out"
+  local status=0
+  # Ignored, SIGXFSZ stays ignored in grain (an ignored signal is inherited across exec), so a
+  # write past the limit fails with EFBIG instead of stopping the process.
+  (ulimit -f "${FILE_KB:-256}"; trap '' XFSZ; exec "$grain" "${run_args[@]}" --out "$out") >/dev/null \
+    2>"$out.err" || status=$?
+  [ "$status" -ne 0 ] || fail "a run past a file-size limit exited 0"
+  [ "$status" -lt 128 ] || fail "a run past a file-size limit died of a signal (exit $status)"
+  grep -q "File too large" "$out.err" || fail "no clear error past the file-size limit: $(tail -3 "$out.err")"
+  echo "filesize drill: exit $status, $(grep -c 'File too large' "$out.err") messages naming the limit, e.g."
+  grep -m1 "File too large" "$out.err" | cut -c1-200 | sed 's/^/  /'
+  local complete
+  complete=$(find "$out/store" -mindepth 2 -maxdepth 2 -type d ! -name '.*' 2>/dev/null | wc -l)
+  "$grain" "${run_args[@]}" --out "$out" >/dev/null 2>"$out.rerun.err" || fail "the rerun without the limit failed"
+  ! grep -q "damaged in the store" "$out.rerun.err" || fail "the limit left a damaged job: $(grep -m1 damaged "$out.rerun.err")"
+  clean "$out"
+  echo "  $complete jobs were complete under the limit, none damaged; the rerun without it: $(identical "$out")"
+}
+
 case "${1:-}" in
   kill) drill_kill "${2:-10}" ;;
   concurrent) drill_concurrent ;;
   diskfull) drill_diskfull ;;
-  all) drill_kill 10; drill_concurrent; drill_diskfull ;;
-  *) echo "usage: scripts/drills.sh kill [N] | concurrent | diskfull | all" >&2; exit 2 ;;
+  filesize) drill_filesize ;;
+  all) drill_kill 10; drill_concurrent; drill_diskfull; drill_filesize ;;
+  *) echo "usage: scripts/drills.sh kill [N] | concurrent | diskfull | filesize | all" >&2; exit 2 ;;
 esac

@@ -843,6 +843,197 @@ for length in (200, 256, 300):
          ["run", smoke, "--out", path("names"), "--dry-run", "--set", "name=" + "n" * length], ["name is"])
 
 
+# --- issue 37: the store verifies what it serves --------------------------------------------------
+# Each case damages one output of a copy of the study's store; the run must name it, set it aside
+# and redo the job (exit 0), never serve it.
+submitted = json.load(open(os.path.join(study_folder, "submitted.json")))
+study_sets = []
+for s_ in submitted.get("sets", []):
+    study_sets += ["--set", s_]
+
+
+def store_copy(name):
+    copy = path(name)
+    shutil.copytree(out_folder, copy, symlinks=True)
+    return copy
+
+
+def first_job(copy, stage):
+    folder = os.path.join(copy, "store", stage)
+    return os.path.join(folder, sorted(n for n in os.listdir(folder) if not n.startswith("."))[0])
+
+
+def damaged_redone(copy, stage):
+    def check(code, err):
+        if code != 0:
+            return "the rerun failed (exit %d)" % code
+        if "damaged in the store" not in err:
+            return "the damaged job was not named"
+        if not any(n.startswith(".damaged-") for n in os.listdir(os.path.join(copy, "store", stage))):
+            return "the damaged folder was not set aside"
+        return None
+    return check
+
+
+def truncate(name):
+    size = os.path.getsize(name)
+    with open(name, "r+b") as f:
+        f.truncate(size // 2)
+
+
+def flip_in_place(name):
+    data = bytearray(open(name, "rb").read())
+    data[len(data) // 2] ^= 0x10
+    open(name, "wb").write(bytes(data))
+
+
+for description, stage, damage in [
+        ("a train job's model.safetensors deleted", "train", lambda job: os.remove(os.path.join(job, "model.safetensors"))),
+        ("the dataset's train.h5 cut in half", "dataset", lambda job: truncate(os.path.join(job, "train.h5"))),
+        ("a simulation's trajectory.h5 with one bit flipped", "simulate",
+         lambda job: flip_in_place(os.path.join(job, "trajectory.h5"))),
+        ("an evaluation's summary.json deleted", "evaluate", lambda job: os.remove(os.path.join(job, "summary.json")))]:
+    copy = store_copy("store%d" % len(cases))
+    damage(first_job(copy, stage))
+    case("store", description, ["--threads", "1", "run", smoke, "--out", copy] + study_sets, [],
+         check=damaged_redone(copy, stage))
+copy = store_copy("store_swap")
+models = sorted(n for n in os.listdir(os.path.join(copy, "store", "train")) if not n.startswith("."))
+shutil.copy(os.path.join(copy, "store", "train", models[1], "model.safetensors"),
+            os.path.join(copy, "store", "train", models[0], "model.safetensors"))
+case("store", "one train job's model copied over another's", ["--threads", "1", "run", smoke, "--out", copy] +
+     study_sets, [], check=damaged_redone(copy, "train"))
+pruned = store_copy("store_pruned")
+subprocess.run([grain, "prune", pruned], capture_output=True)
+
+
+def all_stored(code, err):
+    return None if code == 0 else "the dry run of a pruned store failed (exit %d)" % code
+
+
+case("store", "a pruned store: its dry run", ["run", smoke, "--out", pruned, "--dry-run"] + study_sets, [],
+     check=all_stored)
+case("store", "a pruned store: its report", ["report", os.path.join(pruned, "studies", "smoke")], [],
+     check=lambda code, err: None if code == 0 else "the report of a pruned store failed")
+stripped = store_copy("store_stripped")
+evaluated = os.path.join(first_job(stripped, "evaluate"), "summary.json")
+summary = json.load(open(evaluated))
+for split in summary.get("splits", {}).values():
+    split.pop("mean_sinkhorn", None)
+json.dump(summary, open(evaluated, "w"), indent=1)
+case("store", "compare with a summary stripped of a metric", ["compare", os.path.join(stripped, "studies", "smoke"),
+                                                                os.path.join(stripped, "studies", "smoke"), "--out",
+                                                                path("cmp_stripped")], ["summary.json: damaged"])
+
+# --- issue 37: readers that ignore what they do not know ---------------------------------------------
+model_config = json.loads(meta["grain.model"])
+for description, changed_meta, changed_tensors, names in [
+        ("an unknown grain.model key (valid digest)", dict(meta, **{"grain.model": json.dumps(dict(model_config,
+                                                                                                 heads=4))}),
+         tensors, ["unknown key 'heads'"]),
+        ("an extra tensor (valid digest)", meta, dict(tensors, **{"extra.weight": next(iter(tensors.values()))}),
+         ["'extra.weight' is not one of the model's"]),
+        ("a NaN weight (valid digest)", meta,
+         dict(tensors, **{k: (v[0], struct.pack("<f", float("nan")) + v[1][4:]) for k, v in list(tensors.items())[:1]}),
+         ["holds nan"])]:
+    case("strict readers", description,
+         ["rollout", write_safetensors(path("strict%d.safetensors" % len(cases)), changed_meta, changed_tensors),
+          dataset, "--out", path("s%d.h5" % len(cases))], names)
+raw_ckpt = open(checkpoint, "rb").read()
+hdr_text = raw_ckpt[8:8 + header_length].decode()
+first_tensor = sorted(k for k in json.loads(hdr_text) if k != "__metadata__")[0]
+entry_at = hdr_text.find('"%s"' % first_tensor)
+entry = hdr_text[entry_at:hdr_text.find("}", entry_at) + 1]
+twice_text = "{" + entry + "," + hdr_text[1:]
+twice_text += " " * ((8 - len(twice_text) % 8) % 8)
+open(path("twice.safetensors"), "wb").write(struct.pack("<Q", len(twice_text)) + twice_text.encode() +
+                                            raw_ckpt[8 + header_length:])
+case("strict readers", "a tensor named twice in the header", ["rollout", path("twice.safetensors"), dataset, "--out",
+                                                               path("s_twice.h5")], ["twice"])
+# A file from before digests with a mantissa bit flipped: read (the policy), and the note says
+# what a file without a digest cannot prove.
+v1 = dict(hdr=json.loads(hdr_text))
+v1["hdr"]["__metadata__"].pop("grain.digest", None)
+v1["hdr"]["__metadata__"]["grain.format"] = "gns-checkpoint-1"
+v1_text = json.dumps(v1["hdr"], separators=(",", ":"))
+v1_text += " " * ((8 - len(v1_text) % 8) % 8)
+v1_data = bytearray(raw_ckpt[8 + header_length:])
+v1_data[0] ^= 0x01  # the lowest mantissa bit of the first weight
+open(path("v1.safetensors"), "wb").write(struct.pack("<Q", len(v1_text)) + v1_text.encode() + bytes(v1_data))
+case("strict readers", "a version-1 checkpoint (no digest) with a mantissa bit flipped: read with the policy's note",
+     ["rollout", path("v1.safetensors"), dataset, "--out", path("s_v1.h5")], [],
+     check=lambda code, err: None if code in (0, 1) and "from before digests" in err else "no note of the policy")
+if os.path.exists(state_file) or os.path.exists(path("state.safetensors")):
+    smeta, stensors = read_safetensors(path("state.safetensors"))
+    fields = json.loads(smeta["grain.state"])
+    for description, changed_meta, changed_tensors, names in [
+            ("a training state with an unknown grain.state key (valid digest)",
+             dict(smeta, **{"grain.state": json.dumps(dict(fields, momentum=0.9))}), stensors, ["unknown key 'momentum'"]),
+            ("a training state with a NaN Adam moment (valid digest)", smeta,
+             dict(stensors, **{k: (v[0], struct.pack("<f", float("nan")) + v[1][4:])
+                               for k, v in stensors.items() if k.startswith("adam_second.")}), ["holds nan"])]:
+        case("strict readers", description,
+             ["train", dataset, "--config", point, "--resume",
+              write_safetensors(path("sstate%d.safetensors" % len(cases)), changed_meta, changed_tensors), "--out",
+              path("t%d" % len(cases))], names)
+
+# --- issue 37: benchmark results, executor arithmetic, limits, flags that contradict ----------------
+for description, benchmarks, names in [
+        ("one name in two families", [dict(bench_run("BM_x"), family_index=0), dict(bench_run("BM_x"), family_index=1)],
+         ["two benchmarks"]),
+        ("iterations 0", [bench_run("BM_x", iterations=0)], ["iterations"]),
+        ("no time_unit", [{k: v for k, v in bench_run("BM_x").items() if k != "time_unit"}], ["time_unit"]),
+        ("an empty name", [bench_run("")], ["not empty"]),
+        ("the base on 1 thread, the new on 2", [dict(bench_run("BM_x"), threads=2)], ["threads"])]:
+    name = "bench%d.json" % len(cases)
+    case("benchmark compare", description,
+         ["compare", good_bench, bench_file(name, benchmarks), "--out", compare_out()], [name])
+case("benchmark compare", "--timings with benchmark results",
+     ["compare", good_bench, good_bench, "--out", compare_out(), "--timings", "information"], ["--timings"])
+for description, flags, names in [
+        ("--time-factor 1e308 (negative core-hours)", ["--executor", "slurm", "--time-factor", "1e308"],
+         ["time_factor"]),
+        ("executor.memory_factor 1e300 (overflowed to 512 MB)",
+         ["--executor", "slurm", "--set", "executor.memory_factor=1e300"], ["memory_factor"]),
+        ("--qsub-arg -l h_rt (grain's own resource)", ["--executor", "gridengine", "--qsub-arg=-l",
+                                                       "--qsub-arg=h_rt=100"], ["h_rt"]),
+        ("--sbatch-arg=--arr (sbatch expands it to --array)", ["--executor", "slurm", "--sbatch-arg=--arr=0-3"],
+         ["--array"])]:
+    case("batch flags", description, ["run", smoke, "--out", path("batch"), "--dry-run"] + flags, names)
+loud_bin = path("loud_bin")
+os.mkdir(loud_bin)
+for command_name in ("sbatch", "qsub"):
+    open(os.path.join(loud_bin, command_name), "w").write("#!/bin/sh\nyes 'the scheduler says no' | head -c 200000000\n"
+                                                          "exit 1\n")
+    os.chmod(os.path.join(loud_bin, command_name), 0o755)
+case("scheduler commands", "sbatch fails printing 200 MB (quoted by its ends)",
+     ["run", smoke, "--out", path("loud"), "--executor", "slurm"] + tiny, ["sbatch"],
+     env={"PATH": loud_bin + ":" + os.environ["PATH"]})
+for command, names in [("train", ["GRAIN_MEMORY_LIMIT_MB"]), ("evaluate", ["GRAIN_MEMORY_LIMIT_MB"])]:
+    argv = (["train", dataset, "--config", point, "--out", path("mem_train")] if command == "train" else
+            ["evaluate", checkpoint, dataset, "--out", path("mem_eval")])
+    case("limits", "GRAIN_MEMORY_LIMIT_MB=0.1 and grain " + command, argv, names,
+         env={"GRAIN_MEMORY_LIMIT_MB": "0.1"})
+other_cup = path("other_cup.yaml")
+open(other_cup, "w").write(subprocess.run([grain, "config", "study", "--config", smoke, "--set", "scene.cup.height=0.12"],
+                                          capture_output=True, text=True).stdout)
+case("flags", "evaluate --study with another cup than the checkpoint's",
+     ["evaluate", checkpoint, dataset, "--study", other_cup, "--out", path("f_cup")], ["scene.cup.height"])
+case("flags", "plan through a checkpoint of another cup",
+     ["plan", dataset, "--study", smoke, "--checkpoint", checkpoint, "--set", "scene.cup.height=0.12", "--out",
+      path("f_plan")], ["scene.cup.height"])
+case("flags", "grain train --point with --config (the config was ignored)",
+     ["train", dataset, "--study", smoke, "--point", "base", "--config", point, "--out", path("f_point")],
+     ["--point base and --config"])
+os.mkfifo(path("fifo.npy"))
+for description, argv, names in [
+        ("a FIFO as an .npy file", ["metric", "sinkhorn", path("fifo.npy"), good], ["is a FIFO"]),
+        ("/dev/zero as an .npy file", ["metric", "sinkhorn", "/dev/zero", good], ["character device"]),
+        ("a folder as the checkpoint", ["rollout", work, dataset, "--out", path("d.h5")], ["is a folder"]),
+        ("a FIFO as the study", ["run", path("fifo.npy"), "--dry-run"], ["is a FIFO"])]:
+    case("messages", description, argv, names)
+
+
 # --- run them --------------------------------------------------------------------------------
 def limited(file_limit):
     if file_limit is None:

@@ -16,7 +16,8 @@ prints, for the README of a committed result (results/<name>/README.md):
     dynamics predicts them and as the MPM executes them, and the rollouts per seed.
 With --copy DEST it also copies the study's record, report and every stage summary (JSON
 only: no HDF5, checkpoints or pictures) into DEST, laid out as an out folder
-(studies/<name>/run.json, store/<stage>/<hash>/summary.json) that grain compare reads.
+(studies/<name>/run.json, store/<stage>/<hash>/summary.json) that grain compare reads, each
+job with a manifest.json listing what the copy left out (as `grain prune` writes it).
 Standard library only.
 """
 import argparse
@@ -271,6 +272,24 @@ def copy_evidence(study, run, dest):
         stage, job = os.path.basename(os.path.dirname(folder)), os.path.basename(folder)
         os.makedirs(os.path.join(dest, "store", stage, job), exist_ok=True)
         shutil.copy2(src, os.path.join(dest, "store", stage, job, "summary.json"))
+        write_pruned_manifest(folder, os.path.join(dest, "store", stage, job))
+
+
+def write_pruned_manifest(source, copy):
+    """The copy's manifest.json (formats/manifest.h): its summary as the source's manifest lists
+    it, and every other output listed as left out, so that grain serves the copy's records and
+    redoes the job where a run needs its outputs (`grain prune` does the same in place)."""
+    manifest_path = os.path.join(source, "manifest.json")
+    if not os.path.exists(manifest_path):
+        return  # written before manifests: the copy, like the source, holds records only
+    manifest = json.load(open(manifest_path))
+    kept = [e for e in manifest["files"] if e["path"] == "summary.json"]
+    left = [e for e in manifest["files"] if e["path"] != "summary.json"] + manifest.get("left_out", [])
+    pruned = {"grain_manifest": manifest["grain_manifest"], "files": kept,
+              "left_out": sorted(left, key=lambda e: e["path"])}
+    with open(os.path.join(copy, "manifest.json"), "w") as f:
+        json.dump(pruned, f, indent=1)
+        f.write("\n")
 
 
 def main():

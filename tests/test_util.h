@@ -56,6 +56,36 @@ inline nlohmann::json ReadJson(const std::string& path) { return nlohmann::json:
 // `all_bits`), calls `read` on each damaged copy, and returns a description of each copy
 // that `read` took without a UserError naming the file ("" entries are not added): the
 // property of a file guarded by a digest is that this returns nothing.
+// `file` (a safetensors Checkpoint) with `key` set to `value` in the JSON of its metadata
+// entry `entry` (an object; made when absent): what a newer grain or another tool writes.
+template <class File>
+File WithMetadataKey(File file, const std::string& entry, const std::string& key, const nlohmann::json& value) {
+  nlohmann::json object =
+      file.metadata.count(entry) ? nlohmann::json::parse(file.metadata.at(entry)) : nlohmann::json::object();
+  object[key] = value;
+  file.metadata[entry] = object.dump();
+  return file;
+}
+
+// Each case's file, written to `stem`<k> by `write(path, file)` (as a tool would, with a valid
+// digest), must be refused by `read(path)` with a UserError that names the path and holds the
+// case's text.
+template <class File, class Write, class Read>
+void ExpectEachRefusedNamingIt(const std::vector<std::pair<File, std::string>>& cases, const std::string& stem,
+                               const Write& write, const Read& read) {
+  for (size_t k = 0; k < cases.size(); ++k) {
+    const std::string path = stem + std::to_string(k);
+    write(path, cases[k].first);
+    try {
+      read(path);
+      ADD_FAILURE() << "accepted: " << cases[k].second;
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(cases[k].second), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    }
+  }
+}
+
 template <class Read>
 std::vector<std::string> AcceptedBitFlips(const std::string& path, const Read& read, bool all_bits = false) {
   const std::string original = ReadText(path);

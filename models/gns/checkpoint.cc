@@ -467,6 +467,25 @@ LoadedCheckpoint LoadCheckpoint(const std::string& path) {
   return loaded;
 }
 
+namespace {
+
+// The first key (dotted) where `have` and `want` differ, with both values ("absent" where a
+// side lacks it); "" when they are equal.
+std::string FirstDifference(const nlohmann::json& have, const nlohmann::json& want, std::string* have_value,
+                            std::string* want_value) {
+  const nlohmann::json difference = nlohmann::json::diff(want, have);
+  if (difference.empty()) return "";
+  const std::string pointer = difference.front().at("path").get<std::string>();
+  const nlohmann::json::json_pointer at(pointer);
+  *have_value = have.contains(at) ? have.at(at).dump() : "absent";
+  *want_value = want.contains(at) ? want.at(at).dump() : "absent";
+  std::string key = pointer.substr(1);
+  std::replace(key.begin(), key.end(), '/', '.');
+  return key;
+}
+
+}  // namespace
+
 void RequireSameCup(const LoadedCheckpoint& loaded, const CupConfig& scene, const std::string& path,
                     const std::string& scene_source) {
   if (loaded.metadata.count("grain.cup") == 0) return;  // from before grain.cup: nothing to hold it to
@@ -474,16 +493,12 @@ void RequireSameCup(const LoadedCheckpoint& loaded, const CupConfig& scene, cons
   JsonWriter trained_writer(&trained), asked_writer(&asked);
   CupConfig::Fields(loaded.model.features.cup, trained_writer);
   CupConfig::Fields(scene, asked_writer);
-  const nlohmann::json a = nlohmann::json::parse(trained.dump()), b = nlohmann::json::parse(asked.dump());
-  const nlohmann::json difference = nlohmann::json::diff(b, a);
-  if (difference.empty()) return;
-  const std::string pointer = difference.front().at("path").get<std::string>();
-  const nlohmann::json::json_pointer at(pointer);
-  std::string key = pointer.substr(1);
-  std::replace(key.begin(), key.end(), '/', '.');
-  throw UserError(path + ": the model was trained with another cup: scene.cup." + key + " is " +
-                  (a.contains(at) ? a.at(at).dump() : "absent") + " in the checkpoint but " +
-                  (b.contains(at) ? b.at(at).dump() : "absent") + " in " + scene_source +
+  std::string have, want;
+  const std::string key =
+      FirstDifference(nlohmann::json::parse(trained.dump()), nlohmann::json::parse(asked.dump()), &have, &want);
+  if (key.empty()) return;
+  throw UserError(path + ": the model was trained with another cup: scene.cup." + key + " is " + have +
+                  " in the checkpoint but " + want + " in " + scene_source +
                   " (its cup features, contact and records would be of a cup it never saw)");
 }
 
@@ -492,16 +507,12 @@ void RequireSameModel(const ModelConfig& checkpoint, const ModelConfig& wanted, 
   ModelConfig trained = checkpoint, asked = wanted;
   trained.rollout_precision = asked.rollout_precision = RolloutPrecision::kModel;
   trained.cup_contact = asked.cup_contact = CupContact::kNone;
-  const nlohmann::json a = nlohmann::json::parse(ModelConfigJson(trained));
-  const nlohmann::json b = nlohmann::json::parse(ModelConfigJson(asked));
-  const nlohmann::json difference = nlohmann::json::diff(b, a);
-  if (difference.empty()) return;
-  const std::string pointer = difference.front().at("path").get<std::string>();
-  const nlohmann::json::json_pointer at(pointer);
-  std::string key = pointer.substr(1);
-  std::replace(key.begin(), key.end(), '/', '.');
-  throw UserError(path + ": the checkpoint is of another model config: model." + key + " is " + a.at(at).dump() +
-                  " in the checkpoint but " + b.at(at).dump() + " in the config");
+  std::string have, want;
+  const std::string key = FirstDifference(nlohmann::json::parse(ModelConfigJson(trained)),
+                                          nlohmann::json::parse(ModelConfigJson(asked)), &have, &want);
+  if (key.empty()) return;
+  throw UserError(path + ": the checkpoint is of another model config: model." + key + " is " + have +
+                  " in the checkpoint but " + want + " in the config");
 }
 
 }  // namespace grain

@@ -139,17 +139,7 @@ TEST_F(CheckpointTest, ANormalisationThatCannotBeAModelsOrMetadataContradictingI
       {with("grain.normalisation", upper, "[0.0,0.4,0.25]"), "upper[0] is 0"},
       {with("grain.network", "\"K\":1", "\"K\":3"), "grain.network's K is 3"},
   };
-  for (size_t k = 0; k < cases.size(); ++k) {
-    const std::string path = Path("bad" + std::to_string(k) + ".safetensors");
-    WriteSafetensors(path, cases[k].first);
-    try {
-      LoadCheckpoint(path);
-      ADD_FAILURE() << "accepted: " << cases[k].second;
-    } catch (const UserError& e) {
-      EXPECT_NE(std::string(e.what()).find(cases[k].second), std::string::npos) << e.what();
-      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
-    }
-  }
+  testing::ExpectEachRefusedNamingIt(cases, Path("bad"), WriteSafetensors, LoadCheckpoint);
 }
 
 // Issue 37: a reader takes all of a file or refuses it. Written with a valid digest (as a
@@ -160,22 +150,11 @@ TEST_F(CheckpointTest, AReaderRefusesWhatItDoesNotKnowAnExtraOrDuplicateTensorAn
   const ModelConfig config = TinyConfig();
   SaveCheckpoint(Path("m.safetensors"), MakeLearnedSimulator(config, Metadata(), 3), config);
   const Checkpoint good = ReadSafetensors(Path("m.safetensors"));
-  std::vector<std::pair<Checkpoint, std::string>> cases;
-  {
-    Checkpoint bad = good;
-    nlohmann::json model = nlohmann::json::parse(bad.metadata.at("grain.model"));
-    model["attention_heads"] = 4;
-    bad.metadata["grain.model"] = model.dump();
-    cases.emplace_back(bad, "grain.model: unknown key 'attention_heads'");
-  }
-  {
-    Checkpoint bad = good;
-    nlohmann::json cup = bad.metadata.count("grain.cup") ? nlohmann::json::parse(bad.metadata.at("grain.cup"))
-                                                         : nlohmann::json::object();
-    cup["handle"] = true;
-    bad.metadata["grain.cup"] = cup.dump();
-    cases.emplace_back(bad, "grain.cup: unknown key 'handle'");
-  }
+  std::vector<std::pair<Checkpoint, std::string>> cases = {
+      {testing::WithMetadataKey(good, "grain.model", "attention_heads", 4),
+       "grain.model: unknown key 'attention_heads'"},
+      {testing::WithMetadataKey(good, "grain.cup", "handle", true), "grain.cup: unknown key 'handle'"},
+  };
   {
     Checkpoint bad = good;
     bad.tensors["decoder.linear9.weight"] = bad.tensors.begin()->second;
@@ -191,17 +170,7 @@ TEST_F(CheckpointTest, AReaderRefusesWhatItDoesNotKnowAnExtraOrDuplicateTensorAn
     bad.tensors.at("node_encoder.linear0.weight").data[0] = std::numeric_limits<float>::infinity();
     cases.emplace_back(bad, "tensor 'node_encoder.linear0.weight' holds inf at index 0");
   }
-  for (size_t k = 0; k < cases.size(); ++k) {
-    const std::string path = Path("bad" + std::to_string(k) + ".safetensors");
-    WriteSafetensors(path, cases[k].first);
-    try {
-      LoadCheckpoint(path);
-      ADD_FAILURE() << "accepted: " << cases[k].second;
-    } catch (const UserError& e) {
-      EXPECT_NE(std::string(e.what()).find(cases[k].second), std::string::npos) << e.what();
-      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
-    }
-  }
+  testing::ExpectEachRefusedNamingIt(cases, Path("bad"), WriteSafetensors, LoadCheckpoint);
   // A tensor named twice in the header: the file as a tool would write it by hand.
   std::string bytes = testing::ReadText(Path("m.safetensors"));
   uint64_t length = 0;

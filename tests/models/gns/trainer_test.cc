@@ -358,16 +358,20 @@ TrainConfig SavedStateRun() {
   return options;
 }
 
+// The last state a short run saved (every 6 steps), at `path`.
+void SaveAState(const std::string& path) {
+  const std::vector<Trajectory> data = FallingSand();
+  TrainCheckpointing checkpointing;
+  checkpointing.every = 6;
+  checkpointing.save = [&path](const TrainState& state) { SaveTrainState(path, state, "job"); };
+  LearnedSimulator model = TinyModel();
+  ASSERT_EQ(Train(&model, data, data, SavedStateRun(), {}, 100, checkpointing).status, JobStatus::kOk);
+}
+
 // A saved state's digest: one bit flipped anywhere in the file is refused naming it (a
 // resumed run is never silently another run).
 TEST_F(TrainResumeTest, AStateWithOneBitFlippedAnywhereIsRefusedNamingIt) {
-  const std::vector<Trajectory> data = FallingSand();
-  const TrainConfig options = SavedStateRun();
-  TrainCheckpointing checkpointing;
-  checkpointing.every = 6;
-  checkpointing.save = [&](const TrainState& state) { SaveTrainState(Path("state"), state, "job"); };
-  LearnedSimulator model = TinyModel();
-  ASSERT_EQ(Train(&model, data, data, options, {}, 100, checkpointing).status, JobStatus::kOk);
+  ASSERT_NO_FATAL_FAILURE(SaveAState(Path("state")));
   const NetworkParameters<float> like = TinyModel().network;
   const std::vector<std::string> accepted =
       testing::AcceptedBitFlips(Path("state"), [&like](const std::string& p) { LoadTrainState(p, like, "job"); });
@@ -379,23 +383,11 @@ TEST_F(TrainResumeTest, AStateWithOneBitFlippedAnywhereIsRefusedNamingIt) {
 // saved run holds (a NaN Adam moment) is refused naming the file and the key or tensor,
 // before training could end epochs later in "loss became nan".
 TEST_F(TrainResumeTest, AStateWithAnUnknownKeyAnExtraTensorOrANanMomentIsRefusedNamingIt) {
-  const std::vector<Trajectory> data = FallingSand();
-  const TrainConfig options = SavedStateRun();
-  TrainCheckpointing checkpointing;
-  checkpointing.every = 6;
-  checkpointing.save = [&](const TrainState& state) { SaveTrainState(Path("state"), state, "job"); };
-  LearnedSimulator model = TinyModel();
-  ASSERT_EQ(Train(&model, data, data, options, {}, 100, checkpointing).status, JobStatus::kOk);
+  ASSERT_NO_FATAL_FAILURE(SaveAState(Path("state")));
   const NetworkParameters<float> like = TinyModel().network;
   const Checkpoint good = ReadSafetensors(Path("state"));
-  std::vector<std::pair<Checkpoint, std::string>> cases;
-  {
-    Checkpoint bad = good;
-    nlohmann::json state = nlohmann::json::parse(bad.metadata.at("grain.state"));
-    state["momentum"] = 0.9;
-    bad.metadata["grain.state"] = state.dump();
-    cases.emplace_back(bad, "grain.state has an unknown key 'momentum'");
-  }
+  std::vector<std::pair<Checkpoint, std::string>> cases = {
+      {testing::WithMetadataKey(good, "grain.state", "momentum", 0.9), "grain.state has an unknown key 'momentum'"}};
   {
     Checkpoint bad = good;
     bad.tensors["ema.decoder.linear0.bias"] = bad.tensors.at("network.decoder.linear0.bias");
@@ -406,17 +398,8 @@ TEST_F(TrainResumeTest, AStateWithAnUnknownKeyAnExtraTensorOrANanMomentIsRefused
     bad.tensors.at("adam_second.decoder.linear0.bias").data[0] = std::nanf("");
     cases.emplace_back(bad, "tensor 'adam_second.decoder.linear0.bias' holds nan");
   }
-  for (size_t k = 0; k < cases.size(); ++k) {
-    const std::string path = Path("bad" + std::to_string(k));
-    WriteSafetensors(path, cases[k].first);
-    try {
-      LoadTrainState(path, like, "job");
-      ADD_FAILURE() << "accepted: " << cases[k].second;
-    } catch (const UserError& e) {
-      EXPECT_NE(std::string(e.what()).find(cases[k].second), std::string::npos) << e.what();
-      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
-    }
-  }
+  testing::ExpectEachRefusedNamingIt(cases, Path("bad"), WriteSafetensors,
+                                     [&like](const std::string& path) { LoadTrainState(path, like, "job"); });
 }
 
 // States whose fields cannot be a saved run's (a tool or a bug wrote them, with a valid

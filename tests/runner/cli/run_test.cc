@@ -47,12 +47,13 @@ pid_t Spawn(const std::string& command) {
   return child;
 }
 
-// The complete jobs of a stage in the store under `out`.
+// The complete jobs of a stage in the store under `out`: folders renamed into place (a
+// temporary folder, named with a dot, holds its summary a moment before its manifest).
 int CompleteJobs(const std::string& out, const std::string& stage) {
   int count = 0;
   std::error_code error;
   for (const auto& entry : fs::directory_iterator(fs::path(out) / "store" / stage, error)) {
-    count += fs::exists(entry.path() / "summary.json");
+    count += entry.path().filename().string()[0] != '.' && fs::exists(entry.path() / "summary.json");
   }
   return count;
 }
