@@ -11,7 +11,12 @@
 //   }
 //
 // The YAML reader and writer (runner/config.h) and FieldsValid below are visitors, so the
-// schema, its documentation and its ranges live in one place: the struct.
+// schema, its documentation and its ranges live in one place: the struct. So does whether a
+// field enters the address of the jobs it configures (Hash below, HashedConfigText in
+// runner/pipeline/config.h):
+//
+//     v.Field("checkpoint_every", self.checkpoint_every, "...", Bounds::AtLeast(0) | Hash::Never());
+//     v.Field("noise_target", self.noise_target, "...", Hash::OmitWhen(self.noise_target == defaults.noise_target));
 //
 // A closed vocabulary is an enum, bound by name. Its names are declared once, beside it:
 //
@@ -67,13 +72,30 @@ std::string EnumChoices() {
   return out;
 }
 
-// The valid values of a numeric field.
+// How a field enters the address of a job it configures (the hashed text of its section).
+// Always, by default. Never: it cannot change a result (how often a state is saved, how a
+// model is rolled out, which the rollouts' own jobs hash). OmitWhen(condition): left out
+// while it changes nothing, at its default or while the option it qualifies is off, so that
+// a new option leaves the addresses of the configs from before it where they were. The
+// condition is computed in Fields from the field's own struct.
+struct Hash {
+  bool omit = false;
+  static Hash Always() { return {}; }
+  static Hash Never() { return {true}; }
+  static Hash OmitWhen(bool condition) { return {condition}; }
+};
+
+// The valid values of a numeric field, and its Hash.
 struct Bounds {
+  Bounds() = default;
+  Bounds(Hash policy) : hash(policy) {}  // NOLINT(google-explicit-constructor): any bounds, this Hash
+
   double min = -std::numeric_limits<double>::infinity();
   double max = std::numeric_limits<double>::infinity();
   bool min_open = false;        // min itself is not valid
   bool max_open = false;        // max itself is not valid
   std::vector<double> choices;  // when not empty, the only valid values
+  Hash hash;                    // how the field enters a job's address
 
   bool Contains(double value) const;  // false for NaN and infinities
   // A phrase that completes "must be ...": "> 0", "in (0, 1)", "one of 1, 2".
@@ -98,6 +120,12 @@ struct Bounds {
     return bounds;
   }
 };
+
+// The bounds with `policy` as their Hash: Bounds::AtLeast(0) | Hash::Never().
+inline Bounds operator|(Bounds bounds, Hash policy) {
+  bounds.hash = policy;
+  return bounds;
+}
 
 // Formats a number the way it reads back exactly (shortest round-trip form).
 std::string FormatNumber(double value);

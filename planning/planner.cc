@@ -68,20 +68,19 @@ bool UsesGradients(PlannerMethod method) {
   return method == PlannerMethod::kLbfgs || method == PlannerMethod::kAdam || method == PlannerMethod::kCmaesLbfgs;
 }
 
-std::vector<std::string> UnreadPlannerKeys(const PlannerConfig& config) {
+PlannerReads ReadsOf(const std::string& name) {
   PlannerMethod method = PlannerMethod::kCmaes;
   try {
-    method = PlannerMethodFromString(config.method);
+    method = PlannerMethodFromString(name);
   } catch (const UserError&) {
     return {};  // IsValid names the method
   }
-  // The adjoint's checkpoints give the same bits: never a different plan.
-  std::vector<std::string> unread = {"checkpoint_every"};
-  if (!UsesGradients(method)) unread.push_back("gradient_cost");
-  if (method != PlannerMethod::kAdam) unread.push_back("step");
-  if (method != PlannerMethod::kCmaesLbfgs) unread.push_back("cmaes_share");
-  if (method != PlannerMethod::kLbfgs && method != PlannerMethod::kAdam) unread.push_back("start_spread");
-  return unread;
+  PlannerReads reads;
+  reads.gradient_cost = UsesGradients(method);
+  reads.step = method == PlannerMethod::kAdam;
+  reads.cmaes_share = method == PlannerMethod::kCmaesLbfgs;
+  reads.start_spread = method == PlannerMethod::kLbfgs || method == PlannerMethod::kAdam;
+  return reads;
 }
 
 bool PlannerConfig::IsValid(std::string* why) const {

@@ -13,6 +13,14 @@
 
 namespace grain {
 
+// Which of the later planners' options a method reads (all of them for a method that is not
+// one, which IsValid names): the others are left out of a plan job's address and its
+// summary's config, so that plans from before the gradient planners keep theirs.
+struct PlannerReads {
+  bool gradient_cost = true, step = true, cmaes_share = true, start_spread = true;
+};
+PlannerReads ReadsOf(const std::string& method);
+
 struct PlannerConfig {
   std::string method = "cmaes";  // cmaes, ceres (Levenberg-Marquardt on transport residuals),
                                  // nlopt:<ALGORITHM> (e.g. nlopt:LN_BOBYQA), or by gradients
@@ -38,6 +46,7 @@ struct PlannerConfig {
   bool IsValid(std::string* why) const;
   template <class Self, class Visitor>
   static void Fields(Self& self, Visitor& v) {
+    const PlannerReads reads = ReadsOf(self.method);
     v.Field("method", self.method, "cmaes, ceres, or nlopt:<ALGORITHM> (a derivative-free NLopt algorithm)");
     v.Field("population", self.population, "CMA-ES population lambda", Bounds::AtLeast(2));
     v.Field("sigma0", self.sigma0, "CMA-ES initial step size (scaled units)", Bounds::Positive());
@@ -47,22 +56,20 @@ struct PlannerConfig {
     v.Field("tolerance", self.tolerance, "CMA-ES: stop when J is flat to within this (0: never)", Bounds::AtLeast(0));
     v.Field("seed", self.seed, "seed of the planner", Bounds::AtLeast(0));
     v.Field("gradient_cost", self.gradient_cost,
-            "lbfgs, adam, cmaes+lbfgs: rollouts one gradient is charged from the budget", Bounds::AtLeast(1));
-    v.Field("step", self.step, "adam: step size in scaled units", Bounds::Positive());
+            "lbfgs, adam, cmaes+lbfgs: rollouts one gradient is charged from the budget",
+            Bounds::AtLeast(1) | Hash::OmitWhen(!reads.gradient_cost));
+    v.Field("step", self.step, "adam: step size in scaled units", Bounds::Positive() | Hash::OmitWhen(!reads.step));
     v.Field("cmaes_share", self.cmaes_share, "cmaes+lbfgs: share of the budget CMA-ES spends before L-BFGS",
-            Bounds::Open(0, 1));
+            Bounds::Open(0, 1) | Hash::OmitWhen(!reads.cmaes_share));
     v.Field("start_spread", self.start_spread,
-            "lbfgs, adam: seeds after the first start this far (std, scaled units) from the start", Bounds::AtLeast(0));
+            "lbfgs, adam: seeds after the first start this far (std, scaled units) from the start",
+            Bounds::AtLeast(0) | Hash::OmitWhen(!reads.start_spread));
+    // The adjoint's checkpoints give the same bits: never a different plan.
     v.Field("checkpoint_every", self.checkpoint_every,
             "gradient planners: steps between the adjoint's stored frames (1: every frame; the same result)",
-            Bounds::AtLeast(1));
+            Bounds::AtLeast(1) | Hash::Never());
   }
 };
-
-// The keys of `config` its method does not read (the gradient planners' for the others,
-// adam's step for the rest, ...): left out of a plan job's hash and its summary's config, so
-// that plans from before the gradient planners keep their addresses.
-std::vector<std::string> UnreadPlannerKeys(const PlannerConfig& config);
 
 // Derivative-free NLopt algorithms by name ("LN_BOBYQA", ...).
 std::vector<std::string> NloptAlgorithms();

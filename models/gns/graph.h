@@ -28,10 +28,12 @@ struct GraphOptions {
     v.Field("max_neighbours", self.max_neighbours, "cap on senders per receiver, nearest first (0 = none)",
             Bounds::AtLeast(0));
     v.Field("rigid_radius", self.rigid_radius,
-            "radius in m of the edges between a sand and a cup particle, either way (0: radius)", Bounds::AtLeast(0));
+            "radius in m of the edges between a sand and a cup particle, either way (0: radius)",
+            Bounds::AtLeast(0) | Hash::OmitWhen(self.rigid_radius == 0));
     v.Field("rigid_uncapped", self.rigid_uncapped,
             "edges between a sand and a cup particle are never dropped by max_neighbours (which then caps the edges "
-            "between particles of one type)");
+            "between particles of one type)",
+            Hash::OmitWhen(!self.rigid_uncapped));
   }
   double LongestRadius() const { return std::max(radius, rigid_radius); }
   // Whether the particle types shape the graph.

@@ -91,6 +91,9 @@ struct ModelConfig {
   bool IsValid(std::string* why) const { return FieldsValid(*this, why); }
   template <class Self, class Visitor>
   static void Fields(Self& self, Visitor& v) {
+    // A new option leaves the models from before it at their addresses (Hash, common/fields.h).
+    const ModelConfig defaults;
+    const bool reads_cup_range = self.cup_features != CupFeatures::kNone || self.frame == Frame::kCup;
     v.Field("K", self.K, "message-passing steps", Bounds::Closed(1, 64));
     v.Field("C", self.C, "previous velocities in the node input", Bounds::Closed(1, 16));
     v.Field("control_inputs", self.control_inputs, "the cup particles' next displacement as a node input");
@@ -105,31 +108,38 @@ struct ModelConfig {
             "rollout: hold predicted sand within the scene bounds (false: Eq. 4 alone, paper)");
     v.Field("precision", self.precision,
             "fp32, or bf16: every Linear's products in bfloat16 with float32 accumulation (AMX; fp32 with a notice "
-            "where the CPU has none), in training and rollouts");
+            "where the CPU has none), in training and rollouts",
+            Hash::OmitWhen(self.precision == defaults.precision));
     v.Field("rollout_precision", self.rollout_precision,
             "model (as model.precision), fp32 or bf16: the products of the evaluation's and planning's rollouts, "
-            "e.g. an fp32 model rolled out in bf16; the model is trained the same");
+            "e.g. an fp32 model rolled out in bf16; the model is trained the same",
+            Hash::Never());
     v.Field("cup_features", self.cup_features,
             "none (the cup as particles only, paper) or distance: per sand particle the signed distance to the cup's "
             "solid (analytic shape at the frame's pose) in units of cup_range clipped to [-1, 1], the surface's "
-            "outward normal and the cup's displacement there over the step, both faded to 0 at cup_range");
+            "outward normal and the cup's displacement there over the step, both faded to 0 at cup_range",
+            Hash::OmitWhen(self.cup_features == defaults.cup_features));
     v.Field("cup_range", self.cup_range,
-            "m over which the cup features see the cup's surface (0: the connectivity radius)", Bounds::AtLeast(0));
+            "m over which the cup features see the cup's surface (0: the connectivity radius)",
+            Bounds::AtLeast(0) | Hash::OmitWhen(!reads_cup_range || self.cup_range == 0));
     v.Field("cup_contact", self.cup_contact,
             "rollouts: none (the learned dynamics alone) or project (after each step, sand that crossed the cup's "
-            "wall is put back on the side it came from); the model is trained the same");
+            "wall is put back on the side it came from); the model is trained the same",
+            Hash::Never());
     v.Field("frame", self.frame,
             "world (the paper) or cup: sand within the cup's envelope, fading to 0 over cup_range outside it, is "
             "predicted relative to the cup's rigid motion (velocity features less a grain glued to the cup's, target "
             "less that grain's acceleration, added back in rollouts; normalised by the training split's statistics "
-            "in that frame)");
+            "in that frame)",
+            Hash::OmitWhen(self.frame == defaults.frame));
     v.Field("rest_statistics", self.rest_statistics,
             "false (the paper) or true: sand whose last input velocity in the model's frame is shorter than "
             "rest_speed (at rest: a node feature says so) has its acceleration normalised by the training split's "
             "statistics of such sand instead of all particles': the decoder's output is scaled by their std and "
-            "shifted by their mean, and the one-step target normalised alike");
+            "shifted by their mean, and the one-step target normalised alike",
+            Hash::OmitWhen(!self.rest_statistics));
     v.Field("rest_speed", self.rest_speed, "m per frame below which sand is at rest for rest_statistics",
-            Bounds::Positive());
+            Bounds::Positive() | Hash::OmitWhen(!self.rest_statistics || self.rest_speed == defaults.rest_speed));
   }
   // The precision rollouts use.
   Precision RolloutArithmetic() const {
@@ -283,6 +293,9 @@ struct TrainConfig {
   }
   template <class Self, class Visitor>
   static void Fields(Self& self, Visitor& v) {
+    // A new option leaves the models from before it at their addresses (Hash, common/fields.h).
+    const TrainConfig defaults;
+    const bool rest_weighted = self.rest_weight != 1 || self.onset_weight != 1;
     v.Field("loss", self.loss, "granular (L_g, sand only) or granular_rigid (L_g+r, sand and cup)");
     v.Field("loss_norm", self.loss_norm,
             "l1 (mean absolute error of the normalised accelerations, paper) or l2 (mean squared error, DeepMind's "
@@ -319,70 +332,75 @@ struct TrainConfig {
     v.Field("pushforward", self.pushforward,
             "> 0: each sample's inputs are the model's own prediction over k steps from the true frames, k uniform in "
             "0..pushforward, without gradient through them (the pushforward trick); 0: the true frames (paper)",
-            Bounds::Closed(0, 64));
+            Bounds::Closed(0, 64) | Hash::OmitWhen(self.pushforward == 0));
     v.Field("pushforward_from", self.pushforward_from, "the optimiser step from which samples are pushed forward",
-            Bounds::AtLeast(0));
+            Bounds::AtLeast(0) | Hash::OmitWhen(self.pushforward == 0 || self.pushforward_from == 0));
     v.Field("noise_target", self.noise_target,
             "what the target of a perturbed sample (noise, pushforward) restores: velocity (the true next velocity, "
-            "DeepMind's GNS) or position (the true next position: the displacement undone in one step)");
+            "DeepMind's GNS) or position (the true next position: the displacement undone in one step)",
+            Hash::OmitWhen(self.noise_target == defaults.noise_target));
     v.Field("restore_fraction", self.restore_fraction,
             "with noise_target: position, the share of a perturbed particle's displacement its target undoes in one "
             "step (1: all, the true next position; 0.1: a tenth per step, a spring of 0.1 per frame^2)",
-            Bounds::Closed(0, 1));
+            Bounds::Closed(0, 1) | Hash::OmitWhen(self.restore_fraction == 1));
     v.Field("offset_std", self.offset_std,
             "m: each sand particle's whole input history displaced by one N(0, offset_std^2) draw per axis, its "
             "velocities unchanged, so that only the geometry shows it (0: none, the paper)",
-            Bounds::Closed(0, 1));
+            Bounds::Closed(0, 1) | Hash::OmitWhen(self.offset_std == 0));
     v.Field("offset_restore", self.offset_restore,
             "the share of that displacement the target undoes in one step (a spring of offset_restore per frame^2)",
-            Bounds::Closed(0, 1));
+            Bounds::Closed(0, 1) | Hash::OmitWhen(self.offset_std == 0 || self.offset_restore == 1));
     v.Field("offset_axes", self.offset_axes,
             "isotropic (offset_std on every axis) or acceleration (offset_std times each axis's acceleration std over "
-            "the largest, so the target's share is alike in every normalised axis)");
+            "the largest, so the target's share is alike in every normalised axis)",
+            Hash::OmitWhen(self.offset_std == 0 || self.offset_axes == defaults.offset_axes));
     v.Field("cup_weight", self.cup_weight,
             "the loss weight of each sand particle within the connectivity radius R of the cup's solid at its "
             "sample's frame, the others 1 (1: all alike, the paper)",
-            Bounds::Open(0, 1e6));
+            Bounds::Open(0, 1e6) | Hash::OmitWhen(self.cup_weight == 1));
     v.Field("rest_weight", self.rest_weight,
             "the loss weight of each sand particle at rest, whose true speed at t and at t + 1 (relative to the cup's "
             "carry with model.frame: cup) is below rest_speed, the others 1 (1: all alike, the paper)",
-            Bounds::Open(0, 1e6));
+            Bounds::Open(0, 1e6) | Hash::OmitWhen(self.rest_weight == 1));
     v.Field("rest_speed", self.rest_speed, "m per frame below which a sand particle is at rest, for rest_weight",
-            Bounds::Positive());
+            Bounds::Positive() | Hash::OmitWhen(!rest_weighted || self.rest_speed == defaults.rest_speed));
     v.Field("onset_weight", self.onset_weight,
             "the loss weight of sand starting to move: its true speed (relative to the cup with model.frame: cup) "
             "below rest_speed into t and not out of it, the onset of a slide (1: as the rest)",
-            Bounds::Closed(0, 1e6));
+            Bounds::Closed(0, 1e6) | Hash::OmitWhen(self.onset_weight == 1));
     v.Field("rest_tilt", self.rest_tilt,
             "degrees > 0 (with model.frame: cup): sand counts at rest for rest_weight only where the effective "
             "gravity in the cup frame (gravity less the cup's acceleration there) is within this angle of the cup's "
             "axis, so that sand in a cup tilted past it, about to slide, is not (0: the speeds alone)",
-            Bounds::Closed(0, 180));
+            Bounds::Closed(0, 180) | Hash::OmitWhen(self.rest_weight == 1 || self.rest_tilt == 0));
     v.Field("target_average", self.target_average,
             "m > 0: each one-step target is the sand's true acceleration averaged over frames t - m .. t + m instead "
             "of frame t's (the simulator's frame-to-frame jitter taken out); 0: frame t's (the paper)",
-            Bounds::Closed(0, 32));
+            Bounds::Closed(0, 32) | Hash::OmitWhen(self.target_average == 0));
     v.Field("unroll", self.unroll,
             "> 0: each sample is a k-step unroll of the model from the noisy true frames, its squared position and "
             "velocity errors at every step scored (normalised so that a constant acceleration error weighs as in the "
             "one-step loss) with the gradient through its own predictions; 0: one-step samples (the paper)",
-            Bounds::Closed(0, 64));
-    v.Field("unroll_from", self.unroll_from, "the optimiser step from which samples are unrolled", Bounds::AtLeast(0));
+            Bounds::Closed(0, 64) | Hash::OmitWhen(self.unroll == 0));
+    v.Field("unroll_from", self.unroll_from, "the optimiser step from which samples are unrolled",
+            Bounds::AtLeast(0) | Hash::OmitWhen(self.unroll == 0 || self.unroll_from == 0));
     v.Field("unroll_weights", self.unroll_weights,
             "the loss weights (rest_weight, cup_weight) of an unrolled sample's steps: start (its first frame's for "
-            "every step) or each_step (each step's own, from the truth at the step's start)");
+            "every step) or each_step (each step's own, from the truth at the step's start)",
+            Hash::OmitWhen(self.unroll == 0 || self.unroll_weights == defaults.unroll_weights));
     v.Field("unroll_target", self.unroll_target,
             "what an unrolled step is scored against: truth (the simulator's frames) or bounded (those frames "
             "clamped to the scene bounds, as a model with clamp_to_bounds is: sand the simulator spilled past them "
-            "scores only what a clamped rollout can follow)");
+            "scores only what a clamped rollout can follow)",
+            Hash::OmitWhen(self.unroll_target == defaults.unroll_target));
     v.Field("max_grad_norm", self.max_grad_norm,
             "> 0: a minibatch gradient whose L2 norm over every parameter exceeds this is scaled to it before Adam's "
             "step; 0: never (the paper)",
-            Bounds::AtLeast(0));
+            Bounds::AtLeast(0) | Hash::OmitWhen(self.max_grad_norm == 0));
     v.Field("checkpoint_every", self.checkpoint_every,
             "steps between saved training states a killed job resumes from (0: none); the model is the same either "
             "way",
-            Bounds::AtLeast(0));
+            Bounds::AtLeast(0) | Hash::Never());
   }
 };
 

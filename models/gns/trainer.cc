@@ -10,6 +10,7 @@
 
 #include "common/error.h"
 #include "common/fields.h"
+#include "models/gns/checkpoint.h"
 #include "models/gns/cup_frame.h"
 #include "models/gns/optimizer.h"
 #include "models/gns/sample.h"
@@ -238,6 +239,58 @@ ValidationRecord Validate(const LearnedSimulator& model, const std::vector<Traje
 }
 
 }  // namespace
+
+namespace {
+
+// The normalisation a model of `config` is trained with: the dataset's statistics, in the
+// cup frame with model.frame: cup, widened by the noise with normalize_with_noise.
+DatasetMetadata TrainingStatistics(const DatasetMetadata& metadata, const std::vector<Trajectory>& train,
+                                   const ModelConfig& model_config, const TrainConfig& train_config,
+                                   const CupConfig& cup) {
+  DatasetMetadata statistics = metadata;
+  if (model_config.frame == Frame::kCup) {
+    // model.frame: cup: the inputs and targets are relative to the cup's carry, and so are
+    // their statistics (of the training split, as the dataset's are).
+    const double range = model_config.cup_range > 0 ? model_config.cup_range : model_config.graph.radius;
+    statistics.statistics = CupFrameStatistics(train, Cup(cup), range);
+  }
+  if (train_config.normalize_with_noise) {
+    // The inputs and targets the network sees carry the training noise: their spread is
+    // the data's and the noise's together (DeepMind's GNS, learning_to_simulate/train.py).
+    const double noise = train_config.noise_std;
+    for (Eigen::Vector3d* std : {&statistics.statistics.vel_std, &statistics.statistics.acc_std}) {
+      *std = (std->array().square() + noise * noise).sqrt().matrix();
+    }
+  }
+  return statistics;
+}
+
+// model.rest_statistics: the resting sand's acceleration statistics of the training split,
+// in the model's frame (floored like the others: a component that never moves at rest would
+// divide by zero), widened by the noise with normalize_with_noise.
+void SetRestStatistics(const std::vector<Trajectory>& train, const ModelConfig& model_config,
+                       const TrainConfig& train_config, const CupConfig& cup, LearnedSimulator* model) {
+  const Cup posed(cup);
+  const MotionStatistics rest = RestAccelerationStatistics(train, model_config.frame == Frame::kCup ? &posed : nullptr,
+                                                           model->features.CupRange(), model_config.rest_speed);
+  model->rest_acc_mean = rest.acc_mean;
+  model->rest_acc_std = rest.acc_std.cwiseMax(1e-12);
+  if (train_config.normalize_with_noise) {
+    const double noise = train_config.noise_std;
+    model->rest_acc_std = (model->rest_acc_std.array().square() + noise * noise).sqrt().matrix();
+  }
+}
+
+}  // namespace
+
+LearnedSimulator InitialModel(const ModelConfig& model_config, const TrainConfig& train_config,
+                              const DatasetMetadata& metadata, const std::vector<Trajectory>& train,
+                              const CupConfig& cup) {
+  LearnedSimulator model = MakeLearnedSimulator(
+      model_config, TrainingStatistics(metadata, train, model_config, train_config, cup), train_config.seed, cup);
+  if (model_config.rest_statistics) SetRestStatistics(train, model_config, train_config, cup, &model);
+  return model;
+}
 
 // A minibatch loss above this has diverged. The loss is in units of the normalised targets
 // (about 1 at the start): 1e10 is a target 1e5 standard deviations off in every component,

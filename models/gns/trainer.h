@@ -93,6 +93,15 @@ TrainConfig ResolvedSchedule(const TrainConfig& config, int C, const std::vector
 double OneStepLoss(const LearnedSimulator& model, const std::vector<Trajectory>& trajectories, int samples,
                    bool rigid_loss, bool squared_loss, uint64_t seed);
 
+// The model a training starts from, with every effect of the options on it taken here (issue
+// 38: a caller of Train given this model trains what the train stage trains): weights from
+// train.seed; normalised by the dataset's statistics, those of the training split in the
+// cup frame with model.frame: cup, widened by train.noise_std with train.normalize_with_noise;
+// with model.rest_statistics, the resting sand's acceleration statistics of the split.
+// `cup` is the scene's, which the cup features and the cup frame read.
+LearnedSimulator InitialModel(const ModelConfig& model, const TrainConfig& train, const DatasetMetadata& metadata,
+                              const std::vector<Trajectory>& split, const CupConfig& cup);
+
 // Trains `model` in place on `train`; every validate_every epochs (and at the end) records
 // the one-step loss on `valid` and rolls out its first validation_rollouts trajectories.
 // With keep = best_validation the model ends with the weights of the record whose mean

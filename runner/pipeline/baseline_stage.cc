@@ -78,8 +78,8 @@ StageJob BaselineJob(const StudyConfig& study, int C, const StageJob& dataset, c
   StageJob job;
   job.stage = Stage::kBaseline;
   job.hash =
-      ContentHash({"baseline", dataset.hash, std::to_string(C), ConfigToYaml(study.scene),
-                   ConfigToYaml(study.simulator), std::to_string(kStoreSchemaVersion),
+      ContentHash({"baseline", dataset.hash, std::to_string(C), HashedConfigText(study.scene),
+                   HashedConfigText(study.simulator), std::to_string(kStoreSchemaVersion),
                    "baseline " + std::to_string(kBaselineVersion), "simulator " + std::to_string(kSimulatorVersion)});
   job.label = "at_rest, rigid, mpm_coarse";
   // Sinkhorn per frame for each of the three baselines and one coarse simulation per scored

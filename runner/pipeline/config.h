@@ -126,11 +126,12 @@ class Reader {
 
 class Writer {
  public:
-  explicit Writer(YAML::Emitter* out, std::vector<std::string> omit = {}) : out_(*out), omit_(std::move(omit)) {}
+  // `hashed`: the text of a job's address, without the fields whose Hash leaves them out.
+  explicit Writer(YAML::Emitter* out, bool hashed = false) : out_(*out), hashed_(hashed) {}
 
   template <class T>
-  void Field(const char* key, const T& value, const char* doc, const Bounds& = Bounds::Any()) {
-    if (std::find(omit_.begin(), omit_.end(), key) != omit_.end()) return;
+  void Field(const char* key, const T& value, const char* doc, const Bounds& bounds = Bounds::Any()) {
+    if (hashed_ && bounds.hash.omit) return;
     out_ << YAML::Key << key << YAML::Value;
     if constexpr (std::is_same_v<T, bool>) {
       out_ << YAML::TrueFalseBool << value;
@@ -153,7 +154,7 @@ class Writer {
 
  private:
   YAML::Emitter& out_;
-  std::vector<std::string> omit_;  // field keys not written
+  bool hashed_;
 };
 
 }  // namespace config_internal
@@ -185,17 +186,31 @@ T LoadConfig(const std::string& path, const std::vector<std::string>& overrides)
   return BindConfig<T>(node, origin);
 }
 
-// The config as YAML that BindConfig reads back to the same struct, with each field's
-// documentation as a comment; without the fields named in `omit` (at any depth), e.g. for a
-// hash of what a result depends on.
+namespace config_internal {
 template <class T>
-std::string ConfigToYaml(const T& config, const std::vector<std::string>& omit = {}) {
+std::string Yaml(const T& config, bool hashed) {
   YAML::Emitter out;
   out << YAML::BeginMap;
-  config_internal::Writer writer(&out, omit);
+  Writer writer(&out, hashed);
   T::Fields(config, writer);
   out << YAML::EndMap;
   return std::string(out.c_str()) + "\n";
+}
+}  // namespace config_internal
+
+// The config as YAML that BindConfig reads back to the same struct, with each field's
+// documentation as a comment.
+template <class T>
+std::string ConfigToYaml(const T& config) {
+  return config_internal::Yaml(config, false);
+}
+
+// The text a job's address hashes of its config: ConfigToYaml without the fields whose
+// declared Hash leaves them out (common/fields.h). The only place an option's part in an
+// address is decided is its declaration.
+template <class T>
+std::string HashedConfigText(const T& config) {
+  return config_internal::Yaml(config, true);
 }
 
 }  // namespace grain

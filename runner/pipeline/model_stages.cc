@@ -48,52 +48,10 @@ std::string ProgressLine(const TrainProgress& p) {
 }  // namespace
 
 std::string TrainedConfigText(const ModelPoint& config) {
-  // Neither how often the state is saved nor how the model is rolled out changes the model;
-  // model.precision does, and is left out at its default so that fp32 models keep their hashes.
-  // It enters as configured, not as this machine could run it (UsablePrecision): a job's
-  // address follows from its config alone, and the summary says what the host ran.
-  // Nor does the contact constraint (rollouts only); the cup features do, and are left out
-  // while off, as their range is at its default.
-  std::vector<std::string> omit = {"checkpoint_every", "rollout_precision", "cup_contact"};
-  if (config.model.precision == Precision::kFp32) omit.push_back("precision");
-  if (config.model.cup_features == CupFeatures::kNone) omit.push_back("cup_features");
-  // The range is read by the cup features and the cup frame.
-  const bool reads_range = config.model.cup_features != CupFeatures::kNone || config.model.frame == Frame::kCup;
-  if (!reads_range || config.model.cup_range == 0) omit.push_back("cup_range");
-  if (config.model.frame == Frame::kWorld) omit.push_back("frame");
-  if (!config.model.rest_statistics) omit.push_back("rest_statistics");
-  if (!config.model.rest_statistics || config.model.rest_speed == ModelConfig{}.rest_speed) {
-    omit.push_back("rest_speed");
-  }
-  if (config.model.graph.rigid_radius == 0) omit.push_back("rigid_radius");
-  if (!config.model.graph.rigid_uncapped) omit.push_back("rigid_uncapped");
-  if (config.train.pushforward == 0) omit.push_back("pushforward");
-  if (config.train.noise_target == NoiseTarget::kVelocity) omit.push_back("noise_target");
-  if (config.train.restore_fraction == 1) omit.push_back("restore_fraction");
-  if (config.train.offset_std == 0) omit.push_back("offset_std");
-  if (config.train.offset_std == 0 || config.train.offset_restore == 1) omit.push_back("offset_restore");
-  if (config.train.cup_weight == 1) omit.push_back("cup_weight");
-  if (config.train.rest_weight == 1) omit.push_back("rest_weight");
-  if (config.train.onset_weight == 1) omit.push_back("onset_weight");
-  if (config.train.unroll == 0) omit.push_back("unroll");
-  if (config.train.unroll == 0 || config.train.unroll_weights == UnrollWeights::kStart) {
-    omit.push_back("unroll_weights");
-  }
-  if (config.train.unroll_target == UnrollTarget::kTruth) omit.push_back("unroll_target");
-  if (config.train.max_grad_norm == 0) omit.push_back("max_grad_norm");
-  if (config.train.rest_weight == 1 || config.train.rest_tilt == 0) omit.push_back("rest_tilt");
-  if (config.train.target_average == 0) omit.push_back("target_average");
-  if (config.train.unroll == 0 || config.train.unroll_from == 0) omit.push_back("unroll_from");
-  if ((config.train.rest_weight == 1 && config.train.onset_weight == 1) ||
-      config.train.rest_speed == TrainConfig{}.rest_speed) {
-    omit.push_back("rest_speed");
-  }
-  if (config.train.offset_std == 0 || config.train.offset_axes == OffsetAxes::kIsotropic) {
-    omit.push_back("offset_axes");
-  }
-  // pushforward_from does nothing without pushforward.
-  if (config.train.pushforward == 0 || config.train.pushforward_from == 0) omit.push_back("pushforward_from");
-  return ConfigToYaml(config, omit);
+  // Which options enter a model's address, and when, is declared with each option (its Hash,
+  // models/gns/model_config.h): the precision and the cup features only when on, how the model
+  // is rolled out and how often its state is saved never.
+  return HashedConfigText(config);
 }
 
 std::string Bf16KernelOf(const std::string& precision) {
@@ -156,44 +114,6 @@ void RequireTrainable(const std::string& dataset, const std::vector<Trajectory>&
   if (train.empty()) throw UserError(dataset + ": the training split is empty");
 }
 
-// The normalisation a model of `config` is trained with: the dataset's statistics, in the
-// cup frame with model.frame: cup, widened by the noise with normalize_with_noise.
-DatasetMetadata TrainingStatistics(const DatasetMetadata& metadata, const std::vector<Trajectory>& train,
-                                   const ModelPoint& config, const CupConfig& cup) {
-  DatasetMetadata statistics = metadata;
-  if (config.model.frame == Frame::kCup) {
-    // model.frame: cup: the inputs and targets are relative to the cup's carry, and so are
-    // their statistics (of the training split, as the dataset's are).
-    const double range = config.model.cup_range > 0 ? config.model.cup_range : config.model.graph.radius;
-    statistics.statistics = CupFrameStatistics(train, Cup(cup), range);
-  }
-  if (config.train.normalize_with_noise) {
-    // The inputs and targets the network sees carry the training noise: their spread is
-    // the data's and the noise's together (DeepMind's GNS, learning_to_simulate/train.py).
-    const double noise = config.train.noise_std;
-    for (Eigen::Vector3d* std : {&statistics.statistics.vel_std, &statistics.statistics.acc_std}) {
-      *std = (std->array().square() + noise * noise).sqrt().matrix();
-    }
-  }
-  return statistics;
-}
-
-// model.rest_statistics: the resting sand's acceleration statistics of the training split,
-// in the model's frame (floored like the others: a component that never moves at rest would
-// divide by zero), widened by the noise with normalize_with_noise.
-void SetRestStatistics(const std::vector<Trajectory>& train, const ModelPoint& config, const CupConfig& cup,
-                       LearnedSimulator* model) {
-  const Cup posed(cup);
-  const MotionStatistics rest = RestAccelerationStatistics(train, config.model.frame == Frame::kCup ? &posed : nullptr,
-                                                           model->features.CupRange(), config.model.rest_speed);
-  model->rest_acc_mean = rest.acc_mean;
-  model->rest_acc_std = rest.acc_std.cwiseMax(1e-12);
-  if (config.train.normalize_with_noise) {
-    const double noise = config.train.noise_std;
-    model->rest_acc_std = (model->rest_acc_std.array().square() + noise * noise).sqrt().matrix();
-  }
-}
-
 // The memory a job holds of the splits it reads (the model of DatasetReaderMemoryBytes,
 // runner/pipeline/estimates.h: each split as stored, held once more while converted),
 // checked against the machine's memory or GRAIN_MEMORY_LIMIT_MB before any is read.
@@ -223,9 +143,7 @@ TrainSummary TrainModel(const std::string& dataset, const SweepPoint& asked, con
   const std::vector<Trajectory> train = ReadDatasetSplit(dataset, "train");
   const std::vector<Trajectory> valid = ReadDatasetSplit(dataset, "valid");
   RequireTrainable(dataset, train, valid, point.config.model.C);
-  const DatasetMetadata statistics = TrainingStatistics(metadata, train, point.config, cup);
-  LearnedSimulator model = MakeLearnedSimulator(point.config.model, statistics, point.config.train.seed, cup);
-  if (point.config.model.rest_statistics) SetRestStatistics(train, point.config, cup, &model);
+  LearnedSimulator model = InitialModel(point.config.model, point.config.train, metadata, train, cup);
   TrainObserver observer;
   if (log) observer = [&log](const TrainProgress& progress) { log(ProgressLine(progress)); };
   // The training state of a killed run of this job, if its folder kept one (Store::BeginStage
@@ -418,7 +336,7 @@ std::vector<StageJob> EvaluateJobs(const StudyConfig& study, const Sweep& sweep,
     std::vector<std::string> parts = {"evaluate",
                                       train[p].hash,
                                       dataset.hash,
-                                      ConfigToYaml(study.scene.cup),
+                                      HashedConfigText(study.scene.cup),
                                       std::to_string(kStoreSchemaVersion),
                                       "trainer " + std::to_string(kTrainerVersion)};
     if (rollout_precision != RolloutPrecision::kModel) parts.push_back(RolloutPrecisionKey(rollout_precision));

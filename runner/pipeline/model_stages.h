@@ -37,9 +37,8 @@ TrainSummary TrainModel(const std::string& dataset, const SweepPoint& point, con
 // ("amx", "avx512_bf16"; "" in fp32): recorded, never part of a hash.
 std::string Bf16KernelOf(const std::string& precision);
 
-// The config text a train job's hash covers: the model and training, without
-// train.checkpoint_every and model.rollout_precision (neither changes the model) and without
-// model.precision at fp32 (its default, so that models from before it keep their hashes).
+// The config text a train job's hash covers: HashedConfigText of the model and training, each
+// option in or out as its declaration's Hash says (models/gns/model_config.h).
 std::string TrainedConfigText(const ModelPoint& config);
 // What an evaluate or plan hash adds for rollouts in `precision` (not kModel): the precision
 // as configured, whatever this machine can run (a job's address follows from its config

@@ -241,7 +241,7 @@ PlanSummary RunPlan(const StudyConfig& study, const PlanningSection& planning, c
   summary.dense_initial = PoseRecords(problem.Dense(z0));
   summary.history = History(result.history, by_gradients);
   summary.problem = ConfigToYaml(planning.problem);
-  summary.planner_config = ConfigToYaml(planner, UnreadPlannerKeys(planner));
+  summary.planner_config = HashedConfigText(planner);  // the options its method reads
   summary.provenance = CurrentProvenance(ThreadCount(), planner.seed);
   return summary;
 }
@@ -283,7 +283,7 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
   GRAIN_CHECK(mpm || !train.empty());
   // The dynamics: the sweep's base model, or the simulator's config.
   const std::string dynamics_key =
-      mpm ? "mpm " + ConfigToYaml(study.scene) + ConfigToYaml(study.simulator) : "gns " + train.front().hash;
+      mpm ? "mpm " + HashedConfigText(study.scene) + HashedConfigText(study.simulator) : "gns " + train.front().hash;
   const RolloutPrecision rollout_precision =
       mpm ? RolloutPrecision::kModel : sweep.points.front().config.model.rollout_precision;
   const CupContact cup_contact = mpm ? CupContact::kNone : sweep.points.front().config.model.cup_contact;
@@ -306,9 +306,9 @@ std::vector<StageJob> PlanJobs(const StudyConfig& study, const PlanningSection& 
         planner.seed = static_cast<uint64_t>(seed);
         StageJob job;
         job.stage = Stage::kPlan;
-        job.hash = ContentHash({"plan", ConfigToYaml(planning.problem),
-                                ConfigToYaml(planner, UnreadPlannerKeys(planner)), std::to_string(c), dataset.hash,
-                                dynamics_key + precision_key, std::to_string(kStoreSchemaVersion)});
+        job.hash =
+            ContentHash({"plan", HashedConfigText(planning.problem), HashedConfigText(planner), std::to_string(c),
+                         dataset.hash, dynamics_key + precision_key, std::to_string(kStoreSchemaVersion)});
         job.label = "case " + std::to_string(c) + " " + method + " seed " + std::to_string(seed);
         job.estimate_seconds = rollout_seconds * planner.budget;
         job.inputs = {InputOf(dataset)};
@@ -351,8 +351,8 @@ std::vector<StageJob> ExecuteJobs(const StudyConfig& study, const PlanningSectio
   for (const StageJob& p : plan) {
     StageJob job;
     job.stage = Stage::kExecute;
-    job.hash = ContentHash({"execute", p.hash, ConfigToYaml(study.scene), ConfigToYaml(study.simulator),
-                            ConfigToYaml(planning.problem.sinkhorn), std::to_string(kStoreSchemaVersion)});
+    job.hash = ContentHash({"execute", p.hash, HashedConfigText(study.scene), HashedConfigText(study.simulator),
+                            HashedConfigText(planning.problem.sinkhorn), std::to_string(kStoreSchemaVersion)});
     job.label = p.label;
     job.estimate_seconds = estimate;
     const std::string plan_folder = JobFolder(store, p);

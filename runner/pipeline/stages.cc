@@ -72,8 +72,8 @@ std::vector<TrajectorySpec> AssignTrajectories(const DatasetConfig& dataset) {
 }
 
 std::string StageConfigText(const StudyConfig& study, const std::string& stage) {
-  if (stage == "simulate") return ConfigToYaml(study.scene) + ConfigToYaml(study.simulator);
-  return ConfigToYaml(study.dataset);
+  if (stage == "simulate") return HashedConfigText(study.scene) + HashedConfigText(study.simulator);
+  return HashedConfigText(study.dataset);
 }
 
 std::vector<StageJob> SimulateJobs(const StudyConfig& study) {
