@@ -96,8 +96,10 @@ StoredJob Store::Check(const std::string& stage, const std::string& hash) const 
   }
   const fs::path folder = StagePath(stage, hash);
   std::error_code error;
-  const fs::file_status status = fs::status(folder, error);  // a link to a job's folder is one
-  if (!fs::exists(status)) return {StoredState::kAbsent, ""};
+  if (!fs::exists(fs::symlink_status(folder, error))) return {StoredState::kAbsent, ""};
+  // A link to a job's folder is one; a link to nothing is in the way (set aside, redone).
+  const fs::file_status status = fs::status(folder, error);
+  if (!fs::exists(status)) return {StoredState::kDamaged, "a link to nothing"};
   if (!fs::is_directory(status)) return {StoredState::kDamaged, "not a folder"};
   const bool summary = fs::is_regular_file(folder / "summary.json", error);
   Manifest manifest;
@@ -166,18 +168,19 @@ uint64_t Store::Prune(const std::string& stage, const std::string& hash) const {
   if (listed) pruned.left_out = manifest.left_out;
   uint64_t removed = 0;
   for (const ManifestEntry& e : present.files) {
-    if (e.path == "summary.json") {
-      pruned.files.push_back(e);
-      continue;
-    }
-    std::error_code error;
-    fs::remove(folder / e.path, error);
-    if (error) throw UserError((folder / e.path).string() + ": cannot remove it: " + error.message());
-    pruned.left_out.push_back(e);
-    removed += e.bytes;
+    (e.path == "summary.json" ? pruned.files : pruned.left_out).push_back(e);
+    if (e.path != "summary.json") removed += e.bytes;
   }
   std::sort(pruned.left_out.begin(), pruned.left_out.end(),
             [](const ManifestEntry& a, const ManifestEntry& b) { return a.path < b.path; });
+  // The pruned manifest first: killed in between, the folder holds more than its manifest
+  // lists, which is whole records (files it does not list are not read), never damaged.
+  WriteManifest(folder.string(), pruned);
+  for (const ManifestEntry& e : pruned.left_out) {
+    std::error_code error;
+    fs::remove(folder / e.path, error);
+    if (error) throw UserError((folder / e.path).string() + ": cannot remove it: " + error.message());
+  }
   // Folders the removed files leave empty go too.
   std::vector<fs::path> folders;
   for (const auto& entry : fs::recursive_directory_iterator(folder)) {
@@ -187,7 +190,6 @@ uint64_t Store::Prune(const std::string& stage, const std::string& hash) const {
   for (auto it = folders.rbegin(); it != folders.rend(); ++it) {
     if (fs::is_empty(*it, ignored)) fs::remove(*it, ignored);
   }
-  WriteManifest(folder.string(), pruned);
   std::lock_guard<std::mutex> lock(verified_->mutex);
   verified_->whole.erase(stage + "/" + hash);
   return removed;
@@ -196,11 +198,14 @@ uint64_t Store::Prune(const std::string& stage, const std::string& hash) const {
 std::vector<std::pair<std::string, std::string>> Store::JobFolders() const {
   std::vector<std::pair<std::string, std::string>> out;
   std::error_code error;
+  // Folders only, never links: what a link points at is another store's (a copy made with
+  // links must not lose the original's outputs).
   for (const auto& stage : fs::directory_iterator(root_, error)) {
-    if (!stage.is_directory() || stage.path().filename().string().front() == '.') continue;
+    if (stage.is_symlink() || !stage.is_directory() || stage.path().filename().string().front() == '.') continue;
     for (const auto& job : fs::directory_iterator(stage.path(), error)) {
       const std::string name = job.path().filename().string();
-      if (!job.is_directory() || name.size() != 16 || name.find_first_not_of("0123456789abcdef") != std::string::npos) {
+      if (job.is_symlink() || !job.is_directory() || name.size() != 16 ||
+          name.find_first_not_of("0123456789abcdef") != std::string::npos) {
         continue;
       }
       out.emplace_back(stage.path().filename().string(), name);

@@ -88,7 +88,8 @@ class Store {
   // copies under results/ hold). Returns the number of bytes removed. Throws UserError naming
   // the folder when it is damaged or not complete. Called with the job's claim held.
   uint64_t Prune(const std::string& stage, const std::string& hash) const;
-  // The jobs' folders: (stage, hash) of every <stage>/<hash> under the root, in order.
+  // The jobs' folders: (stage, hash) of every <stage>/<hash> under the root, in order; links
+  // (to another store's folders) are not listed.
   std::vector<std::pair<std::string, std::string>> JobFolders() const;
 
   const std::string& root() const { return root_; }

@@ -26,6 +26,9 @@ int RunPrune(const std::string& out) {
   if (!fs::is_directory(root, error)) {
     throw UserError(out + ": not an out folder of `grain run` (it has no store/ folder)");
   }
+  if (fs::is_symlink(root, error)) {
+    throw UserError(root.string() + ": a link to another store; prune a copy of the store itself (cp -rL)");
+  }
   const Store store(root.string());
   int pruned = 0, already = 0, skipped = 0;
   uint64_t bytes = 0;

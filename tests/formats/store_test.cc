@@ -160,6 +160,25 @@ TEST_F(StoreTest, AStoredJobDamagedInAnyOutputIsNotServedAndTheFileIsNamed) {
   EXPECT_FALSE(Store(root_.string()).IsWhole("train", "abc"));
 }
 
+// A link at a job's path: to a job's folder it is that job; to nothing it is damaged, set
+// aside (the link itself) and the job is absent again, so that it can be redone. A linked
+// folder is never listed for pruning (what it points at is another store's).
+TEST_F(StoreTest, ALinkToNothingAtAJobsPathIsSetAsideAndALinkedJobIsNotPruned) {
+  const Store store(root_.string());
+  const std::string temporary = store.BeginStage("train", "abcdef0123456789");
+  store.CompleteStage("train", "abcdef0123456789", temporary, R"({"status": "ok"})");
+  fs::create_directory_symlink(store.StagePath("train", "abcdef0123456789"),
+                               store.StagePath("train", "0123456789abcdef"));
+  EXPECT_EQ(Store(root_.string()).Check("train", "0123456789abcdef").state, StoredState::kWhole);
+  EXPECT_EQ(store.JobFolders(), (std::vector<std::pair<std::string, std::string>>{{"train", "abcdef0123456789"}}));
+  fs::create_directory_symlink(root_ / "nowhere", store.StagePath("train", "1111111111111111"));
+  const StoredJob dangling = store.Check("train", "1111111111111111");
+  EXPECT_EQ(dangling.state, StoredState::kDamaged);
+  EXPECT_NE(dangling.why.find("a link to nothing"), std::string::npos) << dangling.why;
+  store.SetAside("train", "1111111111111111");
+  EXPECT_EQ(store.Check("train", "1111111111111111").state, StoredState::kAbsent);
+}
+
 // Pruned to its records, a job keeps its summary and logs, lists what it left out (sizes
 // and digests of the removed files), and is served as records only.
 TEST_F(StoreTest, APrunedJobListsWhatItLeftOutAndServesItsRecordsOnly) {
