@@ -25,10 +25,9 @@ constexpr int kManifestVersion = 1;
 // after the job ends), not an atomic write's leftover.
 bool IsOutput(const fs::path& relative) {
   const std::string name = relative.filename().string();
-  if (relative.has_parent_path()) return name.find(".tmp.") == std::string::npos;
-  if (name == kManifestFile) return false;
-  if (name.size() > 4 && name.compare(name.size() - 4, 4, ".log") == 0) return false;
-  return name.find(".tmp.") == std::string::npos;
+  if (name.find(".tmp.") != std::string::npos) return false;
+  if (relative.has_parent_path()) return true;
+  return name != kManifestFile && relative.extension() != ".log";
 }
 
 json EntriesJson(const std::vector<ManifestEntry>& entries) {

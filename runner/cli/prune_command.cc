@@ -11,6 +11,7 @@
 #include <CLI/CLI.hpp>
 
 #include "common/error.h"
+#include "formats/manifest.h"
 #include "formats/store.h"
 #include "runner/cli/commands.h"
 
@@ -40,8 +41,10 @@ int RunPrune(const std::string& out) {
       ++skipped;
       continue;
     }
-    const StoredJob stored = store.Check(stage, hash);
-    if (stored.state == StoredState::kRecordsOnly && stored.why.rfind("pruned", 0) == 0) {
+    // Records only and its manifest says pruned (a damaged one is named by Prune below).
+    Manifest manifest;
+    if (store.Check(stage, hash).state == StoredState::kRecordsOnly && ReadManifest(folder, &manifest) &&
+        manifest.pruned) {
       ++already;
       continue;
     }

@@ -98,14 +98,9 @@ void ValidateStudy(const StudyFile& file, const std::string& path) {
   }
 }
 
-std::set<std::string> WorkList::Hashes(Stage stage) const {
-  std::set<std::string> out;
-  for (const auto& [hash, entry] : jobs[static_cast<size_t>(stage)]) out.insert(hash);
-  return out;
-}
-
 WorkList JobsToRun(const StageGraph& graph, const Store& store, const std::vector<std::string>& forced) {
   WorkList work;
+  std::map<std::pair<Stage, std::string>, StoredJob> records_only;  // held, outputs not served
   bool forcing = false;
   for (Stage stage : graph.stages) {
     forcing = forcing || std::find(forced.begin(), forced.end(), ToString(stage)) != forced.end();
@@ -113,6 +108,7 @@ WorkList JobsToRun(const StageGraph& graph, const Store& store, const std::vecto
       const StoredJob stored = store.Check(ToString(stage), job.hash);
       const bool held = stored.state == StoredState::kWhole || stored.state == StoredState::kRecordsOnly;
       if (forcing || !held) work.jobs[static_cast<size_t>(stage)][job.hash] = {stored, false};
+      if (stored.state == StoredState::kRecordsOnly) records_only[{stage, job.hash}] = stored;
     }
   }
   // Backwards: a job that runs needs the outputs of its inputs; a job of an earlier stage
@@ -122,10 +118,8 @@ WorkList JobsToRun(const StageGraph& graph, const Store& store, const std::vecto
       if (!work.Runs(*stage, job.hash)) continue;
       for (const JobInput& input : job.inputs) {
         if (!input.outputs || work.Runs(input.stage, input.hash)) continue;
-        const StoredJob stored = store.Check(ToString(input.stage), input.hash);
-        if (stored.state == StoredState::kRecordsOnly) {
-          work.jobs[static_cast<size_t>(input.stage)][input.hash] = {stored, true};
-        }
+        const auto held = records_only.find({input.stage, input.hash});
+        if (held != records_only.end()) work.jobs[static_cast<size_t>(input.stage)][input.hash] = {held->second, true};
       }
     }
   }

@@ -4,7 +4,6 @@
 // hashes. `grain run` hands it to an executor; `grain job` finds one job in it by address;
 // `grain status` counts it against the store.
 #include <map>
-#include <set>
 #include <string>
 #include <utility>
 #include <vector>
@@ -37,7 +36,6 @@ struct WorkList {
   };
   std::vector<std::map<std::string, Entry>> jobs = std::vector<std::map<std::string, Entry>>(kStageCount);  // hash ->
   bool Runs(Stage stage, const std::string& hash) const { return jobs[static_cast<size_t>(stage)].count(hash) > 0; }
-  std::set<std::string> Hashes(Stage stage) const;
 };
 // `forced`: stage names (`grain run --force`).
 WorkList JobsToRun(const StageGraph& graph, const Store& store, const std::vector<std::string>& forced = {});
